@@ -1,0 +1,147 @@
+//! From command to motor force: amplifier (saturation, dead zone, lag, delay)
+//! and motor (torque constant, back-EMF, bearing damping, rotor inertia).
+
+use crate::effects::EffectId;
+use crate::profile::{Actuation, Profile};
+
+/// The amplifier between the controller's command and the motor.
+///
+/// Absent effects take neutral values: an infinite limit, a zero dead zone, a
+/// zero time constant (no lag), a zero delay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Amplifier {
+    /// Output limit in command units (A or V); infinite without `saturation`.
+    pub limit: f64,
+    /// Half-width of the dead zone in command units; 0 without `dead_zone`.
+    pub dead_zone: f64,
+    /// First-order lag time constant, s; 0 without `amp_lag`.
+    pub time_constant_s: f64,
+    /// Whole control periods between a command and its application.
+    pub command_delay_samples: usize,
+}
+
+impl Amplifier {
+    pub fn from_profile(p: &Profile) -> Self {
+        let on = |id| p.is_on(id);
+        let (limit_key, dz_key) = match p.actuation {
+            Actuation::Current => ("max_current_a", "dead_zone_current_a"),
+            Actuation::Voltage => ("max_voltage_v", "dead_zone_voltage_v"),
+            // An ideal force actuator has no amplifier limits.
+            Actuation::Force => ("", ""),
+        };
+        let force = p.actuation == Actuation::Force;
+        Amplifier {
+            limit: if on(EffectId::Saturation) && !force { p.value(EffectId::Saturation, limit_key) } else { f64::INFINITY },
+            dead_zone: if on(EffectId::DeadZone) && !force { p.value(EffectId::DeadZone, dz_key) } else { 0.0 },
+            time_constant_s: if on(EffectId::AmpLag) { p.value(EffectId::AmpLag, "amp_time_constant_s") } else { 0.0 },
+            command_delay_samples: if on(EffectId::Delay) {
+                p.value(EffectId::Delay, "command_delay_samples") as usize
+            } else {
+                0
+            },
+        }
+    }
+
+    /// The static part of the amplifier: saturate, then remove the dead zone.
+    ///
+    /// Saturation comes first because it is the amplifier's own output limit;
+    /// the dead zone is lost downstream (motor and belt), so the largest force
+    /// comes from `limit - dead_zone`.
+    #[inline]
+    pub fn shape(&self, command: f64) -> f64 {
+        let sat = command.clamp(-self.limit, self.limit);
+        let mag = (sat.abs() - self.dead_zone).max(0.0);
+        mag.copysign(sat)
+    }
+
+    /// Advances the lagged output `state` towards `target` over `h_s` seconds
+    /// (exact for a first-order lag under a held target).
+    #[inline]
+    pub fn lag(&self, state: f64, target: f64, h_s: f64) -> f64 {
+        if self.time_constant_s <= 0.0 {
+            target
+        } else {
+            target + (state - target) * (-h_s / self.time_constant_s).exp()
+        }
+    }
+}
+
+/// The motor and belt: amplifier output (A or V) to force on the cart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    /// Force per unit of amplifier output: k_T k_g / r_m (N/A), alpha (N/V), or 1.
+    pub gain_n_per_unit: f64,
+    /// Velocity-proportional force of the motor: back-EMF (voltage mode) plus
+    /// bearing damping seen at the cart, N s/m.
+    pub damping_n_s_per_m: f64,
+    /// Rotor and pulley inertia seen at the cart, gamma = J k_g / r_m^2, kg.
+    pub rotor_mass_kg: f64,
+}
+
+impl Drive {
+    pub fn from_profile(p: &Profile) -> Self {
+        let k_t = p.rig("torque_constant_n_m_per_a");
+        let k_g = p.rig("gear_ratio");
+        let r_m = p.rig("pulley_radius_m");
+        let r_ohm = p.rig("armature_resistance_ohm");
+        if p.actuation == Actuation::Force {
+            return Drive { gain_n_per_unit: 1.0, damping_n_s_per_m: 0.0, rotor_mass_kg: 0.0 };
+        }
+        let bearing = if p.is_on(EffectId::Viscous) {
+            p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad") * k_g / (r_m * r_m)
+        } else {
+            0.0
+        };
+        let rotor_mass_kg = if p.is_on(EffectId::MotorInertia) {
+            p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2") * k_g / (r_m * r_m)
+        } else {
+            0.0
+        };
+        match p.actuation {
+            Actuation::Current => Drive { gain_n_per_unit: k_t * k_g / r_m, damping_n_s_per_m: bearing, rotor_mass_kg },
+            Actuation::Voltage => {
+                // eq. A6: F = k_T k_g/(r_m R) V - (k_T k_g^2 k_e/(r_m^2 R) + B k_g/r_m^2) x_dot - gamma x_ddot
+                let emf = if p.is_on(EffectId::BackEmf) {
+                    k_t * k_g * k_g * p.value(EffectId::BackEmf, "back_emf_v_s_per_rad") / (r_m * r_m * r_ohm)
+                } else {
+                    0.0
+                };
+                Drive { gain_n_per_unit: k_t * k_g / (r_m * r_ohm), damping_n_s_per_m: emf + bearing, rotor_mass_kg }
+            }
+            Actuation::Force => unreachable!(),
+        }
+    }
+
+    /// Motor force on the cart for amplifier output `u` at cart speed `x_dot`,
+    /// excluding the rotor inertia (which the rigid body carries as mass).
+    #[inline]
+    pub fn force_n(&self, u: f64, x_dot_m_s: f64) -> f64 {
+        self.gain_n_per_unit * u - self.damping_n_s_per_m * x_dot_m_s
+    }
+}
+
+/// Longest delay in samples plus one (the `delay` effect allows up to 8).
+pub const DELAY_CAPACITY: usize = 9;
+
+/// A fixed-capacity delay line: what was pushed `d` pushes ago comes out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DelayLine<T: Copy> {
+    buf: [T; DELAY_CAPACITY],
+    head: usize,
+}
+
+impl<T: Copy> DelayLine<T> {
+    /// A line whose past is `fill` everywhere.
+    pub fn filled(fill: T) -> Self {
+        DelayLine { buf: [fill; DELAY_CAPACITY], head: 0 }
+    }
+
+    /// Pushes `v` and returns the value pushed `delay` calls ago (`v` itself for 0).
+    #[inline]
+    pub fn push(&mut self, v: T, delay: usize) -> T {
+        let cap = DELAY_CAPACITY;
+        self.head = (self.head + 1) % cap;
+        self.buf[self.head] = v;
+        self.buf[(self.head + cap - delay.min(cap - 1)) % cap]
+    }
+}

@@ -1,0 +1,219 @@
+//! N rigs stepped together: a structure-of-arrays batch, parallel with rayon.
+//!
+//! The rigid-body state lives in one array per component (`x_m`, `x_dot_m_s`,
+//! `theta_rad`, `theta_dot_rad_s`), the rest of each environment in its
+//! [`EnvSlot`]. Each environment draws only from its own random stream, so a
+//! batch is bit-for-bit the same whatever the thread count or chunking.
+
+use rayon::prelude::*;
+
+use crate::dynamics::State;
+use crate::error::{ConfigError, StepError};
+use crate::model::Model;
+use crate::profile::Profile;
+use crate::scenario::Scenario;
+use crate::sensors::Observation;
+use crate::sim::{reset_env, step_env, EnvSlot};
+
+/// One chunk of the batch as rayon's zip hands it over: the four state
+/// arrays, the observations, then the slots with their commands.
+type Lanes<'a> = (
+    ((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [Observation]),
+    (&'a mut [EnvSlot], &'a [f64]),
+);
+
+/// Environments per rayon task: large enough to amortize scheduling.
+const CHUNK: usize = 64;
+
+pub struct Batch {
+    profile: Profile,
+    scenario: Scenario,
+    pub x_m: Vec<f64>,
+    pub x_dot_m_s: Vec<f64>,
+    pub theta_rad: Vec<f64>,
+    pub theta_dot_rad_s: Vec<f64>,
+    obs: Vec<Observation>,
+    slots: Vec<EnvSlot>,
+}
+
+impl Batch {
+    /// `n` environments, environment `i` seeded with `seed + i`, already reset.
+    pub fn new(profile: Profile, scenario: Scenario, n: usize, seed: u64) -> Result<Batch, ConfigError> {
+        if n == 0 {
+            return Err(ConfigError::new("num_envs", "must be at least 1, got 0"));
+        }
+        scenario.validate()?;
+        let model = Model::from_profile(&profile)?;
+        let mut b = Batch {
+            profile,
+            scenario,
+            x_m: vec![0.0; n],
+            x_dot_m_s: vec![0.0; n],
+            theta_rad: vec![0.0; n],
+            theta_dot_rad_s: vec![0.0; n],
+            obs: vec![[0.0; 4]; n],
+            slots: (0..n).map(|i| EnvSlot::new(model, seed.wrapping_add(i as u64))).collect(),
+        };
+        for i in 0..n {
+            b.reset_env(i, Some(seed.wrapping_add(i as u64))).map_err(|e| match e {
+                ResetError::Config(c) => c,
+                ResetError::Index(s) => ConfigError::new("env", s.to_string()),
+            })?;
+        }
+        Ok(b)
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Replaces the scenario used from the next reset (and kicks from now on).
+    pub fn set_scenario(&mut self, scenario: Scenario) -> Result<(), ConfigError> {
+        scenario.validate()?;
+        self.scenario = scenario;
+        Ok(())
+    }
+
+    /// Resets every environment, environment `i` seeded with `seed + i`.
+    pub fn reset_all(&mut self, seed: Option<u64>) -> Result<(), ConfigError> {
+        for i in 0..self.len() {
+            self.reset_env(i, seed.map(|s| s.wrapping_add(i as u64))).map_err(|e| match e {
+                ResetError::Config(c) => c,
+                ResetError::Index(s) => ConfigError::new("env", s.to_string()),
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Resets environment `i`; with `seed`, its stream restarts from it.
+    pub fn reset_env(&mut self, i: usize, seed: Option<u64>) -> Result<(), ResetError> {
+        let n = self.len();
+        if i >= n {
+            return Err(ResetError::Index(StepError::BadIndex { index: i, len: n }));
+        }
+        let mut s = self.state(i);
+        let obs = reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed)
+            .map_err(ResetError::Config)?;
+        self.set_state_unchecked(i, s);
+        self.obs[i] = obs;
+        Ok(())
+    }
+
+    /// Advances every environment by one control period. `commands` holds one
+    /// command per environment in the actuation's unit (A, V or N).
+    pub fn step(&mut self, commands: &[f64]) -> Result<(), StepError> {
+        let n = self.len();
+        if commands.len() != n {
+            return Err(StepError::WrongLength { expected: n, got: commands.len() });
+        }
+        if let Some((index, &value)) = commands.iter().enumerate().find(|(_, u)| !u.is_finite()) {
+            return Err(StepError::NonFinite { index, value });
+        }
+        let scenario = &self.scenario;
+        let work = |(((((x, xd), th), thd), obs), (slots, u)): Lanes<'_>| {
+            for j in 0..slots.len() {
+                let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
+                obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
+                (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
+            }
+        };
+        if n <= CHUNK {
+            let lanes = (&mut self.x_m[..], &mut self.x_dot_m_s[..]);
+            let lanes = (((lanes, &mut self.theta_rad[..]), &mut self.theta_dot_rad_s[..]), &mut self.obs[..]);
+            work((lanes, (&mut self.slots[..], commands)));
+        } else {
+            self.x_m
+                .par_chunks_mut(CHUNK)
+                .zip(self.x_dot_m_s.par_chunks_mut(CHUNK))
+                .zip(self.theta_rad.par_chunks_mut(CHUNK))
+                .zip(self.theta_dot_rad_s.par_chunks_mut(CHUNK))
+                .zip(self.obs.par_chunks_mut(CHUNK))
+                .zip(self.slots.par_chunks_mut(CHUNK).zip(commands.par_chunks(CHUNK)))
+                .for_each(work);
+        }
+        Ok(())
+    }
+
+    /// The measured observation of environment `i` (after the last step or reset).
+    pub fn observation(&self, i: usize) -> Observation {
+        self.obs[i]
+    }
+
+    /// All measured observations, environment-major.
+    pub fn observations(&self) -> &[Observation] {
+        &self.obs
+    }
+
+    /// The true state of environment `i`.
+    pub fn state(&self, i: usize) -> State {
+        State { x_m: self.x_m[i], x_dot_m_s: self.x_dot_m_s[i], theta_rad: self.theta_rad[i], theta_dot_rad_s: self.theta_dot_rad_s[i] }
+    }
+
+    /// Overwrites the true state of environment `i` (tests, replay from data).
+    pub fn set_state(&mut self, i: usize, s: State) -> Result<(), StepError> {
+        if i >= self.len() {
+            return Err(StepError::BadIndex { index: i, len: self.len() });
+        }
+        for (k, v) in s.to_array().iter().enumerate() {
+            if !v.is_finite() {
+                return Err(StepError::NonFinite { index: k, value: *v });
+            }
+        }
+        self.set_state_unchecked(i, s);
+        Ok(())
+    }
+
+    fn set_state_unchecked(&mut self, i: usize, s: State) {
+        self.x_m[i] = s.x_m;
+        self.x_dot_m_s[i] = s.x_dot_m_s;
+        self.theta_rad[i] = s.theta_rad;
+        self.theta_dot_rad_s[i] = s.theta_dot_rad_s;
+    }
+
+    /// Per-environment record (model, time, applied command).
+    pub fn slot(&self, i: usize) -> &EnvSlot {
+        &self.slots[i]
+    }
+
+    /// Adds an impulsive change of angular velocity to environment `i` now.
+    pub fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> Result<(), StepError> {
+        if i >= self.len() {
+            return Err(StepError::BadIndex { index: i, len: self.len() });
+        }
+        if !delta_theta_dot_rad_s.is_finite() {
+            return Err(StepError::NonFinite { index: i, value: delta_theta_dot_rad_s });
+        }
+        self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
+        Ok(())
+    }
+}
+
+/// Why a reset failed: a bad index, or a randomized draw the profile rejects.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ResetError {
+    Index(StepError),
+    Config(ConfigError),
+}
+
+impl std::fmt::Display for ResetError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ResetError::Index(e) => e.fmt(f),
+            ResetError::Config(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for ResetError {}

@@ -1,0 +1,150 @@
+//! The rigid body: cart and pendulum, full nonlinear equations (report eqs. 9, 10).
+//!
+//! Frame and signs as in report section 3.2: `x` is the cart position from the
+//! track centre (m, positive to the right), `theta` the pendulum angle from
+//! upright (rad), the centre of mass at `(x + l sin theta, l cos theta)`, and a
+//! positive force pushes the cart towards `+x`. With rotor mass `gamma` carried
+//! by the cart and pivot damping `B`:
+//!
+//! ```text
+//! (M + m + gamma) x'' + m l cos(theta) theta'' = F + m l theta'^2 sin(theta)
+//! m l cos(theta) x''  + (I_p + m l^2) theta''  = m g l sin(theta) - B theta'
+//! ```
+
+use crate::effects::EffectId;
+use crate::profile::{Actuation, Profile};
+
+/// The true state of one rig.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct State {
+    pub x_m: f64,
+    pub x_dot_m_s: f64,
+    pub theta_rad: f64,
+    pub theta_dot_rad_s: f64,
+}
+
+impl State {
+    pub fn to_array(self) -> [f64; 4] {
+        [self.x_m, self.x_dot_m_s, self.theta_rad, self.theta_dot_rad_s]
+    }
+
+    pub fn from_array(a: [f64; 4]) -> Self {
+        State { x_m: a[0], x_dot_m_s: a[1], theta_rad: a[2], theta_dot_rad_s: a[3] }
+    }
+}
+
+/// Mass and geometry of cart and pendulum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// Mass moved by the cart's equation: M + m + gamma (rotor), kg.
+    pub mass_x_kg: f64,
+    /// m l, kg m.
+    pub ml_kg_m: f64,
+    /// I_p + m l^2: pendulum inertia about the pivot, kg m^2.
+    pub pivot_inertia_kg_m2: f64,
+    /// m g l, N m.
+    pub mgl_n_m: f64,
+    /// Pivot damping B, N m s/rad (0 without `pivot_damping`).
+    pub pivot_damping_n_m_s: f64,
+}
+
+impl Body {
+    /// `rotor_mass_kg` is the motor's inertia seen at the cart (0 in force mode).
+    pub fn from_profile(p: &Profile, rotor_mass_kg: f64) -> Self {
+        let m = p.rig("pendulum_mass_kg");
+        let l = p.rig("pendulum_length_m") / 2.0;
+        // Report eq. 6: I_p = m l^2 / 3 about the centre of mass (a uniform rod).
+        let i_p = m * l * l / 3.0;
+        let rotor = if p.actuation == Actuation::Force { 0.0 } else { rotor_mass_kg };
+        Body {
+            mass_x_kg: p.rig("cart_mass_kg") + m + rotor,
+            ml_kg_m: m * l,
+            pivot_inertia_kg_m2: i_p + m * l * l,
+            mgl_n_m: m * p.rig("gravity_m_s2") * l,
+            pivot_damping_n_m_s: if p.is_on(EffectId::PivotDamping) {
+                p.value(EffectId::PivotDamping, "pivot_damping_n_m_s_per_rad")
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// Accelerations `(x'', theta'')` under horizontal force `force_n` on the
+    /// cart (motor plus friction), solving the 2x2 mass matrix exactly.
+    #[inline]
+    pub fn accelerations(&self, theta_rad: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
+        let (s, c) = theta_rad.sin_cos();
+        let r_x = force_n + self.ml_kg_m * theta_dot * theta_dot * s;
+        let r_t = self.mgl_n_m * s - self.pivot_damping_n_m_s * theta_dot;
+        if self.pivot_inertia_kg_m2 <= 0.0 {
+            // Cart alone (no pendulum): the angle equation is empty.
+            return (r_x / self.mass_x_kg, 0.0);
+        }
+        let a12 = self.ml_kg_m * c;
+        let det = self.mass_x_kg * self.pivot_inertia_kg_m2 - a12 * a12;
+        (
+            (r_x * self.pivot_inertia_kg_m2 - a12 * r_t) / det,
+            (self.mass_x_kg * r_t - a12 * r_x) / det,
+        )
+    }
+
+    /// Angular acceleration of the pendulum while the cart is held still.
+    #[inline]
+    pub fn pendulum_on_fixed_cart(&self, theta_rad: f64, theta_dot: f64) -> f64 {
+        if self.pivot_inertia_kg_m2 <= 0.0 {
+            return 0.0;
+        }
+        (self.mgl_n_m * theta_rad.sin() - self.pivot_damping_n_m_s * theta_dot) / self.pivot_inertia_kg_m2
+    }
+
+    /// Rail friction needed to keep the cart at rest under `drive_n`.
+    #[inline]
+    pub fn holding_friction_n(&self, theta_rad: f64, theta_dot: f64, drive_n: f64) -> f64 {
+        let (s, c) = theta_rad.sin_cos();
+        let thdd = self.pendulum_on_fixed_cart(theta_rad, theta_dot);
+        -(drive_n + self.ml_kg_m * theta_dot * theta_dot * s - self.ml_kg_m * c * thdd)
+    }
+
+    /// Total mechanical energy (kinetic + potential, zero at the pivot height), J.
+    pub fn energy_j(&self, s: &State) -> f64 {
+        let c = s.theta_rad.cos();
+        0.5 * self.mass_x_kg * s.x_dot_m_s * s.x_dot_m_s
+            + self.ml_kg_m * c * s.x_dot_m_s * s.theta_dot_rad_s
+            + 0.5 * self.pivot_inertia_kg_m2 * s.theta_dot_rad_s * s.theta_dot_rad_s
+            + self.mgl_n_m * c
+    }
+
+    /// Stops the cart dead at a rail end. The impulse acts on `x` only, so the
+    /// pendulum's generalized momentum `m l cos(theta) x' + (I_p + m l^2) theta'`
+    /// is conserved through it.
+    pub fn stop_cart(&self, s: &mut State) {
+        if self.pivot_inertia_kg_m2 > 0.0 {
+            s.theta_dot_rad_s += self.ml_kg_m * s.theta_rad.cos() * s.x_dot_m_s / self.pivot_inertia_kg_m2;
+        }
+        s.x_dot_m_s = 0.0;
+    }
+}
+
+/// One classical Runge-Kutta step of `f` over `h`.
+#[inline]
+pub fn rk4(s: State, h: f64, f: impl Fn(&State) -> (f64, f64)) -> State {
+    let deriv = |s: &State| {
+        let (xdd, thdd) = f(s);
+        [s.x_dot_m_s, xdd, s.theta_dot_rad_s, thdd]
+    };
+    let add = |s: &State, k: &[f64; 4], a: f64| State {
+        x_m: s.x_m + a * k[0],
+        x_dot_m_s: s.x_dot_m_s + a * k[1],
+        theta_rad: s.theta_rad + a * k[2],
+        theta_dot_rad_s: s.theta_dot_rad_s + a * k[3],
+    };
+    let k1 = deriv(&s);
+    let k2 = deriv(&add(&s, &k1, 0.5 * h));
+    let k3 = deriv(&add(&s, &k2, 0.5 * h));
+    let k4 = deriv(&add(&s, &k3, h));
+    let mut k = [0.0; 4];
+    for i in 0..4 {
+        k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
+    }
+    add(&s, &k, h)
+}

@@ -1,0 +1,59 @@
+//! Errors that name the offending field and what would have been allowed.
+//!
+//! Every configuration problem becomes a [`ConfigError`] carrying the dotted
+//! path of the field (`effects.coulomb.coulomb_n`) so that a Python user sees
+//! exactly which key to fix, never a panic.
+
+use std::fmt;
+
+/// A bad profile, scenario or argument: which field, and what is allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// Dotted path of the field, e.g. `rig.cart_mass_kg`.
+    pub field: String,
+    /// What is wrong and what is allowed, e.g. `must be in [0, 100] kg, got -1`.
+    pub message: String,
+}
+
+impl ConfigError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: field.into(), message: message.into() }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.field, self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// A bad input at step time (wrong length, NaN command).
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepError {
+    /// The action slice does not hold one command per environment.
+    WrongLength { expected: usize, got: usize },
+    /// A command is NaN or infinite.
+    NonFinite { index: usize, value: f64 },
+    /// An environment index outside the batch.
+    BadIndex { index: usize, len: usize },
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::WrongLength { expected, got } => {
+                write!(f, "action: expected {expected} commands (one per environment), got {got}")
+            }
+            StepError::NonFinite { index, value } => {
+                write!(f, "action[{index}]: must be a finite number, got {value}")
+            }
+            StepError::BadIndex { index, len } => {
+                write!(f, "env index {index}: must be in [0, {len})")
+            }
+        }
+    }
+}
+
+impl std::error::Error for StepError {}

@@ -1,0 +1,37 @@
+//! # env-core: a simulator of the report's cart-pendulum rig
+//!
+//! Pure Rust, no Python. The modules follow the signal chain:
+//!
+//! - [`effects`]: the catalog of switchable non-ideal effects (the spine);
+//! - [`params`], [`profile`]: rig profiles in TOML, with named, ranged fields;
+//! - [`actuator`]: amplifier and motor, command to force;
+//! - [`friction`]: rail friction with true stick-slip;
+//! - [`dynamics`]: the nonlinear rigid body (report eqs. 9, 10);
+//! - [`sensors`]: encoder, potentiometer, ADC, filtered derivative;
+//! - [`model`]: a profile compiled into coefficients, and one substep;
+//! - [`sim`], [`batch`]: one control period of one rig, and N rigs in parallel;
+//! - [`scenario`], [`randomize`]: initial states, kicks, domain randomization;
+//! - [`linear`]: Jacobians, the report's linear models, ZOH discretization.
+
+pub mod actuator;
+pub mod batch;
+pub mod dynamics;
+pub mod effects;
+pub mod error;
+pub mod friction;
+pub mod linear;
+pub mod model;
+pub mod params;
+pub mod profile;
+pub mod randomize;
+pub mod scenario;
+pub mod sensors;
+pub mod sim;
+
+pub use batch::Batch;
+pub use dynamics::State;
+pub use effects::{effect_names, EffectId, CATALOG};
+pub use error::{ConfigError, StepError};
+pub use model::Model;
+pub use profile::{Actuation, Profile};
+pub use scenario::{InitialState, Kick, Scenario};

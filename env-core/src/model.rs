@@ -1,0 +1,158 @@
+//! The compiled model: a profile turned into the coefficients the step loop
+//! uses, and the physics of one integration substep.
+
+use crate::actuator::{Amplifier, Drive};
+use crate::dynamics::{rk4, Body, State};
+use crate::effects::EffectId;
+use crate::error::ConfigError;
+use crate::friction::RailFriction;
+use crate::profile::{Actuation, Profile};
+use crate::sensors::Sensors;
+
+/// Friction switches (stick, slip, reversal) resolved exactly within one substep.
+const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Model {
+    pub actuation: Actuation,
+    pub amp: Amplifier,
+    pub drive: Drive,
+    pub body: Body,
+    pub friction: RailFriction,
+    pub sensors: Sensors,
+    /// The switch cuts the motor while |x| >= this; infinite without `soft_limit`.
+    pub soft_limit_m: f64,
+    /// Hard stops at the rail ends.
+    pub rail_half_length_m: f64,
+    /// Control period Ts, s.
+    pub period_s: f64,
+    /// Integration substeps per control period.
+    pub substeps: usize,
+}
+
+impl Model {
+    /// Compiles a profile (validating it first).
+    pub fn from_profile(p: &Profile) -> Result<Model, ConfigError> {
+        p.validate()?;
+        let drive = Drive::from_profile(p);
+        Ok(Model {
+            actuation: p.actuation,
+            amp: Amplifier::from_profile(p),
+            drive,
+            body: Body::from_profile(p, drive.rotor_mass_kg),
+            friction: RailFriction::from_profile(p),
+            sensors: Sensors::from_profile(p),
+            soft_limit_m: if p.is_on(EffectId::SoftLimit) { p.value(EffectId::SoftLimit, "soft_limit_m") } else { f64::INFINITY },
+            rail_half_length_m: p.rig("rail_half_length_m"),
+            period_s: p.rig("control_period_s"),
+            substeps: p.rig("substeps") as usize,
+        })
+    }
+
+    /// Substep length, s.
+    pub fn substep_s(&self) -> f64 {
+        self.period_s / self.substeps as f64
+    }
+
+    /// Whether the soft-limit switch lets the motor run at position `x_m`.
+    #[inline]
+    pub fn motor_enabled(&self, x_m: f64) -> bool {
+        x_m.abs() < self.soft_limit_m
+    }
+
+    /// Accelerations while sliding in direction `sign` (0 when there is no
+    /// dry friction), with amplifier output `u`.
+    #[inline]
+    pub fn sliding_accelerations(&self, s: &State, u: f64, sign: f64) -> (f64, f64) {
+        let f = self.drive.force_n(u, s.x_dot_m_s) + self.friction.sliding_n(sign, s.x_dot_m_s);
+        self.body.accelerations(s.theta_rad, s.theta_dot_rad_s, f)
+    }
+
+    /// Advances the rigid body by `h_s` under amplifier output `u` held
+    /// constant, with stick-slip and the rail ends.
+    ///
+    /// When the cart's velocity crosses zero inside the step, the step is cut
+    /// at the crossing (located by linear interpolation of the velocity), the
+    /// cart is put at rest there, and the rest of the step starts again from
+    /// the stick test. This keeps stick-slip accurate to the substep's order
+    /// instead of losing a fraction of a substep at every reversal.
+    pub fn substep(&self, s: State, u: f64, h_s: f64) -> State {
+        let mut s = s;
+        let mut left = h_s;
+        // Each pass either finishes the step or ends at a velocity zero or a
+        // breakaway. A cart switches at most a few times per substep, so after
+        // a few cut passes the last one takes all the time that is left.
+        for pass in 0..MAX_SWITCHES_PER_SUBSTEP {
+            if left <= 1e-9 * h_s {
+                break;
+            }
+            let (next, used) = self.slide_or_stick(s, u, left, pass + 1 < MAX_SWITCHES_PER_SUBSTEP);
+            s = next;
+            left -= used;
+        }
+        if s.x_m.abs() > self.rail_half_length_m {
+            s.x_m = s.x_m.clamp(-self.rail_half_length_m, self.rail_half_length_m);
+            self.body.stop_cart(&mut s);
+        }
+        s
+    }
+
+    /// Integrates up to `h_s`, stopping early at a velocity zero; returns the
+    /// new state and the time used.
+    fn slide_or_stick(&self, s: State, u: f64, h_s: f64, may_cut: bool) -> (State, f64) {
+        let dry = self.friction.has_dry();
+        let sign = if dry && s.x_dot_m_s == 0.0 {
+            let hold = self.body.holding_friction_n(s.theta_rad, s.theta_dot_rad_s, self.drive.force_n(u, 0.0));
+            match self.friction.breaks_away(hold) {
+                None if may_cut => return self.stay_stuck(s, u, hold, h_s),
+                None => return (self.stuck_substep(s, h_s), h_s),
+                Some(dir) => dir,
+            }
+        } else if dry {
+            s.x_dot_m_s.signum()
+        } else {
+            0.0
+        };
+        let f = |z: &State| self.sliding_accelerations(z, u, sign);
+        let next = rk4(s, h_s, f);
+        if !(dry && next.x_dot_m_s * sign < 0.0) {
+            return (next, h_s);
+        }
+        if !may_cut {
+            let mut at_rest = next;
+            at_rest.x_dot_m_s = 0.0;
+            return (at_rest, h_s);
+        }
+        // Velocity crossed zero: cut the step there; friction holds the cart
+        // at rest until the stick test says otherwise.
+        let v0 = s.x_dot_m_s;
+        let tau = if v0 == 0.0 { h_s } else { h_s * v0 / (v0 - next.x_dot_m_s) };
+        let mut at_rest = rk4(s, tau, f);
+        at_rest.x_dot_m_s = 0.0;
+        (at_rest, tau)
+    }
+
+    /// Keeps a stuck cart at rest for up to `h_s`, stopping early where the
+    /// swinging pendulum raises the holding force past breakaway (located by
+    /// linear interpolation), so breakaway is not delayed to the next substep.
+    fn stay_stuck(&self, s: State, u: f64, hold0: f64, h_s: f64) -> (State, f64) {
+        let next = self.stuck_substep(s, h_s);
+        let drive = self.drive.force_n(u, 0.0);
+        let hold1 = self.body.holding_friction_n(next.theta_rad, next.theta_dot_rad_s, drive);
+        let (g0, g1) = (hold0.abs() - self.friction.breakaway_n, hold1.abs() - self.friction.breakaway_n);
+        if g1 <= 0.0 || g0 >= 0.0 {
+            return (next, h_s);
+        }
+        let tau = h_s * (-g0) / (g1 - g0);
+        (self.stuck_substep(s, tau), tau)
+    }
+
+    /// The cart is held by static friction: only the pendulum moves, the cart
+    /// position and velocity stay exactly as they are.
+    fn stuck_substep(&self, s: State, h_s: f64) -> State {
+        let mut next = rk4(s, h_s, |z| (0.0, self.body.pendulum_on_fixed_cart(z.theta_rad, z.theta_dot_rad_s)));
+        next.x_m = s.x_m;
+        next.x_dot_m_s = 0.0;
+        next
+    }
+}

@@ -1,0 +1,144 @@
+//! What the rig measures: encoder, potentiometer through the ADC, derivatives.
+//!
+//! The default observation is this, not the true state: position in encoder
+//! pulses, velocity from pulse differences over one period (0.0654 m/s per
+//! pulse), angle through the potentiometer and a 16-bit ADC, and theta_dot
+//! from the filtered discrete derivative of report section 5.2.
+
+use std::f64::consts::PI;
+
+use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::dynamics::State;
+use crate::effects::EffectId;
+use crate::profile::Profile;
+
+/// A measured observation `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
+pub type Observation = [f64; 4];
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensors {
+    /// Metres per encoder pulse; 0 without `encoder_quantization`.
+    pub encoder_m_per_count: f64,
+    /// ADC step in volts; 0 without `adc_quantization`.
+    pub adc_lsb_v: f64,
+    /// ADC clipping range +-V (infinite without `adc_quantization`).
+    pub adc_range_v: f64,
+    pub pot_rad_per_v: f64,
+    pub noise_x_m: f64,
+    pub noise_theta_rad: f64,
+    pub angle_offset_rad: f64,
+    /// Filter time constant of the theta derivative; 0 means plain difference.
+    pub derivative_time_constant_s: f64,
+    pub measurement_delay_samples: usize,
+    pub period_s: f64,
+}
+
+/// What the sensor chain remembers between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorMemory {
+    pub prev_x_m: f64,
+    pub prev_theta_rad: f64,
+    pub theta_dot_filtered: f64,
+}
+
+impl Sensors {
+    pub fn from_profile(p: &Profile) -> Self {
+        let on = |id| p.is_on(id);
+        let adc = on(EffectId::AdcQuantization);
+        let adc_range_v = p.value(EffectId::AdcQuantization, "adc_range_v");
+        let bits = p.value(EffectId::AdcQuantization, "adc_bits");
+        Sensors {
+            encoder_m_per_count: if on(EffectId::EncoderQuantization) {
+                p.value(EffectId::EncoderQuantization, "encoder_m_per_count")
+            } else {
+                0.0
+            },
+            adc_lsb_v: if adc { 2.0 * adc_range_v / 2f64.powf(bits) } else { 0.0 },
+            adc_range_v: if adc { adc_range_v } else { f64::INFINITY },
+            pot_rad_per_v: p.rig("pot_rad_per_v"),
+            noise_x_m: if on(EffectId::SensorNoise) { p.value(EffectId::SensorNoise, "noise_x_m") } else { 0.0 },
+            noise_theta_rad: if on(EffectId::SensorNoise) { p.value(EffectId::SensorNoise, "noise_theta_rad") } else { 0.0 },
+            angle_offset_rad: if on(EffectId::AngleOffset) { p.value(EffectId::AngleOffset, "angle_offset_rad") } else { 0.0 },
+            derivative_time_constant_s: if on(EffectId::DerivativeFilter) {
+                p.value(EffectId::DerivativeFilter, "derivative_time_constant_s")
+            } else {
+                0.0
+            },
+            measurement_delay_samples: if on(EffectId::Delay) {
+                p.value(EffectId::Delay, "measurement_delay_samples") as usize
+            } else {
+                0
+            },
+            period_s: p.rig("control_period_s"),
+        }
+    }
+
+    /// Encoder reading of the cart position.
+    #[inline]
+    pub fn read_position(&self, x_m: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
+        let x = x_m + gaussian(self.noise_x_m, rng);
+        if self.encoder_m_per_count > 0.0 {
+            (x / self.encoder_m_per_count).round() * self.encoder_m_per_count
+        } else {
+            x
+        }
+    }
+
+    /// Potentiometer reading of the angle, wrapped to (-pi, pi] as the
+    /// potentiometer's 20 V span covers one turn.
+    #[inline]
+    pub fn read_angle(&self, theta_rad: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
+        let th = wrap_angle(theta_rad + self.angle_offset_rad + gaussian(self.noise_theta_rad, rng));
+        let mut volts = (th / self.pot_rad_per_v).clamp(-self.adc_range_v, self.adc_range_v);
+        if self.adc_lsb_v > 0.0 {
+            volts = (volts / self.adc_lsb_v).round() * self.adc_lsb_v;
+        }
+        volts * self.pot_rad_per_v
+    }
+
+    /// Takes the first reading after a reset: velocities read zero.
+    pub fn prime(&self, mem: &mut SensorMemory, s: &State, rng: &mut Xoshiro256PlusPlus) -> Observation {
+        let x = self.read_position(s.x_m, rng);
+        let th = self.read_angle(s.theta_rad, rng);
+        *mem = SensorMemory { prev_x_m: x, prev_theta_rad: th, theta_dot_filtered: 0.0 };
+        [x, 0.0, th, 0.0]
+    }
+
+    /// Takes one periodic reading.
+    #[inline]
+    pub fn measure(&self, mem: &mut SensorMemory, s: &State, rng: &mut Xoshiro256PlusPlus) -> Observation {
+        let x = self.read_position(s.x_m, rng);
+        let th = self.read_angle(s.theta_rad, rng);
+        let x_dot = (x - mem.prev_x_m) / self.period_s;
+        // Unwrap across the potentiometer's +-pi seam so the derivative does not spike.
+        let d_th = wrap_angle(th - mem.prev_theta_rad);
+        let t = self.derivative_time_constant_s;
+        // Backward-Euler discretization of s/(T s + 1): y = (T y_prev + d_theta)/(T + Ts).
+        let th_dot = (t * mem.theta_dot_filtered + d_th) / (t + self.period_s);
+        *mem = SensorMemory { prev_x_m: x, prev_theta_rad: th, theta_dot_filtered: th_dot };
+        [x, x_dot, th, th_dot]
+    }
+}
+
+/// Zero-mean normal sample, drawing nothing from `rng` when `sigma` is 0.
+#[inline]
+fn gaussian(sigma: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
+    if sigma > 0.0 {
+        let z: f64 = StandardNormal.sample(rng);
+        sigma * z
+    } else {
+        0.0
+    }
+}
+
+/// Wraps an angle to (-pi, pi].
+#[inline]
+pub fn wrap_angle(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w == -PI { PI } else { w }
+}

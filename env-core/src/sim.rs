@@ -1,0 +1,107 @@
+//! One rig over one control period: zero-order hold, substeps, sensors.
+//!
+//! The batch and the single environment both step through [`step_env`], so
+//! there is one copy of the physics.
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::actuator::DelayLine;
+use crate::dynamics::State;
+use crate::error::ConfigError;
+use crate::model::Model;
+use crate::profile::Profile;
+use crate::randomize::sample_model;
+use crate::scenario::Scenario;
+use crate::sensors::{Observation, SensorMemory};
+
+/// Everything about one environment except its rigid-body state.
+#[derive(Debug, Clone)]
+pub struct EnvSlot {
+    /// This episode's model (a draw of the randomized parameters).
+    pub model: Model,
+    /// This environment's own random stream (noise, randomization, start).
+    pub rng: Xoshiro256PlusPlus,
+    /// Control periods since the reset.
+    pub steps: u64,
+    /// Lagged amplifier output, command units.
+    pub amp_state: f64,
+    /// The amplifier output that reached the motor at the end of the last
+    /// period (0 while the soft limit cuts it), command units.
+    pub applied: f64,
+    pub command_line: DelayLine<f64>,
+    pub measurement_line: DelayLine<Observation>,
+    pub sensor_memory: SensorMemory,
+}
+
+impl EnvSlot {
+    pub fn new(model: Model, seed: u64) -> Self {
+        EnvSlot {
+            model,
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            steps: 0,
+            amp_state: 0.0,
+            applied: 0.0,
+            command_line: DelayLine::filled(0.0),
+            measurement_line: DelayLine::filled([0.0; 4]),
+            sensor_memory: SensorMemory::default(),
+        }
+    }
+
+    /// Time since the reset, s.
+    pub fn time_s(&self) -> f64 {
+        self.steps as f64 * self.model.period_s
+    }
+}
+
+/// Starts a new episode: re-seeds (if asked), draws the model and the initial
+/// state, and takes the first reading.
+pub fn reset_env(
+    slot: &mut EnvSlot,
+    state: &mut State,
+    profile: &Profile,
+    scenario: &Scenario,
+    seed: Option<u64>,
+) -> Result<Observation, ConfigError> {
+    if let Some(seed) = seed {
+        slot.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    }
+    slot.model = sample_model(profile, &mut slot.rng)?;
+    *state = scenario.initial.sample(&mut slot.rng);
+    slot.steps = 0;
+    slot.amp_state = 0.0;
+    slot.applied = 0.0;
+    slot.command_line = DelayLine::filled(0.0);
+    let obs = slot.model.sensors.prime(&mut slot.sensor_memory, state, &mut slot.rng);
+    slot.measurement_line = DelayLine::filled(obs);
+    Ok(obs)
+}
+
+/// Advances one control period under `command` (A, V or N) and returns the
+/// observation taken at its end.
+#[inline]
+pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> Observation {
+    let m = &slot.model;
+    for kick in &scenario.kicks {
+        if (kick.time_s / m.period_s).round() as u64 == slot.steps {
+            state.theta_dot_rad_s += kick.delta_theta_dot_rad_s;
+        }
+    }
+    let held = slot.command_line.push(command, m.amp.command_delay_samples);
+    let target = m.amp.shape(held);
+    let h = m.substep_s();
+    let mut s = *state;
+    let mut amp = slot.amp_state;
+    let mut out = 0.0;
+    for _ in 0..m.substeps {
+        amp = m.amp.lag(amp, target, h);
+        out = if m.motor_enabled(s.x_m) { amp } else { 0.0 };
+        s = m.substep(s, out, h);
+    }
+    *state = s;
+    slot.amp_state = amp;
+    slot.applied = out;
+    slot.steps += 1;
+    let fresh = m.sensors.measure(&mut slot.sensor_memory, state, &mut slot.rng);
+    slot.measurement_line.push(fresh, m.sensors.measurement_delay_samples)
+}

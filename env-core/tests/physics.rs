@@ -1,0 +1,160 @@
+//! Closed-form checks of the nonlinear simulator.
+
+use env_core::sim::{reset_env, step_env, EnvSlot};
+use env_core::{Actuation, Batch, EffectId, InitialState, Model, Profile, Scenario, State};
+
+fn run_open_loop(p: &Profile, start: [f64; 4], command: f64, seconds: f64) -> Vec<State> {
+    let sc = Scenario { initial: InitialState::fixed(start), kicks: vec![] };
+    let mut b = Batch::new(p.clone(), sc, 1, 0).unwrap();
+    let steps = (seconds / p.rig("control_period_s")).round() as usize;
+    let mut out = vec![b.state(0)];
+    for _ in 0..steps {
+        b.step(&[command]).unwrap();
+        out.push(b.state(0));
+    }
+    out
+}
+
+#[test]
+fn energy_is_conserved_without_friction() {
+    // Current mode with zero current, rotor inertia on: the rotor is part of
+    // the kinetic energy (mass_x includes gamma).
+    let mut p = Profile::ideal(Actuation::Current);
+    p.set_on(EffectId::MotorInertia, true);
+    // Keep the rail ends out of reach: an end stop is an inelastic impact.
+    p.set("rig.rail_half_length_m", 100.0).unwrap();
+    let model = Model::from_profile(&p).unwrap();
+    let traj = run_open_loop(&p, [0.0, 0.3, 2.5, -1.0], 0.0, 10.0);
+    let e0 = model.body.energy_j(&traj[0]);
+    let drift = traj.iter().map(|s| (model.body.energy_j(s) - e0).abs()).fold(0.0, f64::max);
+    // Stated tolerance: 1e-6 of the pendulum's m g l (1.18 J) over 10 s.
+    assert!(drift < 1e-6 * model.body.mgl_n_m, "energy drift {drift} J");
+    assert!(traj.iter().any(|s| (s.theta_rad - 2.5).abs() > 1.0), "pendulum did swing");
+}
+
+fn hanging_with_friction() -> Profile {
+    let mut p = Profile::report_rig();
+    p.actuation = Actuation::Force;
+    p
+}
+
+#[test]
+fn cart_at_rest_sticks_below_breakaway() {
+    let p = hanging_with_friction();
+    let breakaway = p.value(EffectId::Stiction, "breakaway_n");
+    let traj = run_open_loop(&p, [0.1, 0.0, std::f64::consts::PI, 0.0], breakaway - 1.0, 3.0);
+    for s in &traj {
+        assert_eq!(s.x_m, 0.1, "cart moved under a force below breakaway");
+        assert_eq!(s.x_dot_m_s, 0.0);
+    }
+}
+
+#[test]
+fn cart_at_rest_breaks_away_above_breakaway() {
+    let p = hanging_with_friction();
+    let breakaway = p.value(EffectId::Stiction, "breakaway_n");
+    let traj = run_open_loop(&p, [0.1, 0.0, std::f64::consts::PI, 0.0], breakaway + 1.0, 0.5);
+    assert!(traj.last().unwrap().x_m > 0.1 + 1e-3, "cart did not move above breakaway");
+}
+
+#[test]
+fn sliding_cart_comes_to_rest_without_chatter() {
+    // Coast from 0.5 m/s with no force: friction stops the cart, which then
+    // stays exactly still; its velocity never changes sign.
+    let p = hanging_with_friction();
+    let traj = run_open_loop(&p, [0.0, 0.5, std::f64::consts::PI, 0.0], 0.0, 3.0);
+    assert!(traj.iter().all(|s| s.x_dot_m_s >= 0.0), "velocity reversed");
+    let rest = traj.iter().position(|s| s.x_dot_m_s == 0.0).expect("cart stopped");
+    let x_rest = traj[rest].x_m;
+    assert!(traj[rest..].iter().all(|s| s.x_m == x_rest && s.x_dot_m_s == 0.0));
+}
+
+#[test]
+fn constant_voltage_reaches_eq44_steady_speed() {
+    // Cart alone (Table 5): alpha V - beta v = mu_c F_N1 + eps v.
+    let mut p = Profile::report_rig();
+    p.actuation = Actuation::Voltage;
+    p.set("rig.pendulum_mass_kg", 0.0).unwrap();
+    for e in [EffectId::DeadZone, EffectId::Delay, EffectId::SoftLimit] {
+        p.set_on(e, false);
+    }
+    let coulomb = 0.722969905 * 12.78;
+    p.set("effects.coulomb.coulomb_n", coulomb).unwrap();
+    p.set("effects.stiction.breakaway_n", 0.781 * 12.78).unwrap();
+    p.set("rig.rail_half_length_m", 100.0).unwrap();
+    let volts = 7.0;
+    let traj = run_open_loop(&p, [0.0; 4], volts, 3.0);
+    let (kt, r, res, ke, bm) = (0.0592, 0.026, 1.1, 0.0592, 7.64e-5);
+    let alpha = kt / (r * res);
+    let beta = kt * ke / (r * r * res) + bm / (r * r);
+    let eps = 5.1343;
+    let v_expected = (alpha * volts - coulomb) / (beta + eps);
+    let v = traj.last().unwrap().x_dot_m_s;
+    assert!((v - v_expected).abs() < 1e-6, "steady speed {v} vs eq. 44 {v_expected}");
+}
+
+#[test]
+fn soft_limit_cuts_the_motor() {
+    let mut p = Profile::report_rig();
+    p.set_on(EffectId::Delay, false);
+    let sc = Scenario { initial: InitialState::fixed([0.55, 0.0, std::f64::consts::PI, 0.0]), kicks: vec![] };
+    let mut b = Batch::new(p, sc, 1, 0).unwrap();
+    b.step(&[12.0]).unwrap();
+    assert_eq!(b.slot(0).applied, 0.0);
+    assert_eq!(b.state(0).x_m, 0.55, "cut motor cannot break the cart free");
+}
+
+#[test]
+fn rail_end_stops_the_cart_and_conserves_pendulum_momentum() {
+    let p = Profile::ideal(Actuation::Force);
+    let model = Model::from_profile(&p).unwrap();
+    let sc = Scenario { initial: InitialState::fixed([0.768, 1.0, 0.0, 0.0]), kicks: vec![] };
+    let mut b = Batch::new(p, sc, 1, 0).unwrap();
+    b.step(&[0.0]).unwrap();
+    let s = b.state(0);
+    // The stop happens mid-period; after it the swinging pendulum may pull the
+    // free cart back by a hair, never past the end.
+    assert!(s.x_m <= 0.77 && s.x_m > 0.7699, "x {}", s.x_m);
+    assert!(s.x_dot_m_s.abs() < 1e-5, "cart stopped: {}", s.x_dot_m_s);
+    // Generalized momentum of the pendulum, m l cos(theta) x' + J theta', was m l before.
+    let b_ = model.body;
+    let p_theta = b_.ml_kg_m * s.theta_rad.cos() * s.x_dot_m_s + b_.pivot_inertia_kg_m2 * s.theta_dot_rad_s;
+    assert!((p_theta - b_.ml_kg_m).abs() < 1e-3 * b_.ml_kg_m, "p_theta {p_theta} vs {}", b_.ml_kg_m);
+    assert!(s.theta_dot_rad_s > 0.5, "pendulum swings on: {}", s.theta_dot_rad_s);
+}
+
+#[test]
+fn halving_the_substep_changes_a_5s_trajectory_little() {
+    // Stated tolerance: 1e-4 m and 1e-3 rad over 5 s, 5 against 10 substeps,
+    // free swing from 1 rad with stick-slip (1.0 N sliding, 1.2 N breakaway).
+    // Breakaway with static above sliding friction is where trajectories are
+    // most sensitive; without it the same comparison agrees to ~1e-6 rad.
+    let mut p = Profile::report_rig();
+    p.actuation = Actuation::Force;
+    p.set("effects.coulomb.coulomb_n", 1.0).unwrap();
+    p.set("effects.stiction.breakaway_n", 1.2).unwrap();
+    let mut fine = p.clone();
+    fine.set("rig.substeps", 10.0).unwrap();
+    let a = run_open_loop(&p, [0.0, 0.0, 1.0, 0.0], 0.0, 5.0);
+    let b = run_open_loop(&fine, [0.0, 0.0, 1.0, 0.0], 0.0, 5.0);
+    let dx = a.iter().zip(&b).map(|(u, v)| (u.x_m - v.x_m).abs()).fold(0.0, f64::max);
+    let dth = a.iter().zip(&b).map(|(u, v)| (u.theta_rad - v.theta_rad).abs()).fold(0.0, f64::max);
+    assert!(dx < 1e-4 && dth < 1e-3, "dx {dx} m, dtheta {dth} rad");
+    assert!(a.iter().any(|s| s.x_dot_m_s == 0.0) && a.iter().any(|s| s.x_dot_m_s != 0.0), "stick-slip exercised");
+}
+
+#[test]
+fn kicks_change_angular_velocity_at_their_time() {
+    let p = Profile::ideal(Actuation::Force);
+    let sc = Scenario { initial: InitialState::fixed([0.0; 4]), kicks: vec![env_core::Kick { time_s: 0.05, delta_theta_dot_rad_s: 0.7 }] };
+    let model = Model::from_profile(&p).unwrap();
+    let mut slot = EnvSlot::new(model, 0);
+    let mut s = State::default();
+    reset_env(&mut slot, &mut s, &p, &sc, Some(1)).unwrap();
+    for _ in 0..10 {
+        step_env(&mut slot, &mut s, 0.0, &sc);
+    }
+    assert_eq!(s.theta_dot_rad_s, 0.0);
+    step_env(&mut slot, &mut s, 0.0, &sc);
+    assert!(s.theta_dot_rad_s > 0.69, "{}", s.theta_dot_rad_s);
+}

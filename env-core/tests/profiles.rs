@@ -1,0 +1,80 @@
+//! Loading, validating and writing rig profiles.
+
+use env_core::{effect_names, Profile};
+
+fn err(toml: &str) -> env_core::ConfigError {
+    Profile::from_toml_str(toml).expect_err("profile should be rejected")
+}
+
+#[test]
+fn catalog_has_the_fixed_names() {
+    assert_eq!(
+        effect_names(),
+        vec![
+            "viscous", "coulomb", "stiction", "stribeck", "pivot_damping", "dead_zone", "saturation", "delay",
+            "amp_lag", "motor_inertia", "back_emf", "soft_limit", "encoder_quantization", "adc_quantization",
+            "sensor_noise", "angle_offset", "derivative_filter"
+        ]
+    );
+}
+
+#[test]
+fn shipped_profiles_load() {
+    for name in env_core::profile::BUILTIN_PROFILES {
+        let p = Profile::builtin(name).unwrap();
+        assert_eq!(&p.name, name);
+    }
+    let id = Profile::builtin("report-identified").unwrap();
+    assert_eq!(id.value(env_core::EffectId::Coulomb, "coulomb_n"), 11.206);
+    assert_eq!(id.value(env_core::EffectId::Stiction, "breakaway_n"), 12.108);
+    assert_eq!(id.value(env_core::EffectId::DeadZone, "dead_zone_current_a"), 2.51);
+}
+
+#[test]
+fn negative_mass_is_named_with_its_range() {
+    let e = err("[rig]\ncart_mass_kg = -1.0\n");
+    assert_eq!(e.field, "rig.cart_mass_kg");
+    assert!(e.message.contains("[0.001, 100] kg") && e.message.contains("-1"), "{e}");
+}
+
+#[test]
+fn static_below_coulomb_is_named() {
+    let e = err("[effects.coulomb]\non = true\ncoulomb_n = 5.0\n[effects.stiction]\non = true\nbreakaway_n = 4.0\n");
+    assert_eq!(e.field, "effects.stiction.breakaway_n");
+    assert!(e.message.contains(">= effects.coulomb.coulomb_n (5 N)"), "{e}");
+}
+
+#[test]
+fn unknown_key_is_named_with_allowed_keys() {
+    let e = err("[rig]\ncart_mass = 1.0\n");
+    assert_eq!(e.field, "rig.cart_mass");
+    assert!(e.message.contains("cart_mass_kg"), "{e}");
+    let e = err("[effects.coulomb]\nfriction = 1.0\n");
+    assert_eq!(e.field, "effects.coulomb.friction");
+    assert!(e.message.contains("coulomb_n"), "{e}");
+    let e = err("colour = \"red\"\n");
+    assert_eq!(e.field, "colour");
+}
+
+#[test]
+fn unknown_effect_is_named_with_the_catalog() {
+    let e = err("[effects.magnetism]\non = true\n");
+    assert_eq!(e.field, "effects.magnetism");
+    assert!(e.message.contains("stiction"), "{e}");
+}
+
+#[test]
+fn bad_types_and_whole_numbers() {
+    assert_eq!(err("[effects.delay]\ncommand_delay_samples = 1.5\n").field, "effects.delay.command_delay_samples");
+    assert_eq!(err("[effects.delay]\non = 1\n").field, "effects.delay.on");
+    assert_eq!(err("actuation = \"hydraulic\"\n").field, "actuation");
+    assert_eq!(err("[randomize]\n\"rig.cart_mass_kg\" = [2.0, 1.0]\n").field, "randomize.rig.cart_mass_kg");
+}
+
+#[test]
+fn toml_round_trip_is_exact() {
+    let mut p = Profile::report_rig();
+    p.set_randomize("rig.cart_mass_kg", 1.2, 1.4).unwrap();
+    let back = Profile::from_toml_str(&p.to_toml_string()).unwrap();
+    assert_eq!(p, back);
+}
