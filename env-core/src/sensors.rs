@@ -111,6 +111,15 @@ impl Sensors {
     pub fn measure(&self, mem: &mut SensorMemory, s: &State, rng: &mut Xoshiro256PlusPlus) -> Observation {
         let x = self.read_position(s.x_m, rng);
         let th = self.read_angle(s.theta_rad, rng);
+        self.derive(mem, x, th)
+    }
+
+    /// The derivative half of [`Sensors::measure`]: from one position and
+    /// angle reading to the full observation. Shared with the real-rig
+    /// adapter so that hardware readings become observations exactly as the
+    /// simulator's do.
+    #[inline]
+    pub fn derive(&self, mem: &mut SensorMemory, x: f64, th: f64) -> Observation {
         let x_dot = (x - mem.prev_x_m) / self.period_s;
         // Unwrap across the potentiometer's +-pi seam so the derivative does not spike.
         let d_th = wrap_angle(th - mem.prev_theta_rad);
@@ -119,6 +128,37 @@ impl Sensors {
         let th_dot = (t * mem.theta_dot_filtered + d_th) / (t + self.period_s);
         *mem = SensorMemory { prev_x_m: x, prev_theta_rad: th, theta_dot_filtered: th_dot };
         [x, x_dot, th, th_dot]
+    }
+
+    /// The first reading after a reset from a position and angle reading
+    /// (velocities read zero), as [`Sensors::prime`] does.
+    pub fn prime_from(&self, mem: &mut SensorMemory, x: f64, th: f64) -> Observation {
+        *mem = SensorMemory { prev_x_m: x, prev_theta_rad: th, theta_dot_filtered: 0.0 };
+        [x, 0.0, th, 0.0]
+    }
+
+    /// Encoder count of a quantized position reading (needs `encoder_quantization`).
+    #[inline]
+    pub fn position_to_counts(&self, x_m: f64) -> i64 {
+        (x_m / self.encoder_m_per_count).round() as i64
+    }
+
+    /// Position of an encoder count, bit-for-bit what [`Sensors::read_position`] returns.
+    #[inline]
+    pub fn counts_to_position(&self, counts: i64) -> f64 {
+        counts as f64 * self.encoder_m_per_count
+    }
+
+    /// ADC code of a quantized angle reading (needs `adc_quantization`).
+    #[inline]
+    pub fn angle_to_adc_code(&self, theta_rad: f64) -> i64 {
+        (theta_rad / (self.adc_lsb_v * self.pot_rad_per_v)).round() as i64
+    }
+
+    /// Angle of an ADC code, bit-for-bit what [`Sensors::read_angle`] returns.
+    #[inline]
+    pub fn adc_code_to_angle(&self, code: i64) -> f64 {
+        code as f64 * self.adc_lsb_v * self.pot_rad_per_v
     }
 }
 
