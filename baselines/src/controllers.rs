@@ -132,3 +132,147 @@ impl ReportCase {
         StateFeedback { k: self.table7_gain(), map: self.force_map(), label: self.name().to_string() }
     }
 }
+
+/// LQR with integral action on the cart position (report 2.3: zero
+/// steady-state error in x), tracking a reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntegralLqr {
+    /// `[k_x, k_xdot, k_theta, k_thetadot, k_xi]`, u = -K [x - r, x_dot, theta, theta_dot, xi].
+    pub k: [f64; 5],
+    pub map: ForceMap,
+    pub reference: crate::reference::Reference,
+    pub period_s: f64,
+    /// Integral of the position error, m s.
+    pub xi_m_s: f64,
+    pub steps: u64,
+    pub label: String,
+}
+
+impl IntegralLqr {
+    /// Designed on the report's model for `actuation`; Q weights x, x_dot,
+    /// theta, theta_dot and the integral.
+    pub fn design(
+        p: &env_core::Profile,
+        actuation: Actuation,
+        q_diag: [f64; 5],
+        map: ForceMap,
+        reference: crate::reference::Reference,
+    ) -> Option<Self> {
+        let k = crate::lqr::design_integral(p, actuation, q_diag, 1.0)?;
+        Some(IntegralLqr {
+            k,
+            map,
+            reference,
+            period_s: p.rig("control_period_s"),
+            xi_m_s: 0.0,
+            steps: 0,
+            label: format!("lqr-integral-{}", actuation.as_str()),
+        })
+    }
+
+    /// The reference now, m.
+    pub fn reference_now_m(&self) -> f64 {
+        self.reference.x_m(self.steps as f64 * self.period_s)
+    }
+}
+
+impl Controller for IntegralLqr {
+    fn command(&mut self, obs: &[f64; 4]) -> f64 {
+        let e = obs[0] - self.reference_now_m();
+        let z = [e, obs[1], obs[2], obs[3], self.xi_m_s];
+        let u: f64 = -(0..5).map(|i| self.k[i] * z[i]).sum::<f64>();
+        self.xi_m_s += self.period_s * e;
+        self.steps += 1;
+        self.map.apply(u)
+    }
+
+    fn reset(&mut self) {
+        self.xi_m_s = 0.0;
+        self.steps = 0;
+    }
+
+    fn name(&self) -> String {
+        self.label.clone()
+    }
+}
+
+/// Energy-based swing-up (Astrom-Furuta) that hands over to a balancing
+/// controller near upright.
+///
+/// The pendulum's energy about the pivot, E = J theta_dot^2 / 2 + m g l cos theta,
+/// is m g l upright. Its rate is dE/dt = -m l cos(theta) theta_dot x_ddot, so
+/// accelerating the cart along -sign(theta_dot cos theta) pumps energy in.
+/// A PD term on the cart keeps it near the centre.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnergySwingUp {
+    pub balance: StateFeedback,
+    /// Force per joule of energy error, N/J.
+    pub gain_n_per_j: f64,
+    /// Cart centring gains, N/m and N s/m.
+    pub centre_n_per_m: f64,
+    pub centre_n_s_per_m: f64,
+    /// Largest swing-up force, N.
+    pub max_force_n: f64,
+    /// Hand over to `balance` when |theta| is below this, rad.
+    pub catch_rad: f64,
+    /// ... and its energy is within this fraction of the upright energy.
+    pub catch_energy_fraction: f64,
+    /// Pendulum constants: m g l (N m) and J = I_p + m l^2 (kg m^2).
+    pub mgl_n_m: f64,
+    pub pivot_inertia_kg_m2: f64,
+    pub map: ForceMap,
+    pub balancing: bool,
+}
+
+impl EnergySwingUp {
+    /// For the report's pendulum, handing over to `balance` (its force map is reused).
+    pub fn for_profile(p: &env_core::Profile, balance: StateFeedback) -> Self {
+        let m = p.rig("pendulum_mass_kg");
+        let l = p.rig("pendulum_length_m") / 2.0;
+        let map = balance.map;
+        EnergySwingUp {
+            balance,
+            gain_n_per_j: 60.0,
+            centre_n_per_m: 10.0,
+            centre_n_s_per_m: 5.0,
+            max_force_n: 3.0,
+            catch_rad: 0.4,
+            catch_energy_fraction: 0.2,
+            mgl_n_m: m * p.rig("gravity_m_s2") * l,
+            pivot_inertia_kg_m2: m * l * l / 3.0 + m * l * l,
+            map,
+            balancing: false,
+        }
+    }
+}
+
+impl Controller for EnergySwingUp {
+    fn command(&mut self, obs: &[f64; 4]) -> f64 {
+        let th = env_core::sensors::wrap_angle(obs[2]);
+        let energy = 0.5 * self.pivot_inertia_kg_m2 * obs[3] * obs[3] + self.mgl_n_m * th.cos();
+        // Catch only a pendulum that arrives near upright slowly (energy close
+        // to the upright value); let go if it falls far out again.
+        if th.abs() < self.catch_rad && (energy - self.mgl_n_m).abs() < self.catch_energy_fraction * self.mgl_n_m {
+            self.balancing = true;
+        } else if th.abs() > 2.0 * self.catch_rad {
+            self.balancing = false;
+        }
+        if self.balancing {
+            let wrapped = [obs[0], obs[1], th, obs[3]];
+            return self.balance.command(&wrapped);
+        }
+        let pump = self.gain_n_per_j * (energy - self.mgl_n_m) * (obs[3] * th.cos()).signum();
+        let centre = -self.centre_n_per_m * obs[0] - self.centre_n_s_per_m * obs[1];
+        let f = (pump + centre).clamp(-self.max_force_n, self.max_force_n);
+        self.map.apply(f)
+    }
+
+    fn reset(&mut self) {
+        self.balancing = false;
+        self.balance.reset();
+    }
+
+    fn name(&self) -> String {
+        format!("swingup+{}", self.balance.name())
+    }
+}

@@ -8,4 +8,5 @@
 pub mod controllers;
 pub mod lqr;
 pub mod metrics;
+pub mod reference;
 pub mod rollout;

@@ -1,0 +1,62 @@
+//! Beyond the report: integral action and swing-up.
+
+use baselines::controllers::{EnergySwingUp, ForceMap, IntegralLqr, ReportCase};
+use baselines::reference::Reference;
+use baselines::{metrics, rollout};
+use env_core::{Actuation, InitialState, Profile, Scenario};
+
+#[test]
+fn integral_lqr_tracks_a_step_in_x_with_no_steady_error() {
+    let p = Profile::report_rig();
+    let mut c = IntegralLqr::design(
+        &p,
+        Actuation::Current,
+        [55.0, 1.0, 580.0, 1.0, 20.0],
+        ForceMap::REPORT_DEAD_ZONE,
+        Reference::Step { at_s: 2.0, to_m: 0.15 },
+    )
+    .unwrap();
+    let tr = rollout::run(&p, &Scenario::default(), &mut c, 30.0, 0).unwrap();
+    let f = metrics::figures(&tr, 0.5);
+    assert!(f.success, "{f:?}");
+    // Mean of the last 20 % of the run is at the reference.
+    assert!((f.steady_x_m - 0.15).abs() < 0.03, "steady x {} vs 0.15", f.steady_x_m);
+}
+
+#[test]
+fn integral_lqr_removes_the_offset_plain_lqr_leaves() {
+    // With a miscalibrated angle sensor, plain LQR settles off centre; the
+    // integral on x brings the cart back.
+    let mut p = Profile::report_rig();
+    p.set_on(env_core::EffectId::AngleOffset, true);
+    p.set("effects.angle_offset.angle_offset_rad", 0.01).unwrap();
+    let mut plain = ReportCase::CurrentDeadZone.controller();
+    let fp = metrics::figures(&rollout::run(&p, &Scenario::default(), &mut plain, 30.0, 0).unwrap(), 0.5);
+    let mut integ = IntegralLqr::design(&p, Actuation::Current, [55.0, 1.0, 580.0, 1.0, 20.0], ForceMap::REPORT_DEAD_ZONE, Reference::Constant { x_m: 0.0 }).unwrap();
+    let fi = metrics::figures(&rollout::run(&p, &Scenario::default(), &mut integ, 30.0, 0).unwrap(), 0.5);
+    assert!(fi.success, "{fi:?}");
+    assert!(fi.steady_x_m.abs() < fp.steady_x_m.abs() || !fp.success, "integral {} vs plain {}", fi.steady_x_m, fp.steady_x_m);
+}
+
+#[test]
+fn energy_swing_up_catches_and_balances_within_the_soft_limit() {
+    // 12 starts (4 noise seeds x 3 angles near hanging); on report-rig's
+    // friction the pump is slow (about 20 s) and a catch can fail, so the
+    // claim is: at least 10 of 12 end balanced without touching the soft limit.
+    let p = Profile::report_rig();
+    let mut ok = 0;
+    for seed in 0..4 {
+        for th0 in [-0.1, 0.05, 0.2] {
+            let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, std::f64::consts::PI + th0, 0.0]), kicks: vec![] };
+            let mut c = EnergySwingUp::for_profile(&p, ReportCase::CurrentDeadZone.controller());
+            let tr = rollout::run(&p, &sc, &mut c, 40.0, seed).unwrap();
+            let inside = tr.state.iter().all(|s| s[0].abs() < 0.5);
+            let tail = &tr.state[tr.state.len() - 1000..];
+            let balanced = tail.iter().all(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.2);
+            if inside && balanced {
+                ok += 1;
+            }
+        }
+    }
+    assert!(ok >= 10, "swing-up succeeded {ok}/12");
+}
