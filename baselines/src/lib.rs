@@ -8,5 +8,7 @@
 pub mod controllers;
 pub mod lqr;
 pub mod metrics;
+pub mod recovery;
 pub mod reference;
 pub mod rollout;
+pub mod sweep;

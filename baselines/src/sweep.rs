@@ -1,0 +1,155 @@
+//! The benchmark sweep: controllers x actuation modes x model variants x seeds.
+//!
+//! Variants are built from the effect catalog: the full default profile, the
+//! default with each of its effects removed in turn, the ideal rigid body, and
+//! the `report-identified` profile.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use env_core::{Actuation, ConfigError, EffectId, Profile, Scenario};
+
+use crate::controllers::{Controller, ForceMap, IntegralLqr, ReportCase};
+use crate::metrics::{figures, Figures};
+use crate::reference::Reference;
+use crate::rollout::{self, Trajectory};
+
+/// A model variant of the sweep.
+#[derive(Debug, Clone)]
+pub struct Variant {
+    /// `full`, `no-<effect>`, `ideal` or `report-identified`.
+    pub name: String,
+    /// The removed effect, for ablation rows.
+    pub removed: Option<&'static str>,
+    pub profile: Profile,
+}
+
+/// The sweep's variants of `base` (its actuation is replaced per run).
+pub fn variants(base: &Profile) -> Result<Vec<Variant>, ConfigError> {
+    let mut out = vec![Variant { name: "full".into(), removed: None, profile: base.clone() }];
+    for id in EffectId::ALL.iter().copied().filter(|e| base.is_on(*e)) {
+        let mut p = base.clone();
+        p.set_on(id, false);
+        out.push(Variant { name: format!("no-{}", id.name()), removed: Some(id.name()), profile: p });
+    }
+    let mut ideal = Profile::ideal(base.actuation);
+    ideal.rig = base.rig.clone();
+    out.push(Variant { name: "ideal".into(), removed: None, profile: ideal });
+    out.push(Variant { name: "report-identified".into(), removed: None, profile: Profile::builtin("report-identified")? });
+    Ok(out)
+}
+
+/// The Rust controllers of the benchmark for one actuation mode.
+pub fn controller_names(actuation: Actuation) -> Vec<&'static str> {
+    match actuation {
+        Actuation::Voltage => vec!["lqr-voltage-filtered", "lqr-integral-voltage"],
+        _ => vec!["lqr-current-unfiltered", "lqr-current-filtered", "lqr-current-deadzone", "lqr-integral-current"],
+    }
+}
+
+/// Builds a named controller for `profile` (the integral designs use its
+/// constants).
+pub fn make_controller(name: &str, profile: &Profile) -> Result<Box<dyn Controller>, ConfigError> {
+    if let Some(case) = ReportCase::ALL.iter().find(|c| c.name() == name) {
+        return Ok(Box::new(case.controller()));
+    }
+    let integral = |act: Actuation, map: ForceMap, q: [f64; 5]| {
+        IntegralLqr::design(profile, act, q, map, Reference::Constant { x_m: 0.0 })
+            .map(|c| Box::new(c) as Box<dyn Controller>)
+            .ok_or_else(|| ConfigError::new("controller", format!("{name}: LQR design did not converge")))
+    };
+    match name {
+        "lqr-integral-current" => integral(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, [55.0, 1.0, 580.0, 1.0, 20.0]),
+        "lqr-integral-voltage" => integral(Actuation::Voltage, ForceMap::Direct, [400.0, 1.0, 700.0, 1.0, 50.0]),
+        _ => Err(ConfigError::new(
+            "controller",
+            format!(
+                "unknown controller {name:?}; allowed: {}, {}",
+                controller_names(Actuation::Current).join(", "),
+                controller_names(Actuation::Voltage).join(", ")
+            ),
+        )),
+    }
+}
+
+/// One row of the benchmark table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub controller: String,
+    pub actuation: String,
+    pub variant: String,
+    pub removed_effect: Option<String>,
+    pub seed: u64,
+    #[serde(flatten)]
+    pub figures: Figures,
+}
+
+/// What to sweep.
+#[derive(Debug, Clone)]
+pub struct SweepSpec {
+    pub base: Profile,
+    pub actuations: Vec<Actuation>,
+    /// Controller names per actuation; empty means [`controller_names`].
+    pub controllers: Vec<String>,
+    /// Variant names to keep; empty means all.
+    pub variants: Vec<String>,
+    pub seeds: Vec<u64>,
+    pub seconds: f64,
+    pub scenario: Scenario,
+}
+
+/// One job of the sweep, before it is run.
+#[derive(Debug, Clone)]
+pub struct Job {
+    pub controller: String,
+    pub actuation: Actuation,
+    pub variant: Variant,
+    pub seed: u64,
+}
+
+/// Expands a spec into jobs (so a caller can show progress or farm them out).
+pub fn jobs(spec: &SweepSpec) -> Result<Vec<Job>, ConfigError> {
+    let all = variants(&spec.base)?;
+    let keep: Vec<Variant> =
+        all.into_iter().filter(|v| spec.variants.is_empty() || spec.variants.contains(&v.name)).collect();
+    let mut out = Vec::new();
+    for &act in &spec.actuations {
+        let names: Vec<String> = if spec.controllers.is_empty() {
+            controller_names(act).iter().map(|s| s.to_string()).collect()
+        } else {
+            spec.controllers.clone()
+        };
+        for c in names.iter().filter(|c| controller_names(act).contains(&c.as_str())) {
+            for v in &keep {
+                for &seed in &spec.seeds {
+                    out.push(Job { controller: c.clone(), actuation: act, variant: v.clone(), seed });
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Runs one job: the trajectory and its row.
+pub fn run_job(job: &Job, scenario: &Scenario, seconds: f64) -> Result<(Row, Trajectory), ConfigError> {
+    let mut p = job.variant.profile.clone();
+    p.actuation = job.actuation;
+    let mut c = make_controller(&job.controller, &p)?;
+    let tr = rollout::run(&p, scenario, c.as_mut(), seconds, job.seed)?;
+    let limit = if p.is_on(EffectId::SoftLimit) { p.value(EffectId::SoftLimit, "soft_limit_m") } else { 0.5 };
+    let row = Row {
+        controller: job.controller.clone(),
+        actuation: job.actuation.as_str().into(),
+        variant: job.variant.name.clone(),
+        removed_effect: job.variant.removed.map(String::from),
+        seed: job.seed,
+        figures: figures(&tr, limit),
+    };
+    Ok((row, tr))
+}
+
+/// Runs every job on all local cores (rayon).
+pub fn run(spec: &SweepSpec) -> Result<Vec<Row>, ConfigError> {
+    let jobs = jobs(spec)?;
+    jobs.par_iter().map(|j| run_job(j, &spec.scenario, spec.seconds).map(|(r, _)| r)).collect()
+}
