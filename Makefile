@@ -1,21 +1,53 @@
 # cartpend: `make demo` runs the main job, `make test` runs every test.
-# Both set up what they need on a fresh machine.
+# Both set up what they need on a fresh machine: the Rust workspace, and a
+# Python virtualenv in .venv with the `cartpend` package (py-bindings/, built
+# by maturin) and its test dependencies from PyPI. Stamp files in .venv keep
+# a second run fast; delete .venv to start over.
 
 CARGO ?= cargo
+PYTHON ?= python3
+VENV := $(abspath .venv)
+VPY := $(VENV)/bin/python
+VENV_ENV := VIRTUAL_ENV=$(VENV) PATH=$(VENV)/bin:$$PATH
 
-.PHONY: demo test build bench clean
+# What the extension is built from: when any of it changes, it is rebuilt.
+EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles -type f 2>/dev/null) \
+	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml
+
+.PHONY: demo test build bench bench-py py clean
 
 build:
 	$(CARGO) build --release --workspace
 
-demo: build
+# The virtualenv with maturin (and pip's cache for everything else).
+$(VENV)/.stamp-venv:
+	$(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --upgrade pip
+	$(VPY) -m pip install --quiet "maturin>=1.5,<2"
+	touch $@
+
+# The extension, installed editable with its dependencies and test extras
+# (numpy, gymnasium, stable-baselines3, pytest: see py-bindings/pyproject.toml).
+$(VENV)/.stamp-cartpend: $(VENV)/.stamp-venv $(EXT_SOURCES)
+	cd py-bindings && $(VENV_ENV) maturin develop --release --extras test
+	touch $@
+
+py: $(VENV)/.stamp-cartpend
+
+demo: build py
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
 
-test:
+test: py
 	$(CARGO) test --release --workspace
+	$(VPY) -m pytest tests/ -q
 
 bench:
 	$(CARGO) bench -p env-core
+
+# Python-side throughput: ours against gymnasium's CartPole and EnvPool's.
+bench-py: py
+	$(VPY) -m pip install --quiet "envpool>=0.8" || echo "envpool is not installable here: its figures are skipped"
+	$(VPY) benches/python_envs.py
 
 clean:
 	$(CARGO) clean

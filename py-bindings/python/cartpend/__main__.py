@@ -1,0 +1,5 @@
+import sys
+
+from cartpend.cli import main
+
+sys.exit(main())

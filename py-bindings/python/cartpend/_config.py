@@ -1,0 +1,290 @@
+"""Keyword arguments of the cartpend environments, checked and turned into a
+`_core.Profile` plus the numbers a `_core.Batch` needs.
+
+Single and vector environments share this, so both accept exactly the same
+keywords and reject the same mistakes with the same messages.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from cartpend import _core
+
+#: Keywords every task accepts, with a one-line meaning (used in error messages).
+COMMON_KWARGS = {
+    "actuation": '"current" (A) or "voltage" (V); default: the profile\'s',
+    "profile": "built-in name, path to a TOML file, dict shaped like one, or cartpend.Profile",
+    "effects": "dict of catalog effect name -> bool, e.g. {'coulomb': False}",
+    "params": "dict of dotted parameter path -> value, e.g. {'rig.cart_mass_kg': 1.4}",
+    "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset",
+    "observation": '"measured" (sensors, default) or "state" (true state)',
+    "action_units": '"normalized" ([-1, 1], default) or "physical" (A or V)',
+    "episode_length_s": "episode length in seconds (truncation)",
+    "max_episode_steps": "episode length in control periods (overrides episode_length_s)",
+    "kicks": "sequence of (time_s, delta_theta_dot_rad_s) taps on the pendulum",
+    "initial_state": '"report" (theta = 0.2 rad) or (low, high), each [x, x_dot, theta, theta_dot]',
+    "render_mode": '"rgb_array", "human" or None',
+}
+
+ACTUATIONS = ("current", "voltage")
+
+
+@dataclass
+class TaskDefaults:
+    """What differs between tasks: defaults and shape."""
+
+    name: str
+    episode_length_s: float
+    initial_low: tuple
+    initial_high: tuple
+    kicks: tuple = ()
+    max_angle_rad: float | None = 0.5
+    layout: str = "raw"
+    extra_kwargs: dict = field(default_factory=dict)
+
+
+@dataclass
+class EnvConfig:
+    """Everything an environment needs, checked."""
+
+    profile: Any
+    actuation: str
+    unit: str
+    command_limit: float
+    action_units: str
+    action_low: float
+    action_high: float
+    action_scale: float
+    observation: str
+    layout: str
+    initial_low: list
+    initial_high: list
+    kicks: list
+    max_steps: int
+    period_s: float
+    x_limit_m: float
+    rail_half_length_m: float
+    max_angle_rad: float
+    render_mode: str | None
+    extra: dict
+
+
+def _check_mapping(name: str, value: Any) -> Mapping:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name}: must be a dict, got {type(value).__name__}")
+    return value
+
+
+def _number(field_name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__float__"):
+        raise TypeError(f"{field_name}: must be a number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{field_name}: must be finite, got {v}")
+    return v
+
+
+def load_profile(profile: Any) -> "_core.Profile":
+    """A `_core.Profile` from a built-in name, a path, a dict or a Profile."""
+    if isinstance(profile, _core.Profile):
+        return profile.copy()
+    if profile is None:
+        return _core.Profile.builtin("report-rig")
+    if isinstance(profile, Mapping):
+        return _core.Profile.from_dict(dict(profile))
+    if isinstance(profile, (str, os.PathLike)):
+        text = os.fspath(profile)
+        if text in _core.Profile.builtin_names():
+            return _core.Profile.builtin(text)
+        if os.path.exists(text):
+            return _core.Profile.from_path(text)
+        raise ValueError(
+            f"profile: {text!r} is neither a built-in profile "
+            f"({', '.join(_core.Profile.builtin_names())}) nor an existing file"
+        )
+    raise TypeError(
+        "profile: must be a built-in name, a path, a dict or a cartpend.Profile, "
+        f"got {type(profile).__name__}"
+    )
+
+
+def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:
+    if value is None:
+        return list(defaults.initial_low), list(defaults.initial_high)
+    if isinstance(value, str):
+        if value == "report":
+            s = [0.0, 0.0, 0.2, 0.0]
+            return s, list(s)
+        raise ValueError(f'initial_state: must be "report" or (low, high), got {value!r}')
+    try:
+        low, high = value
+        low = [_number(f"initial_state low[{i}]", v) for i, v in enumerate(low)]
+        high = [_number(f"initial_state high[{i}]", v) for i, v in enumerate(high)]
+    except (TypeError, ValueError) as e:
+        if isinstance(e, (TypeError, ValueError)) and str(e).startswith("initial_state"):
+            raise
+        raise TypeError(
+            "initial_state: must be (low, high), each [x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]"
+        ) from None
+    if len(low) != 4 or len(high) != 4:
+        raise ValueError("initial_state: low and high must each have 4 entries [x, x_dot, theta, theta_dot]")
+    for i in range(4):
+        if low[i] > high[i]:
+            raise ValueError(f"initial_state[{i}]: low {low[i]} must not exceed high {high[i]}")
+    return low, high
+
+
+def _kicks(value: Any) -> list:
+    if value is None:
+        return []
+    out = []
+    try:
+        items = list(value)
+    except TypeError:
+        raise TypeError("kicks: must be a sequence of (time_s, delta_theta_dot_rad_s) pairs") from None
+    for i, k in enumerate(items):
+        if isinstance(k, Mapping):
+            t, d = k.get("time_s"), k.get("delta_theta_dot_rad_s")
+        else:
+            try:
+                t, d = k
+            except (TypeError, ValueError):
+                raise TypeError(f"kicks[{i}]: must be a (time_s, delta_theta_dot_rad_s) pair, got {k!r}") from None
+        t = _number(f"kicks[{i}].time_s", t)
+        d = _number(f"kicks[{i}].delta_theta_dot_rad_s", d)
+        if t < 0:
+            raise ValueError(f"kicks[{i}].time_s: must be >= 0 s, got {t}")
+        out.append((t, d))
+    return out
+
+
+def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConfig:
+    """Checks every keyword and builds the configuration (TypeError on unknown ones)."""
+    allowed = dict(COMMON_KWARGS)
+    allowed.update(defaults.extra_kwargs)
+    if defaults.max_angle_rad is not None:
+        allowed["max_angle_rad"] = "termination angle |theta|, rad"
+    unknown = sorted(set(kwargs) - set(allowed))
+    if unknown:
+        raise TypeError(
+            f"{env_name}: unknown keyword argument(s) {', '.join(map(repr, unknown))}; "
+            f"allowed: {', '.join(sorted(allowed))}"
+        )
+
+    profile = load_profile(kwargs.get("profile"))
+    actuation = kwargs.get("actuation")
+    if actuation is not None:
+        if actuation not in ACTUATIONS:
+            raise ValueError(f"actuation: must be one of {', '.join(map(repr, ACTUATIONS))}, got {actuation!r}")
+        profile.actuation = actuation
+    actuation = profile.actuation
+    if actuation not in ACTUATIONS:
+        raise ValueError(
+            f"actuation: the environments drive the amplifier, so it must be one of "
+            f"{', '.join(map(repr, ACTUATIONS))}; the profile says {actuation!r}"
+        )
+
+    for name, on in _check_mapping("effects", kwargs.get("effects")).items():
+        if not isinstance(on, bool):
+            raise TypeError(f"effects[{name!r}]: must be True or False, got {on!r}")
+        profile.set_on(name, on)
+    for path, value in _check_mapping("params", kwargs.get("params")).items():
+        profile.set(path, _number(f"params[{path!r}]", value))
+    for path, rng in _check_mapping("randomize", kwargs.get("randomize")).items():
+        try:
+            low, high = rng
+        except (TypeError, ValueError):
+            raise TypeError(f"randomize[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
+        profile.set_randomize(path, _number(f"randomize[{path!r}][0]", low), _number(f"randomize[{path!r}][1]", high))
+
+    if actuation == "current":
+        limit, unit = profile.get("effects.saturation.max_current_a"), "A"
+    else:
+        limit, unit = profile.get("effects.saturation.max_voltage_v"), "V"
+
+    action_units = kwargs.get("action_units", "normalized")
+    if action_units == "normalized":
+        low, high, scale = -1.0, 1.0, limit
+    elif action_units == "physical":
+        low, high, scale = -limit, limit, 1.0
+    else:
+        raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
+
+    observation = kwargs.get("observation", "measured")
+    if observation not in ("measured", "state"):
+        raise ValueError(f'observation: must be "measured" or "state", got {observation!r}')
+
+    render_mode = kwargs.get("render_mode")
+    if render_mode not in (None, "rgb_array", "human"):
+        raise ValueError(f'render_mode: must be None, "rgb_array" or "human", got {render_mode!r}')
+
+    period_s = profile.get("rig.control_period_s")
+    if kwargs.get("max_episode_steps") is not None:
+        m = kwargs["max_episode_steps"]
+        if isinstance(m, bool) or not isinstance(m, int) and not hasattr(m, "__index__"):
+            raise TypeError(f"max_episode_steps: must be an int, got {type(m).__name__}")
+        max_steps = int(m)
+        if max_steps < 1:
+            raise ValueError(f"max_episode_steps: must be >= 1, got {max_steps}")
+    else:
+        length = _number("episode_length_s", kwargs.get("episode_length_s", defaults.episode_length_s))
+        if length <= 0:
+            raise ValueError(f"episode_length_s: must be > 0 s, got {length}")
+        max_steps = max(1, int(round(length / period_s)))
+
+    max_angle = math.inf
+    if defaults.max_angle_rad is not None:
+        max_angle = _number("max_angle_rad", kwargs.get("max_angle_rad", defaults.max_angle_rad))
+        if not 0 < max_angle <= math.pi:
+            raise ValueError(f"max_angle_rad: must be in (0, pi] rad, got {max_angle}")
+
+    initial_low, initial_high = _initial_state(kwargs.get("initial_state"), defaults)
+    kicks = _kicks(kwargs["kicks"] if "kicks" in kwargs else defaults.kicks)
+
+    extra = {k: kwargs[k] for k in defaults.extra_kwargs if k in kwargs}
+
+    return EnvConfig(
+        profile=profile,
+        actuation=actuation,
+        unit=unit,
+        command_limit=limit,
+        action_units=action_units,
+        action_low=low,
+        action_high=high,
+        action_scale=scale,
+        observation=observation,
+        layout=defaults.layout,
+        initial_low=initial_low,
+        initial_high=initial_high,
+        kicks=kicks,
+        max_steps=max_steps,
+        period_s=period_s,
+        x_limit_m=profile.get("effects.soft_limit.soft_limit_m"),
+        rail_half_length_m=profile.get("rig.rail_half_length_m"),
+        max_angle_rad=max_angle,
+        render_mode=render_mode,
+        extra=extra,
+    )
+
+
+def make_batch(cfg: EnvConfig, num_envs: int, seed: int, obs_bound: list | None = None) -> "_core.Batch":
+    return _core.Batch(
+        cfg.profile,
+        num_envs,
+        seed,
+        cfg.initial_low,
+        cfg.initial_high,
+        cfg.kicks,
+        cfg.action_low,
+        cfg.action_high,
+        cfg.action_scale,
+        cfg.observation,
+        cfg.layout,
+        obs_bound,
+    )

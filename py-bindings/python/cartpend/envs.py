@@ -1,0 +1,336 @@
+"""The single environments: `gymnasium.Env`s over a `_core.Batch` of one.
+
+The physics is the Rust batch's, the same as the vector environments'; this
+module only scales actions, computes the task's reward and termination and
+draws frames.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cartpend._config import build_config, make_batch
+from cartpend.render import Renderer
+from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
+
+_COMMON_ARGS = """
+    ## Arguments
+
+    All keyword-only; an unknown keyword raises `TypeError` naming it.
+
+    | keyword | default | meaning |
+    |---|---|---|
+    | `actuation` | the profile's (`"current"`) | `"current"` (command in A) or `"voltage"` (V) |
+    | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile, a dict shaped like one, or a `cartpend.Profile` |
+    | `effects` | `None` | switches by catalog name, e.g. `{"coulomb": False, "sensor_noise": False}` (`cartpend effects` lists them) |
+    | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
+    | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset |
+    | `observation` | `"measured"` | `"measured"` (encoder, ADC, noise, filtered derivative) or `"state"` (true state) |
+    | `action_units` | `"normalized"` | `"normalized"` ([-1, 1] x amplifier range) or `"physical"` (A or V) |
+    | `episode_length_s` | per task | truncation time, s; `max_episode_steps` (periods) overrides it |
+    | `kicks` | per task | `[(time_s, delta_theta_dot_rad_s), ...]`: taps on the pendulum |
+    | `initial_state` | per task | `"report"` (theta = 0.2 rad, at rest) or `(low, high)`, each `[x, x_dot, theta, theta_dot]` |
+    | `render_mode` | `None` | `"rgb_array"` (H x W x 3 uint8 frames) or `"human"` (matplotlib window) |
+"""
+
+_ACTION = """
+    ## Action space
+
+    `Box(-1, 1, (1,), float32)`: the amplifier command as a fraction of its
+    range, +-12 A (current mode) or +-36 V (voltage mode), i.e. the profile's
+    `effects.saturation.max_current_a` / `max_voltage_v`. With
+    `action_units="physical"`, `Box(-12, 12)` in A or `Box(-36, 36)` in V.
+    Actions outside the box are clipped; NaN or infinite actions, wrong
+    shapes and non-numeric dtypes raise `ValueError` / `TypeError`. The
+    command reaches the motor through the profile's effects (one-period
+    delay, dead zone, saturation, the soft-limit switch).
+"""
+
+_VERSIONS = """
+    ## Version history
+
+    * v0: initial release (rig of the report "Inverted Pendulum Demonstrator",
+      profile `report-rig`, 200 Hz).
+"""
+
+
+class CartPendEnv(gym.Env):
+    """Base of the cartpend environments (see the task classes for their cards)."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    task_class: type[Task] = Task
+
+    def __init__(self, **kwargs: Any):
+        cfg = build_config(type(self).__name__, self.task_class.defaults, kwargs)
+        self._cfg = cfg
+        self.task = self.task_class(cfg)
+        self._width = self.task.obs_width
+        self._batch = make_batch(cfg, 1, 0, self.task.rig_bounds())
+        self.render_mode = cfg.render_mode
+        self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
+        low, high = self.task.observation_bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._seeded = False
+        self._renderer: Renderer | None = None
+        self._x = 0.0
+        self._theta = 0.0
+        self._applied = 0.0
+        self._t = 0.0
+        # hot-path constants
+        self._period = cfg.period_s
+        self._max_steps = cfg.max_steps
+        self._reward = self.task.reward
+        self._terminated = self.task.terminated
+        self._extra = self.task.extra if self.task.extra_obs else None
+        self._step_one = self._batch.step_one
+
+    # -- gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: must be a non-negative int or None, got {seed!r}")
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"options: none are supported, got {sorted(options)}")
+        if seed is not None:
+            self._batch.reset_env(0, int(seed))
+        elif not self._seeded:
+            self._batch.reset_env(0, int(self.np_random.integers(0, 2**63 - 1)))
+        else:
+            self._batch.reset_env(0, None)
+        self._seeded = True
+        obs = self._batch.observation(0, self._width)
+        self._x, _, self._theta, _ = self._batch.state(0)
+        self._applied = 0.0
+        self._t = 0.0
+        if self._extra is not None:
+            self._extra(obs, 0.0)
+        if self.render_mode == "human":
+            self.render()
+        return obs, {}
+
+    def step(self, action):
+        obs, x, _, theta, _, steps, applied = self._step_one(action, self._width)
+        t = steps * self._period
+        self._x, self._theta, self._applied, self._t = x, theta, applied, t
+        if self._extra is not None:
+            self._extra(obs, t)
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._reward(x, theta, applied, t), self._terminated(x, theta), steps >= self._max_steps, {}
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make"
+            )
+            return None
+        if self._renderer is None:
+            cfg = self._cfg
+            self._renderer = Renderer(
+                cfg.rail_half_length_m, cfg.x_limit_m, cfg.profile.get("rig.pendulum_length_m")
+            )
+        x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
+        frame = self._renderer.frame(self._x, self._theta, self._applied / self._cfg.command_limit, x_ref)
+        if self.render_mode == "human":
+            self._renderer.show(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- extras
+    @property
+    def profile(self):
+        """The profile this environment runs (a copy; `cartpend.Profile`)."""
+        return self._batch.profile
+
+    @property
+    def state(self) -> np.ndarray:
+        """True state `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]` (float64)."""
+        return np.array(self._batch.state(0))
+
+    @property
+    def applied_command(self) -> float:
+        """The command that reached the motor in the last period, A or V."""
+        return self._batch.applied(0)
+
+    @property
+    def time_s(self) -> float:
+        return self._batch.steps(0) * self._period
+
+    def kick(self, delta_theta_dot_rad_s: float) -> None:
+        """Taps the pendulum now: its angular velocity jumps by the given amount."""
+        self._batch.kick(0, float(delta_theta_dot_rad_s))
+
+
+class BalanceEnv(CartPendEnv):
+    __doc__ = (
+        """
+    ## Description
+
+    The cart-pendulum rig of the report "Inverted Pendulum Demonstrator"
+    (University of Groningen, 2019), simulated with its friction (viscous,
+    Coulomb, stick-slip), motor and amplifier (current or voltage drive,
+    saturation, dead zone, one-period delay), the +-0.5 m soft-limit switch
+    and its sensors (encoder and ADC quantization, noise, filtered
+    derivative), at 200 Hz. Every effect is switchable by name.
+
+    The pendulum starts near upright (the report's case is theta = 0.2 rad,
+    `initial_state="report"`). Keep it up and the cart near the centre, and
+    recover from the kicks of the schedule.
+
+    ## Observation space
+
+    `Box(-inf, inf, (4,), float32)`:
+
+    | index | observation | unit |
+    |---|---|---|
+    | 0 | cart position x (0 = rail centre, + right) | m |
+    | 1 | cart velocity x_dot | m/s |
+    | 2 | pendulum angle theta (0 = upright) | rad |
+    | 3 | pendulum angular velocity theta_dot | rad/s |
+
+    With `observation="measured"` (default) these are the rig's sensor
+    readings; with `"state"` the true state.
+"""
+        + _ACTION
+        + """
+    ## Reward
+
+    Per step, in [0, 1] (1 = upright at the centre with no effort):
+
+        r = (1 + cos theta) / 2
+            * (1 - 0.5 * min((x / x_soft)^2, 1))
+            * (1 - 0.1 * min((u / u_max)^2, 1))
+
+    with x_soft = 0.5 m (the soft limit), u the command that reached the
+    motor and u_max the amplifier range. It is computed on the true state.
+
+    ## Starting state
+
+    x, x_dot ~ U(-0.05, 0.05), theta ~ U(-0.2, 0.2) rad,
+    theta_dot ~ U(-0.2, 0.2) rad/s (true state); `initial_state` changes it.
+
+    ## Episode end
+
+    * Termination: |theta| > `max_angle_rad` (default 0.5 rad), or the cart
+      reaches the soft limit, |x| >= 0.5 m (true state).
+    * Truncation: after `episode_length_s` (default 10 s = 2000 steps).
+
+    Default kicks: +0.6 rad/s at 3 s and -0.6 rad/s at 6 s.
+"""
+        + _COMMON_ARGS
+        + """    | `max_angle_rad` | 0.5 | termination angle, rad |
+"""
+        + _VERSIONS
+    )
+    task_class = BalanceTask
+
+
+class TrackEnv(CartPendEnv):
+    __doc__ = (
+        """
+    ## Description
+
+    The report's rig (see `BalanceEnv`), balancing while the cart follows a
+    reference x_ref(t) = A sin(2 pi t / T) (report section 2.3: zero
+    steady-state error in x), A = 0.2 m and T = 8 s by default.
+
+    ## Observation space
+
+    `Box((5,), float32)`: x (m), x_dot (m/s), theta (rad), theta_dot (rad/s)
+    as in Balance (measured or true), then x_ref(t) (m, in [-A, A]).
+"""
+        + _ACTION
+        + """
+    ## Reward
+
+    Per step, in [0, 1]:
+
+        r = (1 + cos theta) / 2
+            * (1 - 0.5 * min(((x - x_ref) / 0.25 m)^2, 1))
+            * (1 - 0.1 * min((u / u_max)^2, 1))
+
+    on the true state, u the command that reached the motor.
+
+    ## Starting state
+
+    As Balance: x, x_dot ~ U(-0.05, 0.05), theta, theta_dot ~ U(-0.2, 0.2).
+
+    ## Episode end
+
+    * Termination: |theta| > `max_angle_rad` (0.5 rad) or |x| >= 0.5 m.
+    * Truncation: after `episode_length_s` (default 20 s = 4000 steps).
+
+    No kicks by default.
+"""
+        + _COMMON_ARGS
+        + """    | `max_angle_rad` | 0.5 | termination angle, rad |
+    | `reference_amplitude_m` | 0.2 | A, m (must be inside the soft limit) |
+    | `reference_period_s` | 8.0 | T, s |
+"""
+        + _VERSIONS
+    )
+    task_class = TrackTask
+
+
+class SwingUpEnv(CartPendEnv):
+    __doc__ = (
+        """
+    ## Description
+
+    The report's rig (see `BalanceEnv`), starting with the pendulum hanging
+    down: swing it up within the +-0.5 m soft limits and balance it. The
+    amplifier range limits the force, so it takes several swings.
+
+    ## Observation space
+
+    `Box((5,), float32)`:
+
+    | index | observation | unit |
+    |---|---|---|
+    | 0 | cart position x | m |
+    | 1 | cart velocity x_dot | m/s |
+    | 2 | cos theta (1 = upright) | - |
+    | 3 | sin theta | - |
+    | 4 | theta_dot | rad/s |
+
+    measured (default) or true (`observation="state"`).
+"""
+        + _ACTION
+        + """
+    ## Reward
+
+    Per step, in [0, 1]:
+
+        r = (1 + cos theta) / 2
+            * (1 - 0.5 * min((x / x_soft)^2, 1))
+            * (1 - 0.1 * min((u / u_max)^2, 1))
+
+    on the true state; 0 hanging down, 1 upright at the centre.
+
+    ## Starting state
+
+    theta ~ U(pi - 0.05, pi + 0.05) rad (hanging), x, x_dot, theta_dot
+    ~ U(-0.05, 0.05).
+
+    ## Episode end
+
+    * Termination: the cart reaches the soft limit, |x| >= 0.5 m. There is
+      no angle limit.
+    * Truncation: after `episode_length_s` (default 10 s = 2000 steps).
+
+    No kicks by default.
+"""
+        + _COMMON_ARGS
+        + _VERSIONS
+    )
+    task_class = SwingUpTask

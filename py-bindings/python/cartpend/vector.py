@@ -1,0 +1,229 @@
+"""Vector environments: one `gymnasium.vector.VectorEnv` over the Rust batch.
+
+A step is one call into Rust (parallel with rayon, the GIL released) that
+writes observations, states, step counts and applied commands into arrays
+allocated once; rewards, terminations and truncations are numpy expressions
+over the whole batch. No Python code runs per environment, except building
+`final_obs` for the environments that just finished in same-step mode.
+
+Environment i is seeded with `seed + i` and is bit-for-bit the single
+environment seeded `seed + i`, through its resets too.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from cartpend._config import build_config, make_batch
+from cartpend.render import Renderer
+from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
+
+_MODES = {
+    "next_step": AutoresetMode.NEXT_STEP,
+    "same_step": AutoresetMode.SAME_STEP,
+}
+
+
+class CartPendVectorEnv(VectorEnv):
+    """N copies of a cartpend task stepped together in Rust.
+
+    Keywords: those of the single environment (see its card) plus
+    `num_envs` and `autoreset_mode` (`"next_step"`, the gymnasium default, or
+    `"same_step"`, also as `gymnasium.vector.AutoresetMode`).
+
+    Autoreset, next-step: the step after an environment terminates or
+    truncates resets it (its action is ignored) and returns the first
+    observation with reward 0 and both flags False. Same-step: a finished
+    environment is reset in the same step; the returned observation is the
+    reset one, and `infos["final_obs"]` (object array, `None` for the others,
+    mask `infos["_final_obs"]`) holds the last observation, `infos["final_info"]`
+    its info.
+    """
+
+    metadata = {
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 50,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+    task_class: type[Task] = Task
+
+    def __init__(self, num_envs: int = 1, autoreset_mode: Any = "next_step", **kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs: must be an int, got {type(num_envs).__name__}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs: must be at least 1, got {num_envs}")
+        if isinstance(autoreset_mode, AutoresetMode):
+            mode = autoreset_mode
+        elif autoreset_mode in _MODES:
+            mode = _MODES[autoreset_mode]
+        else:
+            raise ValueError(
+                f"autoreset_mode: must be \"next_step\" or \"same_step\" (or AutoresetMode.NEXT_STEP / "
+                f"SAME_STEP), got {autoreset_mode!r}"
+            )
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode: {mode} is not supported; use NEXT_STEP or SAME_STEP")
+        cfg = build_config(type(self).__name__, self.task_class.defaults, kwargs)
+        self._cfg = cfg
+        self.task = self.task_class(cfg)
+        self.num_envs = n = int(num_envs)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = cfg.render_mode
+        self._width = self.task.obs_width
+        self._batch = make_batch(cfg, n, 0, self.task.rig_bounds())
+
+        self.single_action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
+        low, high = self.task.observation_bounds()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.observation_space = batch_space(self.single_observation_space, n)
+
+        # buffers, allocated once
+        self._obs = np.zeros((n, self._width), dtype=np.float32)
+        self._state = np.zeros((n, 4), dtype=np.float64)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._applied = np.zeros(n, dtype=np.float64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._seeded = False
+        self._renderer: Renderer | None = None
+        self._period = cfg.period_s
+        self._max_steps = cfg.max_steps
+        self._extra = self.task.extra_obs > 0
+
+    # -- gymnasium API
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        if options:
+            raise ValueError(f"options: none are supported, got {sorted(options)}")
+        b, n = self._batch, self.num_envs
+        if seed is None:
+            if not self._seeded:
+                base = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
+                b.reset_all(base)
+            else:
+                b.reset_all(None)
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            if seed < 0:
+                raise ValueError(f"seed: must be a non-negative int, got {seed}")
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))
+            b.reset_all(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed: a list of seeds needs one per environment ({n}), got {len(seeds)}")
+            for i, s in enumerate(seeds):
+                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+                    raise ValueError(f"seed[{i}]: must be a non-negative int or None, got {s!r}")
+            for i, s in enumerate(seeds):
+                b.reset_env(i, None if s is None else int(s))
+        self._seeded = True
+        b.fill(self._obs, self._state, self._steps, self._applied)
+        if self._extra:
+            self.task.extra_vec(self._obs, self._steps * self._period)
+        self._autoreset[:] = False
+        return self._obs.copy(), {}
+
+    def step(self, actions):
+        b = self._batch
+        obs, state, steps, applied = self._obs, self._state, self._steps, self._applied
+        same_step = self.autoreset_mode is AutoresetMode.SAME_STEP
+        mask = self._autoreset
+        resetting = (not same_step) and mask.any()
+        if resetting:
+            b.step(actions, obs, state, steps, applied, ~mask)
+            b.reset_where(mask)
+            b.fill(obs, state, steps, applied)
+        else:
+            b.step(actions, obs, state, steps, applied)
+        x, theta = state[:, 0], state[:, 2]
+        t = steps * self._period
+        rewards = self.task.reward_vec(x, theta, applied, t)
+        terminated = self.task.terminated_vec(x, theta)
+        truncated = steps >= self._max_steps
+        if resetting:
+            rewards[mask] = 0.0
+            terminated[mask] = False
+            truncated[mask] = False
+        done = terminated | truncated
+        infos: dict = {}
+        if same_step:
+            if done.any():
+                if self._extra:
+                    self.task.extra_vec(obs, t)
+                idx = np.flatnonzero(done)
+                final = np.full(self.num_envs, None, dtype=object)
+                last = obs[idx].copy()
+                for k, i in enumerate(idx):
+                    final[i] = last[k]
+                infos = {"final_obs": final, "_final_obs": done.copy(), "final_info": {}, "_final_info": done.copy()}
+                b.reset_where(done)
+                b.fill(obs, state, steps, applied)
+                t = steps * self._period
+        else:
+            self._autoreset = done
+        if self._extra:
+            self.task.extra_vec(obs, t)
+        if self.render_mode == "human":
+            self.render()
+        return obs.copy(), rewards, terminated, truncated, infos
+
+    def render(self):
+        """A frame of environment 0 (rgb_array), or shows it (human)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        if self._renderer is None:
+            cfg = self._cfg
+            self._renderer = Renderer(cfg.rail_half_length_m, cfg.x_limit_m, cfg.profile.get("rig.pendulum_length_m"))
+        x, _, theta, _ = self._batch.state(0)
+        t = self._batch.steps(0) * self._period
+        x_ref = self.task.x_ref(t) if isinstance(self.task, TrackTask) else None
+        frame = self._renderer.frame(x, theta, self._batch.applied(0) / self._cfg.command_limit, x_ref)
+        if self.render_mode == "human":
+            self._renderer.show(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- extras
+    @property
+    def states(self) -> np.ndarray:
+        """True states, shape (N, 4): `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]` (float64)."""
+        return self._state.copy()
+
+    @property
+    def applied_commands(self) -> np.ndarray:
+        """Commands that reached the motors in the last period, A or V."""
+        return self._applied.copy()
+
+    @property
+    def profile(self):
+        return self._batch.profile
+
+    def kick(self, env_index: int, delta_theta_dot_rad_s: float) -> None:
+        self._batch.kick(int(env_index), float(delta_theta_dot_rad_s))
+
+
+class BalanceVectorEnv(CartPendVectorEnv):
+    __doc__ = CartPendVectorEnv.__doc__ + "\n    Task: Balance (see `cartpend.envs.BalanceEnv`).\n"
+    task_class = BalanceTask
+
+
+class TrackVectorEnv(CartPendVectorEnv):
+    __doc__ = CartPendVectorEnv.__doc__ + "\n    Task: Track (see `cartpend.envs.TrackEnv`).\n"
+    task_class = TrackTask
+
+
+class SwingUpVectorEnv(CartPendVectorEnv):
+    __doc__ = CartPendVectorEnv.__doc__ + "\n    Task: SwingUp (see `cartpend.envs.SwingUpEnv`).\n"
+    task_class = SwingUpTask

@@ -1,0 +1,226 @@
+"""Registration, gymnasium's and SB3's env checkers, spaces, cards."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cartpend
+from cartpend.envs import BalanceEnv, SwingUpEnv, TrackEnv
+
+from conftest import ENV_IDS, make_vec
+
+
+def test_registered_with_vector_entry_points():
+    for env_id in ("cartpend/Balance-v0", "cartpend/Track-v0", "cartpend/SwingUp-v0"):
+        spec = gym.spec(env_id)
+        assert spec.entry_point.startswith("cartpend.envs:")
+        assert spec.vector_entry_point.startswith("cartpend.vector:")
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_gymnasium_check_env_without_warnings(env_id, render_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make(env_id, render_mode=render_mode)
+        check_env(env.unwrapped, skip_render_check=False)
+        env.close()
+
+
+@pytest.mark.parametrize("kwargs", [{"actuation": "voltage"}, {"action_units": "physical"}, {"observation": "state"}])
+def test_check_env_variants(kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        if kwargs.get("action_units") == "physical":
+            # A physical-units action space is by design not [-1, 1]; that is the only warning allowed.
+            warnings.filterwarnings("ignore", message=".*symmetric and normalized space")
+        check_env(gym.make("cartpend/Balance-v0", **kwargs).unwrapped)
+
+
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def test_spaces_float32_and_scaling():
+    env = gym.make("cartpend/Balance-v0")
+    assert env.observation_space.dtype == np.float32 and env.action_space.dtype == np.float32
+    assert env.observation_space.shape == (4,)
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    phys = gym.make("cartpend/Balance-v0", action_units="physical")
+    assert phys.action_space.high[0] == 12.0
+    volt = gym.make("cartpend/Balance-v0", actuation="voltage", action_units="physical")
+    assert volt.action_space.high[0] == 36.0
+    assert gym.make("cartpend/Track-v0").observation_space.shape == (5,)
+    assert gym.make("cartpend/SwingUp-v0").observation_space.shape == (5,)
+
+
+def test_normalized_action_scales_to_amplifier_range():
+    """Normalized 0.5 is 6 A; the command reaches the motor one period later (delay effect)."""
+    env = gym.make("cartpend/Balance-v0", kicks=[]).unwrapped
+    env.reset(seed=0)
+    env.step(np.array([0.5], np.float32))
+    env.step(np.array([0.5], np.float32))
+    assert env.applied_command == pytest.approx(6.0)
+    env.step(np.array([3.0], np.float32))  # clipped to 1
+    env.step(np.array([3.0], np.float32))
+    assert env.applied_command == pytest.approx(12.0)
+    phys = gym.make("cartpend/Balance-v0", action_units="physical", kicks=[]).unwrapped
+    phys.reset(seed=0)
+    for _ in range(2):
+        phys.step(np.array([6.0], np.float32))
+    assert phys.applied_command == pytest.approx(6.0)
+
+
+def test_cards():
+    for cls in (BalanceEnv, TrackEnv, SwingUpEnv):
+        doc = cls.__doc__
+        for section in ("Observation space", "Action space", "Reward", "Starting state", "Episode end",
+                        "Arguments", "Version history"):
+            assert f"## {section}" in doc, (cls.__name__, section)
+        for word in ("rad", "m/s", "float32", "Termination", "Truncation", "actuation", "effects"):
+            assert word in doc, (cls.__name__, word)
+
+
+def test_rewards_bounded_and_termination(env_id):
+    env = gym.make(env_id)
+    rng = np.random.default_rng(0)
+    env.reset(seed=3)
+    ended = False
+    for _ in range(3000):
+        obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        assert 0.0 <= r <= 1.0
+        assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+        if term or trunc:
+            ended = True
+            break
+    assert ended
+
+
+def test_balance_terminates_past_angle_and_truncates_on_time():
+    env = gym.make("cartpend/Balance-v0", initial_state=([0, 0, 0.45, 2.0], [0, 0, 0.45, 2.0]), kicks=[])
+    env.reset(seed=0)
+    term = False
+    for _ in range(200):
+        _, _, term, trunc, _ = env.step(np.zeros(1, np.float32))
+        if term:
+            break
+    assert term and abs(env.unwrapped.state[2]) > 0.5
+    env = gym.make("cartpend/Balance-v0", max_episode_steps=7, kicks=[], initial_state="report")
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(1, np.float32))[3] for _ in range(7)]
+    assert flags == [False] * 6 + [True]
+    env = gym.make("cartpend/Balance-v0", episode_length_s=0.1)
+    assert env.unwrapped._max_steps == 20
+
+
+def test_soft_limit_terminates():
+    env = gym.make("cartpend/SwingUp-v0")
+    env.reset(seed=0)
+    for _ in range(2000):
+        _, _, term, trunc, _ = env.step(np.ones(1, np.float32))
+        if term or trunc:
+            break
+    assert term and abs(env.unwrapped.state[0]) >= 0.5
+
+
+def test_same_physics_in_single_and_vector_tasks_agree_on_reward():
+    """The scalar and numpy forms of each task's reward are the same formula."""
+    for env_id in ENV_IDS:
+        env = gym.make(env_id).unwrapped
+        task = env.task
+        rng = np.random.default_rng(1)
+        x, th, u, t = rng.uniform(-0.6, 0.6, 50), rng.uniform(-4, 4, 50), rng.uniform(-15, 15, 50), rng.uniform(0, 20, 50)
+        vec = task.reward_vec(x, th, u, t)
+        scal = [task.reward(*args) for args in zip(x, th, u, t)]
+        np.testing.assert_allclose(vec, scal, rtol=1e-12, atol=1e-15)
+
+
+def test_effect_switches_and_state_observation():
+    a = gym.make("cartpend/Balance-v0", kicks=[], initial_state="report")
+    b = gym.make("cartpend/Balance-v0", kicks=[], initial_state="report",
+                 effects={"sensor_noise": False, "angle_offset": False, "encoder_quantization": False,
+                          "adc_quantization": False})
+    s = gym.make("cartpend/Balance-v0", kicks=[], initial_state="report", observation="state")
+    oa, _ = a.reset(seed=5)
+    ob, _ = b.reset(seed=5)
+    os_, _ = s.reset(seed=5)
+    assert os_[2] == np.float32(0.2)
+    assert ob[2] == np.float32(0.2)          # perfect sensors read the true angle
+    assert oa[2] != ob[2]                    # the default profile's sensors do not
+    assert not b.unwrapped.profile.is_on("sensor_noise")
+    assert a.unwrapped.profile.is_on("sensor_noise")
+
+
+def test_profiles_by_name_path_dict(tmp_path):
+    p = cartpend.Profile.builtin("report-identified")
+    path = tmp_path / "rig.toml"
+    path.write_text(p.to_toml())
+    for profile in ("report-identified", str(path), path, p):
+        env = gym.make("cartpend/Balance-v0", profile=profile)
+        assert env.unwrapped.profile == p
+    env = gym.make("cartpend/Balance-v0", profile={"actuation": "voltage", "effects": {"saturation": {"on": True}}})
+    prof = env.unwrapped.profile
+    assert prof.actuation == "voltage" and prof.effects_on() == ["saturation"]
+    assert env.action_space.high[0] == 1.0
+    env = gym.make("cartpend/Balance-v0", params={"rig.cart_mass_kg": 2.0})
+    assert env.unwrapped.profile.get("rig.cart_mass_kg") == 2.0
+
+
+def test_randomize_draws_per_reset():
+    env = gym.make("cartpend/Balance-v0", randomize={"rig.cart_mass_kg": (1.0, 2.0)}, kicks=[],
+                   initial_state="report", observation="state")
+    assert env.unwrapped.profile.randomize() == [("rig.cart_mass_kg", 1.0, 2.0)]
+    finals = set()
+    for seed in range(3):
+        env.reset(seed=seed)
+        for _ in range(50):
+            obs, *_ = env.step(np.full(1, 0.3, np.float32))
+        finals.add(float(obs[0]))
+    assert len(finals) == 3
+
+
+def test_kicks_change_the_trajectory():
+    a = gym.make("cartpend/Balance-v0", kicks=[], initial_state="report", observation="state")
+    b = gym.make("cartpend/Balance-v0", kicks=[(0.05, 1.0)], initial_state="report", observation="state")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    for k in range(20):
+        oa = a.step(np.zeros(1, np.float32))[0]
+        ob = b.step(np.zeros(1, np.float32))[0]
+        if k < 10:
+            assert np.array_equal(oa, ob)
+    assert ob[3] - oa[3] == pytest.approx(1.0, abs=0.2)
+
+
+def test_seeding_is_deterministic(env_id):
+    e1, e2 = gym.make(env_id), gym.make(env_id)
+    o1, _ = e1.reset(seed=42)
+    o2, _ = e2.reset(seed=42)
+    assert np.array_equal(o1, o2)
+    o3, _ = e1.reset(seed=43)
+    assert not np.array_equal(o1, o3)
+
+
+def test_unseeded_envs_differ():
+    o1, _ = gym.make("cartpend/Balance-v0").reset()
+    o2, _ = gym.make("cartpend/Balance-v0").reset()
+    assert not np.array_equal(o1, o2)
+
+
+def test_vector_env_checks():
+    v = make_vec("cartpend/Balance-v0", 4)
+    assert isinstance(v, gym.vector.VectorEnv)
+    assert v.metadata["autoreset_mode"] is gym.vector.AutoresetMode.NEXT_STEP
+    assert v.observation_space.shape == (4, 4) and v.action_space.shape == (4, 1)
+    obs, _ = v.reset(seed=0)
+    assert obs.dtype == np.float32 and v.observation_space.contains(obs)
+    s = make_vec("cartpend/Balance-v0", 4, autoreset_mode="same_step")
+    assert s.metadata["autoreset_mode"] is gym.vector.AutoresetMode.SAME_STEP
