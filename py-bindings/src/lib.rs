@@ -364,7 +364,8 @@ impl PyBatch {
             self.cmd[0] = self.convert(0, v)?;
             return Ok(());
         }
-        if action.is_instance_of::<PyList>() || action.is_instance_of::<PyTuple>() {
+        let numpy_scalar = action.hasattr("dtype").unwrap_or(false);
+        if numpy_scalar || action.is_instance_of::<PyList>() || action.is_instance_of::<PyTuple>() {
             let arr = action.py().import("numpy")?.call_method1("asarray", (action,))?;
             if arr.cast::<PyUntypedArray>().map(|a| a.dtype().kind() == b'O').unwrap_or(true) {
                 return Err(PyTypeError::new_err(format!(

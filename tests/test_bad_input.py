@@ -1,0 +1,166 @@
+"""Every bad input is a ValueError or TypeError that says what is wrong and what is allowed."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cartpend
+import cartpend.envs
+from conftest import make_vec
+
+
+@pytest.fixture
+def env():
+    e = gym.make("cartpend/Balance-v0")
+    e.reset(seed=0)
+    return e
+
+
+@pytest.fixture
+def venv():
+    v = make_vec("cartpend/Balance-v0", 4)
+    v.reset(seed=0)
+    return v
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action(env, venv, bad):
+    with pytest.raises(ValueError, match=r"action: must be a finite number, got .*allowed: finite numbers in \[-1, 1\]"):
+        env.step(np.array([bad], np.float32))
+    a = np.zeros((4, 1), np.float32)
+    a[2] = bad
+    with pytest.raises(ValueError, match=r"action\[2\]: must be a finite number"):
+        venv.step(a)
+    # nothing was stepped: the state is unchanged and the envs still work
+    assert np.all(np.isfinite(venv.step(np.zeros((4, 1), np.float32))[0]))
+    assert np.all(np.isfinite(env.step(np.zeros(1, np.float32))[0]))
+
+
+@pytest.mark.parametrize("shape", [(2,), (1, 2), (3, 1, 1)])
+def test_wrong_shape_single(env, shape):
+    with pytest.raises(ValueError, match=r"action: shape .* is not allowed; expected \(1,\)"):
+        env.step(np.zeros(shape, np.float32))
+
+
+@pytest.mark.parametrize("shape", [(3, 1), (4, 2), (5,), (1,)])
+def test_wrong_shape_vector(venv, shape):
+    with pytest.raises(ValueError, match=r"expected \(4, 1\) or \(4,\)"):
+        venv.step(np.zeros(shape, np.float32))
+
+
+@pytest.mark.parametrize("action", [np.array(["a"]), np.array([1 + 2j]), np.array([None], dtype=object),
+                                    np.array([True]), "1.0", [object()], True])
+def test_wrong_dtype(env, action):
+    with pytest.raises(TypeError, match="action: .*(not allowed|does not convert)"):
+        env.step(action)
+
+
+def test_accepted_action_forms(env):
+    for a in (np.zeros(1, np.float64), np.zeros(1, np.int32), [0.0], 0.0, 0, np.float32(0.0)):
+        obs, *_ = env.step(a)
+        assert obs.dtype == np.float32
+
+
+def test_unknown_kwarg():
+    with pytest.raises(TypeError, match=r"unknown keyword argument\(s\) 'colour'.*allowed: .*actuation"):
+        gym.make("cartpend/Balance-v0", colour="red")
+    with pytest.raises(TypeError, match="'reference_period_s'"):
+        gym.make("cartpend/Balance-v0", reference_period_s=3.0)  # a Track keyword
+    with pytest.raises(TypeError, match="'max_angle_rad'"):
+        gym.make("cartpend/SwingUp-v0", max_angle_rad=1.0)
+    with pytest.raises(TypeError, match="'colour'"):
+        make_vec("cartpend/Balance-v0", 2, colour="red")
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, message",
+    [
+        ({"profile": "no-such-profile"}, ValueError, "neither a built-in profile .*report-rig"),
+        ({"profile": 3}, TypeError, "profile: must be"),
+        ({"profile": {"rig": {"cart_mass_kg": -1.0}}}, ValueError, r"rig.cart_mass_kg: must be in \[0.001, 100\] kg, got -1"),
+        ({"profile": {"rig": {"cart_mass": 1.0}}}, ValueError, "rig.cart_mass: unknown parameter; allowed: cart_mass_kg"),
+        ({"profile": {"colour": "red"}}, ValueError, "colour: unknown key; allowed: name"),
+        ({"profile": {"effects": {"coulomb": {"on": 1}}}}, ValueError, "effects.coulomb.on: must be true or false"),
+        ({"profile": {"rig": {"cart_mass_kg": object()}}}, TypeError, "rig.cart_mass_kg: must be a dict, list"),
+        ({"effects": {"friction": False}}, ValueError, 'effects: unknown effect "friction"; allowed: viscous, coulomb'),
+        ({"effects": {"coulomb": "no"}}, TypeError, r"effects\['coulomb'\]: must be True or False"),
+        ({"effects": ["coulomb"]}, TypeError, "effects: must be a dict"),
+        ({"params": {"rig.cart_mass_kg": 1e6}}, ValueError, r"rig.cart_mass_kg: must be in \[0.001, 100\] kg"),
+        ({"params": {"effects.stiction.breakaway_n": 1.0}}, ValueError, "breakaway_n: must be >= effects.coulomb.coulomb_n"),
+        ({"randomize": {"rig.cart_mass_kg": (2.0, 1.0)}}, ValueError, "low 2 must not exceed high 1"),
+        ({"randomize": {"rig.cart_mass_kg": 2.0}}, TypeError, r"must be a \(low, high\) pair"),
+        ({"actuation": "force"}, ValueError, "actuation: must be one of 'current', 'voltage'"),
+        ({"observation": "pixels"}, ValueError, 'observation: must be "measured" or "state"'),
+        ({"action_units": "amps"}, ValueError, 'action_units: must be "normalized" or "physical"'),
+        ({"render_mode": "ascii"}, ValueError, "render_mode: must be None"),
+        ({"episode_length_s": -1.0}, ValueError, "episode_length_s: must be > 0 s"),
+        ({"episode_length_s": float("nan")}, ValueError, "episode_length_s: must be finite"),
+        ({"kicks": [(1.0,)]}, TypeError, r"kicks\[0\]: must be a \(time_s, delta_theta_dot_rad_s\) pair"),
+        ({"kicks": [(-1.0, 1.0)]}, ValueError, r"kicks\[0\].time_s: must be >= 0 s"),
+        ({"kicks": [(1.0, float("inf"))]}, ValueError, "must be finite"),
+        ({"initial_state": ([0, 0, 0.3, 0], [0, 0, 0.1, 0])}, ValueError, r"initial_state\[2\]: low 0.3 must not exceed high 0.1"),
+        ({"initial_state": "upright"}, ValueError, 'initial_state: must be "report"'),
+        ({"max_angle_rad": 7.0}, ValueError, r"max_angle_rad: must be in \(0, pi\]"),
+    ],
+)
+@pytest.mark.filterwarnings("ignore:.*render_mode=.ascii.")
+def test_bad_configuration(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        gym.make("cartpend/Balance-v0", **kwargs)
+
+
+def test_bad_episode_steps():
+    # gymnasium.make consumes max_episode_steps itself (TimeLimit); the vector env and the class take it.
+    with pytest.raises(ValueError, match="max_episode_steps: must be >= 1"):
+        make_vec("cartpend/Balance-v0", 2, max_episode_steps=0)
+    with pytest.raises(TypeError, match="max_episode_steps: must be an int"):
+        cartpend.envs.BalanceEnv(max_episode_steps=2.5)
+
+
+def test_bad_profile_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rig]\ncart_mass_kg = 'heavy'\n")
+    with pytest.raises(ValueError, match="rig.cart_mass_kg: must be a number"):
+        gym.make("cartpend/Balance-v0", profile=bad)
+    bad.write_text("not = [valid")
+    with pytest.raises(ValueError, match="profile: not valid TOML"):
+        gym.make("cartpend/Balance-v0", profile=str(bad))
+
+
+def test_track_and_vector_specific():
+    with pytest.raises(ValueError, match="reference_amplitude_m: must be in"):
+        gym.make("cartpend/Track-v0", reference_amplitude_m=0.9)
+    with pytest.raises(ValueError, match="num_envs: must be at least 1"):
+        make_vec("cartpend/Balance-v0", 0)
+    with pytest.raises(ValueError, match="autoreset_mode: must be"):
+        make_vec("cartpend/Balance-v0", 2, autoreset_mode="whenever")
+
+
+def test_bad_seeds(env, venv):
+    with pytest.raises(ValueError, match="seed: must be a non-negative int"):
+        env.reset(seed=-1)
+    with pytest.raises(ValueError, match=r"seed\[1\]: must be a non-negative int or None"):
+        venv.reset(seed=[1, "x", 2, 3])
+
+
+def test_profile_api_errors():
+    p = cartpend.Profile.builtin("report-rig")
+    with pytest.raises(ValueError, match="unknown built-in profile"):
+        cartpend.Profile.builtin("nope")
+    with pytest.raises(ValueError, match="effects.coulomb.coulomb_n: must be in"):
+        p.set("effects.coulomb.coulomb_n", -3.0)
+    with pytest.raises(ValueError, match="must be rig.KEY or effects.EFFECT.KEY"):
+        p.get("cart_mass_kg")
+    with pytest.raises(ValueError, match="unknown effect"):
+        p.set_on("nope", True)
+
+
+def test_no_nan_observation_under_extreme_actions():
+    v = make_vec("cartpend/SwingUp-v0", 16, actuation="voltage", effects={"soft_limit": False},
+                 autoreset_mode="same_step")
+    v.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(1000):
+        obs, rew, *_ = v.step(np.sign(rng.standard_normal((16, 1))).astype(np.float32) * 5)
+        assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rew))
+        assert v.observation_space.contains(obs)
