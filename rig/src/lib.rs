@@ -1,0 +1,24 @@
+//! # rig: the real-rig adapter
+//!
+//! Runs a policy trained in simulation on the cart-pendulum rig, at 200 Hz,
+//! safely, with a complete log. The modules follow the signal path:
+//!
+//! - [`protocol`]: the framed binary wire protocol (docs/rig-protocol.md);
+//! - [`transport`]: UDP and serial behind one trait, and a framed [`transport::Link`];
+//! - [`convert`]: raw counts and codes to observations, exactly as env-core's sensor model;
+//! - [`policy`]: the [`policy::Policy`] trait the loop calls;
+//! - [`host`]: the fixed-rate loop with its safety stops;
+//! - [`startup`]: the start-up state machine (sensor checks, centring, re-zeroing);
+//! - [`log`]: the append-only crash-safe log and its CSV export;
+//! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
+//! - [`timing`]: precise waits and percentile summaries.
+
+pub mod convert;
+pub mod host;
+pub mod log;
+pub mod policy;
+pub mod protocol;
+pub mod startup;
+pub mod timing;
+pub mod transport;
+pub mod virtual_rig;

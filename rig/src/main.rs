@@ -1,0 +1,261 @@
+//! `cartpend-rig`: the virtual rig, deploying a policy on a rig, and log export.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use clap::{Args, Parser, Subcommand};
+use env_core::{Batch, InitialState, Profile, Scenario};
+
+use rig::host::{self, HostConfig};
+use rig::transport::{Link, RigAddress, SerialTransport, Transport, UdpTransport};
+use rig::virtual_rig::{self, FaultPlan, VirtualRigConfig};
+
+#[derive(Parser)]
+#[command(name = "cartpend-rig", about = "Deploy policies on the cart-pendulum rig (or the virtual rig) at 200 Hz")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Serve the simulator behind the rig protocol, in real time, with fault injection.
+    VirtualRig(VirtualRigArgs),
+    /// Run a policy on a rig for N seconds, print live status, write the log.
+    Deploy(DeployArgs),
+    /// Work with run logs.
+    Log {
+        #[command(subcommand)]
+        cmd: LogCmd,
+    },
+}
+
+#[derive(Args)]
+struct VirtualRigArgs {
+    /// Listen on this UDP address (loopback, e.g. 127.0.0.1:9000).
+    #[arg(long, conflicts_with = "pty")]
+    udp: Option<SocketAddr>,
+    /// Serve on a new pseudo-terminal instead; its path is printed.
+    #[arg(long)]
+    pty: bool,
+    /// Rig profile: a built-in name or a TOML path.
+    #[arg(long, default_value = "report-rig")]
+    profile: String,
+    /// Initial state x,x_dot,theta,theta_dot (default: the report's, theta = 0.2 rad).
+    #[arg(long, value_delimiter = ',', num_args = 4)]
+    initial: Option<Vec<f64>>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Serve this many host sessions, then exit (default: until Ctrl-C).
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Exit if no host came within this many seconds.
+    #[arg(long)]
+    idle_timeout: Option<f64>,
+    /// Drop each sensor frame and each command with this probability.
+    #[arg(long, default_value_t = 0.0)]
+    loss: f64,
+    /// Delay every sensor frame by this many seconds.
+    #[arg(long, default_value_t = 0.0)]
+    delay: f64,
+    /// Add a uniform random delay in [0, JITTER] s.
+    #[arg(long, default_value_t = 0.0)]
+    jitter: f64,
+    /// Add a spike of --spike-rad to the angle reading at this time (s).
+    #[arg(long)]
+    spike_at: Option<f64>,
+    #[arg(long, default_value_t = 1.0)]
+    spike_rad: f64,
+    /// Cut the link at this time (s).
+    #[arg(long)]
+    disconnect_at: Option<f64>,
+    /// Stop sending sensor frames at this time (s).
+    #[arg(long)]
+    silence_at: Option<f64>,
+    /// Damage every frame from this time (s) on.
+    #[arg(long)]
+    malformed_at: Option<f64>,
+}
+
+#[derive(Args)]
+struct DeployArgs {
+    /// `lqr` (the report's best LQR) or a Table 7 case name.
+    #[arg(long, default_value = "lqr")]
+    policy: String,
+    /// udp://HOST:PORT or serial:///dev/ttyACM0[?baud=N].
+    #[arg(long)]
+    rig: String,
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Write the run log here.
+    #[arg(long)]
+    log: PathBuf,
+    /// Rig profile the raw scales and limits come from.
+    #[arg(long, default_value = "report-rig")]
+    profile: String,
+    /// Stop when |theta| passes this (rad; default: the policy's range).
+    #[arg(long)]
+    angle_range: Option<f64>,
+    /// Live status interval, s (0: quiet).
+    #[arg(long, default_value_t = 0.5)]
+    status_every: f64,
+}
+
+#[derive(Subcommand)]
+enum LogCmd {
+    /// Write a log as CSV (t,u,x,theta,x_dot,theta_dot,...), the sim-vs-real input.
+    Export {
+        log: PathBuf,
+        #[arg(long)]
+        csv: PathBuf,
+    },
+    /// Print what a log holds.
+    Info { log: PathBuf },
+}
+
+fn load_profile(name: &str) -> Result<Profile, String> {
+    if name.ends_with(".toml") {
+        Profile::from_path(std::path::Path::new(name)).map_err(|e| e.to_string())
+    } else {
+        Profile::builtin(name).map_err(|e| e.to_string())
+    }
+}
+
+fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
+    let profile = load_profile(&a.profile)?;
+    let mut cfg = VirtualRigConfig::new(profile);
+    cfg.seed = a.seed;
+    if let Some(s) = a.initial {
+        cfg.scenario = Scenario { initial: InitialState::fixed([s[0], s[1], s[2], s[3]]), kicks: vec![] };
+    }
+    cfg.max_episodes = a.episodes;
+    cfg.idle_timeout_s = a.idle_timeout;
+    cfg.faults = FaultPlan {
+        loss_probability: a.loss,
+        delay_s: a.delay,
+        jitter_s: a.jitter,
+        spike_at_s: a.spike_at,
+        spike_rad: a.spike_rad,
+        disconnect_at_s: a.disconnect_at,
+        silence_at_s: a.silence_at,
+        malformed_at_s: a.malformed_at,
+        lift_at_s: None,
+        seed: a.seed,
+    };
+    let transport: Box<dyn Transport> = if a.pty {
+        let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| e.to_string())?;
+        println!("virtual rig on serial://{path}");
+        // The host end must stay open for the pty to stay up.
+        std::mem::forget(host_end);
+        Box::new(rig_end)
+    } else {
+        let addr = a.udp.ok_or("give --udp 127.0.0.1:PORT or --pty")?;
+        let t = UdpTransport::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        println!("virtual rig on udp://{}", t.local_addr());
+        Box::new(t)
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
+    let episodes = virtual_rig::serve(&cfg, transport, stop)?;
+    for (i, e) in episodes.iter().enumerate() {
+        println!(
+            "episode {i}: {} ticks, {} commands, {} bad frames, watchdog held the output for {} ticks",
+            e.ticks, e.commands_received, e.bad_frames_received, e.watchdog_ticks
+        );
+    }
+    Ok(())
+}
+
+fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
+    let profile = load_profile(&a.profile)?;
+    let model = Batch::new(profile.clone(), Scenario::default(), 1, 0).map_err(|e| e.to_string())?.slot(0).model;
+    let addr: RigAddress = a.rig.parse()?;
+    let mut link = Link::new(addr.open().map_err(|e| e.to_string())?);
+    let mut policy = rig::policy::by_name(&a.policy)?;
+    if let Some(r) = a.angle_range {
+        policy = Box::new(RangeOverride { inner: policy, range: r });
+    }
+    let mut cfg = HostConfig::new(a.seconds);
+    cfg.status_interval_s = a.status_every;
+    let meta = host::run_meta(&model, policy.as_ref(), &a.rig, &profile.name, &cfg);
+    let mut log = rig::log::LogWriter::create(&a.log, &meta).map_err(|e| format!("cannot create log {}: {e}", a.log.display()))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
+    println!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), a.seconds, a.log.display());
+    // The loop runs on a thread of its own.
+    let rep = std::thread::Builder::new()
+        .name("rig-host-loop".into())
+        .spawn(move || {
+            let r = host::run(&mut link, &model, policy.as_mut(), &cfg, Some(&mut log), &stop, &mut |st| println!("{st}"));
+            let written = log.finish();
+            (r, written)
+        })
+        .map_err(|e| e.to_string())?
+        .join()
+        .map_err(|_| "the host loop panicked".to_string())?;
+    let (rep, written) = rep;
+    let rep = rep?;
+    let written = written.map_err(|e| format!("log: {e}"))?;
+    println!("{}", rep.reason());
+    println!("cycles {}, frames received {}, lost {}, malformed {}, log records {}", rep.cycles, rep.frames_received, rep.frames_lost, rep.bad_frames, written);
+    println!("period error: {}", rep.period_error.summary());
+    println!("command latency: {}", rep.compute.summary());
+    println!("deadline misses: {}", rep.deadline_misses);
+    println!("max |x| {:.3} m, max |theta| {:.3} rad", rep.max_abs_x_m, rep.max_abs_theta_rad);
+    Ok(!rep.reason().is_safety_stop())
+}
+
+/// A policy with another operating range.
+struct RangeOverride {
+    inner: Box<dyn rig::policy::Policy>,
+    range: f64,
+}
+
+impl rig::policy::Policy for RangeOverride {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        self.inner.act(obs)
+    }
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        self.range
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
+        Cmd::Deploy(a) => deploy_cmd(a),
+        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).and_then(|l| {
+            let text = rig::log::to_csv(&l)?;
+            std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+            println!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display());
+            Ok(true)
+        }),
+        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map(|l| {
+            for (k, v) in &l.meta {
+                println!("{k} = {v}");
+            }
+            println!("records: {}, corrupt: {}, torn bytes at the end: {}", l.records.len(), l.corrupt, l.torn_bytes);
+            true
+        }),
+    };
+    match r {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(2),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

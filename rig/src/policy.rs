@@ -1,0 +1,58 @@
+//! What the host loop asks for a command: the [`Policy`] trait.
+//!
+//! A Rust controller from `baselines` is wrapped by [`ControllerPolicy`];
+//! a Python callable (a stable-baselines3 model's `predict`) plugs in by
+//! implementing the same trait in the Python bindings.
+
+use baselines::controllers::{Controller, ReportCase};
+
+pub trait Policy: Send {
+    /// The amplifier command (A or V) for a measured observation
+    /// `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
+    fn act(&mut self, obs: &[f64; 4]) -> f64;
+    /// Called once before the first cycle of a run.
+    fn reset(&mut self) {}
+    fn name(&self) -> String;
+    /// The run stops when |theta| leaves this range (rad): the policy was
+    /// not made for angles beyond it.
+    fn operating_range_rad(&self) -> f64;
+}
+
+/// A `baselines` controller as a policy.
+pub struct ControllerPolicy {
+    pub controller: Box<dyn Controller>,
+    pub range_rad: f64,
+}
+
+impl Policy for ControllerPolicy {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        self.controller.command(obs)
+    }
+    fn reset(&mut self) {
+        self.controller.reset()
+    }
+    fn name(&self) -> String {
+        self.controller.name()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        self.range_rad
+    }
+}
+
+/// The operating range of the report's balancing LQR, rad (about 29 deg).
+pub const LQR_RANGE_RAD: f64 = 0.5;
+
+/// A policy by its command-line name: `lqr` is the report's best controller
+/// (Table 7, current drive, dead-zone compensated); the Table 7 case names
+/// (`lqr-current-filtered`, ...) pick the others.
+pub fn by_name(name: &str) -> Result<Box<dyn Policy>, String> {
+    let case = if name == "lqr" {
+        ReportCase::CurrentDeadZone
+    } else {
+        *ReportCase::ALL.iter().find(|c| c.name() == name).ok_or_else(|| {
+            let names: Vec<_> = ReportCase::ALL.iter().map(|c| c.name()).collect();
+            format!("unknown policy `{name}`: expected lqr or one of {}", names.join(", "))
+        })?
+    };
+    Ok(Box::new(ControllerPolicy { controller: Box::new(case.controller()), range_rad: LQR_RANGE_RAD }))
+}

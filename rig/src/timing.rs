@@ -1,0 +1,77 @@
+//! Precise waiting and timing statistics for the 200 Hz loops.
+//!
+//! `thread::sleep` on Linux wakes 50-100 us late; sleeping until shortly
+//! before the deadline and spinning the rest gives wake-ups within a few
+//! microseconds, at the price of one core busy for the last stretch.
+
+use std::time::{Duration, Instant};
+
+/// How long before a deadline the sleep ends and the spin begins.
+pub const SPIN_MARGIN: Duration = Duration::from_micros(400);
+
+/// Waits until `deadline`: sleeps, then spins the last [`SPIN_MARGIN`].
+pub fn sleep_until(deadline: Instant) {
+    let now = Instant::now();
+    if deadline <= now {
+        return;
+    }
+    let left = deadline - now;
+    if left > SPIN_MARGIN {
+        std::thread::sleep(left - SPIN_MARGIN);
+    }
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
+    }
+}
+
+/// Collected samples of one timing quantity, in microseconds.
+#[derive(Debug, Clone, Default)]
+pub struct Samples {
+    pub us: Vec<f64>,
+}
+
+/// p50, p99 and max of a set of samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Summary {
+    pub n: usize,
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl Samples {
+    pub fn push(&mut self, us: f64) {
+        self.us.push(us);
+    }
+
+    pub fn summary(&self) -> Summary {
+        if self.us.is_empty() {
+            return Summary::default();
+        }
+        let mut v = self.us.clone();
+        v.sort_by(|a, b| a.total_cmp(b));
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        Summary { n: v.len(), p50: q(0.5), p99: q(0.99), max: v[v.len() - 1] }
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "p50 {:.1} us, p99 {:.1} us, max {:.1} us (n = {})", self.p50, self.p99, self.max, self.n)
+    }
+}
+
+/// Puts the calling thread under the real-time FIFO scheduler at
+/// `priority` (1-99), so that a busy machine does not delay its wake-ups by
+/// whole time slices. Needs root or CAP_SYS_NICE; returns why not otherwise
+/// (the loop then runs under the normal scheduler, with worse timing).
+pub fn make_realtime(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: plain system call on the calling thread with a valid parameter.
+    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(format!("real-time scheduling (SCHED_FIFO {priority}) refused: {}", std::io::Error::from_raw_os_error(r)))
+    }
+}
