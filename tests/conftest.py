@@ -1,5 +1,9 @@
 """Shared fixtures of the Python tests (run by `make test`)."""
 
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")  # "human" rendering without a display
+
 import gymnasium as gym
 import numpy as np
 import pytest

@@ -46,3 +46,19 @@ def test_record_video_style_collection_and_vector_render():
     v = make_vec("cartpend/Track-v0", 3, render_mode="rgb_array")
     v.reset(seed=0)
     assert v.render().shape == frames[0].shape
+
+
+def test_human_mode_draws_a_window():
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make("cartpend/Balance-v0", render_mode="human")
+        env.reset(seed=0)
+        env.step(np.zeros(1, np.float32))
+        fig = env.unwrapped._renderer._window[0]
+        assert plt.fignum_exists(fig.number)
+        env.close()
+        assert not plt.fignum_exists(fig.number)

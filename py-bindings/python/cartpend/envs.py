@@ -35,7 +35,10 @@ _COMMON_ARGS = """
     | `episode_length_s` | per task | truncation time, s; `max_episode_steps` (periods) overrides it |
     | `kicks` | per task | `[(time_s, delta_theta_dot_rad_s), ...]`: taps on the pendulum |
     | `initial_state` | per task | `"report"` (theta = 0.2 rad, at rest) or `(low, high)`, each `[x, x_dot, theta, theta_dot]` |
-    | `render_mode` | `None` | `"rgb_array"` (H x W x 3 uint8 frames) or `"human"` (matplotlib window) |
+    | `render_mode` | `None` | `"rgb_array"` (480 x 600 x 3 uint8 frames: rail, soft limits, cart, pendulum, command bar) or `"human"` (matplotlib window) |
+
+    `info` is empty; `env.unwrapped.state` (true state), `.applied_command`,
+    `.time_s`, `.profile` and `.kick(delta)` give the rest.
 """
 
 _ACTION = """
@@ -189,17 +192,19 @@ class BalanceEnv(CartPendEnv):
 
     ## Observation space
 
-    `Box(-inf, inf, (4,), float32)`:
+    `Box((4,), float32)`, readings clipped to the bounds:
 
-    | index | observation | unit |
-    |---|---|---|
-    | 0 | cart position x (0 = rail centre, + right) | m |
-    | 1 | cart velocity x_dot | m/s |
-    | 2 | pendulum angle theta (0 = upright) | rad |
-    | 3 | pendulum angular velocity theta_dot | rad/s |
+    | index | observation | unit | bounds |
+    |---|---|---|---|
+    | 0 | cart position x (0 = rail centre, + right) | m | +-1 (hard stops at +-0.77) |
+    | 1 | cart velocity x_dot | m/s | +-10 |
+    | 2 | pendulum angle theta (0 = upright) | rad | +-pi |
+    | 3 | pendulum angular velocity theta_dot | rad/s | +-50 |
 
     With `observation="measured"` (default) these are the rig's sensor
-    readings; with `"state"` the true state.
+    readings (encoder counts, ADC of the potentiometer, noise, angle offset,
+    velocities by difference and the filtered derivative); with `"state"`
+    the true state.
 """
         + _ACTION
         + """
@@ -246,8 +251,9 @@ class TrackEnv(CartPendEnv):
 
     ## Observation space
 
-    `Box((5,), float32)`: x (m), x_dot (m/s), theta (rad), theta_dot (rad/s)
-    as in Balance (measured or true), then x_ref(t) (m, in [-A, A]).
+    `Box((5,), float32)`: x (m, +-1), x_dot (m/s, +-10), theta (rad, +-pi),
+    theta_dot (rad/s, +-50) as in Balance (measured or true), then the
+    reference x_ref(t) (m, in [-A, A]).
 """
         + _ACTION
         + """
@@ -297,11 +303,11 @@ class SwingUpEnv(CartPendEnv):
 
     | index | observation | unit |
     |---|---|---|
-    | 0 | cart position x | m |
-    | 1 | cart velocity x_dot | m/s |
+    | 0 | cart position x | m (+-1) |
+    | 1 | cart velocity x_dot | m/s (+-10) |
     | 2 | cos theta (1 = upright) | - |
     | 3 | sin theta | - |
-    | 4 | theta_dot | rad/s |
+    | 4 | theta_dot | rad/s (+-50) |
 
     measured (default) or true (`observation="state"`).
 """
