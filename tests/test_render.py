@@ -62,3 +62,20 @@ def test_human_mode_draws_a_window():
         assert plt.fignum_exists(fig.number)
         env.close()
         assert not plt.fignum_exists(fig.number)
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    from gymnasium.wrappers import RecordVideo
+
+    tmp_path = tmp_path / "videos"
+
+    env = RecordVideo(gym.make("cartpend/Balance-v0", render_mode="rgb_array", max_episode_steps=30),
+                      str(tmp_path), episode_trigger=lambda i: True, disable_logger=True)
+    env.reset(seed=0)
+    for _ in range(30):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            break
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
