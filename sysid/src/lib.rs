@@ -1,0 +1,19 @@
+//! # sysid: where the rig model and the measurements disagree
+//!
+//! The workflow of issue 6: replay a measured log through the model
+//! ([`replay`]), measure the gap per channel ([`experiment`]), localize it in
+//! time and by region ([`regions`]), fit each missing catalog effect
+//! ([`candidates`], [`optimize`]) and name the ones that close the gap
+//! significantly ([`select`]); write the summary, report and plots
+//! ([`report`], [`plots`]). [`synth`] makes measured-like logs with hidden
+//! effects; [`statics`] runs the report's own static tables (Table 2, Table 5)
+//! through the same loop.
+
+pub mod candidates;
+pub mod data;
+pub mod experiment;
+pub mod optimize;
+pub mod replay;
+pub mod select;
+pub mod synth;
+pub mod workflow;

@@ -1,0 +1,155 @@
+//! Minimizers for the fit: a coarse grid then Brent's method in one
+//! dimension, every value for whole numbers, Nelder-Mead for a joint refit.
+//!
+//! The costs are simulations with stick-slip, dead zones and limits: not
+//! smooth, and not always unimodal over a wide range. A parallel grid finds
+//! the right basin; Brent (argmin) then polishes inside the best grid cell.
+
+use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::solver::brent::BrentOpt;
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+
+use crate::candidates::Scale;
+
+/// Points of the coarse grid over a 1-D range.
+pub const GRID_POINTS: usize = 17;
+
+/// A 1-D search range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range1 {
+    pub low: f64,
+    pub high: f64,
+    pub scale: Scale,
+}
+
+impl Range1 {
+    /// Maps the unit interval onto the range (geometrically for a log scale).
+    pub fn from_unit(&self, z: f64) -> f64 {
+        let z = z.clamp(0.0, 1.0);
+        match self.scale {
+            Scale::Log => (self.low.ln() + z * (self.high.ln() - self.low.ln())).exp(),
+            Scale::Linear => self.low + z * (self.high - self.low),
+            Scale::Integer => (self.low + z * (self.high - self.low)).round(),
+        }
+    }
+
+    /// Inverse of [`Range1::from_unit`].
+    pub fn to_unit(&self, v: f64) -> f64 {
+        match self.scale {
+            Scale::Log => (v.max(self.low).ln() - self.low.ln()) / (self.high.ln() - self.low.ln()),
+            _ => (v - self.low) / (self.high - self.low),
+        }
+    }
+}
+
+/// The minimum found: argument and cost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Minimum {
+    pub value: f64,
+    pub cost: f64,
+    pub evaluations: usize,
+}
+
+/// Cost over the unit interval, for argmin.
+struct UnitCost<'a, F: Fn(f64) -> f64> {
+    f: &'a F,
+    range: Range1,
+}
+
+impl<F: Fn(f64) -> f64> CostFunction for UnitCost<'_, F> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, z: &f64) -> Result<f64, Error> {
+        Ok((self.f)(self.range.from_unit(*z)))
+    }
+}
+
+/// Minimizes `f` over `range`: every value for integers, else a parallel
+/// grid and Brent's method inside the best cell.
+pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
+    if range.scale == Scale::Integer {
+        let values: Vec<f64> = (range.low as i64..=range.high as i64).map(|v| v as f64).collect();
+        let costs: Vec<f64> = values.par_iter().map(|v| f(*v)).collect();
+        let (i, c) = argmin_of(&costs);
+        return Minimum { value: values[i], cost: c, evaluations: values.len() };
+    }
+    let zs: Vec<f64> = (0..GRID_POINTS).map(|k| k as f64 / (GRID_POINTS - 1) as f64).collect();
+    let costs: Vec<f64> = zs.par_iter().map(|z| f(range.from_unit(*z))).collect();
+    let (i, grid_cost) = argmin_of(&costs);
+    let (a, b) = (zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
+    let mut best = Minimum { value: range.from_unit(zs[i]), cost: grid_cost, evaluations: GRID_POINTS };
+    let solver = BrentOpt::new(a, b).set_tolerance(1e-4, 1e-5);
+    let problem = UnitCost { f, range };
+    if let Ok(res) = Executor::new(problem, solver).configure(|s| s.max_iters(30)).run() {
+        let st = res.state();
+        let evals = st.get_iter() as usize + 1;
+        if let Some(z) = st.get_best_param() {
+            if st.get_best_cost() < best.cost {
+                best = Minimum { value: range.from_unit(*z), cost: st.get_best_cost(), evaluations: GRID_POINTS + evals };
+            } else {
+                best.evaluations += evals;
+            }
+        }
+    }
+    best
+}
+
+/// Cost over unit coordinates of several ranges, for argmin.
+struct JointCost<'a, F: Fn(&[f64]) -> f64> {
+    f: &'a F,
+    ranges: &'a [Range1],
+}
+
+impl<F: Fn(&[f64]) -> f64> JointCost<'_, F> {
+    fn values(&self, z: &[f64]) -> Vec<f64> {
+        z.iter().zip(self.ranges).map(|(z, r)| r.from_unit(*z)).collect()
+    }
+}
+
+impl<F: Fn(&[f64]) -> f64> CostFunction for JointCost<'_, F> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, z: &Vec<f64>) -> Result<f64, Error> {
+        // Outside the box: the cost at the clamped point plus a wall, so the
+        // simplex comes back in.
+        let wall: f64 = z.iter().map(|z| (z.clamp(0.0, 1.0) - z).abs()).sum();
+        let c = (self.f)(&self.values(z));
+        Ok(if wall > 0.0 { c + c.abs() * wall + wall } else { c })
+    }
+}
+
+/// Refines several parameters together from `start` by Nelder-Mead.
+pub fn minimize_joint<F: Fn(&[f64]) -> f64 + Sync>(f: &F, ranges: &[Range1], start: &[f64], max_iters: u64) -> (Vec<f64>, f64) {
+    let problem = JointCost { f, ranges };
+    let z0: Vec<f64> = start.iter().zip(ranges).map(|(v, r)| r.to_unit(*v)).collect();
+    let c0 = f(start);
+    let mut simplex = vec![z0.clone()];
+    for j in 0..z0.len() {
+        let mut z = z0.clone();
+        z[j] += if z[j] > 0.5 { -0.05 } else { 0.05 };
+        simplex.push(z);
+    }
+    let Ok(solver) = NelderMead::new(simplex).with_sd_tolerance(1e-6) else { return (start.to_vec(), c0) };
+    match Executor::new(problem, solver).configure(|s| s.max_iters(max_iters)).run() {
+        Ok(res) => {
+            let st = res.state();
+            match st.get_best_param() {
+                Some(z) if st.get_best_cost() < c0 => {
+                    let p = JointCost { f, ranges };
+                    (p.values(z), st.get_best_cost())
+                }
+                _ => (start.to_vec(), c0),
+            }
+        }
+        Err(_) => (start.to_vec(), c0),
+    }
+}
+
+fn argmin_of(costs: &[f64]) -> (usize, f64) {
+    costs
+        .iter()
+        .copied()
+        .enumerate()
+        .fold((0, f64::INFINITY), |(bi, bc), (i, c)| if c < bc { (i, c) } else { (bi, bc) })
+}

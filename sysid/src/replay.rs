@@ -1,0 +1,306 @@
+//! Replaying a measured log through the simulator.
+//!
+//! Open-loop runs are replayed as one free run from the first measured state:
+//! the cart on its rail is stable, so the whole-run error is what a user of
+//! the simulator would see. A closed-loop balancing log cannot be replayed
+//! that way (a free run of the upright pendulum diverges within a second
+//! whatever the model), so it is cut into short segments, each started from
+//! the measured state with the command history of the log (multiple
+//! shooting): the k-step-ahead prediction error.
+
+use env_core::actuator::DelayLine;
+use env_core::sensors::{wrap_angle, SensorMemory};
+use env_core::sim::{step_env, EnvSlot};
+use env_core::{EffectId, Model, Profile, Scenario, State};
+use rayon::prelude::*;
+
+use crate::data::Log;
+use crate::experiment::{noise_sigma, Experiment};
+
+/// How a log is replayed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplayMode {
+    /// One simulation from the first measured state to the end.
+    Free,
+    /// Segments of `horizon` samples, each from the measured state at its start.
+    Shooting { horizon: usize },
+}
+
+impl ReplayMode {
+    /// Free for open-loop runs, shooting for balancing logs: a log whose angle
+    /// stays mostly near upright (median |theta| < pi/2) is taken as balancing.
+    pub fn auto(log: &Log, horizon: usize) -> ReplayMode {
+        let mut a: Vec<f64> = log.theta_rad.iter().map(|t| wrap_angle(*t).abs()).collect();
+        a.sort_by(|x, y| x.total_cmp(y));
+        if a[a.len() / 2] < std::f64::consts::FRAC_PI_2 {
+            ReplayMode::Shooting { horizon }
+        } else {
+            ReplayMode::Free
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            ReplayMode::Free => "free run from the first measured state".into(),
+            ReplayMode::Shooting { horizon } => format!("{horizon}-step-ahead predictions from measured states (multiple shooting)"),
+        }
+    }
+}
+
+/// Predicted measurements of x and theta for every sample of a log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    pub x_m: Vec<f64>,
+    pub theta_rad: Vec<f64>,
+    /// Samples where a segment starts from the measurement (no information).
+    pub restart: Vec<bool>,
+}
+
+/// Half-width of the local polynomial fit that estimates a state from the
+/// measurements, samples: +-6 samples (30 ms) averages the encoder steps and
+/// angle noise while the cart's velocity changes little.
+pub const STATE_FIT_HALF_WIDTH: usize = 6;
+
+/// Value and slope at sample `i` of a least-squares quadratic through the
+/// measured channel around `i` (shifted inside the log at its ends, and twice
+/// as long there), unwrapping angles about `v[i]`.
+fn local_fit(v: &[f64], i: usize, period_s: f64, angle: bool) -> (f64, f64) {
+    let w = STATE_FIT_HALF_WIDTH;
+    let n = v.len();
+    let (a, b) = if i < w {
+        (0, (2 * w + i).min(n - 1))
+    } else if i + w >= n {
+        ((n - 1).saturating_sub(2 * w + (n - 1 - i)), n - 1)
+    } else {
+        (i - w, i + w)
+    };
+    let centre = v[i];
+    // Normal equations of v = c0 + c1 tau + c2 tau^2, tau in samples.
+    let mut m = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for (j, vj) in v.iter().enumerate().take(b + 1).skip(a) {
+        let tau = j as f64 - i as f64;
+        let d = if angle { wrap_angle(vj - centre) } else { vj - centre };
+        let basis = [1.0, tau, tau * tau];
+        for p in 0..3 {
+            r[p] += basis[p] * d;
+            for q in 0..3 {
+                m[p][q] += basis[p] * basis[q];
+            }
+        }
+    }
+    let c = solve3(m, r).unwrap_or([0.0, 0.0, 0.0]);
+    let value = if angle { wrap_angle(centre + c[0]) } else { centre + c[0] };
+    (value, c[1] / period_s)
+}
+
+/// Solves a 3x3 system by Cramer's rule (the normal equations are tiny and well scaled).
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&m);
+    if d.abs() < 1e-12 {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (k, o) in out.iter_mut().enumerate() {
+        let mut mk = m;
+        for row in 0..3 {
+            mk[row][k] = r[row];
+        }
+        *o = det(&mk) / d;
+    }
+    Some(out)
+}
+
+/// The model's estimate of the true state at sample `i` of the log: a local
+/// quadratic fit of the measured positions (noise and encoder steps averaged
+/// out), with the model's own angle offset taken out of the angle.
+pub fn estimate_state(model: &Model, log: &Log, i: usize) -> State {
+    let ts = log.period_s();
+    let (x, mut xd) = local_fit(&log.x_m, i, ts, false);
+    let (th, thd) = local_fit(&log.theta_rad, i, ts, true);
+    // A cart whose encoder count does not change around `i` is at rest:
+    // stick-slip models need exactly zero for a stuck cart.
+    let w = STATE_FIT_HALF_WIDTH.min(i).min(log.len() - 1 - i).max(1);
+    let (lo, hi) = (i.saturating_sub(w), (i + w).min(log.len() - 1));
+    if log.x_m[lo..=hi].iter().all(|v| *v == log.x_m[i]) {
+        xd = 0.0;
+    }
+    State { x_m: x, x_dot_m_s: xd, theta_rad: wrap_angle(th - model.sensors.angle_offset_rad), theta_dot_rad_s: thd }
+}
+
+/// A compiled model with its sensor noise removed: a replay predicts the
+/// expected measurement, it does not draw noise.
+pub fn replay_model(profile: &Profile) -> Option<Model> {
+    let mut p = profile.clone();
+    p.set_on(EffectId::SensorNoise, false);
+    Model::from_profile(&p).ok()
+}
+
+/// Simulates samples `start..end` of the log from the measured state at `start`,
+/// writing predicted measurements into `x`, `theta` (indexed from `start`).
+fn run_segment(model: &Model, log: &Log, start: usize, end: usize, x: &mut [f64], theta: &mut [f64]) {
+    let scenario = Scenario { initial: env_core::InitialState::fixed([0.0; 4]), kicks: vec![] };
+    let mut slot = EnvSlot::new(*model, 0);
+    // The commands already in flight when the segment starts.
+    let mut line = DelayLine::filled(0.0);
+    let delay = model.amp.command_delay_samples;
+    for k in start.saturating_sub(9)..start {
+        line.push(log.u[k], delay);
+    }
+    slot.command_line = line;
+    if start > 0 {
+        let in_flight = log.u[(start - 1).saturating_sub(delay)];
+        slot.amp_state = model.amp.shape(in_flight);
+    }
+    let mut s = estimate_state(model, log, start);
+    let th0 = log.theta_rad[start];
+    slot.sensor_memory = SensorMemory { prev_x_m: log.x_m[start], prev_theta_rad: th0, theta_dot_filtered: s.theta_dot_rad_s };
+    slot.measurement_line = DelayLine::filled([log.x_m[start], s.x_dot_m_s, th0, s.theta_dot_rad_s]);
+    x[0] = log.x_m[start];
+    theta[0] = th0;
+    for i in start..end - 1 {
+        let obs = step_env(&mut slot, &mut s, log.u[i], &scenario);
+        x[i + 1 - start] = obs[0];
+        theta[i + 1 - start] = obs[2];
+    }
+}
+
+/// Predicts the log's measurements with `model`.
+pub fn predict(model: &Model, log: &Log, mode: ReplayMode) -> Prediction {
+    let n = log.len();
+    let mut x = vec![0.0; n];
+    let mut theta = vec![0.0; n];
+    let mut restart = vec![false; n];
+    match mode {
+        ReplayMode::Free => {
+            run_segment(model, log, 0, n, &mut x, &mut theta);
+            restart[0] = true;
+        }
+        ReplayMode::Shooting { horizon } => {
+            let h = horizon.max(2);
+            x.par_chunks_mut(h).zip(theta.par_chunks_mut(h)).enumerate().for_each(|(k, (xs, ths))| {
+                let start = k * h;
+                run_segment(model, log, start, start + xs.len(), xs, ths);
+            });
+            for k in (0..n).step_by(h) {
+                restart[k] = true;
+            }
+        }
+    }
+    Prediction { x_m: x, theta_rad: theta, restart }
+}
+
+/// A measured log as an [`Experiment`]: channels x and theta, held-out
+/// samples in alternating windows.
+pub struct TimeSeries {
+    pub log: Log,
+    pub mode: ReplayMode,
+    /// Held-out flags: every other window of `window_s` seconds.
+    held: Vec<bool>,
+    pendulum: bool,
+    actuation: env_core::Actuation,
+    max_abs_u: f64,
+    floors: Vec<f64>,
+}
+
+/// Length of the alternating fit / held-out windows, s.
+pub const HOLDOUT_WINDOW_S: f64 = 2.0;
+
+impl TimeSeries {
+    pub fn new(log: Log, mode: ReplayMode, nominal: &Profile) -> TimeSeries {
+        let ts = log.period_s().max(1e-9);
+        let w = ((HOLDOUT_WINDOW_S / ts).round() as usize).max(1);
+        let held = (0..log.len()).map(|i| (i / w) % 2 == 1).collect();
+        let max_abs_u = log.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+        // One encoder count for x (a noise-free encoder still reads one count
+        // either side); for theta the measured noise, at least two ADC steps.
+        let sensors = Model::from_profile(nominal).map(|m| m.sensors).ok();
+        let count_m = sensors.map_or(0.0, |s| s.encoder_m_per_count);
+        let lsb_rad = sensors.map_or(0.0, |s| s.adc_lsb_v * s.pot_rad_per_v);
+        let floors = vec![
+            noise_sigma(&log.x_m, false).max(count_m),
+            noise_sigma(&log.theta_rad, true).max(2.0 * lsb_rad),
+        ];
+        TimeSeries {
+            floors,
+            log,
+            mode,
+            held,
+            pendulum: nominal.rig("pendulum_mass_kg") > 0.0,
+            actuation: nominal.actuation,
+            max_abs_u,
+        }
+    }
+
+    /// Residuals of an already compiled model.
+    pub fn residuals_of(&self, model: &Model) -> (Prediction, Vec<Vec<f64>>) {
+        let p = predict(model, &self.log, self.mode);
+        let rx = p.x_m.iter().zip(&self.log.x_m).zip(&p.restart).map(|((a, b), r)| if *r { f64::NAN } else { a - b }).collect();
+        let rt = p
+            .theta_rad
+            .iter()
+            .zip(&self.log.theta_rad)
+            .zip(&p.restart)
+            .map(|((a, b), r)| if *r { f64::NAN } else { wrap_angle(a - b) })
+            .collect();
+        (p, vec![rx, rt])
+    }
+}
+
+impl Experiment for TimeSeries {
+    fn channel_names(&self) -> Vec<&'static str> {
+        vec!["x_m", "theta_rad"]
+    }
+
+    fn measured(&self) -> Vec<Vec<f64>> {
+        vec![self.log.x_m.clone(), self.log.theta_rad.clone()]
+    }
+
+    fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
+        let model = replay_model(profile)?;
+        Some(self.residuals_of(&model).1)
+    }
+
+    fn held_out(&self) -> Vec<bool> {
+        self.held.clone()
+    }
+
+    /// 10 % for a free run; 20 % for k-step-ahead predictions of a closed
+    /// loop, whose start states are estimated from the same noisy measurements
+    /// the controller turned into the logged commands: that correlated error
+    /// lets a smoothing effect (amp_lag) absorb up to ~15 % of the residual
+    /// of a correct model.
+    fn default_min_gain(&self) -> f64 {
+        match self.mode {
+            ReplayMode::Free => 0.10,
+            ReplayMode::Shooting { .. } => 0.20,
+        }
+    }
+
+    fn floors(&self) -> Vec<f64> {
+        self.floors.clone()
+    }
+
+    fn why_not_identifiable(&self, id: EffectId, profile: &Profile) -> Option<String> {
+        use EffectId::*;
+        let r = |s: &str| Some(s.to_string());
+        match id {
+            SensorNoise => r("random, not a model error: it sets the noise floor of the gap"),
+            EncoderQuantization | AdcQuantization => r("resolution below the noise floor of these channels; take it from the sensor's data sheet"),
+            DerivativeFilter => r("acts only on theta_dot, which the gap does not use"),
+            SoftLimit => r("acts only beyond the switch position; set it from the rig"),
+            Stribeck if !profile.is_on(Stiction) => r("needs stiction in the model first (it shapes the fall from breakaway to Coulomb)"),
+            BackEmf if self.actuation != env_core::Actuation::Voltage => r("no effect in current mode (the current loop removes it)"),
+            PivotDamping | AngleOffset if !self.pendulum => r("no pendulum in this model"),
+            Saturation if self.max_abs_u <= 0.0 => r("no command in the log"),
+            DeadZone | Saturation | Delay | AmpLag | MotorInertia | BackEmf if self.actuation == env_core::Actuation::Force => {
+                r("force actuation has no amplifier or motor")
+            }
+            _ => None,
+        }
+    }
+}

@@ -1,0 +1,263 @@
+//! The identification loop: fit every missing effect, name the one that
+//! closes the gap best if its gain is significant, add it, repeat.
+//!
+//! Significance is judged on held-out data where the experiment has it
+//! (alternating time windows of a log), else on all rows (independent static
+//! measurements), by two tests that must both pass:
+//! - the Bayesian information criterion on the held-out residual improves
+//!   (the log-likelihood gain exceeds k ln n for k fitted parameters);
+//! - the held-out RMS residual falls by at least `min_gain` (10 %, 20 % for closed-loop logs): residuals
+//!   of a simulation are correlated in time, so the i.i.d. likelihood behind
+//!   the BIC overstates the evidence, and an effect that only bends the
+//!   prediction towards the noise must not be named.
+
+use std::collections::BTreeMap;
+
+use env_core::{EffectId, Profile};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::candidates::{candidate, with_effect, Candidate, Scale};
+use crate::experiment::{score, Experiment, Score};
+use crate::optimize::{minimize_1d, minimize_joint, Range1};
+
+/// A rig constant freed in the joint refit (a calibration, not an effect):
+/// e.g. the torque constant when fitting a force map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    pub path: String,
+    pub low: f64,
+    pub high: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Smallest held-out RMS reduction (fraction) for an effect to be named;
+    /// `None`: the experiment's default (10 % free run, 20 % closed loop).
+    pub min_gain: Option<f64>,
+    /// Stop after naming this many effects.
+    pub max_effects: usize,
+    /// Rig constants refitted together with the named effects.
+    pub calibrate: Vec<Calibration>,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { min_gain: None, max_effects: 6, calibrate: vec![], progress: false }
+    }
+}
+
+/// An effect the loop named, with its parameters in the final profile.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NamedEffect {
+    pub name: String,
+    pub params: BTreeMap<String, f64>,
+}
+
+/// One candidate's result in one round.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateResult {
+    pub name: String,
+    pub param: String,
+    pub value: f64,
+    /// Held-out RMS reduction, fraction (negative: worse).
+    pub gain: f64,
+    /// Held-out log-likelihood gain minus k ln n (positive: BIC prefers it).
+    pub bic_delta: f64,
+    pub significant: bool,
+    pub evaluations: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Round {
+    pub candidates: Vec<CandidateResult>,
+    pub chosen: Option<String>,
+}
+
+/// Everything the loop found.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub named: Vec<NamedEffect>,
+    pub rounds: Vec<Round>,
+    /// Effects not tried, with the reason.
+    pub skipped: Vec<(String, String)>,
+    pub calibrated: BTreeMap<String, f64>,
+    pub profile: Profile,
+    pub evaluations: usize,
+}
+
+/// Held-out RMS reduction from `before` to `after` (geometric mean over channels).
+pub fn rms_gain(before: &Score, after: &Score) -> f64 {
+    let n = before.test.samples().max(1) as f64;
+    1.0 - (-(before.test.cost() - after.test.cost()) / (2.0 * n)).exp()
+}
+
+/// BIC difference on the held-out fold for `k` added parameters.
+pub fn bic_delta(before: &Score, after: &Score, k: usize) -> f64 {
+    let n = before.test.samples().max(2) as f64;
+    (before.test.cost() - after.test.cost()) - k as f64 * n.ln()
+}
+
+/// The fitting cost, finite so that the simplex arithmetic stays finite.
+fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
+    match p {
+        Some(p) => {
+            let c = score(exp, &p).fit.cost();
+            if c.is_finite() {
+                c
+            } else {
+                1e300
+            }
+        }
+        None => 1e300,
+    }
+}
+
+/// Runs the loop from `nominal`.
+pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, opts: &Options) -> Outcome {
+    let min_gain = opts.min_gain.unwrap_or_else(|| exp.default_min_gain());
+    let mut profile = nominal.clone();
+    let mut named: Vec<(Candidate, f64)> = Vec::new();
+    let mut rounds = Vec::new();
+    let mut evaluations = 0usize;
+    let mut skipped = Vec::new();
+    for id in EffectId::ALL {
+        if profile.is_on(*id) {
+            continue;
+        }
+        if let Some(why) = exp.why_not_identifiable(*id, &profile) {
+            skipped.push((id.name().to_string(), why));
+        }
+    }
+    let mut calibrated: BTreeMap<String, f64> =
+        opts.calibrate.iter().map(|c| (c.path.clone(), profile.get(&c.path).unwrap_or(f64::NAN))).collect();
+    if !opts.calibrate.is_empty() {
+        evaluations += refit(exp, &mut profile, &named, opts, &mut calibrated);
+    }
+    let mut current = score(exp, &profile);
+    while named.len() < opts.max_effects {
+        let cands: Vec<Candidate> = EffectId::ALL
+            .iter()
+            .filter(|id| !profile.is_on(**id) && exp.why_not_identifiable(**id, &profile).is_none())
+            .filter_map(|id| candidate(*id, &profile, max_abs_command))
+            .collect();
+        if cands.is_empty() {
+            break;
+        }
+        let bar = progress_bar(opts.progress, cands.len() as u64, rounds.len() + 1);
+        let fits: Vec<(Candidate, f64, Score, usize)> = cands
+            .par_iter()
+            .map(|c| {
+                let f = |v: f64| fit_cost(exp, with_effect(&profile, c.id, c.key, v));
+                let m = minimize_1d(&f, Range1 { low: c.low, high: c.high, scale: c.scale });
+                let s = with_effect(&profile, c.id, c.key, m.value)
+                    .map(|p| score(exp, &p))
+                    .unwrap_or_else(|| Score::invalid(current.fit.ssr.len()));
+                bar.set_message(format!("{} = {:.4}", c.id.name(), m.value));
+                bar.inc(1);
+                (c.clone(), m.value, s, m.evaluations)
+            })
+            .collect();
+        bar.finish_and_clear();
+        let mut results: Vec<CandidateResult> = fits
+            .iter()
+            .map(|(c, v, s, evals)| {
+                let gain = rms_gain(&current, s);
+                let bic = bic_delta(&current, s, 1);
+                CandidateResult {
+                    name: c.id.name().into(),
+                    param: c.key.into(),
+                    value: *v,
+                    gain,
+                    bic_delta: bic,
+                    significant: gain >= min_gain && bic > 0.0,
+                    evaluations: *evals,
+                }
+            })
+            .collect();
+        evaluations += results.iter().map(|r| r.evaluations).sum::<usize>();
+        results.sort_by(|a, b| b.gain.total_cmp(&a.gain));
+        let best = results.iter().find(|r| r.significant).cloned();
+        rounds.push(Round { candidates: results, chosen: best.as_ref().map(|b| b.name.clone()) });
+        let Some(best) = best else { break };
+        let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
+        profile = with_effect(&profile, c.id, c.key, v).expect("fitted profile is valid");
+        named.push((c.clone(), v));
+        if named.len() >= 2 || !opts.calibrate.is_empty() {
+            evaluations += refit(exp, &mut profile, &named, opts, &mut calibrated);
+        }
+        current = score(exp, &profile);
+        if opts.progress {
+            eprintln!("named {} ({} = {:.5})", best.name, best.param, profile.value(c.id, c.key));
+        }
+    }
+    let named = named
+        .iter()
+        .map(|(c, _)| NamedEffect {
+            name: c.id.name().into(),
+            params: c.id.spec().params.iter().map(|s| (s.key.to_string(), profile.value(c.id, s.key))).collect(),
+        })
+        .collect();
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations }
+}
+
+/// Refits the named effects' continuous parameters and the calibrations
+/// together (Nelder-Mead), starting from their current values. Returns the
+/// number of cost evaluations (an upper bound).
+fn refit(
+    exp: &dyn Experiment,
+    profile: &mut Profile,
+    named: &[(Candidate, f64)],
+    opts: &Options,
+    calibrated: &mut BTreeMap<String, f64>,
+) -> usize {
+    let mut paths = Vec::new();
+    let mut ranges = Vec::new();
+    for (c, _) in named.iter().filter(|(c, _)| c.scale != Scale::Integer) {
+        paths.push(c.path());
+        ranges.push(Range1 { low: c.low, high: c.high, scale: c.scale });
+    }
+    for cal in &opts.calibrate {
+        paths.push(cal.path.clone());
+        ranges.push(Range1 { low: cal.low, high: cal.high, scale: Scale::Linear });
+    }
+    if paths.is_empty() {
+        return 0;
+    }
+    let start: Vec<f64> = paths.iter().map(|p| profile.get(p).unwrap()).collect();
+    let base = profile.clone();
+    let build = |v: &[f64]| -> Option<Profile> {
+        let mut p = base.clone();
+        for (path, x) in paths.iter().zip(v) {
+            p.set(path, *x).ok()?;
+        }
+        p.validate().ok()?;
+        Some(p)
+    };
+    let f = |v: &[f64]| fit_cost(exp, build(v));
+    let iters = (40 * paths.len()).min(150) as u64;
+    let (best, _) = minimize_joint(&f, &ranges, &start, iters);
+    if let Some(p) = build(&best) {
+        *profile = p;
+    }
+    for cal in &opts.calibrate {
+        calibrated.insert(cal.path.clone(), profile.get(&cal.path).unwrap_or(f64::NAN));
+    }
+    (iters as usize) * (paths.len() + 1)
+}
+
+fn progress_bar(show: bool, len: u64, round: usize) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("round {prefix}: fitting {bar:30} {pos}/{len} candidates  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(round.to_string());
+    bar
+}

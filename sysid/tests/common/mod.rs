@@ -1,0 +1,61 @@
+//! Shared set-up of the identification tests: hide effects in the
+//! simulator, diagnose the log against the profile without them.
+
+#![allow(dead_code)]
+
+use env_core::{Actuation, EffectId, Profile};
+use sysid::candidates::main_key;
+use sysid::select::Options;
+use sysid::synth::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use sysid::workflow::{diagnose, Diagnosis};
+
+/// Report-rig in `actuation`, with `off` switched off: the nominal model.
+pub fn nominal(actuation: Actuation, off: &[EffectId]) -> Profile {
+    let mut p = Profile::report_rig();
+    p.actuation = actuation;
+    for id in off {
+        p.set_on(*id, false);
+    }
+    p
+}
+
+/// Synthesizes a log with `hidden` effects and diagnoses it against `nominal`.
+pub fn run(nominal: &Profile, hidden: &[&str], spec: &SynthSpec) -> Diagnosis {
+    let hidden: Vec<Hidden> = hidden.iter().map(|h| Hidden::parse(h).unwrap()).collect();
+    let truth = truth_profile(nominal, &hidden).unwrap();
+    let log = synthesize(&truth, spec).unwrap();
+    let d = diagnose(log, nominal, None, &Options::default());
+    print(&d);
+    d
+}
+
+pub fn print(d: &Diagnosis) {
+    for (i, r) in d.outcome.rounds.iter().enumerate() {
+        for c in &r.candidates {
+            eprintln!("round {i}: {:14} {:32} = {:10.5}  gain {:7.4}  bic {:10.1} {}", c.name, c.param, c.value, c.gain, c.bic_delta, if c.significant { "*" } else { "" });
+        }
+    }
+    eprintln!("named: {:?}", d.outcome.named);
+    eprintln!("gap before {:.4} after {:.4}", d.gap_before.total(), d.gap_after.total());
+}
+
+/// The fitted main parameter of a named effect.
+pub fn fitted(d: &Diagnosis, id: EffectId) -> f64 {
+    let key = main_key(id, d.nominal.actuation);
+    let e = d.outcome.named.iter().find(|e| e.name == id.name()).unwrap_or_else(|| panic!("{} not named", id.name()));
+    e.params[key]
+}
+
+/// Asserts the workflow named exactly `id`, recovered `truth` within 15 %,
+/// and at least halved the gap.
+pub fn assert_single(d: &Diagnosis, id: EffectId, truth: f64) {
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    assert_eq!(names, vec![id.name()], "named {names:?}");
+    let v = fitted(d, id);
+    assert!((v - truth).abs() <= 0.15 * truth.abs(), "{} fitted {v}, truth {truth}", id.name());
+    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
+}
+
+pub fn open_loop(actuation: Actuation) -> SynthSpec {
+    SynthSpec::open_loop(Excitation::Mix, 30.0, actuation)
+}
