@@ -74,6 +74,12 @@ impl Body {
     #[inline]
     pub fn accelerations(&self, theta_rad: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
         let (s, c) = theta_rad.sin_cos();
+        self.accelerations_sc(s, c, theta_dot, force_n)
+    }
+
+    /// [`Body::accelerations`] given sin and cos of the angle.
+    #[inline]
+    pub fn accelerations_sc(&self, s: f64, c: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
         let r_x = force_n + self.ml_kg_m * theta_dot * theta_dot * s;
         let r_t = self.mgl_n_m * s - self.pivot_damping_n_m_s * theta_dot;
         if self.pivot_inertia_kg_m2 <= 0.0 {
@@ -91,17 +97,23 @@ impl Body {
     /// Angular acceleration of the pendulum while the cart is held still.
     #[inline]
     pub fn pendulum_on_fixed_cart(&self, theta_rad: f64, theta_dot: f64) -> f64 {
+        self.pendulum_on_fixed_cart_s(theta_rad.sin(), theta_dot)
+    }
+
+    /// [`Body::pendulum_on_fixed_cart`] given sin of the angle.
+    #[inline]
+    pub fn pendulum_on_fixed_cart_s(&self, s: f64, theta_dot: f64) -> f64 {
         if self.pivot_inertia_kg_m2 <= 0.0 {
             return 0.0;
         }
-        (self.mgl_n_m * theta_rad.sin() - self.pivot_damping_n_m_s * theta_dot) / self.pivot_inertia_kg_m2
+        (self.mgl_n_m * s - self.pivot_damping_n_m_s * theta_dot) / self.pivot_inertia_kg_m2
     }
 
     /// Rail friction needed to keep the cart at rest under `drive_n`.
     #[inline]
     pub fn holding_friction_n(&self, theta_rad: f64, theta_dot: f64, drive_n: f64) -> f64 {
         let (s, c) = theta_rad.sin_cos();
-        let thdd = self.pendulum_on_fixed_cart(theta_rad, theta_dot);
+        let thdd = self.pendulum_on_fixed_cart_s(s, theta_dot);
         -(drive_n + self.ml_kg_m * theta_dot * theta_dot * s - self.ml_kg_m * c * thdd)
     }
 
@@ -126,25 +138,49 @@ impl Body {
 }
 
 /// One classical Runge-Kutta step of `f` over `h`.
+///
+/// `f(state, sin theta, cos theta)` returns `(x'', theta'')`. The sine and
+/// cosine of the stage angles are rotated from those of the step's start
+/// ([`sin_cos_near`]) instead of being recomputed: four trigonometric pairs a
+/// step become one, which is most of the cost of a step.
 #[inline]
-pub fn rk4(s: State, h: f64, f: impl Fn(&State) -> (f64, f64)) -> State {
-    let deriv = |s: &State| {
-        let (xdd, thdd) = f(s);
-        [s.x_dot_m_s, xdd, s.theta_dot_rad_s, thdd]
+pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> State {
+    let (s0, c0) = s.theta_rad.sin_cos();
+    let deriv = |z: &State, (sn, cs): (f64, f64)| {
+        let (xdd, thdd) = f(z, sn, cs);
+        [z.x_dot_m_s, xdd, z.theta_dot_rad_s, thdd]
     };
-    let add = |s: &State, k: &[f64; 4], a: f64| State {
-        x_m: s.x_m + a * k[0],
-        x_dot_m_s: s.x_dot_m_s + a * k[1],
-        theta_rad: s.theta_rad + a * k[2],
-        theta_dot_rad_s: s.theta_dot_rad_s + a * k[3],
+    let add = |z: &State, k: &[f64; 4], a: f64| State {
+        x_m: z.x_m + a * k[0],
+        x_dot_m_s: z.x_dot_m_s + a * k[1],
+        theta_rad: z.theta_rad + a * k[2],
+        theta_dot_rad_s: z.theta_dot_rad_s + a * k[3],
     };
-    let k1 = deriv(&s);
-    let k2 = deriv(&add(&s, &k1, 0.5 * h));
-    let k3 = deriv(&add(&s, &k2, 0.5 * h));
-    let k4 = deriv(&add(&s, &k3, h));
+    let k1 = deriv(&s, (s0, c0));
+    let z2 = add(&s, &k1, 0.5 * h);
+    let k2 = deriv(&z2, sin_cos_near(s0, c0, z2.theta_rad - s.theta_rad, z2.theta_rad));
+    let z3 = add(&s, &k2, 0.5 * h);
+    let k3 = deriv(&z3, sin_cos_near(s0, c0, z3.theta_rad - s.theta_rad, z3.theta_rad));
+    let z4 = add(&s, &k3, h);
+    let k4 = deriv(&z4, sin_cos_near(s0, c0, z4.theta_rad - s.theta_rad, z4.theta_rad));
     let mut k = [0.0; 4];
     for i in 0..4 {
         k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
     }
     add(&s, &k, h)
+}
+
+/// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by
+/// the angle-addition formulas with Taylor series of the small `d` (exact to
+/// rounding for |d| <= 0.05 rad: the first dropped terms are below 1e-20).
+/// Larger `d` falls back to the library on `theta`.
+#[inline]
+pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
+    if d.abs() > 0.05 {
+        return theta.sin_cos();
+    }
+    let d2 = d * d;
+    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+    (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
 }

@@ -113,7 +113,10 @@ impl Model {
         } else {
             0.0
         };
-        let f = |z: &State| self.sliding_accelerations(z, u, sign);
+        let f = |z: &State, sn: f64, cs: f64| {
+            let force = self.drive.force_n(u, z.x_dot_m_s) + self.friction.sliding_n(sign, z.x_dot_m_s);
+            self.body.accelerations_sc(sn, cs, z.theta_dot_rad_s, force)
+        };
         let next = rk4(s, h_s, f);
         if !(dry && next.x_dot_m_s * sign < 0.0) {
             return (next, h_s);
@@ -150,7 +153,7 @@ impl Model {
     /// The cart is held by static friction: only the pendulum moves, the cart
     /// position and velocity stay exactly as they are.
     fn stuck_substep(&self, s: State, h_s: f64) -> State {
-        let mut next = rk4(s, h_s, |z| (0.0, self.body.pendulum_on_fixed_cart(z.theta_rad, z.theta_dot_rad_s)));
+        let mut next = rk4(s, h_s, |z, sn, _| (0.0, self.body.pendulum_on_fixed_cart_s(sn, z.theta_dot_rad_s)));
         next.x_m = s.x_m;
         next.x_dot_m_s = 0.0;
         next
