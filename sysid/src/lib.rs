@@ -15,5 +15,6 @@ pub mod experiment;
 pub mod optimize;
 pub mod replay;
 pub mod select;
+pub mod statics;
 pub mod synth;
 pub mod workflow;

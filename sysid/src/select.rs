@@ -134,9 +134,6 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
     }
     let mut calibrated: BTreeMap<String, f64> =
         opts.calibrate.iter().map(|c| (c.path.clone(), profile.get(&c.path).unwrap_or(f64::NAN))).collect();
-    if !opts.calibrate.is_empty() {
-        evaluations += refit(exp, &mut profile, &named, opts, &mut calibrated);
-    }
     let mut current = score(exp, &profile);
     while named.len() < opts.max_effects {
         let cands: Vec<Candidate> = EffectId::ALL
