@@ -25,6 +25,7 @@ def test_vec_env_contract():
     assert dones.all() and rew.dtype == np.float32
     for i, info in enumerate(infos):
         assert info["TimeLimit.truncated"] is True
+        assert info["episode"]["l"] == 5 and 0 < info["episode"]["r"] <= 5
         term = info["terminal_observation"]
         assert term.shape == (4,) and not np.array_equal(term, obs[i])
     assert venv.get_attr("num_envs") == [4] * 4
@@ -37,6 +38,7 @@ def test_ppo_trains_saves_loads_predicts(tmp_path):
     model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0, device="cpu", verbose=0)
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
+    assert len(model.ep_info_buffer) > 0  # episode statistics reach SB3's logger
     path = tmp_path / "ppo_balance"
     model.save(path)
     loaded = PPO.load(path, env=venv, device="cpu")

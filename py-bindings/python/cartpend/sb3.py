@@ -9,12 +9,15 @@ It wraps the same `cartpend.vector` environment in same-step autoreset, the
 convention SB3 expects: when an environment finishes, `dones[i]` is True,
 the returned observation is the reset one and `infos[i]["terminal_observation"]`
 holds the last one; `infos[i]["TimeLimit.truncated"]` tells a time-out from
-a termination.
+a termination, and `infos[i]["episode"]` = `{"r": return, "l": length, "t": wall time}`
+as SB3's `Monitor` would give (so `rollout/ep_rew_mean` is logged).
 """
 
 from __future__ import annotations
 
 from typing import Any, Sequence
+
+import time
 
 import numpy as np
 
@@ -45,11 +48,15 @@ class CartPendVecEnv(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
-        self._true = np.ones(venv.num_envs, dtype=bool)
+        self._ep_return = np.zeros(venv.num_envs, dtype=np.float64)
+        self._ep_length = np.zeros(venv.num_envs, dtype=np.int64)
+        self._t0 = time.time()
 
     def reset(self):
         obs, _ = self.venv.reset(seed=self._seed)
         self._seed = None
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -60,11 +67,20 @@ class CartPendVecEnv(VecEnv):
     def step_wait(self):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         dones = terminated | truncated
+        self._ep_return += rewards
+        self._ep_length += 1
         out = [{} for _ in range(self.num_envs)]
         if "final_obs" in infos:
             final = infos["final_obs"]
+            t = round(time.time() - self._t0, 6)
             for i in np.flatnonzero(dones):
-                out[i] = {"terminal_observation": final[i], "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
+                out[i] = {
+                    "terminal_observation": final[i],
+                    "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
+                    "episode": {"r": float(self._ep_return[i]), "l": int(self._ep_length[i]), "t": t},
+                }
+            self._ep_return[dones] = 0.0
+            self._ep_length[dones] = 0
         return obs, rewards.astype(np.float32), dones, out
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
