@@ -3,7 +3,7 @@
 use env_core::Actuation;
 
 /// A policy over the measured observation `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
-pub trait Controller: Send {
+pub trait Controller: Send + Sync {
     /// The amplifier command (A, V or N, as the controller was built for).
     fn command(&mut self, obs: &[f64; 4]) -> f64;
     /// Forgets any internal state (integrators) at an episode start.

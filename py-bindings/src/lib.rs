@@ -22,6 +22,8 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 /// Environments above which a step releases the GIL (the batch goes parallel there too).
 const DETACH_ABOVE: usize = 64;
 
+mod baselines_py;
+
 fn config_err(e: ConfigError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -720,5 +722,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(catalog, m)?)?;
     m.add_function(wrap_pyfunction!(rig_params, m)?)?;
     m.add_function(wrap_pyfunction!(effect_names, m)?)?;
+    baselines_py::register(m)?;
     Ok(())
 }

@@ -17,7 +17,7 @@ import importlib
 import sys
 
 #: Modules of `cartpend.cli`, one per subcommand, in `--help` order.
-SUBCOMMANDS = ["effects", "profile"]
+SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train"]
 
 
 def build_parser() -> argparse.ArgumentParser:

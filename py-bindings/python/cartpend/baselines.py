@@ -1,0 +1,85 @@
+"""The report's controllers as policies, beside trained ones.
+
+`RustPolicy` wraps a controller of the Rust `baselines` crate (the report's
+Table 7 LQR variants, integral LQR) with stable-baselines3's
+`predict(obs) -> (action, state)`, so a benchmark treats an LQR and a
+trained policy alike. The controller itself runs in Rust; only the call
+crosses into Python.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from cartpend import _core
+
+
+def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float = 1.0, profile=None) -> dict:
+    """The report's design: ZOH model (eq. 26 or 28), discrete LQR. Returns K and eigenvalues."""
+    toml = _profile_toml(profile)
+    return json.loads(_core.lqr_design(actuation, [float(v) for v in q], float(r), toml))
+
+
+def controller_names(actuation: str) -> list[str]:
+    """Rust controllers available for `actuation` ("current" or "voltage")."""
+    return list(_core.controller_names(actuation))
+
+
+def _profile_toml(profile) -> str | None:
+    if profile is None:
+        return None
+    from cartpend._config import load_profile
+
+    return load_profile(profile).to_toml()
+
+
+class RustPolicy:
+    """A Rust controller with stable-baselines3's `predict`.
+
+    Observations are the environment's measured ones (first four entries:
+    x, x_dot, theta, theta_dot); actions come back normalized to [-1, 1] of the
+    amplifier range (the environments' default `action_units`), or in A / V
+    with `action_units="physical"`.
+    """
+
+    def __init__(self, name: str, *, actuation: str = "current", profile: Any = None, action_units: str = "normalized"):
+        if action_units not in ("normalized", "physical"):
+            raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
+        if name not in controller_names(actuation):
+            raise ValueError(f"controller: {name!r} is not for {actuation} drive; allowed: {', '.join(controller_names(actuation))}")
+        self.name = name
+        self.actuation = actuation
+        self.action_units = action_units
+        from cartpend._config import load_profile
+
+        prof = load_profile(profile if profile is not None else "report-rig")
+        limit_key = "max_current_a" if actuation == "current" else "max_voltage_v"
+        self.amplifier_limit = prof.get(f"effects.saturation.{limit_key}")
+        self._toml = prof.to_toml()
+        self._controllers: list = []
+
+    def _ensure(self, n: int) -> None:
+        while len(self._controllers) < n:
+            self._controllers.append(_core.Controller(self.name, self._toml))
+
+    def reset(self) -> None:
+        for c in self._controllers:
+            c.reset()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs2 = obs.reshape(1, -1) if single else obs
+        self._ensure(len(obs2))
+        if episode_start is not None:
+            for i, start in enumerate(np.atleast_1d(episode_start)):
+                if start:
+                    self._controllers[i].reset()
+        u = np.array([c.command(o[:4].tolist()) for c, o in zip(self._controllers, obs2)], dtype=np.float64)
+        if self.action_units == "normalized":
+            u = np.clip(u / self.amplifier_limit, -1.0, 1.0)
+        act = u.astype(np.float32).reshape(-1, 1)
+        return (act[0] if single else act), None

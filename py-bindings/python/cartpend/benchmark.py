@@ -1,0 +1,302 @@
+"""The benchmark: controllers x actuation modes x model variants x seeds.
+
+Rust controllers run entirely in Rust (`_core.run_job`, GIL released, one job
+per core); saved stable-baselines3 policies run on the Python environment.
+Both go through the same figures-of-merit code (`_core.figures`). Variants
+come from the effect catalog: the full default profile, the default with
+each effect removed in turn (`no-EFFECT`), the ideal rigid body, and the
+report's published values (`report-identified`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cartpend import _core
+
+#: Figures of merit, in table order (keys of `_core.figures`).
+FIGURES = [
+    "success", "time_upright_s", "settling_time_s", "overshoot_rad", "steady_x_m", "steady_theta_rad",
+    "rms_theta_rad", "peak_command", "rms_command", "max_abs_x_m", "max_abs_x_after_10s_m",
+]
+#: The report's initial condition, eq. 49.
+REPORT_START = [0.0, 0.0, 0.2, 0.0]
+
+
+@dataclass
+class Job:
+    controller: str
+    actuation: str
+    variant: str
+    seed: int
+    policy_path: str | None = None
+
+
+@dataclass
+class Result:
+    row: dict
+    t_s: np.ndarray
+    states: np.ndarray
+    commands: np.ndarray
+
+
+@dataclass
+class Spec:
+    profile_toml: str | None = None
+    actuations: list[str] = field(default_factory=lambda: ["current", "voltage"])
+    controllers: list[str] = field(default_factory=list)
+    policies: list[str] = field(default_factory=list)
+    variants: list[str] = field(default_factory=list)
+    seeds: list[int] = field(default_factory=lambda: [0])
+    seconds: float = 30.0
+
+
+def jobs(spec: Spec) -> list[Job]:
+    """Every (controller or policy) x actuation x variant x seed of the spec."""
+    all_variants = list(_core.variant_names(spec.profile_toml))
+    unknown = [v for v in spec.variants if v not in all_variants]
+    if unknown:
+        raise ValueError(f"variants: unknown {unknown}; allowed: {', '.join(all_variants)}")
+    variants = spec.variants or all_variants
+    out: list[Job] = []
+    for act in spec.actuations:
+        names = list(_core.controller_names(act))
+        chosen = [c for c in (spec.controllers or names) if c in names]
+        for c in chosen:
+            out += [Job(c, act, v, s) for v in variants for s in spec.seeds]
+        for path in spec.policies:
+            meta = policy_meta(path)
+            if meta["actuation"] == act:
+                out += [Job(f"policy:{Path(path).stem}", act, v, s, path) for v in variants for s in spec.seeds]
+    bad = [c for c in spec.controllers if not any(c in _core.controller_names(a) for a in spec.actuations)]
+    if bad:
+        raise ValueError(f"controllers: unknown for the chosen actuation(s): {bad}")
+    return out
+
+
+def policy_meta(path: str) -> dict:
+    """What `cartpend train` saved beside a model: algo, env id, actuation, env kwargs."""
+    side = Path(path).with_suffix(".json")
+    if not side.exists():
+        raise ValueError(f"policy {path}: no {side.name} beside it (written by `cartpend train`)")
+    return json.loads(side.read_text())
+
+
+def run_rust_job(job: Job, spec: Spec) -> Result:
+    row, t, s, _obs, u = _core.run_job(
+        job.controller, job.actuation, job.variant, job.seed, spec.seconds, REPORT_START, [], spec.profile_toml
+    )
+    return Result(json.loads(row), t, s.reshape(-1, 4), u)
+
+
+_MODELS: dict[str, Any] = {}
+
+
+def _load_model(path: str):
+    if path not in _MODELS:
+        meta = policy_meta(path)
+        import stable_baselines3 as sb3
+
+        algo = {"ppo": sb3.PPO, "sac": sb3.SAC}[meta["algo"]]
+        _MODELS[path] = algo.load(path, device="cpu")
+    return _MODELS[path]
+
+
+def run_policy_job(job: Job, spec: Spec) -> Result:
+    """One episode of a saved policy on the Python environment, from 0.2 rad."""
+    import gymnasium as gym
+
+    meta = policy_meta(job.policy_path)
+    model = _load_model(job.policy_path)
+    prof = _core.Profile.from_toml(_core.variant_profile(job.variant, spec.profile_toml))
+    kwargs = dict(meta.get("env_kwargs", {}))
+    kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds, initial_state="report", kicks=[])
+    env = gym.make(meta["env_id"], **kwargs)
+    obs, _ = env.reset(seed=job.seed)
+    base = env.unwrapped
+    limit = prof.get("effects.saturation.max_current_a" if job.actuation == "current" else "effects.saturation.max_voltage_v")
+    scale = 1.0 if kwargs.get("action_units") == "physical" else limit
+    t, states, cmds = [], [], []
+    steps = int(round(spec.seconds / base.period_s)) if hasattr(base, "period_s") else int(round(spec.seconds / 0.005))
+    for k in range(steps):
+        action, _ = model.predict(obs, deterministic=True)
+        t.append(base.time_s)
+        states.append(np.array(base.state, dtype=np.float64))
+        cmds.append(float(np.clip(np.asarray(action).reshape(-1)[0], -1, 1) * scale))
+        obs, _r, term, trunc, _ = env.step(action)
+        if term or trunc:
+            break
+    env.close()
+    tt, ss, uu = np.array(t), np.array(states).reshape(-1, 4), np.array(cmds)
+    soft = prof.get("effects.soft_limit.soft_limit_m")
+    fig = json.loads(_core.figures(tt, ss.reshape(-1), uu, soft))
+    if len(tt) < steps:
+        fig["success"] = False
+    row = {"controller": job.controller, "actuation": job.actuation, "variant": job.variant,
+           "removed_effect": job.variant[3:] if job.variant.startswith("no-") else None, "seed": job.seed, **fig}
+    return Result(row, tt, ss, uu)
+
+
+def run(spec: Spec, *, backend: str = "local", workers: int | None = None, progress: bool = True) -> list[Result]:
+    """Runs every job; Rust jobs in parallel (threads, or Ray tasks), policies in this process."""
+    all_jobs = jobs(spec)
+    workers = workers or os.cpu_count() or 1
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(all_jobs), desc="benchmark", unit="run", disable=not progress)
+    rust = [j for j in all_jobs if j.policy_path is None]
+    policy = [j for j in all_jobs if j.policy_path is not None]
+    results: list[Result] = []
+    if backend == "ray":
+        results += _run_ray(rust, spec, workers, bar)
+    elif backend == "local":
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for r in pool.map(lambda j: run_rust_job(j, spec), rust):
+                results.append(r)
+                bar.update()
+    else:
+        raise ValueError(f'backend: must be "local" or "ray", got {backend!r}')
+    for j in policy:
+        results.append(run_policy_job(j, spec))
+        bar.update()
+    bar.close()
+    return results
+
+
+def _ray_task(job: Job, spec: Spec) -> Result:
+    return run_rust_job(job, spec)
+
+
+def _run_ray(rust: list[Job], spec: Spec, workers: int, bar) -> list[Result]:
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        task = ray.remote(_ray_task)
+        pending = [task.remote(j, spec) for j in rust]
+        by_ref = {ref: i for i, ref in enumerate(pending)}
+        out: list[Result | None] = [None] * len(pending)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                out[by_ref[ref]] = ray.get(ref)
+                bar.update()
+        return [r for r in out if r is not None]
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """Mean figures over seeds per (controller, actuation, variant); success as a rate."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["controller"], r["actuation"], r["variant"]), []).append(r)
+    out = []
+    for (c, a, v), rs in groups.items():
+        agg = {"controller": c, "actuation": a, "variant": v, "seeds": len(rs)}
+        for f in FIGURES:
+            agg[f] = float(np.mean([float(r[f]) for r in rs]))
+        out.append(agg)
+    return out
+
+
+def write_tables(results: list[Result], out: Path) -> dict[str, Path]:
+    """Writes runs.csv / runs.json (every run) and table.md (means over seeds)."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [r.row for r in results]
+    cols = ["controller", "actuation", "variant", "removed_effect", "seed", *FIGURES]
+    paths = {"csv": out / "runs.csv", "json": out / "runs.json", "md": out / "table.md"}
+    with open(paths["csv"], "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    paths["json"].write_text(json.dumps(rows, indent=1))
+    paths["md"].write_text(markdown_table(aggregate(rows)))
+    return paths
+
+
+def markdown_table(agg: list[dict]) -> str:
+    head = ["controller", "drive", "variant", "seeds", "success", "upright s", "settle s", "rms theta rad", "max abs x m", "max abs x >10s m", "rms cmd", "peak cmd"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for a in agg:
+        lines.append(
+            f"| {a['controller']} | {a['actuation']} | {a['variant']} | {a['seeds']} | {a['success']:.2f} | "
+            f"{a['time_upright_s']:.2f} | {a['settling_time_s']:.2f} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
+            f"{a['max_abs_x_after_10s_m']:.3f} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot_responses(results: list[Result], out: Path, variant: str = "full") -> Path:
+    """x(t) and theta(t) from 0.2 rad for each controller on one variant (first seed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_th, ax_x, ax_u) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    seen = set()
+    for r in results:
+        key = (r.row["controller"], r.row["actuation"])
+        if r.row["variant"] != variant or key in seen:
+            continue
+        seen.add(key)
+        label = f"{key[0]} ({key[1]})"
+        ax_th.plot(r.t_s, r.states[:, 2], label=label, lw=1)
+        ax_x.plot(r.t_s, r.states[:, 0], lw=1)
+        ax_u.plot(r.t_s, r.commands, lw=0.8)
+    ax_th.set_ylabel("theta (rad)")
+    ax_x.set_ylabel("x (m)")
+    ax_x.axhline(0.5, color="k", ls=":", lw=0.8)
+    ax_x.axhline(-0.5, color="k", ls=":", lw=0.8)
+    ax_u.set_ylabel("command (A or V)")
+    ax_u.set_xlabel("t (s)")
+    ax_th.legend(fontsize=7, loc="upper right")
+    ax_th.set_title(f"responses from theta0 = 0.2 rad, variant {variant}")
+    fig.tight_layout()
+    path = out / f"responses_{variant}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_ablation(results: list[Result], out: Path) -> Path:
+    """What removing each effect changes: success rate and RMS angle per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    agg = aggregate([r.row for r in results])
+    ctrls = sorted({(a["controller"], a["actuation"]) for a in agg})
+    variants = [v for v in dict.fromkeys(a["variant"] for a in agg)]
+    fig, axes = plt.subplots(1, len(ctrls), figsize=(3.2 * len(ctrls) + 1, 0.32 * len(variants) + 2), sharey=True, squeeze=False)
+    for ax, (c, act) in zip(axes[0], ctrls):
+        by_v = {a["variant"]: a for a in agg if a["controller"] == c and a["actuation"] == act}
+        vals = [by_v[v]["rms_theta_rad"] if v in by_v else np.nan for v in variants]
+        succ = [by_v[v]["success"] if v in by_v else np.nan for v in variants]
+        colors = ["tab:green" if s >= 0.999 else ("tab:orange" if s > 0 else "tab:red") for s in succ]
+        ax.barh(range(len(variants)), np.minimum(vals, 1.0), color=colors)
+        ax.set_xscale("log")
+        ax.set_title(f"{c}\n({act})", fontsize=8)
+        ax.set_xlabel("rms theta, rad (capped at 1)")
+    axes[0][0].set_yticks(range(len(variants)))
+    axes[0][0].set_yticklabels(variants, fontsize=7)
+    axes[0][0].invert_yaxis()
+    fig.suptitle("ablations: green = all seeds balanced, orange = some, red = none", fontsize=9)
+    fig.tight_layout()
+    path = out / "ablation.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

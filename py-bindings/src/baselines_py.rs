@@ -1,0 +1,227 @@
+//! Bindings of the `baselines` crate: LQR design, the report's controllers,
+//! benchmark jobs, figures of merit and critical recovery. Thin: profiles
+//! cross as TOML text, tables as JSON, trajectories as flat numpy arrays.
+
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use baselines::controllers::Controller;
+use baselines::rollout::Trajectory;
+use baselines::{lqr, metrics, recovery, sweep};
+use env_core::{Actuation, ConfigError, InitialState, Kick, Profile, Scenario};
+
+fn cfg(e: ConfigError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn profile_from(toml: Option<&str>) -> PyResult<Profile> {
+    match toml {
+        None => Ok(Profile::report_rig()),
+        Some(t) => Profile::from_toml_str(t).map_err(cfg),
+    }
+}
+
+fn actuation(s: &str) -> PyResult<Actuation> {
+    Actuation::parse("actuation", s).map_err(cfg)
+}
+
+/// Discrete LQR on the report's ZOH model (eq. 26 or 28): the design as JSON.
+#[pyfunction]
+#[pyo3(signature = (actuation_mode, q, r, profile_toml=None))]
+fn lqr_design(actuation_mode: &str, q: [f64; 4], r: f64, profile_toml: Option<&str>) -> PyResult<String> {
+    if q.iter().any(|v| !v.is_finite() || *v < 0.0) {
+        return Err(PyValueError::new_err(format!("q: must be 4 finite weights >= 0, got {q:?}")));
+    }
+    if !r.is_finite() || r <= 0.0 {
+        return Err(PyValueError::new_err(format!("r: must be finite and > 0, got {r}")));
+    }
+    let p = profile_from(profile_toml)?;
+    let d = lqr::design(&p, actuation(actuation_mode)?, q, r)
+        .ok_or_else(|| PyValueError::new_err("LQR design: the Riccati solver did not converge"))?;
+    Ok(serde_json::to_string(&d).expect("design serializes"))
+}
+
+/// Names of the Rust controllers for one actuation mode.
+#[pyfunction]
+fn controller_names(actuation_mode: &str) -> PyResult<Vec<&'static str>> {
+    Ok(sweep::controller_names(actuation(actuation_mode)?))
+}
+
+/// Names of the benchmark's model variants of a profile (full, no-EFFECT, ideal, report-identified).
+#[pyfunction]
+#[pyo3(signature = (profile_toml=None))]
+fn variant_names(profile_toml: Option<&str>) -> PyResult<Vec<String>> {
+    Ok(sweep::variants(&profile_from(profile_toml)?).map_err(cfg)?.into_iter().map(|v| v.name).collect())
+}
+
+/// The profile (TOML) of one benchmark variant of a base profile.
+#[pyfunction]
+#[pyo3(signature = (variant, profile_toml=None))]
+fn variant_profile(variant: &str, profile_toml: Option<&str>) -> PyResult<String> {
+    sweep::variants(&profile_from(profile_toml)?)
+        .map_err(cfg)?
+        .into_iter()
+        .find(|v| v.name == variant)
+        .map(|v| v.profile.to_toml_string())
+        .ok_or_else(|| PyValueError::new_err(format!("variant: unknown {variant:?}; see variant_names()")))
+}
+
+/// A Rust controller as a Python object: observation in, amplifier command out.
+#[pyclass(name = "Controller", module = "cartpend._core")]
+struct PyController {
+    inner: Box<dyn Controller>,
+}
+
+#[pymethods]
+impl PyController {
+    #[new]
+    #[pyo3(signature = (name, profile_toml=None))]
+    fn new(name: &str, profile_toml: Option<&str>) -> PyResult<Self> {
+        let p = profile_from(profile_toml)?;
+        Ok(PyController { inner: sweep::make_controller(name, &p).map_err(cfg)? })
+    }
+
+    /// Amplifier command (A or V) for a measured observation [x, x_dot, theta, theta_dot].
+    fn command(&mut self, obs: [f64; 4]) -> PyResult<f64> {
+        if let Some(v) = obs.iter().find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("obs: must be finite, got {v}")));
+        }
+        Ok(self.inner.command(&obs))
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+}
+
+fn scenario(initial: [f64; 4], kicks: Vec<(f64, f64)>) -> PyResult<Scenario> {
+    let sc = Scenario {
+        initial: InitialState::fixed(initial),
+        kicks: kicks.into_iter().map(|(t, d)| Kick { time_s: t, delta_theta_dot_rad_s: d }).collect(),
+    };
+    sc.validate().map_err(cfg)?;
+    Ok(sc)
+}
+
+type Flat<'py> = (String, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+fn flatten<'py>(py: Python<'py>, row: String, tr: Trajectory) -> Flat<'py> {
+    let flat = |v: &[[f64; 4]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+    (
+        row,
+        PyArray1::from_vec(py, tr.t_s.clone()),
+        PyArray1::from_vec(py, flat(&tr.state)),
+        PyArray1::from_vec(py, flat(&tr.obs)),
+        PyArray1::from_vec(py, tr.command),
+    )
+}
+
+/// Runs one benchmark job in Rust (GIL released): returns the row as JSON and
+/// the trajectory (t, states N x 4, observations N x 4, commands), flattened.
+#[pyfunction]
+#[pyo3(signature = (controller, actuation_mode, variant, seed, seconds, initial, kicks, profile_toml=None))]
+#[allow(clippy::too_many_arguments)]
+fn run_job<'py>(
+    py: Python<'py>,
+    controller: &str,
+    actuation_mode: &str,
+    variant: &str,
+    seed: u64,
+    seconds: f64,
+    initial: [f64; 4],
+    kicks: Vec<(f64, f64)>,
+    profile_toml: Option<&str>,
+) -> PyResult<Flat<'py>> {
+    if !seconds.is_finite() || seconds <= 0.0 || seconds > 3600.0 {
+        return Err(PyValueError::new_err(format!("seconds: must be in (0, 3600], got {seconds}")));
+    }
+    let base = profile_from(profile_toml)?;
+    let v = sweep::variants(&base)
+        .map_err(cfg)?
+        .into_iter()
+        .find(|v| v.name == variant)
+        .ok_or_else(|| PyValueError::new_err(format!("variant: unknown {variant:?}; see variant_names()")))?;
+    let act = actuation(actuation_mode)?;
+    if !sweep::controller_names(act).contains(&controller) {
+        return Err(PyValueError::new_err(format!(
+            "controller: {controller:?} is not for {actuation_mode} drive; allowed: {}",
+            sweep::controller_names(act).join(", ")
+        )));
+    }
+    let job = sweep::Job { controller: controller.to_string(), actuation: act, variant: v, seed };
+    let sc = scenario(initial, kicks)?;
+    let (row, tr) = py.detach(|| sweep::run_job(&job, &sc, seconds)).map_err(cfg)?;
+    Ok(flatten(py, serde_json::to_string(&row).expect("row serializes"), tr))
+}
+
+/// Figures of merit (JSON) of a trajectory recorded elsewhere (e.g. a
+/// stable-baselines3 policy on the Python env): the same code as Rust runs use.
+#[pyfunction]
+fn figures(
+    t_s: PyReadonlyArray1<'_, f64>,
+    states_flat: PyReadonlyArray1<'_, f64>,
+    commands: PyReadonlyArray1<'_, f64>,
+    soft_limit_m: f64,
+) -> PyResult<String> {
+    let t = t_s.as_slice().map_err(|e| PyValueError::new_err(format!("t_s: {e}")))?;
+    let s = states_flat.as_slice().map_err(|e| PyValueError::new_err(format!("states: {e}")))?;
+    let u = commands.as_slice().map_err(|e| PyValueError::new_err(format!("commands: {e}")))?;
+    if s.len() != 4 * t.len() || u.len() != t.len() {
+        return Err(PyValueError::new_err(format!(
+            "shapes: t ({}), states ({} = 4 x len(t) expected), commands ({}) disagree",
+            t.len(),
+            s.len(),
+            u.len()
+        )));
+    }
+    if t.iter().chain(s).chain(u).any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err("trajectory: contains NaN or infinity"));
+    }
+    let tr = Trajectory {
+        t_s: t.to_vec(),
+        state: s.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+        obs: vec![],
+        command: u.to_vec(),
+    };
+    Ok(serde_json::to_string(&metrics::figures(&tr, soft_limit_m)).expect("figures serialize"))
+}
+
+/// Report 4.2.3: the largest initial angle a controller recovers from (bisection).
+#[pyfunction]
+#[pyo3(signature = (controller, actuation_mode, hi_rad=1.2, tol_rad=0.005, seed=0, profile_toml=None))]
+fn critical_angle(
+    py: Python<'_>,
+    controller: &str,
+    actuation_mode: &str,
+    hi_rad: f64,
+    tol_rad: f64,
+    seed: u64,
+    profile_toml: Option<&str>,
+) -> PyResult<f64> {
+    let mut p = profile_from(profile_toml)?;
+    p.actuation = actuation(actuation_mode)?;
+    sweep::make_controller(controller, &p).map_err(cfg)?;
+    let name = controller.to_string();
+    let q = p.clone();
+    let make = move || sweep::make_controller(&name, &q).expect("checked above");
+    Ok(py.detach(|| recovery::critical_angle(&p, &make, hi_rad, tol_rad, seed)))
+}
+
+/// Adds this module's functions and classes to `_core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyController>()?;
+    m.add_function(wrap_pyfunction!(lqr_design, m)?)?;
+    m.add_function(wrap_pyfunction!(controller_names, m)?)?;
+    m.add_function(wrap_pyfunction!(variant_names, m)?)?;
+    m.add_function(wrap_pyfunction!(variant_profile, m)?)?;
+    m.add_function(wrap_pyfunction!(run_job, m)?)?;
+    m.add_function(wrap_pyfunction!(figures, m)?)?;
+    m.add_function(wrap_pyfunction!(critical_angle, m)?)?;
+    Ok(())
+}

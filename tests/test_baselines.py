@@ -1,0 +1,127 @@
+"""Issue 4: the report's LQR, the benchmark, training (Python face of `baselines`)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cartpend
+from cartpend import _core, benchmark
+from cartpend.baselines import RustPolicy, lqr_design
+from cartpend.cli import main as cli_main
+
+TABLE7 = {
+    ("current", (1000, 1, 1000, 1)): [-30.5919, -31.5916, -123.7538, -28.6351],
+    ("current", (400, 1, 700, 1)): [-19.4070, -24.2971, -101.9407, -23.4733],
+    ("current", (55, 1, 580, 1)): [-7.2231, -15.9656, -77.7324, -17.5079],
+    ("voltage", (400, 1, 700, 1)): [-19.3516, -22.2838, -79.3598, -18.0547],
+}
+
+
+@pytest.mark.parametrize("case", list(TABLE7))
+def test_cli_lqr_reproduces_table7(case, capsys):
+    act, q = case
+    assert cli_main(["lqr", "--actuation", act, "--q", ",".join(map(str, q)), "--r", "1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    # Table 7 prints -19.4070 where the design gives -19.40726 (see baselines/tests/table7.rs).
+    tol = [3e-4, 5e-5, 5e-5, 5e-5] if q == (400, 1, 700, 1) and act == "current" else [5e-5] * 4
+    assert np.all(np.abs(np.array(d["k"]) - TABLE7[case]) < tol), d["k"]
+    assert all(abs(complex(e["re"], e["im"])) < 1 for e in d["closed_loop_discrete"])
+    assert max(e["re"] for e in d["open_loop_continuous"]) > 4.0  # the unstable upright pole
+
+
+def test_lqr_design_agrees_with_python_control_dlqr():
+    import control
+    d = lqr_design("current", (55, 1, 580, 1), 1.0)
+    # Rebuild the report's eq. 26 and discretize independently (python-control + scipy).
+    M, m, l, g, b = 1.3032, 0.277, 0.434, 9.80655, 5.13
+    Ip = m * l * l / 3
+    p = 1 - (m * l) ** 2 / ((M + m) * (Ip + m * l * l))
+    A = np.array([[0, 1, 0, 0], [0, -b / ((M + m) * p), -(m * l) ** 2 * g / ((M + m) * (Ip + m * l * l) * p), 0],
+                  [0, 0, 0, 1], [0, b * m * l / ((M + m) * (Ip + m * l * l) * p), m * l * g / ((Ip + m * l * l) * p), 0]])
+    B = np.array([[0], [1 / ((M + m) * p)], [0], [-m * l / ((M + m) * (Ip + m * l * l) * p)]])
+    sysd = control.c2d(control.ss(A, B, np.eye(4), np.zeros((4, 1))), 0.005, method="zoh")
+    K, _, _ = control.dlqr(sysd.A, sysd.B, np.diag([55, 1, 580, 1]), 1)
+    np.testing.assert_allclose(d["k"], np.asarray(K).ravel(), rtol=1e-8)
+
+
+def test_cli_lqr_bad_q_is_a_clear_error(capsys):
+    assert cli_main(["lqr", "--q", "1,2,3"]) == 2
+    assert "--q" in capsys.readouterr().err
+
+
+def test_rust_policy_balances_on_the_python_env():
+    import gymnasium as gym
+
+    env = gym.make("cartpend/Balance-v0", episode_length_s=20.0)
+    pol = RustPolicy("lqr-current-deadzone")
+    obs, _ = env.reset(seed=0)
+    steps = 0
+    while True:
+        action, _ = pol.predict(obs)
+        obs, _, term, trunc, _ = env.step(action)
+        steps += 1
+        if term or trunc:
+            break
+    assert not term and steps == 4000
+
+
+def _tiny_spec(**kw) -> benchmark.Spec:
+    return benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone", "lqr-current-filtered"],
+                          variants=["full", "no-coulomb", "ideal"], seeds=[0, 1], seconds=12.0, **kw)
+
+
+def test_bench_writes_tables_and_plots_and_figures_match_trajectories(tmp_path):
+    results = benchmark.run(_tiny_spec(), progress=False)
+    assert len(results) == 2 * 3 * 2
+    paths = benchmark.write_tables(results, tmp_path)
+    benchmark.plot_responses(results, tmp_path)
+    benchmark.plot_ablation(results, tmp_path)
+    rows = list(csv.DictReader(open(paths["csv"])))
+    js = json.loads(paths["json"].read_text())
+    md = paths["md"].read_text()
+    assert len(rows) == len(js) == 12
+    assert md.count("\n") == 2 + 6 and "lqr-current-deadzone" in md
+    for png in ("responses_full.png", "ablation.png"):
+        assert (tmp_path / png).stat().st_size > 10_000
+    # Recompute some figures directly from the trajectories.
+    for r in results:
+        th, x, u = r.states[:, 2], r.states[:, 0], r.commands
+        assert r.row["rms_theta_rad"] == pytest.approx(np.sqrt(np.mean(th**2)), rel=1e-12)
+        assert r.row["max_abs_x_m"] == pytest.approx(np.max(np.abs(x)), rel=1e-12)
+        assert r.row["peak_command"] == pytest.approx(np.max(np.abs(u)), rel=1e-12)
+        ok = bool(np.all(np.abs(th) < 0.8) and np.all(np.abs(x) < 0.5))
+        assert r.row["success"] == ok
+    # The ideal model is balanced by both controllers.
+    assert all(r.row["success"] for r in results if r.row["variant"] == "ideal")
+
+
+def test_bench_on_a_local_ray_instance_gives_the_local_rows():
+    import ray  # noqa: F401  (a test dependency: a missing one fails here)
+    spec = benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone"], variants=["full", "ideal"], seeds=[0], seconds=5.0)
+    local = sorted((json.dumps(r.row, sort_keys=True) for r in benchmark.run(spec, progress=False)))
+    remote = sorted((json.dumps(r.row, sort_keys=True) for r in benchmark.run(spec, backend="ray", workers=2, progress=False)))
+    assert local == remote
+
+
+def test_cli_bench_rejects_unknown_variant(capsys, tmp_path):
+    assert cli_main(["bench", "--variants", "no-gravity", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "no-gravity" in capsys.readouterr().err
+
+
+def test_short_train_produces_a_model_that_bench_evaluates(tmp_path):
+    model = tmp_path / "ppo.zip"
+    code = cli_main(["train", "--algo", "ppo", "--task", "balance", "--steps", "1024", "--n-envs", "4",
+                     "--out", str(model), "--eval-seeds", "1", "--eval-seconds", "3", "--quiet"])
+    assert code == 0 and model.exists() and model.with_suffix(".json").exists()
+    out = tmp_path / "bench"
+    assert cli_main(["bench", "--actuation", "current", "--controllers", "lqr-current-deadzone", "--policy", str(model),
+                     "--variants", "full", "--seeds", "1", "--seconds", "3", "--out", str(out), "--quiet", "--no-plots"]) == 0
+    rows = json.loads((out / "runs.json").read_text())
+    assert {r["controller"] for r in rows} == {"lqr-current-deadzone", "policy:ppo"}
