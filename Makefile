@@ -34,8 +34,11 @@ $(VENV)/.stamp-cartpend: $(VENV)/.stamp-venv $(EXT_SOURCES)
 
 py: $(VENV)/.stamp-cartpend
 
+# The main job: the report's LQR from 0.2 rad on both shipped profiles, then
+# the default benchmark (LQR variants x both drives x every ablation x 3 seeds).
 demo: build py
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
+	$(VENV)/bin/cartpend bench --out out/demo
 
 test: py
 	$(CARGO) test --release --workspace

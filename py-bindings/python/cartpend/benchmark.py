@@ -281,7 +281,7 @@ def plot_ablation(results: list[Result], out: Path) -> Path:
     agg = aggregate([r.row for r in results])
     ctrls = sorted({(a["controller"], a["actuation"]) for a in agg})
     variants = [v for v in dict.fromkeys(a["variant"] for a in agg)]
-    fig, axes = plt.subplots(1, len(ctrls), figsize=(3.2 * len(ctrls) + 1, 0.32 * len(variants) + 2), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(ctrls), figsize=(3.2 * len(ctrls) + 1, 0.32 * len(variants) + 2), sharey=True, sharex=True, squeeze=False)
     for ax, (c, act) in zip(axes[0], ctrls):
         by_v = {a["variant"]: a for a in agg if a["controller"] == c and a["actuation"] == act}
         vals = [by_v[v]["rms_theta_rad"] if v in by_v else np.nan for v in variants]
