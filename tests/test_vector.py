@@ -148,3 +148,19 @@ def test_large_batch_runs_parallel_path():
         s_obs, *_ = single.step(a[299])
     assert np.array_equal(obs[299], s_obs)
     assert np.all(np.isfinite(obs))
+
+
+def test_gymnasium_vector_wrappers_work():
+    import warnings
+
+    from gymnasium.wrappers.vector import ClipAction, NormalizeObservation, RecordEpisodeStatistics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = RecordEpisodeStatistics(NormalizeObservation(ClipAction(make_vec("cartpend/Balance-v0", 8, max_episode_steps=50))))
+        v.reset(seed=0)
+        for _ in range(50):
+            _, _, _, _, info = v.step(v.action_space.sample())
+        assert info["_episode"].all() and np.all(info["episode"]["l"] == 50)
+        sync = gym.make_vec("cartpend/Balance-v0", num_envs=3, vectorization_mode="sync")
+        assert np.array_equal(sync.reset(seed=5)[0], make_vec("cartpend/Balance-v0", 3).reset(seed=5)[0])
