@@ -164,3 +164,27 @@ def test_no_nan_observation_under_extreme_actions():
         obs, rew, *_ = v.step(np.sign(rng.standard_normal((16, 1))).astype(np.float32) * 5)
         assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rew))
         assert v.observation_space.contains(obs)
+
+
+UNSTABLE = dict(
+    params={"rig.control_period_s": 0.5, "rig.substeps": 1, "rig.cart_mass_kg": 0.001, "rig.pendulum_mass_kg": 100,
+            "effects.saturation.max_current_a": 1000},
+    effects={"soft_limit": False},
+)
+
+
+def test_diverged_simulation_is_an_error_not_a_nan():
+    env = gym.make("cartpend/SwingUp-v0", **UNSTABLE)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="env 0: the simulation diverged .*rig.substeps"):
+        for k in range(200):
+            obs, r, *_ = env.step(np.array([1.0 if k % 2 else -1.0], np.float32))
+            assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    # no soft-limit termination either, so that the vector env runs on until it diverges
+    kw = dict(UNSTABLE, params={**UNSTABLE["params"], "effects.soft_limit.soft_limit_m": 100.0})
+    v = make_vec("cartpend/SwingUp-v0", 3, **kw)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match=r"env \d: the simulation diverged"):
+        for k in range(200):
+            obs, r, *_ = v.step(np.full((3, 1), 1.0 if k % 2 else -1.0, np.float32))
+            assert np.all(np.isfinite(obs))

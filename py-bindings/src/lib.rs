@@ -409,6 +409,19 @@ impl PyBatch {
         Ok(v.clamp(self.action_low, self.action_high) * self.action_scale)
     }
 
+    /// A diverged integration is reported, never passed on as a NaN observation.
+    fn check_finite(&self, i: usize) -> PyResult<()> {
+        let s = self.inner.state(i).to_array();
+        if s.iter().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        Err(PyValueError::new_err(format!(
+            "env {i}: the simulation diverged (state {s:?} after {} steps): the profile's values make the \
+             integration unstable; use more rig.substeps or a shorter rig.control_period_s, and reset the environment",
+            self.inner.slot(i).steps
+        )))
+    }
+
     fn check_index(&self, i: usize) -> PyResult<()> {
         if i >= self.inner.len() {
             return Err(PyIndexError::new_err(format!("env index {i}: must be in [0, {})", self.inner.len())));
@@ -552,6 +565,7 @@ impl PyBatch {
         }
         self.read_actions(action)?;
         self.inner.step(&self.cmd).map_err(step_err)?;
+        self.check_finite(0)?;
         let mut row = [0f32; 8];
         self.obs_row(0, &mut row);
         let w = width.clamp(self.width(), 8);
@@ -591,7 +605,14 @@ impl PyBatch {
             None => false,
         };
         self.run_step(py, masked)?;
-        self.fill(obs, state, steps, applied)
+        self.fill(obs, state, steps, applied)?;
+        let b = &self.inner;
+        match (0..b.len()).find(|&i| {
+            !(b.x_m[i].is_finite() && b.x_dot_m_s[i].is_finite() && b.theta_rad[i].is_finite() && b.theta_dot_rad_s[i].is_finite())
+        }) {
+            Some(i) => self.check_finite(i),
+            None => Ok(()),
+        }
     }
 
     /// Writes the current observations, states, step counts and applied commands.
