@@ -170,6 +170,16 @@ def test_profiles_by_name_path_dict(tmp_path):
     prof = env.unwrapped.profile
     assert prof.actuation == "voltage" and prof.effects_on() == ["saturation"]
     assert env.action_space.high[0] == 1.0
+    env = gym.make("cartpend/Balance-v0", profile={"base": "report-rig", "rig": {"cart_mass_kg": 1.4},
+                                                   "effects": {"coulomb": {"coulomb_n": 4.0}, "stribeck": {"on": True}},
+                                                   "randomize": {"rig.pendulum_mass_kg": (0.25, 0.3)}})
+    prof = env.unwrapped.profile
+    base = cartpend.Profile.builtin("report-rig")
+    assert prof.get("rig.cart_mass_kg") == 1.4 and prof.get("effects.coulomb.coulomb_n") == 4.0
+    assert prof.effects_on() == sorted(base.effects_on() + ["stribeck"], key=cartpend.effect_names().index)
+    assert prof.randomize() == [("rig.pendulum_mass_kg", 0.25, 0.3)]
+    with pytest.raises(ValueError, match="profile.colour: unknown key; allowed with base"):
+        gym.make("cartpend/Balance-v0", profile={"base": "report-rig", "colour": 1})
     env = gym.make("cartpend/Balance-v0", params={"rig.cart_mass_kg": 2.0})
     assert env.unwrapped.profile.get("rig.cart_mass_kg") == 2.0
 

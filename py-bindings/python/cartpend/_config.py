@@ -17,7 +17,7 @@ from cartpend import _core
 #: Keywords every task accepts, with a one-line meaning (used in error messages).
 COMMON_KWARGS = {
     "actuation": '"current" (A) or "voltage" (V); default: the profile\'s',
-    "profile": "built-in name, path to a TOML file, dict shaped like one, or cartpend.Profile",
+    "profile": "built-in name, path to a TOML file, dict shaped like one (or {'base': NAME, ...overrides}), or cartpend.Profile",
     "effects": "dict of catalog effect name -> bool, e.g. {'coulomb': False}",
     "params": "dict of dotted parameter path -> value, e.g. {'rig.cart_mass_kg': 1.4}",
     "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset",
@@ -97,6 +97,8 @@ def load_profile(profile: Any) -> "_core.Profile":
     if profile is None:
         return _core.Profile.builtin("report-rig")
     if isinstance(profile, Mapping):
+        if "base" in profile:
+            return _overlay(profile)
         return _core.Profile.from_dict(dict(profile))
     if isinstance(profile, (str, os.PathLike)):
         text = os.fspath(profile)
@@ -112,6 +114,43 @@ def load_profile(profile: Any) -> "_core.Profile":
         "profile: must be a built-in name, a path, a dict or a cartpend.Profile, "
         f"got {type(profile).__name__}"
     )
+
+
+_OVERLAY_KEYS = ("base", "actuation", "rig", "effects", "randomize")
+
+
+def _overlay(d: Mapping) -> "_core.Profile":
+    """`{"base": NAME_OR_PATH, ...}`: the base profile with the dict's values set on top.
+
+    Without `base`, a dict is read like a profile file: what it does not list
+    is the report's value, and effects it does not list are off.
+    """
+    unknown = sorted(set(d) - set(_OVERLAY_KEYS))
+    if unknown:
+        raise ValueError(f"profile.{unknown[0]}: unknown key; allowed with base: {', '.join(_OVERLAY_KEYS)}")
+    base = d["base"]
+    if isinstance(base, Mapping):
+        raise TypeError("profile.base: must be a built-in name, a path or a cartpend.Profile, not a dict")
+    p = load_profile(base)
+    if "actuation" in d:
+        p.actuation = d["actuation"]
+    for key, value in _check_mapping("profile.rig", d.get("rig")).items():
+        p.set(f"rig.{key}", _number(f"profile.rig.{key}", value))
+    for name, table in _check_mapping("profile.effects", d.get("effects")).items():
+        for key, value in _check_mapping(f"profile.effects.{name}", table).items():
+            if key == "on":
+                if not isinstance(value, bool):
+                    raise TypeError(f"profile.effects.{name}.on: must be True or False, got {value!r}")
+                p.set_on(name, value)
+            elif key != "reason":
+                p.set(f"effects.{name}.{key}", _number(f"profile.effects.{name}.{key}", value))
+    for path, rng in _check_mapping("profile.randomize", d.get("randomize")).items():
+        try:
+            low, high = rng
+        except (TypeError, ValueError):
+            raise TypeError(f"profile.randomize[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
+        p.set_randomize(path, _number(f"profile.randomize[{path!r}][0]", low), _number(f"profile.randomize[{path!r}][1]", high))
+    return p
 
 
 def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:

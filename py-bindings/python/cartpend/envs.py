@@ -26,7 +26,7 @@ _COMMON_ARGS = """
     | keyword | default | meaning |
     |---|---|---|
     | `actuation` | the profile's (`"current"`) | `"current"` (command in A) or `"voltage"` (V) |
-    | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile, a dict shaped like one, or a `cartpend.Profile` |
+    | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile, a dict shaped like one (unlisted effects off), `{"base": "report-rig", "rig": {...}, "effects": {...}}` (overrides on a base), or a `cartpend.Profile` |
     | `effects` | `None` | switches by catalog name, e.g. `{"coulomb": False, "sensor_noise": False}` (`cartpend effects` lists them) |
     | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
     | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset |
