@@ -62,7 +62,7 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
             let cap = if profile.is_on(Stiction) { profile.value(Stiction, "breakaway_n") } else { 30.0 };
             (0.0, cap.min(30.0), Scale::Linear)
         }
-        Stiction => (coulomb, (coulomb * 3.0).max(30.0), Scale::Linear),
+        Stiction => (coulomb, (coulomb * 3.0).max(10.0), Scale::Linear),
         Stribeck => (1e-3, 0.5, Scale::Log),
         PivotDamping => (0.0, 0.05, Scale::Linear),
         DeadZone => (0.0, if voltage { 10.0 } else { 5.0 }, Scale::Linear),

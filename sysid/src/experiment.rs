@@ -19,6 +19,12 @@ pub trait Experiment: Sync {
     /// sample that carries no information (a shooting segment's start).
     /// `None` if the profile cannot be compiled.
     fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>>;
+    /// The residuals the reported gap is measured on; by default the fitting
+    /// residuals. A free-run log fits on restarted segments (see
+    /// [`crate::replay::TimeSeries`]) but reports the gap of one free run.
+    fn gap_residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
+        self.residuals(profile)
+    }
     /// Per sample: is it held out from fitting? All false means no split
     /// (independent rows: the information criterion alone decides).
     fn held_out(&self) -> Vec<bool>;
@@ -61,6 +67,15 @@ impl Fold {
     pub fn samples(&self) -> usize {
         self.count.iter().sum()
     }
+
+    /// The fold of both folds' samples.
+    pub fn merged(&self, other: &Fold) -> Fold {
+        Fold {
+            ssr: self.ssr.iter().zip(&other.ssr).map(|(a, b)| a + b).collect(),
+            count: self.count.iter().zip(&other.count).map(|(a, b)| a + b).collect(),
+            floor2: self.floor2.clone(),
+        }
+    }
 }
 
 /// A profile's fit to an experiment: the fitting fold and the held-out fold
@@ -69,13 +84,24 @@ impl Fold {
 pub struct Score {
     pub fit: Fold,
     pub test: Fold,
+    /// Whether the experiment splits its samples (else `test` repeats `fit`).
+    pub split: bool,
 }
 
 impl Score {
     /// The worst possible score: for profiles that do not compile.
     pub fn invalid(channels: usize) -> Score {
         let f = Fold { ssr: vec![f64::INFINITY; channels], count: vec![1; channels], floor2: vec![0.0; channels] };
-        Score { fit: f.clone(), test: f }
+        Score { fit: f.clone(), test: f, split: false }
+    }
+
+    /// All samples, both folds.
+    pub fn all(&self) -> Fold {
+        if self.split {
+            self.fit.merged(&self.test)
+        } else {
+            self.fit.clone()
+        }
     }
 }
 
@@ -107,7 +133,7 @@ pub fn score(exp: &dyn Experiment, profile: &Profile) -> Score {
     if !split {
         test = fit.clone();
     }
-    Score { fit, test }
+    Score { fit, test, split }
 }
 
 /// The gap of one channel: RMS of the residual, and that RMS over the
@@ -141,7 +167,7 @@ impl Gap {
 pub fn gap(exp: &dyn Experiment, profile: &Profile) -> Gap {
     let names = exp.channel_names();
     let measured = exp.measured();
-    let res = exp.residuals(profile).unwrap_or_else(|| vec![vec![f64::INFINITY]; names.len()]);
+    let res = exp.gap_residuals(profile).unwrap_or_else(|| vec![vec![f64::INFINITY]; names.len()]);
     let channels = names
         .iter()
         .zip(res.iter().zip(&measured))

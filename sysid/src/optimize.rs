@@ -65,8 +65,8 @@ impl<F: Fn(f64) -> f64> CostFunction for UnitCost<'_, F> {
     }
 }
 
-/// Minimizes `f` over `range`: every value for integers, else a parallel
-/// grid and Brent's method inside the best cell.
+/// Minimizes `f` over `range`: every value for integers, else parallel
+/// coarse and fine grids and Brent's method inside the best cell.
 pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
     if range.scale == Scale::Integer {
         let values: Vec<f64> = (range.low as i64..=range.high as i64).map(|v| v as f64).collect();
@@ -74,11 +74,19 @@ pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
         let (i, c) = argmin_of(&costs);
         return Minimum { value: values[i], cost: c, evaluations: values.len() };
     }
-    let zs: Vec<f64> = (0..GRID_POINTS).map(|k| k as f64 / (GRID_POINTS - 1) as f64).collect();
-    let costs: Vec<f64> = zs.par_iter().map(|z| f(range.from_unit(*z))).collect();
+    // Two grid passes (the whole range, then the best cell's neighbourhood):
+    // stick-slip costs have narrow valleys that one coarse grid can straddle.
+    let grid = |lo: f64, hi: f64| -> Vec<f64> { (0..GRID_POINTS).map(|k| lo + (hi - lo) * k as f64 / (GRID_POINTS - 1) as f64).collect() };
+    let mut zs = grid(0.0, 1.0);
+    let mut costs: Vec<f64> = zs.par_iter().map(|z| f(range.from_unit(*z))).collect();
+    let (i, _) = argmin_of(&costs);
+    let fine = grid(zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
+    let fine_costs: Vec<f64> = fine.par_iter().map(|z| f(range.from_unit(*z))).collect();
+    zs = fine;
+    costs = fine_costs;
     let (i, grid_cost) = argmin_of(&costs);
     let (a, b) = (zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
-    let mut best = Minimum { value: range.from_unit(zs[i]), cost: grid_cost, evaluations: GRID_POINTS };
+    let mut best = Minimum { value: range.from_unit(zs[i]), cost: grid_cost, evaluations: 2 * GRID_POINTS };
     let solver = BrentOpt::new(a, b).set_tolerance(1e-4, 1e-5);
     let problem = UnitCost { f, range };
     if let Ok(res) = Executor::new(problem, solver).configure(|s| s.max_iters(30)).run() {
@@ -86,7 +94,7 @@ pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
         let evals = st.get_iter() as usize + 1;
         if let Some(z) = st.get_best_param() {
             if st.get_best_cost() < best.cost {
-                best = Minimum { value: range.from_unit(*z), cost: st.get_best_cost(), evaluations: GRID_POINTS + evals };
+                best = Minimum { value: range.from_unit(*z), cost: st.get_best_cost(), evaluations: 2 * GRID_POINTS + evals };
             } else {
                 best.evaluations += evals;
             }

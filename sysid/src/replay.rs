@@ -64,7 +64,7 @@ pub const STATE_FIT_HALF_WIDTH: usize = 6;
 /// Value and slope at sample `i` of a least-squares quadratic through the
 /// measured channel around `i` (shifted inside the log at its ends, and twice
 /// as long there), unwrapping angles about `v[i]`.
-fn local_fit(v: &[f64], i: usize, period_s: f64, angle: bool) -> (f64, f64) {
+pub fn local_fit(v: &[f64], i: usize, period_s: f64, angle: bool) -> (f64, f64) {
     let w = STATE_FIT_HALF_WIDTH;
     let n = v.len();
     let (a, b) = if i < w {
@@ -171,35 +171,77 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, x: &mut [f64]
 
 /// Predicts the log's measurements with `model`.
 pub fn predict(model: &Model, log: &Log, mode: ReplayMode) -> Prediction {
+    let starts: Vec<usize> = match mode {
+        ReplayMode::Free => vec![0],
+        ReplayMode::Shooting { horizon } => (0..log.len()).step_by(horizon.max(2)).collect(),
+    };
+    predict_segments(model, log, &starts)
+}
+
+/// Predicts the log as independent runs, each from the measured state at
+/// one of `starts` (ascending, the first 0) to the next start.
+pub fn predict_segments(model: &Model, log: &Log, starts: &[usize]) -> Prediction {
     let n = log.len();
     let mut x = vec![0.0; n];
     let mut theta = vec![0.0; n];
     let mut restart = vec![false; n];
-    match mode {
-        ReplayMode::Free => {
-            run_segment(model, log, 0, n, &mut x, &mut theta);
-            restart[0] = true;
-        }
-        ReplayMode::Shooting { horizon } => {
-            let h = horizon.max(2);
-            x.par_chunks_mut(h).zip(theta.par_chunks_mut(h)).enumerate().for_each(|(k, (xs, ths))| {
-                let start = k * h;
-                run_segment(model, log, start, start + xs.len(), xs, ths);
-            });
-            for k in (0..n).step_by(h) {
-                restart[k] = true;
-            }
-        }
+    let mut pieces = Vec::with_capacity(starts.len());
+    let (mut xr, mut tr) = (&mut x[..], &mut theta[..]);
+    for (k, &s) in starts.iter().enumerate() {
+        let end = starts.get(k + 1).copied().unwrap_or(n);
+        let (xa, xb) = std::mem::take(&mut xr).split_at_mut(end - s);
+        let (ta, tb) = std::mem::take(&mut tr).split_at_mut(end - s);
+        pieces.push((s, xa, ta));
+        (xr, tr) = (xb, tb);
+        restart[s] = true;
     }
+    pieces.into_par_iter().for_each(|(s, xs, ts)| {
+        let end = s + xs.len();
+        run_segment(model, log, s, end, xs, ts);
+    });
     Prediction { x_m: x, theta_rad: theta, restart }
 }
 
-/// A measured log as an [`Experiment`]: channels x and theta, held-out
-/// samples in alternating windows.
+/// Samples either side of a restart at which the encoder must not move:
+/// a restart from a cart at rest knows its velocity (zero) and its stick state.
+pub const REST_HALF_WIDTH: usize = 10;
+
+/// Restart points for fitting a free-run log: about every `every` samples,
+/// at the first sample after that where the cart is at rest.
+pub fn rest_starts(log: &Log, every: usize) -> Vec<usize> {
+    let n = log.len();
+    let mut starts = vec![0];
+    let mut k = every;
+    while k + REST_HALF_WIDTH < n {
+        let found = (k.max(REST_HALF_WIDTH)..(k + every).min(n - REST_HALF_WIDTH))
+            .find(|&i| log.x_m[i - REST_HALF_WIDTH..=i + REST_HALF_WIDTH].iter().all(|v| *v == log.x_m[i]));
+        match found {
+            Some(i) if i + every / 2 < n => {
+                starts.push(i);
+                k = i + every;
+            }
+            _ => k += every,
+        }
+    }
+    starts
+}
+
+/// A measured log as an [`Experiment`]: channels x and theta.
+///
+/// The gap is measured in `mode`. Fitting and selection use independent
+/// trajectories for held-out data: a free-run log is refitted as free runs
+/// restarted from the measured state about every [`FREE_SEGMENT_S`], each
+/// at a moment the cart is at rest, alternate segments held out, so a parameter that only nudges one long trajectory's
+/// phase (stick-slip and an undamped pendulum make that trajectory
+/// sensitive) gains nothing on the others. A shooting log holds out
+/// alternating windows of [`HOLDOUT_WINDOW_S`].
 pub struct TimeSeries {
     pub log: Log,
     pub mode: ReplayMode,
-    /// Held-out flags: every other window of `window_s` seconds.
+    /// Restart points of the fitting replay: `mode`'s, or restarts at rest
+    /// about every [`FREE_SEGMENT_S`] for a free run.
+    pub fit_starts: Vec<usize>,
+    /// Held-out flags per sample.
     held: Vec<bool>,
     pendulum: bool,
     actuation: env_core::Actuation,
@@ -207,14 +249,29 @@ pub struct TimeSeries {
     floors: Vec<f64>,
 }
 
-/// Length of the alternating fit / held-out windows, s.
+/// Length of the alternating fit / held-out windows of a shooting replay, s.
 pub const HOLDOUT_WINDOW_S: f64 = 2.0;
+/// Length of the restarted free-run segments used to fit a free-run log, s.
+pub const FREE_SEGMENT_S: f64 = 5.0;
 
 impl TimeSeries {
     pub fn new(log: Log, mode: ReplayMode, nominal: &Profile) -> TimeSeries {
         let ts = log.period_s().max(1e-9);
-        let w = ((HOLDOUT_WINDOW_S / ts).round() as usize).max(1);
-        let held = (0..log.len()).map(|i| (i / w) % 2 == 1).collect();
+        let (fit_starts, held) = match mode {
+            ReplayMode::Free => {
+                let starts = rest_starts(&log, ((FREE_SEGMENT_S / ts).round() as usize).max(2));
+                // Alternate segments are held out.
+                let mut held = vec![false; log.len()];
+                for (k, w) in starts.windows(2).chain(std::iter::once(&[*starts.last().unwrap(), log.len()][..])).enumerate() {
+                    held[w[0]..w[1]].iter_mut().for_each(|h| *h = k % 2 == 1);
+                }
+                (starts, held)
+            }
+            ReplayMode::Shooting { horizon } => {
+                let w = ((HOLDOUT_WINDOW_S / ts).round() as usize).max(1);
+                ((0..log.len()).step_by(horizon.max(2)).collect(), (0..log.len()).map(|i| (i / w) % 2 == 1).collect())
+            }
+        };
         let max_abs_u = log.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
         // One encoder count for x (a noise-free encoder still reads one count
         // either side); for theta the measured noise, at least two ADC steps.
@@ -229,6 +286,7 @@ impl TimeSeries {
             floors,
             log,
             mode,
+            fit_starts,
             held,
             pendulum: nominal.rig("pendulum_mass_kg") > 0.0,
             actuation: nominal.actuation,
@@ -236,9 +294,12 @@ impl TimeSeries {
         }
     }
 
-    /// Residuals of an already compiled model.
+    /// Residuals of an already compiled model, replayed in the gap's mode.
     pub fn residuals_of(&self, model: &Model) -> (Prediction, Vec<Vec<f64>>) {
-        let p = predict(model, &self.log, self.mode);
+        self.residuals_of_prediction(predict(model, &self.log, self.mode))
+    }
+
+    fn residuals_of_prediction(&self, p: Prediction) -> (Prediction, Vec<Vec<f64>>) {
         let rx = p.x_m.iter().zip(&self.log.x_m).zip(&p.restart).map(|((a, b), r)| if *r { f64::NAN } else { a - b }).collect();
         let rt = p
             .theta_rad
@@ -261,6 +322,11 @@ impl Experiment for TimeSeries {
     }
 
     fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
+        let model = replay_model(profile)?;
+        Some(self.residuals_of_prediction(predict_segments(&model, &self.log, &self.fit_starts)).1)
+    }
+
+    fn gap_residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
         let model = replay_model(profile)?;
         Some(self.residuals_of(&model).1)
     }

@@ -1,9 +1,11 @@
 //! The identification loop: fit every missing effect, name the one that
 //! closes the gap best if its gain is significant, add it, repeat.
 //!
-//! Significance is judged on held-out data where the experiment has it
-//! (alternating time windows of a log), else on all rows (independent static
-//! measurements), by two tests that must both pass:
+//! Each candidate's parameter is fitted on all samples. Its significance is
+//! judged on held-out data where the experiment has it, by two-fold
+//! cross-validation over the experiment's two folds (fit on one, score on the
+//! other, both ways), else on all rows (independent static measurements), by
+//! two tests that must both pass:
 //! - the Bayesian information criterion on the held-out residual improves
 //!   (the log-likelihood gain exceeds k ln n for k fitted parameters);
 //! - the held-out RMS residual falls by at least `min_gain` (10 %, 20 % for closed-loop logs): residuals
@@ -19,7 +21,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::candidates::{candidate, with_effect, Candidate, Scale};
-use crate::experiment::{score, Experiment, Score};
+use crate::experiment::{score, Experiment};
 use crate::optimize::{minimize_1d, minimize_joint, Range1};
 
 /// A rig constant freed in the joint refit (a calibration, not an effect):
@@ -89,31 +91,60 @@ pub struct Outcome {
     pub evaluations: usize,
 }
 
-/// Held-out RMS reduction from `before` to `after` (geometric mean over channels).
-pub fn rms_gain(before: &Score, after: &Score) -> f64 {
-    let n = before.test.samples().max(1) as f64;
-    1.0 - (-(before.test.cost() - after.test.cost()) / (2.0 * n)).exp()
+/// RMS reduction (geometric mean over channels) for a drop of the
+/// likelihood cost from `before` to `after` over `samples` samples.
+pub fn rms_gain(before: f64, after: f64, samples: usize) -> f64 {
+    1.0 - (-(before - after) / (2.0 * samples.max(1) as f64)).exp()
 }
 
-/// BIC difference on the held-out fold for `k` added parameters.
-pub fn bic_delta(before: &Score, after: &Score, k: usize) -> f64 {
-    let n = before.test.samples().max(2) as f64;
-    (before.test.cost() - after.test.cost()) - k as f64 * n.ln()
+/// BIC difference for a drop of the cost from `before` to `after` with `k` added parameters.
+pub fn bic_delta(before: f64, after: f64, samples: usize, k: usize) -> f64 {
+    (before - after) - k as f64 * (samples.max(2) as f64).ln()
 }
 
-/// The fitting cost, finite so that the simplex arithmetic stays finite.
-fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
-    match p {
-        Some(p) => {
-            let c = score(exp, &p).fit.cost();
-            if c.is_finite() {
-                c
-            } else {
-                1e300
-            }
-        }
-        None => 1e300,
+/// Which samples a cost is taken over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Samples {
+    Fit,
+    Test,
+    All,
+}
+
+/// The cost of a profile over some samples, finite so that the simplex
+/// arithmetic stays finite.
+fn cost_over(exp: &dyn Experiment, p: Option<Profile>, which: Samples) -> f64 {
+    let Some(p) = p else { return 1e300 };
+    let s = score(exp, &p);
+    let c = match which {
+        Samples::Fit => s.fit.cost(),
+        Samples::Test => s.test.cost(),
+        Samples::All => s.all().cost(),
+    };
+    if c.is_finite() {
+        c
+    } else {
+        1e300
     }
+}
+
+fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
+    cost_over(exp, p, Samples::All)
+}
+
+/// One candidate's fit: the value fitted on all samples, and its held-out
+/// cost by two-fold cross-validation (fit on one fold, score on the other,
+/// both ways) where the experiment splits, else its cost on all samples.
+fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool) -> (f64, f64, usize) {
+    let range = Range1 { low: c.low, high: c.high, scale: c.scale };
+    let on = |v: f64| with_effect(profile, c.id, c.key, v);
+    let m_all = minimize_1d(&|v| cost_over(exp, on(v), Samples::All), range);
+    if !split {
+        return (m_all.value, m_all.cost, m_all.evaluations);
+    }
+    let m_fit = minimize_1d(&|v| cost_over(exp, on(v), Samples::Fit), range);
+    let m_test = minimize_1d(&|v| cost_over(exp, on(v), Samples::Test), range);
+    let held_out = cost_over(exp, on(m_fit.value), Samples::Test) + cost_over(exp, on(m_test.value), Samples::Fit);
+    (m_all.value, held_out, m_all.evaluations + m_fit.evaluations + m_test.evaluations + 2)
 }
 
 /// Runs the loop from `nominal`.
@@ -145,25 +176,23 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
             break;
         }
         let bar = progress_bar(opts.progress, cands.len() as u64, rounds.len() + 1);
-        let fits: Vec<(Candidate, f64, Score, usize)> = cands
+        let split = current.split;
+        let (base, samples) = (current.all().cost(), current.all().samples());
+        let fits: Vec<(Candidate, f64, f64, usize)> = cands
             .par_iter()
             .map(|c| {
-                let f = |v: f64| fit_cost(exp, with_effect(&profile, c.id, c.key, v));
-                let m = minimize_1d(&f, Range1 { low: c.low, high: c.high, scale: c.scale });
-                let s = with_effect(&profile, c.id, c.key, m.value)
-                    .map(|p| score(exp, &p))
-                    .unwrap_or_else(|| Score::invalid(current.fit.ssr.len()));
-                bar.set_message(format!("{} = {:.4}", c.id.name(), m.value));
+                let (v, held_out, evals) = fit_candidate(exp, &profile, c, split);
+                bar.set_message(format!("{} = {v:.4}", c.id.name()));
                 bar.inc(1);
-                (c.clone(), m.value, s, m.evaluations)
+                (c.clone(), v, held_out, evals)
             })
             .collect();
         bar.finish_and_clear();
         let mut results: Vec<CandidateResult> = fits
             .iter()
-            .map(|(c, v, s, evals)| {
-                let gain = rms_gain(&current, s);
-                let bic = bic_delta(&current, s, 1);
+            .map(|(c, v, held_out, evals)| {
+                let gain = rms_gain(base, *held_out, samples);
+                let bic = bic_delta(base, *held_out, samples, 1);
                 CandidateResult {
                     name: c.id.name().into(),
                     param: c.key.into(),

@@ -1,1 +1,202 @@
-fn main(){}
+//! `cartpend-sysid`: find where the rig model and measurements disagree,
+//! name the missing effect, add it, show the gap shrink.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use env_core::Profile;
+use sysid::data::{read_csv, write_csv, Repair};
+use sysid::replay::ReplayMode;
+use sysid::report::{write_static, write_time_series};
+use sysid::select::{identify, Calibration, Options};
+use sysid::statics::{BlockedCart, SteadySpeed};
+use sysid::synth::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use sysid::workflow::{diagnose, DEFAULT_HORIZON_SAMPLES};
+
+#[derive(Parser)]
+#[command(name = "cartpend-sysid", version, about = "Sim-vs-real: find where the model and the measurements disagree, name the missing effect, fit it")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Replay {
+    /// Free run for open-loop logs, shooting for balancing logs (median |theta| < pi/2).
+    Auto,
+    /// One simulation from the first measured state.
+    Free,
+    /// k-step-ahead predictions from measured states (multiple shooting).
+    Shooting,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Diagnose a measured log against a profile; write DIR/summary.json, profile.toml, report.md, plots.
+    Fit {
+        /// Measured CSV: t, u, x, theta (optional x_dot, theta_dot), fixed rate.
+        #[arg(long)]
+        data: PathBuf,
+        /// Profile TOML path, or a built-in name (report-rig, report-identified).
+        #[arg(long, default_value = "report-rig")]
+        model: String,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "auto")]
+        replay: Replay,
+        /// Samples per shooting segment.
+        #[arg(long, default_value_t = DEFAULT_HORIZON_SAMPLES)]
+        horizon: usize,
+        /// Smallest held-out RMS reduction to name an effect (default: 0.10 free run, 0.20 shooting).
+        #[arg(long)]
+        min_gain: Option<f64>,
+        /// Name at most this many effects.
+        #[arg(long, default_value_t = 6)]
+        max_effects: usize,
+        /// Repairs to allow, comma-separated: drop-duplicates, interpolate-nan, all.
+        #[arg(long, default_value = "")]
+        repair: String,
+        /// Print the diagnosis time on stdout.
+        #[arg(long)]
+        time: bool,
+        /// No progress on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Make measured-like data from the simulator with effects the profile lacks (noise and quantization on).
+    Synth {
+        /// Nominal profile TOML path or built-in name.
+        #[arg(long, default_value = "report-rig")]
+        model: String,
+        /// Hidden effect, EFFECT or EFFECT=key=value,key=value; repeat for several.
+        #[arg(long)]
+        hide: Vec<String>,
+        #[arg(long, value_enum, default_value = "mix")]
+        excitation: Excitation,
+        /// Length of the log, s.
+        #[arg(long, default_value_t = 30.0)]
+        seconds: f64,
+        /// Open-loop command amplitude (A or V); default 4 A / 6 V.
+        #[arg(long)]
+        amplitude: Option<f64>,
+        /// Initial pendulum angle, rad (default: pi, hanging, open loop; 0.05 balancing).
+        #[arg(long)]
+        theta0: Option<f64>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the truth profile (nominal + hidden effects) here.
+        #[arg(long)]
+        truth_out: Option<PathBuf>,
+    },
+    /// Run the report's Table 2 (current vs blocked force) and Table 5 (voltage vs steady speed) through the same loop.
+    ReportTables {
+        /// Output directory: DIR/table2, DIR/table5.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn load_profile(spec: &str) -> Result<Profile, String> {
+    let path = Path::new(spec);
+    if path.exists() {
+        Profile::from_path(path).map_err(|e| e.to_string())
+    } else {
+        Profile::builtin(spec).map_err(|e| format!("{spec}: no such file, and {e}"))
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Fit { data, model, out, replay, horizon, min_gain, max_effects, repair, time, quiet } => {
+            let nominal = load_profile(&model)?;
+            let repair = Repair::parse(&repair)?;
+            let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
+            let started = Instant::now();
+            let mode = match replay {
+                Replay::Auto => None,
+                Replay::Free => Some(ReplayMode::Free),
+                Replay::Shooting => Some(ReplayMode::Shooting { horizon }),
+            };
+            let opts = Options { min_gain, max_effects, progress: !quiet, ..Options::default() };
+            let mode = mode.or_else(|| Some(ReplayMode::auto(&log, horizon)));
+            let d = diagnose(log, &nominal, mode, &opts);
+            let secs = started.elapsed().as_secs_f64();
+            let s = write_time_series(&out, &d, &data.display().to_string(), &model, secs).map_err(|e| e.to_string())?;
+            let names: Vec<&str> = s.named_effects.iter().map(|e| e.name.as_str()).collect();
+            eprintln!("named: {}; gap {:.4} -> {:.4}; wrote {}", if names.is_empty() { "nothing".into() } else { names.join(", ") }, s.gap_total_before, s.gap_total_after, out.display());
+            if time {
+                println!("diagnosis of {} samples ({:.1} s of log): {secs:.2} s", d.experiment.log.len(), d.experiment.log.duration_s());
+            }
+            Ok(())
+        }
+        Command::Synth { model, hide, excitation, seconds, amplitude, theta0, seed, out, truth_out } => {
+            let nominal = load_profile(&model)?;
+            let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>()?;
+            let truth = truth_profile(&nominal, &hidden)?;
+            let mut spec = if excitation == Excitation::Balance {
+                SynthSpec::balance(seconds)
+            } else {
+                SynthSpec::open_loop(excitation, seconds, nominal.actuation)
+            };
+            spec.amplitude = amplitude.unwrap_or(default_amplitude(nominal.actuation));
+            if let Some(t) = theta0 {
+                spec.theta0_rad = t;
+            }
+            spec.seed = seed;
+            let log = synthesize(&truth, &spec)?;
+            write_csv(&out, &log).map_err(|e| e.to_string())?;
+            if let Some(p) = truth_out {
+                std::fs::write(&p, truth.to_toml_string()).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            let xmax = log.x_m.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            eprintln!("wrote {} ({} samples, |x| <= {xmax:.3} m)", out.display(), log.len());
+            Ok(())
+        }
+        Command::ReportTables { out } => {
+            let t2 = BlockedCart::table2();
+            let nom2 = BlockedCart::nominal();
+            let opts2 = Options {
+                calibrate: vec![Calibration { path: "rig.torque_constant_n_m_per_a".into(), low: 0.03, high: 0.09 }],
+                ..Options::default()
+            };
+            let started = Instant::now();
+            let o2 = identify(&t2, &nom2, 12.0, &opts2);
+            let input2: Vec<f64> = t2.rows.iter().map(|r| r.0).collect();
+            write_static(&out.join("table2"), "Table 2: current (A) vs force with the cart blocked (N)", &t2, &nom2, &o2, &input2, started.elapsed().as_secs_f64())
+                .map_err(|e| e.to_string())?;
+            let dz = o2.profile.value(env_core::EffectId::DeadZone, "dead_zone_current_a");
+            let slope = o2.profile.rig("pulley_radius_m") / o2.profile.rig("torque_constant_n_m_per_a");
+            println!("Table 2: I = {slope:.4} F + {dz:.4}   (report: I = 0.482 F + 2.51)");
+            let t5 = SteadySpeed::table5();
+            let nom5 = SteadySpeed::nominal();
+            let started = Instant::now();
+            let o5 = identify(&t5, &nom5, 10.0, &Options::default());
+            let input5: Vec<f64> = t5.rows.iter().map(|r| r.1).collect();
+            write_static(&out.join("table5"), "Table 5: steady speed (m/s) vs voltage (V)", &t5, &nom5, &o5, &input5, started.elapsed().as_secs_f64())
+                .map_err(|e| e.to_string())?;
+            let fc = o5.profile.value(env_core::EffectId::Coulomb, "coulomb_n");
+            let eps = o5.profile.value(env_core::EffectId::Viscous, "rail_viscous_n_s_per_m");
+            println!(
+                "Table 5: mu_c = {:.4} (F_c = {fc:.3} N), eps = {eps:.4} N s/m   (report LS: 0.7318, 4.4595; 2-row solve: 0.7230, 5.1343)",
+                fc / SteadySpeed::normal_force_n(&o5.profile)
+            );
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

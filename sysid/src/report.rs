@@ -1,0 +1,205 @@
+//! Writing a diagnosis: `summary.json`, `profile.toml`, `report.md` and the plots.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use env_core::Profile;
+use serde::Serialize;
+
+use crate::experiment::{gap, ChannelGap, Experiment, Gap};
+use crate::regions::{localize, region_masks, window_masks, RegionRow};
+use crate::replay::replay_model;
+use crate::select::{NamedEffect, Outcome, Round};
+use crate::workflow::Diagnosis;
+
+/// Seconds per window in the time localization table.
+pub const WINDOW_S: f64 = 5.0;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Skipped {
+    pub name: String,
+    pub reason: String,
+}
+
+/// The machine-readable result (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub data: String,
+    pub model: String,
+    pub replay: String,
+    pub samples: usize,
+    pub named_effects: Vec<NamedEffect>,
+    /// Per channel: RMS residual (channel unit) and RMS over the measured spread.
+    pub gap_before: BTreeMap<String, ChannelGap>,
+    pub gap_after: BTreeMap<String, ChannelGap>,
+    /// RMS over channels of the normalized gaps.
+    pub gap_total_before: f64,
+    pub gap_total_after: f64,
+    pub calibrated: BTreeMap<String, f64>,
+    pub skipped: Vec<Skipped>,
+    pub rounds: Vec<Round>,
+    pub cost_evaluations: usize,
+    pub diagnosis_s: f64,
+}
+
+fn gap_map(g: &Gap) -> BTreeMap<String, ChannelGap> {
+    g.channels.iter().cloned().collect()
+}
+
+fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, after: &Gap, o: &Outcome, secs: f64) -> Summary {
+    Summary {
+        data: data.into(),
+        model: model.into(),
+        replay: replay.into(),
+        samples,
+        named_effects: o.named.clone(),
+        gap_before: gap_map(before),
+        gap_after: gap_map(after),
+        gap_total_before: before.total(),
+        gap_total_after: after.total(),
+        calibrated: o.calibrated.clone(),
+        skipped: o.skipped.iter().map(|(n, r)| Skipped { name: n.clone(), reason: r.clone() }).collect(),
+        rounds: o.rounds.clone(),
+        cost_evaluations: o.evaluations,
+        diagnosis_s: secs,
+    }
+}
+
+type Res = Result<(), Box<dyn std::error::Error>>;
+
+fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> Res {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(s)? + "\n")?;
+    std::fs::write(dir.join("profile.toml"), profile.to_toml_string())?;
+    Ok(())
+}
+
+/// Writes everything for a diagnosed log; returns the summary.
+pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> Result<Summary, Box<dyn std::error::Error>> {
+    let exp = &d.experiment;
+    let s = summary(data, model, &exp.mode.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
+    let mut profile = d.outcome.profile.clone();
+    profile.description = format!("{} + identified by sysid from {data}: {}", d.nominal.name, names(&d.outcome.named));
+    write_common(dir, &s, &profile)?;
+    let mb = replay_model(&d.nominal).ok_or("nominal profile does not compile")?;
+    let ma = replay_model(&d.outcome.profile).ok_or("identified profile does not compile")?;
+    let (pb, rb) = exp.residuals_of(&mb);
+    let (pa, ra) = exp.residuals_of(&ma);
+    crate::plots::replay(&dir.join("replay.svg"), &exp.log, &pb, &pa)?;
+    let regions = localize(&region_masks(&exp.log), &rb, &ra);
+    let windows = localize(&window_masks(&exp.log, WINDOW_S), &rb, &ra);
+    crate::plots::regions(&dir.join("residual_by_region.svg"), &regions, &["x_m", "theta_rad"])?;
+    let mut md = header(&s, &d.nominal.name);
+    md.push_str("\n## Where the gap is\n\nRMS residual per region of the measured state and command (x in mm, theta in mrad), before -> after. ");
+    md.push_str("A region whose residual is well above the all-samples row is where the model is wrong.\n\n");
+    md.push_str(&region_table(&regions));
+    md.push_str(&format!("\nBy time window ({WINDOW_S} s):\n\n"));
+    md.push_str(&region_table(&windows));
+    md.push_str(&tail(&s));
+    md.push_str("\n## Plots\n\n- `replay.svg`: measured vs simulated, before and after\n- `residual_by_region.svg`: RMS residual by region, before and after\n");
+    std::fs::write(dir.join("report.md"), md)?;
+    Ok(s)
+}
+
+/// Writes everything for a static table (Table 2, Table 5); `input` is the
+/// table's independent column, for the plot.
+pub fn write_static(
+    dir: &Path,
+    title: &str,
+    exp: &dyn Experiment,
+    nominal: &Profile,
+    o: &Outcome,
+    input: &[f64],
+    secs: f64,
+) -> Result<Summary, Box<dyn std::error::Error>> {
+    let (before, after) = (gap(exp, nominal), gap(exp, &o.profile));
+    let s = summary(title, &nominal.name, "steady-state predictor", input.len(), &before, &after, o, secs);
+    write_common(dir, &s, &o.profile)?;
+    let measured = &exp.measured()[0];
+    let pred = |p: &Profile| -> Vec<f64> {
+        let r = exp.residuals(p).map(|r| r[0].clone()).unwrap_or_default();
+        measured.iter().zip(&r).map(|(m, e)| m + e).collect()
+    };
+    let (pb, pa) = (pred(nominal), pred(&o.profile));
+    crate::plots::static_fit(&dir.join("fit.svg"), title, input, measured, &pb, &pa)?;
+    let mut md = header(&s, &nominal.name);
+    md.push_str(&format!("\n## Rows\n\n| input | measured {0} | model before | model after |\n|---:|---:|---:|---:|\n", exp.channel_names()[0]));
+    for i in 0..input.len() {
+        let _ = writeln!(md, "| {} | {} | {:.4} | {:.4} |", input[i], measured[i], pb[i], pa[i]);
+    }
+    md.push_str(&tail(&s));
+    md.push_str("\n## Plots\n\n- `fit.svg`: measured rows and the model's predictions, before and after\n");
+    std::fs::write(dir.join("report.md"), md)?;
+    Ok(s)
+}
+
+fn names(named: &[NamedEffect]) -> String {
+    if named.is_empty() {
+        "nothing".into()
+    } else {
+        named.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+fn header(s: &Summary, nominal: &str) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Sim-vs-real: {}\n", s.data);
+    let _ = writeln!(md, "- model: `{}` (profile `{nominal}`)\n- replay: {}\n- samples: {}\n- named effects, in the order found: **{}**", s.model, s.replay, s.samples, names(&s.named_effects));
+    let _ = writeln!(md, "- diagnosis time: {:.2} s ({} cost evaluations)\n", s.diagnosis_s, s.cost_evaluations);
+    md.push_str("## Gap per channel (same metric before and after)\n\n| channel | RMS before | RMS after | normalized before | normalized after |\n|---|---:|---:|---:|---:|\n");
+    for (name, b) in &s.gap_before {
+        let a = s.gap_after[name];
+        let _ = writeln!(md, "| {name} | {:.5} | {:.5} | {:.4} | {:.4} |", b.rms, a.rms, b.normalized, a.normalized);
+    }
+    let _ = writeln!(md, "| **total** (RMS of normalized) | | | {:.4} | {:.4} |", s.gap_total_before, s.gap_total_after);
+    md.push_str("\nNormalized: RMS residual over the standard deviation of the measured channel.\n");
+    md.push_str("\n## Named effects\n\n| effect | parameters |\n|---|---|\n");
+    for e in &s.named_effects {
+        let p: Vec<String> = e.params.iter().map(|(k, v)| format!("{k} = {v:.6}")).collect();
+        let _ = writeln!(md, "| {} | {} |", e.name, p.join(", "));
+    }
+    if !s.calibrated.is_empty() {
+        md.push_str("\nCalibrated rig constants (refitted together with the named effects):\n\n");
+        for (k, v) in &s.calibrated {
+            let _ = writeln!(md, "- `{k}` = {v:.6}");
+        }
+    }
+    md
+}
+
+fn region_table(rows: &[RegionRow]) -> String {
+    let mut md = String::from("| region | share | x before (mm) | x after (mm) | theta before (mrad) | theta after (mrad) |\n|---|---:|---:|---:|---:|---:|\n");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} % | {:.3} | {:.3} | {:.3} | {:.3} |",
+            r.name,
+            100.0 * r.share,
+            1e3 * r.before[0],
+            1e3 * r.after[0],
+            1e3 * r.before[1],
+            1e3 * r.after[1]
+        );
+    }
+    md
+}
+
+fn tail(s: &Summary) -> String {
+    let mut md = String::from("\n## Candidates, round by round\n\nEach missing effect fitted by its main parameter; gain = held-out RMS reduction, BIC delta = held-out log-likelihood gain minus k ln n; `*` = significant.\n");
+    for (i, r) in s.rounds.iter().enumerate() {
+        let _ = writeln!(md, "\nRound {} -> {}\n\n| effect | parameter | value | gain | BIC delta | |\n|---|---|---:|---:|---:|---|", i + 1, r.chosen.as_deref().unwrap_or("none significant: stop"));
+        for c in &r.candidates {
+            let _ = writeln!(md, "| {} | {} | {:.6} | {:.1} % | {:.1} | {} |", c.name, c.param, c.value, 100.0 * c.gain, c.bic_delta, if c.significant { "*" } else { "" });
+        }
+    }
+    md.push_str("\n## Not tried\n\n");
+    if s.skipped.is_empty() {
+        md.push_str("(none)\n");
+    }
+    for k in &s.skipped {
+        let _ = writeln!(md, "- `{}`: {}", k.name, k.reason);
+    }
+    md.push_str("\nEffects already on in the model are not candidates.\n");
+    md
+}
