@@ -251,8 +251,8 @@ pub fn run(
     let first_arrival = loop {
         link.send(Message::Heartbeat).map_err(|e| format!("cannot reach the rig at {}: {e}", link.transport.describe()))?;
         let wait = Duration::from_millis(50).min(connect_end.saturating_duration_since(Instant::now()));
-        if let Some(_f) = link.wait_for(wait, |f| matches!(f.msg, Message::Sensor(_))).map_err(|e| e.to_string())? {
-            break Instant::now();
+        if let Some(f) = link.wait_for(wait, |f| matches!(f.msg, Message::Sensor(_))).map_err(|e| e.to_string())? {
+            break (f, Instant::now());
         }
         if Instant::now() >= connect_end {
             return Err(format!(
@@ -266,9 +266,8 @@ pub fn run(
 
     let mut rep = RunReport::default();
     let wake_offset = Duration::from_secs_f64(cfg.wake_offset_s);
-    // The first frame was consumed by the hello; the schedule starts at the next one.
-    let mut anchor = first_arrival + period + wake_offset;
-    let cycles = (cfg.seconds / period_s).round() as u64;
+    let (first_frame, first_arrival) = first_arrival;
+    let mut anchor = first_arrival + wake_offset;
     let mut got: Vec<(Frame, Instant)> = Vec::with_capacity(16);
     let mut scratch = Vec::with_capacity(16);
     let mut missing_periods = 0u32;
@@ -277,10 +276,16 @@ pub fn run(
     let mut next_status_s = cfg.status_interval_s;
     let (mut win_err, mut win_comp) = (0.0f64, 0.0f64);
     let bad_at_start = link.decoder.bad_frames;
+    // k indexes the schedule (deadlines); `cycle` counts the cycles run.
     let mut k: u64 = 0;
+    let mut cycle: u64 = 0;
     let reason = loop {
         let scheduled = anchor + period * k as u32;
         got.clear();
+        if k == 0 {
+            // The frame that answered the hello is the first sample of the run.
+            got.push((first_frame, first_arrival));
+        }
         // Spin from shortly before the frame is due, to time its arrival.
         let spin_from = scheduled.checked_sub(wake_offset + SPIN_MARGIN).unwrap_or(scheduled);
         if let Err(e) = wait_polling(link, spin_from, scheduled, &mut got, &mut scratch) {
@@ -347,7 +352,7 @@ pub fn run(
                 }
             } else if let Some(l) = log.as_deref_mut() {
                 // An older frame drained in the same cycle: logged, not acted on.
-                l.append(record(k, t_s, flags::FRESH, &sampler, &coding, 0, 0.0, 0, 0.0, 0.0, 0.0));
+                l.append(record(cycle, t_s, flags::FRESH, &sampler, &coding, 0, 0.0, 0, 0.0, 0.0, 0.0));
             }
         }
         let obs = sampler.last_obs;
@@ -382,7 +387,7 @@ pub fn run(
                 Some(StopReason::AngleOutOfRange { theta_rad: obs[2], range_rad: range })
             } else if n_fresh > 0 && frame.status & status::FAULT != 0 && frame.fault != FaultCode::Watchdog {
                 Some(StopReason::RigFault { code: frame.fault, status: frame.status })
-            } else if k >= cycles {
+            } else if t_s >= cfg.seconds - 0.5 * period_s {
                 Some(StopReason::Completed)
             } else {
                 None
@@ -430,13 +435,13 @@ pub fn run(
                 }
             }
             if let Some(l) = log.as_deref_mut() {
-                l.append(record(k, t_s, fl | flags::STOP, &sampler, &coding, 0, 0.0, cmd_seq, period_error_us, compute_us, frame_age_us));
+                l.append(record(cycle, t_s, fl | flags::STOP, &sampler, &coding, 0, 0.0, cmd_seq, period_error_us, compute_us, frame_age_us));
             }
-            rep.cycles = k + 1;
+            rep.cycles = cycle + 1;
             break reason;
         }
         if let Some(l) = log.as_deref_mut() {
-            l.append(record(k, t_s, fl, &sampler, &coding, sent.0, sent.1, cmd_seq, period_error_us, compute_us, frame_age_us));
+            l.append(record(cycle, t_s, fl, &sampler, &coding, sent.0, sent.1, cmd_seq, period_error_us, compute_us, frame_age_us));
         }
         if cfg.status_interval_s > 0.0 && t_s >= next_status_s {
             next_status_s += cfg.status_interval_s;
@@ -453,6 +458,7 @@ pub fn run(
             win_comp = 0.0;
         }
         k += 1;
+        cycle += 1;
         // Woke a whole period late or more: skip the deadlines already past
         // (no burst of catch-up cycles), each counted as missed.
         let now = Instant::now();
@@ -465,9 +471,6 @@ pub fn run(
         }
     };
     rep.reason = Some(reason);
-    if rep.cycles == 0 {
-        rep.cycles = k;
-    }
     Ok(rep)
 }
 

@@ -1,6 +1,7 @@
 //! The run log: append-only, fixed-size binary records, each with its own
-//! CRC, written by a thread of its own and pushed to the OS at least every
-//! [`FLUSH_INTERVAL`], so a `kill -9` loses at most that much.
+//! CRC, written by a thread of its own that hands each record to the OS as
+//! soon as it is queued (a `kill -9` loses only what is still queued, well
+//! under a period), with an `fsync` every [`FLUSH_INTERVAL`] against power loss.
 //!
 //! Layout: the file header (`CPRIGLG1`, record length, metadata length,
 //! metadata as `key=value` lines, CRC-32 of the metadata), then records of
@@ -13,12 +14,12 @@ use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 use std::sync::mpsc::{self, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const MAGIC: &[u8; 8] = b"CPRIGLG1";
 /// Bytes per record, CRC included.
 pub const RECORD_LEN: usize = 120;
-/// Longest time a completed record waits in memory before it reaches the OS.
+/// Interval of the `fsync` that makes written records survive a power loss.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(500);
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -185,25 +186,42 @@ impl LogWriter {
         file.sync_data()?;
         // 60 s of records at 200 Hz.
         let (tx, rx) = mpsc::sync_channel::<Record>(12_000);
+        // fsync on a thread of its own: under heavy disk traffic it can take
+        // seconds, and the writer must not stop handing records to the OS.
+        let syncer = file.try_clone()?;
         let thread = std::thread::Builder::new().name("rig-log".into()).spawn(move || {
             let mut out = BufWriter::with_capacity(64 * 1024, file);
-            let mut last_flush = Instant::now();
+            let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let d = done.clone();
+            let sync_thread = std::thread::Builder::new().name("rig-log-sync".into()).spawn(move || {
+                while !d.load(std::sync::atomic::Ordering::Relaxed) {
+                    std::thread::sleep(FLUSH_INTERVAL);
+                    let _ = syncer.sync_data();
+                }
+            })?;
             let mut n = 0u64;
-            loop {
-                match rx.recv_timeout(FLUSH_INTERVAL / 4) {
-                    Ok(rec) => {
-                        out.write_all(&rec.to_bytes())?;
-                        n += 1;
+            let result = (|| -> io::Result<()> {
+                loop {
+                    match rx.recv_timeout(FLUSH_INTERVAL) {
+                        Ok(rec) => {
+                            out.write_all(&rec.to_bytes())?;
+                            n += 1;
+                            // Take whatever else is queued, then hand it all to the OS:
+                            // once written, a record survives the process being killed.
+                            while let Ok(rec) = rx.try_recv() {
+                                out.write_all(&rec.to_bytes())?;
+                                n += 1;
+                            }
+                            out.flush()?;
+                        }
+                        Err(RecvTimeoutError::Timeout) => {}
+                        Err(RecvTimeoutError::Disconnected) => return Ok(()),
                     }
-                    Err(RecvTimeoutError::Timeout) => {}
-                    Err(RecvTimeoutError::Disconnected) => break,
                 }
-                if last_flush.elapsed() >= FLUSH_INTERVAL {
-                    out.flush()?;
-                    out.get_ref().sync_data()?;
-                    last_flush = Instant::now();
-                }
-            }
+            })();
+            done.store(true, std::sync::atomic::Ordering::Relaxed);
+            let _ = sync_thread.join();
+            result?;
             out.flush()?;
             out.get_ref().sync_all()?;
             Ok(n)

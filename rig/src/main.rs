@@ -102,6 +102,15 @@ struct DeployArgs {
     /// Live status interval, s (0: quiet).
     #[arg(long, default_value_t = 0.5)]
     status_every: f64,
+    /// Stop when no sensor frame came for this many periods.
+    #[arg(long, default_value_t = 3)]
+    sensor_timeout_periods: u32,
+    /// Stop when more deadlines than this are missed in a row.
+    #[arg(long, default_value_t = 5)]
+    max_misses: u32,
+    /// SCHED_FIFO priority of the loop thread (0: normal scheduling).
+    #[arg(long, default_value_t = 80)]
+    rt_priority: i32,
 }
 
 #[derive(Subcommand)]
@@ -181,6 +190,9 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
     }
     let mut cfg = HostConfig::new(a.seconds);
     cfg.status_interval_s = a.status_every;
+    cfg.sensor_timeout_periods = a.sensor_timeout_periods;
+    cfg.max_consecutive_misses = a.max_misses;
+    cfg.realtime_priority = a.rt_priority;
     let meta = host::run_meta(&model, policy.as_ref(), &a.rig, &profile.name, &cfg);
     let mut log = rig::log::LogWriter::create(&a.log, &meta).map_err(|e| format!("cannot create log {}: {e}", a.log.display()))?;
     let stop = Arc::new(AtomicBool::new(false));

@@ -95,6 +95,8 @@ pub struct EpisodeRecord {
     pub true_state: Vec<[f64; 4]>,
     /// The command handed to the simulator at every tick (0 when cut).
     pub latched_command: Vec<f64>,
+    /// Sequence number of the command frame latched at every tick (0: none).
+    pub latched_seq: Vec<u32>,
 }
 
 /// A tiny deterministic generator for fault injection (splitmix64).
@@ -252,6 +254,7 @@ fn run_episode(
         let state = batch.state(0);
         rec.true_state.push(state.to_array());
         rec.latched_command.push(u);
+        rec.latched_seq.push(latched.2);
         rec.ticks = k + 1;
         let obs = batch.observation(0);
         let mut adc = sensors.angle_to_adc_code(obs[2]);
@@ -292,7 +295,7 @@ fn run_episode(
         let silent = at(f.silence_at_s, now_s);
         let lost = f.loss_probability > 0.0 && dice.next_f64() < f.loss_probability;
         if !disconnected && !silent && !lost {
-            let frame = Frame { seq: (k + 1) as u32, time_us: (now_s * 1e6) as u64, msg: Message::Sensor(sensor) };
+            let frame = Frame { seq: (k + 1) as u32, time_us: (now_s * 1e6).round() as u64, msg: Message::Sensor(sensor) };
             let mut bytes = protocol::encode(&frame).as_slice().to_vec();
             if at(f.malformed_at_s, now_s) {
                 let i = (dice.next_f64() * bytes.len() as f64) as usize % bytes.len();

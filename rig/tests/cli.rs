@@ -1,0 +1,89 @@
+//! The `cartpend-rig` binary: help on every subcommand, and the log's crash
+//! safety: `kill -9` the deploy mid-run, and every cycle up to the last
+//! flush (at most 1 s before the kill) reads back.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_cartpend-rig");
+
+#[test]
+fn every_subcommand_has_help() {
+    for args in [&["--help"][..], &["virtual-rig", "--help"], &["deploy", "--help"], &["log", "--help"], &["log", "export", "--help"], &["log", "info", "--help"]] {
+        let out = Command::new(BIN).args(args).output().unwrap();
+        assert!(out.status.success(), "{args:?}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Usage"), "{args:?}: {text}");
+    }
+    let out = Command::new(BIN).args(["deploy", "--rig", "tcp://x", "--log", "/dev/null"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected udp://HOST:PORT or serial:///dev/PATH"));
+}
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+#[test]
+fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
+    let port = free_udp_port();
+    let dir = std::env::temp_dir().join(format!("cartpend-rig-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log_path = dir.join("crash.log");
+    let csv_path = dir.join("crash.csv");
+    let mut rig = Command::new(BIN)
+        .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10"])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let mut deploy = Command::new(BIN)
+        .args(["deploy", "--policy", "lqr", "--rig", &format!("udp://127.0.0.1:{port}"), "--seconds", "20"])
+        // Tolerant of this shared machine's stalls: the test is about the log.
+        .args(["--angle-range", "3.0", "--status-every", "0", "--sensor-timeout-periods", "200", "--max-misses", "100000", "--log"])
+        .arg(&log_path)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Records reach the file at the first flush, at most 0.5 s after the loop starts.
+    let header_len = 200;
+    let t_seen = loop {
+        let len = std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0);
+        if len > header_len + 10 * rig::log::RECORD_LEN as u64 {
+            break Instant::now();
+        }
+        assert!(deploy.try_wait().unwrap().is_none(), "deploy ended before writing records");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    std::thread::sleep(Duration::from_millis(2500));
+    deploy.kill().unwrap(); // SIGKILL
+    let killed_after_s = t_seen.elapsed().as_secs_f64();
+    deploy.wait().unwrap();
+    let l = rig::log::read(&log_path).unwrap();
+    let cycles: Vec<_> = l.records.iter().filter(|r| r.has(rig::log::flags::CYCLE)).collect();
+    for (i, r) in cycles.iter().enumerate() {
+        assert_eq!(r.cycle, i as u64, "cycles up to the last flush are all there");
+    }
+    assert_eq!(l.corrupt, 0);
+    let last_t = cycles.last().unwrap().t_s;
+    // The loop ran at least `killed_after_s` before the kill; all but the last
+    // flush interval of it must be on disk.
+    assert!(last_t >= killed_after_s - 1.0, "log ends at {last_t:.3} s, kill came {killed_after_s:.3} s after the first records");
+    println!("killed {killed_after_s:.3} s after the first records; log holds {} cycles up to {last_t:.3} s, {} torn bytes", cycles.len(), l.torn_bytes);
+    // The crashed log still exports.
+    let out = Command::new(BIN).args(["log", "export"]).arg(&log_path).arg("--csv").arg(&csv_path).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    assert!(csv.starts_with("t,u,x,theta,x_dot,theta_dot,"));
+    assert!(csv.lines().count() > 100);
+    // The rig ends its episode a second after the host went quiet, then exits.
+    let end = Instant::now() + Duration::from_secs(10);
+    while rig.try_wait().unwrap().is_none() {
+        if Instant::now() > end {
+            rig.kill().unwrap();
+            panic!("the virtual rig did not exit after its episode");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
