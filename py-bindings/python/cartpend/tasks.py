@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from cartpend._config import EnvConfig, TaskDefaults
+from cartpend._config import EnvConfig, TaskDefaults, _number
 
 #: Weights of the reward factors (see each environment's card).
 CENTRE_WEIGHT = 0.5
@@ -121,8 +121,6 @@ class TrackTask(Task):
 
     def __init__(self, cfg: EnvConfig):
         super().__init__(cfg)
-        from cartpend._config import _number
-
         self.amplitude = _number("reference_amplitude_m", cfg.extra.get("reference_amplitude_m", 0.2))
         self.ref_period = _number("reference_period_s", cfg.extra.get("reference_period_s", 8.0))
         if not 0 <= self.amplitude < cfg.x_limit_m:
