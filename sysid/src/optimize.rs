@@ -68,6 +68,12 @@ impl<F: Fn(f64) -> f64> CostFunction for UnitCost<'_, F> {
 /// Minimizes `f` over `range`: every value for integers, else parallel
 /// coarse and fine grids and Brent's method inside the best cell.
 pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
+    minimize_1d_with(f, range, true)
+}
+
+/// Like [`minimize_1d`]; without `polish` it stops after the grids (enough
+/// where only the cost at the minimum matters, as in cross-validation).
+pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: bool) -> Minimum {
     if range.scale == Scale::Integer {
         let values: Vec<f64> = (range.low as i64..=range.high as i64).map(|v| v as f64).collect();
         let costs: Vec<f64> = values.par_iter().map(|v| f(*v)).collect();
@@ -87,9 +93,12 @@ pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
     let (i, grid_cost) = argmin_of(&costs);
     let (a, b) = (zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
     let mut best = Minimum { value: range.from_unit(zs[i]), cost: grid_cost, evaluations: 2 * GRID_POINTS };
+    if !polish {
+        return best;
+    }
     let solver = BrentOpt::new(a, b).set_tolerance(1e-4, 1e-5);
     let problem = UnitCost { f, range };
-    if let Ok(res) = Executor::new(problem, solver).configure(|s| s.max_iters(30)).run() {
+    if let Ok(res) = Executor::new(problem, solver).configure(|s| s.max_iters(20)).run() {
         let st = res.state();
         let evals = st.get_iter() as usize + 1;
         if let Some(z) = st.get_best_param() {

@@ -13,7 +13,8 @@
 //!   the BIC overstates the evidence, and an effect that only bends the
 //!   prediction towards the noise must not be named.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::sync::Mutex;
 
 use env_core::{EffectId, Profile};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -21,8 +22,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::candidates::{candidate, with_effect, Candidate, Scale};
-use crate::experiment::{score, Experiment};
-use crate::optimize::{minimize_1d, minimize_joint, Range1};
+use crate::experiment::{score, Experiment, Score};
+use crate::optimize::{minimize_1d, minimize_1d_with, minimize_joint, Range1};
 
 /// A rig constant freed in the joint refit (a calibration, not an effect):
 /// e.g. the torque constant when fitting a force map.
@@ -134,17 +135,43 @@ fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
 /// One candidate's fit: the value fitted on all samples, and its held-out
 /// cost by two-fold cross-validation (fit on one fold, score on the other,
 /// both ways) where the experiment splits, else its cost on all samples.
-fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool) -> (f64, f64, usize) {
+///
+/// Every simulation's score is cached, so the three fits share their coarse
+/// grid; and a candidate whose in-sample gain is already below `min_gain`
+/// (a held-out gain is smaller still) skips the cross-validation and is
+/// reported with its in-sample cost.
+fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool, base: (f64, usize), min_gain: f64) -> (f64, f64, usize) {
     let range = Range1 { low: c.low, high: c.high, scale: c.scale };
-    let on = |v: f64| with_effect(profile, c.id, c.key, v);
-    let m_all = minimize_1d(&|v| cost_over(exp, on(v), Samples::All), range);
-    if !split {
-        return (m_all.value, m_all.cost, m_all.evaluations);
+    let cache: Mutex<HashMap<u64, Option<Score>>> = Mutex::new(HashMap::new());
+    let scored = |v: f64| -> Option<Score> {
+        if let Some(s) = cache.lock().unwrap().get(&v.to_bits()) {
+            return s.clone();
+        }
+        let s = with_effect(profile, c.id, c.key, v).map(|p| score(exp, &p));
+        cache.lock().unwrap().insert(v.to_bits(), s.clone());
+        s
+    };
+    let cost = |v: f64, which: Samples| -> f64 {
+        let c = scored(v).map_or(f64::INFINITY, |s| match which {
+            Samples::Fit => s.fit.cost(),
+            Samples::Test => s.test.cost(),
+            Samples::All => s.all().cost(),
+        });
+        if c.is_finite() {
+            c
+        } else {
+            1e300
+        }
+    };
+    let m_all = minimize_1d(&|v| cost(v, Samples::All), range);
+    if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
+        return (m_all.value, m_all.cost, cache.lock().unwrap().len());
     }
-    let m_fit = minimize_1d(&|v| cost_over(exp, on(v), Samples::Fit), range);
-    let m_test = minimize_1d(&|v| cost_over(exp, on(v), Samples::Test), range);
-    let held_out = cost_over(exp, on(m_fit.value), Samples::Test) + cost_over(exp, on(m_test.value), Samples::Fit);
-    (m_all.value, held_out, m_all.evaluations + m_fit.evaluations + m_test.evaluations + 2)
+    let m_fit = minimize_1d_with(&|v| cost(v, Samples::Fit), range, false);
+    let m_test = minimize_1d_with(&|v| cost(v, Samples::Test), range, false);
+    let held_out = cost(m_fit.value, Samples::Test) + cost(m_test.value, Samples::Fit);
+    let evaluations = cache.lock().unwrap().len();
+    (m_all.value, held_out, evaluations)
 }
 
 /// Runs the loop from `nominal`.
@@ -181,7 +208,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         let fits: Vec<(Candidate, f64, f64, usize)> = cands
             .par_iter()
             .map(|c| {
-                let (v, held_out, evals) = fit_candidate(exp, &profile, c, split);
+                let (v, held_out, evals) = fit_candidate(exp, &profile, c, split, (base, samples), min_gain);
                 bar.set_message(format!("{} = {v:.4}", c.id.name()));
                 bar.inc(1);
                 (c.clone(), v, held_out, evals)
