@@ -631,6 +631,9 @@ impl PyBatch {
         if state.shape() != [n, 4] || steps.len() != n || applied.len() != n {
             return Err(PyValueError::new_err(format!("state, steps, applied: shapes must be ({n}, 4), ({n},), ({n},)")));
         }
+        if !(obs.is_c_contiguous() && state.is_c_contiguous()) {
+            return Err(PyValueError::new_err("obs, state: output arrays must be C-contiguous"));
+        }
         let bad = |e| PyValueError::new_err(format!("output arrays must be C-contiguous: {e}"));
         let obs = obs.as_slice_mut().map_err(bad)?;
         let state = state.as_slice_mut().map_err(bad)?;
@@ -732,6 +735,11 @@ impl PyBatch {
     /// Adds `delta_theta_dot_rad_s` to environment `i`'s angular velocity now.
     fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> PyResult<()> {
         self.check_index(i)?;
+        if !delta_theta_dot_rad_s.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "delta_theta_dot_rad_s: must be finite, got {delta_theta_dot_rad_s}"
+            )));
+        }
         self.inner.kick(i, delta_theta_dot_rad_s).map_err(step_err)
     }
 }
