@@ -171,6 +171,10 @@ fn header(s: &Summary, nominal: &str) -> String {
 fn region_table(rows: &[RegionRow]) -> String {
     let mut md = String::from("| region | share | x before (mm) | x after (mm) | theta before (mrad) | theta after (mrad) |\n|---|---:|---:|---:|---:|---:|\n");
     for r in rows {
+        if r.share == 0.0 {
+            let _ = writeln!(md, "| {} | 0 % | - | - | - | - |", r.name);
+            continue;
+        }
         let _ = writeln!(
             md,
             "| {} | {:.0} % | {:.3} | {:.3} | {:.3} | {:.3} |",

@@ -147,6 +147,19 @@ pub fn default_amplitude(actuation: Actuation) -> f64 {
     }
 }
 
+/// Open-loop runs add a weak centering term, `-gain * x`, to the pattern so
+/// a long log does not drift into the soft limit (where the switch cuts the
+/// motor and the rest of the log shows nothing). The log records the total
+/// command, and the replay feeds the recorded commands, so it stays an
+/// open-loop replay. 2 A/m: at 0.25 m, a fifth of the report rig's breakaway.
+pub fn centering_gain_per_m(actuation: Actuation) -> f64 {
+    match actuation {
+        Actuation::Current => 2.0,
+        Actuation::Voltage => 4.0,
+        Actuation::Force => 4.5,
+    }
+}
+
 /// What to synthesize.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthSpec {
@@ -205,11 +218,12 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log, String> {
         None
     };
     let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
+    let centering = centering_gain_per_m(truth.actuation);
     for k in 0..n {
         let obs = batch.observation(0);
         let u = match controller.as_mut() {
             Some(c) => c.command(&obs),
-            None => commands[k],
+            None => commands[k] - centering * obs[0],
         };
         log.t_s.push(k as f64 * ts);
         log.u.push(u);

@@ -52,6 +52,7 @@ pub fn assert_single(d: &Diagnosis, id: EffectId, truth: f64) {
     let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
     assert_eq!(names, vec![id.name()], "named {names:?}");
     let v = fitted(d, id);
+    eprintln!("RESULT {}: fitted {v:.5}, truth {truth}, gap {:.4} -> {:.4}", id.name(), d.gap_before.total(), d.gap_after.total());
     assert!((v - truth).abs() <= 0.15 * truth.abs(), "{} fitted {v}, truth {truth}", id.name());
     assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
 }
