@@ -188,3 +188,12 @@ def test_diverged_simulation_is_an_error_not_a_nan():
         for k in range(200):
             obs, r, *_ = v.step(np.full((3, 1), 1.0 if k % 2 else -1.0, np.float32))
             assert np.all(np.isfinite(obs))
+
+
+def test_bad_initial_state_forms():
+    with pytest.raises(TypeError, match=r"initial_state: must be \"report\" or \(low, high\)"):
+        gym.make("cartpend/Balance-v0", initial_state=3)
+    with pytest.raises(TypeError, match=r"initial_state low\[1\]: must be a number"):
+        gym.make("cartpend/Balance-v0", initial_state=([0, "a", 0, 0], [0, 0, 0, 0]))
+    with pytest.raises(ValueError, match="each have 4 entries"):
+        gym.make("cartpend/Balance-v0", initial_state=([0, 0, 0], [0, 0, 0]))

@@ -163,14 +163,13 @@ def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:
         raise ValueError(f'initial_state: must be "report" or (low, high), got {value!r}')
     try:
         low, high = value
-        low = [_number(f"initial_state low[{i}]", v) for i, v in enumerate(low)]
-        high = [_number(f"initial_state high[{i}]", v) for i, v in enumerate(high)]
-    except (TypeError, ValueError) as e:
-        if isinstance(e, (TypeError, ValueError)) and str(e).startswith("initial_state"):
-            raise
+        low, high = list(low), list(high)
+    except (TypeError, ValueError):
         raise TypeError(
-            "initial_state: must be (low, high), each [x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]"
+            "initial_state: must be \"report\" or (low, high), each [x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]"
         ) from None
+    low = [_number(f"initial_state low[{i}]", v) for i, v in enumerate(low)]
+    high = [_number(f"initial_state high[{i}]", v) for i, v in enumerate(high)]
     if len(low) != 4 or len(high) != 4:
         raise ValueError("initial_state: low and high must each have 4 entries [x, x_dot, theta, theta_dot]")
     for i in range(4):
