@@ -44,8 +44,15 @@ struct VirtualRigArgs {
     /// Rig profile: a built-in name or a TOML path.
     #[arg(long, default_value = "report-rig")]
     profile: String,
+    /// Switch an effect on (repeatable), e.g. --on pivot_damping.
+    #[arg(long = "on", value_name = "EFFECT")]
+    effects_on: Vec<String>,
+    /// Set a profile parameter (repeatable), e.g.
+    /// --set effects.pivot_damping.pivot_damping_n_m_s_per_rad=1.0
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    sets: Vec<String>,
     /// Initial state x,x_dot,theta,theta_dot (default: the report's, theta = 0.2 rad).
-    #[arg(long, value_delimiter = ',', num_args = 4)]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     initial: Option<Vec<f64>>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -78,6 +85,10 @@ struct VirtualRigArgs {
     /// Damage every frame from this time (s) on.
     #[arg(long)]
     malformed_at: Option<f64>,
+    /// Put the pendulum upright at rest at this time (s): a person lifting it
+    /// into range during `deploy --startup`.
+    #[arg(long)]
+    lift_at: Option<f64>,
 }
 
 #[derive(Args)]
@@ -111,6 +122,10 @@ struct DeployArgs {
     /// SCHED_FIFO priority of the loop thread (0: normal scheduling).
     #[arg(long, default_value_t = 80)]
     rt_priority: i32,
+    /// Run the start-up sequence first (sensor and sign checks, centring,
+    /// rest, re-zero of the angle, wait until the pendulum is held in range).
+    #[arg(long)]
+    startup: bool,
 }
 
 #[derive(Subcommand)]
@@ -134,10 +149,23 @@ fn load_profile(name: &str) -> Result<Profile, String> {
 }
 
 fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
-    let profile = load_profile(&a.profile)?;
+    let mut profile = load_profile(&a.profile)?;
+    for name in &a.effects_on {
+        let id = env_core::EffectId::from_name(name)
+            .ok_or_else(|| format!("--on {name}: unknown effect; known: {}", env_core::effect_names().join(", ")))?;
+        profile.set_on(id, true);
+    }
+    for kv in &a.sets {
+        let (path, v) = kv.split_once('=').ok_or_else(|| format!("--set {kv}: expected PATH=VALUE"))?;
+        let v: f64 = v.parse().map_err(|e| format!("--set {kv}: {e}"))?;
+        profile.set(path, v).map_err(|e| e.to_string())?;
+    }
     let mut cfg = VirtualRigConfig::new(profile);
     cfg.seed = a.seed;
     if let Some(s) = a.initial {
+        if s.len() != 4 {
+            return Err(format!("--initial: expected 4 values x,x_dot,theta,theta_dot, got {}", s.len()));
+        }
         cfg.scenario = Scenario { initial: InitialState::fixed([s[0], s[1], s[2], s[3]]), kicks: vec![] };
     }
     cfg.max_episodes = a.episodes;
@@ -151,7 +179,7 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
         disconnect_at_s: a.disconnect_at,
         silence_at_s: a.silence_at,
         malformed_at_s: a.malformed_at,
-        lift_at_s: None,
+        lift_at_s: a.lift_at,
         seed: a.seed,
     };
     let transport: Box<dyn Transport> = if a.pty {
@@ -193,11 +221,22 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
     cfg.sensor_timeout_periods = a.sensor_timeout_periods;
     cfg.max_consecutive_misses = a.max_misses;
     cfg.realtime_priority = a.rt_priority;
-    let meta = host::run_meta(&model, policy.as_ref(), &a.rig, &profile.name, &cfg);
-    let mut log = rig::log::LogWriter::create(&a.log, &meta).map_err(|e| format!("cannot create log {}: {e}", a.log.display()))?;
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
+    if a.startup {
+        let range = policy.operating_range_rad();
+        let scfg = rig::startup::StartupConfig { in_range_rad: Some(0.2 * range), ..Default::default() };
+        let t0 = std::time::Instant::now();
+        let cal = rig::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
+            println!("start-up {:6.2} s: {st:?}", t0.elapsed().as_secs_f64())
+        })
+        .map_err(|e| e.to_string())?;
+        println!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad);
+        cfg.calibration = cal;
+    }
+    let meta = host::run_meta(&model, policy.as_ref(), &a.rig, &profile.name, &cfg);
+    let mut log = rig::log::LogWriter::create(&a.log, &meta).map_err(|e| format!("cannot create log {}: {e}", a.log.display()))?;
     println!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), a.seconds, a.log.display());
     // The loop runs on a thread of its own.
     let rep = std::thread::Builder::new()
