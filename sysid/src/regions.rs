@@ -58,10 +58,10 @@ pub fn region_masks(log: &Log) -> Vec<(String, Vec<bool>)> {
     }
     vec![
         ("all samples".into(), vec![true; n]),
-        (format!("near-zero velocity (|v| < {NEAR_ZERO_SPEED_M_S} m/s)"), v.iter().map(|v| v.abs() < NEAR_ZERO_SPEED_M_S).collect()),
+        (format!("near-zero velocity (abs(v) < {NEAR_ZERO_SPEED_M_S} m/s)"), v.iter().map(|v| v.abs() < NEAR_ZERO_SPEED_M_S).collect()),
         (format!("reversals (+-{:.2} s)", REVERSAL_HALF_WIDTH as f64 * ts), reversal),
         (format!("large commands (>= {LARGE_COMMAND_SHARE} max)"), log.u.iter().map(|u| umax > 0.0 && u.abs() >= LARGE_COMMAND_SHARE * umax).collect()),
-        (format!("small commands (0 < |u| <= {SMALL_COMMAND_SHARE} max)"), log.u.iter().map(|u| *u != 0.0 && u.abs() <= SMALL_COMMAND_SHARE * umax).collect()),
+        (format!("small commands (0 < abs(u) <= {SMALL_COMMAND_SHARE} max)"), log.u.iter().map(|u| *u != 0.0 && u.abs() <= SMALL_COMMAND_SHARE * umax).collect()),
         ("no command (u = 0)".into(), log.u.iter().map(|u| *u == 0.0).collect()),
         (format!("large angles (> {LARGE_ANGLE_RAD} rad from rest)"), log.theta_rad.iter().map(|t| wrap_angle(t - eq).abs() > LARGE_ANGLE_RAD).collect()),
     ]
