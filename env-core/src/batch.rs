@@ -114,60 +114,35 @@ impl Batch {
     /// Advances every environment by one control period. `commands` holds one
     /// command per environment in the actuation's unit (A, V or N).
     pub fn step(&mut self, commands: &[f64]) -> Result<(), StepError> {
-        let n = self.len();
-        if commands.len() != n {
-            return Err(StepError::WrongLength { expected: n, got: commands.len() });
-        }
-        if let Some((index, &value)) = commands.iter().enumerate().find(|(_, u)| !u.is_finite()) {
-            return Err(StepError::NonFinite { index, value });
-        }
-        let scenario = &self.scenario;
-        let work = |(((((x, xd), th), thd), obs), (slots, u)): Lanes<'_>| {
-            for j in 0..slots.len() {
-                let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
-                obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
-                (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
-            }
-        };
-        if n <= CHUNK {
-            let lanes = (&mut self.x_m[..], &mut self.x_dot_m_s[..]);
-            let lanes = (((lanes, &mut self.theta_rad[..]), &mut self.theta_dot_rad_s[..]), &mut self.obs[..]);
-            work((lanes, (&mut self.slots[..], commands)));
-        } else {
-            self.x_m
-                .par_chunks_mut(CHUNK)
-                .zip(self.x_dot_m_s.par_chunks_mut(CHUNK))
-                .zip(self.theta_rad.par_chunks_mut(CHUNK))
-                .zip(self.theta_dot_rad_s.par_chunks_mut(CHUNK))
-                .zip(self.obs.par_chunks_mut(CHUNK))
-                .zip(self.slots.par_chunks_mut(CHUNK).zip(commands.par_chunks(CHUNK)))
-                .for_each(work);
-        }
-        Ok(())
+        self.step_masked(commands, None)
     }
 
     /// Like [`Batch::step`], but advances only the environments whose `active`
     /// flag is set; the others (and their random streams) are left untouched.
     /// Vector front ends use it to reset finished environments instead of
     /// stepping them, so that environment `i` stays identical to a lone
-    /// environment with the same seed.
+    /// environment with the same seed. Commands of inactive environments are
+    /// not looked at.
     pub fn step_where(&mut self, commands: &[f64], active: &[bool]) -> Result<(), StepError> {
+        if active.len() != self.len() {
+            return Err(StepError::WrongLength { expected: self.len(), got: active.len() });
+        }
+        self.step_masked(commands, Some(active))
+    }
+
+    fn step_masked(&mut self, commands: &[f64], active: Option<&[bool]>) -> Result<(), StepError> {
         let n = self.len();
         if commands.len() != n {
             return Err(StepError::WrongLength { expected: n, got: commands.len() });
         }
-        if active.len() != n {
-            return Err(StepError::WrongLength { expected: n, got: active.len() });
-        }
-        if let Some((index, &value)) =
-            commands.iter().zip(active).enumerate().find(|(_, (u, a))| **a && !u.is_finite()).map(|(i, (u, _))| (i, u))
-        {
+        let is_active = |i: usize| active.is_none_or(|a| a[i]);
+        if let Some((index, &value)) = commands.iter().enumerate().find(|(i, u)| is_active(*i) && !u.is_finite()) {
             return Err(StepError::NonFinite { index, value });
         }
         let scenario = &self.scenario;
-        let work = |((((((x, xd), th), thd), obs), (slots, u)), act): (Lanes<'_>, &[bool])| {
+        let work = |(chunk, (((((x, xd), th), thd), obs), (slots, u))): (usize, Lanes<'_>)| {
             for j in 0..slots.len() {
-                if !act[j] {
+                if !is_active(chunk * CHUNK + j) {
                     continue;
                 }
                 let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
@@ -178,7 +153,7 @@ impl Batch {
         if n <= CHUNK {
             let lanes = (&mut self.x_m[..], &mut self.x_dot_m_s[..]);
             let lanes = (((lanes, &mut self.theta_rad[..]), &mut self.theta_dot_rad_s[..]), &mut self.obs[..]);
-            work(((lanes, (&mut self.slots[..], commands)), active));
+            work((0, (lanes, (&mut self.slots[..], commands))));
         } else {
             self.x_m
                 .par_chunks_mut(CHUNK)
@@ -187,7 +162,7 @@ impl Batch {
                 .zip(self.theta_dot_rad_s.par_chunks_mut(CHUNK))
                 .zip(self.obs.par_chunks_mut(CHUNK))
                 .zip(self.slots.par_chunks_mut(CHUNK).zip(commands.par_chunks(CHUNK)))
-                .zip(active.par_chunks(CHUNK))
+                .enumerate()
                 .for_each(work);
         }
         Ok(())
