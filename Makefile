@@ -32,7 +32,17 @@ $(VENV)/.stamp-cartpend: $(VENV)/.stamp-venv $(EXT_SOURCES)
 	cd py-bindings && $(VENV_ENV) maturin develop --release --extras test
 	touch $@
 
-py: $(VENV)/.stamp-cartpend
+# The Rust tools the Python `cartpend` forwards to (`cartpend sysid`, the rig
+# commands), installed beside it in the virtualenv.
+RUST_TOOLS := cartpend-sysid cartpend-rig
+TOOL_SOURCES := $(shell find sysid/src rig/src env-core/src env-core/profiles baselines/src -type f 2>/dev/null) \
+	sysid/Cargo.toml rig/Cargo.toml
+$(VENV)/.stamp-tools: $(VENV)/.stamp-venv $(TOOL_SOURCES)
+	$(CARGO) build --release -p sysid -p rig --bins
+	cp $(addprefix target/release/,$(RUST_TOOLS)) $(VENV)/bin/
+	touch $@
+
+py: $(VENV)/.stamp-cartpend $(VENV)/.stamp-tools
 
 # The main job: the report's LQR from 0.2 rad on both shipped profiles, then
 # the default benchmark (LQR variants x both drives x every ablation x 3 seeds).

@@ -17,7 +17,7 @@ import importlib
 import sys
 
 #: Modules of `cartpend.cli`, one per subcommand, in `--help` order.
-SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train"]
+SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "sysid"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,13 +31,24 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMANDS:
         mod = importlib.import_module(f"cartpend.cli.{name}")
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
+        p = sub.add_parser(
+            mod.NAME,
+            help=mod.HELP,
+            description=getattr(mod, "DESCRIPTION", mod.HELP),
+            add_help=getattr(mod, "ADD_HELP", True),
+        )
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run, _parser=p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        mod = importlib.import_module(f"cartpend.cli.{argv[0]}")
+        if hasattr(mod, "run_argv"):
+            # A forwarding subcommand: its tool parses every argument, --help too.
+            return int(mod.run_argv(argv[1:]) or 0)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

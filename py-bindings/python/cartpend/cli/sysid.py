@@ -1,0 +1,30 @@
+"""`cartpend sysid`: sim-vs-real identification (the Rust `cartpend-sysid` tool)."""
+
+from __future__ import annotations
+
+import argparse
+
+from cartpend.cli._forward import forward
+
+NAME = "sysid"
+HELP = "find where model and measurements disagree, name the missing effect, fit it (see `cartpend sysid --help`)"
+DESCRIPTION = HELP
+#: Arguments go to the tool unparsed, `--help` included.
+ADD_HELP = False
+
+_SUBCOMMANDS = {"fit", "synth", "report-tables", "help", "-h", "--help", "-V", "--version"}
+
+
+def add_arguments(p) -> None:
+    p.add_argument("argv", nargs=argparse.REMAINDER, help="arguments of cartpend-sysid")
+
+
+def run(args) -> int:
+    return run_argv(list(args.argv))
+
+
+def run_argv(argv: list[str]) -> int:
+    # `cartpend sysid --data LOG --model P --out DIR` is `cartpend-sysid fit ...`.
+    if not argv or argv[0] not in _SUBCOMMANDS:
+        argv = ["fit", *argv] if argv else ["--help"]
+    return forward("cartpend-sysid", argv)
