@@ -31,7 +31,8 @@ impl RawToObservation {
     /// counts-per-metre and volts-per-code the raw readings are in.
     pub fn new(model: &Model, calibration: Calibration) -> Result<Self, String> {
         let s = model.sensors;
-        if !(s.encoder_m_per_count > 0.0) || !(s.adc_lsb_v > 0.0) {
+        let positive = |v: f64| v > 0.0; // false for NaN too
+        if !positive(s.encoder_m_per_count) || !positive(s.adc_lsb_v) {
             return Err("the rig profile must have encoder_quantization and adc_quantization on: \
                         they give the scale of the raw encoder counts and ADC codes"
                 .into());

@@ -124,7 +124,7 @@ fn disconnect_stops_with_a_sensor_timeout_and_the_rig_watchdog_zeroes() {
     assert_clean_stop(&o);
     // The stop came TIMEOUT_PERIODS periods after the last frame.
     let recs = &o.log.records;
-    let last_fresh = recs.iter().filter(|r| r.has(flags::FRESH) && r.has(flags::CYCLE)).last().unwrap();
+    let last_fresh = recs.iter().rfind(|r| r.has(flags::FRESH) && r.has(flags::CYCLE)).unwrap();
     assert_eq!(recs.last().unwrap().cycle, last_fresh.cycle + TIMEOUT_PERIODS as u64);
     // The rig heard nothing after 1 s: its watchdog zeroed the motor 3 periods on.
     let cut = 200;

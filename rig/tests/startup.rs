@@ -60,8 +60,7 @@ fn reversed_encoder_or_potentiometer_is_caught_in_the_sign_check() {
 #[test]
 fn a_stage_that_does_not_finish_times_out() {
     let m = model();
-    let mut cfg = StartupConfig::default();
-    cfg.timeout_check_s = 0.02;
+    let cfg = StartupConfig { timeout_check_s: 0.02, ..Default::default() };
     let mut sm = Startup::new(&m, cfg).unwrap();
     // A railed ADC never passes the sensor check.
     let r = (0..20).map(|_| sm.step(&frame(0, 32767))).find(|r| r.is_err()).unwrap();
@@ -92,9 +91,7 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     let stop = AtomicBool::new(false);
     let mut stages = Vec::new();
     let t0 = std::time::Instant::now();
-    let mut cfg = StartupConfig::default();
-    cfg.timeout_rest_s = 7.0;
-    cfg.timeout_in_range_s = 10.0;
+    let cfg = StartupConfig { timeout_rest_s: 7.0, timeout_in_range_s: 10.0, ..Default::default() };
     let cal = startup::run(&mut link, &model, cfg, &stop, &mut |s| {
         println!("{:6.2} s: {s:?}", t0.elapsed().as_secs_f64());
         stages.push(s)

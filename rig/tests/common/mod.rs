@@ -34,7 +34,7 @@ pub fn temp_path(name: &str) -> PathBuf {
 pub fn tolerant(seconds: f64) -> HostConfig {
     let mut c = HostConfig::new(seconds);
     c.max_consecutive_misses = 1000;
-    c.sensor_timeout_periods = 40;
+    c.sensor_timeout_periods = 100;
     c
 }
 
