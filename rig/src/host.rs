@@ -184,18 +184,26 @@ fn wait_polling(
     deadline: Instant,
     got: &mut Vec<(Frame, Instant)>,
     scratch: &mut Vec<Frame>,
-) -> Result<(), String> {
+) -> Result<Option<Instant>, String> {
     let now = Instant::now();
     if spin_from > now {
         std::thread::sleep(spin_from - now);
     }
+    // If this thread woke late, frames found by the first poll arrived at
+    // some unknown time before it: their arrival times are not usable.
+    let mut blind = None;
+    let mut first = true;
     loop {
         scratch.clear();
         link.poll(scratch).map_err(|e| e.to_string())?;
         let t = Instant::now();
+        if first && t > spin_from + Duration::from_micros(200) {
+            blind = Some(t);
+        }
+        first = false;
         got.extend(scratch.drain(..).map(|f| (f, t)));
         if t >= deadline {
-            return Ok(());
+            return Ok(blind);
         }
         std::hint::spin_loop();
     }
@@ -288,9 +296,10 @@ pub fn run(
         }
         // Spin from shortly before the frame is due, to time its arrival.
         let spin_from = scheduled.checked_sub(wake_offset + SPIN_MARGIN).unwrap_or(scheduled);
-        if let Err(e) = wait_polling(link, spin_from, scheduled, &mut got, &mut scratch) {
-            break StopReason::Link(e);
-        }
+        let blind = match wait_polling(link, spin_from, scheduled, &mut got, &mut scratch) {
+            Ok(b) => b,
+            Err(e) => break StopReason::Link(e),
+        };
         let wake = Instant::now();
         let period_error_us = (wake - scheduled).as_secs_f64() * 1e6;
         rep.period_error.push(period_error_us);
@@ -334,9 +343,12 @@ pub fn run(
             // Positive when the frame came earlier than the schedule expects.
             let expected = scheduled.checked_sub(wake_offset).unwrap_or(scheduled);
             let phase_s = expected.saturating_duration_since(*at).as_secs_f64() - at.saturating_duration_since(expected).as_secs_f64();
+            let timed = k > 0 && blind.is_none_or(|b| *at > b);
             if i + 1 == n_fresh {
                 frame_age_us = (wake - *at).as_secs_f64() as f32 * 1e6;
-                if phase_s.abs() < 0.25 * period_s {
+                if !timed {
+                    // Arrival time unknown (this loop woke late): no phase update.
+                } else if phase_s.abs() < 0.25 * period_s {
                     let step = (-0.005 * phase_s).clamp(-20e-6, 20e-6);
                     anchor = shift(anchor, step);
                 } else {

@@ -246,5 +246,6 @@ fn missed_deadlines_in_a_row_stop() {
     let o = run(rig_cfg(), &mut policy, &cfg, "deadline");
     assert!(matches!(o.report.reason(), StopReason::DeadlineMisses { in_a_row } if *in_a_row >= 6), "{}", o.report.reason());
     assert_clean_stop(&o);
-    assert!(o.log.records.iter().filter(|r| r.has(flags::MISSED)).count() >= 6);
+    // Every cycle missed (a machine stall may add skipped deadlines to the run of misses).
+    assert!(o.log.records.iter().filter(|r| r.has(flags::CYCLE)).all(|r| r.has(flags::MISSED)));
 }
