@@ -174,10 +174,14 @@ fn sensor_spike_stops_in_the_cycle_that_sees_it() {
     let o = run(cfg, policy.as_mut(), &tolerant(5.0), "spike");
     assert!(matches!(o.report.reason(), StopReason::SensorSpike { .. }), "{}", o.report.reason());
     assert_clean_stop(&o);
-    // The stop cycle is the one that read the spiked sample (tick 200, seq 201).
+    // The stop cycle is the one that read the spiked sample (tick 200, seq
+    // 201): no cycle before it had seen that sample. (After a stall a cycle
+    // may drain two samples, so its newest may be 202.)
     let last = o.log.records.last().unwrap();
-    assert_eq!(last.sensor_seq, 201);
     assert!(last.has(flags::FRESH));
+    assert!((201..=203).contains(&last.sensor_seq), "stop cycle's sample {}", last.sensor_seq);
+    let before: Vec<_> = o.log.records.iter().filter(|r| r.has(flags::CYCLE) && !r.has(flags::STOP)).collect();
+    assert!(before.iter().all(|r| r.sensor_seq < 201));
 }
 
 #[test]
