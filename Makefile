@@ -11,8 +11,8 @@ VPY := $(VENV)/bin/python
 VENV_ENV := VIRTUAL_ENV=$(VENV) PATH=$(VENV)/bin:$$PATH
 
 # What the extension is built from: when any of it changes, it is rebuilt.
-EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src -type f 2>/dev/null) \
-	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml
+EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src rig/src -type f 2>/dev/null) \
+	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml rig/Cargo.toml
 
 .PHONY: demo test build bench bench-py py clean
 

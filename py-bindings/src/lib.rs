@@ -23,6 +23,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 const DETACH_ABOVE: usize = 64;
 
 mod baselines_py;
+mod rig_py;
 
 fn config_err(e: ConfigError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -752,5 +753,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rig_params, m)?)?;
     m.add_function(wrap_pyfunction!(effect_names, m)?)?;
     baselines_py::register(m)?;
+    rig_py::register(m)?;
     Ok(())
 }

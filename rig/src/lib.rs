@@ -8,12 +8,14 @@
 //! - [`convert`]: raw counts and codes to observations, exactly as env-core's sensor model;
 //! - [`policy`]: the [`policy::Policy`] trait the loop calls;
 //! - [`host`]: the fixed-rate loop with its safety stops;
+//! - [`deploy`]: one deployment (connect, start-up, loop thread, log), shared by the CLI and Python;
 //! - [`startup`]: the start-up state machine (sensor checks, centring, re-zeroing);
 //! - [`log`]: the append-only crash-safe log and its CSV export;
 //! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
 //! - [`timing`]: precise waits and percentile summaries.
 
 pub mod convert;
+pub mod deploy;
 pub mod host;
 pub mod log;
 pub mod policy;

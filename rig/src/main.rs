@@ -7,10 +7,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
-use env_core::{Batch, InitialState, Profile, Scenario};
+use env_core::{InitialState, Scenario};
 
-use rig::host::{self, HostConfig};
-use rig::transport::{Link, RigAddress, SerialTransport, Transport, UdpTransport};
+use rig::transport::{SerialTransport, Transport, UdpTransport};
 use rig::virtual_rig::{self, FaultPlan, VirtualRigConfig};
 
 #[derive(Parser)]
@@ -140,16 +139,8 @@ enum LogCmd {
     Info { log: PathBuf },
 }
 
-fn load_profile(name: &str) -> Result<Profile, String> {
-    if name.ends_with(".toml") {
-        Profile::from_path(std::path::Path::new(name)).map_err(|e| e.to_string())
-    } else {
-        Profile::builtin(name).map_err(|e| e.to_string())
-    }
-}
-
 fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
-    let mut profile = load_profile(&a.profile)?;
+    let mut profile = rig::deploy::load_profile(&a.profile)?;
     for name in &a.effects_on {
         let id = env_core::EffectId::from_name(name)
             .ok_or_else(|| format!("--on {name}: unknown effect; known: {}", env_core::effect_names().join(", ")))?;
@@ -208,57 +199,29 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
 }
 
 fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
-    let profile = load_profile(&a.profile)?;
-    let model = Batch::new(profile.clone(), Scenario::default(), 1, 0).map_err(|e| e.to_string())?.slot(0).model;
-    let addr: RigAddress = a.rig.parse()?;
-    let mut link = Link::new(addr.open().map_err(|e| e.to_string())?);
     let mut policy = rig::policy::by_name(&a.policy)?;
     if let Some(r) = a.angle_range {
         policy = Box::new(RangeOverride { inner: policy, range: r });
     }
-    let mut cfg = HostConfig::new(a.seconds);
-    cfg.status_interval_s = a.status_every;
-    cfg.sensor_timeout_periods = a.sensor_timeout_periods;
-    cfg.max_consecutive_misses = a.max_misses;
-    cfg.realtime_priority = a.rt_priority;
+    let opts = rig::deploy::DeployOptions {
+        rig: a.rig,
+        profile: a.profile,
+        seconds: a.seconds,
+        log: a.log,
+        status_every_s: a.status_every,
+        sensor_timeout_periods: a.sensor_timeout_periods,
+        max_misses: a.max_misses,
+        rt_priority: a.rt_priority,
+        startup: a.startup,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
-    if a.startup {
-        let range = policy.operating_range_rad();
-        let scfg = rig::startup::StartupConfig { in_range_rad: Some(0.2 * range), ..Default::default() };
-        let t0 = std::time::Instant::now();
-        let cal = rig::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
-            println!("start-up {:6.2} s: {st:?}", t0.elapsed().as_secs_f64())
-        })
-        .map_err(|e| e.to_string())?;
-        println!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad);
-        cfg.calibration = cal;
+    let d = rig::deploy::deploy(&opts, policy, stop, &|line| println!("{line}"))?;
+    for line in rig::deploy::summary(&d) {
+        println!("{line}");
     }
-    let meta = host::run_meta(&model, policy.as_ref(), &a.rig, &profile.name, &cfg);
-    let mut log = rig::log::LogWriter::create(&a.log, &meta).map_err(|e| format!("cannot create log {}: {e}", a.log.display()))?;
-    println!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), a.seconds, a.log.display());
-    // The loop runs on a thread of its own.
-    let rep = std::thread::Builder::new()
-        .name("rig-host-loop".into())
-        .spawn(move || {
-            let r = host::run(&mut link, &model, policy.as_mut(), &cfg, Some(&mut log), &stop, &mut |st| println!("{st}"));
-            let written = log.finish();
-            (r, written)
-        })
-        .map_err(|e| e.to_string())?
-        .join()
-        .map_err(|_| "the host loop panicked".to_string())?;
-    let (rep, written) = rep;
-    let rep = rep?;
-    let written = written.map_err(|e| format!("log: {e}"))?;
-    println!("{}", rep.reason());
-    println!("cycles {}, frames received {}, lost {}, malformed {}, log records {}", rep.cycles, rep.frames_received, rep.frames_lost, rep.bad_frames, written);
-    println!("period error: {}", rep.period_error.summary());
-    println!("command latency: {}", rep.compute.summary());
-    println!("deadline misses: {}", rep.deadline_misses);
-    println!("max |x| {:.3} m, max |theta| {:.3} rad", rep.max_abs_x_m, rep.max_abs_theta_rad);
-    Ok(!rep.reason().is_safety_stop())
+    Ok(!d.report.reason().is_safety_stop())
 }
 
 /// A policy with another operating range.

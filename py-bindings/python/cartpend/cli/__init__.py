@@ -17,7 +17,7 @@ import importlib
 import sys
 
 #: Modules of `cartpend.cli`, one per subcommand, in `--help` order.
-SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "sysid"]
+SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "sysid", "virtual-rig", "deploy", "log"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"cartpend {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMANDS:
-        mod = importlib.import_module(f"cartpend.cli.{name}")
+        mod = importlib.import_module(f"cartpend.cli.{name.replace('-', '_')}")
         p = sub.add_parser(
             mod.NAME,
             help=mod.HELP,
@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in SUBCOMMANDS:
-        mod = importlib.import_module(f"cartpend.cli.{argv[0]}")
+        mod = importlib.import_module(f"cartpend.cli.{argv[0].replace('-', '_')}")
         if hasattr(mod, "run_argv"):
             # A forwarding subcommand: its tool parses every argument, --help too.
             return int(mod.run_argv(argv[1:]) or 0)

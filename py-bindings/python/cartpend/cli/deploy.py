@@ -1,0 +1,63 @@
+"""`cartpend deploy`: run a policy on a rig (or the virtual rig) at 200 Hz, with safety stops and a log."""
+
+from __future__ import annotations
+
+import argparse
+
+from cartpend.cli._forward import forward
+
+NAME = "deploy"
+HELP = "run a policy (lqr, or a model.zip from `cartpend train`) on a rig at 200 Hz; write the log"
+DESCRIPTION = (
+    "Run a policy on the rig behind --rig (udp://HOST:PORT or serial:///dev/ttyACM0) for --seconds, "
+    "printing live status and writing an append-only, crash-safe log (`cartpend log export LOG --csv OUT`). "
+    "Rust policies (lqr, Table 7 case names) run in `cartpend-rig`; a stable-baselines3 model runs in "
+    "the same Rust 200 Hz loop, called from it once per cycle. Try it on `cartpend virtual-rig --udp 127.0.0.1:9000`."
+)
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--policy", default="lqr", help="lqr, a Table 7 case name, or MODEL.zip saved by `cartpend train` (default: lqr)")
+    p.add_argument("--rig", required=True, help="udp://127.0.0.1:PORT or serial:///dev/ttyACM0")
+    p.add_argument("--seconds", type=float, default=60.0, help="run length, s (default: 60)")
+    p.add_argument("--log", default="run.log", help="log file (default: run.log)")
+    p.add_argument("--profile", default="report-rig", help="profile the raw scales and limits come from (default: report-rig)")
+    p.add_argument("--angle-range", type=float, default=0.5, help="stop when |theta| passes this, rad (default: 0.5)")
+    p.add_argument("--status-every", type=float, default=0.5, help="live status interval, s; 0 = quiet (default: 0.5)")
+    p.add_argument("--startup", action="store_true", help="run the start-up sequence first")
+
+
+def _sb3_policy(path: str, profile: str):
+    import numpy as np
+
+    from cartpend._config import load_profile
+    from cartpend.benchmark import _load_model, policy_meta
+
+    meta = policy_meta(path)
+    model = _load_model(path)
+    prof = load_profile(profile)
+    key = "effects.saturation.max_current_a" if meta["actuation"] == "current" else "effects.saturation.max_voltage_v"
+    limit = prof.get(key)
+    physical = meta.get("env_kwargs", {}).get("action_units") == "physical"
+
+    def act(obs: list[float]) -> float:
+        a, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
+        a = float(np.asarray(a).reshape(-1)[0])
+        return a if physical else float(np.clip(a, -1.0, 1.0)) * limit
+
+    return act
+
+
+def run(args) -> int:
+    if not args.policy.endswith(".zip"):
+        argv = ["deploy", "--policy", args.policy, "--rig", args.rig, "--seconds", str(args.seconds), "--log", args.log,
+                "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every)]
+        return forward("cartpend-rig", argv + (["--startup"] if args.startup else []))
+    from cartpend import _core
+
+    rep = _core.deploy_policy(args.rig, args.seconds, args.log, _sb3_policy(args.policy, args.profile),
+                              name=args.policy, range_rad=args.angle_range, profile=args.profile,
+                              status_every_s=args.status_every, startup=args.startup)
+    for line in rep["summary"]:
+        print(line)
+    return 1 if rep["safety_stop"] else 0

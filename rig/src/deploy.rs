@@ -1,0 +1,128 @@
+//! One deployment: connect, optionally run the start-up sequence, run the
+//! 200 Hz loop on its own thread with a log, and report. The `cartpend-rig`
+//! binary and the Python bindings (`cartpend deploy` with a Python policy)
+//! both call [`deploy`], so they behave the same.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use env_core::{Batch, Profile, Scenario};
+
+use crate::host::{self, HostConfig, RunReport};
+use crate::policy::Policy;
+use crate::transport::{Link, RigAddress};
+
+/// What a deployment needs besides the policy.
+#[derive(Debug, Clone)]
+pub struct DeployOptions {
+    /// `udp://HOST:PORT` or `serial:///dev/ttyACM0[?baud=N]`.
+    pub rig: String,
+    /// Built-in profile name or TOML path: raw scales and limits come from it.
+    pub profile: String,
+    pub seconds: f64,
+    pub log: PathBuf,
+    /// Live status interval, s (0: quiet).
+    pub status_every_s: f64,
+    pub sensor_timeout_periods: u32,
+    pub max_misses: u32,
+    pub rt_priority: i32,
+    /// Run the start-up sequence first.
+    pub startup: bool,
+}
+
+impl DeployOptions {
+    pub fn new(rig: &str, seconds: f64, log: PathBuf) -> Self {
+        let d = HostConfig::new(seconds);
+        DeployOptions {
+            rig: rig.to_string(),
+            profile: "report-rig".into(),
+            seconds,
+            log,
+            status_every_s: 0.5,
+            sensor_timeout_periods: d.sensor_timeout_periods,
+            max_misses: d.max_consecutive_misses,
+            rt_priority: d.realtime_priority,
+            startup: false,
+        }
+    }
+}
+
+/// A finished deployment: the loop's report and how many log records it wrote.
+pub struct Deployment {
+    pub report: RunReport,
+    pub log_records: u64,
+}
+
+/// Loads a profile by built-in name or `.toml` path.
+pub fn load_profile(name: &str) -> Result<Profile, String> {
+    if name.ends_with(".toml") {
+        Profile::from_path(std::path::Path::new(name)).map_err(|e| e.to_string())
+    } else {
+        Profile::builtin(name).map_err(|e| e.to_string())
+    }
+}
+
+/// Runs `policy` on the rig; `say` receives the progress lines (start-up
+/// stages, live status). `stop` ends the run safely when set (Ctrl-C).
+pub fn deploy(
+    opts: &DeployOptions,
+    mut policy: Box<dyn Policy>,
+    stop: Arc<AtomicBool>,
+    say: &(dyn Fn(&str) + Sync),
+) -> Result<Deployment, String> {
+    let profile = load_profile(&opts.profile)?;
+    let model = Batch::new(profile.clone(), Scenario::default(), 1, 0).map_err(|e| e.to_string())?.slot(0).model;
+    let addr: RigAddress = opts.rig.parse()?;
+    let mut link = Link::new(addr.open().map_err(|e| e.to_string())?);
+    let mut cfg = HostConfig::new(opts.seconds);
+    cfg.status_interval_s = opts.status_every_s;
+    cfg.sensor_timeout_periods = opts.sensor_timeout_periods;
+    cfg.max_consecutive_misses = opts.max_misses;
+    cfg.realtime_priority = opts.rt_priority;
+    if opts.startup {
+        let range = policy.operating_range_rad();
+        let scfg = crate::startup::StartupConfig { in_range_rad: Some(0.2 * range), ..Default::default() };
+        let t0 = std::time::Instant::now();
+        let cal = crate::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
+            say(&format!("start-up {:6.2} s: {st:?}", t0.elapsed().as_secs_f64()))
+        })
+        .map_err(|e| e.to_string())?;
+        say(&format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad));
+        cfg.calibration = cal;
+    }
+    let meta = host::run_meta(&model, policy.as_ref(), &opts.rig, &profile.name, &cfg);
+    let mut log = crate::log::LogWriter::create(&opts.log, &meta)
+        .map_err(|e| format!("cannot create log {}: {e}", opts.log.display()))?;
+    say(&format!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), opts.seconds, opts.log.display()));
+    // The loop runs on a thread of its own.
+    let (rep, written) = std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .name("rig-host-loop".into())
+            .spawn_scoped(s, || {
+                let r = host::run(&mut link, &model, policy.as_mut(), &cfg, Some(&mut log), &stop, &mut |st| say(&st.to_string()));
+                let written = log.finish();
+                (r, written)
+            })
+            .map_err(|e| e.to_string())?
+            .join()
+            .map_err(|_| "the host loop panicked".to_string())
+    })?;
+    Ok(Deployment { report: rep?, log_records: written.map_err(|e| format!("log: {e}"))? })
+}
+
+/// The closing lines of a deployment, for people.
+pub fn summary(d: &Deployment) -> Vec<String> {
+    let rep = &d.report;
+    vec![
+        format!("{}", rep.reason()),
+        format!(
+            "cycles {}, frames received {}, lost {}, malformed {}, log records {}",
+            rep.cycles, rep.frames_received, rep.frames_lost, rep.bad_frames, d.log_records
+        ),
+        format!("period error: {}", rep.period_error.summary()),
+        format!("command latency: {}", rep.compute.summary()),
+        format!("deadline misses: {}", rep.deadline_misses),
+        format!("max |x| {:.3} m, max |theta| {:.3} rad", rep.max_abs_x_m, rep.max_abs_theta_rad),
+    ]
+}

@@ -1,0 +1,91 @@
+"""Issue 5, Python side: Python policies in the Rust 200 Hz loop, against the virtual rig on loopback."""
+
+from __future__ import annotations
+
+import csv
+import socket
+import subprocess
+import time
+
+import pytest
+
+from cartpend import _core
+from cartpend.cli import main as cli_main
+from cartpend.cli._forward import find_tool
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def virtual_rig():
+    port = _free_port()
+    proc = subprocess.Popen([find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1", "--idle-timeout", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(0.3)
+    yield f"udp://127.0.0.1:{port}"
+    try:
+        proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_path):
+    lqr = _core.Controller("lqr-current-deadzone")
+    calls = []
+
+    def policy(obs):
+        calls.append(obs)
+        return lqr.command(obs)
+
+    log = tmp_path / "run.log"
+    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, name="py-lqr", status_every_s=0.0, max_misses=1000, sensor_timeout_periods=20)
+    assert not rep["safety_stop"], rep["reason"]
+    # This VM stalls for tens of ms at times (see rig/README.md): cycles can be
+    # skipped, and a cycle without a fresh sensor frame does not ask the policy.
+    assert rep["cycles"] >= 800 and 0.8 * rep["cycles"] <= len(calls) <= rep["cycles"]
+    assert rep["log_records"] >= rep["cycles"]  # one record per rig sample, drained ones included
+    assert rep["max_abs_theta_rad"] < 0.5
+    out = tmp_path / "run.csv"
+    assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert list(rows[0])[:4] == ["t", "u", "x", "theta"]
+    assert len(rows) >= rep["cycles"] - 2
+
+
+def test_a_raising_policy_stops_the_run_safely_with_the_log_intact(virtual_rig, tmp_path):
+    n = {"k": 0}
+
+    def policy(obs):
+        n["k"] += 1
+        if n["k"] > 20:
+            raise RuntimeError("policy crashed")
+        return 0.0
+
+    log = tmp_path / "run.log"
+    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, status_every_s=0.0, max_misses=1000, sensor_timeout_periods=20)
+    assert rep["safety_stop"]
+    assert n["k"] == 21, rep["reason"]
+    assert rep["log_records"] >= rep["cycles"]  # one record per rig sample, drained ones included
+
+
+def test_cartpend_deploy_runs_an_sb3_model(virtual_rig, tmp_path):
+    model = tmp_path / "ppo.zip"
+    assert cli_main(["train", "--steps", "512", "--n-envs", "2", "--out", str(model), "--eval-seeds", "1", "--eval-seconds", "1", "--quiet"]) == 0
+    log = tmp_path / "sb3.log"
+    # A barely trained policy may well drop the pendulum: then the run ends in a
+    # safety stop (exit 1); either way every cycle is logged.
+    code = cli_main(["deploy", "--policy", str(model), "--rig", virtual_rig, "--seconds", "2", "--log", str(log), "--status-every", "0"])
+    assert code in (0, 1)
+    out = tmp_path / "sb3.csv"
+    assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0
+    assert len(list(csv.DictReader(open(out)))) > 10
+
+
+def test_deploy_rejects_a_non_callable_policy(tmp_path):
+    with pytest.raises(ValueError, match="policy"):
+        _core.deploy_policy("udp://127.0.0.1:9", 1.0, str(tmp_path / "x.log"), 42)
