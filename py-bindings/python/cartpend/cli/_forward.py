@@ -32,3 +32,20 @@ def forward(name: str, argv: list[str]) -> int:
         return subprocess.call([tool, *argv], env=os.environ.copy())
     except KeyboardInterrupt:  # the tool got the signal too and stops safely
         return 130
+
+
+def forwarding(tool: str, *prefix: str, empty: tuple[str, ...] = ()):
+    """The `add_arguments`, `run` and `run_argv` of a subcommand that hands
+    its arguments to `tool prefix...` (with `empty` when it gets none)."""
+    import argparse
+
+    def add_arguments(p) -> None:
+        p.add_argument("argv", nargs=argparse.REMAINDER, help=f"arguments of {tool} {' '.join(prefix)}")
+
+    def run_argv(argv: list[str]) -> int:
+        return forward(tool, [*prefix, *(argv or empty)])
+
+    def run(args) -> int:
+        return run_argv(list(args.argv))
+
+    return add_arguments, run, run_argv

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import argparse
-
-from cartpend.cli._forward import forward
+from cartpend.cli._forward import forward, forwarding
 
 NAME = "sysid"
 HELP = "find where model and measurements disagree, name the missing effect, fit it (see `cartpend sysid --help`)"
@@ -14,13 +12,7 @@ ADD_HELP = False
 
 _SUBCOMMANDS = {"fit", "synth", "report-tables", "help", "-h", "--help", "-V", "--version"}
 
-
-def add_arguments(p) -> None:
-    p.add_argument("argv", nargs=argparse.REMAINDER, help="arguments of cartpend-sysid")
-
-
-def run(args) -> int:
-    return run_argv(list(args.argv))
+add_arguments, _, _ = forwarding("cartpend-sysid")
 
 
 def run_argv(argv: list[str]) -> int:
@@ -28,3 +20,7 @@ def run_argv(argv: list[str]) -> int:
     if not argv or argv[0] not in _SUBCOMMANDS:
         argv = ["fit", *argv] if argv else ["--help"]
     return forward("cartpend-sysid", argv)
+
+
+def run(args) -> int:
+    return run_argv(list(args.argv))
