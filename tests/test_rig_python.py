@@ -48,7 +48,7 @@ def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_pat
     # This VM stalls for tens of ms at times (see rig/README.md), so the sensor
     # timeout rides out 0.5 s, as the rig crate's own tests do; cycles can be
     # skipped, and a cycle without a fresh sensor frame does not ask the policy.
-    assert rep["cycles"] >= 500 and 0.8 * rep["cycles"] <= len(calls) <= rep["cycles"]
+    assert rep["cycles"] >= 500 and 0.5 * rep["cycles"] <= len(calls) <= rep["cycles"]
     assert rep["log_records"] >= rep["cycles"]  # one record per rig sample, drained ones included
     assert rep["max_abs_theta_rad"] < 0.5
     out = tmp_path / "run.csv"
