@@ -125,7 +125,7 @@ def run_policy_job(job: Job, spec: Spec) -> Result:
     limit = prof.get("effects.saturation.max_current_a" if job.actuation == "current" else "effects.saturation.max_voltage_v")
     scale = 1.0 if kwargs.get("action_units") == "physical" else limit
     t, states, cmds = [], [], []
-    steps = int(round(spec.seconds / base.period_s)) if hasattr(base, "period_s") else int(round(spec.seconds / 0.005))
+    steps = int(round(spec.seconds / prof.get("rig.control_period_s")))
     for k in range(steps):
         action, _ = model.predict(obs, deterministic=True)
         t.append(base.time_s)
