@@ -55,7 +55,13 @@ def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_pat
     assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0
     rows = list(csv.DictReader(open(out)))
     assert list(rows[0])[:4] == ["t", "u", "x", "theta"]
-    assert len(rows) >= rep["cycles"] - 2
+    # One row per rig sample; the rows marked as acted on are the policy's calls
+    # (the closing cycle, which sends the final zero, may be marked too), and
+    # the last row belongs to the last cycle.
+    assert 0 <= sum(int(r["acted"]) for r in rows) - len(calls) <= 1
+    assert int(rows[-1]["cycle"]) == rep["cycles"] - 1
+    t = [float(r["t"]) for r in rows]
+    assert all(b > a for a, b in zip(t, t[1:]))
 
 
 def test_a_raising_policy_stops_the_run_safely_with_the_log_intact(virtual_rig, tmp_path):
@@ -80,7 +86,8 @@ def test_cartpend_deploy_runs_an_sb3_model(virtual_rig, tmp_path):
     log = tmp_path / "sb3.log"
     # A barely trained policy may well drop the pendulum: then the run ends in a
     # safety stop (exit 1); either way every cycle is logged.
-    code = cli_main(["deploy", "--policy", str(model), "--rig", virtual_rig, "--seconds", "2", "--log", str(log), "--status-every", "0"])
+    code = cli_main(["deploy", "--policy", str(model), "--rig", virtual_rig, "--seconds", "2", "--log", str(log), "--status-every", "0",
+                     "--sensor-timeout-periods", "100", "--max-misses", "1000"])
     assert code in (0, 1)
     out = tmp_path / "sb3.csv"
     assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0

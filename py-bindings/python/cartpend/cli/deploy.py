@@ -25,6 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--angle-range", type=float, default=0.5, help="stop when |theta| passes this, rad (default: 0.5)")
     p.add_argument("--status-every", type=float, default=0.5, help="live status interval, s; 0 = quiet (default: 0.5)")
     p.add_argument("--startup", action="store_true", help="run the start-up sequence first")
+    p.add_argument("--sensor-timeout-periods", type=int, default=3, help="stop when no sensor frame came for this many periods (default: 3)")
+    p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
 
 
 def _sb3_policy(path: str, profile: str):
@@ -40,6 +42,10 @@ def _sb3_policy(path: str, profile: str):
     limit = prof.get(key)
     physical = meta.get("env_kwargs", {}).get("action_units") == "physical"
 
+    # The first inference of a torch model is many times slower than the
+    # rest: pay it before the 200 Hz loop starts, not in its first cycle.
+    model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
+
     def act(obs: list[float]) -> float:
         a, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
         a = float(np.asarray(a).reshape(-1)[0])
@@ -51,13 +57,15 @@ def _sb3_policy(path: str, profile: str):
 def run(args) -> int:
     if not args.policy.endswith(".zip"):
         argv = ["deploy", "--policy", args.policy, "--rig", args.rig, "--seconds", str(args.seconds), "--log", args.log,
-                "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every)]
+                "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every),
+                "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses)]
         return forward("cartpend-rig", argv + (["--startup"] if args.startup else []))
     from cartpend import _core
 
     rep = _core.deploy_policy(args.rig, args.seconds, args.log, _sb3_policy(args.policy, args.profile),
                               name=args.policy, range_rad=args.angle_range, profile=args.profile,
-                              status_every_s=args.status_every, startup=args.startup)
+                              status_every_s=args.status_every, startup=args.startup,
+                              sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
     for line in rep["summary"]:
         print(line)
     return 1 if rep["safety_stop"] else 0
