@@ -250,6 +250,9 @@ fn missed_deadlines_in_a_row_stop() {
     let o = run(rig_cfg(), &mut policy, &cfg, "deadline");
     assert!(matches!(o.report.reason(), StopReason::DeadlineMisses { in_a_row } if *in_a_row >= 6), "{}", o.report.reason());
     assert_clean_stop(&o);
-    // Every cycle missed (a machine stall may add skipped deadlines to the run of misses).
-    assert!(o.log.records.iter().filter(|r| r.has(flags::CYCLE)).all(|r| r.has(flags::MISSED)));
+    // The run of misses that stopped it is in the log: the last six cycles
+    // missed. (Earlier cycles may not have: after a machine stall the loop
+    // re-anchors, and a cycle can then start with time to spare.)
+    let cycles: Vec<_> = o.log.records.iter().filter(|r| r.has(flags::CYCLE)).collect();
+    assert!(cycles.len() >= 6 && cycles[cycles.len() - 6..].iter().all(|r| r.has(flags::MISSED)));
 }
