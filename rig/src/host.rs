@@ -140,6 +140,8 @@ pub struct RunReport {
     pub resyncs: u64,
     /// |x| over the last 10 s of the run, m.
     pub max_abs_x_last_10s_m: f64,
+    /// The observation of the last cycle (the one that stopped the run).
+    pub final_obs: [f64; 4],
 }
 
 impl RunReport {
@@ -408,10 +410,12 @@ pub fn run(
         let mut fl = flags::CYCLE | if n_fresh > 0 { flags::FRESH } else { 0 };
         let mut sent = (0, 0.0);
         let mut cmd_seq = 0;
+        let mut policy_late = false;
         if stop_reason.is_none() {
             // A stale cycle holds the last command (zero-order hold) until the timeout.
             if n_fresh > 0 {
-                command = policy.act(&obs);
+                command = policy.act_at(&obs, t_s);
+                policy_late = policy.answer_was_late();
             }
             if !command.is_finite() {
                 stop_reason = Some(StopReason::PolicyFailed { value: command });
@@ -428,7 +432,7 @@ pub fn run(
         let compute_us = (done - wake).as_secs_f64() * 1e6;
         rep.compute.push(compute_us);
         win_comp = win_comp.max(compute_us);
-        if done > scheduled + Duration::from_secs_f64(cfg.deadline_s) {
+        if policy_late || done > scheduled + Duration::from_secs_f64(cfg.deadline_s) {
             fl |= flags::MISSED;
             rep.deadline_misses += 1;
             misses_in_a_row += 1;
@@ -483,6 +487,7 @@ pub fn run(
         }
     };
     rep.reason = Some(reason);
+    rep.final_obs = sampler.last_obs;
     Ok(rep)
 }
 

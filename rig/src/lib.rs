@@ -9,6 +9,7 @@
 //! - [`policy`]: the [`policy::Policy`] trait the loop calls;
 //! - [`host`]: the fixed-rate loop with its safety stops;
 //! - [`deploy`]: one deployment (connect, start-up, loop thread, log), shared by the CLI and Python;
+//! - [`session`]: the loop driven step by step from outside (`cartpend.RigEnv`);
 //! - [`startup`]: the start-up state machine (sensor checks, centring, re-zeroing);
 //! - [`log`]: the append-only crash-safe log and its CSV export;
 //! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
@@ -20,6 +21,7 @@ pub mod host;
 pub mod log;
 pub mod policy;
 pub mod protocol;
+pub mod session;
 pub mod startup;
 pub mod timing;
 pub mod transport;

@@ -88,6 +88,12 @@ struct VirtualRigArgs {
     /// into range during `deploy --startup`.
     #[arg(long)]
     lift_at: Option<f64>,
+    /// A helper at the rig: whenever the motor has been disabled for this
+    /// long (s) with the pendulum down, put it upright at rest, as a person
+    /// does between balancing episodes (`cartpend.RigEnv` resets). Keep it
+    /// above a full start-up's rest and re-zero time (about 1.1 s).
+    #[arg(long, value_name = "SECONDS")]
+    assist: Option<f64>,
 }
 
 #[derive(Args)]
@@ -171,8 +177,14 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
         silence_at_s: a.silence_at,
         malformed_at_s: a.malformed_at,
         lift_at_s: a.lift_at,
+        assist_after_s: a.assist,
         seed: a.seed,
     };
+    if let Some(t) = a.assist {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(format!("--assist: must be a time > 0 s, got {t}"));
+        }
+    }
     let transport: Box<dyn Transport> = if a.pty {
         let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| e.to_string())?;
         println!("virtual rig on serial://{path}");

@@ -10,6 +10,17 @@ pub trait Policy: Send {
     /// The amplifier command (A or V) for a measured observation
     /// `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
     fn act(&mut self, obs: &[f64; 4]) -> f64;
+    /// The same, told the run's time `t_s` (s since the first cycle, by
+    /// the schedule): for policies whose task depends on time (a tracking
+    /// reference). The loop calls this one.
+    fn act_at(&mut self, obs: &[f64; 4], _t_s: f64) -> f64 {
+        self.act(obs)
+    }
+    /// Whether the last `act` gave no answer of its own in time (it held
+    /// its previous command): the loop counts that cycle as a missed deadline.
+    fn answer_was_late(&self) -> bool {
+        false
+    }
     /// Called once before the first cycle of a run.
     fn reset(&mut self) {}
     fn name(&self) -> String;

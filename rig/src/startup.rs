@@ -16,6 +16,10 @@
 //! 7. `WaitInRange` (balancing tasks): a person brings the pendulum up; it
 //!    must stay within the policy's range for a while. Then `Ready`.
 //!
+//! A quick reset between episodes (`StartupConfig::quick`) keeps the
+//! calibration: sensors, home, centre, then `WaitInRange` (balancing) or
+//! `WaitAtRest` (swing-up).
+//!
 //! The machine is pure logic ([`Startup::step`] per sensor frame);
 //! [`run`] drives it over a link.
 
@@ -68,6 +72,13 @@ pub struct StartupConfig {
     pub in_range_hold_s: f64,
     /// The encoder count at the track centre (see `Home`).
     pub encoder_zero_counts: i64,
+    /// The potentiometer offset to start from, rad (the re-zero refines it).
+    pub angle_offset_rad: f64,
+    /// A reset between episodes, with the rig already checked and
+    /// calibrated: skip the sign pulses and the re-zero, keep
+    /// `angle_offset_rad`, centre the cart, then wait in range (balancing)
+    /// or at rest (swing-up).
+    pub quick: bool,
 }
 
 impl Default for StartupConfig {
@@ -88,6 +99,8 @@ impl Default for StartupConfig {
             in_range_rad: Some(0.1),
             in_range_hold_s: 0.2,
             encoder_zero_counts: 0,
+            angle_offset_rad: 0.0,
+            quick: false,
         }
     }
 }
@@ -159,7 +172,7 @@ impl Startup {
     pub fn new(model: &Model, cfg: StartupConfig) -> Result<Startup, String> {
         // Ask the model which way theta goes: hanging, at rest, cart pushed +x.
         let (_, th_dd) = model.body.accelerations(PI, 0.0, 1.0);
-        let calibration = Calibration { encoder_zero_counts: cfg.encoder_zero_counts, angle_offset_rad: 0.0 };
+        let calibration = Calibration { encoder_zero_counts: cfg.encoder_zero_counts, angle_offset_rad: cfg.angle_offset_rad };
         Ok(Startup {
             expected_theta_sign: th_dd.signum(),
             period_s: model.period_s,
@@ -215,7 +228,7 @@ impl Startup {
                 }
                 self.held += 1;
                 if self.held >= 10 {
-                    self.next(Stage::CheckSigns);
+                    self.next(if self.cfg.quick { Stage::Home } else { Stage::CheckSigns });
                     self.start_counts = counts;
                     self.start_theta = th;
                     self.theta_moved = 0.0;
@@ -263,7 +276,10 @@ impl Startup {
                 if x.abs() <= self.cfg.centre_tolerance_m {
                     self.held += 1;
                     if self.held >= self.samples(0.1) {
-                        self.next(Stage::WaitAtRest);
+                        // A quick reset of a balancing task need not wait for a
+                        // fallen pendulum to stop swinging: it is lifted anyway.
+                        let quick_lift = self.cfg.quick && self.cfg.in_range_rad.is_some();
+                        self.next(if quick_lift { Stage::WaitInRange } else { Stage::WaitAtRest });
                     }
                     return Ok(IDLE);
                 }
@@ -290,7 +306,9 @@ impl Startup {
                 } else {
                     self.held = 0;
                 }
-                if self.held >= self.samples(self.cfg.rest_hold_s) {
+                if self.held >= self.samples(self.cfg.rest_hold_s) && self.cfg.quick {
+                    self.next(Stage::Ready);
+                } else if self.held >= self.samples(self.cfg.rest_hold_s) {
                     self.next(Stage::ReZero);
                     self.sum_sin = 0.0;
                     self.sum_cos = 0.0;

@@ -41,6 +41,12 @@ pub struct FaultPlan {
     /// At this time the pendulum is put upright at rest (a person lifting it
     /// into the policy's range, for the start-up sequence).
     pub lift_at_s: Option<f64>,
+    /// A helper at the rig between runs: whenever the motor has been
+    /// disabled for this long with the pendulum not upright, it is put
+    /// upright at rest (as a person does before the next balancing
+    /// episode). Longer than a full start-up's rest and re-zero, which need
+    /// the pendulum hanging: about 1.1 s on a pendulum that starts at rest.
+    pub assist_after_s: Option<f64>,
     pub seed: u64,
 }
 
@@ -181,6 +187,8 @@ fn run_episode(
     let mut frames = Vec::new();
     let mut spiked = false;
     let mut lifted = false;
+    // Ticks since the motor was last enabled (the assistant's clock).
+    let mut disabled_ticks: u64 = 0;
     let quiet_limit = (1.0 / model.period_s) as u64;
     let mut t0 = t0;
     for k in 0u64.. {
@@ -250,6 +258,14 @@ fn run_episode(
             s.theta_rad = 0.0;
             s.theta_dot_rad_s = 0.0;
             batch.set_state(0, s).map_err(|e| e.to_string())?;
+        }
+        disabled_ticks = if latched.1 { 0 } else { disabled_ticks + 1 };
+        if let Some(after_s) = f.assist_after_s {
+            let s = batch.state(0);
+            if disabled_ticks as f64 * model.period_s >= after_s && s.theta_rad.abs() > 0.05 {
+                batch.set_state(0, env_core::State { theta_rad: 0.0, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+                disabled_ticks = 0;
+            }
         }
         let state = batch.state(0);
         rec.true_state.push(state.to_array());

@@ -1,0 +1,168 @@
+//! The step-wise session (what `cartpend.RigEnv` runs on) against the
+//! virtual rig on loopback: episodes end for the loop's reasons, quick
+//! resets bring a fallen pendulum back (the virtual rig's assistant lifts
+//! it), a caller that stops answering is caught, and every episode has its
+//! complete log.
+
+mod common;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use env_core::{InitialState, Profile, Scenario};
+use rig::host::StopReason;
+use rig::log::{self, flags};
+use rig::session::{Event, Session, SessionOptions, StartupMode};
+use rig::transport::UdpTransport;
+use rig::virtual_rig::{self, VirtualRigConfig};
+
+/// A virtual rig on a loopback port, near upright, with the assistant.
+fn serve(assist_s: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<Result<Vec<virtual_rig::EpisodeRecord>, String>>) {
+    let mut cfg = VirtualRigConfig::new(Profile::report_rig());
+    cfg.scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.05, 0.0]), kicks: vec![] };
+    cfg.faults.assist_after_s = Some(assist_s);
+    cfg.idle_timeout_s = Some(10.0);
+    let server = UdpTransport::bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    let url = format!("udp://{}", server.local_addr());
+    let stop = Arc::new(AtomicBool::new(false));
+    let h = virtual_rig::spawn(cfg, Box::new(server), stop.clone());
+    (url, stop, h)
+}
+
+fn options(url: &str, seconds: f64, dir: &str) -> SessionOptions {
+    let mut o = SessionOptions::new(url, seconds, common::temp_path(dir));
+    o.startup = StartupMode::None;
+    o.in_range_rad = Some(0.1);
+    // Ride out this shared machine's stalls (the host-loop tests check the stops).
+    o.host = common::tolerant(seconds);
+    o
+}
+
+/// What one episode gave: its reason, cycles answered, records, how many answers were late.
+struct Episode {
+    reason: StopReason,
+    steps: u64,
+    late: u64,
+    report_cycles: u64,
+    log_path: std::path::PathBuf,
+    log_records: u64,
+    stages: usize,
+}
+
+/// Runs one episode, answering every observation with `policy(obs, t)`.
+fn episode(s: &mut Session, policy: &mut dyn FnMut(&[f64; 4], f64) -> Option<f64>) -> Episode {
+    s.start_episode().unwrap();
+    let (mut steps, mut late, mut stages) = (0, 0, 0);
+    loop {
+        match s.next_event(Duration::from_secs(30)).unwrap().expect("an event within 30 s") {
+            Event::Stage(_) => stages += 1,
+            Event::Observation { obs, t_s, previous_late, .. } => {
+                late += previous_late as u64;
+                if let Some(u) = policy(&obs, t_s) {
+                    s.act(u).unwrap();
+                    steps += 1;
+                }
+            }
+            Event::Ended { report, log_path, log_records } => {
+                assert!(!s.is_running());
+                return Episode {
+                    reason: report.reason().clone(),
+                    steps,
+                    late,
+                    report_cycles: report.cycles,
+                    log_path,
+                    log_records,
+                    stages,
+                };
+            }
+            Event::Failed(e) => panic!("episode failed: {e}"),
+        }
+    }
+}
+
+#[test]
+fn episodes_reset_and_log() {
+    let _g = common::serial();
+    let (url, rig_stop, rig) = serve(0.3);
+    let mut s = Session::open(common::model(), options(&url, 3.0, "session-a")).unwrap();
+    let mut lqr = rig::policy::by_name("lqr").unwrap();
+
+    // 1. The report's LQR through the session: the run completes.
+    let e1 = episode(&mut s, &mut |o, _| Some(lqr.act(o)));
+    assert_eq!(e1.reason, StopReason::Completed, "{}", e1.reason);
+    assert_eq!(e1.stages, 0, "startup none: no start-up on the first episode");
+    // Every cycle with a fresh frame but the last (the stop cycle) asked
+    // for a command; a cycle without one holds the previous command.
+    assert!(e1.steps < e1.report_cycles);
+    assert!(e1.steps >= 570, "3 s at 200 Hz: {} steps", e1.steps);
+    let l1 = log::read(&e1.log_path).unwrap();
+    let cyc: Vec<_> = l1.records.iter().filter(|r| r.has(flags::CYCLE)).collect();
+    assert_eq!(cyc.len() as u64, e1.report_cycles, "the log holds every cycle");
+    assert!(e1.log_records >= e1.report_cycles);
+    assert_eq!(l1.corrupt, 0);
+
+    // 2. A quick reset, then a steady push: the pendulum falls out of range
+    // (or the cart reaches the soft limit first).
+    let e2 = episode(&mut s, &mut |_, _| Some(4.0));
+    assert!(e2.stages >= 3, "quick reset stages: {}", e2.stages);
+    assert!(
+        matches!(e2.reason, StopReason::AngleOutOfRange { .. } | StopReason::SoftLimit { .. }),
+        "{}",
+        e2.reason
+    );
+    assert!(e2.log_path != e1.log_path);
+
+    // 3. The next reset waits until the assistant lifted the fallen
+    // pendulum back into range; the LQR balances again.
+    let e3 = episode(&mut s, &mut |o, _| Some(lqr.act(o)));
+    assert_eq!(e3.reason, StopReason::Completed, "{}", e3.reason);
+    let l3 = log::read(&e3.log_path).unwrap();
+    let first = l3.records.iter().find(|r| r.has(flags::CYCLE)).unwrap();
+    assert!(first.obs[2].abs() <= 0.1, "the episode starts in range: theta {}", first.obs[2]);
+    assert!(s.calibration().is_some());
+    drop(s);
+    rig_stop.store(true, Ordering::Relaxed);
+    rig.join().unwrap().unwrap();
+}
+
+#[test]
+fn a_caller_that_stops_answering_is_stopped() {
+    let _g = common::serial();
+    let (url, rig_stop, rig) = serve(0.3);
+    let mut o = options(&url, 10.0, "session-b");
+    o.host.max_consecutive_misses = 5;
+    let mut s = Session::open(common::model(), o).unwrap();
+    let mut lqr = rig::policy::by_name("lqr").unwrap();
+    // Answers for 1 s, then goes silent (a hung Python process).
+    let e = episode(&mut s, &mut |o, t| (t < 1.0).then(|| lqr.act(o)));
+    assert!(matches!(e.reason, StopReason::DeadlineMisses { .. }), "{}", e.reason);
+    assert!(e.late >= 5, "late answers seen: {}", e.late);
+    let l = log::read(&e.log_path).unwrap();
+    let last = l.records.last().unwrap();
+    assert!(last.has(flags::STOP) && last.command == 0.0);
+    drop(s);
+    rig_stop.store(true, Ordering::Relaxed);
+    rig.join().unwrap().unwrap();
+}
+
+#[test]
+fn bad_options_are_named() {
+    let m = common::model();
+    let mut o = SessionOptions::new("udp://127.0.0.1:9", 10.0, common::temp_path("session-c"));
+    o.action_timeout_s = 0.01;
+    let e = Session::open(m, o.clone()).err().unwrap();
+    assert!(e.starts_with("action_timeout_s: must be in (0, 0.005)"), "{e}");
+    o.action_timeout_s = 0.002;
+    o.episode_s = f64::NAN;
+    assert!(Session::open(m, o.clone()).err().unwrap().starts_with("episode_s:"));
+    o.episode_s = 1.0;
+    o.in_range_rad = Some(2.0);
+    assert!(Session::open(m, o.clone()).err().unwrap().starts_with("in_range_rad:"));
+    o.in_range_rad = None;
+    o.rig = "tcp://x".into();
+    assert!(Session::open(m, o).is_err());
+    let mut s = Session::open(m, SessionOptions::new("udp://127.0.0.1:9", 1.0, common::temp_path("session-d"))).unwrap();
+    assert!(s.act(1.0).unwrap_err().contains("reset()"));
+    assert!(s.act(f64::NAN).unwrap_err().starts_with("command: must be finite"));
+}
