@@ -1,18 +1,23 @@
 //! Bindings of the `rig` crate: deploy a Python policy (a stable-baselines3
 //! model's `predict`, or any callable) on a rig through the same 200 Hz loop
 //! the `cartpend-rig` binary uses. The loop runs in Rust with the GIL
-//! released; each cycle takes the GIL only to call the policy.
+//! released; each cycle takes the GIL only to call the policy. And the same
+//! loop driven one step at a time, for `cartpend.RigEnv`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
-use pyo3::exceptions::PyValueError;
+use env_core::{Batch, Profile, Scenario};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use rig::deploy::{deploy, summary, DeployOptions};
+use rig::host::{RunReport, StopReason};
 use rig::policy::Policy;
+use rig::session::{Event, Session, SessionOptions, StartupMode};
 
 /// A Python callable `f([x, x_dot, theta, theta_dot]) -> command (A or V)`.
 struct PyPolicy {
@@ -112,7 +117,209 @@ fn deploy_policy<'py>(
     Ok(out)
 }
 
+// ---------------------------------------------------------------- step-wise session
+
+/// A rig driven step by step (what `cartpend.RigEnv` runs on): the 200 Hz
+/// loop, its safety stops and its logs run in Rust on their own thread;
+/// `step` hands one command to the loop and waits, with the GIL released,
+/// for the next observation. Ctrl-C stops the loop safely (command zeroed,
+/// motor disabled) and is then raised as `KeyboardInterrupt`.
+#[pyclass(name = "RigSession", module = "cartpend._core")]
+struct PyRigSession {
+    inner: Mutex<Session>,
+}
+
+/// How long one wait lasts before Python's signals are checked, s.
+const SIGNAL_SLICE: Duration = Duration::from_millis(20);
+
+/// What a wait for the loop produced.
+enum Next {
+    Obs([f64; 4], f64, bool),
+    Ended(Box<RunReport>, PathBuf, u64),
+}
+
+fn session_err(e: String) -> PyErr {
+    PyRuntimeError::new_err(e)
+}
+
+impl PyRigSession {
+    /// Waits for the next observation or the end, checking signals; stage
+    /// lines go to `on_stage`.
+    fn wait(&self, py: Python<'_>, on_stage: Option<&Bound<'_, PyAny>>) -> PyResult<Next> {
+        let mut interrupted: Option<PyErr> = None;
+        loop {
+            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(session_err)?;
+            match ev {
+                None => {
+                    if interrupted.is_none() {
+                        if let Err(e) = py.check_signals() {
+                            lock(&self.inner).interrupt();
+                            interrupted = Some(e);
+                        }
+                    }
+                }
+                Some(Event::Stage(st)) => {
+                    if let Some(f) = on_stage {
+                        f.call1((format!("{st:?}"),))?;
+                    }
+                }
+                Some(Event::Observation { obs, t_s, previous_late, .. }) => {
+                    if interrupted.is_none() {
+                        return Ok(Next::Obs(obs, t_s, previous_late));
+                    }
+                    // Interrupted: let the loop see its stop flag; this cycle gets no answer.
+                }
+                Some(Event::Ended { report, log_path, log_records }) => {
+                    if let Some(e) = interrupted {
+                        return Err(e);
+                    }
+                    return Ok(Next::Ended(report, log_path, log_records));
+                }
+                Some(Event::Failed(msg)) => {
+                    if let Some(e) = interrupted {
+                        return Err(e);
+                    }
+                    return Err(session_err(msg));
+                }
+            }
+        }
+    }
+}
+
+fn lock(m: &Mutex<Session>) -> std::sync::MutexGuard<'_, Session> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The end of an episode as a dict: why, how the env should read it, timing, log.
+fn ended_dict<'py>(py: Python<'py>, r: &RunReport, log_path: &Path, log_records: u64) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let reason = r.reason();
+    let kind = match reason {
+        StopReason::Completed => "completed",
+        // The task's own end: the same conditions as the simulated env's termination.
+        StopReason::SoftLimit { .. } | StopReason::AngleOutOfRange { .. } => "terminated",
+        _ => "fault",
+    };
+    out.set_item("kind", kind)?;
+    out.set_item("reason", reason.to_string())?;
+    out.set_item("final_obs", r.final_obs.to_vec())?;
+    out.set_item("cycles", r.cycles)?;
+    out.set_item("frames_lost", r.frames_lost)?;
+    out.set_item("bad_frames", r.bad_frames)?;
+    out.set_item("deadline_misses", r.deadline_misses)?;
+    for (key, s) in [("period_error_us", r.period_error.summary()), ("command_latency_us", r.compute.summary())] {
+        let t = PyDict::new(py);
+        t.set_item("p50", s.p50)?;
+        t.set_item("p99", s.p99)?;
+        t.set_item("max", s.max)?;
+        t.set_item("n", s.n)?;
+        out.set_item(key, t)?;
+    }
+    out.set_item("log_path", log_path.to_string_lossy().to_string())?;
+    out.set_item("log_records", log_records)?;
+    Ok(out)
+}
+
+#[pymethods]
+impl PyRigSession {
+    #[new]
+    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile_toml=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        rig_url: &str,
+        log_dir: PathBuf,
+        episode_s: f64,
+        range_rad: f64,
+        in_range_rad: Option<f64>,
+        profile_toml: Option<&str>,
+        profile_name: &str,
+        policy_name: &str,
+        startup: &str,
+        action_timeout_s: f64,
+        soft_limit_m: f64,
+        sensor_timeout_periods: u32,
+        max_misses: u32,
+        rt_priority: i32,
+    ) -> PyResult<Self> {
+        if !(soft_limit_m.is_finite() && soft_limit_m > 0.0) {
+            return Err(PyValueError::new_err(format!("soft_limit_m: must be > 0 m, got {soft_limit_m}")));
+        }
+        let profile = match profile_toml {
+            None => Profile::report_rig(),
+            Some(t) => Profile::from_toml_str(t).map_err(|e| PyValueError::new_err(e.to_string()))?,
+        };
+        let model = Batch::new(profile, Scenario::default(), 1, 0).map_err(|e| PyValueError::new_err(e.to_string()))?.slot(0).model;
+        if sensor_timeout_periods == 0 {
+            return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
+        }
+        let mut o = SessionOptions::new(rig_url, episode_s, log_dir);
+        o.profile_name = profile_name.to_string();
+        o.policy_name = policy_name.to_string();
+        o.range_rad = range_rad;
+        o.in_range_rad = in_range_rad;
+        o.startup = startup.parse::<StartupMode>().map_err(PyValueError::new_err)?;
+        o.action_timeout_s = action_timeout_s;
+        o.host.soft_limit_m = soft_limit_m;
+        o.host.sensor_timeout_periods = sensor_timeout_periods;
+        o.host.max_consecutive_misses = max_misses;
+        o.host.realtime_priority = rt_priority;
+        let s = Session::open(model, o).map_err(PyValueError::new_err)?;
+        Ok(PyRigSession { inner: Mutex::new(s) })
+    }
+
+    /// Ends a running episode (safely), brings the rig to a start (start-up
+    /// stages are passed to `on_stage(name)`), and returns the first
+    /// observation: `(obs [x, x_dot, theta, theta_dot], t_s)`.
+    #[pyo3(signature = (on_stage=None))]
+    fn reset(&self, py: Python<'_>, on_stage: Option<Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, f64)> {
+        py.detach(|| lock(&self.inner).start_episode()).map_err(session_err)?;
+        match self.wait(py, on_stage.as_ref())? {
+            Next::Obs(obs, t_s, _) => Ok((obs.to_vec(), t_s)),
+            Next::Ended(r, ..) => Err(session_err(format!("the episode ended before its first observation: {}", r.reason()))),
+        }
+    }
+
+    /// Sends `command` (A or V) for the pending observation and waits for
+    /// the next: `(obs, t_s, late, ended)`, where `late` says the previous
+    /// command came too late (the loop held the one before) and `ended` is
+    /// None or a dict (kind "completed" | "terminated" | "fault", reason,
+    /// final_obs, timing, log_path).
+    fn step<'py>(&self, py: Python<'py>, command: f64) -> PyResult<(Vec<f64>, f64, bool, Option<Bound<'py, PyDict>>)> {
+        lock(&self.inner).act(command).map_err(|e| {
+            if e.starts_with("command:") {
+                PyValueError::new_err(e)
+            } else {
+                session_err(e)
+            }
+        })?;
+        match self.wait(py, None)? {
+            Next::Obs(obs, t_s, late) => Ok((obs.to_vec(), t_s, late, None)),
+            Next::Ended(r, path, n) => {
+                let d = ended_dict(py, &r, &path, n)?;
+                Ok((r.final_obs.to_vec(), f64::NAN, false, Some(d)))
+            }
+        }
+    }
+
+    /// Stops a running episode safely and waits for its loop to end.
+    fn close(&self, py: Python<'_>) {
+        py.detach(|| lock(&self.inner).end_episode());
+    }
+
+    #[getter]
+    fn running(&self) -> bool {
+        lock(&self.inner).is_running()
+    }
+
+    /// `(encoder_zero_counts, angle_offset_rad)` once a start-up found them.
+    #[getter]
+    fn calibration(&self) -> Option<(i64, f64)> {
+        lock(&self.inner).calibration().map(|c| (c.encoder_zero_counts, c.angle_offset_rad))
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRigSession>()?;
     m.add_function(wrap_pyfunction!(deploy_policy, m)?)?;
     Ok(())
 }

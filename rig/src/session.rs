@@ -17,7 +17,7 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -30,6 +30,9 @@ use crate::log::LogWriter;
 use crate::policy::Policy;
 use crate::startup::{self, Stage, StartupConfig};
 use crate::transport::{Link, RigAddress};
+
+/// How long [`Session::next_event`] spins before it blocks.
+const SPIN_FOR_EVENT: Duration = Duration::from_millis(6);
 
 /// How an episode's start is prepared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,9 +147,11 @@ impl Policy for ChannelPolicy {
             self.stop.store(true, Ordering::Relaxed);
             return 0.0;
         }
+        // Spin rather than block: a blocked thread's wake-up costs this VM
+        // hundreds of us, and the wait is within the loop's own deadline.
         let deadline = Instant::now() + self.timeout;
         loop {
-            match self.actions.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            match self.actions.try_recv() {
                 Ok((k, u)) if k == cycle => {
                     self.late = false;
                     self.held = u;
@@ -154,11 +159,12 @@ impl Policy for ChannelPolicy {
                 }
                 // An answer to an earlier cycle that came too late: dropped.
                 Ok(_) => continue,
-                Err(RecvTimeoutError::Timeout) => {
+                Err(TryRecvError::Empty) if Instant::now() < deadline => std::hint::spin_loop(),
+                Err(TryRecvError::Empty) => {
                     self.late = true;
                     return self.held;
                 }
-                Err(RecvTimeoutError::Disconnected) => {
+                Err(TryRecvError::Disconnected) => {
                     self.stop.store(true, Ordering::Relaxed);
                     return 0.0;
                 }
@@ -333,7 +339,21 @@ impl Session {
         let Some(r) = &self.running else {
             return Err("no episode is running: call reset() first".into());
         };
-        match r.events.recv_timeout(timeout) {
+        // Spin briefly first: the next observation is normally due within a
+        // period, and a blocked thread wakes late on a loaded machine.
+        let spin_until = Instant::now() + timeout.min(SPIN_FOR_EVENT);
+        let mut got = r.events.try_recv().map_err(|_| RecvTimeoutError::Timeout);
+        while matches!(got, Err(RecvTimeoutError::Timeout)) && Instant::now() < spin_until {
+            std::hint::spin_loop();
+            got = r.events.try_recv().map_err(|e| match e {
+                TryRecvError::Empty => RecvTimeoutError::Timeout,
+                TryRecvError::Disconnected => RecvTimeoutError::Disconnected,
+            });
+        }
+        if matches!(got, Err(RecvTimeoutError::Timeout)) {
+            got = r.events.recv_timeout(timeout.saturating_sub(timeout.min(SPIN_FOR_EVENT)));
+        }
+        match got {
             Ok(ev) => {
                 match &ev {
                     Event::Observation { cycle, .. } => self.pending = Some(*cycle),

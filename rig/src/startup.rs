@@ -86,7 +86,7 @@ impl Default for StartupConfig {
         StartupConfig {
             timeout_check_s: 1.0,
             timeout_signs_s: 2.0,
-            timeout_centre_s: 15.0,
+            timeout_centre_s: 30.0,
             timeout_rest_s: 60.0,
             timeout_in_range_s: 120.0,
             probe_current_a: 3.0,

@@ -44,7 +44,8 @@ pub struct FaultPlan {
     /// A helper at the rig between runs: whenever the motor has been
     /// disabled for this long with the pendulum not upright, it is put
     /// upright at rest (as a person does before the next balancing
-    /// episode). Longer than a full start-up's rest and re-zero, which need
+    /// episode); a cart stranded beyond the soft limit for this long is
+    /// pushed back 5 cm inside it. Longer than a full start-up's rest and re-zero, which need
     /// the pendulum hanging: about 1.1 s on a pendulum that starts at rest.
     pub assist_after_s: Option<f64>,
     pub seed: u64,
@@ -187,8 +188,7 @@ fn run_episode(
     let mut frames = Vec::new();
     let mut spiked = false;
     let mut lifted = false;
-    // Ticks since the motor was last enabled (the assistant's clock).
-    let mut disabled_ticks: u64 = 0;
+    let mut assist = Assistant::default();
     let quiet_limit = (1.0 / model.period_s) as u64;
     let mut t0 = t0;
     for k in 0u64.. {
@@ -259,13 +259,8 @@ fn run_episode(
             s.theta_dot_rad_s = 0.0;
             batch.set_state(0, s).map_err(|e| e.to_string())?;
         }
-        disabled_ticks = if latched.1 { 0 } else { disabled_ticks + 1 };
         if let Some(after_s) = f.assist_after_s {
-            let s = batch.state(0);
-            if disabled_ticks as f64 * model.period_s >= after_s && s.theta_rad.abs() > 0.05 {
-                batch.set_state(0, env_core::State { theta_rad: 0.0, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
-                disabled_ticks = 0;
-            }
+            assist.step(&mut batch, &model, latched.1, after_s)?;
         }
         let state = batch.state(0);
         rec.true_state.push(state.to_array());
@@ -333,6 +328,37 @@ fn run_episode(
         }
     }
     Ok(rec)
+}
+
+/// The person at the rig between runs (`FaultPlan::assist_after_s`).
+#[derive(Default)]
+struct Assistant {
+    /// Ticks since the motor was last enabled.
+    disabled_ticks: u64,
+    /// Ticks the cart has stood beyond the soft limit (the switch cut the motor).
+    stranded_ticks: u64,
+}
+
+impl Assistant {
+    fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<(), String> {
+        let after = (after_s / model.period_s).round().max(1.0) as u64;
+        let s = batch.state(0);
+        self.disabled_ticks = if enabled { 0 } else { self.disabled_ticks + 1 };
+        let stranded = !model.motor_enabled(s.x_m) && s.x_dot_m_s.abs() < 1e-3;
+        self.stranded_ticks = if stranded { self.stranded_ticks + 1 } else { 0 };
+        if self.stranded_ticks >= after {
+            // Push the cart back inside the soft limit by hand: the motor
+            // cannot drive it back from beyond the switch.
+            let x_m = s.x_m.signum() * (model.soft_limit_m - 0.05).max(0.0);
+            batch.set_state(0, env_core::State { x_m, x_dot_m_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+            self.stranded_ticks = 0;
+        } else if self.disabled_ticks >= after && s.theta_rad.abs() > 0.05 {
+            // Lift the pendulum upright and hold it still.
+            batch.set_state(0, env_core::State { theta_rad: 0.0, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+            self.disabled_ticks = 0;
+        }
+        Ok(())
+    }
 }
 
 /// Starts [`serve`] on its own thread.

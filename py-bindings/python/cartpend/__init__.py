@@ -9,6 +9,8 @@
 Each has a `vector_entry_point`: `gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")` steps N rigs in one Rust call.
 `cartpend.sb3.make_vec_env` gives a stable-baselines3 `VecEnv` over the same batch.
+`cartpend.RigEnv(rig="udp://...", task="balance")` is the same task on a real
+rig (or `cartpend virtual-rig`), with the same spaces.
 The environments' docstrings (`help(cartpend.envs.BalanceEnv)`) are their cards.
 """
 
@@ -19,6 +21,7 @@ import gymnasium as gym
 from cartpend import _core
 from cartpend._core import Profile
 from cartpend._config import load_profile
+from cartpend.rig_env import RigEnv
 
 __version__ = "0.1.0"
 
@@ -52,4 +55,4 @@ def builtin_profiles() -> list[str]:
 
 _register()
 
-__all__ = ["ENV_IDS", "Profile", "builtin_profiles", "effect_names", "effects", "load_profile"]
+__all__ = ["ENV_IDS", "Profile", "RigEnv", "builtin_profiles", "effect_names", "effects", "load_profile"]

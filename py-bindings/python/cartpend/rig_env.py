@@ -1,0 +1,301 @@
+"""`cartpend.RigEnv`: a gymnasium env over a real rig (or the virtual rig),
+with the same spaces, reward and task as the simulated environments, so a
+policy trained in simulation steps it unchanged.
+
+The 200 Hz loop, its safety stops and its log are the Rust rig adapter's
+(`_core.RigSession`); this module only scales actions and shapes
+observations, with the same task code as the simulated env.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cartpend import _core
+from cartpend._config import build_config
+from cartpend.render import Renderer
+from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
+
+#: Tasks by name (and by the simulated env's id).
+TASKS: dict[str, type[Task]] = {"balance": BalanceTask, "track": TrackTask, "swingup": SwingUpTask}
+_IDS = {"cartpend/Balance-v0": "balance", "cartpend/Track-v0": "track", "cartpend/SwingUp-v0": "swingup"}
+
+#: Keywords of the simulated env that describe the simulation, not the task:
+#: a rig has its own physics, sensors and start.
+SIM_ONLY = ("effects", "randomize", "kicks", "initial_state")
+
+STARTUP_MODES = ("full", "quick", "none")
+
+#: What a person at the rig is asked to do in each start-up stage.
+_STAGE_HINTS = {
+    "CheckSensors": "checking the sensors",
+    "CheckSigns": "sign check: short current pulses each way (keep clear of the cart)",
+    "Home": "encoder zero",
+    "Centre": "centring the cart slowly",
+    "WaitAtRest": "waiting for the pendulum to hang at rest",
+    "ReZero": "re-zeroing the angle",
+    "WaitInRange": "bring the pendulum up into range and hold it there",
+    "Ready": "ready",
+}
+
+
+class RigEnv(gym.Env):
+    """
+    ## Description
+
+    The physical cart-pendulum rig of the report "Inverted Pendulum
+    Demonstrator" (or `cartpend virtual-rig`, the simulator behind the same
+    wire protocol), as a gymnasium env. Spaces, reward and episode end are
+    those of the simulated task (`task="balance"` is `cartpend/Balance-v0`,
+    `"track"` is `Track-v0`, `"swingup"` is `SwingUp-v0`): a policy trained
+    in simulation runs on it unchanged.
+
+    The 200 Hz loop runs in Rust on its own thread: each `step(action)`
+    hands the command to the loop and returns the next cycle's
+    observation. The loop waits at most `action_timeout_s` for a command;
+    a late one is dropped, the previous command is held, `info["late"]` is
+    set on the next step and the cycle counts as a missed deadline (more
+    than `max_misses` in a row stop the run). Stepping the env is thus
+    real time: call `step` again as soon as the policy has answered.
+
+    ## Observation space
+
+    As the simulated task (`help(cartpend.envs.BalanceEnv)`): the rig's
+    measured readings (encoder, potentiometer through the ADC, velocities by
+    difference and the filtered derivative, exactly as the simulator's
+    sensor model computes them), clipped to the same bounds, float32.
+
+    ## Action space
+
+    As the simulated task: `Box(-1, 1, (1,))` as a fraction of the
+    amplifier range, or physical units with `action_units="physical"`.
+    Actions outside the box are clipped; NaN or infinite actions raise
+    `ValueError`. The host also clamps the command to the amplifier limit.
+
+    ## Reward
+
+    The task's formula, on the measured x and theta (the rig has no true
+    state) and the command sent.
+
+    ## Starting state
+
+    `reset()` brings the rig to a start. The first reset runs the start-up
+    sequence (`startup="full"`: sensor and sign checks, centring, rest,
+    re-zero of the angle); later resets are quick (centre the cart, keep
+    the calibration). Balancing tasks then wait until the pendulum is
+    within `in_range_rad` (a person lifts it; `cartpend virtual-rig
+    --assist S` does that on the virtual rig) and held there; swing-up
+    waits until it hangs at rest. Stages are printed (`verbose`) or passed
+    to `on_stage(name)`. Each stage has a timeout; a failure raises
+    `RuntimeError` with the reason.
+
+    ## Episode end
+
+    * Termination: the loop stopped at the soft limit (|x| >= `soft_limit_m`
+      or the rig's switch) or at |theta| > `max_angle_rad` (balancing).
+    * Truncation: after `episode_length_s` of rig time (the loop's
+      schedule; with lost frames fewer steps than periods), or at a safety
+      stop that is no task event (sensor timeout, sensor spike, deadline
+      misses, rig fault, link error); `info["rig_stop"]` then says which.
+    * At every end the loop has zeroed the command and disabled the motor.
+      `info["rig_stop"]` (dict) holds the reason, the loop's timing figures
+      (period error, command latency, deadline misses) and the episode's
+      log (`log_path`; `cartpend log export LOG --csv OUT` writes the CSV
+      the sim-vs-real workflow reads).
+
+    Ctrl-C during `reset` or `step` stops the loop safely (command zero,
+    motor disabled), then raises `KeyboardInterrupt`.
+
+    ## Arguments
+
+    | keyword | default | meaning |
+    |---|---|---|
+    | `rig` | (required) | `udp://HOST:PORT` or `serial:///dev/ttyACM0[?baud=N]` |
+    | `task` | `"balance"` | `"balance"`, `"track"`, `"swingup"` or a simulated env id |
+    | `log_dir` | `"rig-logs"` | episode logs `episode-NNNN.log` go here |
+    | `startup` | `"full"` | `"full"`, `"quick"` (rig already calibrated) or `"none"` (first episode starts at once) |
+    | `in_range_rad` | min(0.2, max_angle_rad) | balancing: the reset waits until |theta| is within this |
+    | `action_timeout_s` | 0.002 | longest wait for each command, s (less than a period) |
+    | `sensor_timeout_periods` | 3 | stop when no sensor frame came for this many periods |
+    | `max_misses` | 5 | stop when more deadlines than this are missed in a row |
+    | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal) |
+    | `verbose` | True | print start-up stages |
+    | `on_stage` | None | called with each start-up stage's name |
+    | `actuation`, `profile`, `params`, `action_units`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits |
+
+    The simulation keywords (`effects`, `randomize`, `kicks`,
+    `initial_state`, `observation="state"`) raise `TypeError`.
+
+    ## Version history
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        rig: str,
+        task: str = "balance",
+        *,
+        log_dir: str = "rig-logs",
+        startup: str = "full",
+        in_range_rad: float | None = None,
+        action_timeout_s: float = 0.002,
+        sensor_timeout_periods: int = 3,
+        max_misses: int = 5,
+        realtime_priority: int = 80,
+        verbose: bool = True,
+        on_stage: Callable[[str], Any] | None = None,
+        **env_kwargs: Any,
+    ):
+        task_name = _IDS.get(task, task)
+        if task_name not in TASKS:
+            raise ValueError(f"task: must be one of {', '.join(map(repr, TASKS))} (or a cartpend env id), got {task!r}")
+        for k in SIM_ONLY:
+            if k in env_kwargs:
+                raise TypeError(f"RigEnv: {k!r} describes the simulation; the rig has its own physics and start")
+        if env_kwargs.get("observation", "measured") != "measured":
+            raise TypeError('RigEnv: observation must be "measured": the rig has no true state')
+        if startup not in STARTUP_MODES:
+            raise ValueError(f"startup: must be one of {', '.join(map(repr, STARTUP_MODES))}, got {startup!r}")
+        task_class = TASKS[task_name]
+        cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
+        self._cfg = cfg
+        self.task = task_class(cfg)
+        self._layout = cfg.layout
+        bounds = self.task.rig_bounds()
+        self._rig_high = np.array(bounds, dtype=np.float64)
+        self.render_mode = cfg.render_mode
+        self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
+        low, high = self.task.observation_bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+
+        balancing = cfg.max_angle_rad < math.inf
+        if in_range_rad is None:
+            in_range_rad = min(0.2, cfg.max_angle_rad) if balancing else None
+        elif not balancing:
+            raise ValueError("in_range_rad: only balancing tasks wait in range (swing-up waits at rest)")
+        profile = cfg.profile
+        self._verbose = verbose
+        self._on_stage = on_stage
+        self._session = _core.RigSession(
+            rig,
+            str(log_dir),
+            cfg.max_steps * cfg.period_s,
+            cfg.max_angle_rad,
+            in_range_rad,
+            profile_toml=profile.to_toml(),
+            profile_name=profile.name,
+            policy_name=f"cartpend.RigEnv({task_name})",
+            startup=startup,
+            action_timeout_s=float(action_timeout_s),
+            soft_limit_m=cfg.x_limit_m,
+            sensor_timeout_periods=int(sensor_timeout_periods),
+            max_misses=int(max_misses),
+            rt_priority=int(realtime_priority),
+        )
+        self._renderer: Renderer | None = None
+        self._x = self._theta = self._applied = self._t = 0.0
+        self._ended = True
+
+    # -- gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"options: none are supported, got {sorted(options)}")
+        raw, t = self._session.reset(self._stage)
+        self._ended = False
+        self._applied = 0.0
+        return self._observe(raw, t), {"t_s": t}
+
+    def step(self, action):
+        if self._ended:
+            raise RuntimeError("RigEnv.step: the episode has ended; call reset()")
+        command = self._command(action)
+        raw, t, late, ended = self._session.step(command)
+        self._applied = command
+        info: dict[str, Any] = {"late": late}
+        terminated = truncated = False
+        if ended is None:
+            info["t_s"] = t
+        else:
+            self._ended = True
+            t = self._t + self._cfg.period_s
+            info["rig_stop"] = ended
+            terminated = ended["kind"] == "terminated"
+            truncated = not terminated
+            if ended["kind"] == "fault":
+                gym.logger.warn(f"RigEnv: {ended['reason']}")
+        obs = self._observe(raw, t)
+        reward = self.task.reward(self._x, self._theta, command, t)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            c = self._cfg
+            self._renderer = Renderer(c.rail_half_length_m, c.x_limit_m, c.profile.get("rig.pendulum_length_m"))
+        x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
+        frame = self._renderer.frame(self._x, self._theta, self._applied / self._cfg.command_limit, x_ref)
+        if self.render_mode == "human":
+            self._renderer.show(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self):
+        """Stops a running episode safely (command zero, motor disabled)."""
+        self._session.close()
+        self._ended = True
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- extras
+    @property
+    def calibration(self) -> tuple[int, float] | None:
+        """`(encoder_zero_counts, angle_offset_rad)` found by the start-up."""
+        return self._session.calibration
+
+    # -- helpers
+    def _stage(self, name: str) -> None:
+        if self._on_stage is not None:
+            self._on_stage(name)
+        if self._verbose:
+            print(f"rig start-up: {name}: {_STAGE_HINTS.get(name, '')}", flush=True)
+
+    def _command(self, action) -> float:
+        """The action as a physical command (A or V), checked as the simulated env checks it."""
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"action: must be a number or a (1,) array, got {type(action).__name__}") from None
+        if a.size != 1:
+            raise ValueError(f"action: must hold 1 value, got shape {a.shape}")
+        v = float(a.reshape(-1)[0])
+        if not math.isfinite(v):
+            raise ValueError(f"action: must be finite, got {v}")
+        c = self._cfg
+        return min(max(v, c.action_low), c.action_high) * c.action_scale
+
+    def _observe(self, raw, t: float) -> np.ndarray:
+        x, x_dot, theta, theta_dot = raw
+        self._x, self._theta, self._t = x, theta, t
+        if self._layout == "trig":
+            rig = [x, x_dot, math.cos(theta), math.sin(theta), theta_dot]
+        else:
+            rig = [x, x_dot, theta, theta_dot]
+        rig = np.clip(np.array(rig), -self._rig_high, self._rig_high)
+        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        obs[: len(rig)] = rig
+        self.task.extra(obs, t)
+        return obs
