@@ -149,15 +149,17 @@ impl PyRigSession {
         let mut interrupted: Option<PyErr> = None;
         loop {
             let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(session_err)?;
-            match ev {
-                None => {
-                    if interrupted.is_none() {
-                        if let Err(e) = py.check_signals() {
-                            lock(&self.inner).interrupt();
-                            interrupted = Some(e);
-                        }
-                    }
+            // Every time round, not only on a quiet slice: events come every
+            // period, and a signal left for later would be raised in the
+            // caller's Python code, away from the loop it must stop.
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    lock(&self.inner).interrupt();
+                    interrupted = Some(e);
                 }
+            }
+            match ev {
+                None => {}
                 Some(Event::Stage(st)) => {
                     if let Some(f) = on_stage {
                         f.call1((format!("{st:?}"),))?;

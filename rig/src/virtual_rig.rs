@@ -330,6 +330,9 @@ fn run_episode(
     Ok(rec)
 }
 
+/// Where the assistant lets go of the pendulum, rad.
+pub const ASSIST_LIFT_RAD: f64 = 0.02;
+
 /// The person at the rig between runs (`FaultPlan::assist_after_s`).
 #[derive(Default)]
 struct Assistant {
@@ -353,8 +356,9 @@ impl Assistant {
             batch.set_state(0, env_core::State { x_m, x_dot_m_s: 0.0, ..s }).map_err(|e| e.to_string())?;
             self.stranded_ticks = 0;
         } else if self.disabled_ticks >= after && s.theta_rad.abs() > 0.05 {
-            // Lift the pendulum upright and hold it still.
-            batch.set_state(0, env_core::State { theta_rad: 0.0, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+            // Lift the pendulum and let go of it still, a little off upright
+            // (no hand finds the unstable equilibrium exactly).
+            batch.set_state(0, env_core::State { theta_rad: ASSIST_LIFT_RAD, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
             self.disabled_ticks = 0;
         }
         Ok(())

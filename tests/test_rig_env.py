@@ -1,0 +1,210 @@
+"""Issue 5: `cartpend.RigEnv`, the gymnasium env over a rig, against the virtual rig on loopback."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import socket
+import subprocess
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cartpend
+from cartpend.baselines import RustPolicy
+from cartpend.cli import main as cli_main
+from cartpend.cli._forward import find_tool
+
+# Nothing listens here: constructing a RigEnv opens the socket but sends nothing.
+NOWHERE = "udp://127.0.0.1:9"
+
+# This VM stalls for tens of ms at times (rig/README.md): the loop rides them
+# out here; the rig crate's tests check the timeout and miss stops themselves.
+TOLERANT = dict(max_misses=1000, sensor_timeout_periods=100, verbose=False)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def virtual_rig():
+    """A virtual rig near upright, with the assistant who lifts a fallen pendulum."""
+    port = _free_port()
+    proc = subprocess.Popen(
+        [find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
+         "--idle-timeout", "20", "--initial", "0,0,0.05,0", "--assist", "0.5"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(0.3)
+    yield f"udp://127.0.0.1:{port}"
+    try:
+        proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [
+        ("cartpend/Balance-v0", {}),
+        ("cartpend/Balance-v0", {"actuation": "voltage", "action_units": "physical"}),
+        ("cartpend/Track-v0", {"reference_amplitude_m": 0.1}),
+        ("cartpend/SwingUp-v0", {}),
+    ],
+)
+def test_spaces_are_the_simulated_envs(env_id, kwargs, tmp_path):
+    sim = gym.make(env_id, **kwargs)
+    rig = cartpend.RigEnv(NOWHERE, env_id, log_dir=str(tmp_path), **kwargs)
+    assert rig.observation_space == sim.observation_space
+    assert rig.action_space == sim.action_space
+    rig.close()
+    sim.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"kicks": [(1.0, 0.5)]}, TypeError, "'kicks' describes the simulation"),
+        ({"effects": {"coulomb": False}}, TypeError, "'effects' describes the simulation"),
+        ({"observation": "state"}, TypeError, "observation must be \"measured\""),
+        ({"task": "juggle"}, ValueError, "task: must be one of"),
+        ({"startup": "sometimes"}, ValueError, "startup: must be one of"),
+        ({"action_timeout_s": 0.01}, ValueError, r"action_timeout_s: must be in \(0, 0.005\)"),
+        ({"in_range_rad": 0.9}, ValueError, "in_range_rad: must be in"),
+        ({"task": "swingup", "in_range_rad": 0.1}, ValueError, "in_range_rad: only balancing"),
+        ({"max_angle_rad": 4.0}, ValueError, "max_angle_rad: must be in"),
+        ({"wobble": 1}, TypeError, "unknown keyword argument"),
+    ],
+)
+def test_bad_arguments_name_the_field(kwargs, error, match, tmp_path):
+    with pytest.raises(error, match=match):
+        cartpend.RigEnv(NOWHERE, log_dir=str(tmp_path), **kwargs)
+
+
+def test_bad_rig_address_is_named(tmp_path):
+    with pytest.raises(ValueError, match="tcp"):
+        cartpend.RigEnv("tcp://127.0.0.1:9", log_dir=str(tmp_path))
+
+
+def test_step_before_reset_raises(tmp_path):
+    env = cartpend.RigEnv(NOWHERE, log_dir=str(tmp_path))
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(1, np.float32))
+
+
+def _run(env, policy, first_obs):
+    """Steps to the episode's end; returns (steps, obs list, rewards, terminated, truncated, last info)."""
+    obs, n, seen, rewards = first_obs, 0, [first_obs], []
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        n += 1
+        seen.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            return n, seen, rewards, term, trunc, info
+
+
+def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
+    env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=3.0, **TOLERANT)
+    lqr = RustPolicy("lqr-current-deadzone")
+
+    def lqr_act(o):
+        return lqr.predict(o)[0]
+
+    # 1. The report's LQR, trained nowhere near Python, balances through the env.
+    obs, info = env.reset()
+    assert env.observation_space.contains(obs)
+    n, seen, rewards, term, trunc, info = _run(env, lqr_act, obs)
+    stop = info["rig_stop"]
+    assert (term, trunc) == (False, True) and stop["kind"] == "completed", stop["reason"]
+    # 3 s at 200 Hz; a stall can skip cycles, and a cycle without a fresh frame asks nothing.
+    assert 300 <= n < stop["cycles"] <= 601
+    assert all(env.observation_space.contains(o) for o in seen)
+    assert all(0.0 <= r <= 1.0 for r in rewards) and np.mean(rewards) > 0.8
+    assert max(abs(o[2]) for o in seen) < 0.2
+    log1 = stop["log_path"]
+    assert os.path.basename(log1) == "episode-0001.log"
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(1, np.float32))
+
+    # The episode's log exports to the CSV the sim-vs-real workflow reads: one
+    # row per rig sample, the acted-on rows are the steps, the last row is the
+    # stop cycle.
+    out = tmp_path / "e1.csv"
+    assert cli_main(["log", "export", log1, "--csv", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert n < len(rows) <= stop["log_records"]
+    assert int(rows[-1]["cycle"]) == stop["cycles"] - 1
+    assert list(rows[0])[:4] == ["t", "u", "x", "theta"]
+    assert int(rows[-1]["stop"]) == 1 and float(rows[-1]["u"]) == 0.0
+    assert sum(int(r["acted"]) for r in rows) - n in (0, 1)
+
+    # 2. A quick reset, then a steady push: the pendulum falls, the task terminates.
+    obs, _ = env.reset()
+    with pytest.raises(ValueError, match="action: must be finite"):
+        env.step(np.array([np.nan], np.float32))
+    n2, _, _, term, trunc, info = _run(env, lambda o: np.array([0.3], np.float32), obs)
+    assert (term, trunc) == (True, False), info["rig_stop"]["reason"]
+    assert "left the policy's operating range" in info["rig_stop"]["reason"] or "soft limit" in info["rig_stop"]["reason"]
+
+    # 3. The next reset waits until the pendulum is back in range (the
+    # virtual rig's assistant lifts it); the LQR balances again.
+    obs, _ = env.reset()
+    assert abs(obs[2]) <= 0.2
+    n3, seen, _, term, trunc, info = _run(env, lqr_act, obs)
+    assert info["rig_stop"]["kind"] == "completed", info["rig_stop"]["reason"]
+    assert os.path.basename(info["rig_stop"]["log_path"]) == "episode-0003.log"
+    assert env.calibration is not None
+    env.close()
+
+
+def test_a_policy_trained_in_simulation_steps_the_rig_unchanged(virtual_rig, tmp_path):
+    """An SB3 model made on the simulated env predicts on the rig env's observations."""
+    from stable_baselines3 import PPO
+
+    sim = gym.make("cartpend/Balance-v0")
+    model = PPO("MlpPolicy", sim, n_steps=64, batch_size=64, seed=0, device="cpu")
+    model.learn(64)
+    env = cartpend.RigEnv(virtual_rig, "cartpend/Balance-v0", log_dir=str(tmp_path), startup="none", episode_length_s=1.0, **TOLERANT)
+    model.predict(np.zeros(4, np.float32), deterministic=True)  # warm up torch before the clock runs
+    obs, _ = env.reset()
+    n, seen, _, term, trunc, info = _run(env, lambda o: model.predict(o, deterministic=True)[0], obs)
+    assert info["rig_stop"]["kind"] in ("completed", "terminated"), info["rig_stop"]["reason"]
+    assert n > 10 and all(env.observation_space.contains(o) for o in seen)
+    env.close()
+
+
+def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
+    env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=30.0, **TOLERANT)
+    lqr = RustPolicy("lqr-current-deadzone")
+    obs, _ = env.reset()
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    steps = 0
+    with pytest.raises(KeyboardInterrupt):
+        while True:
+            obs, *_ = env.step(lqr.predict(obs)[0])
+            steps += 1
+    timer.join()
+    assert steps > 50
+    # Ctrl-C lands while step waits for the loop (nearly all of the time):
+    # the loop has stopped when KeyboardInterrupt reaches the caller. Had it
+    # landed in the caller's own Python code, the loop would hold the last
+    # command and stop at the miss limit; close() stops it at once.
+    if env._session.running:
+        env.close()
+    assert not env._session.running
+    out = tmp_path / "c.csv"
+    assert cli_main(["log", "export", str(tmp_path / "episode-0001.log"), "--csv", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    # The loop zeroed the command in the cycle that saw the stop, and logged it.
+    assert int(rows[-1]["stop"]) == 1 and float(rows[-1]["u"]) == 0.0
+    assert float(rows[-1]["t"]) < 5.0
+    env.close()
