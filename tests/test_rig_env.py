@@ -208,3 +208,9 @@ def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
     assert int(rows[-1]["stop"]) == 1 and float(rows[-1]["u"]) == 0.0
     assert float(rows[-1]["t"]) < 5.0
     env.close()
+
+
+def test_virtual_rig_assist_is_checked():
+    r = subprocess.run([find_tool("cartpend-rig"), "virtual-rig", "--udp", "127.0.0.1:0", "--assist", "-1"],
+                       capture_output=True, text=True, timeout=20)
+    assert r.returncode != 0 and "--assist: must be a time > 0 s" in r.stdout + r.stderr

@@ -55,6 +55,23 @@ impl Policy for PyPolicy {
     }
 }
 
+/// A run's timing figures into `out`: `period_error_us` and
+/// `command_latency_us`, each p50, p99, max, n and the count over 100 us.
+fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
+    let py = out.py();
+    for (key, s) in [("period_error_us", &r.period_error), ("command_latency_us", &r.compute)] {
+        let sum = s.summary();
+        let t = PyDict::new(py);
+        t.set_item("p50", sum.p50)?;
+        t.set_item("p99", sum.p99)?;
+        t.set_item("max", sum.max)?;
+        t.set_item("n", sum.n)?;
+        t.set_item("over_100us", s.count_above(100.0))?;
+        out.set_item(key, t)?;
+    }
+    Ok(())
+}
+
 /// Runs `policy` on the rig at `rig_url` for `seconds`; returns the report as a dict.
 #[pyfunction]
 #[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
@@ -103,14 +120,7 @@ fn deploy_policy<'py>(
     out.set_item("cycles", r.cycles)?;
     out.set_item("log_records", d.log_records)?;
     out.set_item("deadline_misses", r.deadline_misses)?;
-    for (key, s) in [("period_error_us", r.period_error.summary()), ("command_latency_us", r.compute.summary())] {
-        let t = PyDict::new(py);
-        t.set_item("p50", s.p50)?;
-        t.set_item("p99", s.p99)?;
-        t.set_item("max", s.max)?;
-        t.set_item("n", s.n)?;
-        out.set_item(key, t)?;
-    }
+    timing_items(&out, r)?;
     out.set_item("max_abs_x_m", r.max_abs_x_m)?;
     out.set_item("max_abs_theta_rad", r.max_abs_theta_rad)?;
     out.set_item("summary", summary(&d))?;
@@ -209,14 +219,7 @@ fn ended_dict<'py>(py: Python<'py>, r: &RunReport, log_path: &Path, log_records:
     out.set_item("frames_lost", r.frames_lost)?;
     out.set_item("bad_frames", r.bad_frames)?;
     out.set_item("deadline_misses", r.deadline_misses)?;
-    for (key, s) in [("period_error_us", r.period_error.summary()), ("command_latency_us", r.compute.summary())] {
-        let t = PyDict::new(py);
-        t.set_item("p50", s.p50)?;
-        t.set_item("p99", s.p99)?;
-        t.set_item("max", s.max)?;
-        t.set_item("n", s.n)?;
-        out.set_item(key, t)?;
-    }
+    timing_items(&out, r)?;
     out.set_item("log_path", log_path.to_string_lossy().to_string())?;
     out.set_item("log_records", log_records)?;
     Ok(out)
@@ -320,8 +323,34 @@ impl PyRigSession {
     }
 }
 
+/// The peer of the loop's timing figures: a bare 200 Hz loop with the
+/// loop's waits and no I/O for `seconds`, on its own thread with the GIL
+/// released. Returns p50, p99, max of the period error (us), n, and how many
+/// cycles were later than 100 us and 1 ms.
+#[pyfunction]
+#[pyo3(signature = (seconds, period_s=0.005, rt_priority=80))]
+fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i32) -> PyResult<Bound<'py, PyDict>> {
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(PyValueError::new_err(format!("seconds: must be > 0, got {seconds}")));
+    }
+    if !(period_s.is_finite() && period_s > 0.0 && period_s <= 1.0) {
+        return Err(PyValueError::new_err(format!("period_s: must be in (0, 1] s, got {period_s}")));
+    }
+    let s = py.detach(|| rig::timing::probe(seconds, Duration::from_secs_f64(period_s), rt_priority));
+    let sum = s.summary();
+    let out = PyDict::new(py);
+    out.set_item("p50", sum.p50)?;
+    out.set_item("p99", sum.p99)?;
+    out.set_item("max", sum.max)?;
+    out.set_item("n", sum.n)?;
+    out.set_item("late_over_100us", s.count_above(100.0))?;
+    out.set_item("late_over_1ms", s.count_above(1000.0))?;
+    Ok(out)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRigSession>()?;
+    m.add_function(wrap_pyfunction!(timer_probe, m)?)?;
     m.add_function(wrap_pyfunction!(deploy_policy, m)?)?;
     Ok(())
 }

@@ -75,3 +75,34 @@ pub fn make_realtime(priority: i32) -> Result<(), String> {
         Err(format!("real-time scheduling (SCHED_FIFO {priority}) refused: {}", std::io::Error::from_raw_os_error(r)))
     }
 }
+
+/// The machine's own timing, the peer the loop's figures are read against:
+/// a bare loop keeping a `period` schedule for `seconds` with the loop's
+/// waits (sleep, then spin) and no I/O, on a thread of its own (under
+/// SCHED_FIFO at `realtime_priority` when allowed, 0: normal). Returns the
+/// wake-up minus scheduled time of every cycle, us.
+pub fn probe(seconds: f64, period: Duration, realtime_priority: i32) -> Samples {
+    let n = (seconds / period.as_secs_f64()).round() as u32;
+    std::thread::spawn(move || {
+        if realtime_priority > 0 {
+            let _ = make_realtime(realtime_priority);
+        }
+        let t0 = Instant::now() + Duration::from_millis(10);
+        let mut s = Samples::default();
+        for k in 0..n {
+            let due = t0 + period * k;
+            sleep_until(due);
+            s.push((Instant::now() - due).as_secs_f64() * 1e6);
+        }
+        s
+    })
+    .join()
+    .unwrap_or_default()
+}
+
+impl Samples {
+    /// How many samples exceed `limit_us`.
+    pub fn count_above(&self, limit_us: f64) -> usize {
+        self.us.iter().filter(|&&v| v > limit_us).count()
+    }
+}

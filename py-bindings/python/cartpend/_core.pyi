@@ -102,3 +102,96 @@ class Batch:
 def catalog() -> list[dict[str, Any]]: ...
 def rig_params() -> list[dict[str, Any]]: ...
 def effect_names() -> list[str]: ...
+
+# ---------------------------------------------------------------- baselines
+
+class Controller:
+    """A Rust controller of the `baselines` crate (Table 7 LQR cases, integral LQR, swing-up)."""
+
+    def __init__(self, name: str, profile_toml: str | None = None) -> None: ...
+    def command(self, obs: list[float] | tuple[float, float, float, float]) -> float:
+        """Amplifier command (A or V) for a measured `[x, x_dot, theta, theta_dot]`."""
+    def reset(self) -> None: ...
+    @property
+    def name(self) -> str: ...
+
+def lqr_design(actuation_mode: str, q: list[float], r: float, profile_toml: str | None = None) -> str:
+    """JSON: K and the continuous/discrete open- and closed-loop eigenvalues."""
+def controller_names(actuation_mode: str) -> list[str]: ...
+def variant_names(profile_toml: str | None = None) -> list[str]: ...
+def variant_profile(variant: str, profile_toml: str | None = None) -> str: ...
+def run_job(
+    controller: str,
+    actuation_mode: str,
+    variant: str,
+    seed: int,
+    seconds: float,
+    initial: list[float],
+    kicks: list[tuple[float, float]],
+    profile_toml: str | None = None,
+) -> Any: ...
+def figures(
+    t_s: npt.NDArray[np.float64],
+    states_flat: npt.NDArray[np.float64],
+    commands: npt.NDArray[np.float64],
+    soft_limit_m: float,
+) -> str: ...
+def critical_angle(
+    controller: str,
+    actuation_mode: str,
+    hi_rad: float = 1.2,
+    tol_rad: float = 0.005,
+    seed: int = 0,
+    profile_toml: str | None = None,
+) -> float: ...
+
+# ---------------------------------------------------------------- rig
+
+def deploy_policy(
+    rig_url: str,
+    seconds: float,
+    log_path: str | PathLike[str],
+    policy: Any,
+    name: str = "python-policy",
+    range_rad: float = 0.5,
+    profile: str = "report-rig",
+    status_every_s: float = 0.5,
+    startup: bool = False,
+    sensor_timeout_periods: int = 3,
+    max_misses: int = 5,
+    rt_priority: int = 80,
+) -> dict[str, Any]:
+    """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report."""
+
+def timer_probe(seconds: float, period_s: float = 0.005, rt_priority: int = 80) -> dict[str, Any]:
+    """A bare loop's period error on this machine (the peer of the loop's figures)."""
+
+class RigSession:
+    """The 200 Hz loop on a rig, driven step by step (what `cartpend.RigEnv` runs on)."""
+
+    def __init__(
+        self,
+        rig_url: str,
+        log_dir: str | PathLike[str],
+        episode_s: float,
+        range_rad: float,
+        in_range_rad: float | None,
+        profile_toml: str | None = None,
+        profile_name: str = "report-rig",
+        policy_name: str = "cartpend.RigEnv",
+        startup: str = "full",
+        action_timeout_s: float = 0.002,
+        soft_limit_m: float = 0.5,
+        sensor_timeout_periods: int = 3,
+        max_misses: int = 5,
+        rt_priority: int = 80,
+    ) -> None: ...
+    def reset(self, on_stage: Any = None) -> tuple[list[float], float]:
+        """Start-up, then the first observation `([x, x_dot, theta, theta_dot], t_s)`."""
+    def step(self, command: float) -> tuple[list[float], float, bool, dict[str, Any] | None]:
+        """`(obs, t_s, previous_command_late, ended)`; `ended` is None or the run's end."""
+    def close(self) -> None: ...
+    @property
+    def running(self) -> bool: ...
+    @property
+    def calibration(self) -> tuple[int, float] | None: ...
