@@ -211,6 +211,6 @@ def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
 
 
 def test_virtual_rig_assist_is_checked():
-    r = subprocess.run([find_tool("cartpend-rig"), "virtual-rig", "--udp", "127.0.0.1:0", "--assist", "-1"],
+    r = subprocess.run([find_tool("cartpend-rig"), "virtual-rig", "--udp", "127.0.0.1:0", "--assist", "0"],
                        capture_output=True, text=True, timeout=20)
     assert r.returncode != 0 and "--assist: must be a time > 0 s" in r.stdout + r.stderr
