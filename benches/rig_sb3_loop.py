@@ -76,7 +76,7 @@ def rig_env(model, lqr, url: str, seconds: float, tmp: Path, sb3_commands: bool)
 
 
 def line(name: str, pe: dict, cl: dict | None, misses: int | None) -> str:
-    share = pe.get("over_100us", pe.get("late_over_100us", 0)) / max(pe["n"], 1)
+    share = pe["over_100us"] / max(pe["n"], 1)
     s = f"{name:8s} period error p50 {pe['p50']:8.1f}  p99 {pe['p99']:8.1f}  max {pe['max']:8.1f} us  late >100 us {100 * share:5.2f} %"
     if cl is not None:
         s += f" | latency p50 {cl['p50']:7.1f}  p99 {cl['p99']:8.1f}  max {cl['max']:8.1f} us | missed {misses}"

@@ -1,6 +1,10 @@
 """Shared fixtures of the Python tests (run by `make test`)."""
 
+import contextlib
 import os
+import socket
+import subprocess
+import time
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # "human" rendering without a display
 
@@ -25,3 +29,26 @@ def make_vec(env_id, num_envs, **kwargs):
 def random_actions(rng, n, steps):
     """Actions uniform in [-1, 1], float32, shape (steps, n, 1)."""
     return rng.uniform(-1.0, 1.0, size=(steps, n, 1)).astype(np.float32)
+
+
+@contextlib.contextmanager
+def serve_virtual_rig(*args: str):
+    """`cartpend-rig virtual-rig` on a free loopback port for one rig episode
+    (extra command-line `args`); yields its `udp://` address."""
+    from cartpend.cli._forward import find_tool
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1", "--idle-timeout", "20", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(0.3)
+    try:
+        yield f"udp://127.0.0.1:{port}"
+    finally:
+        try:
+            proc.wait(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()

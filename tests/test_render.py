@@ -58,7 +58,7 @@ def test_human_mode_draws_a_window():
         env = gym.make("cartpend/Balance-v0", render_mode="human")
         env.reset(seed=0)
         env.step(np.zeros(1, np.float32))
-        fig = env.unwrapped._renderer._window[0]
+        fig = env.unwrapped._view._renderer._window[0]
         assert plt.fignum_exists(fig.number)
         env.close()
         assert not plt.fignum_exists(fig.number)

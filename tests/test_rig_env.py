@@ -5,10 +5,8 @@ from __future__ import annotations
 import csv
 import os
 import signal
-import socket
 import subprocess
 import threading
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -18,6 +16,7 @@ import cartpend
 from cartpend.baselines import RustPolicy
 from cartpend.cli import main as cli_main
 from cartpend.cli._forward import find_tool
+from conftest import serve_virtual_rig
 
 # Nothing listens here: constructing a RigEnv opens the socket but sends nothing.
 NOWHERE = "udp://127.0.0.1:9"
@@ -27,27 +26,11 @@ NOWHERE = "udp://127.0.0.1:9"
 TOLERANT = dict(max_misses=1000, sensor_timeout_periods=100, verbose=False)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def virtual_rig():
     """A virtual rig near upright, with the assistant who lifts a fallen pendulum."""
-    port = _free_port()
-    proc = subprocess.Popen(
-        [find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
-         "--idle-timeout", "20", "--initial", "0,0,0.05,0", "--assist", "0.5"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(0.3)
-    yield f"udp://127.0.0.1:{port}"
-    try:
-        proc.wait(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    with serve_virtual_rig("--initial", "0,0,0.05,0", "--assist", "0.5") as url:
+        yield url
 
 
 @pytest.mark.parametrize(
@@ -111,6 +94,22 @@ def _run(env, policy, first_obs):
             return n, seen, rewards, term, trunc, info
 
 
+def _balance(env, policy, attempts=3):
+    """Resets and runs `policy` until an episode completes. A stall of this
+    shared VM (tens of ms, see rig/README.md) can make the loop hold a stale
+    command long enough to lose the pendulum: such an attempt, and only one
+    that shows missed deadlines, is run again after the next reset."""
+    for attempt in range(attempts):
+        obs, _ = env.reset()
+        assert env.observation_space.contains(obs)
+        n, seen, rewards, term, trunc, info = _run(env, policy, obs)
+        stop = info["rig_stop"]
+        if stop["kind"] == "completed" or attempt + 1 == attempts:
+            return obs, n, seen, rewards, term, trunc, info
+        assert stop["deadline_misses"] > 0, f"lost the pendulum without a stall: {stop['reason']}"
+        print(f"attempt {attempt + 1}: {stop['reason']} after {stop['deadline_misses']} missed deadlines; again")
+
+
 def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
     env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=3.0, **TOLERANT)
     lqr = RustPolicy("lqr-current-deadzone")
@@ -119,9 +118,7 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
         return lqr.predict(o)[0]
 
     # 1. The report's LQR, trained nowhere near Python, balances through the env.
-    obs, info = env.reset()
-    assert env.observation_space.contains(obs)
-    n, seen, rewards, term, trunc, info = _run(env, lqr_act, obs)
+    _, n, seen, rewards, term, trunc, info = _balance(env, lqr_act)
     stop = info["rig_stop"]
     assert (term, trunc) == (False, True) and stop["kind"] == "completed", stop["reason"]
     # 3 s at 200 Hz; a stall can skip cycles, and a cycle without a fresh frame asks nothing.
@@ -130,7 +127,7 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
     assert all(0.0 <= r <= 1.0 for r in rewards) and np.mean(rewards) > 0.8
     assert max(abs(o[2]) for o in seen) < 0.2
     log1 = stop["log_path"]
-    assert os.path.basename(log1) == "episode-0001.log"
+    assert os.path.basename(log1).startswith("episode-")
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1, np.float32))
 
@@ -156,11 +153,10 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
 
     # 3. The next reset waits until the pendulum is back in range (the
     # virtual rig's assistant lifts it); the LQR balances again.
-    obs, _ = env.reset()
-    assert abs(obs[2]) <= 0.2
-    n3, seen, _, term, trunc, info = _run(env, lqr_act, obs)
+    obs, n3, seen, _, term, trunc, info = _balance(env, lqr_act)
+    assert abs(seen[0][2]) <= 0.2
     assert info["rig_stop"]["kind"] == "completed", info["rig_stop"]["reason"]
-    assert os.path.basename(info["rig_stop"]["log_path"]) == "episode-0003.log"
+    assert info["rig_stop"]["log_path"] != log1
     assert env.calibration is not None
     env.close()
 

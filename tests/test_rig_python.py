@@ -3,35 +3,18 @@
 from __future__ import annotations
 
 import csv
-import socket
-import subprocess
-import time
 
 import pytest
 
 from cartpend import _core
 from cartpend.cli import main as cli_main
-from cartpend.cli._forward import find_tool
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from conftest import serve_virtual_rig
 
 
 @pytest.fixture
 def virtual_rig():
-    port = _free_port()
-    proc = subprocess.Popen([find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1", "--idle-timeout", "20"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(0.3)
-    yield f"udp://127.0.0.1:{port}"
-    try:
-        proc.wait(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    with serve_virtual_rig() as url:
+        yield url
 
 
 def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_path):

@@ -55,20 +55,22 @@ impl Policy for PyPolicy {
     }
 }
 
-/// A run's timing figures into `out`: `period_error_us` and
-/// `command_latency_us`, each p50, p99, max, n and the count over 100 us.
+/// p50, p99, max, n and the count over 100 us of a set of timing samples (us).
+fn samples_dict<'py>(py: Python<'py>, s: &rig::timing::Samples) -> PyResult<Bound<'py, PyDict>> {
+    let sum = s.summary();
+    let t = PyDict::new(py);
+    t.set_item("p50", sum.p50)?;
+    t.set_item("p99", sum.p99)?;
+    t.set_item("max", sum.max)?;
+    t.set_item("n", sum.n)?;
+    t.set_item("over_100us", s.count_above(100.0))?;
+    Ok(t)
+}
+
+/// A run's timing figures into `out`: `period_error_us` and `command_latency_us`.
 fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
-    let py = out.py();
-    for (key, s) in [("period_error_us", &r.period_error), ("command_latency_us", &r.compute)] {
-        let sum = s.summary();
-        let t = PyDict::new(py);
-        t.set_item("p50", sum.p50)?;
-        t.set_item("p99", sum.p99)?;
-        t.set_item("max", sum.max)?;
-        t.set_item("n", sum.n)?;
-        t.set_item("over_100us", s.count_above(100.0))?;
-        out.set_item(key, t)?;
-    }
+    out.set_item("period_error_us", samples_dict(out.py(), &r.period_error)?)?;
+    out.set_item("command_latency_us", samples_dict(out.py(), &r.compute)?)?;
     Ok(())
 }
 
@@ -326,7 +328,7 @@ impl PyRigSession {
 /// The peer of the loop's timing figures: a bare 200 Hz loop with the
 /// loop's waits and no I/O for `seconds`, on its own thread with the GIL
 /// released. Returns p50, p99, max of the period error (us), n, and how many
-/// cycles were later than 100 us and 1 ms.
+/// cycles were later than 100 us (`over_100us`) and 1 ms (`over_1ms`).
 #[pyfunction]
 #[pyo3(signature = (seconds, period_s=0.005, rt_priority=80))]
 fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i32) -> PyResult<Bound<'py, PyDict>> {
@@ -337,14 +339,8 @@ fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i
         return Err(PyValueError::new_err(format!("period_s: must be in (0, 1] s, got {period_s}")));
     }
     let s = py.detach(|| rig::timing::probe(seconds, Duration::from_secs_f64(period_s), rt_priority));
-    let sum = s.summary();
-    let out = PyDict::new(py);
-    out.set_item("p50", sum.p50)?;
-    out.set_item("p99", sum.p99)?;
-    out.set_item("max", sum.max)?;
-    out.set_item("n", sum.n)?;
-    out.set_item("late_over_100us", s.count_above(100.0))?;
-    out.set_item("late_over_1ms", s.count_above(1000.0))?;
+    let out = samples_dict(py, &s)?;
+    out.set_item("over_1ms", s.count_above(1000.0))?;
     Ok(out)
 }
 

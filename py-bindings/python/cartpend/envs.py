@@ -7,7 +7,6 @@ draws frames.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
@@ -15,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cartpend._config import build_config, make_batch
-from cartpend.render import Renderer
+from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
 _COMMON_ARGS = """
@@ -79,7 +78,7 @@ class CartPendEnv(gym.Env):
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._seeded = False
-        self._renderer: Renderer | None = None
+        self._view = EnvView(cfg, self.metadata["render_fps"])
         self._x = 0.0
         self._theta = 0.0
         self._applied = 0.0
@@ -127,27 +126,11 @@ class CartPendEnv(gym.Env):
         return obs, self._reward(x, theta, applied, t), self._terminated(x, theta), steps >= self._max_steps, {}
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make"
-            )
-            return None
-        if self._renderer is None:
-            cfg = self._cfg
-            self._renderer = Renderer(
-                cfg.rail_half_length_m, cfg.x_limit_m, cfg.profile.get("rig.pendulum_length_m")
-            )
         x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
-        frame = self._renderer.frame(self._x, self._theta, self._applied / self._cfg.command_limit, x_ref)
-        if self.render_mode == "human":
-            self._renderer.show(frame, self.metadata["render_fps"])
-            return None
-        return frame
+        return self._view.draw(self.render_mode, self._x, self._theta, self._applied, x_ref)
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
     # -- extras
     @property

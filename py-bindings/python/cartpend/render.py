@@ -126,3 +126,37 @@ class Renderer:
 
             plt.close(self._window[0])
             self._window = None
+
+
+class EnvView:
+    """An env's drawing: the renderer made on first use from its config, a
+    frame per call (rgb_array) or shown (human), and the warning gymnasium
+    asks for when there is no render mode. Shared by the single, vector and
+    rig envs so that they draw alike."""
+
+    def __init__(self, cfg, fps: int):
+        self._cfg = cfg
+        self._fps = fps
+        self._renderer: Renderer | None = None
+
+    def draw(self, render_mode: str | None, x_m: float, theta_rad: float, applied: float, x_ref_m: float | None):
+        if render_mode is None:
+            import gymnasium as gym
+
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make"
+            )
+            return None
+        if self._renderer is None:
+            c = self._cfg
+            self._renderer = Renderer(c.rail_half_length_m, c.x_limit_m, c.profile.get("rig.pendulum_length_m"))
+        frame = self._renderer.frame(x_m, theta_rad, applied / self._cfg.command_limit, x_ref_m)
+        if render_mode == "human":
+            self._renderer.show(frame, self._fps)
+            return None
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -18,7 +18,7 @@ from gymnasium import spaces
 
 from cartpend import _core
 from cartpend._config import build_config
-from cartpend.render import Renderer
+from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
 #: Tasks by name (and by the simulated env's id).
@@ -200,7 +200,7 @@ class RigEnv(gym.Env):
             max_misses=int(max_misses),
             rt_priority=int(realtime_priority),
         )
-        self._renderer: Renderer | None = None
+        self._view = EnvView(cfg, self.metadata["render_fps"])
         self._x = self._theta = self._applied = self._t = 0.0
         self._ended = True
 
@@ -239,26 +239,14 @@ class RigEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
-        if self._renderer is None:
-            c = self._cfg
-            self._renderer = Renderer(c.rail_half_length_m, c.x_limit_m, c.profile.get("rig.pendulum_length_m"))
         x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
-        frame = self._renderer.frame(self._x, self._theta, self._applied / self._cfg.command_limit, x_ref)
-        if self.render_mode == "human":
-            self._renderer.show(frame, self.metadata["render_fps"])
-            return None
-        return frame
+        return self._view.draw(self.render_mode, self._x, self._theta, self._applied, x_ref)
 
     def close(self):
         """Stops a running episode safely (command zero, motor disabled)."""
         self._session.close()
         self._ended = True
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
     # -- extras
     @property

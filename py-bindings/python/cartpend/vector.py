@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cartpend._config import build_config, make_batch
-from cartpend.render import Renderer
+from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
 _MODES = {
@@ -92,7 +92,7 @@ class CartPendVectorEnv(VectorEnv):
         self._applied = np.zeros(n, dtype=np.float64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._seeded = False
-        self._renderer: Renderer | None = None
+        self._view = EnvView(self._cfg, self.metadata["render_fps"])
         self._period = cfg.period_s
         self._max_steps = cfg.max_steps
         self._extra = self.task.extra_obs > 0
@@ -175,25 +175,13 @@ class CartPendVectorEnv(VectorEnv):
 
     def render(self):
         """A frame of environment 0 (rgb_array), or shows it (human)."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode")
-            return None
-        if self._renderer is None:
-            cfg = self._cfg
-            self._renderer = Renderer(cfg.rail_half_length_m, cfg.x_limit_m, cfg.profile.get("rig.pendulum_length_m"))
         x, _, theta, _ = self._batch.state(0)
         t = self._batch.steps(0) * self._period
         x_ref = self.task.x_ref(t) if isinstance(self.task, TrackTask) else None
-        frame = self._renderer.frame(x, theta, self._batch.applied(0) / self._cfg.command_limit, x_ref)
-        if self.render_mode == "human":
-            self._renderer.show(frame, self.metadata["render_fps"])
-            return None
-        return frame
+        return self._view.draw(self.render_mode, x, theta, self._batch.applied(0), x_ref)
 
     def close_extras(self, **kwargs):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
     # -- extras
     @property
