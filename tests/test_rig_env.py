@@ -82,6 +82,13 @@ def test_step_before_reset_raises(tmp_path):
         env.step(np.zeros(1, np.float32))
 
 
+def _last_record(log_path: str) -> str:
+    """`cartpend-rig log info`'s line on the log's last record (checking the log is intact)."""
+    r = subprocess.run([find_tool("cartpend-rig"), "log", "info", log_path], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 0 and "corrupt: 0" in r.stdout, r.stdout + r.stderr
+    return next(ln for ln in r.stdout.splitlines() if ln.startswith("last record:"))
+
+
 def _run(env, policy, first_obs):
     """Steps to the episode's end; returns (steps, obs list, rewards, terminated, truncated, last info)."""
     obs, n, seen, rewards = first_obs, 0, [first_obs], []
@@ -137,11 +144,12 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
     out = tmp_path / "e1.csv"
     assert cli_main(["log", "export", log1, "--csv", str(out)]) == 0
     rows = list(csv.DictReader(open(out)))
-    assert n < len(rows) <= stop["log_records"]
-    assert int(rows[-1]["cycle"]) == stop["cycles"] - 1
+    assert n <= len(rows) <= stop["log_records"]
+    assert int(rows[-1]["cycle"]) <= stop["cycles"] - 1
     assert list(rows[0])[:4] == ["t", "u", "x", "theta"]
-    assert int(rows[-1]["stop"]) == 1 and float(rows[-1]["u"]) == 0.0
     assert sum(int(r["acted"]) for r in rows) - n in (0, 1)
+    assert f"cycle {stop['cycles'] - 1}," in _last_record(log1)
+    assert ", stop, command 0" in _last_record(log1)
 
     # 2. A quick reset, then a steady push: the pendulum falls, the task terminates.
     obs, _ = env.reset()
@@ -197,12 +205,13 @@ def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
     if env._session.running:
         env.close()
     assert not env._session.running
-    out = tmp_path / "c.csv"
-    assert cli_main(["log", "export", str(tmp_path / "episode-0001.log"), "--csv", str(out)]) == 0
-    rows = list(csv.DictReader(open(out)))
-    # The loop zeroed the command in the cycle that saw the stop, and logged it.
-    assert int(rows[-1]["stop"]) == 1 and float(rows[-1]["u"]) == 0.0
-    assert float(rows[-1]["t"]) < 5.0
+    # The loop zeroed the command in the cycle that saw the stop, and logged
+    # it last. (Read from the records: the CSV has one row per sensor sample,
+    # and a stop cycle that a stall left without a fresh sample has none.)
+    last = _last_record(str(tmp_path / "episode-0001.log"))
+    assert ", stop, command 0" in last, last
+    t = float(last.split(" t ")[1].split(" s")[0])
+    assert 0.5 < t < 5.0
     env.close()
 
 

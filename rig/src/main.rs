@@ -273,6 +273,10 @@ fn main() -> ExitCode {
                 println!("{k} = {v}");
             }
             println!("records: {}, corrupt: {}, torn bytes at the end: {}", l.records.len(), l.corrupt, l.torn_bytes);
+            if let Some(r) = l.records.last() {
+                let stop = if r.has(rig::log::flags::STOP) { "stop" } else { "no stop" };
+                println!("last record: cycle {}, t {:.3} s, {stop}, command {}", r.cycle, r.t_s, r.command);
+            }
             true
         }),
     };
