@@ -51,6 +51,15 @@ def test_spaces_are_the_simulated_envs(env_id, kwargs, tmp_path):
     sim.close()
 
 
+def test_registered_with_gymnasium_and_renders(tmp_path):
+    env = gym.make(cartpend.RIG_ENV_ID, rig=NOWHERE, task="track", log_dir=str(tmp_path), render_mode="rgb_array")
+    assert isinstance(env.unwrapped, cartpend.RigEnv)
+    assert env.observation_space == gym.make("cartpend/Track-v0").observation_space
+    frame = env.unwrapped.render()  # before reset: the cart at the centre
+    assert frame.shape == (480, 600, 3) and frame.dtype == np.uint8
+    env.close()
+
+
 @pytest.mark.parametrize(
     "kwargs, error, match",
     [

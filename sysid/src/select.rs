@@ -111,21 +111,26 @@ enum Samples {
     All,
 }
 
-/// The cost of a profile over some samples, finite so that the simplex
-/// arithmetic stays finite.
-fn cost_over(exp: &dyn Experiment, p: Option<Profile>, which: Samples) -> f64 {
-    let Some(p) = p else { return 1e300 };
-    let s = score(exp, &p);
-    let c = match which {
-        Samples::Fit => s.fit.cost(),
-        Samples::Test => s.test.cost(),
-        Samples::All => s.all().cost(),
-    };
-    if c.is_finite() {
-        c
-    } else {
-        1e300
+impl Samples {
+    /// A score's cost over these samples, finite (1e300 for no score or a
+    /// non-finite cost) so that the simplex arithmetic stays finite.
+    fn cost_of(self, s: Option<&Score>) -> f64 {
+        let c = s.map_or(f64::INFINITY, |s| match self {
+            Samples::Fit => s.fit.cost(),
+            Samples::Test => s.test.cost(),
+            Samples::All => s.all().cost(),
+        });
+        if c.is_finite() {
+            c
+        } else {
+            1e300
+        }
     }
+}
+
+/// The cost of a profile over some samples (see [`Samples::cost_of`]).
+fn cost_over(exp: &dyn Experiment, p: Option<Profile>, which: Samples) -> f64 {
+    which.cost_of(p.map(|p| score(exp, &p)).as_ref())
 }
 
 fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
@@ -151,18 +156,7 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
         cache.lock().unwrap().insert(v.to_bits(), s.clone());
         s
     };
-    let cost = |v: f64, which: Samples| -> f64 {
-        let c = scored(v).map_or(f64::INFINITY, |s| match which {
-            Samples::Fit => s.fit.cost(),
-            Samples::Test => s.test.cost(),
-            Samples::All => s.all().cost(),
-        });
-        if c.is_finite() {
-            c
-        } else {
-            1e300
-        }
-    };
+    let cost = |v: f64, which: Samples| -> f64 { which.cost_of(scored(v).as_ref()) };
     let m_all = minimize_1d(&|v| cost(v, Samples::All), range);
     if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
         return (m_all.value, m_all.cost, cache.lock().unwrap().len());

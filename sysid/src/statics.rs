@@ -70,24 +70,19 @@ impl BlockedCart {
     }
 }
 
-impl Experiment for BlockedCart {
-    fn channel_names(&self) -> Vec<&'static str> {
-        vec!["force_n"]
+impl RowTable for BlockedCart {
+    const CHANNEL: &'static str = "force_n";
+    fn rows(&self) -> &[(f64, f64)] {
+        &self.rows
     }
-    fn measured(&self) -> Vec<Vec<f64>> {
-        vec![self.rows.iter().map(|r| r.1).collect()]
+    /// Rows are (current A, held force N).
+    fn measured_of(row: (f64, f64)) -> f64 {
+        row.1
     }
-    fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
-        let m = Model::from_profile(profile).ok()?;
-        Some(vec![self.rows.iter().map(|(i, f)| Self::predict_force_n(&m, *i) - f).collect()])
+    fn residual(model: &Model, (current_a, force_n): (f64, f64)) -> f64 {
+        Self::predict_force_n(model, current_a) - force_n
     }
-    fn held_out(&self) -> Vec<bool> {
-        vec![false; self.rows.len()]
-    }
-    fn floors(&self) -> Vec<f64> {
-        vec![0.0]
-    }
-    fn why_not_identifiable(&self, id: EffectId, _: &Profile) -> Option<String> {
+    fn why_not(id: EffectId) -> Option<String> {
         match id {
             EffectId::DeadZone | EffectId::Saturation => None,
             _ => Some("no effect on the force a blocked cart holds at a constant current".into()),
@@ -134,24 +129,19 @@ impl SteadySpeed {
     }
 }
 
-impl Experiment for SteadySpeed {
-    fn channel_names(&self) -> Vec<&'static str> {
-        vec!["command_v"]
+impl RowTable for SteadySpeed {
+    const CHANNEL: &'static str = "command_v";
+    fn rows(&self) -> &[(f64, f64)] {
+        &self.rows
     }
-    fn measured(&self) -> Vec<Vec<f64>> {
-        vec![self.rows.iter().map(|r| r.0).collect()]
+    /// Rows are (voltage V, steady speed m/s).
+    fn measured_of(row: (f64, f64)) -> f64 {
+        row.0
     }
-    fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
-        let m = Model::from_profile(profile).ok()?;
-        Some(vec![self.rows.iter().map(|(u, v)| Self::predict_command_v(&m, *v) - u).collect()])
+    fn residual(model: &Model, (command_v, speed_m_s): (f64, f64)) -> f64 {
+        Self::predict_command_v(model, speed_m_s) - command_v
     }
-    fn held_out(&self) -> Vec<bool> {
-        vec![false; self.rows.len()]
-    }
-    fn floors(&self) -> Vec<f64> {
-        vec![0.0]
-    }
-    fn why_not_identifiable(&self, id: EffectId, _: &Profile) -> Option<String> {
+    fn why_not(id: EffectId) -> Option<String> {
         use EffectId::*;
         match id {
             Viscous | Coulomb | BackEmf => None,
@@ -160,5 +150,42 @@ impl Experiment for SteadySpeed {
             Saturation => Some("every row is far below the amplifier limit".into()),
             _ => Some("no effect on a steady state".into()),
         }
+    }
+}
+
+/// A static test of independent rows, one measured channel: what
+/// [`BlockedCart`] and [`SteadySpeed`] share. Each row is predicted from the
+/// compiled model alone; no row is held out (the information criterion
+/// decides) and the printed values carry no noise floor.
+trait RowTable: Sync {
+    const CHANNEL: &'static str;
+    fn rows(&self) -> &[(f64, f64)];
+    /// The measured value of a row.
+    fn measured_of(row: (f64, f64)) -> f64;
+    /// Prediction minus measurement for a row.
+    fn residual(model: &Model, row: (f64, f64)) -> f64;
+    /// Why an effect cannot be identified from these rows, if it cannot.
+    fn why_not(id: EffectId) -> Option<String>;
+}
+
+impl<T: RowTable> Experiment for T {
+    fn channel_names(&self) -> Vec<&'static str> {
+        vec![T::CHANNEL]
+    }
+    fn measured(&self) -> Vec<Vec<f64>> {
+        vec![self.rows().iter().map(|r| T::measured_of(*r)).collect()]
+    }
+    fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
+        let m = Model::from_profile(profile).ok()?;
+        Some(vec![self.rows().iter().map(|r| T::residual(&m, *r)).collect()])
+    }
+    fn held_out(&self) -> Vec<bool> {
+        vec![false; self.rows().len()]
+    }
+    fn floors(&self) -> Vec<f64> {
+        vec![0.0]
+    }
+    fn why_not_identifiable(&self, id: EffectId, _: &Profile) -> Option<String> {
+        T::why_not(id)
     }
 }

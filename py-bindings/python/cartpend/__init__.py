@@ -9,8 +9,9 @@
 Each has a `vector_entry_point`: `gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")` steps N rigs in one Rust call.
 `cartpend.sb3.make_vec_env` gives a stable-baselines3 `VecEnv` over the same batch.
-`cartpend.RigEnv(rig="udp://...", task="balance")` is the same task on a real
-rig (or `cartpend virtual-rig`), with the same spaces.
+`cartpend.RigEnv(rig="udp://...", task="balance")` (also `gymnasium.make(
+"cartpend/Rig-v0", rig=..., task=...)`) is the same task on a real rig (or
+`cartpend virtual-rig`), with the same spaces.
 The environments' docstrings (`help(cartpend.envs.BalanceEnv)`) are their cards.
 """
 
@@ -33,10 +34,17 @@ ENV_IDS = {
 }
 
 
+#: The same tasks on a real rig (or the virtual one): `gymnasium.make(RIG_ENV_ID, rig=URL, task=...)`.
+RIG_ENV_ID = "cartpend/Rig-v0"
+
+
 def _register() -> None:
     for env_id, (entry, vector_entry) in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry, vector_entry_point=vector_entry)
+    if RIG_ENV_ID not in gym.registry:
+        # No step limit of gymnasium's: the rig's loop ends the episode on its own clock.
+        gym.register(id=RIG_ENV_ID, entry_point="cartpend.rig_env:RigEnv")
 
 
 def effects() -> list[dict]:
@@ -55,4 +63,4 @@ def builtin_profiles() -> list[str]:
 
 _register()
 
-__all__ = ["ENV_IDS", "Profile", "RigEnv", "builtin_profiles", "effect_names", "effects", "load_profile"]
+__all__ = ["ENV_IDS", "RIG_ENV_ID", "Profile", "RigEnv", "builtin_profiles", "effect_names", "effects", "load_profile"]
