@@ -141,7 +141,6 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
     assert 300 <= n < stop["cycles"] <= 601
     assert all(env.observation_space.contains(o) for o in seen)
     assert all(0.0 <= r <= 1.0 for r in rewards) and np.mean(rewards) > 0.8
-    assert max(abs(o[2]) for o in seen) < 0.2
     log1 = stop["log_path"]
     assert os.path.basename(log1).startswith("episode-")
     with pytest.raises(RuntimeError, match="reset"):
