@@ -89,6 +89,23 @@ def test_next_step_autoreset_semantics():
     assert np.all(v.unwrapped._steps == 1) and np.all(rew2 > 0)
 
 
+def test_next_step_autoreset_ignores_the_action_of_a_resetting_env():
+    v = make_vec("cartpend/Balance-v0", 3, max_episode_steps=2, kicks=[])
+    v.reset(seed=0)
+    a = np.zeros((3, 1), np.float32)
+    v.step(a)
+    _, _, _, trunc, _ = v.step(a)
+    assert trunc.all()
+    # Being reset, the envs ignore their actions, as gymnasium's autoreset does: even NaN.
+    _, rew, *_ = v.step(np.full((3, 1), np.nan, np.float32))
+    assert np.all(rew == 0)
+    # Running again, a NaN action is an error that names the env.
+    bad = np.zeros((3, 1), np.float32)
+    bad[1] = np.nan
+    with pytest.raises(ValueError, match=r"action\[1\]: must be a finite number"):
+        v.step(bad)
+
+
 def test_same_step_autoreset_semantics():
     v = make_vec("cartpend/Balance-v0", 3, max_episode_steps=5, kicks=[], autoreset_mode="same_step")
     v.reset(seed=0)

@@ -283,6 +283,10 @@ struct PyBatch {
     cmd: Vec<f64>,
     /// Which environments the next masked step advances (scratch).
     active: Vec<bool>,
+    /// While reading a masked step's actions: the actions of environments
+    /// it does not advance are ignored (gymnasium's next-step autoreset
+    /// ignores the action sent to an env that is being reset).
+    reading_masked: bool,
     action_low: f64,
     action_high: f64,
     action_scale: f64,
@@ -400,6 +404,9 @@ impl PyBatch {
 
     #[inline]
     fn convert(&self, i: usize, v: f64) -> PyResult<f64> {
+        if self.reading_masked && !self.active[i] {
+            return Ok(0.0);
+        }
         if !v.is_finite() {
             let idx = if self.inner.len() == 1 { String::new() } else { format!("[{i}]") };
             return Err(PyValueError::new_err(format!(
@@ -514,6 +521,7 @@ impl PyBatch {
             inner,
             cmd: vec![0.0; num_envs],
             active: vec![true; num_envs],
+            reading_masked: false,
             action_low,
             action_high,
             action_scale,
@@ -589,7 +597,6 @@ impl PyBatch {
         applied: PyReadwriteArray1<'_, f64>,
         active: Option<numpy::PyReadonlyArray1<'_, bool>>,
     ) -> PyResult<()> {
-        self.read_actions(action)?;
         let masked = match &active {
             Some(a) => {
                 let a = a.as_slice().map_err(|e| PyValueError::new_err(format!("active: {e}")))?;
@@ -605,6 +612,10 @@ impl PyBatch {
             }
             None => false,
         };
+        self.reading_masked = masked;
+        let read = self.read_actions(action);
+        self.reading_masked = false;
+        read?;
         self.run_step(py, masked)?;
         self.fill(obs, state, steps, applied)?;
         let b = &self.inner;
