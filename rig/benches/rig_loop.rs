@@ -7,7 +7,6 @@
 //! machine without a real-time kernel still shows stalls in the max.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use env_core::{Batch, Profile, Scenario};
 use rig::host::{self, HostConfig};
@@ -22,10 +21,7 @@ fn main() {
     let mut rig_cfg = VirtualRigConfig::new(profile);
     rig_cfg.max_episodes = Some(1);
     rig_cfg.idle_timeout_s = Some(5.0);
-    let server = UdpTransport::bind("127.0.0.1:0".parse().unwrap()).unwrap();
-    let addr = server.local_addr();
-    let rig_stop = Arc::new(AtomicBool::new(false));
-    let rig = virtual_rig::spawn(rig_cfg, Box::new(server), rig_stop.clone());
+    let virtual_rig::Loopback { addr, stop: rig_stop, thread: rig } = virtual_rig::spawn_loopback(rig_cfg).unwrap();
 
     let mut cfg = HostConfig::new(seconds);
     // Measure, do not stop: report every miss instead.

@@ -365,6 +365,31 @@ impl Assistant {
     }
 }
 
+/// A virtual rig served on a fresh loopback UDP port (tests, benchmarks).
+pub struct Loopback {
+    /// Where it listens: connect a host's `UdpTransport` here.
+    pub addr: std::net::SocketAddr,
+    /// Set to end the serving thread.
+    pub stop: Arc<AtomicBool>,
+    pub thread: std::thread::JoinHandle<Result<Vec<EpisodeRecord>, String>>,
+}
+
+impl Loopback {
+    /// The rig's address as a `--rig` URL.
+    pub fn url(&self) -> String {
+        format!("udp://{}", self.addr)
+    }
+}
+
+/// Starts [`serve`] on a fresh loopback UDP port, on its own thread.
+pub fn spawn_loopback(config: VirtualRigConfig) -> std::io::Result<Loopback> {
+    let server = crate::transport::UdpTransport::bind(([127, 0, 0, 1], 0).into())?;
+    let addr = server.local_addr();
+    let stop = Arc::new(AtomicBool::new(false));
+    let thread = spawn(config, Box::new(server), stop.clone());
+    Ok(Loopback { addr, stop, thread })
+}
+
 /// Starts [`serve`] on its own thread.
 pub fn spawn(
     config: VirtualRigConfig,

@@ -14,7 +14,6 @@ use env_core::{InitialState, Profile, Scenario};
 use rig::host::StopReason;
 use rig::log::{self, flags};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
-use rig::transport::UdpTransport;
 use rig::virtual_rig::{self, VirtualRigConfig};
 
 /// A virtual rig on a loopback port, near upright, with the assistant.
@@ -23,11 +22,8 @@ fn serve(assist_s: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<Res
     cfg.scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.05, 0.0]), kicks: vec![] };
     cfg.faults.assist_after_s = Some(assist_s);
     cfg.idle_timeout_s = Some(10.0);
-    let server = UdpTransport::bind("127.0.0.1:0".parse().unwrap()).unwrap();
-    let url = format!("udp://{}", server.local_addr());
-    let stop = Arc::new(AtomicBool::new(false));
-    let h = virtual_rig::spawn(cfg, Box::new(server), stop.clone());
-    (url, stop, h)
+    let rig = virtual_rig::spawn_loopback(cfg).unwrap();
+    (rig.url(), rig.stop, rig.thread)
 }
 
 fn options(url: &str, seconds: f64, dir: &str) -> SessionOptions {

@@ -7,7 +7,6 @@ mod common;
 
 use std::f64::consts::PI;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use common::*;
 use env_core::{EffectId, InitialState, Profile, Scenario};
@@ -82,10 +81,7 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     rig_cfg.faults.lift_at_s = Some(8.0);
     rig_cfg.max_episodes = Some(1);
     rig_cfg.idle_timeout_s = Some(5.0);
-    let server = UdpTransport::bind("127.0.0.1:0".parse().unwrap()).unwrap();
-    let addr = server.local_addr();
-    let rig_stop = Arc::new(AtomicBool::new(false));
-    let rig = virtual_rig::spawn(rig_cfg, Box::new(server), rig_stop.clone());
+    let virtual_rig::Loopback { addr, stop: rig_stop, thread: rig } = virtual_rig::spawn_loopback(rig_cfg).unwrap();
     let model = env_core::Batch::new(profile, Scenario::default(), 1, 0).unwrap().slot(0).model;
     let mut link = Link::new(Box::new(UdpTransport::connect(addr).unwrap()));
     let stop = AtomicBool::new(false);

@@ -144,13 +144,19 @@ def _overlay(d: Mapping) -> "_core.Profile":
                 p.set_on(name, value)
             elif key != "reason":
                 p.set(f"effects.{name}.{key}", _number(f"profile.effects.{name}.{key}", value))
-    for path, rng in _check_mapping("profile.randomize", d.get("randomize")).items():
+    _set_randomize(p, "profile.randomize", d.get("randomize"))
+    return p
+
+
+def _set_randomize(profile, field: str, ranges: Any) -> None:
+    """Sets `{path: (low, high)}` domain-randomization ranges on `profile`;
+    errors name `field[path]`."""
+    for path, rng in _check_mapping(field, ranges).items():
         try:
             low, high = rng
         except (TypeError, ValueError):
-            raise TypeError(f"profile.randomize[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
-        p.set_randomize(path, _number(f"profile.randomize[{path!r}][0]", low), _number(f"profile.randomize[{path!r}][1]", high))
-    return p
+            raise TypeError(f"{field}[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
+        profile.set_randomize(path, _number(f"{field}[{path!r}][0]", low), _number(f"{field}[{path!r}][1]", high))
 
 
 def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:
@@ -234,12 +240,7 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         profile.set_on(name, on)
     for path, value in _check_mapping("params", kwargs.get("params")).items():
         profile.set(path, _number(f"params[{path!r}]", value))
-    for path, rng in _check_mapping("randomize", kwargs.get("randomize")).items():
-        try:
-            low, high = rng
-        except (TypeError, ValueError):
-            raise TypeError(f"randomize[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
-        profile.set_randomize(path, _number(f"randomize[{path!r}][0]", low), _number(f"randomize[{path!r}][1]", high))
+    _set_randomize(profile, "randomize", kwargs.get("randomize"))
 
     if actuation == "current":
         limit, unit = profile.get("effects.saturation.max_current_a"), "A"
