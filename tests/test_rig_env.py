@@ -68,6 +68,8 @@ def test_registered_with_gymnasium_and_renders(tmp_path):
         ({"observation": "state"}, TypeError, "observation must be \"measured\""),
         ({"task": "juggle"}, ValueError, "task: must be one of"),
         ({"startup": "sometimes"}, ValueError, "startup: must be one of"),
+        ({"homing": "magnets"}, ValueError, "homing: must be one of"),
+        ({"encoder_zero_counts": 1.5}, TypeError, "encoder_zero_counts: must be an integer"),
         ({"action_timeout_s": 0.01}, ValueError, r"action_timeout_s: must be in \(0, 0.005\)"),
         ({"in_range_rad": 0.9}, ValueError, "in_range_rad: must be in"),
         ({"task": "swingup", "in_range_rad": 0.1}, ValueError, "in_range_rad: only balancing"),
@@ -175,6 +177,31 @@ def test_lqr_balances_episodes_reset_and_logs_export(virtual_rig, tmp_path):
     assert info["rig_stop"]["log_path"] != log1
     assert env.calibration is not None
     env.close()
+
+
+def test_full_start_up_homes_to_the_switches_then_balances(tmp_path):
+    """The first reset runs the whole start-up. The encoder counts from where
+    it powered up (-2500 at the centre), so homing must find the centre: it
+    drives to both soft-limit switches, where (as on the report's rig) the
+    switch cuts the motor and the assistant pushes the cart back, as a person
+    would. Then centring, rest, re-zero, and the assistant lifts the
+    pendulum into range; the LQR balances about the centre found."""
+    rig_args = ("--initial", "0.1,0,3.14159,0", "--assist", "12", "--encoder-offset", "-2500",
+                "--on", "pivot_damping", "--set", "effects.pivot_damping.pivot_damping_n_m_s_per_rad=0.1",
+                # The potentiometer's seam is not exactly where the pendulum hangs.
+                "--on", "angle_offset", "--set", "effects.angle_offset.angle_offset_rad=0.03")
+    stages: list[str] = []
+    with serve_virtual_rig(*rig_args) as url:
+        env = cartpend.RigEnv(url, "balance", log_dir=str(tmp_path), startup="full", episode_length_s=2.0,
+                              on_stage=stages.append, **TOLERANT)
+        lqr = RustPolicy("lqr-current-deadzone")
+        obs, n, _, _, _, _, info = _balance(env, lambda o: lqr.predict(o)[0])
+        assert stages[:9] == ["CheckSensors", "CheckSigns", "HomePlus", "HomeMinus", "Centre", "WaitAtRest", "ReZero",
+                              "WaitInRange", "Ready"]
+        zero_counts, _ = env.calibration
+        assert abs(zero_counts - -2500) <= 3, zero_counts
+        assert info["rig_stop"]["kind"] == "completed", info["rig_stop"]["reason"]
+        env.close()
 
 
 def test_a_policy_trained_in_simulation_steps_the_rig_unchanged(virtual_rig, tmp_path):

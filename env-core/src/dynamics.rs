@@ -49,6 +49,12 @@ pub struct Body {
 }
 
 impl Body {
+    /// Period of small swings of the hanging pendulum about a standing
+    /// cart, s: what a rest check or an average over the swing must span.
+    pub fn hanging_period_s(&self) -> f64 {
+        2.0 * std::f64::consts::PI * (self.pivot_inertia_kg_m2 / self.mgl_n_m).sqrt()
+    }
+
     /// `rotor_mass_kg` is the motor's inertia seen at the cart (0 in force mode).
     pub fn from_profile(p: &Profile, rotor_mass_kg: f64) -> Self {
         let m = p.rig("pendulum_mass_kg");

@@ -76,7 +76,7 @@ fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
 
 /// Runs `policy` on the rig at `rig_url` for `seconds`; returns the report as a dict.
 #[pyfunction]
-#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
 #[allow(clippy::too_many_arguments)]
 fn deploy_policy<'py>(
     py: Python<'py>,
@@ -89,6 +89,8 @@ fn deploy_policy<'py>(
     profile: &str,
     status_every_s: f64,
     startup: bool,
+    homing: &str,
+    encoder_zero_counts: i64,
     sensor_timeout_periods: u32,
     max_misses: u32,
     rt_priority: i32,
@@ -108,6 +110,8 @@ fn deploy_policy<'py>(
     opts.profile = profile.to_string();
     opts.status_every_s = status_every_s;
     opts.startup = startup;
+    opts.homing = homing.parse().map_err(PyValueError::new_err)?;
+    opts.encoder_zero_counts = encoder_zero_counts;
     opts.sensor_timeout_periods = sensor_timeout_periods;
     opts.max_misses = max_misses;
     opts.rt_priority = rt_priority;
@@ -174,7 +178,7 @@ impl PyRigSession {
                 None => {}
                 Some(Event::Stage(st)) => {
                     if let Some(f) = on_stage {
-                        f.call1((format!("{st:?}"),))?;
+                        f.call1((format!("{st:?}"), st.describe()))?;
                     }
                 }
                 Some(Event::Observation { obs, t_s, previous_late, .. }) => {
@@ -230,7 +234,7 @@ fn ended_dict<'py>(py: Python<'py>, r: &RunReport, log_path: &Path, log_records:
 #[pymethods]
 impl PyRigSession {
     #[new]
-    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile_toml=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile_toml=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", homing="switches", encoder_zero_counts=0, action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rig_url: &str,
@@ -242,6 +246,8 @@ impl PyRigSession {
         profile_name: &str,
         policy_name: &str,
         startup: &str,
+        homing: &str,
+        encoder_zero_counts: i64,
         action_timeout_s: f64,
         soft_limit_m: f64,
         sensor_timeout_periods: u32,
@@ -265,6 +271,8 @@ impl PyRigSession {
         o.range_rad = range_rad;
         o.in_range_rad = in_range_rad;
         o.startup = startup.parse::<StartupMode>().map_err(PyValueError::new_err)?;
+        o.startup_config.homing = homing.parse().map_err(PyValueError::new_err)?;
+        o.startup_config.encoder_zero_counts = encoder_zero_counts;
         o.action_timeout_s = action_timeout_s;
         o.host.soft_limit_m = soft_limit_m;
         o.host.sensor_timeout_periods = sensor_timeout_periods;
@@ -275,7 +283,7 @@ impl PyRigSession {
     }
 
     /// Ends a running episode (safely), brings the rig to a start (start-up
-    /// stages are passed to `on_stage(name)`), and returns the first
+    /// stages are passed to `on_stage(name, description)`), and returns the first
     /// observation: `(obs [x, x_dot, theta, theta_dot], t_s)`.
     #[pyo3(signature = (on_stage=None))]
     fn reset(&self, py: Python<'_>, on_stage: Option<Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, f64)> {

@@ -11,6 +11,7 @@ use env_core::{Batch, Profile, Scenario};
 
 use crate::host::{self, HostConfig, RunReport};
 use crate::policy::Policy;
+use crate::startup::Homing;
 use crate::transport::{Link, RigAddress};
 
 /// What a deployment needs besides the policy.
@@ -29,6 +30,11 @@ pub struct DeployOptions {
     pub rt_priority: i32,
     /// Run the start-up sequence first.
     pub startup: bool,
+    /// How the start-up finds the encoder zero.
+    pub homing: Homing,
+    /// The encoder count at the track centre, when not homed
+    /// (`Homing::Configured`, or no start-up).
+    pub encoder_zero_counts: i64,
 }
 
 impl DeployOptions {
@@ -44,6 +50,8 @@ impl DeployOptions {
             max_misses: d.max_consecutive_misses,
             rt_priority: d.realtime_priority,
             startup: false,
+            homing: Homing::Switches,
+            encoder_zero_counts: 0,
         }
     }
 }
@@ -80,12 +88,18 @@ pub fn deploy(
     cfg.sensor_timeout_periods = opts.sensor_timeout_periods;
     cfg.max_consecutive_misses = opts.max_misses;
     cfg.realtime_priority = opts.rt_priority;
+    cfg.calibration.encoder_zero_counts = opts.encoder_zero_counts;
     if opts.startup {
         let range = policy.operating_range_rad();
-        let scfg = crate::startup::StartupConfig { in_range_rad: Some(0.2 * range), ..Default::default() };
+        let scfg = crate::startup::StartupConfig {
+            in_range_rad: Some(0.2 * range),
+            homing: opts.homing,
+            encoder_zero_counts: opts.encoder_zero_counts,
+            ..Default::default()
+        };
         let t0 = std::time::Instant::now();
         let cal = crate::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
-            say(&format!("start-up {:6.2} s: {st:?}", t0.elapsed().as_secs_f64()))
+            say(&format!("start-up {:6.2} s: {st:?}: {}", t0.elapsed().as_secs_f64(), st.describe()))
         })
         .map_err(|e| e.to_string())?;
         say(&format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad));

@@ -55,6 +55,10 @@ struct VirtualRigArgs {
     initial: Option<Vec<f64>>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The encoder's count at the track centre: a real encoder counts from
+    /// wherever it powered up, and the host's homing has to find this.
+    #[arg(long, default_value_t = 0, value_name = "COUNTS", allow_negative_numbers = true)]
+    encoder_offset: i64,
     /// Serve this many host sessions, then exit (default: until Ctrl-C).
     #[arg(long)]
     episodes: Option<u32>,
@@ -90,8 +94,10 @@ struct VirtualRigArgs {
     lift_at: Option<f64>,
     /// A helper at the rig: whenever the motor has been disabled for this
     /// long (s) with the pendulum down, put it upright at rest, as a person
-    /// does between balancing episodes (`cartpend.RigEnv` resets). Keep it
-    /// above a full start-up's rest and re-zero time (about 1.1 s).
+    /// does between balancing episodes (`cartpend.RigEnv` resets); push a
+    /// cart stranded beyond a soft-limit switch back inside after 1 s.
+    /// With `deploy --startup`, keep it above the start-up's rest and
+    /// re-zero time (four swing periods, about 6 s, plus settling).
     #[arg(long, value_name = "SECONDS")]
     assist: Option<f64>,
 }
@@ -127,10 +133,18 @@ struct DeployArgs {
     /// SCHED_FIFO priority of the loop thread (0: normal scheduling).
     #[arg(long, default_value_t = 80)]
     rt_priority: i32,
-    /// Run the start-up sequence first (sensor and sign checks, centring,
-    /// rest, re-zero of the angle, wait until the pendulum is held in range).
+    /// Run the start-up sequence first (sensor and sign checks, homing to
+    /// the soft-limit switches, centring, rest, re-zero of the angle, wait
+    /// until the pendulum is held in range).
     #[arg(long)]
     startup: bool,
+    /// How the start-up finds the encoder zero: `switches` (drive to both
+    /// soft-limit switches, zero midway) or `configured` (--encoder-zero).
+    #[arg(long, default_value = "switches", value_parser = ["switches", "configured"])]
+    homing: String,
+    /// The encoder count at the track centre, used without homing.
+    #[arg(long, default_value_t = 0, value_name = "COUNTS", allow_negative_numbers = true)]
+    encoder_zero: i64,
 }
 
 #[derive(Subcommand)]
@@ -159,6 +173,7 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
     }
     let mut cfg = VirtualRigConfig::new(profile);
     cfg.seed = a.seed;
+    cfg.encoder_offset_counts = a.encoder_offset;
     if let Some(s) = a.initial {
         if s.len() != 4 {
             return Err(format!("--initial: expected 4 values x,x_dot,theta,theta_dot, got {}", s.len()));
@@ -225,6 +240,8 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
         max_misses: a.max_misses,
         rt_priority: a.rt_priority,
         startup: a.startup,
+        homing: a.homing.parse()?,
+        encoder_zero_counts: a.encoder_zero,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();

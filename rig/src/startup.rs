@@ -6,10 +6,16 @@
 //!    under a positive current, and the angle must move the way the model
 //!    says a hanging pendulum moves when the cart is pushed; a reversed
 //!    encoder or potentiometer stops here, before the policy runs.
-//! 3. `Home`: the encoder zero at the track centre. Simplified: the zero is
-//!    taken from the configuration (homing to the rail ends needs the rig's
-//!    end switches; in the simulator the soft limit cuts the motor at
-//!    +-0.5 m, so the cart could not drive back from an end).
+//! 3. `HomePlus`, `HomeMinus` ([`Homing::Switches`]): drive slowly to each
+//!    end of the travel until the rig's soft-limit switch (`SOFT_LIMIT` in
+//!    the status, a switch at +-0.5 m that does not depend on the encoder)
+//!    trips, and note the encoder count at each edge. Their midpoint is the
+//!    encoder zero; their distance must be the switches' (an encoder of the
+//!    wrong scale, or a misplaced switch, stops here). On the report's rig
+//!    the switch cuts all input to the motor, so the cart cannot drive back
+//!    by itself: the stage waits (and says so) until a person pushes it
+//!    back inside. A rig whose switch only blocks outward motion drives back
+//!    on its own. With [`Homing::Configured`] the zero is taken as given.
 //! 4. `Centre`: drive slowly towards x = 0 until within tolerance.
 //! 5. `WaitAtRest`: the pendulum hangs still and the cart stands for a while.
 //! 6. `ReZero`: the mean hanging angle becomes the potentiometer offset.
@@ -17,7 +23,7 @@
 //!    must stay within the policy's range for a while. Then `Ready`.
 //!
 //! A quick reset between episodes (`StartupConfig::quick`) keeps the
-//! calibration: sensors, home, centre, then `WaitInRange` (balancing) or
+//! calibration (homing runs once): sensors, centre, then `WaitInRange` (balancing) or
 //! `WaitAtRest` (swing-up).
 //!
 //! The machine is pure logic ([`Startup::step`] per sensor frame);
@@ -38,7 +44,8 @@ use crate::transport::Link;
 pub enum Stage {
     CheckSensors,
     CheckSigns,
-    Home,
+    HomePlus,
+    HomeMinus,
     Centre,
     WaitAtRest,
     ReZero,
@@ -46,11 +53,55 @@ pub enum Stage {
     Ready,
 }
 
+impl Stage {
+    /// What the stage does, and what it needs from a person at the rig.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Stage::CheckSensors => "checking the sensor frames",
+            Stage::CheckSigns => "sign check: a short current pulse each way (keep clear of the cart)",
+            Stage::HomePlus => "homing: driving slowly to the + soft-limit switch",
+            Stage::HomeMinus => {
+                "homing: driving slowly to the - soft-limit switch \
+                 (if the switch cut the motor, push the cart back inside by hand)"
+            }
+            Stage::Centre => "centring the cart slowly (if it stands beyond a switch, push it back inside)",
+            Stage::WaitAtRest => "waiting for the pendulum to hang at rest (steady it by hand to speed this up)",
+            Stage::ReZero => "re-zeroing the angle",
+            Stage::WaitInRange => "bring the pendulum up into the policy's range and hold it there",
+            Stage::Ready => "ready",
+        }
+    }
+}
+
+/// How start-up finds the encoder count at the track centre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Homing {
+    /// Drive to both soft-limit switches; the zero is their midpoint.
+    Switches,
+    /// Take `StartupConfig::encoder_zero_counts` as it is (a zero found
+    /// earlier, or a cart that stood at the centre mark at power-up).
+    Configured,
+}
+
+impl std::str::FromStr for Homing {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "switches" => Ok(Homing::Switches),
+            "configured" => Ok(Homing::Configured),
+            _ => Err(format!("homing: must be \"switches\" or \"configured\", got {s:?}")),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct StartupConfig {
     /// Seconds each stage may take before start-up fails, by stage.
     pub timeout_check_s: f64,
     pub timeout_signs_s: f64,
+    /// Per homing direction; it includes waiting for a person to push the
+    /// cart back from beyond a switch that cut the motor.
+    pub timeout_home_s: f64,
     pub timeout_centre_s: f64,
     pub timeout_rest_s: f64,
     pub timeout_in_range_s: f64,
@@ -60,17 +111,30 @@ pub struct StartupConfig {
     /// Length of each sign pulse, s.
     pub probe_s: f64,
     pub centre_tolerance_m: f64,
+    pub homing: Homing,
+    /// Speed of homing and centring, m/s: a switch edge is found to within
+    /// one period of travel.
+    pub slow_speed_m_s: f64,
+    /// The distance between the switch edges may differ from the model's
+    /// `2 * soft_limit_m` by this much, m.
+    pub home_span_tolerance_m: f64,
     /// At rest: the angle stays within this band and the cart stands
-    /// (|x_dot| below `rest_x_dot_m_s`) for `rest_hold_s`.
+    /// (|x_dot| below `rest_x_dot_m_s`) for `rest_hold_periods` periods
+    /// of the hanging pendulum's swing.
     pub rest_band_rad: f64,
     pub rest_x_dot_m_s: f64,
-    pub rest_hold_s: f64,
-    /// Averaging time of the re-zero, s.
-    pub rezero_s: f64,
+    pub rest_hold_periods: u32,
+    /// At rest: the mean angles over the first and the last swing period
+    /// of the hold differ by at most this, rad (a swing averages out over
+    /// whole periods; a creep towards the rest angle does not).
+    pub rest_drift_rad: f64,
+    /// The re-zero averages over this many whole swing periods, so that a
+    /// swing left within the rest band averages out.
+    pub rezero_periods: u32,
     /// Balancing: |theta| within this for `in_range_hold_s` (None: skip the stage).
     pub in_range_rad: Option<f64>,
     pub in_range_hold_s: f64,
-    /// The encoder count at the track centre (see `Home`).
+    /// The encoder count at the track centre with `Homing::Configured`.
     pub encoder_zero_counts: i64,
     /// The potentiometer offset to start from, rad (the re-zero refines it).
     pub angle_offset_rad: f64,
@@ -86,16 +150,21 @@ impl Default for StartupConfig {
         StartupConfig {
             timeout_check_s: 1.0,
             timeout_signs_s: 2.0,
-            timeout_centre_s: 30.0,
+            timeout_home_s: 120.0,
+            timeout_centre_s: 60.0,
             timeout_rest_s: 60.0,
             timeout_in_range_s: 120.0,
             probe_current_a: 3.0,
             probe_s: 0.15,
             centre_tolerance_m: 0.01,
+            homing: Homing::Switches,
+            slow_speed_m_s: 0.1,
+            home_span_tolerance_m: 0.01,
             rest_band_rad: 0.01,
             rest_x_dot_m_s: 1e-9,
-            rest_hold_s: 0.5,
-            rezero_s: 0.5,
+            rest_hold_periods: 2,
+            rest_drift_rad: 5e-4,
+            rezero_periods: 2,
             in_range_rad: Some(0.1),
             in_range_hold_s: 0.2,
             encoder_zero_counts: 0,
@@ -113,6 +182,9 @@ pub struct Action {
     pub enable: bool,
 }
 
+/// Frames the slow speed is measured over (0.1 s at 200 Hz).
+const SPEED_WINDOW: usize = 21;
+
 const IDLE: Action = Action { command: 0.0, enable: false };
 
 /// Why start-up stopped.
@@ -122,6 +194,9 @@ pub enum StartupError {
     EncoderReversed { counts: i64 },
     PotentiometerReversed { delta_rad: f64 },
     NoMotion { counts: i64 },
+    HomingSpan { measured_m: f64, expected_m: f64 },
+    /// The sign check found the cart beyond a soft-limit switch (motor cut).
+    BeyondSwitch,
     SensorFault(String),
     Stopped,
     Link(String),
@@ -141,6 +216,16 @@ impl std::fmt::Display for StartupError {
             StartupError::NoMotion { counts } => {
                 write!(f, "start-up: the cart did not move under the probe current ({counts} counts): motor or amplifier off?")
             }
+            StartupError::HomingSpan { measured_m, expected_m } => write!(
+                f,
+                "start-up: homing: the soft-limit switches are {measured_m:.4} m apart by the encoder, \
+                 the profile says {expected_m:.4} m: wrong encoder scale (encoder_m_per_count) or a misplaced switch"
+            ),
+            StartupError::BeyondSwitch => write!(
+                f,
+                "start-up: the cart stands beyond a soft-limit switch, where the motor is cut: \
+                 push it back inside the +-0.5 m marks and start again"
+            ),
             StartupError::SensorFault(s) => write!(f, "start-up: sensor check failed: {s}"),
             StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C)"),
             StartupError::Link(e) => write!(f, "start-up: link error: {e}"),
@@ -164,6 +249,17 @@ pub struct Startup {
     theta_moved: f64,
     sum_sin: f64,
     sum_cos: f64,
+    /// Homing: the switch has been seen open in this stage (an edge counts
+    /// only after it), and the count at the + edge.
+    switch_clear: bool,
+    plus_edge_counts: i64,
+    soft_limit_m: f64,
+    /// Small-swing period of the hanging pendulum, s.
+    swing_period_s: f64,
+    /// Sums of the angle over the first and the last swing period of the rest window.
+    period_sums: [f64; 2],
+    /// The last `SPEED_WINDOW` encoder counts, for [`Self::slow_x_dot`].
+    recent_counts: std::collections::VecDeque<i64>,
     pub calibration: Calibration,
     convert: RawToObservation,
 }
@@ -173,7 +269,21 @@ impl Startup {
         // Ask the model which way theta goes: hanging, at rest, cart pushed +x.
         let (_, th_dd) = model.body.accelerations(PI, 0.0, 1.0);
         let calibration = Calibration { encoder_zero_counts: cfg.encoder_zero_counts, angle_offset_rad: cfg.angle_offset_rad };
+        if cfg.homing == Homing::Switches && !cfg.quick && !model.soft_limit_m.is_finite() {
+            return Err("homing: \"switches\" needs the profile's soft_limit effect (the switches it homes to); \
+                        use homing \"configured\" on a rig without them"
+                .into());
+        }
+        if !(cfg.slow_speed_m_s > 0.0 && cfg.slow_speed_m_s <= 0.5) {
+            return Err(format!("slow_speed_m_s: must be in (0, 0.5] m/s, got {}", cfg.slow_speed_m_s));
+        }
         Ok(Startup {
+            switch_clear: false,
+            plus_edge_counts: 0,
+            soft_limit_m: model.soft_limit_m,
+            swing_period_s: model.body.hanging_period_s(),
+            recent_counts: Default::default(),
+            period_sums: [0.0; 2],
             expected_theta_sign: th_dd.signum(),
             period_s: model.period_s,
             stage: Stage::CheckSensors,
@@ -200,16 +310,126 @@ impl Startup {
         samples as f64 * self.period_s
     }
 
+    /// Frames in `periods` whole swing periods of the hanging pendulum.
+    fn swing_samples(&self, periods: u32) -> u64 {
+        self.samples(periods as f64 * self.swing_period_s)
+    }
+
     fn samples(&self, s: f64) -> u64 {
         (s / self.period_s).round().max(1.0) as u64
+    }
+
+    /// The cart's speed over the last `SPEED_WINDOW` frames, m/s. At slow
+    /// speeds the one-period difference of the encoder jumps between 0 and
+    /// one count per period (6.5 cm/s on the report's rig): too coarse to
+    /// hold a speed with.
+    fn slow_x_dot(&self) -> f64 {
+        match (self.recent_counts.front(), self.recent_counts.back()) {
+            (Some(a), Some(b)) if self.recent_counts.len() > 1 => {
+                (b - a) as f64 * self.convert.sensors.encoder_m_per_count / ((self.recent_counts.len() - 1) as f64 * self.period_s)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// A slow push towards `direction` (+1 or -1): the probe current while
+    /// the cart is slower than `slow_speed_m_s` (or moving the wrong way),
+    /// else nothing. Rail friction keeps the speed near the limit.
+    fn slow_push(&self, direction: f64) -> Action {
+        let x_dot = self.slow_x_dot();
+        let push = x_dot.abs() < self.cfg.slow_speed_m_s || x_dot.signum() != direction;
+        Action { command: if push { direction * self.cfg.probe_current_a } else { 0.0 }, enable: true }
+    }
+
+    /// One homing frame: push towards the stage's switch; the first frame
+    /// with the switch closed, after it was seen open, is the edge.
+    fn home(&mut self, f: &SensorFrame, counts: i64) -> Result<Action, StartupError> {
+        let plus = self.stage == Stage::HomePlus;
+        let direction = if plus { 1.0 } else { -1.0 };
+        let closed = f.status & status::SOFT_LIMIT != 0;
+        let span_counts = 2.0 * self.soft_limit_m / self.convert.sensors.encoder_m_per_count;
+        // Going -, the + switch is still closed at first; only an edge at
+        // least half the span away is the - one.
+        let far_enough = plus || (self.plus_edge_counts - counts) as f64 > 0.5 * span_counts;
+        if !closed {
+            self.switch_clear = true;
+        } else if self.switch_clear && far_enough {
+            self.switch_clear = false;
+            if plus {
+                self.plus_edge_counts = counts;
+                self.next(Stage::HomeMinus);
+                return Ok(self.slow_push(-1.0));
+            }
+            return self.finish_homing(counts);
+        }
+        Ok(self.slow_push(direction))
+    }
+
+    /// Both edges found: the zero is their midpoint, and their distance
+    /// must be the switches'.
+    fn finish_homing(&mut self, minus_edge_counts: i64) -> Result<Action, StartupError> {
+        let m_per_count = self.convert.sensors.encoder_m_per_count;
+        let measured_m = (self.plus_edge_counts - minus_edge_counts) as f64 * m_per_count;
+        let expected_m = 2.0 * self.soft_limit_m;
+        if (measured_m - expected_m).abs() > self.cfg.home_span_tolerance_m {
+            return Err(StartupError::HomingSpan { measured_m, expected_m });
+        }
+        self.calibration.encoder_zero_counts = ((self.plus_edge_counts + minus_edge_counts) as f64 / 2.0).round() as i64;
+        self.convert.calibration = self.calibration;
+        self.convert.restart();
+        self.next(Stage::Centre);
+        Ok(IDLE)
+    }
+
+    /// Whether the pendulum has hung at rest and the cart stood for the
+    /// last `hold` frames. Over the window the angle stays within a band
+    /// (a differentiated noisy angle is too noisy to threshold), and the
+    /// mean angles over its first and last swing period agree: a small
+    /// swing averages out over a whole period, but a heavily damped
+    /// pendulum still creeping towards its rest angle fits the band and
+    /// would bias the re-zero. The cart does not move at all.
+    fn at_rest(&mut self, th: f64, counts: i64, x_dot: f64, hold: u64) -> bool {
+        if self.held == 0 {
+            self.start_theta = th;
+            self.start_counts = counts;
+            self.theta_moved = 0.0;
+            self.period_sums = [0.0; 2];
+        }
+        let d = wrap_angle(th - self.start_theta);
+        self.theta_moved = self.theta_moved.max(d.abs());
+        let standing = counts == self.start_counts && x_dot.abs() <= self.cfg.rest_x_dot_m_s;
+        if self.theta_moved > self.cfg.rest_band_rad || !standing {
+            self.held = 0;
+            return false;
+        }
+        let period = self.swing_samples(1);
+        if self.held < period {
+            self.period_sums[0] += d;
+        } else if self.held >= hold - period {
+            self.period_sums[1] += d;
+        }
+        self.held += 1;
+        if self.held < hold {
+            return false;
+        }
+        let drift = (self.period_sums[1] - self.period_sums[0]) / period as f64;
+        if drift.abs() > self.cfg.rest_drift_rad {
+            self.held = 0;
+            return false;
+        }
+        true
     }
 
     /// One sensor frame in, one action out; `Err` ends start-up (zero the motor).
     pub fn step(&mut self, f: &SensorFrame) -> Result<Action, StartupError> {
         self.n += 1;
         let obs = self.convert.observe(f.encoder_counts as i64, f.adc_angle_code as i64, 1);
-        let (x, x_dot, th, th_dot) = (obs[0], obs[1], obs[2], obs[3]);
+        let (x, x_dot, th) = (obs[0], obs[1], obs[2]);
         let counts = f.encoder_counts as i64;
+        if self.recent_counts.len() == SPEED_WINDOW {
+            self.recent_counts.pop_front();
+        }
+        self.recent_counts.push_back(counts);
         let timeout = |s: &Self, limit: f64| -> Result<(), StartupError> {
             if s.secs(s.n) > limit {
                 Err(StartupError::Timeout { stage: s.stage, seconds: limit })
@@ -228,7 +448,7 @@ impl Startup {
                 }
                 self.held += 1;
                 if self.held >= 10 {
-                    self.next(if self.cfg.quick { Stage::Home } else { Stage::CheckSigns });
+                    self.next(if self.cfg.quick { Stage::Centre } else { Stage::CheckSigns });
                     self.start_counts = counts;
                     self.start_theta = th;
                     self.theta_moved = 0.0;
@@ -238,6 +458,9 @@ impl Startup {
             Stage::CheckSigns => {
                 timeout(self, self.cfg.timeout_signs_s)?;
                 let pulse = self.samples(self.cfg.probe_s);
+                if self.n == 1 && f.status & status::SOFT_LIMIT != 0 {
+                    return Err(StartupError::BeyondSwitch);
+                }
                 let d_th = wrap_angle(th - self.start_theta);
                 if self.n <= pulse {
                     // Track the largest angle excursion while pushing +x.
@@ -262,14 +485,15 @@ impl Startup {
                     // The same pulse back, to stop the cart where it started.
                     return Ok(Action { command: -self.cfg.probe_current_a, enable: true });
                 }
-                self.next(Stage::Home);
+                self.next(match self.cfg.homing {
+                    Homing::Switches => Stage::HomePlus,
+                    Homing::Configured => Stage::Centre,
+                });
                 Ok(IDLE)
             }
-            Stage::Home => {
-                // Simplified: the zero comes from the configuration (module docs).
-                self.calibration.encoder_zero_counts = self.cfg.encoder_zero_counts;
-                self.next(Stage::Centre);
-                Ok(IDLE)
+            Stage::HomePlus | Stage::HomeMinus => {
+                timeout(self, self.cfg.timeout_home_s)?;
+                self.home(f, counts)
             }
             Stage::Centre => {
                 timeout(self, self.cfg.timeout_centre_s)?;
@@ -284,31 +508,17 @@ impl Startup {
                     return Ok(IDLE);
                 }
                 self.held = 0;
-                // Slowly: push only while the cart is slower than 5 cm/s.
-                let push = if x_dot.abs() < 0.05 || x_dot.signum() != -x.signum() { self.cfg.probe_current_a } else { 0.0 };
-                Ok(Action { command: -x.signum() * push, enable: true })
+                Ok(self.slow_push(-x.signum()))
             }
             Stage::WaitAtRest => {
                 timeout(self, self.cfg.timeout_rest_s)?;
-                // At rest: over the hold window the angle stays within a band
-                // (a differentiated noisy angle is too noisy to threshold) and
-                // the cart does not move at all.
-                if self.held == 0 {
-                    self.start_theta = th;
-                    self.start_counts = counts;
-                    self.theta_moved = 0.0;
+                let hold = self.swing_samples(self.cfg.rest_hold_periods.max(2));
+                if !self.at_rest(th, counts, x_dot, hold) {
+                    return Ok(IDLE);
                 }
-                let d = wrap_angle(th - self.start_theta).abs();
-                self.theta_moved = self.theta_moved.max(d);
-                let _ = th_dot;
-                if self.theta_moved <= self.cfg.rest_band_rad && counts == self.start_counts && x_dot.abs() <= self.cfg.rest_x_dot_m_s {
-                    self.held += 1;
-                } else {
-                    self.held = 0;
-                }
-                if self.held >= self.samples(self.cfg.rest_hold_s) && self.cfg.quick {
+                if self.cfg.quick {
                     self.next(Stage::Ready);
-                } else if self.held >= self.samples(self.cfg.rest_hold_s) {
+                } else {
                     self.next(Stage::ReZero);
                     self.sum_sin = 0.0;
                     self.sum_cos = 0.0;
@@ -319,7 +529,7 @@ impl Startup {
                 // Circular mean: the hanging angle sits on the potentiometer's +-pi seam.
                 self.sum_sin += th.sin();
                 self.sum_cos += th.cos();
-                if self.n >= self.samples(self.cfg.rezero_s) {
+                if self.n >= self.swing_samples(self.cfg.rezero_periods.max(1)) {
                     let hanging = self.sum_sin.atan2(self.sum_cos);
                     self.calibration.angle_offset_rad += wrap_angle(hanging - PI);
                     self.convert.calibration = self.calibration;

@@ -44,9 +44,12 @@ pub struct FaultPlan {
     /// A helper at the rig between runs: whenever the motor has been
     /// disabled for this long with the pendulum not upright, it is put
     /// upright at rest (as a person does before the next balancing
-    /// episode); a cart stranded beyond the soft limit for this long is
-    /// pushed back 5 cm inside it. Longer than a full start-up's rest and re-zero, which need
-    /// the pendulum hanging: about 1.1 s on a pendulum that starts at rest.
+    /// episode); a cart stranded beyond the soft limit for
+    /// [`ASSIST_PUSH_AFTER_S`] is pushed back 5 cm inside it (homing and
+    /// centring need that on a rig whose switch cuts the motor). Keep it
+    /// longer than a full start-up's rest and re-zero, which need the
+    /// pendulum hanging: four swing periods, about 6 s on the report's rig,
+    /// plus the time a swing takes to die down.
     pub assist_after_s: Option<f64>,
     pub seed: u64,
 }
@@ -333,6 +336,10 @@ fn run_episode(
 /// Where the assistant lets go of the pendulum, rad.
 pub const ASSIST_LIFT_RAD: f64 = 0.02;
 
+/// How long a cart stands stranded beyond a switch before the assistant
+/// pushes it back, s.
+pub const ASSIST_PUSH_AFTER_S: f64 = 1.0;
+
 /// The person at the rig between runs (`FaultPlan::assist_after_s`).
 #[derive(Default)]
 struct Assistant {
@@ -345,11 +352,12 @@ struct Assistant {
 impl Assistant {
     fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<(), String> {
         let after = (after_s / model.period_s).round().max(1.0) as u64;
+        let push_after = (ASSIST_PUSH_AFTER_S / model.period_s).round() as u64;
         let s = batch.state(0);
         self.disabled_ticks = if enabled { 0 } else { self.disabled_ticks + 1 };
         let stranded = !model.motor_enabled(s.x_m) && s.x_dot_m_s.abs() < 1e-3;
         self.stranded_ticks = if stranded { self.stranded_ticks + 1 } else { 0 };
-        if self.stranded_ticks >= after {
+        if self.stranded_ticks >= push_after {
             // Push the cart back inside the soft limit by hand: the motor
             // cannot drive it back from beyond the switch.
             let x_m = s.x_m.signum() * (model.soft_limit_m - 0.05).max(0.0);

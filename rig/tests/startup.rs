@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use common::*;
 use env_core::{EffectId, InitialState, Profile, Scenario};
 use rig::host::{self, StopReason};
-use rig::protocol::{FaultCode, SensorFrame};
-use rig::startup::{self, Stage, Startup, StartupConfig, StartupError};
+use rig::protocol::{status, FaultCode, SensorFrame};
+use rig::startup::{self, Homing, Stage, Startup, StartupConfig, StartupError};
 use rig::transport::{Link, UdpTransport};
 use rig::virtual_rig::{self, VirtualRigConfig};
 
@@ -48,12 +48,93 @@ fn sign_check(dir_counts: i32, dir_adc: i32) -> Result<Stage, StartupError> {
 #[test]
 fn reversed_encoder_or_potentiometer_is_caught_in_the_sign_check() {
     // The model says: pushing the cart +x swings a hanging pendulum to +theta.
-    assert_eq!(sign_check(2, 3).unwrap(), Stage::Home);
+    assert_eq!(sign_check(2, 3).unwrap(), Stage::HomePlus);
     assert!(matches!(sign_check(-2, 3), Err(StartupError::EncoderReversed { .. })));
     assert!(matches!(sign_check(2, -3), Err(StartupError::PotentiometerReversed { .. })));
     assert!(matches!(sign_check(0, 3), Err(StartupError::NoMotion { .. })));
     let e = sign_check(-2, 3).unwrap_err().to_string();
     assert!(e.contains("encoder reversed"), "{e}");
+}
+
+/// Homing against a kinematic cart that moves one encoder count per
+/// frame the way it is pushed, on a rig whose switches close at
+/// `plus_counts` and `minus_counts` and (as on the report's rig) cut the
+/// motor beyond them, until `push_back` frames later a person pushes the
+/// cart back inside. Returns the stages seen and the result.
+fn home(start: i64, plus_counts: i64, minus_counts: i64) -> (Vec<Stage>, Result<i64, StartupError>) {
+    let m = model();
+    let cfg = StartupConfig { homing: Homing::Switches, timeout_home_s: 60.0, ..Default::default() };
+    let mut sm = Startup::new(&m, cfg).unwrap();
+    for _ in 0..10 {
+        sm.step(&frame(0, 32000)).unwrap();
+    }
+    // The sign check passes: the angle follows the cart the model's way.
+    let (mut c, hang) = (start, 32000);
+    let mut stages = vec![sm.stage];
+    let mut stranded_frames = 0;
+    for _ in 0..200_000 {
+        let closed = c >= plus_counts || c <= minus_counts;
+        let adc = if sm.stage == Stage::CheckSigns { hang + (c - start) as i32 * 3 } else { hang };
+        let mut f = frame(c as i32, adc);
+        if closed {
+            f.status |= status::SOFT_LIMIT;
+        }
+        let act = match sm.step(&f) {
+            Ok(a) => a,
+            Err(e) => return (stages, Err(e)),
+        };
+        if *stages.last().unwrap() != sm.stage {
+            stages.push(sm.stage);
+        }
+        if sm.stage == Stage::Centre {
+            return (stages, Ok(sm.calibration.encoder_zero_counts));
+        }
+        if closed {
+            stranded_frames += 1;
+            if stranded_frames > 400 {
+                c = if c > 0 { plus_counts - 150 } else { minus_counts + 150 };
+                stranded_frames = 0;
+            }
+        } else if act.enable && act.command != 0.0 {
+            c += act.command.signum() as i64;
+        }
+    }
+    panic!("homing did not finish: stage {:?}", sm.stage)
+}
+
+#[test]
+fn homing_finds_the_zero_midway_between_the_switches() {
+    // 1.0 m between the switches is 3058 counts of 0.327 mm; the encoder
+    // powered up 1000 counts off centre.
+    let (stages, zero) = home(0, 1000 + 1529, 1000 - 1529);
+    assert_eq!(stages, [Stage::CheckSigns, Stage::HomePlus, Stage::HomeMinus, Stage::Centre]);
+    assert_eq!(zero.unwrap(), 1000);
+    // A cart that the sign pulse took beyond the + switch waits to be
+    // pushed back before its + edge counts.
+    let (stages, zero) = home(1000 + 1509, 1000 + 1529, 1000 - 1529);
+    assert_eq!(stages, [Stage::CheckSigns, Stage::HomePlus, Stage::HomeMinus, Stage::Centre]);
+    assert_eq!(zero.unwrap(), 1000);
+    // A cart beyond a switch from the start cannot be sign-checked.
+    let (_, r) = home(1000 + 1600, 1000 + 1529, 1000 - 1529);
+    let e = r.unwrap_err();
+    assert!(matches!(e, StartupError::BeyondSwitch), "{e:?}");
+    assert!(e.to_string().contains("push it back inside"), "{e}");
+}
+
+#[test]
+fn homing_catches_a_wrong_encoder_scale() {
+    // The switches 0.9 m apart by the encoder: the profile's scale is wrong.
+    let (_, r) = home(0, 1376, -1376);
+    let e = r.unwrap_err();
+    assert!(matches!(e, StartupError::HomingSpan { .. }), "{e:?}");
+    assert!(e.to_string().contains("encoder_m_per_count"), "{e}");
+    // Without switches in the profile, switch homing is refused up front.
+    let mut p = Profile::report_rig();
+    p.set_on(EffectId::SoftLimit, false);
+    let m = env_core::Batch::new(p, Scenario::default(), 1, 0).unwrap().slot(0).model;
+    let e = Startup::new(&m, StartupConfig::default()).err().unwrap();
+    assert!(e.contains("soft_limit") && e.contains("configured"), "{e}");
+    assert!(Startup::new(&m, StartupConfig { homing: Homing::Configured, ..Default::default() }).is_ok());
 }
 
 #[test]
@@ -73,12 +154,18 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     // A real pivot has some damping (the report's model has none): the
     // hanging pendulum comes to rest. A potentiometer offset to re-zero.
     profile.set_on(EffectId::PivotDamping, true);
-    profile.set("effects.pivot_damping.pivot_damping_n_m_s_per_rad", 1.0).unwrap();
+    profile.set("effects.pivot_damping.pivot_damping_n_m_s_per_rad", 0.1).unwrap();
     profile.set_on(EffectId::AngleOffset, true);
     profile.set("effects.angle_offset.angle_offset_rad", 0.03).unwrap();
     let mut rig_cfg = VirtualRigConfig::new(profile.clone());
     rig_cfg.scenario = Scenario { initial: InitialState::fixed([0.08, 0.0, PI, 0.0]), kicks: vec![] };
-    rig_cfg.faults.lift_at_s = Some(8.0);
+    // The encoder counts from wherever it powered up (it reads 4321 at the
+    // track centre): homing must find where the centre is.
+    const TRUE_ZERO_COUNTS: i64 = 4321;
+    rig_cfg.encoder_offset_counts = TRUE_ZERO_COUNTS;
+    // The person at the rig pushes the cart back from beyond a switch, and
+    // after the re-zero lifts the pendulum into range.
+    rig_cfg.faults.assist_after_s = Some(12.0);
     rig_cfg.max_episodes = Some(1);
     rig_cfg.idle_timeout_s = Some(5.0);
     let virtual_rig::Loopback { addr, stop: rig_stop, thread: rig } = virtual_rig::spawn_loopback(rig_cfg).unwrap();
@@ -87,7 +174,7 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     let stop = AtomicBool::new(false);
     let mut stages = Vec::new();
     let t0 = std::time::Instant::now();
-    let cfg = StartupConfig { timeout_rest_s: 7.0, timeout_in_range_s: 10.0, ..Default::default() };
+    let cfg = StartupConfig { timeout_rest_s: 40.0, timeout_in_range_s: 10.0, ..Default::default() };
     let cal = startup::run(&mut link, &model, cfg, &stop, &mut |s| {
         println!("{:6.2} s: {s:?}", t0.elapsed().as_secs_f64());
         stages.push(s)
@@ -95,10 +182,24 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(
         stages,
-        [Stage::CheckSensors, Stage::CheckSigns, Stage::Home, Stage::Centre, Stage::WaitAtRest, Stage::ReZero, Stage::WaitInRange, Stage::Ready]
+        [
+            Stage::CheckSensors,
+            Stage::CheckSigns,
+            Stage::HomePlus,
+            Stage::HomeMinus,
+            Stage::Centre,
+            Stage::WaitAtRest,
+            Stage::ReZero,
+            Stage::WaitInRange,
+            Stage::Ready
+        ]
     );
-    // The re-zero found the potentiometer offset (to within noise and one ADC step).
-    assert!((cal.angle_offset_rad - 0.03).abs() < 0.002, "offset {}", cal.angle_offset_rad);
+    // Homing found the centre to within a millimetre (3 counts).
+    let zero_error = cal.encoder_zero_counts - TRUE_ZERO_COUNTS;
+    assert!(zero_error.abs() <= 3, "encoder zero {} counts, true {TRUE_ZERO_COUNTS}", cal.encoder_zero_counts);
+    // The re-zero found the potentiometer offset (to within noise and one
+    // ADC step), averaging out what was left of the swing.
+    assert!((cal.angle_offset_rad - 0.03).abs() < 0.001, "offset {}", cal.angle_offset_rad);
     // The balancing loop takes over with that calibration.
     let mut cfg = tolerant(3.0);
     cfg.calibration = cal;
@@ -109,5 +210,8 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     let ep = rig.join().unwrap().unwrap();
     rig_stop.store(true, Ordering::Relaxed);
     let x_end = ep[0].true_state.last().unwrap()[0];
-    println!("start-up then 3 s balance; offset {:.4} rad; x at the end {x_end:.3} m", cal.angle_offset_rad);
+    println!(
+        "start-up then 3 s balance; zero error {zero_error} counts; offset {:.4} rad; x at the end {x_end:.3} m",
+        cal.angle_offset_rad
+    );
 }

@@ -157,6 +157,8 @@ def deploy_policy(
     profile: str = "report-rig",
     status_every_s: float = 0.5,
     startup: bool = False,
+    homing: str = "switches",
+    encoder_zero_counts: int = 0,
     sensor_timeout_periods: int = 3,
     max_misses: int = 5,
     rt_priority: int = 80,
@@ -180,6 +182,8 @@ class RigSession:
         profile_name: str = "report-rig",
         policy_name: str = "cartpend.RigEnv",
         startup: str = "full",
+        homing: str = "switches",
+        encoder_zero_counts: int = 0,
         action_timeout_s: float = 0.002,
         soft_limit_m: float = 0.5,
         sensor_timeout_periods: int = 3,
@@ -187,7 +191,7 @@ class RigSession:
         rt_priority: int = 80,
     ) -> None: ...
     def reset(self, on_stage: Any = None) -> tuple[list[float], float]:
-        """Start-up, then the first observation `([x, x_dot, theta, theta_dot], t_s)`."""
+        """Start-up (each stage passed to `on_stage(name, description)`), then the first observation `([x, x_dot, theta, theta_dot], t_s)`."""
     def step(self, command: float) -> tuple[list[float], float, bool, dict[str, Any] | None]:
         """`(obs, t_s, previous_command_late, ended)`; `ended` is None or the run's end."""
     def close(self) -> None: ...

@@ -30,19 +30,7 @@ _IDS = {"cartpend/Balance-v0": "balance", "cartpend/Track-v0": "track", "cartpen
 SIM_ONLY = ("effects", "randomize", "kicks", "initial_state")
 
 STARTUP_MODES = ("full", "quick", "none")
-
-#: What a person at the rig is asked to do in each start-up stage.
-_STAGE_HINTS = {
-    "CheckSensors": "checking the sensors",
-    "CheckSigns": "sign check: short current pulses each way (keep clear of the cart)",
-    "Home": "encoder zero",
-    "Centre": "centring the cart slowly",
-    "WaitAtRest": "waiting for the pendulum to hang at rest",
-    "ReZero": "re-zeroing the angle",
-    "WaitInRange": "bring the pendulum up into range and hold it there",
-    "Ready": "ready",
-}
-
+HOMING_MODES = ("switches", "configured")
 
 class RigEnv(gym.Env):
     """
@@ -85,13 +73,16 @@ class RigEnv(gym.Env):
     ## Starting state
 
     `reset()` brings the rig to a start. The first reset runs the start-up
-    sequence (`startup="full"`: sensor and sign checks, centring, rest,
-    re-zero of the angle); later resets are quick (centre the cart, keep
-    the calibration). Balancing tasks then wait until the pendulum is
+    sequence (`startup="full"`: sensor and sign checks, homing to the
+    soft-limit switches for the encoder zero, centring, rest, re-zero of
+    the angle); later resets are quick (centre the cart, keep the
+    calibration). Where the switch cuts the motor (the report's rig), a
+    person pushes the cart back inside after each switch; `--assist` does
+    that on the virtual rig. Balancing tasks then wait until the pendulum is
     within `in_range_rad` (a person lifts it; `cartpend virtual-rig
     --assist S` does that on the virtual rig) and held there; swing-up
     waits until it hangs at rest. Stages are printed (`verbose`) or passed
-    to `on_stage(name)`. Each stage has a timeout; a failure raises
+    to `on_stage(name)`, with what a person at the rig should do. Each stage has a timeout; a failure raises
     `RuntimeError` with the reason.
 
     ## Episode end
@@ -119,6 +110,8 @@ class RigEnv(gym.Env):
     | `task` | `"balance"` | `"balance"`, `"track"`, `"swingup"` or a simulated env id |
     | `log_dir` | `"rig-logs"` | episode logs `episode-NNNN.log` go here |
     | `startup` | `"full"` | `"full"`, `"quick"` (rig already calibrated) or `"none"` (first episode starts at once) |
+    | `homing` | `"switches"` | full start-up: the encoder zero midway between the soft-limit switches, or `"configured"` (take `encoder_zero_counts`) |
+    | `encoder_zero_counts` | 0 | the encoder count at the track centre without homing (`homing="configured"`, `startup="quick"` or `"none"`) |
     | `in_range_rad` | min(0.2, max_angle_rad) | balancing: the reset waits until |theta| is within this |
     | `action_timeout_s` | 0.002 | longest wait for each command, s (less than a period) |
     | `sensor_timeout_periods` | 3 | stop when no sensor frame came for this many periods |
@@ -145,6 +138,8 @@ class RigEnv(gym.Env):
         *,
         log_dir: str = "rig-logs",
         startup: str = "full",
+        homing: str = "switches",
+        encoder_zero_counts: int = 0,
         in_range_rad: float | None = None,
         action_timeout_s: float = 0.002,
         sensor_timeout_periods: int = 3,
@@ -164,6 +159,10 @@ class RigEnv(gym.Env):
             raise TypeError('RigEnv: observation must be "measured": the rig has no true state')
         if startup not in STARTUP_MODES:
             raise ValueError(f"startup: must be one of {', '.join(map(repr, STARTUP_MODES))}, got {startup!r}")
+        if homing not in HOMING_MODES:
+            raise ValueError(f"homing: must be one of {', '.join(map(repr, HOMING_MODES))}, got {homing!r}")
+        if isinstance(encoder_zero_counts, bool) or not isinstance(encoder_zero_counts, (int, np.integer)):
+            raise TypeError(f"encoder_zero_counts: must be an integer count, got {encoder_zero_counts!r}")
         task_class = TASKS[task_name]
         cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
         self._cfg = cfg
@@ -194,6 +193,8 @@ class RigEnv(gym.Env):
             profile_name=profile.name,
             policy_name=f"cartpend.RigEnv({task_name})",
             startup=startup,
+            homing=homing,
+            encoder_zero_counts=int(encoder_zero_counts),
             action_timeout_s=float(action_timeout_s),
             soft_limit_m=cfg.x_limit_m,
             sensor_timeout_periods=int(sensor_timeout_periods),
@@ -255,11 +256,11 @@ class RigEnv(gym.Env):
         return self._session.calibration
 
     # -- helpers
-    def _stage(self, name: str) -> None:
+    def _stage(self, name: str, description: str) -> None:
         if self._on_stage is not None:
             self._on_stage(name)
         if self._verbose:
-            print(f"rig start-up: {name}: {_STAGE_HINTS.get(name, '')}", flush=True)
+            print(f"rig start-up: {name}: {description}", flush=True)
 
     def _command(self, action) -> float:
         """The action as a physical command (A or V), checked as the simulated env checks it."""

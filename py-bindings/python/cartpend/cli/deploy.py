@@ -25,6 +25,10 @@ def add_arguments(p) -> None:
     p.add_argument("--angle-range", type=float, default=0.5, help="stop when |theta| passes this, rad (default: 0.5)")
     p.add_argument("--status-every", type=float, default=0.5, help="live status interval, s; 0 = quiet (default: 0.5)")
     p.add_argument("--startup", action="store_true", help="run the start-up sequence first")
+    p.add_argument("--homing", choices=("switches", "configured"), default="switches",
+                   help="start-up: find the encoder zero midway between the soft-limit switches, or take --encoder-zero (default: switches)")
+    p.add_argument("--encoder-zero", type=int, default=0, metavar="COUNTS",
+                   help="encoder count at the track centre, used without homing (default: 0)")
     p.add_argument("--sensor-timeout-periods", type=int, default=3, help="stop when no sensor frame came for this many periods (default: 3)")
     p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
 
@@ -58,13 +62,15 @@ def run(args) -> int:
     if not args.policy.endswith(".zip"):
         argv = ["deploy", "--policy", args.policy, "--rig", args.rig, "--seconds", str(args.seconds), "--log", args.log,
                 "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every),
-                "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses)]
+                "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses),
+                "--homing", args.homing, f"--encoder-zero={args.encoder_zero}"]
         return forward("cartpend-rig", argv + (["--startup"] if args.startup else []))
     from cartpend import _core
 
     rep = _core.deploy_policy(args.rig, args.seconds, args.log, _sb3_policy(args.policy, args.profile),
                               name=args.policy, range_rad=args.angle_range, profile=args.profile,
                               status_every_s=args.status_every, startup=args.startup,
+                              homing=args.homing, encoder_zero_counts=args.encoder_zero,
                               sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
     for line in rep["summary"]:
         print(line)
