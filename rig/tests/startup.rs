@@ -137,6 +137,56 @@ fn homing_catches_a_wrong_encoder_scale() {
     assert!(Startup::new(&m, StartupConfig { homing: Homing::Configured, ..Default::default() }).is_ok());
 }
 
+/// Runs a full start-up (configured zero, swing-up: no wait in range) on
+/// a standing cart whose hanging pendulum reads `theta(t_s)`; returns the
+/// stages seen and the result (the calibration at `Ready`).
+fn rest_and_re_zero(theta: impl Fn(f64) -> f64) -> (Vec<Stage>, Result<f64, StartupError>) {
+    let m = model();
+    let cfg = StartupConfig { homing: Homing::Configured, in_range_rad: None, timeout_rest_s: 20.0, ..Default::default() };
+    let mut sm = Startup::new(&m, cfg).unwrap();
+    let (mut c, mut stages, mut t_s) = (0i64, vec![sm.stage], 0.0);
+    for _ in 0..20_000 {
+        // The sign pulse moves the cart and swings the pendulum the model's way.
+        let pulse = if sm.stage == Stage::CheckSigns { 3.0 * c as f64 * 1e-4 } else { 0.0 };
+        let adc = m.sensors.angle_to_adc_code(theta(t_s) + pulse);
+        let act = match sm.step(&frame(c as i32, adc as i32)) {
+            Ok(a) => a,
+            Err(e) => return (stages, Err(e)),
+        };
+        if sm.stage == Stage::CheckSigns && act.command != 0.0 {
+            c += act.command.signum() as i64;
+        } else {
+            t_s += m.period_s;
+        }
+        if *stages.last().unwrap() != sm.stage {
+            stages.push(sm.stage);
+        }
+        if sm.stage == Stage::Ready {
+            return (stages, Ok(sm.calibration.angle_offset_rad));
+        }
+    }
+    panic!("start-up did not finish: stage {:?}", sm.stage)
+}
+
+#[test]
+fn the_rest_check_waits_out_a_creep_and_the_re_zero_averages_out_a_swing() {
+    let period_s = model().body.hanging_period_s();
+    let hang_rad = PI - 0.05; // a potentiometer 0.05 rad off
+    // A swing of 3 mrad left within the rest band: averaged over whole
+    // periods it leaves no bias in the re-zero (one ADC step is 0.1 mrad).
+    let swing = |t: f64| hang_rad + 0.003 * (2.0 * PI * t / period_s).sin();
+    let (stages, offset) = rest_and_re_zero(swing);
+    assert_eq!(stages, [Stage::CheckSensors, Stage::CheckSigns, Stage::Centre, Stage::WaitAtRest, Stage::ReZero, Stage::Ready]);
+    let offset = offset.unwrap();
+    assert!((offset - -0.05).abs() < 2e-4, "offset {offset}");
+    // A pendulum creeping 0.5 mrad/s towards its rest angle stays within
+    // the band for the whole window, but it is not at rest: no re-zero.
+    let creep = |t: f64| hang_rad + 5e-4 * t;
+    let (stages, r) = rest_and_re_zero(creep);
+    assert_eq!(stages.last(), Some(&Stage::WaitAtRest));
+    assert!(matches!(r, Err(StartupError::Timeout { stage: Stage::WaitAtRest, .. })), "{r:?}");
+}
+
 #[test]
 fn a_stage_that_does_not_finish_times_out() {
     let m = model();
