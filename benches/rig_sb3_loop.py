@@ -95,6 +95,9 @@ def main() -> None:
         model_path = str(tmp / "ppo.zip")
         cli_main(["train", "--steps", "2048", "--n-envs", "4", "--out", model_path, "--eval-seeds", "1", "--eval-seconds", "1", "--quiet"])
     model = _load_model(model_path)
+    import torch
+
+    torch.set_num_threads(1)  # as `cartpend deploy` does: intra-op threads only compete with the loop's spin
     model.predict(np.zeros(4, dtype=np.float32), deterministic=True)  # torch's slow first call, before the clock runs
     lqr = _core.Controller("lqr-current-deadzone")
 

@@ -46,6 +46,14 @@ def _sb3_policy(path: str, profile: str):
     limit = prof.get(key)
     physical = meta.get("env_kwargs", {}).get("action_units") == "physical"
 
+    # One torch thread: a small MLP gains nothing from intra-op threads, and
+    # on a small host they compete for cores with the loop's spin-wait and
+    # stretch the command latency (one 20 s run each on a 2-core VM: max
+    # latency 17 ms with the default thread count, 7 ms with one).
+    import torch
+
+    torch.set_num_threads(1)
+
     # The first inference of a torch model is many times slower than the
     # rest: pay it before the 200 Hz loop starts, not in its first cycle.
     model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
