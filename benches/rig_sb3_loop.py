@@ -31,9 +31,9 @@ import numpy as np
 
 import cartpend
 from cartpend import _core
-from cartpend.benchmark import _load_model
 from cartpend.cli import main as cli_main
 from cartpend.cli._forward import find_tool
+from cartpend.cli.deploy import loop_ready_model
 
 AMP_LIMIT_A = 12.0
 
@@ -94,11 +94,7 @@ def main() -> None:
     if model_path is None:
         model_path = str(tmp / "ppo.zip")
         cli_main(["train", "--steps", "2048", "--n-envs", "4", "--out", model_path, "--eval-seeds", "1", "--eval-seconds", "1", "--quiet"])
-    model = _load_model(model_path)
-    import torch
-
-    torch.set_num_threads(1)  # as `cartpend deploy` does: intra-op threads only compete with the loop's spin
-    model.predict(np.zeros(4, dtype=np.float32), deterministic=True)  # torch's slow first call, before the clock runs
+    model = loop_ready_model(model_path)  # as `cartpend deploy` prepares it: one torch thread, warmed up
     lqr = _core.Controller("lqr-current-deadzone")
 
     print(f"{a.seconds:.0f} s at 200 Hz each; virtual rig on loopback; SB3 predict every cycle")

@@ -33,30 +33,39 @@ def add_arguments(p) -> None:
     p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
 
 
+def loop_ready_model(path: str):
+    """The SB3 model at `path`, made ready to be called from the 200 Hz loop.
+
+    One torch thread: a small MLP gains nothing from intra-op threads, and
+    on a small host they compete for cores with the loop's spin-wait and
+    stretch the command latency (one 20 s run each on a 2-core VM: max
+    latency 17 ms with the default thread count, 7 ms with one). And the
+    first inference of a torch model is many times slower than the rest:
+    it is paid here, before the loop starts, not in its first cycle.
+    """
+    import numpy as np
+    import torch
+
+    from cartpend.benchmark import _load_model
+
+    model = _load_model(path)
+    torch.set_num_threads(1)
+    model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
+    return model
+
+
 def _sb3_policy(path: str, profile: str):
     import numpy as np
 
     from cartpend._config import load_profile
-    from cartpend.benchmark import _load_model, policy_meta
+    from cartpend.benchmark import policy_meta
 
     meta = policy_meta(path)
-    model = _load_model(path)
+    model = loop_ready_model(path)
     prof = load_profile(profile)
     key = "effects.saturation.max_current_a" if meta["actuation"] == "current" else "effects.saturation.max_voltage_v"
     limit = prof.get(key)
     physical = meta.get("env_kwargs", {}).get("action_units") == "physical"
-
-    # One torch thread: a small MLP gains nothing from intra-op threads, and
-    # on a small host they compete for cores with the loop's spin-wait and
-    # stretch the command latency (one 20 s run each on a 2-core VM: max
-    # latency 17 ms with the default thread count, 7 ms with one).
-    import torch
-
-    torch.set_num_threads(1)
-
-    # The first inference of a torch model is many times slower than the
-    # rest: pay it before the 200 Hz loop starts, not in its first cycle.
-    model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
 
     def act(obs: list[float]) -> float:
         a, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
