@@ -27,6 +27,8 @@ FIGURES = [
     "success", "time_upright_s", "settling_time_s", "overshoot_rad", "steady_x_m", "steady_theta_rad",
     "rms_theta_rad", "peak_command", "rms_command", "max_abs_x_m", "max_abs_x_after_10s_m",
 ]
+#: Figures that mean something only for a run that balanced to the end (averaged over those).
+BALANCED_ONLY = {"settling_time_s", "steady_x_m", "steady_theta_rad", "max_abs_x_after_10s_m"}
 #: The report's initial condition, eq. 49.
 REPORT_START = [0.0, 0.0, 0.2, 0.0]
 
@@ -83,11 +85,10 @@ def jobs(spec: Spec) -> list[Job]:
 
 
 def policy_meta(path: str) -> dict:
-    """What `cartpend train` saved beside a model: algo, env id, actuation, env kwargs."""
-    side = Path(path).with_suffix(".json")
-    if not side.exists():
-        raise ValueError(f"policy {path}: no {side.name} beside it (written by `cartpend train`)")
-    return json.loads(side.read_text())
+    """What the policy was trained on (MODEL.json, or the defaults for a bare SB3 zip)."""
+    from cartpend.policy import read_meta
+
+    return read_meta(path)
 
 
 def run_rust_job(job: Job, spec: Spec) -> Result:
@@ -97,40 +98,38 @@ def run_rust_job(job: Job, spec: Spec) -> Result:
     return Result(json.loads(row), t, s.reshape(-1, 4), u)
 
 
-_MODELS: dict[str, Any] = {}
+_POLICIES: dict[str, Any] = {}
 
 
-def _load_model(path: str):
-    if path not in _MODELS:
-        meta = policy_meta(path)
-        import stable_baselines3 as sb3
+def _load_policy(path: str):
+    """The bundle with its normalization statistics (loaded once per benchmark)."""
+    from cartpend import policy as policy_mod
 
-        algo = {"ppo": sb3.PPO, "sac": sb3.SAC}[meta["algo"]]
-        _MODELS[path] = algo.load(path, device="cpu")
-    return _MODELS[path]
+    if path not in _POLICIES:
+        _POLICIES[path] = policy_mod.load(path)
+    return _POLICIES[path]
 
 
 def run_policy_job(job: Job, spec: Spec) -> Result:
     """One episode of a saved policy on the Python environment, from 0.2 rad."""
     import gymnasium as gym
 
-    meta = policy_meta(job.policy_path)
-    model = _load_model(job.policy_path)
+    pol = _load_policy(job.policy_path)
     prof = _core.Profile.from_toml(_core.variant_profile(job.variant, spec.profile_toml))
-    kwargs = dict(meta.get("env_kwargs", {}))
+    kwargs = pol.env_kwargs()
     kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds, initial_state="report", kicks=[])
-    env = gym.make(meta["env_id"], **kwargs)
+    env = gym.make(pol.env_id, **kwargs)
+    pol.check_env(env.observation_space, env.action_space, where=f"{pol.env_id} env")
     obs, _ = env.reset(seed=job.seed)
     base = env.unwrapped
-    limit = prof.get("effects.saturation.max_current_a" if job.actuation == "current" else "effects.saturation.max_voltage_v")
-    scale = 1.0 if kwargs.get("action_units") == "physical" else limit
+    scale = base._cfg.action_scale
     t, states, cmds = [], [], []
     steps = int(round(spec.seconds / prof.get("rig.control_period_s")))
     for k in range(steps):
-        action, _ = model.predict(obs, deterministic=True)
+        action = pol.predict(obs)
         t.append(base.time_s)
         states.append(np.array(base.state, dtype=np.float64))
-        cmds.append(float(np.clip(np.asarray(action).reshape(-1)[0], -1, 1) * scale))
+        cmds.append(float(np.clip(np.asarray(action).reshape(-1)[0], base.action_space.low[0], base.action_space.high[0]) * scale))
         obs, _r, term, trunc, _ = env.step(action)
         if term or trunc:
             break
@@ -205,8 +204,13 @@ def aggregate(rows: list[dict]) -> list[dict]:
     out = []
     for (c, a, v), rs in groups.items():
         agg = {"controller": c, "actuation": a, "variant": v, "seeds": len(rs)}
+        ok = [r for r in rs if r["success"]]
         for f in FIGURES:
-            agg[f] = float(np.mean([float(r[f]) for r in rs]))
+            if f in BALANCED_ONLY:
+                # a fallen run has no steady state: average over the runs that balanced, None if none did
+                agg[f] = float(np.mean([float(r[f]) for r in ok])) if ok else None
+            else:
+                agg[f] = float(np.mean([float(r[f]) for r in rs]))
         out.append(agg)
     return out
 
@@ -226,14 +230,18 @@ def write_tables(results: list[Result], out: Path) -> dict[str, Path]:
     return paths
 
 
+def _cell(v: float | None, spec: str) -> str:
+    return "fell" if v is None else format(v, spec)
+
+
 def markdown_table(agg: list[dict]) -> str:
     head = ["controller", "drive", "variant", "seeds", "success", "upright s", "settle s", "rms theta rad", "max abs x m", "max abs x >10s m", "rms cmd", "peak cmd"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in agg:
         lines.append(
             f"| {a['controller']} | {a['actuation']} | {a['variant']} | {a['seeds']} | {a['success']:.2f} | "
-            f"{a['time_upright_s']:.2f} | {a['settling_time_s']:.2f} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
-            f"{a['max_abs_x_after_10s_m']:.3f} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
+            f"{a['time_upright_s']:.2f} | {_cell(a['settling_time_s'], '.2f')} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
+            f"{_cell(a['max_abs_x_after_10s_m'], '.3f')} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -1,62 +1,109 @@
-"""`cartpend train`: train a stable-baselines3 policy on the vector env, then compare it with LQR."""
+"""`cartpend train`: train a stable-baselines3 policy from a recipe, keep the best, compare with LQR."""
 
 from __future__ import annotations
 
-import json
+import argparse
+import math
+import shlex
+import sys
+import time
 from pathlib import Path
 
 NAME = "train"
-HELP = "train PPO or SAC on a cartpend task (vector env), save it, evaluate it against LQR"
+HELP = "train PPO or SAC on a cartpend task from its recipe; save model, statistics, best checkpoint; compare with LQR"
 DESCRIPTION = (
-    "Train a stable-baselines3 policy on the Rust-batched vector environment with a progress bar, "
-    "save MODEL.zip and MODEL.json (what `cartpend bench --policy` needs), then run it and the "
-    "report's LQR from 0.2 rad on the full default profile and print both rows."
+    "Train a stable-baselines3 policy on the Rust-batched vector environment. Hyperparameters come from "
+    "the package's recipe for the task and algorithm (cartpend/hyperparams/ALGO.yml; --show-recipe prints it), "
+    "with --set key=value overrides. Writes MODEL.zip, MODEL.json and MODEL.vecnormalize.pkl (the bundle "
+    "that cartpend bench / eval / deploy read), and MODEL.best.* (the best model of the evaluation "
+    "callback). The evaluation protocol (cartpend.evaluate) runs during training and at the end, beside "
+    "the report's LQR in the same runs."
 )
 
-TASKS = {"balance": "cartpend/Balance-v0", "track": "cartpend/Track-v0", "swingup": "cartpend/SwingUp-v0"}
+TASKS = ("balance", "track", "swingup")
+OBSERVATIONS = ("measured", "state", "history", "estimate")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo", help="algorithm (default: ppo)")
-    p.add_argument("--task", choices=sorted(TASKS), default="balance", help="task (default: balance)")
+    p.add_argument("--algo", choices=["ppo", "sac", "tqc"], default="ppo", help="algorithm (default: ppo)")
+    p.add_argument("--task", choices=TASKS, default="balance", help="task (default: balance)")
     p.add_argument("--actuation", choices=["current", "voltage"], default="current", help="drive mode (default: current)")
-    p.add_argument("--steps", type=int, default=100_000, help="training env-steps (default: 100000)")
-    p.add_argument("--n-envs", type=int, default=16, help="parallel environments (default: 16)")
+    p.add_argument("--profile", default=None, help="rig profile to train on: built-in name or TOML path, e.g. one written by `cartpend sysid` (default: report-rig)")
+    p.add_argument("--randomize", action="store_true", help="domain randomization: the profile's [randomize] ranges, or hyperparams/randomize.yml when it has none")
+    p.add_argument("--observation", choices=OBSERVATIONS, default=None, help="observation option (default: the recipe's)")
+    p.add_argument("--history-length", type=int, default=None, help="readings and commands in a history observation (default: the recipe's)")
+    p.add_argument("--steps", type=int, default=None, help="training env-steps (default: the recipe's n_timesteps)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel environments (default: the recipe's n_envs)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a recipe value, e.g. --set learning_rate=3e-4 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     p.add_argument("--out", default="out/policy.zip", help="model path (default: out/policy.zip)")
-    p.add_argument("--eval-seeds", type=int, default=3, help="seeds of the evaluation against LQR (default: 3)")
-    p.add_argument("--eval-seconds", type=float, default=30.0, help="length of each evaluation run, s (default: 30)")
+    p.add_argument("--eval-starts", type=int, default=20, help="random starts of the final evaluation (default: 20)")
+    p.add_argument("--eval-seeds", type=int, dest="eval_starts", help=argparse.SUPPRESS)  # the old name of --eval-starts
+    p.add_argument("--eval-seconds", type=float, default=None, help="length of each final evaluation run, s (default: the task's protocol)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, fastest for small MLPs on a small host)")
+    p.add_argument("--show-recipe", action="store_true", help="print the recipe (with overrides) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def run(args) -> int:
-    if args.steps < 1:
+def _check_args(args) -> None:
+    if args.steps is not None and args.steps < 1:
         raise ValueError(f"--steps: must be >= 1, got {args.steps}")
-    if args.n_envs < 1:
+    if args.n_envs is not None and args.n_envs < 1:
         raise ValueError(f"--n-envs: must be >= 1, got {args.n_envs}")
-    import stable_baselines3 as sb3
+    if args.eval_starts < 1:
+        raise ValueError(f"--eval-starts: must be >= 1, got {args.eval_starts}")
+    if args.eval_seconds is not None and not (math.isfinite(args.eval_seconds) and 0 < args.eval_seconds <= 3600):
+        raise ValueError(f"--eval-seconds: must be in (0, 3600] s, got {args.eval_seconds}")
+    if args.history_length is not None and args.history_length < 1:
+        raise ValueError(f"--history-length: must be >= 1, got {args.history_length}")
+    if not 1 <= args.threads <= 64:
+        raise ValueError(f"--threads: must be in [1, 64], got {args.threads}")
+    if args.seed < 0:
+        raise ValueError(f"--seed: must be >= 0, got {args.seed}")
 
-    from cartpend import benchmark
-    from cartpend.sb3 import make_vec_env
 
-    env_id = TASKS[args.task]
-    env_kwargs = {"actuation": args.actuation}
-    venv = make_vec_env(env_id, n_envs=args.n_envs, seed=args.seed, **env_kwargs)
-    algo = {"ppo": sb3.PPO, "sac": sb3.SAC}[args.algo]
-    extra = {"n_steps": max(16, 2048 // args.n_envs)} if args.algo == "ppo" else {}
-    model = algo("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **extra)
-    model.learn(total_timesteps=args.steps, progress_bar=not args.quiet)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    model.save(out)
-    meta = {"algo": args.algo, "env_id": env_id, "task": args.task, "actuation": args.actuation,
-            "env_kwargs": env_kwargs, "steps": args.steps, "seed": args.seed}
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=2))
-    venv.close()
-    print(f"saved {out} and {out.with_suffix('.json')}")
-    lqr = "lqr-current-deadzone" if args.actuation == "current" else "lqr-voltage-filtered"
-    spec = benchmark.Spec(actuations=[args.actuation], controllers=[lqr], policies=[str(out)], variants=["full"],
-                          seeds=list(range(args.eval_seeds)), seconds=args.eval_seconds)
-    results = benchmark.run(spec, progress=not args.quiet)
-    print(benchmark.markdown_table(benchmark.aggregate([r.row for r in results])), end="")
+def _overrides(args) -> list:
+    from cartpend.recipes import parse_override
+
+    out = [parse_override(s) for s in args.set]
+    if args.observation is not None:
+        out.append(("env_kwargs.observation", args.observation))
+    if args.history_length is not None:
+        out.append(("env_kwargs.history_length", args.history_length))
+    if args.steps is not None:
+        out.append(("n_timesteps", args.steps))
+    if args.n_envs is not None:
+        out.append(("n_envs", args.n_envs))
+    return out
+
+
+def run(args) -> int:
+    _check_args(args)
+    from cartpend import recipes
+
+    recipe = recipes.load(args.algo, args.task, _overrides(args))
+    if args.show_recipe:
+        import yaml
+
+        print(yaml.safe_dump({f"{args.algo}/{args.task}": recipe.record}, sort_keys=False), end="")
+        return 0
+    from cartpend.training import TrainSpec, train
+
+    spec = TrainSpec(
+        recipe=recipe,
+        actuation=args.actuation,
+        profile=args.profile,
+        randomize=args.randomize,
+        seed=args.seed,
+        out=Path(args.out),
+        threads=args.threads,
+        progress=not args.quiet,
+        final_starts=args.eval_starts,
+        final_seconds=args.eval_seconds,
+        command="cartpend train " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["train"] else None,
+    )
+    t0 = time.time()
+    result = train(spec)
+    print(result.report, end="")
+    print(f"\nsaved {', '.join(str(p) for p in result.paths)} ({time.time() - t0:.0f} s)")
     return 0

@@ -1,0 +1,81 @@
+# PPO recipes for the cartpend tasks, read by `cartpend train --algo ppo`.
+# Keys: those of stable_baselines3.PPO (policy_kwargs as a mapping), plus
+#   n_envs, n_timesteps     parallel envs and training env-steps
+#   normalize               VecNormalize on observations and rewards (saved with the model)
+#   env_kwargs              environment keywords for training (observation option, episode length, ...)
+#   eval                    the evaluation callback: every_steps, starts, seconds (keeps the best model)
+# "lin_X" as a learning rate is a linear decay from X to 0 (as rl-zoo3).
+# Override any key with `--set key=value` (dotted for nested: --set env_kwargs.history_length=8).
+# format: 1
+
+balance:
+  n_envs: 16
+  n_timesteps: 2000000
+  normalize: true
+  env_kwargs:
+    observation: history      # the last 4 measured readings and commands
+    history_length: 4
+    episode_length_s: 30.0    # long episodes: a policy must hold the cart near the centre
+  policy: MlpPolicy
+  n_steps: 512
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: lin_1.0e-4
+  clip_range: 0.2
+  target_kl: 0.02
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  eval:
+    every_steps: 100000
+    starts: 10
+    seconds: 30.0
+
+track:
+  n_envs: 16
+  n_timesteps: 2000000
+  normalize: true
+  env_kwargs:
+    observation: history
+    history_length: 4
+  policy: MlpPolicy
+  n_steps: 512
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: lin_1.0e-4
+  target_kl: 0.02
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  eval:
+    every_steps: 100000
+    starts: 10
+    seconds: 30.0
+
+swingup:
+  n_envs: 16
+  n_timesteps: 3000000
+  normalize: true
+  env_kwargs:
+    observation: history
+    history_length: 4
+  policy: MlpPolicy
+  n_steps: 512
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: lin_3.0e-4
+  target_kl: 0.03
+  policy_kwargs:
+    net_arch: [64, 64]
+  eval:
+    every_steps: 200000
+    starts: 12
+    seconds: 15.0

@@ -1,0 +1,168 @@
+"""Training recipes: per task x algorithm hyperparameters from `hyperparams/ALGO.yml`.
+
+The files are the readable record of what `cartpend train` does by default
+(rl-zoo3's `hyperparams/*.yml` are the model). `load(algo, task, overrides)`
+returns a `Recipe`: the algorithm's constructor keywords, apart from what
+`cartpend train` itself consumes (`n_envs`, `n_timesteps`, `normalize`,
+`env_kwargs`, `eval`). An unknown key, in a file or an override, is an error
+naming it and the allowed keys.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HERE = Path(__file__).parent / "hyperparams"
+#: Keys `cartpend train` consumes itself (the rest go to the algorithm).
+OWN_KEYS = {
+    "n_envs": "parallel environments",
+    "n_timesteps": "training env-steps",
+    "normalize": "VecNormalize on observations and rewards",
+    "env_kwargs": "environment keywords for training",
+    "eval": "evaluation callback: every_steps, starts, seconds",
+}
+EVAL_KEYS = ("every_steps", "starts", "seconds")
+
+
+@dataclass
+class Recipe:
+    algo: str
+    task: str
+    n_envs: int
+    n_timesteps: int
+    normalize: bool
+    env_kwargs: dict
+    eval: dict
+    algo_kwargs: dict = field(default_factory=dict)
+    #: every value as written (schedules as their "lin_X" text): what MODEL.json records
+    record: dict = field(default_factory=dict)
+
+
+def _file(algo: str) -> Path:
+    path = HERE / f"{algo}.yml"
+    if not path.exists():
+        have = sorted(p.stem for p in HERE.glob("*.yml") if p.stem != "randomize")
+        raise ValueError(f"algo: no recipes for {algo!r}; recipes exist for {', '.join(have)}")
+    return path
+
+
+def raw(algo: str, task: str) -> dict:
+    table = yaml.safe_load(_file(algo).read_text()) or {}
+    if task not in table:
+        raise ValueError(f"task: {algo}.yml has no recipe for {task!r}; it has {', '.join(sorted(table))}")
+    return copy.deepcopy(table[task])
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """`key=value` (value read as YAML: numbers, lists, true/false, strings)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ValueError(f"--set: expected key=value, got {text!r}")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as e:
+        raise ValueError(f"--set {key}: cannot read value {value!r} ({e})") from None
+
+
+def _apply(d: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    cur = d
+    for p in parts[:-1]:
+        nxt = cur.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise ValueError(f"--set {key}: {p!r} is not a mapping")
+        cur = nxt
+    cur[parts[-1]] = value
+
+
+def _allowed_algo_keys(algo: str) -> set[str]:
+    from cartpend.policy import algo_class
+
+    params = inspect.signature(algo_class(algo).__init__).parameters
+    return {k for k in params if k not in ("self", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")}
+
+
+def _positive_int(name: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ValueError(f"{name}: must be an int >= 1, got {v!r}")
+    return v
+
+
+def linear_schedule(start: float):
+    """Learning rate decaying linearly from `start` to 0 over training (SB3 passes progress 1 -> 0)."""
+
+    def rate(progress_remaining: float) -> float:
+        return progress_remaining * start
+
+    return rate
+
+
+def _schedule(name: str, v: Any):
+    if isinstance(v, str) and v.startswith("lin_"):
+        try:
+            return linear_schedule(float(v[4:]))
+        except ValueError:
+            raise ValueError(f"{name}: 'lin_X' needs a number X, got {v!r}") from None
+    return v
+
+
+def _check_number(name: str, v: Any) -> None:
+    import math
+
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {v}")
+
+
+def load(algo: str, task: str, overrides: list[tuple[str, Any]] = ()) -> Recipe:
+    """The recipe of `algo` for `task` with `overrides` applied, checked."""
+    d = raw(algo, task)
+    for key, value in overrides:
+        _apply(d, key, value)
+    allowed = _allowed_algo_keys(algo)
+    unknown = sorted(set(d) - allowed - set(OWN_KEYS))
+    if unknown:
+        raise ValueError(
+            f"{algo}.yml/{task}: unknown hyperparameter {unknown[0]!r}; allowed: "
+            f"{', '.join(sorted(OWN_KEYS))}, and {algo.upper()}'s: {', '.join(sorted(allowed))}"
+        )
+    ev = dict(d.pop("eval", {}) or {})
+    bad = sorted(set(ev) - set(EVAL_KEYS))
+    if bad:
+        raise ValueError(f"eval.{bad[0]}: unknown key; allowed: {', '.join(EVAL_KEYS)}")
+    ev.setdefault("every_steps", 100_000)
+    ev.setdefault("starts", 10)
+    ev.setdefault("seconds", 30.0)
+    _positive_int("eval.every_steps", ev["every_steps"])
+    _positive_int("eval.starts", ev["starts"])
+    for k, v in d.items():
+        _check_number(k, v)
+    algo_kwargs = {k: _schedule(k, v) for k, v in d.items() if k not in OWN_KEYS}
+    env_kwargs = dict(d.get("env_kwargs", {}) or {})
+    if env_kwargs.get("observation", "measured") != "history":
+        # a history length means nothing to the other observation options
+        env_kwargs.pop("history_length", None)
+        d["env_kwargs"] = env_kwargs
+    record = {**copy.deepcopy(d), "eval": dict(ev)}
+    return Recipe(
+        algo=algo,
+        task=task,
+        n_envs=_positive_int("n_envs", d.get("n_envs", 16)),
+        n_timesteps=_positive_int("n_timesteps", d.get("n_timesteps", 1_000_000)),
+        normalize=bool(d.get("normalize", False)),
+        env_kwargs=env_kwargs,
+        eval=ev,
+        algo_kwargs=algo_kwargs,
+        record=record,
+    )
+
+
+def randomize_ranges() -> dict:
+    """The default domain-randomization ranges (hyperparams/randomize.yml)."""
+    d = yaml.safe_load((HERE / "randomize.yml").read_text()) or {}
+    return {k: tuple(v) for k, v in (d.get("ranges") or {}).items()}

@@ -1,0 +1,239 @@
+"""Training as a library call: a recipe in, a saved bundle and its evaluation out.
+
+`cartpend train` is a thin command over `train(TrainSpec(...))`. What it
+does, in order:
+
+1. builds the SB3 vector env from the recipe's `env_kwargs` (observation
+   option, episode length), the drive and the profile (with `randomize`,
+   its `[randomize]` ranges or the package's default ranges);
+2. wraps it in `VecNormalize` when the recipe says `normalize: true`;
+3. learns, with a progress bar and an evaluation callback that runs the
+   evaluation protocol (`cartpend.evaluate`, its own seed) every
+   `eval.every_steps` and keeps the best model as MODEL.best.zip;
+4. saves the final bundle (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl);
+5. evaluates the final and the best model under the full protocol, beside
+   the report's LQR in the same runs, and records the figures in MODEL.json.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cartpend import evaluate as ev
+from cartpend import policy as policy_mod
+from cartpend.recipes import Recipe, randomize_ranges
+
+#: Seed of the protocol the callback selects the best model on (the published figures use seed 0).
+SELECTION_SEED = 1
+
+
+@dataclass
+class TrainSpec:
+    recipe: Recipe
+    actuation: str = "current"
+    profile: str | None = None
+    randomize: bool = False
+    seed: int = 0
+    out: Path = Path("out/policy.zip")
+    threads: int = 1
+    progress: bool = True
+    final_starts: int = 20
+    final_seconds: float | None = None
+    command: str | None = None
+
+
+@dataclass
+class TrainResult:
+    model_path: Path
+    best_path: Path | None
+    rows: dict = field(default_factory=dict)
+    report: str = ""
+    paths: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def train_env_kwargs(spec: TrainSpec) -> dict:
+    """The environment keywords training uses (randomization included)."""
+    from cartpend._config import load_profile
+
+    kw = dict(spec.recipe.env_kwargs)
+    kw["actuation"] = spec.actuation
+    prof = load_profile(spec.profile)
+    if spec.randomize and not prof.randomize():
+        kw["randomize"] = randomize_ranges()
+    elif not spec.randomize:
+        for path, _lo, _hi in prof.randomize():
+            v = prof.get(path)
+            prof.set_randomize(path, v, v)
+    kw["profile"] = prof
+    return kw
+
+
+def _make_venv(spec: TrainSpec):
+    from cartpend.sb3 import make_vec_env
+
+    venv = make_vec_env(policy_mod.TASK_IDS[spec.recipe.task], n_envs=spec.recipe.n_envs, seed=spec.seed,
+                        **train_env_kwargs(spec))
+    if not spec.recipe.normalize:
+        return venv, None
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    gamma = float(spec.recipe.algo_kwargs.get("gamma", 0.99))
+    vn = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=gamma)
+    return vn, vn
+
+
+def _profile_record(profile: str | None) -> str:
+    """A built-in profile by name, any other by its full TOML text (so the bundle says what it learned on)."""
+    from cartpend import _core
+    from cartpend._config import load_profile
+
+    if profile is None or profile in _core.Profile.builtin_names():
+        return profile or "report-rig"
+    return load_profile(profile).to_toml()
+
+
+def _meta(spec: TrainSpec, steps: int) -> dict:
+    contract = {k: v for k, v in spec.recipe.env_kwargs.items() if k in policy_mod.CONTRACT_KWARGS}
+    return {
+        "algo": spec.recipe.algo,
+        "env_id": policy_mod.TASK_IDS[spec.recipe.task],
+        "task": spec.recipe.task,
+        "actuation": spec.actuation,
+        "env_kwargs": {**spec.recipe.env_kwargs, **contract},
+        "profile": _profile_record(spec.profile),
+        "steps": steps,
+        "seed": spec.seed,
+        "command": spec.command,
+        "hyperparams": {**spec.recipe.record, "randomize": spec.randomize},
+    }
+
+
+def live_policy(model, vecnorm, spec: TrainSpec, path: Path) -> policy_mod.Policy:
+    """The model being trained as a `Policy`, with a frozen copy of the current statistics."""
+    norm = policy_mod.ObsNormalizer.from_vecnormalize(vecnorm) if vecnorm is not None else None
+    return policy_mod.Policy(path, _meta(spec, model.num_timesteps), model, norm)
+
+
+def _score(row: ev.Row) -> tuple:
+    return (row.success_rate, -(row.rms_theta_rad if row.rms_theta_rad is not None else math.inf), row.mean_time_upright_s)
+
+
+def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    recipe = spec.recipe
+    protocol = ev.Protocol.for_task(recipe.task, starts=int(recipe.eval["starts"]),
+                                    seconds=float(recipe.eval["seconds"]), seed=SELECTION_SEED)
+
+    class ProtocolEval(BaseCallback):
+        """Every `every_steps`: the protocol on the current model; the best is saved (and a bar shows it)."""
+
+        def __init__(self):
+            super().__init__()
+            self.next_at = int(recipe.eval["every_steps"])
+            self.best: tuple | None = None
+            self.history: list = []
+            self.bar = None
+            self.last = ""
+
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=recipe.n_timesteps, unit="step", unit_scale=True, desc=f"{recipe.algo} {recipe.task}",
+                            disable=not spec.progress, mininterval=2.0, file=sys.stderr, dynamic_ncols=True)
+
+        def _on_step(self) -> bool:
+            if self.bar is not None:
+                self.bar.update(self.model.num_timesteps - self.bar.n)
+            if self.model.num_timesteps >= self.next_at:
+                self.next_at += int(recipe.eval["every_steps"])
+                self._evaluate()
+            return True
+
+        def _evaluate(self) -> None:
+            pol = live_policy(self.model, vecnorm, spec, best_path)
+            row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=spec.profile)
+            self.history.append({"steps": int(self.model.num_timesteps), **row.to_dict()})
+            score = _score(row)
+            tag = ""
+            if self.best is None or score > self.best:
+                self.best = score
+                policy_mod.save(self.model, best_path, pol.meta, vecnorm)
+                tag = " (best)"
+            rms = "fell" if row.rms_theta_rad is None else f"{row.rms_theta_rad:.4f}"
+            self.last = f"eval {row.successes}/{row.runs} rms_th {rms}{tag}"
+            if self.bar is not None and not self.bar.disable:
+                self.bar.set_postfix_str(self.last)
+            print(f"[{self.model.num_timesteps} steps] {self.last}", file=sys.stderr, flush=True)
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    return ProtocolEval()
+
+
+def train(spec: TrainSpec) -> TrainResult:
+    import torch
+
+    torch.set_num_threads(spec.threads)
+    recipe = spec.recipe
+    venv, vecnorm = _make_venv(spec)
+    algo = policy_mod.algo_class(recipe.algo)
+    kwargs = dict(recipe.algo_kwargs)
+    policy_name = kwargs.pop("policy", "MlpPolicy")
+    model = algo(policy_name, venv, seed=spec.seed, device="cpu", verbose=0, **kwargs)
+    out = spec.out if spec.out.suffix == ".zip" else spec.out.with_suffix(".zip")
+    best_path = out.with_name(out.stem + ".best.zip")
+    cb = _callbacks(spec, vecnorm, best_path)
+    t0 = time.time()
+    model.learn(total_timesteps=recipe.n_timesteps, callback=cb, progress_bar=False)
+    wall = time.time() - t0
+    meta = _meta(spec, int(model.num_timesteps))
+    meta["wall_time_s"] = round(wall, 1)
+    meta["metrics"] = {"eval_history": cb.history}
+    policy_mod.save(model, out, meta, vecnorm)
+    venv.close()
+    return _final_report(spec, out, best_path if best_path.exists() else None, wall)
+
+
+def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) -> TrainResult:
+    """The full protocol on the final (and best) model, the LQR beside them, recorded in MODEL.json."""
+    import json
+
+    overrides = {"starts": spec.final_starts}
+    if spec.final_seconds is not None:
+        overrides["seconds"] = spec.final_seconds
+    protocol = ev.Protocol.for_task(spec.recipe.task, **overrides)
+    rows, paths = {}, [out, policy_mod.meta_path(out)]
+    for label, path in (("final", out), ("best", best)):
+        if path is None:
+            continue
+        pol = policy_mod.load(path)
+        pol.name = f"{path.stem} ({label})"
+        row, _ = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=spec.profile)
+        rows[label] = row
+        meta = json.loads(policy_mod.meta_path(path).read_text())
+        meta.setdefault("metrics", {})["protocol"] = {"protocol": _protocol_dict(protocol), **row.to_dict()}
+        policy_mod.meta_path(path).write_text(json.dumps(meta, indent=2, default=float))
+        if label == "best":
+            paths.append(path)
+    if spec.recipe.task == "balance":
+        lqr = ev._LqrActor(ev.LQR_BY_ACTUATION[spec.actuation], spec.actuation, spec.profile)
+        rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=spec.profile)[0]
+    report = ev.markdown(list(rows.values()), protocol)
+    report += f"\ntraining: {spec.recipe.n_timesteps} steps in {wall:.0f} s wall time\n"
+    return TrainResult(out, best, rows, report, paths, wall)
+
+
+def _protocol_dict(p: ev.Protocol) -> dict:
+    from dataclasses import asdict
+
+    d = asdict(p)
+    d["box"], d["kicks"] = list(d["box"]), [list(k) for k in d["kicks"]]
+    return d
