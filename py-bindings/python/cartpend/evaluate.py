@@ -8,8 +8,9 @@ be compared:
   |theta_dot0| <= 0.2 rad/s), plus the report's start (theta0 = 0.2 rad at
   rest, eq. 49). Each run has its own noise seed; the same starts and seeds
   go to every controller of one evaluation.
-* **Kicks.** Taps on the pendulum during the run (Balance: +0.6 rad/s at
-  10 s, -0.6 rad/s at 20 s).
+* **Kicks.** Taps on the pendulum (Balance: +0.6 rad/s at 3 s, -0.6 rad/s
+  at 6 s, the task's own schedule), early enough that "max |x| after 10 s"
+  measures how well the controller re-centres the cart after them.
 * **Length.** 30 s, on the full default profile unless told otherwise.
 * **Success.** The task's termination never fires (Balance: |theta| <= 0.5
   rad and |x| < the soft limit, on the true state, for the whole run).
@@ -51,7 +52,7 @@ class Protocol:
     starts: int = 20
     #: half-widths of the start box [x_m, x_dot_m_s, theta_rad, theta_dot_rad_s] (SwingUp: around hanging)
     box: tuple = (0.1, 0.1, 0.2, 0.2)
-    kicks: tuple = ((10.0, 0.6), (20.0, -0.6))
+    kicks: tuple = ((3.0, 0.6), (6.0, -0.6))
     include_report_start: bool = True
     seed: int = 0
 

@@ -75,9 +75,11 @@ def _algo_from_zip(path: Path) -> str:
             data = json.loads(z.read("data"))
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError) as e:
         raise ValueError(f"policy {path}: not a stable-baselines3 model zip ({e})") from None
-    cls = str(data.get("policy_class", {}).get(":serialized:", "")) + json.dumps(data.get("policy_class", ""))
-    for algo in ALGOS:
-        if f"{algo}.policies" in cls or f"{algo}/policies" in cls:
+    module = str((data.get("policy_class") or {}).get("__module__", ""))
+    # SAC and TQC have policy modules of their own; PPO's MlpPolicy is the common ActorCriticPolicy
+    for algo, mod in (("sac", "stable_baselines3.sac.policies"), ("tqc", "sb3_contrib.tqc.policies"),
+                      ("ppo", "stable_baselines3.common.policies")):
+        if module == mod:
             return algo
     raise ValueError(f"policy {path}: cannot tell its algorithm; write {meta_path(path).name} with \"algo\"")
 

@@ -54,6 +54,8 @@ class TrainResult:
     report: str = ""
     paths: list = field(default_factory=list)
     wall_time_s: float = 0.0
+    #: training episode lengths (steps), in the order they ended
+    episode_lengths: list = field(default_factory=list)
 
 
 def train_env_kwargs(spec: TrainSpec) -> dict:
@@ -140,6 +142,8 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
             self.history: list = []
             self.bar = None
             self.last = ""
+            #: length (steps) of every training episode, in the order they ended
+            self.episode_lengths: list[int] = []
 
         def _on_training_start(self) -> None:
             from tqdm import tqdm
@@ -148,6 +152,9 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
                             disable=not spec.progress, mininterval=2.0, file=sys.stderr, dynamic_ncols=True)
 
         def _on_step(self) -> bool:
+            for info in self.locals.get("infos", ()):
+                if "episode" in info:
+                    self.episode_lengths.append(int(info["episode"]["l"]))
             if self.bar is not None:
                 self.bar.update(self.model.num_timesteps - self.bar.n)
             if self.model.num_timesteps >= self.next_at:
@@ -199,7 +206,9 @@ def train(spec: TrainSpec) -> TrainResult:
     meta["metrics"] = {"eval_history": cb.history}
     policy_mod.save(model, out, meta, vecnorm)
     venv.close()
-    return _final_report(spec, out, best_path if best_path.exists() else None, wall)
+    result = _final_report(spec, out, best_path if best_path.exists() else None, wall)
+    result.episode_lengths = cb.episode_lengths
+    return result
 
 
 def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) -> TrainResult:

@@ -1,0 +1,71 @@
+"""`cartpend eval`: the evaluation protocol on a policy (or an LQR), beside the report's LQR."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+NAME = "eval"
+HELP = "evaluate a trained policy or an LQR under the protocol: random starts, kicks, success rate with its 95% interval"
+DESCRIPTION = (
+    "Run the evaluation protocol (cartpend.evaluate): random starts from a stated box plus the report's "
+    "0.2 rad start, kicks, 30 s on the full default profile; success k/n with its 95% Wilson interval, "
+    "rms theta, max |x| after 10 s and rms command over the runs that balanced. The drive's report LQR "
+    "runs in the same runs (same starts, kicks and noise seeds) unless --no-lqr. POLICY is a MODEL.zip "
+    "written by `cartpend train` (or any SB3 zip), or an LQR name (lqr, lqr-current-deadzone, ...)."
+)
+
+
+def add_arguments(p) -> None:
+    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / an LQR name (cartpend bench lists them)")
+    p.add_argument("--task", choices=["balance", "track", "swingup"], default=None, help="task (default: the model's, or balance)")
+    p.add_argument("--actuation", choices=["current", "voltage"], default=None, help="drive, for an LQR name (default: current)")
+    p.add_argument("--profile", default=None, help="rig profile: built-in name or TOML path (default: report-rig)")
+    p.add_argument("--starts", type=int, default=None, help="random starts (default: 20 for balance)")
+    p.add_argument("--seconds", type=float, default=None, help="length of each run, s (default: 30 for balance)")
+    p.add_argument("--seed", type=int, default=0, help="protocol seed: starts and noise (default: 0, the published one)")
+    p.add_argument("--no-kicks", action="store_true", help="no kicks")
+    p.add_argument("--no-lqr", action="store_true", help="leave out the LQR row")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the rows and the protocol as JSON")
+
+
+def _protocol(args, task: str):
+    from cartpend.evaluate import Protocol
+
+    over = {"seed": args.seed}
+    if args.starts is not None:
+        if args.starts < 1:
+            raise ValueError(f"--starts: must be >= 1, got {args.starts}")
+        over["starts"] = args.starts
+    if args.seconds is not None:
+        if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600):
+            raise ValueError(f"--seconds: must be in (0, 3600] s, got {args.seconds}")
+        over["seconds"] = args.seconds
+    if args.seed < 0:
+        raise ValueError(f"--seed: must be >= 0, got {args.seed}")
+    if args.no_kicks:
+        over["kicks"] = ()
+    return Protocol.for_task(task, **over)
+
+
+def run(args) -> int:
+    from cartpend import evaluate as ev
+    from cartpend import policy as policy_mod
+
+    target = args.policy
+    if not target.startswith("lqr"):
+        target = policy_mod.load(target)
+        if args.actuation and args.actuation != target.actuation:
+            raise ValueError(f"--actuation: the model was trained for {target.actuation} drive, not {args.actuation}")
+    task = args.task or ev._task_of(target)
+    protocol = _protocol(args, task)
+    rows = ev.evaluate(target, protocol, profile=args.profile, lqr=not args.no_lqr, actuation=args.actuation)
+    print(ev.markdown(rows, protocol), end="")
+    if args.json:
+        from cartpend.training import _protocol_dict
+
+        Path(args.json).write_text(json.dumps({"protocol": _protocol_dict(protocol), "rows": [r.to_dict() for r in rows]},
+                                              indent=2, default=float))
+        print(f"wrote {args.json}")
+    return 0

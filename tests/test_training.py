@@ -1,0 +1,237 @@
+"""Issue 10: recipes, the policy bundle, the evaluation protocol, `cartpend train` / `eval`."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cartpend import evaluate as ev
+from cartpend import policy as policy_mod
+from cartpend import recipes
+from cartpend.cli import main as cli_main
+
+
+# -- recipes
+def test_every_shipped_recipe_loads_for_every_task_it_names():
+    import yaml
+
+    for algo in ("ppo", "sac"):
+        for task in yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text()):
+            r = recipes.load(algo, task)
+            assert r.n_envs >= 1 and r.n_timesteps >= 1 and r.eval["every_steps"] >= 1
+
+
+def test_overrides_reach_the_recipe_and_schedules_decay():
+    r = recipes.load("ppo", "balance", [recipes.parse_override("gamma=0.995"),
+                                        recipes.parse_override("policy_kwargs.net_arch=[32, 32]"),
+                                        recipes.parse_override("learning_rate=lin_2e-4")])
+    assert r.algo_kwargs["gamma"] == 0.995
+    assert r.algo_kwargs["policy_kwargs"]["net_arch"] == [32, 32]
+    lr = r.algo_kwargs["learning_rate"]
+    assert lr(1.0) == pytest.approx(2e-4) and lr(0.5) == pytest.approx(1e-4)
+    assert r.record["learning_rate"] == "lin_2e-4"
+
+
+@pytest.mark.parametrize("override, match", [
+    ("gama=0.9", "unknown hyperparameter 'gama'"),
+    ("eval.every=5", "eval.every: unknown key"),
+    ("n_envs=0", "n_envs: must be an int >= 1"),
+    ("gamma=.nan", "gamma: must be finite"),
+    ("learning_rate=lin_x", "'lin_X' needs a number"),
+])
+def test_bad_overrides_name_the_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        recipes.load("ppo", "balance", [recipes.parse_override(override)])
+
+
+def test_unknown_algo_or_task_recipe_is_refused():
+    with pytest.raises(ValueError, match="no recipes for 'a2c'"):
+        recipes.load("a2c", "balance")
+    with pytest.raises(ValueError, match="no recipe for 'track'"):
+        recipes.load("sac", "track")
+    with pytest.raises(ValueError, match="expected key=value"):
+        recipes.parse_override("gamma")
+
+
+def test_cli_train_rejects_an_unknown_hyperparameter(capsys):
+    assert cli_main(["train", "--set", "bogus=1", "--show-recipe"]) == 2
+    assert "bogus" in capsys.readouterr().err
+
+
+def test_show_recipe_prints_the_overridden_values(capsys):
+    assert cli_main(["train", "--algo", "sac", "--set", "batch_size=64", "--show-recipe"]) == 0
+    out = capsys.readouterr().out
+    assert "sac/balance" in out and "batch_size: 64" in out
+
+
+# -- evaluation protocol
+def test_wilson_interval_matches_closed_form_cases():
+    lo, hi = ev.wilson_interval(20, 20)
+    assert lo == pytest.approx(0.8389, abs=1e-3) and hi == 1.0
+    lo, hi = ev.wilson_interval(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-3)
+    lo, hi = ev.wilson_interval(10, 20)
+    assert lo == pytest.approx(0.2993, abs=1e-3) and hi == pytest.approx(0.7007, abs=1e-3)
+
+
+def test_protocol_starts_are_random_stated_and_reproducible():
+    p = ev.Protocol.for_task("balance", starts=50)
+    s = np.array(p.draw_starts())
+    assert s.shape == (51, 4) and np.allclose(s[0], [0, 0, 0.2, 0])
+    assert np.all(np.abs(s[1:]) <= np.array(p.box)) and np.std(s[1:, 2]) > 0.05
+    assert np.array_equal(s, np.array(ev.Protocol.for_task("balance", starts=50).draw_starts()))
+    assert not np.array_equal(s, np.array(ev.Protocol.for_task("balance", starts=50, seed=3).draw_starts()))
+    assert len(set(p.run_seeds())) == 51
+
+
+@pytest.mark.parametrize("field, value", [("seconds", math.nan), ("seconds", 0.0), ("starts", -1), ("box", (0.1, 0.1, math.inf, 0.1))])
+def test_protocol_rejects_bad_values(field, value):
+    with pytest.raises(ValueError, match=field):
+        ev.Protocol.for_task("balance", **{field: value})
+
+
+def test_lqr_balances_every_protocol_start_and_a_dead_policy_none():
+    p = ev.Protocol.for_task("balance", starts=6, seconds=12.0)
+    lqr, runs = ev.evaluate_actor(ev._LqrActor("lqr-current-deadzone", "current", None), p)
+    assert lqr.successes == lqr.runs == 7 and lqr.ci95[0] > 0.5
+    assert 0 < lqr.rms_theta_rad < 0.05 and lqr.max_abs_x_after_10s_m < 0.25
+    assert all(len(r.t_s) == 2400 for r in runs)
+
+    class Dead:
+        name = "zero"
+
+        def env_kwargs(self):
+            return {"actuation": "current", "observation": "measured"}
+
+        def start(self, n):
+            pass
+
+        def predict(self, obs):
+            return np.zeros((len(obs), 1), np.float32)
+
+    dead, runs = ev.evaluate_actor(Dead(), p)
+    assert dead.successes == 0 and dead.rms_theta_rad is None and dead.max_abs_x_after_10s_m is None
+    assert all(r.terminated and len(r.t_s) < 2400 for r in runs)
+    table = ev.markdown([dead, lqr], p)
+    assert "| zero | current | measured | 0/7 |" in table and "fell" in table
+
+
+# -- the policy bundle
+def _tiny_ppo(env_kwargs=None, normalize=False):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cartpend.sb3 import make_vec_env
+
+    venv = make_vec_env("cartpend/Balance-v0", n_envs=2, seed=0, **(env_kwargs or {}))
+    vn = VecNormalize(venv) if normalize else None
+    model = PPO("MlpPolicy", vn or venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    return model, vn
+
+
+def test_bundle_round_trip_applies_the_saved_normalization(tmp_path):
+    model, vn = _tiny_ppo(normalize=True)
+    path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo", "actuation": "current"}, vn)
+    pol = policy_mod.load(path)
+    assert pol.normalizer is not None and pol.meta["vecnormalize"] == "m.vecnormalize.pkl"
+    obs = np.random.default_rng(0).uniform(-0.3, 0.3, (50, 4)).astype(np.float32)
+    expected, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
+    assert np.allclose(pol.predict(obs), expected)
+    raw, _ = model.predict(obs, deterministic=True)
+    assert not np.allclose(pol.predict(obs), raw)  # it is not fed raw observations
+
+
+def test_a_bare_sb3_zip_loads_without_model_json(tmp_path):
+    model, _ = _tiny_ppo()
+    model.save(tmp_path / "bare.zip")
+    pol = policy_mod.load(tmp_path / "bare.zip")
+    assert pol.meta["algo"] == "ppo" and pol.actuation == "current" and pol.normalizer is None
+
+
+def test_bundle_mismatches_are_clear_errors(tmp_path):
+    model, vn = _tiny_ppo(normalize=True)
+    path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo"}, vn)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    # statistics of another observation width
+    other, vn5 = None, None
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cartpend.sb3 import make_vec_env
+
+    vn5 = VecNormalize(make_vec_env("cartpend/Track-v0", n_envs=1, seed=0))
+    vn5.save(str(tmp_path / "five.pkl"))
+    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": "five.pkl"}))
+    with pytest.raises(ValueError, match="statistics for 5 observation entries"):
+        policy_mod.load(path)
+    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": "missing.pkl"}))
+    with pytest.raises(ValueError, match="missing.pkl does not exist"):
+        policy_mod.load(path)
+    path.with_suffix(".json").write_text(json.dumps({**meta, "algo": "dqn"}))
+    with pytest.raises(ValueError, match="algo must be one of"):
+        policy_mod.load(path)
+    path.with_suffix(".json").write_text(json.dumps({**meta, "colour": 1}))
+    with pytest.raises(ValueError, match="unknown key 'colour'"):
+        policy_mod.load(path)
+    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": None}))
+    pol = policy_mod.load(path)
+    import gymnasium as gym
+
+    track = gym.make("cartpend/Track-v0")
+    with pytest.raises(ValueError, match=r"trained on observations of shape \(4,\)"):
+        pol.check_env(track.observation_space, track.action_space)
+    phys = gym.make("cartpend/Balance-v0", action_units="physical")
+    with pytest.raises(ValueError, match="action_units or actuation differ"):
+        pol.check_env(phys.observation_space, phys.action_space)
+
+
+# -- cartpend train: a short run proves the wiring (not the target)
+def test_short_training_run_lengthens_episodes_and_writes_the_bundle(tmp_path):
+    from cartpend.recipes import load
+    from cartpend.training import TrainSpec, train
+
+    recipe = load("ppo", "balance", [("n_timesteps", 60_000), ("n_envs", 8), ("n_steps", 256),
+                                     ("batch_size", 256), ("learning_rate", 3e-4), ("eval.every_steps", 30_000),
+                                     ("eval.starts", 2), ("eval.seconds", 5.0)])
+    spec = TrainSpec(recipe=recipe, out=tmp_path / "p.zip", progress=False, final_starts=2, final_seconds=5.0)
+    result = train(spec)
+    meta = json.loads((tmp_path / "p.json").read_text())
+    hist = meta["metrics"]["eval_history"]
+    assert [h["steps"] for h in hist] == [30_720, 61_440]
+    assert (tmp_path / "p.vecnormalize.pkl").exists() and (tmp_path / "p.best.zip").exists()
+    assert meta["hyperparams"]["n_timesteps"] == 60_000 and meta["metrics"]["protocol"]["runs"] == 3
+    assert set(result.rows) == {"final", "best", "lqr"} and result.rows["lqr"].successes == 3
+    # mean episode length over training rose: the first episodes against the last
+    from stable_baselines3 import PPO
+
+    lengths = result.episode_lengths
+    assert len(lengths) > 100
+    assert np.mean(lengths[-20:]) > 2 * np.mean(lengths[:50]), (np.mean(lengths[:50]), np.mean(lengths[-20:]))
+    del PPO
+
+
+def test_cli_eval_prints_the_policy_and_the_lqr(tmp_path, capsys):
+    model, vn = _tiny_ppo(normalize=True)
+    path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo", "actuation": "current"}, vn)
+    out = tmp_path / "e.json"
+    assert cli_main(["eval", str(path), "--starts", "2", "--seconds", "2", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ppo:m" in text and "lqr-current-deadzone" in text
+    rows = json.loads(out.read_text())["rows"]
+    assert rows[1]["successes"] == 3 and rows[0]["runs"] == 3
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["eval", "lqr", "--starts", "0"], "--starts"),
+    (["eval", "lqr", "--seconds", "nan"], "--seconds"),
+    (["eval", "nope.zip"], "no such file"),
+    (["train", "--steps", "0"], "--steps"),
+    (["train", "--eval-seconds", "inf"], "--eval-seconds"),
+    (["train", "--threads", "0"], "--threads"),
+])
+def test_cli_bad_values_are_named(argv, match, capsys):
+    assert cli_main(argv) == 2
+    assert match in capsys.readouterr().err
