@@ -31,6 +31,35 @@ FIGURES = [
 BALANCED_ONLY = {"settling_time_s", "steady_x_m", "steady_theta_rad", "max_abs_x_after_10s_m"}
 #: The report's initial condition, eq. 49.
 REPORT_START = [0.0, 0.0, 0.2, 0.0]
+#: Variants `random-K`: the base profile with every range of hyperparams/randomize.yml drawn anew.
+RANDOM_PREFIX = "random-"
+#: Seed of those draws; training draws come from the envs' own generators, so these are held out.
+HELD_OUT_SEED = 70_000
+
+
+def start_state(seed: int) -> list[float]:
+    """Seed 0 starts at the report's 0.2 rad; seed k >= 1 at start k of the evaluation protocol's box,
+    so seeds differ in more than their sensor noise."""
+    if seed == 0:
+        return list(REPORT_START)
+    from cartpend.evaluate import Protocol
+
+    return [float(v) for v in Protocol.for_task("balance", starts=seed, include_report_start=False).draw_starts()[seed - 1]]
+
+
+def variant_toml(variant: str, profile_toml: str | None) -> str:
+    """The profile of a variant: a catalog variant, or a held-out randomized draw."""
+    if not variant.startswith(RANDOM_PREFIX):
+        return _core.variant_profile(variant, profile_toml)
+    from cartpend._config import load_profile
+    from cartpend.recipes import randomize_ranges
+
+    k = int(variant[len(RANDOM_PREFIX):])
+    prof = load_profile(_core.Profile.from_toml(profile_toml) if profile_toml else None)
+    rng = np.random.default_rng(HELD_OUT_SEED + k)
+    for path, (lo, hi) in randomize_ranges().items():
+        prof.set(path, float(rng.uniform(lo, hi)))
+    return prof.to_toml()
 
 
 @dataclass
@@ -59,6 +88,8 @@ class Spec:
     variants: list[str] = field(default_factory=list)
     seeds: list[int] = field(default_factory=lambda: [0])
     seconds: float = 30.0
+    #: held-out randomized profiles (`random-K` variants), drawn from hyperparams/randomize.yml
+    robustness: int = 0
 
 
 def jobs(spec: Spec) -> list[Job]:
@@ -67,7 +98,7 @@ def jobs(spec: Spec) -> list[Job]:
     unknown = [v for v in spec.variants if v not in all_variants]
     if unknown:
         raise ValueError(f"variants: unknown {unknown}; allowed: {', '.join(all_variants)}")
-    variants = spec.variants or all_variants
+    variants = (spec.variants or all_variants) + [f"{RANDOM_PREFIX}{k}" for k in range(spec.robustness)]
     out: list[Job] = []
     for act in spec.actuations:
         names = list(_core.controller_names(act))
@@ -92,10 +123,15 @@ def policy_meta(path: str) -> dict:
 
 
 def run_rust_job(job: Job, spec: Spec) -> Result:
+    variant, toml = job.variant, spec.profile_toml
+    if variant.startswith(RANDOM_PREFIX):
+        variant, toml = "full", variant_toml(job.variant, spec.profile_toml)
     row, t, s, _obs, u = _core.run_job(
-        job.controller, job.actuation, job.variant, job.seed, spec.seconds, REPORT_START, [], spec.profile_toml
+        job.controller, job.actuation, variant, job.seed, spec.seconds, start_state(job.seed), [], toml
     )
-    return Result(json.loads(row), t, s.reshape(-1, 4), u)
+    row = json.loads(row)
+    row["variant"] = job.variant
+    return Result(row, t, s.reshape(-1, 4), u)
 
 
 _POLICIES: dict[str, Any] = {}
@@ -110,38 +146,32 @@ def _load_policy(path: str):
     return _POLICIES[path]
 
 
-def run_policy_job(job: Job, spec: Spec) -> Result:
-    """One episode of a saved policy on the Python environment, from 0.2 rad."""
+def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
+    """All runs of one saved policy, stepped in lockstep (one batched predict a period)."""
     import gymnasium as gym
 
-    pol = _load_policy(job.policy_path)
-    prof = _core.Profile.from_toml(_core.variant_profile(job.variant, spec.profile_toml))
-    kwargs = pol.env_kwargs()
-    kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds, initial_state="report", kicks=[])
-    env = gym.make(pol.env_id, **kwargs)
-    pol.check_env(env.observation_space, env.action_space, where=f"{pol.env_id} env")
-    obs, _ = env.reset(seed=job.seed)
-    base = env.unwrapped
-    scale = base._cfg.action_scale
-    t, states, cmds = [], [], []
-    steps = int(round(spec.seconds / prof.get("rig.control_period_s")))
-    for k in range(steps):
-        action = pol.predict(obs)
-        t.append(base.time_s)
-        states.append(np.array(base.state, dtype=np.float64))
-        cmds.append(float(np.clip(np.asarray(action).reshape(-1)[0], base.action_space.low[0], base.action_space.high[0]) * scale))
-        obs, _r, term, trunc, _ = env.step(action)
-        if term or trunc:
-            break
-    env.close()
-    tt, ss, uu = np.array(t), np.array(states).reshape(-1, 4), np.array(cmds)
-    soft = prof.get("effects.soft_limit.soft_limit_m")
-    fig = json.loads(_core.figures(tt, ss.reshape(-1), uu, soft))
-    if len(tt) < steps:
-        fig["success"] = False
-    row = {"controller": job.controller, "actuation": job.actuation, "variant": job.variant,
-           "removed_effect": job.variant[3:] if job.variant.startswith("no-") else None, "seed": job.seed, **fig}
-    return Result(row, tt, ss, uu)
+    from cartpend.evaluate import _PolicyActor, lockstep
+
+    pol = _load_policy(path)
+    envs, profiles = [], []
+    for job in jobs_:
+        prof = _core.Profile.from_toml(variant_toml(job.variant, spec.profile_toml))
+        kwargs = pol.env_kwargs()
+        start = start_state(job.seed)
+        kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds,
+                      initial_state=(start, start), kicks=[])
+        envs.append(gym.make(pol.env_id, **kwargs).unwrapped)
+        profiles.append(prof)
+    out = []
+    steps = int(round(spec.seconds / profiles[0].get("rig.control_period_s"))) if jobs_ else 0
+    for job, prof, (tt, ss, uu, _term) in zip(jobs_, profiles, lockstep(_PolicyActor(pol), envs, [j.seed for j in jobs_])):
+        fig = json.loads(_core.figures(tt, ss.reshape(-1), uu, prof.get("effects.soft_limit.soft_limit_m")))
+        if len(tt) < steps:
+            fig["success"] = False
+        row = {"controller": job.controller, "actuation": job.actuation, "variant": job.variant,
+               "removed_effect": job.variant[3:] if job.variant.startswith("no-") else None, "seed": job.seed, **fig}
+        out.append(Result(row, tt, ss, uu))
+    return out
 
 
 def run(spec: Spec, *, backend: str = "local", workers: int | None = None, progress: bool = True) -> list[Result]:
@@ -163,9 +193,12 @@ def run(spec: Spec, *, backend: str = "local", workers: int | None = None, progr
                 bar.update()
     else:
         raise ValueError(f'backend: must be "local" or "ray", got {backend!r}')
+    by_path: dict[str, list[Job]] = {}
     for j in policy:
-        results.append(run_policy_job(j, spec))
-        bar.update()
+        by_path.setdefault(j.policy_path, []).append(j)
+    for path, js in by_path.items():
+        results += run_policy_jobs(path, js, spec)
+        bar.update(len(js))
     bar.close()
     return results
 

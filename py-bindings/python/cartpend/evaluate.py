@@ -181,6 +181,9 @@ class _PolicyActor:
     def start(self, n: int) -> None:
         pass
 
+    def check(self, env) -> None:
+        self.policy.check_env(env.observation_space, env.action_space, where=f"{type(env).__name__}")
+
     def predict(self, obs: np.ndarray) -> np.ndarray:
         return self.policy.predict(obs)
 
@@ -191,8 +194,40 @@ def _env_id(task: str) -> str:
     return TASK_IDS[task]
 
 
+def lockstep(actor, envs: Sequence, seeds: Sequence[int]) -> list[tuple]:
+    """Runs one episode in each (unwrapped) env, all stepped together: one batched `predict` a period.
+
+    Returns per env `(t_s, true states, commands sent, terminated)`. The
+    commands are the actions clipped to the box and scaled to A or V.
+    """
+    obs = np.stack([e.reset(seed=sd)[0] for e, sd in zip(envs, seeds)])
+    if hasattr(actor, "check"):
+        actor.check(envs[0])
+    actor.start(len(envs))
+    traces = [([], [], []) for _ in envs]
+    alive = np.ones(len(envs), dtype=bool)
+    terminated = np.zeros(len(envs), dtype=bool)
+    while alive.any():
+        actions = np.asarray(actor.predict(obs), dtype=np.float32).reshape(len(envs), -1)
+        for i in np.flatnonzero(alive):
+            e = envs[i]
+            t, s, u = traces[i]
+            t.append(e.time_s)
+            s.append(e.state)
+            u.append(float(np.clip(actions[i, 0], e.action_space.low[0], e.action_space.high[0])) * e._cfg.action_scale)
+            o, _r, term, trunc, _ = e.step(actions[i])
+            obs[i] = o
+            if term or trunc:
+                alive[i] = False
+                terminated[i] = term
+    for e in envs:
+        e.close()
+    return [(np.array(t), np.array(s).reshape(-1, 4), np.array(u), bool(term))
+            for (t, s, u), term in zip(traces, terminated)]
+
+
 def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | None = None) -> list[Run]:
-    """Every start of the protocol with one actor, the envs stepped in lockstep (one batched predict a period)."""
+    """Every start of the protocol with one actor, in lockstep."""
     import gymnasium as gym
 
     starts, seeds = protocol.draw_starts(), protocol.run_seeds()
@@ -205,32 +240,7 @@ def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | N
                  episode_length_s=protocol.seconds, **kw).unwrapped
         for s in starts
     ]
-    obs = np.stack([e.reset(seed=sd)[0] for e, sd in zip(envs, seeds)])
-    if hasattr(actor, "check"):
-        actor.check(envs[0])
-    actor.start(len(envs))
-    scale = envs[0]._cfg.action_scale
-    lo, hi = envs[0].action_space.low[0], envs[0].action_space.high[0]
-    traces = [([], [], []) for _ in envs]
-    alive = np.ones(len(envs), dtype=bool)
-    terminated = np.zeros(len(envs), dtype=bool)
-    while alive.any():
-        actions = np.asarray(actor.predict(obs), dtype=np.float32).reshape(len(envs), -1)
-        for i in np.flatnonzero(alive):
-            e = envs[i]
-            t, s, u = traces[i]
-            t.append(e.time_s)
-            s.append(e.state)
-            u.append(float(np.clip(actions[i, 0], lo, hi)) * scale)
-            o, _r, term, trunc, _ = e.step(actions[i])
-            obs[i] = o
-            if term or trunc:
-                alive[i] = False
-                terminated[i] = term
-    for e in envs:
-        e.close()
-    return [Run(start, sd, np.array(t), np.array(s).reshape(-1, 4), np.array(u), bool(term))
-            for start, sd, (t, s, u), term in zip(starts, seeds, traces, terminated)]
+    return [Run(start, sd, *trace) for start, sd, trace in zip(starts, seeds, lockstep(actor, envs, seeds))]
 
 
 def _judge(run: Run, protocol: Protocol, soft_limit_m: float, x_ref=None) -> None:

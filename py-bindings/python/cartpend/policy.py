@@ -204,6 +204,14 @@ class Policy:
             )
 
 
+PRETRAINED = Path(__file__).parent / "pretrained"
+
+
+def pretrained_paths() -> list[Path]:
+    """The policies shipped with the package (each with its MODEL.json: command, seed, metrics)."""
+    return sorted(p for p in PRETRAINED.glob("*.zip") if not p.stem.endswith(".best"))
+
+
 def load(path: str | Path) -> Policy:
     """The bundle written by `cartpend train` (or a bare SB3 zip) as a `Policy`."""
     path = Path(path)

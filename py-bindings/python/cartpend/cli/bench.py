@@ -9,7 +9,9 @@ HELP = "benchmark controllers and saved policies on the model variants; write ta
 DESCRIPTION = (
     "Run the report's LQR variants (and any policies saved by `cartpend train`) from the report's "
     "initial condition (theta = 0.2 rad) on: the full default profile, the profile with each of its "
-    "effects removed in turn (no-EFFECT), the ideal rigid body, and report-identified. Writes "
+    "effects removed in turn (no-EFFECT), the ideal rigid body, report-identified, and with --robustness N "
+    "held-out randomized profiles (random-K). Seed 0 starts at the report's 0.2 rad, seed k >= 1 at start k of "
+    "the evaluation protocol's box (cartpend eval), so seeds differ in more than noise. Writes "
     "runs.csv, runs.json, table.md, responses_full.png and ablation.png to --out, and prints the table."
 )
 
@@ -23,6 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--actuation", default="current,voltage", help="drive modes, comma-separated (default: current,voltage)")
     p.add_argument("--controllers", default="", help="Rust controllers to run, comma-separated (default: all for each drive)")
     p.add_argument("--policy", action="append", default=[], metavar="MODEL.zip", help="a saved policy to include (repeatable)")
+    p.add_argument("--pretrained", action="store_true", help="include the policies shipped with the package (cartpend/pretrained/)")
+    p.add_argument("--robustness", type=int, default=0, metavar="N", help="add N held-out randomized profiles (random-K variants, ranges of hyperparams/randomize.yml) (default: 0)")
     p.add_argument("--variants", default="", help="variants to run, comma-separated (default: all)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per combination (default: 3)")
     p.add_argument("--seconds", type=float, default=30.0, help="length of each run, s (default: 30)")
@@ -36,7 +40,10 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from cartpend import benchmark
     from cartpend._config import load_profile
+    from cartpend.policy import pretrained_paths
 
+    if not 0 <= args.robustness <= 1000:
+        raise ValueError(f"--robustness: must be in [0, 1000], got {args.robustness}")
     if args.seeds < 1:
         raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
     if not (0 < args.seconds <= 3600):
@@ -49,10 +56,11 @@ def run(args) -> int:
         profile_toml=load_profile(args.profile).to_toml() if args.profile else None,
         actuations=acts,
         controllers=_list(args.controllers),
-        policies=list(args.policy),
+        policies=list(args.policy) + ([str(p) for p in pretrained_paths()] if args.pretrained else []),
         variants=_list(args.variants),
         seeds=list(range(args.seeds)),
         seconds=args.seconds,
+        robustness=args.robustness,
     )
     results = benchmark.run(spec, backend=args.backend, workers=args.workers, progress=not args.quiet)
     out = Path(args.out)
