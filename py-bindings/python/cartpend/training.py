@@ -149,7 +149,9 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
             from tqdm import tqdm
 
             self.bar = tqdm(total=recipe.n_timesteps, unit="step", unit_scale=True, desc=f"{recipe.algo} {recipe.task}",
-                            disable=not spec.progress, mininterval=2.0, file=sys.stderr, dynamic_ncols=True)
+                            disable=not spec.progress, file=sys.stderr, dynamic_ncols=True,
+                            # a redirected log gets a line every 30 s, not a carriage-return stream
+                            mininterval=2.0 if sys.stderr.isatty() else 30.0)
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", ()):
