@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use crate::dynamics::State;
 use crate::error::{ConfigError, StepError};
 use crate::model::Model;
+use crate::observation::{Layout, ObsKind, Observer};
 use crate::profile::Profile;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
@@ -108,7 +109,41 @@ impl Batch {
             .map_err(ResetError::Config)?;
         self.set_state_unchecked(i, s);
         self.obs[i] = obs;
+        if let Some(o) = &mut self.slots[i].observer {
+            o.reset(&if o.kind().reads_true_state() { s.to_array() } else { obs });
+        }
         Ok(())
+    }
+
+    /// Gives every environment an observer of `kind` in `layout` on the
+    /// profile's nominal model, primed with the current reading (the true
+    /// state for [`ObsKind::State`]). From then on each step feeds it the
+    /// new reading and the command sent, clipped to +-`command_limit` (A or
+    /// V), and each reset restarts it. `reading_bounds` replaces the default
+    /// bounds of one reading's entries.
+    pub fn set_observer(
+        &mut self,
+        kind: ObsKind,
+        layout: Layout,
+        command_limit: f64,
+        reading_bounds: Option<&[f64]>,
+    ) -> Result<(), ConfigError> {
+        let model = Model::from_profile(&self.profile)?;
+        let mut proto = Observer::new(kind, layout, &model, command_limit)?;
+        if let Some(b) = reading_bounds {
+            proto = proto.with_reading_bounds(b)?;
+        }
+        for i in 0..self.len() {
+            let mut o = proto.clone();
+            o.reset(&if kind.reads_true_state() { self.state(i).to_array() } else { self.obs[i] });
+            self.slots[i].observer = Some(o);
+        }
+        Ok(())
+    }
+
+    /// The observer of environment `i`, if the batch keeps them.
+    pub fn observer(&self, i: usize) -> Option<&Observer> {
+        self.slots.get(i).and_then(|s| s.observer.as_ref())
     }
 
     /// Advances every environment by one control period. `commands` holds one
@@ -147,6 +182,10 @@ impl Batch {
                 }
                 let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
                 obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
+                if let Some(o) = &mut slots[j].observer {
+                    let lim = o.command_limit();
+                    o.update(&if o.kind().reads_true_state() { s.to_array() } else { obs[j] }, u[j].clamp(-lim, lim));
+                }
                 (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
             }
         };
@@ -194,7 +233,17 @@ impl Batch {
             }
         }
         self.set_state_unchecked(i, s);
+        self.refresh_state_observer(i);
         Ok(())
+    }
+
+    /// A true-state observer shows the state as it is now, also after it was
+    /// overwritten or kicked between steps.
+    fn refresh_state_observer(&mut self, i: usize) {
+        let s = self.state(i).to_array();
+        if let Some(o) = self.slots[i].observer.as_mut().filter(|o| o.kind() == ObsKind::State) {
+            o.reset(&s);
+        }
     }
 
     fn set_state_unchecked(&mut self, i: usize, s: State) {
@@ -218,6 +267,7 @@ impl Batch {
             return Err(StepError::NonFinite { index: i, value: delta_theta_dot_rad_s });
         }
         self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
+        self.refresh_state_observer(i);
         Ok(())
     }
 }

@@ -11,16 +11,20 @@
 //! - [`model`]: a profile compiled into coefficients, and one substep;
 //! - [`sim`], [`batch`]: one control period of one rig, and N rigs in parallel;
 //! - [`scenario`], [`randomize`]: initial states, kicks, domain randomization;
-//! - [`linear`]: Jacobians, the report's linear models, ZOH discretization.
+//! - [`linear`]: Jacobians, the report's linear models, ZOH discretization;
+//! - [`observation`], [`estimator`]: what a policy sees (reading, true state,
+//!   history, Kalman estimate), the same in simulation and on the rig.
 
 pub mod actuator;
 pub mod batch;
 pub mod dynamics;
 pub mod effects;
 pub mod error;
+pub mod estimator;
 pub mod friction;
 pub mod linear;
 pub mod model;
+pub mod observation;
 pub mod params;
 pub mod profile;
 pub mod randomize;
@@ -33,5 +37,6 @@ pub use dynamics::State;
 pub use effects::{effect_names, EffectId, CATALOG};
 pub use error::{ConfigError, StepError};
 pub use model::Model;
+pub use observation::{Layout, ObsKind, Observer};
 pub use profile::{Actuation, Profile};
 pub use scenario::{InitialState, Kick, Scenario};

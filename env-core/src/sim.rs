@@ -10,6 +10,7 @@ use crate::actuator::DelayLine;
 use crate::dynamics::State;
 use crate::error::ConfigError;
 use crate::model::Model;
+use crate::observation::Observer;
 use crate::profile::Profile;
 use crate::randomize::sample_model;
 use crate::scenario::Scenario;
@@ -32,6 +33,9 @@ pub struct EnvSlot {
     pub command_line: DelayLine<f64>,
     pub measurement_line: DelayLine<Observation>,
     pub sensor_memory: SensorMemory,
+    /// What the policy sees, when the batch keeps an observer
+    /// ([`crate::Batch::set_observer`]); the physics never reads it.
+    pub observer: Option<Observer>,
 }
 
 impl EnvSlot {
@@ -45,6 +49,7 @@ impl EnvSlot {
             command_line: DelayLine::filled(0.0),
             measurement_line: DelayLine::filled([0.0; 4]),
             sensor_memory: SensorMemory::default(),
+            observer: None,
         }
     }
 
