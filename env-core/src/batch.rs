@@ -183,8 +183,7 @@ impl Batch {
                 let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
                 obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
                 if let Some(o) = &mut slots[j].observer {
-                    let lim = o.command_limit();
-                    o.update(&if o.kind().reads_true_state() { s.to_array() } else { obs[j] }, u[j].clamp(-lim, lim));
+                    o.update(&if o.kind().reads_true_state() { s.to_array() } else { obs[j] }, u[j]);
                 }
                 (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
             }

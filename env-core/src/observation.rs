@@ -294,7 +294,9 @@ impl Observer {
 
     /// Every control period: the new reading and the command (A or V, after
     /// clipping to the amplifier range) sent in the period that just ended.
+    /// A command beyond +-`command_limit` is clipped to it here too.
     pub fn update(&mut self, reading: &[f64; 4], command_sent: f64) {
+        let command_sent = command_sent.clamp(-self.command_limit, self.command_limit);
         self.latest = *reading;
         if let Some(h) = &mut self.history {
             h.push(reading, command_sent / self.command_limit);

@@ -23,9 +23,13 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 const DETACH_ABOVE: usize = 64;
 
 mod baselines_py;
+mod observer_py;
 mod rig_py;
 
-fn config_err(e: ConfigError) -> PyErr {
+/// Entries a row may carry after the observer's (the task's own, e.g. Track's reference).
+const MAX_EXTRA_ENTRIES: usize = 4;
+
+pub(crate) fn config_err(e: ConfigError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
@@ -48,8 +52,8 @@ fn effect_id(name: &str) -> PyResult<EffectId> {
 /// domain-randomization ranges. Every value is range-checked on the way in.
 #[pyclass(name = "Profile", module = "cartpend._core", from_py_object)]
 #[derive(Clone)]
-struct PyProfile {
-    inner: Profile,
+pub(crate) struct PyProfile {
+    pub(crate) inner: Profile,
 }
 
 /// Converts a Python value (dict, list, str, bool, int, float) into TOML.
@@ -265,15 +269,6 @@ fn effect_names() -> Vec<&'static str> {
 
 // ---------------------------------------------------------------- batch
 
-/// How observations are laid out in the output arrays.
-#[derive(Clone, Copy, PartialEq)]
-enum Layout {
-    /// `[x, x_dot, theta, theta_dot]`
-    Raw,
-    /// `[x, x_dot, cos theta, sin theta, theta_dot]`
-    Trig,
-}
-
 /// N rigs of one profile, stepped together (parallel above 64), with the
 /// action scaling and observation layout of a gymnasium environment.
 #[pyclass(name = "Batch", module = "cartpend._core")]
@@ -290,40 +285,28 @@ struct PyBatch {
     action_low: f64,
     action_high: f64,
     action_scale: f64,
-    measured: bool,
-    layout: Layout,
-    /// Observations are clipped to +-obs_bound (one per entry of the layout).
-    obs_bound: [f64; 5],
+    /// Entries each environment's observer writes.
+    obs_width: usize,
     action_desc: String,
 }
 
 impl PyBatch {
+    /// Environment `i`'s observation row into `row[..obs_width]`; the rest is zeroed.
     fn obs_row(&self, i: usize, row: &mut [f32]) {
-        let a = if self.measured { self.inner.observation(i) } else { self.inner.state(i).to_array() };
-        let b = &self.obs_bound;
-        let clip = |v: f64, k: usize| v.clamp(-b[k], b[k]) as f32;
-        match self.layout {
-            Layout::Raw => {
-                for k in 0..4 {
-                    row[k] = clip(a[k], k);
-                }
-            }
-            Layout::Trig => {
-                let (s, c) = a[2].sin_cos();
-                row[0] = clip(a[0], 0);
-                row[1] = clip(a[1], 1);
-                row[2] = c as f32;
-                row[3] = s as f32;
-                row[4] = clip(a[3], 4);
-            }
+        row.fill(0.0);
+        if let Some(o) = self.inner.observer(i) {
+            o.write(row);
         }
     }
 
     fn width(&self) -> usize {
-        match self.layout {
-            Layout::Raw => 4,
-            Layout::Trig => 5,
-        }
+        self.obs_width
+    }
+
+    /// A row width the caller asked for: at least the observer's, plus at most
+    /// [`MAX_EXTRA_ENTRIES`] of the task's own.
+    fn row_width(&self, asked: usize) -> usize {
+        asked.clamp(self.width(), self.width() + MAX_EXTRA_ENTRIES)
     }
 
     /// Reads one action per environment into `self.cmd`, checked, clipped to
@@ -453,11 +436,16 @@ impl PyBatch {
     /// `[x, x_dot, theta, theta_dot]`; `kicks` are `(time_s, delta_theta_dot_rad_s)`.
     /// Actions are clipped to `[action_low, action_high]` and multiplied by
     /// `action_scale` to give the command (A, V or N). `observation` is
-    /// "measured" or "state"; `layout` "raw" or "trig"; observations are
-    /// clipped to +-`obs_bound` (one bound per entry of the layout).
+    /// "measured", "state", "history" (of `history_length` readings and
+    /// commands) or "estimate"; `layout` "raw" or "trig"; each reading's
+    /// entries are clipped to +-`obs_bound` (one bound per entry of the
+    /// layout; default the observer's). Commands are normalized by
+    /// `command_limit` in a history (default: the action range times
+    /// `action_scale`, i.e. the amplifier range).
     #[new]
     #[pyo3(signature = (profile, num_envs, seed, initial_low, initial_high, kicks, action_low, action_high,
-                        action_scale, observation = "measured", layout = "raw", obs_bound = None))]
+                        action_scale, observation = "measured", layout = "raw", obs_bound = None,
+                        history_length = 4, command_limit = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         profile: &PyProfile,
@@ -472,34 +460,11 @@ impl PyBatch {
         observation: &str,
         layout: &str,
         obs_bound: Option<Vec<f64>>,
+        history_length: i64,
+        command_limit: Option<f64>,
     ) -> PyResult<Self> {
-        let measured = match observation {
-            "measured" => true,
-            "state" => false,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "observation: must be \"measured\" or \"state\", got {observation:?}"
-                )))
-            }
-        };
-        let layout = match layout {
-            "raw" => Layout::Raw,
-            "trig" => Layout::Trig,
-            _ => return Err(PyValueError::new_err(format!("layout: must be \"raw\" or \"trig\", got {layout:?}"))),
-        };
-        let width = if layout == Layout::Raw { 4 } else { 5 };
-        let mut bound = [f64::INFINITY; 5];
-        if let Some(v) = obs_bound {
-            if v.len() != width {
-                return Err(PyValueError::new_err(format!("obs_bound: expected {width} entries, got {}", v.len())));
-            }
-            for (k, x) in v.iter().enumerate() {
-                if x.is_nan() || *x <= 0.0 {
-                    return Err(PyValueError::new_err(format!("obs_bound[{k}]: must be > 0, got {x}")));
-                }
-                bound[k] = *x;
-            }
-        }
+        let kind = observer_py::parse_kind(observation, history_length)?;
+        let layout = observer_py::parse_layout(layout)?;
         if !(action_low.is_finite() && action_high.is_finite() && action_low < action_high) {
             return Err(PyValueError::new_err(format!(
                 "action bounds: must be finite with low < high, got [{action_low}, {action_high}]"
@@ -516,7 +481,10 @@ impl PyBatch {
         let action_desc = format!(
             "allowed: finite numbers in [{action_low}, {action_high}] (x {action_scale} {unit})"
         );
-        let inner = Batch::new(profile.inner.clone(), scenario, num_envs, seed).map_err(config_err)?;
+        let mut inner = Batch::new(profile.inner.clone(), scenario, num_envs, seed).map_err(config_err)?;
+        let limit = command_limit.unwrap_or(action_scale * action_low.abs().max(action_high.abs()));
+        inner.set_observer(kind, layout, limit, obs_bound.as_deref()).map_err(config_err)?;
+        let obs_width = inner.observer(0).map_or(0, |o| o.width());
         Ok(PyBatch {
             inner,
             cmd: vec![0.0; num_envs],
@@ -525,9 +493,7 @@ impl PyBatch {
             action_low,
             action_high,
             action_scale,
-            measured,
-            layout,
-            obs_bound: bound,
+            obs_width,
             action_desc,
         })
     }
@@ -537,7 +503,7 @@ impl PyBatch {
         self.inner.len()
     }
 
-    /// Width of one observation row (4 raw, 5 trig).
+    /// Width of one observation row (the observer's: 4 raw, 5 trig, k (4 or 5) + k for a history).
     #[getter]
     fn obs_width(&self) -> usize {
         self.width()
@@ -562,7 +528,7 @@ impl PyBatch {
     }
 
     /// Steps a batch of one: returns `(obs, x, x_dot, theta, theta_dot, steps, applied)`,
-    /// `obs` a new float32 array of `width` (>= the layout's) entries, the rest 0.
+    /// `obs` a new float32 array of `width` (the observer's, plus up to 4) entries, the rest 0.
     fn step_one<'py>(
         &mut self,
         py: Python<'py>,
@@ -575,12 +541,11 @@ impl PyBatch {
         self.read_actions(action)?;
         self.inner.step(&self.cmd).map_err(step_err)?;
         self.check_finite(0)?;
-        let mut row = [0f32; 8];
+        let mut row = vec![0f32; self.row_width(width)];
         self.obs_row(0, &mut row);
-        let w = width.clamp(self.width(), 8);
         let s = self.inner.state(0);
         let slot = self.inner.slot(0);
-        Ok((PyArray1::from_slice(py, &row[..w]), s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s, slot.steps, slot.applied))
+        Ok((PyArray1::from_vec(py, row), s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s, slot.steps, slot.applied))
     }
 
     /// Steps every environment (or, with `active`, only those flagged) and
@@ -637,8 +602,12 @@ impl PyBatch {
     ) -> PyResult<()> {
         let n = self.inner.len();
         let w = obs.shape()[1];
-        if obs.shape()[0] != n || w < self.width() || w > 8 {
-            return Err(PyValueError::new_err(format!("obs: shape must be ({n}, {}..8)", self.width())));
+        if obs.shape()[0] != n || w != self.row_width(w) {
+            return Err(PyValueError::new_err(format!(
+                "obs: shape must be ({n}, {}..{})",
+                self.width(),
+                self.width() + MAX_EXTRA_ENTRIES
+            )));
         }
         if state.shape() != [n, 4] || steps.len() != n || applied.len() != n {
             return Err(PyValueError::new_err(format!("state, steps, applied: shapes must be ({n}, 4), ({n},), ({n},)")));
@@ -696,9 +665,23 @@ impl PyBatch {
     #[pyo3(signature = (i, width = 0))]
     fn observation<'py>(&self, py: Python<'py>, i: usize, width: usize) -> PyResult<Bound<'py, PyArray1<f32>>> {
         self.check_index(i)?;
-        let mut row = [0f32; 8];
+        let mut row = vec![0f32; self.row_width(width)];
         self.obs_row(i, &mut row);
-        Ok(PyArray1::from_slice(py, &row[..width.clamp(self.width(), 8)]))
+        Ok(PyArray1::from_vec(py, row))
+    }
+
+    /// +- bound of each entry of the observer's row.
+    #[getter]
+    fn obs_bounds(&self) -> Vec<f64> {
+        self.inner.observer(0).map_or_else(Vec::new, |o| o.bounds())
+    }
+
+    /// The measured reading `(x, x_dot, theta, theta_dot)` of environment `i`
+    /// (float64, before any observer), as the rig would report it.
+    fn reading(&self, i: usize) -> PyResult<(f64, f64, f64, f64)> {
+        self.check_index(i)?;
+        let r = self.inner.observation(i);
+        Ok((r[0], r[1], r[2], r[3]))
     }
 
     /// True state `(x, x_dot, theta, theta_dot)` of environment `i`.
@@ -760,6 +743,7 @@ impl PyBatch {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyProfile>()?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<observer_py::PyObserver>()?;
     m.add_function(wrap_pyfunction!(catalog, m)?)?;
     m.add_function(wrap_pyfunction!(rig_params, m)?)?;
     m.add_function(wrap_pyfunction!(effect_names, m)?)?;

@@ -8,6 +8,7 @@ keywords and reject the same mistakes with the same messages.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -21,7 +22,8 @@ COMMON_KWARGS = {
     "effects": "dict of catalog effect name -> bool, e.g. {'coulomb': False}",
     "params": "dict of dotted parameter path -> value, e.g. {'rig.cart_mass_kg': 1.4}",
     "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset",
-    "observation": '"measured" (sensors, default) or "state" (true state)',
+    "observation": '"measured" (sensors, default), "state" (true state), "history" (last readings and commands) or "estimate" (Kalman filter)',
+    "history_length": 'readings and commands kept by observation="history": an int in [1, 1000] (default 4)',
     "action_units": '"normalized" ([-1, 1], default) or "physical" (A or V)',
     "episode_length_s": "episode length in seconds (truncation)",
     "max_episode_steps": "episode length in control periods (overrides episode_length_s)",
@@ -31,6 +33,9 @@ COMMON_KWARGS = {
 }
 
 ACTUATIONS = ("current", "voltage")
+OBSERVATIONS = ("measured", "state", "history", "estimate")
+MAX_HISTORY_LENGTH = 1000
+DEFAULT_HISTORY_LENGTH = 4
 
 
 @dataclass
@@ -71,6 +76,7 @@ class EnvConfig:
     max_angle_rad: float
     render_mode: str | None
     extra: dict
+    history_length: int = DEFAULT_HISTORY_LENGTH
 
 
 def _check_mapping(name: str, value: Any) -> Mapping:
@@ -88,6 +94,16 @@ def _number(field_name: str, value: Any) -> float:
     if not math.isfinite(v):
         raise ValueError(f"{field_name}: must be finite, got {v}")
     return v
+
+
+def _history_length(value: Any) -> int:
+    rng = f"an int in [1, {MAX_HISTORY_LENGTH}]"
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"history_length: must be {rng}, got {value!r} ({type(value).__name__})")
+    k = int(value)
+    if not 1 <= k <= MAX_HISTORY_LENGTH:
+        raise ValueError(f"history_length: must be {rng}, got {k}")
+    return k
 
 
 def load_profile(profile: Any) -> "_core.Profile":
@@ -256,8 +272,9 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
 
     observation = kwargs.get("observation", "measured")
-    if observation not in ("measured", "state"):
-        raise ValueError(f'observation: must be "measured" or "state", got {observation!r}')
+    if not isinstance(observation, str) or observation not in OBSERVATIONS:
+        raise ValueError(f'observation: must be "measured" or "state" or "history" or "estimate", got {observation!r}')
+    history_length = _history_length(kwargs.get("history_length", DEFAULT_HISTORY_LENGTH))
 
     render_mode = kwargs.get("render_mode")
     if render_mode not in (None, "rgb_array", "human"):
@@ -309,7 +326,14 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         max_angle_rad=max_angle,
         render_mode=render_mode,
         extra=extra,
+        history_length=history_length,
     )
+
+
+def make_observer(cfg: EnvConfig) -> "_core.Observer":
+    """The Rust observer of `cfg`'s observation option: its width and bounds,
+    and (for the rig env) the same computation the simulated batch runs."""
+    return _core.Observer(cfg.observation, cfg.layout, cfg.profile, cfg.command_limit, cfg.history_length)
 
 
 def make_batch(cfg: EnvConfig, num_envs: int, seed: int, obs_bound: list | None = None) -> "_core.Batch":
@@ -326,4 +350,6 @@ def make_batch(cfg: EnvConfig, num_envs: int, seed: int, obs_bound: list | None 
         cfg.observation,
         cfg.layout,
         obs_bound,
+        history_length=cfg.history_length,
+        command_limit=cfg.command_limit,
     )

@@ -29,15 +29,21 @@ _COMMON_ARGS = """
     | `effects` | `None` | switches by catalog name, e.g. `{"coulomb": False, "sensor_noise": False}` (`cartpend effects` lists them) |
     | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
     | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset |
-    | `observation` | `"measured"` | `"measured"` (encoder, ADC, noise, filtered derivative) or `"state"` (true state) |
+    | `observation` | `"measured"` | `"measured"` (encoder, ADC, noise, filtered derivative), `"state"` (true state), `"history"` (the last readings and commands) or `"estimate"` (Kalman filter); see Observation options |
+    | `history_length` | 4 | readings and commands kept by `observation="history"`, an int in [1, 1000] (ignored by the other options) |
     | `action_units` | `"normalized"` | `"normalized"` ([-1, 1] x amplifier range) or `"physical"` (A or V) |
     | `episode_length_s` | per task | truncation time, s; `max_episode_steps` (periods) overrides it |
     | `kicks` | per task | `[(time_s, delta_theta_dot_rad_s), ...]`: taps on the pendulum |
     | `initial_state` | per task | `"report"` (theta = 0.2 rad, at rest) or `(low, high)`, each `[x, x_dot, theta, theta_dot]` |
     | `render_mode` | `None` | `"rgb_array"` (480 x 600 x 3 uint8 frames: rail, soft limits, cart, pendulum, command bar) or `"human"` (matplotlib window) |
 
-    `info` is empty; `env.unwrapped.state` (true state), `.applied_command`,
-    `.time_s`, `.profile` and `.kick(delta)` give the rest.
+    `info` is empty while the episode runs. At its end
+    `info["termination"]` says why: `"angle"` (|theta| > `max_angle_rad`),
+    `"soft_limit"` (|x| >= the soft limit) when terminated, `"time_limit"`
+    when truncated. Vector envs give an object array `infos["termination"]`
+    (None for the envs still running) with the mask `infos["_termination"]`.
+    `env.unwrapped.state` (true state), `.reading` (the measured reading), `.applied_command`, `.time_s`,
+    `.profile` and `.kick(delta)` give the rest.
 """
 
 _ACTION = """
@@ -53,11 +59,39 @@ _ACTION = """
     delay, dead zone, saturation, the soft-limit switch).
 """
 
+_OBSERVATION_OPTIONS = """
+    ## Observation options
+
+    The `observation` keyword picks what the policy sees; every option is
+    computed in Rust (`env-core/src/observation.rs`), the same in
+    simulation and through `cartpend.RigEnv` on the rig. Below, a
+    "reading" is the task's layout of `[x, x_dot, theta, theta_dot]`:
+    raw (Balance, Track: 4 entries x m, x_dot m/s, theta rad, theta_dot
+    rad/s, bounds +-1, +-10, +-pi, +-50) or trig (SwingUp: 5 entries x,
+    x_dot, cos theta, sin theta, theta_dot, bounds +-1, +-10, +-1, +-1,
+    +-50). Entries are clipped to their bounds; Track appends x_ref after
+    them.
+
+    | option | shape (raw / trig) | entries | units |
+    |---|---|---|---|
+    | `"measured"` (default) | (4,) / (5,) | the rig's sensor reading: encoder x, x_dot by count difference, potentiometer theta through the ADC, filtered theta_dot; noise, quantization, delays | as the reading |
+    | `"state"` | (4,) / (5,) | the true state (simulation only) | as the reading |
+    | `"history"` | (5k,) / (6k,), k = `history_length` | k measured readings, newest first (k x 4 or k x 5), then the k commands sent, newest first, as a fraction of the amplifier range (bound +-1); before k periods have passed, the reset reading and zero commands fill in | reading units; command - |
+    | `"estimate"` | (4,) / (5,) | an extended Kalman filter's estimate of the state now, from the measured x and theta and the commands sent: the nonlinear rigid-body model with the profile's motor, amplifier, delays and smoothed friction, noise from the profile's sensor noise and quantization, relinearized every period (valid hanging, upright and spinning; theta wraps through the +-pi seam), with jump detection for taps | as the reading |
+
+    Under the report's LQR with kicks on `report-rig`, the estimate's rms
+    x_dot and theta_dot errors are about 5 times lower than the measured
+    reading's (`env-core/tests/observation.rs`).
+"""
+
 _VERSIONS = """
     ## Version history
 
     * v0: initial release (rig of the report "Inverted Pendulum Demonstrator",
       profile `report-rig`, 200 Hz).
+    * v0, later: observation options `"history"` (with `history_length`) and
+      `"estimate"`; `info["termination"]` at the episode's end. The default
+      `"measured"` and `"state"` observations are unchanged, bit for bit.
 """
 
 
@@ -72,7 +106,7 @@ class CartPendEnv(gym.Env):
         self._cfg = cfg
         self.task = self.task_class(cfg)
         self._width = self.task.obs_width
-        self._batch = make_batch(cfg, 1, 0, self.task.rig_bounds())
+        self._batch = make_batch(cfg, 1, 0)
         self.render_mode = cfg.render_mode
         self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
@@ -123,7 +157,9 @@ class CartPendEnv(gym.Env):
             self._extra(obs, t)
         if self.render_mode == "human":
             self.render()
-        return obs, self._reward(x, theta, applied, t), self._terminated(x, theta), steps >= self._max_steps, {}
+        terminated, truncated = self._terminated(x, theta), steps >= self._max_steps
+        info = {"termination": self.task.termination_cause(x, theta, terminated, truncated)} if terminated or truncated else {}
+        return obs, self._reward(x, theta, applied, t), terminated, truncated, info
 
     def render(self):
         x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
@@ -142,6 +178,12 @@ class CartPendEnv(gym.Env):
     def state(self) -> np.ndarray:
         """True state `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]` (float64)."""
         return np.array(self._batch.state(0))
+
+    @property
+    def reading(self) -> np.ndarray:
+        """The measured reading `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]` (float64)
+        behind the observation, whatever the observation option."""
+        return np.array(self._batch.reading(0))
 
     @property
     def applied_command(self) -> float:
@@ -215,6 +257,7 @@ class BalanceEnv(CartPendEnv):
 
     Default kicks: +0.6 rad/s at 3 s and -0.6 rad/s at 6 s.
 """
+        + _OBSERVATION_OPTIONS
         + _COMMON_ARGS
         + """    | `max_angle_rad` | 0.5 | termination angle, rad |
 """
@@ -261,6 +304,7 @@ class TrackEnv(CartPendEnv):
 
     No kicks by default.
 """
+        + _OBSERVATION_OPTIONS
         + _COMMON_ARGS
         + """    | `max_angle_rad` | 0.5 | termination angle, rad |
     | `reference_amplitude_m` | 0.2 | A, m (must be inside the soft limit) |
@@ -319,6 +363,7 @@ class SwingUpEnv(CartPendEnv):
 
     No kicks by default.
 """
+        + _OBSERVATION_OPTIONS
         + _COMMON_ARGS
         + _VERSIONS
     )

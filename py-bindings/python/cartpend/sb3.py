@@ -77,6 +77,7 @@ class CartPendVecEnv(VecEnv):
                 out[i] = {
                     "terminal_observation": final[i],
                     "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
+                    "termination": infos["termination"][i],
                     "episode": {"r": float(self._ep_return[i]), "l": int(self._ep_length[i]), "t": t},
                 }
             self._ep_return[dones] = 0.0

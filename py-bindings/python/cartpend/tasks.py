@@ -12,14 +12,15 @@ import math
 
 import numpy as np
 
-from cartpend._config import EnvConfig, TaskDefaults, _number
+from cartpend._config import EnvConfig, TaskDefaults, _number, make_observer
 
 #: Weights of the reward factors (see each environment's card).
 CENTRE_WEIGHT = 0.5
 EFFORT_WEIGHT = 0.1
 TRACK_ERROR_SCALE_M = 0.25
 
-#: Observation bounds (the rail's hard stops are at +-0.77 m); readings are clipped to them.
+#: Observation bounds of one reading (the rail's hard stops are at +-0.77 m);
+#: the Rust observer (`env-core/src/observation.rs`) owns them, these mirror it for the cards.
 X_BOUND_M = 1.0
 X_DOT_BOUND_M_S = 10.0
 THETA_BOUND_RAD = math.pi
@@ -49,16 +50,18 @@ class Task:
         self.inv_x2 = 1.0 / (cfg.x_limit_m**2) if cfg.x_limit_m > 0 else 0.0
         self.period_s = cfg.period_s
         self.max_steps = cfg.max_steps
+        observer = make_observer(cfg)
+        #: entries the Rust observer writes (the task's own follow)
+        self.rig_width = observer.width
+        self._rig_bounds = list(observer.bounds)
 
     @property
     def obs_width(self) -> int:
-        return (5 if self.cfg.layout == "trig" else 4) + self.extra_obs
+        return self.rig_width + self.extra_obs
 
     def rig_bounds(self) -> list:
-        """Bounds of the rig's entries; observations are clipped to them (in Rust)."""
-        if self.cfg.layout == "trig":
-            return [X_BOUND_M, X_DOT_BOUND_M_S, 1.0, 1.0, THETA_DOT_BOUND_RAD_S]
-        return [X_BOUND_M, X_DOT_BOUND_M_S, THETA_BOUND_RAD, THETA_DOT_BOUND_RAD_S]
+        """Bounds of the observer's entries, from the Rust observer; rows are clipped to them (in Rust)."""
+        return list(self._rig_bounds)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         high = np.array(self.rig_bounds() + self.extra_high(), dtype=np.float32)
@@ -81,6 +84,12 @@ class Task:
     def terminated(self, x: float, theta: float) -> bool:
         return abs(theta) > self.max_angle or abs(x) >= self.x_limit
 
+    def termination_cause(self, x: float, theta: float, terminated: bool, truncated: bool) -> str | None:
+        """`"angle"` or `"soft_limit"` when terminated, `"time_limit"` when only truncated, else None."""
+        if terminated:
+            return "angle" if abs(theta) > self.max_angle else "soft_limit"
+        return "time_limit" if truncated else None
+
     def extra(self, obs, t: float) -> None:
         """Fills the task's own observation entries (none for Balance)."""
 
@@ -92,6 +101,14 @@ class Task:
 
     def terminated_vec(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return (np.abs(theta) > self.max_angle) | (np.abs(x) >= self.x_limit)
+
+    def termination_cause_vec(self, x, theta, terminated, truncated) -> tuple[np.ndarray, np.ndarray]:
+        """Per environment as `termination_cause` (object array, None where
+        neither), and the mask of environments that have one."""
+        causes = np.full(len(x), None, dtype=object)
+        causes[truncated] = "time_limit"
+        causes[terminated] = np.where(np.abs(theta[terminated]) > self.max_angle, "angle", "soft_limit")
+        return causes, terminated | truncated
 
     def extra_vec(self, obs: np.ndarray, t: np.ndarray) -> None:
         pass
@@ -150,7 +167,7 @@ class TrackTask(Task):
         )
 
     def extra(self, obs, t: float) -> None:
-        obs[4] = self.amplitude * math.sin(self.omega * t)
+        obs[self.rig_width] = self.amplitude * math.sin(self.omega * t)
 
     def reward_vec(self, x, theta, applied, t):
         err = x - self.amplitude * np.sin(self.omega * t)
@@ -159,7 +176,7 @@ class TrackTask(Task):
         return 0.5 * (1.0 + np.cos(theta)) * (1.0 - CENTRE_WEIGHT * e) * (1.0 - EFFORT_WEIGHT * u)
 
     def extra_vec(self, obs, t):
-        obs[:, 4] = self.amplitude * np.sin(self.omega * t)
+        obs[:, self.rig_width] = self.amplitude * np.sin(self.omega * t)
 
 
 class SwingUpTask(Task):

@@ -44,6 +44,10 @@ class CartPendVectorEnv(VectorEnv):
     reset one, and `infos["final_obs"]` (object array, `None` for the others,
     mask `infos["_final_obs"]`) holds the last observation, `infos["final_info"]`
     its info.
+
+    At an episode's end `infos["termination"]` (object array, None for the
+    envs still running, mask `infos["_termination"]`) holds the cause:
+    `"angle"`, `"soft_limit"` (terminated) or `"time_limit"` (truncated).
     """
 
     metadata = {
@@ -77,7 +81,7 @@ class CartPendVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = cfg.render_mode
         self._width = self.task.obs_width
-        self._batch = make_batch(cfg, n, 0, self.task.rig_bounds())
+        self._batch = make_batch(cfg, n, 0)
 
         self.single_action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
@@ -151,7 +155,7 @@ class CartPendVectorEnv(VectorEnv):
             terminated[mask] = False
             truncated[mask] = False
         done = terminated | truncated
-        infos: dict = {}
+        infos: dict = self._termination_info(x, theta, terminated, truncated) if done.any() else {}
         if same_step:
             if done.any():
                 if self._extra:
@@ -161,7 +165,7 @@ class CartPendVectorEnv(VectorEnv):
                 last = obs[idx].copy()
                 for k, i in enumerate(idx):
                     final[i] = last[k]
-                infos = {"final_obs": final, "_final_obs": done.copy(), "final_info": {}, "_final_info": done.copy()}
+                infos.update({"final_obs": final, "_final_obs": done.copy(), "final_info": dict(infos), "_final_info": done.copy()})
                 b.reset_where(done)
                 b.fill(obs, state, steps, applied)
                 t = steps * self._period
@@ -172,6 +176,11 @@ class CartPendVectorEnv(VectorEnv):
         if self.render_mode == "human":
             self.render()
         return obs.copy(), rewards, terminated, truncated, infos
+
+    def _termination_info(self, x, theta, terminated, truncated) -> dict:
+        """`{"termination": causes, "_termination": mask}` (gymnasium's vector info convention)."""
+        causes, mask = self.task.termination_cause_vec(x, theta, terminated, truncated)
+        return {"termination": causes, "_termination": mask}
 
     def render(self):
         """A frame of environment 0 (rgb_array), or shows it (human)."""
