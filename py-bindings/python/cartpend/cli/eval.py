@@ -7,10 +7,10 @@ import math
 from pathlib import Path
 
 NAME = "eval"
-HELP = "evaluate a trained policy or an LQR under the protocol: random starts, kicks, success rate with its 95% interval"
+HELP = "evaluate a trained policy or an LQR under the protocol: random starts, kicks, success rate with its 95%% interval"
 DESCRIPTION = (
     "Run the evaluation protocol (cartpend.evaluate): random starts from a stated box plus the report's "
-    "0.2 rad start, kicks, 30 s on the full default profile; success k/n with its 95% Wilson interval, "
+    "0.2 rad start, kicks, 30 s on the full default profile; success k/n with its 95%% Wilson interval, "
     "rms theta, max |x| after 10 s and rms command over the runs that balanced. The drive's report LQR "
     "runs in the same runs (same starts, kicks and noise seeds) unless --no-lqr. POLICY is a MODEL.zip "
     "written by `cartpend train` (or any SB3 zip), or an LQR name (lqr, lqr-current-deadzone, ...)."
