@@ -7,6 +7,7 @@
 //! - [`transport`]: UDP and serial behind one trait, and a framed [`transport::Link`];
 //! - [`convert`]: raw counts and codes to observations, exactly as env-core's sensor model;
 //! - [`policy`]: the [`policy::Policy`] trait the loop calls;
+//! - [`mlp_policy`]: an exported stable-baselines3 MLP evaluated in Rust (`cartpend export`);
 //! - [`host`]: the fixed-rate loop with its safety stops;
 //! - [`deploy`]: one deployment (connect, start-up, loop thread, log), shared by the CLI and Python;
 //! - [`session`]: the loop driven step by step from outside (`cartpend.RigEnv`);
@@ -19,6 +20,7 @@ pub mod convert;
 pub mod deploy;
 pub mod host;
 pub mod log;
+pub mod mlp_policy;
 pub mod policy;
 pub mod protocol;
 pub mod session;

@@ -1,0 +1,733 @@
+//! A stable-baselines3 MLP policy evaluated in Rust, so that no Python runs
+//! in the 200 Hz loop.
+//!
+//! `cartpend export MODEL.zip` writes the policy's deterministic actor to a
+//! small versioned JSON file ([`FORMAT`], [`VERSION`]); [`MlpPolicy`] loads
+//! it, checks it completely (shapes, finiteness, ranges: an error names the
+//! field) and evaluates it with preallocated nalgebra buffers, so a call
+//! allocates nothing. The pipeline is the one the policy was trained
+//! behind, step by step:
+//!
+//! 1. observation: the measured reading `[x, x_dot, theta, theta_dot]`
+//!    clipped to the env's bounds, laid out `raw` or `trig`
+//!    (`[x, x_dot, cos theta, sin theta, theta_dot]`), as float32;
+//! 2. normalisation (VecNormalize): `clip((obs - mean) / sqrt(var + eps), +-clip_obs)`;
+//! 3. the MLP: `y = act(W x + b)` per layer;
+//! 4. action: optional tanh squash, then clip to the action box (PPO) or
+//!    rescale from [-1, 1] to it (SAC);
+//! 5. command: `clip(action, box) * command_scale` (A or V).
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use serde::de::{self, Deserializer, Visitor};
+use serde::Deserialize;
+
+use env_core::Model;
+
+use crate::policy::Policy;
+
+/// The `format` field every policy file carries.
+pub const FORMAT: &str = "cartpend-mlp-policy";
+/// The file version this build reads.
+pub const VERSION: u64 = 1;
+
+// ---------------------------------------------------------------- file format
+
+/// A JSON number, or Python's non-finite tokens (`NaN`, `Infinity`) quoted by
+/// [`quote_non_finite`]: read so validation can name the field that holds it.
+#[derive(Clone, Copy, Debug)]
+struct Num(f64);
+
+impl<'de> Deserialize<'de> for Num {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Num;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Num, E> {
+                Ok(Num(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Num, E> {
+                match v {
+                    "NaN" => Ok(Num(f64::NAN)),
+                    "Infinity" => Ok(Num(f64::INFINITY)),
+                    "-Infinity" => Ok(Num(f64::NEG_INFINITY)),
+                    _ => Err(E::invalid_type(de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSpec {
+    /// Checked by [`check_header`] before the rest is read.
+    #[allow(dead_code)]
+    format: String,
+    #[allow(dead_code)]
+    version: u64,
+    /// Where the file came from (algorithm, model path, SB3 version): for people.
+    #[serde(default)]
+    #[allow(dead_code)]
+    source: serde_json::Value,
+    actuation: String,
+    observation: ObsSpec,
+    normalization: Option<NormSpec>,
+    layers: Vec<LayerSpec>,
+    action: ActionSpec,
+    command: CommandSpec,
+    operating_range_rad: Num,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObsSpec {
+    kind: String,
+    layout: String,
+    #[serde(default)]
+    history_length: Option<u64>,
+    width: u64,
+    /// Readings are clipped to +-bound (one per entry of the layout that is a reading).
+    bound: Vec<Num>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NormSpec {
+    mean: Vec<Num>,
+    var: Vec<Num>,
+    epsilon: Num,
+    clip_obs: Num,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LayerSpec {
+    /// Row-major, `out x in` (torch's `Linear.weight`).
+    weight: Vec<Vec<Num>>,
+    bias: Vec<Num>,
+    activation: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ActionSpec {
+    /// `none` or `tanh`, applied to the network's output.
+    squash: String,
+    /// `clip` (to the box) or `rescale` (from [-1, 1] to the box).
+    map: String,
+    low: Vec<Num>,
+    high: Vec<Num>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CommandSpec {
+    /// `normalized` (command = action * scale, scale = the amplifier limit) or `physical` (scale 1).
+    units: String,
+    scale: Num,
+}
+
+/// Python's `json` writes NaN and infinities as bare `NaN`, `Infinity`,
+/// `-Infinity`, which are not JSON: quote them (outside strings) so they
+/// parse, and validation can say which field holds one.
+fn quote_non_finite(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 16);
+    let mut in_str = false;
+    let mut escaped = false;
+    let mut rest = text;
+    while let Some(c) = rest.chars().next() {
+        if in_str {
+            in_str = !(c == '"' && !escaped);
+            escaped = c == '\\' && !escaped;
+        } else if c == '"' {
+            in_str = true;
+        } else if let Some(tok) = ["-Infinity", "Infinity", "NaN"].iter().find(|t| rest.starts_with(**t)) {
+            out.push('"');
+            out.push_str(tok);
+            out.push('"');
+            rest = &rest[tok.len()..];
+            continue;
+        }
+        out.push(c);
+        rest = &rest[c.len_utf8()..];
+    }
+    out
+}
+
+// ---------------------------------------------------------------- validation
+
+fn finite(field: &str, v: Num) -> Result<f64, String> {
+    if v.0.is_finite() {
+        Ok(v.0)
+    } else {
+        Err(format!("{field}: must be a finite number, got {}", v.0))
+    }
+}
+
+fn positive(field: &str, v: Num) -> Result<f64, String> {
+    let x = finite(field, v)?;
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{field}: must be > 0, got {x}"))
+    }
+}
+
+fn finite_vec(field: &str, v: &[Num], len: usize) -> Result<Vec<f64>, String> {
+    if v.len() != len {
+        return Err(format!("{field}: expected {len} entries, got {}", v.len()));
+    }
+    v.iter().enumerate().map(|(i, x)| finite(&format!("{field}[{i}]"), *x)).collect()
+}
+
+/// One of `allowed`, or an error naming the field and the choices.
+fn one_of<'a>(field: &str, v: &'a str, allowed: &[&str]) -> Result<&'a str, String> {
+    if allowed.contains(&v) {
+        Ok(v)
+    } else {
+        let list: Vec<String> = allowed.iter().map(|a| format!("{a:?}")).collect();
+        Err(format!("{field}: must be one of {}, got {v:?}", list.join(", ")))
+    }
+}
+
+/// Nonlinearity after a layer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Activation {
+    Identity,
+    Tanh,
+    Relu,
+    Elu,
+    LeakyRelu,
+}
+
+impl Activation {
+    fn parse(field: &str, s: &str) -> Result<Self, String> {
+        Ok(match one_of(field, s, &["identity", "tanh", "relu", "elu", "leaky_relu"])? {
+            "identity" => Activation::Identity,
+            "tanh" => Activation::Tanh,
+            "relu" => Activation::Relu,
+            "elu" => Activation::Elu,
+            _ => Activation::LeakyRelu,
+        })
+    }
+
+    /// torch's definitions (ELU alpha 1, leaky slope 0.01: the module defaults).
+    fn apply(self, v: &mut DVector<f64>) {
+        match self {
+            Activation::Identity => {}
+            Activation::Tanh => v.apply(|x| *x = x.tanh()),
+            Activation::Relu => v.apply(|x| *x = x.max(0.0)),
+            Activation::Elu => v.apply(|x| *x = if *x > 0.0 { *x } else { x.exp_m1() }),
+            Activation::LeakyRelu => v.apply(|x| *x = if *x >= 0.0 { *x } else { 0.01 * *x }),
+        }
+    }
+}
+
+struct Layer {
+    weight: DMatrix<f64>,
+    bias: DVector<f64>,
+    activation: Activation,
+    /// This layer's output, preallocated.
+    out: DVector<f64>,
+}
+
+fn layer(i: usize, s: &LayerSpec, in_width: usize) -> Result<Layer, String> {
+    let f = format!("layers[{i}]");
+    let rows = s.weight.len();
+    if rows == 0 {
+        return Err(format!("{f}.weight: must have at least one row"));
+    }
+    let mut w = DMatrix::zeros(rows, in_width);
+    for (r, row) in s.weight.iter().enumerate() {
+        if row.len() != in_width {
+            return Err(format!(
+                "{f}.weight[{r}]: expected {in_width} columns (the width of {}), got {}",
+                if i == 0 { "the observation".to_string() } else { format!("layers[{}]", i - 1) },
+                row.len()
+            ));
+        }
+        for (c, v) in row.iter().enumerate() {
+            w[(r, c)] = finite(&format!("{f}.weight[{r}][{c}]"), *v)?;
+        }
+    }
+    let bias = DVector::from_vec(finite_vec(&format!("{f}.bias"), &s.bias, rows)?);
+    let activation = Activation::parse(&format!("{f}.activation"), &s.activation)?;
+    Ok(Layer { weight: w, bias, activation, out: DVector::zeros(rows) })
+}
+
+/// VecNormalize's observation transform, with `1 / sqrt(var + eps)` precomputed.
+struct Normalization {
+    mean: Vec<f64>,
+    std: Vec<f64>,
+    clip: f64,
+}
+
+fn normalization(s: &NormSpec, width: usize) -> Result<Normalization, String> {
+    let mean = finite_vec("normalization.mean", &s.mean, width)?;
+    let var = finite_vec("normalization.var", &s.var, width)?;
+    if let Some(i) = var.iter().position(|v| *v < 0.0) {
+        return Err(format!("normalization.var[{i}]: must be >= 0, got {}", var[i]));
+    }
+    let eps = positive("normalization.epsilon", s.epsilon)?;
+    let clip = positive("normalization.clip_obs", s.clip_obs)?;
+    Ok(Normalization { mean, std: var.iter().map(|v| (v + eps).sqrt()).collect(), clip })
+}
+
+/// How a reading becomes the network's observation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ObsLayout {
+    /// `[x, x_dot, theta, theta_dot]`
+    Raw,
+    /// `[x, x_dot, cos theta, sin theta, theta_dot]`
+    Trig,
+}
+
+/// The measured observation: the reading clipped to the env's bounds.
+struct MeasuredObs {
+    layout: ObsLayout,
+    bound: Vec<f64>,
+}
+
+impl MeasuredObs {
+    fn width(&self) -> usize {
+        match self.layout {
+            ObsLayout::Raw => 4,
+            ObsLayout::Trig => 5,
+        }
+    }
+
+    /// Written as float32, as the env hands it to the policy.
+    fn write(&self, r: &[f64; 4], out: &mut [f32]) {
+        let b = &self.bound;
+        let clip = |v: f64, k: usize| v.clamp(-b[k], b[k]) as f32;
+        match self.layout {
+            ObsLayout::Raw => (0..4).for_each(|k| out[k] = clip(r[k], k)),
+            ObsLayout::Trig => {
+                let (s, c) = r[2].sin_cos();
+                out[0] = clip(r[0], 0);
+                out[1] = clip(r[1], 1);
+                out[2] = c as f32;
+                out[3] = s as f32;
+                out[4] = clip(r[3], 4);
+            }
+        }
+    }
+}
+
+fn observation(s: &ObsSpec) -> Result<MeasuredObs, String> {
+    let kind = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
+    match kind {
+        "measured" => {}
+        "state" => {
+            return Err("observation.kind: \"state\" (the true state) is a simulator's observation; a rig only \
+                        measures: train with observation \"measured\" to deploy"
+                .into())
+        }
+        _ => {
+            return Err(format!(
+                "observation.kind: {kind:?} is not supported by this build yet (env_core::observation has not landed); \
+                 supported: \"measured\""
+            ))
+        }
+    }
+    if s.history_length.is_some() {
+        return Err("observation.history_length: only for kind \"history\"; must be null for \"measured\"".into());
+    }
+    let layout = match one_of("observation.layout", &s.layout, &["raw", "trig"])? {
+        "raw" => ObsLayout::Raw,
+        _ => ObsLayout::Trig,
+    };
+    let mut obs = MeasuredObs { layout, bound: vec![] };
+    let w = obs.width();
+    if s.width as usize != w {
+        return Err(format!("observation.width: layout {:?} of kind \"measured\" has {w} entries, got {}", s.layout, s.width));
+    }
+    if s.bound.len() != w {
+        return Err(format!("observation.bound: expected {w} entries, got {}", s.bound.len()));
+    }
+    obs.bound = (0..w).map(|i| positive(&format!("observation.bound[{i}]"), s.bound[i])).collect::<Result<_, _>>()?;
+    Ok(obs)
+}
+
+/// The action post-processing and its scaling to the command.
+struct ActionMap {
+    squash_tanh: bool,
+    rescale: bool,
+    low: f64,
+    high: f64,
+    command_scale: f64,
+}
+
+fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> Result<ActionMap, String> {
+    if out_width != 1 {
+        return Err(format!("layers: the last layer must have 1 output (the command), got {out_width}"));
+    }
+    let squash_tanh = one_of("action.squash", &a.squash, &["none", "tanh"])? == "tanh";
+    let rescale = one_of("action.map", &a.map, &["clip", "rescale"])? == "rescale";
+    let low = finite_vec("action.low", &a.low, 1)?[0];
+    let high = finite_vec("action.high", &a.high, 1)?[0];
+    if low >= high {
+        return Err(format!("action.low, action.high: must satisfy low < high, got [{low}, {high}]"));
+    }
+    let units = one_of("command.units", &c.units, &["normalized", "physical"])?;
+    let command_scale = positive("command.scale", c.scale)?;
+    if units == "physical" && command_scale != 1.0 {
+        return Err(format!("command.scale: must be 1 for units \"physical\" (the action is the command), got {command_scale}"));
+    }
+    Ok(ActionMap { squash_tanh, rescale, low, high, command_scale })
+}
+
+impl ActionMap {
+    /// The env's action (float32, as SB3's `predict` returns it) from the network's output.
+    fn action(&self, y: f64) -> f64 {
+        let a = if self.squash_tanh { y.tanh() } else { y };
+        let a = if self.rescale { self.low + 0.5 * (a + 1.0) * (self.high - self.low) } else { a.clamp(self.low, self.high) };
+        a as f32 as f64
+    }
+
+    /// The command (A or V): the env clips the action to its box, then scales it.
+    fn command(&self, action: f64) -> f64 {
+        action.clamp(self.low, self.high) * self.command_scale
+    }
+}
+
+// ---------------------------------------------------------------- the policy
+
+/// An exported SB3 MLP policy as a [`Policy`] of the host loop.
+pub struct MlpPolicy {
+    name: String,
+    actuation: String,
+    range_rad: f64,
+    obs: MeasuredObs,
+    norm: Option<Normalization>,
+    layers: Vec<Layer>,
+    action: ActionMap,
+    /// The observation as the env writes it (float32).
+    obs_f32: Vec<f32>,
+    /// The network's input (normalised), preallocated.
+    input: DVector<f64>,
+}
+
+impl MlpPolicy {
+    /// Loads and checks a policy file written by `cartpend export`.
+    pub fn from_path(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read policy file {}: {e}", path.display()))?;
+        let name = format!("mlp:{}", path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+        Self::from_json(&text, &name).map_err(|e| format!("policy file {}: {e}", path.display()))
+    }
+
+    /// Loads and checks a policy from its JSON text.
+    pub fn from_json(text: &str, name: &str) -> Result<Self, String> {
+        let text = quote_non_finite(text);
+        check_header(&text)?;
+        let spec: FileSpec = serde_json::from_str(&text).map_err(|e| format!("not a valid policy file: {e}"))?;
+        Self::from_spec(spec, name)
+    }
+
+    fn from_spec(s: FileSpec, name: &str) -> Result<Self, String> {
+        let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
+        let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
+        let obs = observation(&s.observation)?;
+        let width = obs.width();
+        let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
+        if s.layers.is_empty() {
+            return Err("layers: must hold at least one layer (the output layer)".into());
+        }
+        let mut layers = Vec::with_capacity(s.layers.len());
+        let mut in_width = width;
+        for (i, l) in s.layers.iter().enumerate() {
+            let l = layer(i, l, in_width)?;
+            in_width = l.out.len();
+            layers.push(l);
+        }
+        let last = s.layers.len() - 1;
+        if layers[last].activation != Activation::Identity {
+            return Err(format!("layers[{last}].activation: the output layer must be \"identity\", got {:?}", s.layers[last].activation));
+        }
+        let action = action_map(&s.action, &s.command, in_width)?;
+        Ok(MlpPolicy {
+            name: name.to_string(),
+            actuation,
+            range_rad,
+            obs,
+            norm,
+            layers,
+            action,
+            obs_f32: vec![0.0; width],
+            input: DVector::zeros(width),
+        })
+    }
+
+    /// The drive the policy was trained for: `current` or `voltage`.
+    pub fn actuation(&self) -> &str {
+        &self.actuation
+    }
+
+    /// Checks the policy fits the rig's model: its commands are in the
+    /// model's unit only if both have the same drive.
+    pub fn check_model(&self, model: &Model) -> Result<(), String> {
+        let rig = model.actuation.as_str();
+        if rig != self.actuation {
+            return Err(format!(
+                "actuation: the policy was trained for the {} drive, the rig profile drives the amplifier in {rig} mode",
+                self.actuation
+            ));
+        }
+        Ok(())
+    }
+
+    /// Width of the network's observation.
+    pub fn obs_width(&self) -> usize {
+        self.obs_f32.len()
+    }
+
+    /// The env's action for an observation the env gave (`obs_width` entries,
+    /// before normalisation): what SB3's `predict(obs, deterministic=True)` returns.
+    pub fn action_for_obs(&mut self, obs: &[f32]) -> Result<f64, String> {
+        if obs.len() != self.obs_width() {
+            return Err(format!("obs: expected {} entries, got {}", self.obs_width(), obs.len()));
+        }
+        self.obs_f32.copy_from_slice(obs);
+        Ok(self.forward())
+    }
+
+    /// Normalises `obs_f32` into `input`, runs the layers, maps the output to the action.
+    fn forward(&mut self) -> f64 {
+        for (k, v) in self.obs_f32.iter().enumerate() {
+            let x = *v as f64;
+            let x = match &self.norm {
+                // numpy computes in float64; torch then reads float32.
+                Some(n) => ((x - n.mean[k]) / n.std[k]).clamp(-n.clip, n.clip) as f32 as f64,
+                None => x,
+            };
+            self.input[k] = x;
+        }
+        for i in 0..self.layers.len() {
+            let (before, rest) = self.layers.split_at_mut(i);
+            let l = &mut rest[0];
+            let x = if i == 0 { &self.input } else { &before[i - 1].out };
+            l.out.copy_from(&l.bias);
+            l.out.gemv(1.0, &l.weight, x, 1.0);
+            l.activation.apply(&mut l.out);
+        }
+        let y = self.layers[self.layers.len() - 1].out[0];
+        self.action.action(y)
+    }
+}
+
+/// Checks `format` and `version` first, so a file of another version gets
+/// that said rather than a complaint about its fields.
+fn check_header(text: &str) -> Result<(), String> {
+    #[derive(Deserialize)]
+    struct Header {
+        format: Option<String>,
+        version: Option<serde_json::Value>,
+    }
+    let h: Header = serde_json::from_str(text).map_err(|e| format!("not a JSON policy file: {e}"))?;
+    match h.format.as_deref() {
+        Some(FORMAT) => {}
+        Some(f) => return Err(format!("format: expected {FORMAT:?}, got {f:?}")),
+        None => return Err(format!("format: missing; a policy file from `cartpend export` says {FORMAT:?}")),
+    }
+    match h.version.as_ref().and_then(|v| v.as_u64()) {
+        Some(VERSION) => Ok(()),
+        Some(v) => Err(format!("version: this build reads version {VERSION}, the file is version {v} (export it again with this cartpend)")),
+        None => Err(format!("version: must be the integer {VERSION}, got {:?}", h.version)),
+    }
+}
+
+impl Policy for MlpPolicy {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        self.obs.write(obs, &mut self.obs_f32);
+        let a = self.forward();
+        self.action.command(a)
+    }
+
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn operating_range_rad(&self) -> f64 {
+        self.range_rad
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A valid file: 4 -> 3 (tanh) -> 1, PPO style.
+    fn good() -> serde_json::Value {
+        serde_json::json!({
+            "format": FORMAT, "version": 1, "source": {"algo": "ppo"}, "actuation": "current",
+            "observation": {"kind": "measured", "layout": "raw", "history_length": null, "width": 4,
+                            "bound": [1.0, 10.0, std::f64::consts::PI, 50.0]},
+            "normalization": {"mean": [0.0, 0.0, 0.1, 0.0], "var": [1.0, 4.0, 0.25, 1.0], "epsilon": 1e-8, "clip_obs": 10.0},
+            "layers": [
+                {"weight": [[0.1, 0.2, 0.3, 0.4], [-0.1, 0.0, 0.5, 0.2], [0.0, 1.0, 0.0, -1.0]], "bias": [0.0, 0.1, -0.1], "activation": "tanh"},
+                {"weight": [[1.0, -2.0, 0.5]], "bias": [0.05], "activation": "identity"}
+            ],
+            "action": {"squash": "none", "map": "clip", "low": [-1.0], "high": [1.0]},
+            "command": {"units": "normalized", "scale": 12.0},
+            "operating_range_rad": 0.5
+        })
+    }
+
+    fn load(v: &serde_json::Value) -> Result<MlpPolicy, String> {
+        MlpPolicy::from_json(&v.to_string(), "t")
+    }
+
+    fn err_of(v: &serde_json::Value) -> String {
+        match load(v) {
+            Ok(_) => panic!("expected an error"),
+            Err(e) => e,
+        }
+    }
+
+    #[test]
+    fn a_good_file_evaluates_by_hand() {
+        let mut p = load(&good()).unwrap();
+        let r = [0.2, -1.0, 0.35, 2.0];
+        let n: [f64; 4] = [0.2, -0.5, 0.5, 2.0]; // (r - mean) / sqrt(var)
+        let h = [
+            (0.1 * n[0] + 0.2 * n[1] + 0.3 * n[2] + 0.4 * n[3]).tanh(),
+            (-0.1 * n[0] + 0.5 * n[2] + 0.2 * n[3] + 0.1).tanh(),
+            (n[1] - n[3] - 0.1).tanh(),
+        ];
+        let y: f64 = h[0] - 2.0 * h[1] + 0.5 * h[2] + 0.05;
+        let want = y.clamp(-1.0, 1.0) * 12.0;
+        assert!((p.act(&r) - want).abs() < 1e-5, "{} vs {want}", p.act(&r));
+    }
+
+    #[test]
+    fn readings_are_clipped_to_the_bounds_and_commands_to_the_box() {
+        let mut v = good();
+        v["normalization"] = serde_json::Value::Null;
+        v["layers"] = serde_json::json!([{"weight": [[100.0, 0.0, 0.0, 0.0]], "bias": [0.0], "activation": "identity"}]);
+        let mut p = load(&v).unwrap();
+        assert_eq!(p.act(&[0.005, 0.0, 0.0, 0.0]), 0.5 * 12.0);
+        assert_eq!(p.act(&[7.0, 0.0, 0.0, 0.0]), 12.0);
+        // bound 1 m on x: 1.0 * 100 -> clipped to the box
+        v["layers"] = serde_json::json!([{"weight": [[0.5, 0.0, 0.0, 0.0]], "bias": [0.0], "activation": "identity"}]);
+        let mut p = load(&v).unwrap();
+        assert_eq!(p.act(&[3.0, 0.0, 0.0, 0.0]), 0.5 * 12.0);
+    }
+
+    #[test]
+    fn sac_squashes_then_rescales() {
+        let mut v = good();
+        v["normalization"] = serde_json::Value::Null;
+        v["layers"] = serde_json::json!([{"weight": [[0.0, 0.0, 1.0, 0.0]], "bias": [0.0], "activation": "identity"}]);
+        v["action"] = serde_json::json!({"squash": "tanh", "map": "rescale", "low": [-2.0], "high": [2.0]});
+        v["command"] = serde_json::json!({"units": "physical", "scale": 1.0});
+        let mut p = load(&v).unwrap();
+        let want = ((0.3f32 as f64).tanh() * 2.0) as f32 as f64; // the env hands float32
+        assert!((p.act(&[0.0, 0.0, 0.3, 0.0]) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn trig_layout_feeds_cos_and_sin() {
+        let mut v = good();
+        v["normalization"] = serde_json::Value::Null;
+        v["observation"] = serde_json::json!({"kind": "measured", "layout": "trig", "width": 5, "bound": [1.0, 10.0, 1.0, 1.0, 50.0]});
+        v["layers"] = serde_json::json!([{"weight": [[0.0, 0.0, 0.25, 0.5, 0.0]], "bias": [0.0], "activation": "identity"}]);
+        let mut p = load(&v).unwrap();
+        let th: f64 = 3.0;
+        let want = ((0.25 * th.cos() as f32 as f64) + 0.5 * (th.sin() as f32 as f64)) * 12.0;
+        assert!((p.act(&[0.0, 0.0, th, 0.0]) - want).abs() < 1e-6);
+    }
+
+    #[test]
+    fn wrong_shapes_name_the_field() {
+        let mut v = good();
+        v["layers"][1]["weight"] = serde_json::json!([[1.0, 2.0]]);
+        assert!(err_of(&v).contains("layers[1].weight[0]: expected 3 columns"), "{}", err_of(&v));
+        let mut v = good();
+        v["layers"][0]["bias"] = serde_json::json!([0.0]);
+        assert!(err_of(&v).contains("layers[0].bias: expected 3 entries, got 1"), "{}", err_of(&v));
+        let mut v = good();
+        v["normalization"]["mean"] = serde_json::json!([0.0, 0.0]);
+        assert!(err_of(&v).contains("normalization.mean: expected 4 entries"), "{}", err_of(&v));
+        let mut v = good();
+        v["observation"]["width"] = serde_json::json!(5);
+        assert!(err_of(&v).contains("observation.width"), "{}", err_of(&v));
+        let mut v = good();
+        v["layers"][1]["weight"] = serde_json::json!([[1.0, -2.0, 0.5], [1.0, 1.0, 1.0]]);
+        v["layers"][1]["bias"] = serde_json::json!([0.0, 0.0]);
+        assert!(err_of(&v).contains("the last layer must have 1 output"), "{}", err_of(&v));
+        let mut v = good();
+        v["layers"] = serde_json::json!([]);
+        assert!(err_of(&v).contains("layers: must hold at least one layer"), "{}", err_of(&v));
+    }
+
+    #[test]
+    fn non_finite_numbers_name_the_field() {
+        // What Python's json.dumps writes for a NaN weight.
+        let text = good().to_string().replacen("0.5,0.2]", "NaN,0.2]", 1);
+        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        assert!(e.contains("layers[0].weight[1][2]: must be a finite number, got NaN"), "{e}");
+        let text = good().to_string().replace("\"epsilon\":1e-8", "\"epsilon\":Infinity");
+        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        assert!(e.contains("normalization.epsilon: must be a finite number, got inf"), "{e}");
+        let text = good().to_string().replace("\"scale\":12.0", "\"scale\":-Infinity");
+        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        assert!(e.contains("command.scale: must be a finite number, got -inf"), "{e}");
+        // A NaN inside a string is text, not a number.
+        let mut v = good();
+        v["source"] = serde_json::json!({"note": "NaN Infinity \"NaN\""});
+        assert!(load(&v).is_ok());
+    }
+
+    #[test]
+    fn bad_values_and_versions_are_errors() {
+        let mut v = good();
+        v["version"] = serde_json::json!(2);
+        assert!(err_of(&v).contains("version: this build reads version 1, the file is version 2"), "{}", err_of(&v));
+        let mut v = good();
+        v["format"] = serde_json::json!("onnx");
+        assert!(err_of(&v).contains("format: expected"), "{}", err_of(&v));
+        let mut v = good();
+        v["normalization"]["var"][1] = serde_json::json!(-1.0);
+        assert!(err_of(&v).contains("normalization.var[1]: must be >= 0"), "{}", err_of(&v));
+        let mut v = good();
+        v["layers"][0]["activation"] = serde_json::json!("gelu");
+        assert!(err_of(&v).contains("layers[0].activation: must be one of"), "{}", err_of(&v));
+        let mut v = good();
+        v["action"]["low"] = serde_json::json!([1.0]);
+        assert!(err_of(&v).contains("low < high"), "{}", err_of(&v));
+        let mut v = good();
+        v["observation"]["kind"] = serde_json::json!("history");
+        assert!(err_of(&v).contains("observation.kind: \"history\" is not supported"), "{}", err_of(&v));
+        let mut v = good();
+        v["observation"]["kind"] = serde_json::json!("state");
+        assert!(err_of(&v).contains("observation.kind: \"state\""), "{}", err_of(&v));
+        let mut v = good();
+        v["surprise"] = serde_json::json!(1);
+        assert!(err_of(&v).contains("unknown field `surprise`"), "{}", err_of(&v));
+        assert!(MlpPolicy::from_json("{not json", "t").err().unwrap().contains("not a JSON policy file"));
+        let e = MlpPolicy::from_path(Path::new("/nonexistent/p.json")).err().unwrap();
+        assert!(e.contains("cannot read policy file /nonexistent/p.json"), "{e}");
+    }
+
+    #[test]
+    fn actuation_must_match_the_rig() {
+        let p = load(&good()).unwrap();
+        let mut prof = env_core::Profile::report_rig();
+        assert!(p.check_model(&Model::from_profile(&prof).unwrap()).is_ok());
+        prof.actuation = env_core::Actuation::Voltage;
+        let e = p.check_model(&Model::from_profile(&prof).unwrap()).err().unwrap();
+        assert!(e.contains("trained for the current drive") && e.contains("voltage mode"), "{e}");
+    }
+}
