@@ -13,10 +13,12 @@ use env_core::{Batch, Profile, Scenario};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use numpy::{PyArray1, PyReadonlyArray2};
 
 use rig::deploy::{deploy, summary, DeployOptions};
 use rig::host::{RunReport, StopReason};
-use rig::policy::Policy;
+use rig::mlp_policy::MlpPolicy;
+use rig::policy::{ControllerPolicy, Policy};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
 
 /// A Python callable `f([x, x_dot, theta, theta_dot]) -> command (A or V)`.
@@ -55,6 +57,153 @@ impl Policy for PyPolicy {
     }
 }
 
+// ---------------------------------------------------------------- exported MLP
+
+/// An exported stable-baselines3 MLP policy (`cartpend export`), evaluated in
+/// Rust: what `cartpend deploy` runs in the loop. Exposed to Python so tests
+/// can compare it with SB3's `predict` and `deploy_policy` can run it.
+#[pyclass(name = "MlpPolicy", module = "cartpend._core")]
+struct PyMlpPolicy {
+    inner: MlpPolicy,
+}
+
+#[pymethods]
+impl PyMlpPolicy {
+    /// Loads and checks the policy file at `path`.
+    #[new]
+    fn new(path: PathBuf) -> PyResult<Self> {
+        Ok(PyMlpPolicy { inner: MlpPolicy::from_path(&path).map_err(PyValueError::new_err)? })
+    }
+
+    /// The command (A or V) for a measured reading `[x, x_dot, theta, theta_dot]`,
+    /// as the 200 Hz loop gets it.
+    fn act(&mut self, reading: [f64; 4]) -> f64 {
+        self.inner.act(&reading)
+    }
+
+    /// The env's actions (what SB3's `predict(obs, deterministic=True)` gives)
+    /// for a batch of env observations, shape `(n, obs_width)`, float32.
+    fn actions<'py>(&mut self, py: Python<'py>, obs: PyReadonlyArray2<'py, f32>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let a = obs.as_array();
+        let mut row = vec![0f32; a.ncols()];
+        let mut out = Vec::with_capacity(a.nrows());
+        for r in a.rows() {
+            row.iter_mut().zip(r.iter()).for_each(|(d, s)| *d = *s);
+            out.push(self.inner.action_for_obs(&row).map_err(PyValueError::new_err)?);
+        }
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
+    fn check_profile(&self, profile: &str) -> PyResult<()> {
+        let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
+        let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        self.inner.check_model(&model).map_err(PyValueError::new_err)
+    }
+
+    #[getter]
+    fn obs_width(&self) -> usize {
+        self.inner.obs_width()
+    }
+
+    #[getter]
+    fn actuation(&self) -> String {
+        self.inner.actuation().to_string()
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    #[getter]
+    fn operating_range_rad(&self) -> f64 {
+        self.inner.operating_range_rad()
+    }
+}
+
+/// A benchmark's policy: `measured` runs every cycle (its time is the
+/// command latency), `sent`'s command goes to the rig, so the run lasts
+/// whatever `measured`'s skill.
+struct Shadowed {
+    measured: Box<dyn Policy>,
+    sent: ControllerPolicy,
+}
+
+impl Policy for Shadowed {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        let u = self.measured.act(obs);
+        let v = self.sent.act(obs);
+        // A failing measured policy still stops the run.
+        if u.is_finite() { v } else { u }
+    }
+    fn answer_was_late(&self) -> bool {
+        self.measured.answer_was_late()
+    }
+    fn reset(&mut self) {
+        self.measured.reset();
+        self.sent.reset();
+    }
+    fn name(&self) -> String {
+        format!("{} (sending {})", self.measured.name(), self.sent.name())
+    }
+    fn operating_range_rad(&self) -> f64 {
+        self.measured.operating_range_rad()
+    }
+}
+
+/// The policy a deployment runs: an exported MLP (checked against the rig's
+/// profile) or a Python callable; optionally shadowed by a controller.
+fn loop_policy(
+    py: Python<'_>,
+    policy: Py<PyAny>,
+    name: &str,
+    range_rad: f64,
+    profile: &str,
+    send_controller: Option<&str>,
+    stop: &Arc<AtomicBool>,
+) -> PyResult<Box<dyn Policy>> {
+    let p: Box<dyn Policy> = if let Ok(m) = policy.bind(py).cast::<PyMlpPolicy>() {
+        let m = m.borrow();
+        m.check_profile(profile)?;
+        Box::new(RangeOf { inner: m.inner.clone(), range_rad })
+    } else if policy.bind(py).is_callable() {
+        Box::new(PyPolicy { f: policy, name: name.to_string(), range_rad, stop: stop.clone() })
+    } else {
+        return Err(PyValueError::new_err(
+            "policy: must be callable: f([x, x_dot, theta, theta_dot]) -> command, or a cartpend._core.MlpPolicy",
+        ));
+    };
+    let Some(c) = send_controller else { return Ok(p) };
+    let controller = baselines::controllers::ReportCase::ALL
+        .iter()
+        .find(|k| k.name() == c)
+        .ok_or_else(|| PyValueError::new_err(format!("send_controller: unknown controller {c:?}")))?
+        .controller();
+    Ok(Box::new(Shadowed { measured: p, sent: ControllerPolicy { controller: Box::new(controller), range_rad } }))
+}
+
+/// An exported MLP with the deployment's angle range.
+struct RangeOf {
+    inner: MlpPolicy,
+    range_rad: f64,
+}
+
+impl Policy for RangeOf {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        self.inner.act(obs)
+    }
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        self.range_rad
+    }
+}
+
 /// p50, p99, max, n and the count over 100 us of a set of timing samples (us).
 fn samples_dict<'py>(py: Python<'py>, s: &rig::timing::Samples) -> PyResult<Bound<'py, PyDict>> {
     let sum = s.summary();
@@ -74,9 +223,12 @@ fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
     Ok(())
 }
 
-/// Runs `policy` on the rig at `rig_url` for `seconds`; returns the report as a dict.
+/// Runs `policy` (a Python callable, or an exported `MlpPolicy`, which runs
+/// with no Python in the loop) on the rig at `rig_url` for `seconds`; returns
+/// the report as a dict. `send_controller` (benchmarks): run the policy every
+/// cycle but send that Table 7 controller's commands.
 #[pyfunction]
-#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None))]
 #[allow(clippy::too_many_arguments)]
 fn deploy_policy<'py>(
     py: Python<'py>,
@@ -94,6 +246,7 @@ fn deploy_policy<'py>(
     sensor_timeout_periods: u32,
     max_misses: u32,
     rt_priority: i32,
+    send_controller: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !seconds.is_finite() || seconds <= 0.0 {
         return Err(PyValueError::new_err(format!("seconds: must be > 0, got {seconds}")));
@@ -101,11 +254,8 @@ fn deploy_policy<'py>(
     if !range_rad.is_finite() || range_rad <= 0.0 {
         return Err(PyValueError::new_err(format!("range_rad: must be > 0, got {range_rad}")));
     }
-    if !policy.bind(py).is_callable() {
-        return Err(PyValueError::new_err("policy: must be callable: f([x, x_dot, theta, theta_dot]) -> command"));
-    }
     let stop = Arc::new(AtomicBool::new(false));
-    let p = PyPolicy { f: policy, name: name.to_string(), range_rad, stop: stop.clone() };
+    let p = loop_policy(py, policy, name, range_rad, profile, send_controller, &stop)?;
     let mut opts = DeployOptions::new(rig_url, seconds, log_path);
     opts.profile = profile.to_string();
     opts.status_every_s = status_every_s;
@@ -118,7 +268,7 @@ fn deploy_policy<'py>(
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });
-    let d = py.detach(|| deploy(&opts, Box::new(p), stop, &say)).map_err(PyValueError::new_err)?;
+    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(PyValueError::new_err)?;
     let r = &d.report;
     let out = PyDict::new(py);
     out.set_item("reason", r.reason().to_string())?;
@@ -131,6 +281,29 @@ fn deploy_policy<'py>(
     out.set_item("max_abs_theta_rad", r.max_abs_theta_rad)?;
     out.set_item("summary", summary(&d))?;
     Ok(out)
+}
+
+/// Runs [`deploy`] on a thread of its own while this (Python's main) thread
+/// checks for Ctrl-C every [`SIGNAL_SLICE`]: a Rust policy never enters
+/// Python, so nothing else would notice it. A signal stops the run safely.
+fn deploy_watching_signals(
+    py: Python<'_>,
+    opts: &DeployOptions,
+    policy: Box<dyn Policy>,
+    stop: Arc<AtomicBool>,
+    say: &(dyn Fn(&str) + Sync),
+) -> Result<rig::deploy::Deployment, String> {
+    let flag = stop.clone();
+    std::thread::scope(|s| {
+        let h = s.spawn(|| deploy(opts, policy, stop, say));
+        while !h.is_finished() {
+            py.detach(|| std::thread::sleep(SIGNAL_SLICE));
+            if py.check_signals().is_err() {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }
+        h.join().map_err(|_| "the deployment panicked".to_string())?
+    })
 }
 
 // ---------------------------------------------------------------- step-wise session
@@ -354,6 +527,7 @@ fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRigSession>()?;
+    m.add_class::<PyMlpPolicy>()?;
     m.add_function(wrap_pyfunction!(timer_probe, m)?)?;
     m.add_function(wrap_pyfunction!(deploy_policy, m)?)?;
     Ok(())

@@ -104,7 +104,8 @@ struct VirtualRigArgs {
 
 #[derive(Args)]
 struct DeployArgs {
-    /// `lqr` (the report's best LQR) or a Table 7 case name.
+    /// `lqr` (the report's best LQR), a Table 7 case name, or POLICY.json
+    /// written by `cartpend export` (an SB3 MLP, evaluated in Rust).
     #[arg(long, default_value = "lqr")]
     policy: String,
     /// udp://HOST:PORT or serial:///dev/ttyACM0[?baud=N].
@@ -226,7 +227,11 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
 }
 
 fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
-    let mut policy = rig::policy::by_name(&a.policy)?;
+    let mut policy: Box<dyn rig::policy::Policy> = if a.policy.ends_with(".json") {
+        Box::new(rig::mlp_policy::MlpPolicy::for_rig(std::path::Path::new(&a.policy), &a.profile)?)
+    } else {
+        rig::policy::by_name(&a.policy)?
+    };
     if let Some(r) = a.angle_range {
         policy = Box::new(RangeOverride { inner: policy, range: r });
     }

@@ -235,6 +235,7 @@ impl Activation {
     }
 }
 
+#[derive(Clone)]
 struct Layer {
     weight: DMatrix<f64>,
     bias: DVector<f64>,
@@ -268,6 +269,7 @@ fn layer(i: usize, s: &LayerSpec, in_width: usize) -> Result<Layer, String> {
 }
 
 /// VecNormalize's observation transform, with `1 / sqrt(var + eps)` precomputed.
+#[derive(Clone)]
 struct Normalization {
     mean: Vec<f64>,
     std: Vec<f64>,
@@ -295,6 +297,7 @@ enum ObsLayout {
 }
 
 /// The measured observation: the reading clipped to the env's bounds.
+#[derive(Clone)]
 struct MeasuredObs {
     layout: ObsLayout,
     bound: Vec<f64>,
@@ -362,6 +365,7 @@ fn observation(s: &ObsSpec) -> Result<MeasuredObs, String> {
 }
 
 /// The action post-processing and its scaling to the command.
+#[derive(Clone)]
 struct ActionMap {
     squash_tanh: bool,
     rescale: bool,
@@ -406,6 +410,7 @@ impl ActionMap {
 // ---------------------------------------------------------------- the policy
 
 /// An exported SB3 MLP policy as a [`Policy`] of the host loop.
+#[derive(Clone)]
 pub struct MlpPolicy {
     name: String,
     actuation: String,
@@ -424,7 +429,9 @@ impl MlpPolicy {
     /// Loads and checks a policy file written by `cartpend export`.
     pub fn from_path(path: &Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read policy file {}: {e}", path.display()))?;
-        let name = format!("mlp:{}", path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+        // `MODEL.policy.json` (the export's default name) is `mlp:MODEL`.
+        let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let name = format!("mlp:{}", stem.strip_suffix(".policy").unwrap_or(&stem));
         Self::from_json(&text, &name).map_err(|e| format!("policy file {}: {e}", path.display()))
     }
 
@@ -468,6 +475,16 @@ impl MlpPolicy {
             obs_f32: vec![0.0; width],
             input: DVector::zeros(width),
         })
+    }
+
+    /// Loads a policy file for a deployment on a rig described by `profile`
+    /// (built-in name or TOML path), checking the two fit together.
+    pub fn for_rig(path: &Path, profile: &str) -> Result<Self, String> {
+        let p = Self::from_path(path)?;
+        let prof = crate::deploy::load_profile(profile)?;
+        let model = Model::from_profile(&prof).map_err(|e| e.to_string())?;
+        p.check_model(&model).map_err(|e| format!("policy file {} on profile {profile}: {e}", path.display()))?;
+        Ok(p)
     }
 
     /// The drive the policy was trained for: `current` or `voltage`.

@@ -7,17 +7,23 @@ import argparse
 from cartpend.cli._forward import forward
 
 NAME = "deploy"
-HELP = "run a policy (lqr, or a model.zip from `cartpend train`) on a rig at 200 Hz; write the log"
+HELP = "run a policy (lqr, a model.zip from `cartpend train`, a policy.json from `cartpend export`) on a rig at 200 Hz; write the log"
 DESCRIPTION = (
     "Run a policy on the rig behind --rig (udp://HOST:PORT or serial:///dev/ttyACM0) for --seconds, "
     "printing live status and writing an append-only, crash-safe log (`cartpend log export LOG --csv OUT`). "
-    "Rust policies (lqr, Table 7 case names) run in `cartpend-rig`; a stable-baselines3 model runs in "
-    "the same Rust 200 Hz loop, called from it once per cycle. Try it on `cartpend virtual-rig --udp 127.0.0.1:9000`."
+    "Rust policies (lqr, Table 7 case names, POLICY.json) run in `cartpend-rig`. A stable-baselines3 MLP "
+    "model (PPO or SAC MlpPolicy) is exported on the fly (`cartpend export`) and runs there too, with no "
+    "Python in the 200 Hz loop; --python-policy calls the model's `predict` from the loop instead (for "
+    "models that cannot be exported), with its VecNormalize statistics applied. "
+    "Try it on `cartpend virtual-rig --udp 127.0.0.1:9000`."
 )
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--policy", default="lqr", help="lqr, a Table 7 case name, or MODEL.zip saved by `cartpend train` (default: lqr)")
+    p.add_argument("--policy", default="lqr",
+                   help="lqr, a Table 7 case name, MODEL.zip saved by `cartpend train`, or POLICY.json from `cartpend export` (default: lqr)")
+    p.add_argument("--python-policy", action="store_true",
+                   help="MODEL.zip only: call the SB3 model from the loop through Python instead of exporting it to Rust")
     p.add_argument("--rig", required=True, help="udp://127.0.0.1:PORT or serial:///dev/ttyACM0")
     p.add_argument("--seconds", type=float, default=60.0, help="run length, s (default: 60)")
     p.add_argument("--log", default="run.log", help="log file (default: run.log)")
@@ -50,41 +56,59 @@ def loop_ready_model(path: str):
 
     model = _load_model(path)
     torch.set_num_threads(1)
-    model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
+    model.predict(np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True)
     return model
 
 
-def _sb3_policy(path: str, profile: str):
-    import numpy as np
-
+def _python_policy(path: str, profile: str):
+    """The SB3 model at `path` as a loop callable, behind its training pipeline
+    (bounds, layout, VecNormalize statistics, action scaling)."""
     from cartpend._config import load_profile
     from cartpend.benchmark import policy_meta
+    from cartpend.export import PythonPolicy, env_spec, load_vecnormalize
 
     meta = policy_meta(path)
+    rig_drive = load_profile(profile).actuation
+    if rig_drive != meta["actuation"]:
+        raise ValueError(f"actuation: the model was trained for the {meta['actuation']} drive, "
+                         f"profile {profile} drives the amplifier in {rig_drive} mode")
     model = loop_ready_model(path)
-    prof = load_profile(profile)
-    key = "effects.saturation.max_current_a" if meta["actuation"] == "current" else "effects.saturation.max_voltage_v"
-    limit = prof.get(key)
-    physical = meta.get("env_kwargs", {}).get("action_units") == "physical"
+    return PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
 
-    def act(obs: list[float]) -> float:
-        a, _ = model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
-        a = float(np.asarray(a).reshape(-1)[0])
-        return a if physical else float(np.clip(a, -1.0, 1.0)) * limit
 
-    return act
+def _rig_argv(args, policy: str) -> list[str]:
+    argv = ["deploy", "--policy", policy, "--rig", args.rig, "--seconds", str(args.seconds), "--log", args.log,
+            "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every),
+            "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses),
+            "--homing", args.homing, f"--encoder-zero={args.encoder_zero}"]
+    return argv + (["--startup"] if args.startup else [])
+
+
+def _exported(path: str, tmp: str) -> str:
+    """The MLP model at `path` exported to a file in `tmp`; a model that is not one says how to run it anyway."""
+    from pathlib import Path
+
+    from cartpend.export import export_policy
+
+    try:
+        return str(export_policy(path, Path(tmp) / (Path(path).stem + ".policy.json")))
+    except ValueError as e:
+        raise ValueError(f"{e}\n(to run a model that cannot be exported, add --python-policy)") from None
 
 
 def run(args) -> int:
+    if args.python_policy and not args.policy.endswith(".zip"):
+        raise ValueError(f"--python-policy: only for a MODEL.zip, got --policy {args.policy}")
     if not args.policy.endswith(".zip"):
-        argv = ["deploy", "--policy", args.policy, "--rig", args.rig, "--seconds", str(args.seconds), "--log", args.log,
-                "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every),
-                "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses),
-                "--homing", args.homing, f"--encoder-zero={args.encoder_zero}"]
-        return forward("cartpend-rig", argv + (["--startup"] if args.startup else []))
+        return forward("cartpend-rig", _rig_argv(args, args.policy))
+    if not args.python_policy:
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="cartpend-deploy-") as tmp:
+            return forward("cartpend-rig", _rig_argv(args, _exported(args.policy, tmp)))
     from cartpend import _core
 
-    rep = _core.deploy_policy(args.rig, args.seconds, args.log, _sb3_policy(args.policy, args.profile),
+    rep = _core.deploy_policy(args.rig, args.seconds, args.log, _python_policy(args.policy, args.profile),
                               name=args.policy, range_rad=args.angle_range, profile=args.profile,
                               status_every_s=args.status_every, startup=args.startup,
                               homing=args.homing, encoder_zero_counts=args.encoder_zero,

@@ -1,0 +1,268 @@
+"""Export a stable-baselines3 MLP policy to a small JSON file the rig crate
+evaluates in Rust (`rig::mlp_policy::MlpPolicy`), so that no Python runs in
+the 200 Hz loop.
+
+The file holds the deterministic actor only, and everything between a
+measured reading and the amplifier command, in the order it is applied:
+
+    observation   {"kind": "measured", "layout": "raw"|"trig", "width": 4|5,
+                   "bound": [...]}              reading clipped to +-bound, float32
+    normalization null | {"mean", "var", "epsilon", "clip_obs"}   (VecNormalize)
+    layers        [{"weight": out x in, "bias": out, "activation": ...}, ...]
+    action        {"squash": "none"|"tanh", "map": "clip"|"rescale", "low", "high"}
+    command       {"units": "normalized"|"physical", "scale": amplifier limit or 1}
+
+PPO's `predict` clips the mean action to the action box; SAC's squashes it
+with tanh and rescales [-1, 1] to the box. The env then clips the action to
+its box and multiplies it by `scale` (A or V). `format` and `version` come
+first; the Rust loader refuses any other version.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cartpend.benchmark import policy_meta
+
+FORMAT = "cartpend-mlp-policy"
+VERSION = 1
+
+#: Observation options this build can export (the rig measures; "state" is the simulator's truth).
+SUPPORTED_OBSERVATIONS = ("measured",)
+
+_ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "Identity": "identity"}
+
+
+def default_out_path(model_path: str | Path) -> Path:
+    """`MODEL.policy.json` beside `MODEL.zip` (`MODEL.json` is the model's meta)."""
+    p = Path(model_path)
+    return p.with_name(p.stem + ".policy.json")
+
+
+def load_vecnormalize(model_path: str | Path, meta: dict) -> Any | None:
+    """The model's VecNormalize (statistics only, no env), or None if it was trained without."""
+    name = meta.get("vecnormalize")
+    if not name:
+        return None
+    path = Path(model_path).parent / name
+    if not path.exists():
+        raise ValueError(f"vecnormalize: {meta['vecnormalize']!r} named in the model's meta is not beside the model ({path})")
+    with open(path, "rb") as f:
+        vn = pickle.load(f)
+    if not hasattr(vn, "obs_rms") or isinstance(vn.obs_rms, dict):
+        raise ValueError(f"vecnormalize: {path} is not a VecNormalize of a Box observation")
+    return vn
+
+
+def _env_for(meta: dict):
+    """The env the model was trained on, rebuilt from its meta: bounds, layout and command scale come from it."""
+    import gymnasium as gym
+
+    import cartpend  # noqa: F401  (registers the envs)
+
+    kwargs = dict(meta.get("env_kwargs") or {})
+    obs_kind = kwargs.get("observation", "measured")
+    if obs_kind not in SUPPORTED_OBSERVATIONS:
+        if obs_kind == "state":
+            raise ValueError('env_kwargs.observation: "state" (the true state) exists only in simulation; '
+                             'a rig measures: train with observation "measured" to deploy')
+        raise ValueError(f"env_kwargs.observation: {obs_kind!r} cannot be exported yet (supported: "
+                         f"{', '.join(map(repr, SUPPORTED_OBSERVATIONS))})")
+    if "actuation" in kwargs and kwargs["actuation"] != meta["actuation"]:
+        raise ValueError(f"actuation: the meta says {meta['actuation']!r}, its env_kwargs {kwargs['actuation']!r}")
+    kwargs["actuation"] = meta["actuation"]
+    env = gym.make(meta["env_id"], **kwargs)
+    return env
+
+
+def _layers_of(modules, activation_after_last: str = "identity") -> list[dict]:
+    """Linear layers and the activation after each, from torch modules in order."""
+    import torch.nn as nn
+
+    layers: list[dict] = []
+    for m in modules:
+        if isinstance(m, nn.Linear):
+            layers.append({"weight": m.weight.detach().cpu().double().numpy().tolist(),
+                           "bias": m.bias.detach().cpu().double().numpy().tolist() if m.bias is not None
+                           else [0.0] * m.out_features,
+                           "activation": "identity"})
+        elif type(m).__name__ in _ACTIVATIONS and layers:
+            if isinstance(m, nn.LeakyReLU) and m.negative_slope != 0.01:
+                raise ValueError(f"policy network: LeakyReLU slope {m.negative_slope} (only torch's default 0.01 is exported)")
+            if isinstance(m, nn.ELU) and m.alpha != 1.0:
+                raise ValueError(f"policy network: ELU alpha {m.alpha} (only torch's default 1.0 is exported)")
+            layers[-1]["activation"] = _ACTIVATIONS[type(m).__name__]
+        else:
+            raise ValueError(f"policy network: module {type(m).__name__} is not an MLP layer "
+                             f"(exported: Linear, {', '.join(_ACTIVATIONS)})")
+    return layers
+
+
+def _check_flatten(extractor) -> None:
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    if not isinstance(extractor, FlattenExtractor):
+        raise ValueError(f"features extractor: {type(extractor).__name__}; only MlpPolicy's FlattenExtractor is exported")
+
+
+def _actor_layers(model, algo: str) -> tuple[list[dict], str, str]:
+    """The deterministic actor's layers, its output squash and its action map."""
+    pol = model.policy
+    if algo == "ppo":
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        if not isinstance(pol, ActorCriticPolicy) or getattr(pol, "use_sde", False):
+            raise ValueError("policy: only PPO's MlpPolicy without gSDE is exported")
+        _check_flatten(pol.pi_features_extractor)
+        layers = _layers_of(list(pol.mlp_extractor.policy_net) + [pol.action_net])
+        return layers, "none", ("rescale" if pol.squash_output else "clip")
+    if algo == "sac":
+        actor = pol.actor
+        if actor.use_sde:
+            raise ValueError("policy: only SAC's MlpPolicy without gSDE is exported")
+        _check_flatten(actor.features_extractor)
+        return _layers_of(list(actor.latent_pi) + [actor.mu]), "tanh", "rescale"
+    raise ValueError(f'algo: must be "ppo" or "sac", got {algo!r}')
+
+
+def _normalization(vn) -> dict | None:
+    if vn is None or not getattr(vn, "norm_obs", True):
+        return None
+    return {"mean": np.asarray(vn.obs_rms.mean, dtype=np.float64).tolist(),
+            "var": np.asarray(vn.obs_rms.var, dtype=np.float64).tolist(),
+            "epsilon": float(vn.epsilon), "clip_obs": float(vn.clip_obs)}
+
+
+def _check_finite(value: Any, field: str) -> None:
+    """Every number of the file must be finite: the error names the first that is not."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{field}.{k}" if field else k)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{field}[{i}]")
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{field}: must be a finite number, got {value} (the model holds a non-finite value)")
+
+
+def env_spec(model, meta: dict, vecnormalize=None) -> dict:
+    """What lies around the network: actuation, observation, normalisation, action box,
+    command scaling and operating range, from the env the model was trained on (any SB3 model)."""
+    env = _env_for(meta)
+    try:
+        base = env.unwrapped
+        cfg, task = base._cfg, base.task
+        if task.extra_obs:
+            raise ValueError(f"task {meta.get('task')!r}: its observation has entries beyond the rig's reading "
+                             f"(the reference); only Balance and SwingUp are exported")
+        if model.observation_space.shape != env.observation_space.shape:
+            raise ValueError(f"observation space: the model takes {model.observation_space.shape}, "
+                             f"the env {meta['env_id']} gives {env.observation_space.shape}")
+        low, high = np.asarray(env.action_space.low, np.float64), np.asarray(env.action_space.high, np.float64)
+        m_low, m_high = np.asarray(model.action_space.low, np.float64), np.asarray(model.action_space.high, np.float64)
+        if m_low.shape != (1,) or not (np.allclose(m_low, low) and np.allclose(m_high, high)):
+            raise ValueError(f"action space: the model's [{m_low}, {m_high}] is not the env's [{low}, {high}]")
+        norm = _normalization(vecnormalize)
+        width = task.obs_width
+        if norm is not None and len(norm["mean"]) != width:
+            raise ValueError(f"vecnormalize: statistics of {len(norm['mean'])} entries, the observation has {width}")
+        return {
+            "actuation": meta["actuation"],
+            "observation": {"kind": cfg.observation, "layout": cfg.layout, "history_length": None, "width": width,
+                            "bound": [float(b) for b in task.rig_bounds()]},
+            "normalization": norm,
+            "action_box": (m_low.tolist(), m_high.tolist()),
+            "command": {"units": cfg.action_units, "scale": float(cfg.action_scale)},
+            "operating_range_rad": float(min(cfg.max_angle_rad, math.pi)),
+        }
+    finally:
+        env.close()
+
+
+def policy_dict(model, meta: dict, vecnormalize=None, source: dict | None = None) -> dict:
+    """The policy file's content for a loaded SB3 `model` with its `meta` (see the module doc)."""
+    algo = meta.get("algo")
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f'algo: must be "ppo" or "sac", got {algo!r}')
+    layers, squash, amap = _actor_layers(model, algo)
+    spec = env_spec(model, meta, vecnormalize)
+    low, high = spec.pop("action_box")
+    out = {
+        "format": FORMAT,
+        "version": VERSION,
+        "source": {"algo": algo, "env_id": meta.get("env_id"), "task": meta.get("task"), **(source or {})},
+        **spec,
+        "layers": layers,
+        "action": {"squash": squash, "map": amap, "low": low, "high": high},
+    }
+    _check_finite(out, "")
+    return out
+
+
+def load_model(model_path: str | Path):
+    """The SB3 model at `model_path` (with its meta beside it), on the CPU."""
+    import stable_baselines3 as sb3
+
+    meta = policy_meta(str(model_path))
+    algo = meta.get("algo")
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f'algo: must be "ppo" or "sac" in {Path(model_path).with_suffix(".json").name}, got {algo!r}')
+    return {"ppo": sb3.PPO, "sac": sb3.SAC}[algo].load(str(model_path), device="cpu"), meta
+
+
+def export_policy(model_path: str | Path, out_path: str | Path | None = None) -> Path:
+    """Writes the policy file of the model bundle `model_path` (MODEL.zip, MODEL.json and its
+    VecNormalize statistics if any) to `out_path` (default `MODEL.policy.json`); returns the path."""
+    import stable_baselines3
+
+    model_path = Path(model_path)
+    if model_path.suffix != ".zip":
+        raise ValueError(f"model: expected MODEL.zip saved by `cartpend train` (SB3 model.save), got {model_path}")
+    if not model_path.exists():
+        raise ValueError(f"model: {model_path} does not exist")
+    out = Path(out_path) if out_path is not None else default_out_path(model_path)
+    if out.resolve() == model_path.with_suffix(".json").resolve():
+        raise ValueError(f"--out: {out} is the model's meta file; choose another name")
+    model, meta = load_model(model_path)
+    vn = load_vecnormalize(model_path, meta)
+    d = policy_dict(model, meta, vn, source={"model": str(model_path), "sb3_version": stable_baselines3.__version__})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(d, allow_nan=False))
+    return out
+
+
+class PythonPolicy:
+    """An SB3 model behind the same pipeline as the exported file, in numpy:
+    `cartpend deploy --python-policy` calls it with each measured reading, so
+    the model sees what it was trained on (clipped, laid out, normalised by
+    its VecNormalize statistics) and its action is scaled as the env does."""
+
+    def __init__(self, model, spec: dict):
+        o = spec["observation"]
+        self.model = model
+        self.trig = o["layout"] == "trig"
+        self.bound = np.asarray(o["bound"], dtype=np.float64)
+        n = spec.get("normalization")
+        self.norm = None if n is None else (np.asarray(n["mean"]), np.sqrt(np.asarray(n["var"]) + n["epsilon"]), n["clip_obs"])
+        self.low, self.high = (float(v[0]) for v in spec["action_box"])
+        self.scale = spec["command"]["scale"]
+
+    def observation(self, reading) -> np.ndarray:
+        """The model's input for a reading `[x, x_dot, theta, theta_dot]`."""
+        r = np.asarray(reading, dtype=np.float64)
+        v = np.array([r[0], r[1], math.cos(r[2]), math.sin(r[2]), r[3]]) if self.trig else r
+        v = np.clip(v, -self.bound, self.bound).astype(np.float32)
+        if self.norm is not None:
+            mean, std, clip = self.norm
+            v = np.clip((v - mean) / std, -clip, clip).astype(np.float32)
+        return v
+
+    def __call__(self, reading) -> float:
+        a, _ = self.model.predict(self.observation(reading), deterministic=True)
+        return float(np.clip(np.asarray(a).reshape(-1)[0], self.low, self.high)) * self.scale

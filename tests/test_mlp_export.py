@@ -1,0 +1,267 @@
+"""Issue 10, deployment without Python in the loop: `cartpend export` writes an
+SB3 MLP policy to JSON, the rig crate evaluates it in Rust (`_core.MlpPolicy`),
+and it gives SB3's `predict(obs, deterministic=True)` on random observations."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import cartpend
+from cartpend import _core
+from cartpend.cli import main as cli_main
+from cartpend.export import FORMAT, PythonPolicy, env_spec, export_policy, load_vecnormalize
+from conftest import serve_virtual_rig
+
+N_OBS = 10_000
+TOL = 1e-5
+
+
+def _perturb(model, seed: int, scale: float) -> None:
+    """Random weights: an untrained SB3 actor's last layer is near zero (gain
+    0.01), which would make any pipeline look right."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in model.policy.parameters():
+            p.add_(scale * torch.randn(p.shape, generator=g))
+
+
+def make_bundle(tmp_path, algo: str, *, vecnormalize: bool, env_id="cartpend/Balance-v0", task="balance",
+                actuation="current", net_arch=(16, 16), seed=0, env_kwargs=None, **algo_kwargs):
+    """A model bundle as `cartpend train` writes it (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl), untrained."""
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    kwargs = {"actuation": actuation, **(env_kwargs or {})}
+    env = gym.make(env_id, **kwargs)
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
+    extra = {"buffer_size": 100} if algo == "sac" else {}
+    model = cls("MlpPolicy", env, policy_kwargs={"net_arch": list(net_arch), **algo_kwargs}, device="cpu", seed=seed, **extra)
+    _perturb(model, seed, 0.3)
+    path = tmp_path / f"{algo}.zip"
+    model.save(path)
+    vn_name = None
+    if vecnormalize:
+        rng = np.random.default_rng(seed)
+        vn = VecNormalize(DummyVecEnv([lambda: gym.make(env_id, **kwargs)]), clip_obs=3.0)
+        w = env.observation_space.shape[0]
+        vn.obs_rms.mean = rng.normal(0, 0.3, w)
+        vn.obs_rms.var = rng.uniform(0.01, 4.0, w)
+        vn_name = f"{algo}.vecnormalize.pkl"
+        vn.save(str(tmp_path / vn_name))
+    meta = {"algo": algo, "env_id": env_id, "task": task, "actuation": actuation, "env_kwargs": kwargs, "vecnormalize": vn_name}
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    env.close()
+    return path, model, meta
+
+
+def random_obs(space, n: int, seed: int = 1) -> np.ndarray:
+    """Uniform in the observation box, float32, as the env gives it."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(space.low, space.high, size=(n, space.shape[0])).astype(np.float32)
+
+
+def sb3_actions(model, meta, path, obs: np.ndarray) -> np.ndarray:
+    vn = load_vecnormalize(path, meta)
+    x = vn.normalize_obs(obs) if vn is not None else obs
+    a, _ = model.predict(x, deterministic=True)
+    return np.asarray(a, dtype=np.float64).reshape(-1)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("vecnormalize", [False, True], ids=["raw", "vecnormalize"])
+def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
+    path, model, meta = make_bundle(tmp_path, algo, vecnormalize=vecnormalize, seed=3)
+    out = export_policy(path)
+    assert out.name == f"{algo}.policy.json"
+    d = json.loads(out.read_text())
+    assert d["format"] == FORMAT and d["version"] == 1
+    assert (d["normalization"] is not None) == vecnormalize
+    assert d["action"]["squash"] == ("tanh" if algo == "sac" else "none")
+    assert d["command"] == {"units": "normalized", "scale": 12.0}
+    obs = random_obs(model.observation_space, N_OBS)
+    want = sb3_actions(model, meta, path, obs)
+    got = _core.MlpPolicy(str(out)).actions(obs)
+    assert got.shape == (N_OBS,)
+    err = np.abs(got - want)
+    assert err.max() <= TOL, f"max |rust - sb3| = {err.max():.3g} at obs {obs[err.argmax()]}"
+    # The comparison means something: most actions are not at the box's edges,
+    # and they vary.
+    inside = np.mean(np.abs(want) < 0.99)
+    assert inside > 0.3, inside
+    assert np.std(want) > 0.1
+
+
+def test_the_loop_path_clips_readings_and_scales_to_the_amplifier_command(tmp_path):
+    path, model, meta = make_bundle(tmp_path, "ppo", vecnormalize=True, seed=5)
+    p = _core.MlpPolicy(str(export_policy(path)))
+    py = PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
+    rng = np.random.default_rng(2)
+    # Readings inside the bounds, and beyond them (clipped to the bounds, as the env does).
+    readings = rng.uniform([-2, -20, -4, -80], [2, 20, 4, 80], size=(300, 4))
+    rust = np.array([p.act(list(r)) for r in readings])
+    python = np.array([py(list(r)) for r in readings])
+    assert np.max(np.abs(rust - python)) <= TOL * 12.0
+    assert np.max(np.abs(rust)) <= 12.0 and np.std(rust) > 1.0
+    clipped = np.clip(readings, -np.array([1.0, 10.0, math.pi, 50.0]), [1.0, 10.0, math.pi, 50.0])
+    again = np.array([p.act(list(r)) for r in clipped])
+    np.testing.assert_array_equal(rust, again)
+    assert p.actuation == "current" and p.obs_width == 4 and p.operating_range_rad == 0.5
+
+
+def test_swingup_trig_layout_and_relu_sac_in_physical_units(tmp_path):
+    path, model, meta = make_bundle(tmp_path, "sac", vecnormalize=True, env_id="cartpend/SwingUp-v0", task="swingup",
+                                    env_kwargs={"action_units": "physical"}, seed=7)
+    out = export_policy(path, tmp_path / "swing.json")
+    d = json.loads(out.read_text())
+    assert d["observation"]["layout"] == "trig" and d["observation"]["width"] == 5
+    assert d["command"] == {"units": "physical", "scale": 1.0} and d["action"]["high"] == [12.0]
+    assert d["operating_range_rad"] == pytest.approx(math.pi)
+    obs = random_obs(model.observation_space, N_OBS)
+    got = _core.MlpPolicy(str(out)).actions(obs)
+    want = sb3_actions(model, meta, path, obs)
+    assert np.max(np.abs(got - want)) <= TOL * 12.0  # actions in A here
+    py = PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
+    p = _core.MlpPolicy(str(out))
+    for r in np.random.default_rng(0).uniform([-1, -5, -4, -20], [1, 5, 4, 20], size=(50, 4)):
+        assert p.act(list(r)) == pytest.approx(py(list(r)), abs=TOL * 12.0)
+
+
+def test_export_refuses_what_it_cannot_run(tmp_path):
+    path, _, meta = make_bundle(tmp_path, "ppo", vecnormalize=False)
+    side = path.with_suffix(".json")
+    for kwargs, msg in [({"observation": "history", "history_length": 4}, "observation: 'history' cannot be exported"),
+                        ({"observation": "state"}, '"state"')]:
+        side.write_text(json.dumps({**meta, "env_kwargs": {**meta["env_kwargs"], **kwargs}}))
+        with pytest.raises(ValueError, match=msg):
+            export_policy(path)
+    side.write_text(json.dumps({**meta, "algo": "a2c"}))
+    with pytest.raises(ValueError, match='algo: must be "ppo" or "sac"'):
+        export_policy(path)
+    side.write_text(json.dumps({**meta, "vecnormalize": "missing.pkl"}))
+    with pytest.raises(ValueError, match="vecnormalize: 'missing.pkl'"):
+        export_policy(path)
+    side.write_text(json.dumps({**meta, "env_id": "cartpend/Track-v0", "task": "track"}))
+    with pytest.raises(ValueError, match="observation space|task 'track'"):
+        export_policy(path)
+    side.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="meta file"):
+        export_policy(path, side)
+    with pytest.raises(ValueError, match="does not exist"):
+        export_policy(tmp_path / "nope.zip")
+
+
+def test_rust_loader_names_the_bad_field(tmp_path):
+    path, _, _ = make_bundle(tmp_path, "ppo", vecnormalize=False)
+    d = json.loads(export_policy(path).read_text())
+    bad = tmp_path / "bad.json"
+    d["layers"][1]["weight"][3][2] = float("nan")
+    bad.write_text(json.dumps(d))  # Python writes a bare NaN
+    with pytest.raises(ValueError, match=r"layers\[1\]\.weight\[3\]\[2\]: must be a finite number, got NaN"):
+        _core.MlpPolicy(str(bad))
+    d["layers"][1]["weight"][3][2] = 0.0
+    d["version"] = 7
+    bad.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="version: this build reads version 1, the file is version 7"):
+        _core.MlpPolicy(str(bad))
+
+
+def test_cli_export_writes_the_file_and_has_help(tmp_path, capsys):
+    path, _, _ = make_bundle(tmp_path, "ppo", vecnormalize=True)
+    with pytest.raises(SystemExit) as e:
+        cli_main(["export", "--help"])
+    assert e.value.code == 0 and "MODEL.zip" in capsys.readouterr().out
+    out = tmp_path / "p.json"
+    assert cli_main(["export", str(path), "--out", str(out)]) == 0
+    assert _core.MlpPolicy(str(out)).name == "mlp:p"
+    assert cli_main(["export", str(tmp_path / "nope.zip")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def lqr_as_mlp(tmp_path, vecnormalize: bool):
+    """A PPO whose actor is the report's LQR (lqr-current-unfiltered, linear:
+    u = g . obs A), so a deployment of it balances and lasts its full time."""
+    path, model, meta = make_bundle(tmp_path, "ppo", vecnormalize=vecnormalize, net_arch=())
+    c = _core.Controller("lqr-current-unfiltered")
+    g = np.array([c.command(list(e)) for e in np.eye(4)]) / 12.0
+    vn = load_vecnormalize(path, meta)
+    with torch.no_grad():
+        lin = model.policy.action_net
+        if vn is None:
+            lin.weight[:] = torch.tensor(g, dtype=torch.float32).reshape(1, 4)
+            lin.bias.zero_()
+        else:  # undo the normalisation inside the layer: g . x = g . (std z + mean)
+            std = np.sqrt(vn.obs_rms.var + vn.epsilon)
+            lin.weight[:] = torch.tensor(g * std, dtype=torch.float32).reshape(1, 4)
+            lin.bias[:] = float(g @ vn.obs_rms.mean)
+    model.save(path)
+    return path
+
+
+def _log_rows(tmp_path, log):
+    out = tmp_path / "run.csv"
+    assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0
+    return list(csv.DictReader(open(out)))
+
+
+def test_cartpend_deploy_runs_the_exported_mlp_in_rust(tmp_path, capfd):
+    path = lqr_as_mlp(tmp_path, vecnormalize=True)
+    # For the check below: the same export the deploy makes on the fly.
+    mlp = _core.MlpPolicy(str(export_policy(path, tmp_path / "check.json")))
+    log = tmp_path / "run.log"
+    with serve_virtual_rig("--initial", "0,0,0.05,0") as url:
+        code = cli_main(["deploy", "--policy", str(path), "--rig", url, "--seconds", "3", "--log", str(log),
+                         "--status-every", "0", "--sensor-timeout-periods", "100", "--max-misses", "100000"])
+    out = capfd.readouterr().out  # cartpend-rig's own output
+    assert code == 0, out
+    assert "deploying mlp:ppo" in out
+    rows = _log_rows(tmp_path, log)
+    acted = [r for r in rows if r["acted"] == "1" and r["stop"] == "0"]
+    assert len(acted) > 100
+    # Every command the loop sent is the Rust MLP's for the reading it saw
+    # (to the set-point code's resolution), and it is not trivially zero.
+    sent = np.array([float(r["u_sent"]) for r in acted])
+    want = np.array([mlp.act([float(r[k]) for k in ("x", "x_dot", "theta", "theta_dot")]) for r in acted])
+    assert np.max(np.abs(sent - np.clip(want, -12, 12))) < 0.01
+    assert np.max(np.abs(sent)) > 0.05
+    assert max(abs(float(r["theta"])) for r in rows) < 0.5
+
+
+def test_python_policy_fallback_applies_vecnormalize(tmp_path):
+    """--python-policy feeds predict the normalised observation: the LQR
+    folded behind VecNormalize only balances if it does."""
+    path = lqr_as_mlp(tmp_path, vecnormalize=True)
+    mlp = _core.MlpPolicy(str(export_policy(path, tmp_path / "check.json")))
+    log = tmp_path / "py.log"
+    with serve_virtual_rig("--initial", "0,0,0.05,0") as url:
+        code = cli_main(["deploy", "--policy", str(path), "--python-policy", "--rig", url, "--seconds", "2", "--log", str(log),
+                         "--status-every", "0", "--sensor-timeout-periods", "100", "--max-misses", "100000"])
+    assert code in (0, 1)  # the Python path can miss deadlines on a stalling VM; the commands are what count
+    acted = [r for r in _log_rows(tmp_path, log) if r["acted"] == "1" and r["stop"] == "0"]
+    assert len(acted) > 50
+    sent = np.array([float(r["u_sent"]) for r in acted])
+    want = np.array([mlp.act([float(r[k]) for k in ("x", "x_dot", "theta", "theta_dot")]) for r in acted])
+    assert np.max(np.abs(sent - np.clip(want, -12, 12))) < 0.01
+
+
+def test_deploy_refuses_a_policy_for_another_drive(tmp_path):
+    path, _, _ = make_bundle(tmp_path, "ppo", vecnormalize=False, actuation="voltage")
+    out = export_policy(path)
+    with pytest.raises(ValueError, match="trained for the voltage drive"):
+        _core.deploy_policy("udp://127.0.0.1:9", 1.0, str(tmp_path / "x.log"), _core.MlpPolicy(str(out)))
+    with pytest.raises(ValueError, match="actuation: the model was trained for the voltage drive"):
+        cli_main_raising(["deploy", "--policy", str(path), "--python-policy", "--rig", "udp://127.0.0.1:9", "--log", str(tmp_path / "y.log")])
+
+
+def cli_main_raising(argv):
+    """The subcommand's run, with its errors raised rather than printed."""
+    from cartpend.cli import build_parser
+
+    args = build_parser().parse_args(argv)
+    return args._run(args)
