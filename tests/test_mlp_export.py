@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import pickle
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +17,8 @@ import torch
 import cartpend
 from cartpend import _core
 from cartpend.cli import main as cli_main
-from cartpend.export import FORMAT, PythonPolicy, env_spec, export_policy, load_vecnormalize
+from cartpend import policy as bundle
+from cartpend.export import FORMAT, PythonPolicy, export_policy
 from conftest import serve_virtual_rig
 
 N_OBS = 10_000
@@ -67,8 +69,18 @@ def random_obs(space, n: int, seed: int = 1) -> np.ndarray:
     return rng.uniform(space.low, space.high, size=(n, space.shape[0])).astype(np.float32)
 
 
-def sb3_actions(model, meta, path, obs: np.ndarray) -> np.ndarray:
-    vn = load_vecnormalize(path, meta)
+def load_vecnormalize(path):
+    """The bundle's VecNormalize object itself (SB3's, with no env), or None."""
+    meta = json.loads(path.with_suffix(".json").read_text())
+    if not meta["vecnormalize"]:
+        return None
+    with open(path.parent / meta["vecnormalize"], "rb") as f:
+        return pickle.load(f)
+
+
+def sb3_actions(model, path, obs: np.ndarray) -> np.ndarray:
+    """SB3's own: VecNormalize's normalize_obs, then predict(deterministic=True)."""
+    vn = load_vecnormalize(path)
     x = vn.normalize_obs(obs) if vn is not None else obs
     a, _ = model.predict(x, deterministic=True)
     return np.asarray(a, dtype=np.float64).reshape(-1)
@@ -86,7 +98,7 @@ def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
     assert d["action"]["squash"] == ("tanh" if algo == "sac" else "none")
     assert d["command"] == {"units": "normalized", "scale": 12.0}
     obs = random_obs(model.observation_space, N_OBS)
-    want = sb3_actions(model, meta, path, obs)
+    want = sb3_actions(model, path, obs)
     got = _core.MlpPolicy(str(out)).actions(obs)
     assert got.shape == (N_OBS,)
     err = np.abs(got - want)
@@ -101,7 +113,7 @@ def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
 def test_the_loop_path_clips_readings_and_scales_to_the_amplifier_command(tmp_path):
     path, model, meta = make_bundle(tmp_path, "ppo", vecnormalize=True, seed=5)
     p = _core.MlpPolicy(str(export_policy(path)))
-    py = PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
+    py = PythonPolicy(bundle.load(path))
     rng = np.random.default_rng(2)
     # Readings inside the bounds, and beyond them (clipped to the bounds, as the env does).
     readings = rng.uniform([-2, -20, -4, -80], [2, 20, 4, 80], size=(300, 4))
@@ -125,9 +137,9 @@ def test_swingup_trig_layout_and_relu_sac_in_physical_units(tmp_path):
     assert d["operating_range_rad"] == pytest.approx(math.pi)
     obs = random_obs(model.observation_space, N_OBS)
     got = _core.MlpPolicy(str(out)).actions(obs)
-    want = sb3_actions(model, meta, path, obs)
+    want = sb3_actions(model, path, obs)
     assert np.max(np.abs(got - want)) <= TOL * 12.0  # actions in A here
-    py = PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
+    py = PythonPolicy(bundle.load(path))
     p = _core.MlpPolicy(str(out))
     for r in np.random.default_rng(0).uniform([-1, -5, -4, -20], [1, 5, 4, 20], size=(50, 4)):
         assert p.act(list(r)) == pytest.approx(py(list(r)), abs=TOL * 12.0)
@@ -142,10 +154,10 @@ def test_export_refuses_what_it_cannot_run(tmp_path):
         with pytest.raises(ValueError, match=msg):
             export_policy(path)
     side.write_text(json.dumps({**meta, "algo": "a2c"}))
-    with pytest.raises(ValueError, match='algo: must be "ppo" or "sac"'):
+    with pytest.raises(ValueError, match="algo"):
         export_policy(path)
     side.write_text(json.dumps({**meta, "vecnormalize": "missing.pkl"}))
-    with pytest.raises(ValueError, match="vecnormalize: 'missing.pkl'"):
+    with pytest.raises(ValueError, match="vecnormalize file .*missing.pkl does not exist"):
         export_policy(path)
     side.write_text(json.dumps({**meta, "env_id": "cartpend/Track-v0", "task": "track"}))
     with pytest.raises(ValueError, match="observation space|task 'track'"):
@@ -190,7 +202,7 @@ def lqr_as_mlp(tmp_path, vecnormalize: bool):
     path, model, meta = make_bundle(tmp_path, "ppo", vecnormalize=vecnormalize, net_arch=())
     c = _core.Controller("lqr-current-unfiltered")
     g = np.array([c.command(list(e)) for e in np.eye(4)]) / 12.0
-    vn = load_vecnormalize(path, meta)
+    vn = load_vecnormalize(path)
     with torch.no_grad():
         lin = model.policy.action_net
         if vn is None:

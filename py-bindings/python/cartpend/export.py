@@ -22,19 +22,20 @@ from __future__ import annotations
 
 import json
 import math
-import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cartpend.benchmark import policy_meta
+from cartpend import policy as bundle
 
 FORMAT = "cartpend-mlp-policy"
 VERSION = 1
 
 #: Observation options this build can export (the rig measures; "state" is the simulator's truth).
 SUPPORTED_OBSERVATIONS = ("measured",)
+#: Algorithms whose MlpPolicy actor is exported (TQC's actor is SAC's).
+EXPORTED_ALGOS = ("ppo", "sac", "tqc")
 
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "Identity": "identity"}
 
@@ -45,28 +46,23 @@ def default_out_path(model_path: str | Path) -> Path:
     return p.with_name(p.stem + ".policy.json")
 
 
-def load_vecnormalize(model_path: str | Path, meta: dict) -> Any | None:
-    """The model's VecNormalize (statistics only, no env), or None if it was trained without."""
-    name = meta.get("vecnormalize")
-    if not name:
-        return None
-    path = Path(model_path).parent / name
-    if not path.exists():
-        raise ValueError(f"vecnormalize: {meta['vecnormalize']!r} named in the model's meta is not beside the model ({path})")
-    with open(path, "rb") as f:
-        vn = pickle.load(f)
-    if not hasattr(vn, "obs_rms") or isinstance(vn.obs_rms, dict):
-        raise ValueError(f"vecnormalize: {path} is not a VecNormalize of a Box observation")
-    return vn
+def _training_profile(meta: dict):
+    """The profile the model was trained on (meta "profile": a built-in name or TOML text), or None (the default)."""
+    from cartpend import _core
+
+    prof = meta.get("profile")
+    if prof is None or prof in _core.Profile.builtin_names():
+        return prof
+    return _core.Profile.from_toml(prof)
 
 
-def _env_for(meta: dict):
+def _env_for(pol: "bundle.Policy"):
     """The env the model was trained on, rebuilt from its meta: bounds, layout and command scale come from it."""
     import gymnasium as gym
 
     import cartpend  # noqa: F401  (registers the envs)
 
-    kwargs = dict(meta.get("env_kwargs") or {})
+    kwargs = pol.env_kwargs()
     obs_kind = kwargs.get("observation", "measured")
     if obs_kind not in SUPPORTED_OBSERVATIONS:
         if obs_kind == "state":
@@ -74,11 +70,10 @@ def _env_for(meta: dict):
                              'a rig measures: train with observation "measured" to deploy')
         raise ValueError(f"env_kwargs.observation: {obs_kind!r} cannot be exported yet (supported: "
                          f"{', '.join(map(repr, SUPPORTED_OBSERVATIONS))})")
-    if "actuation" in kwargs and kwargs["actuation"] != meta["actuation"]:
-        raise ValueError(f"actuation: the meta says {meta['actuation']!r}, its env_kwargs {kwargs['actuation']!r}")
-    kwargs["actuation"] = meta["actuation"]
-    env = gym.make(meta["env_id"], **kwargs)
-    return env
+    prof = _training_profile(pol.meta)
+    if prof is not None:
+        kwargs["profile"] = prof
+    return gym.make(pol.env_id, **kwargs)
 
 
 def _layers_of(modules, activation_after_last: str = "identity") -> list[dict]:
@@ -122,21 +117,22 @@ def _actor_layers(model, algo: str) -> tuple[list[dict], str, str]:
         _check_flatten(pol.pi_features_extractor)
         layers = _layers_of(list(pol.mlp_extractor.policy_net) + [pol.action_net])
         return layers, "none", ("rescale" if pol.squash_output else "clip")
-    if algo == "sac":
+    if algo in ("sac", "tqc"):
         actor = pol.actor
         if actor.use_sde:
-            raise ValueError("policy: only SAC's MlpPolicy without gSDE is exported")
+            raise ValueError(f"policy: only {algo.upper()}'s MlpPolicy without gSDE is exported")
         _check_flatten(actor.features_extractor)
         return _layers_of(list(actor.latent_pi) + [actor.mu]), "tanh", "rescale"
-    raise ValueError(f'algo: must be "ppo" or "sac", got {algo!r}')
+    raise ValueError(f"algo: must be one of {', '.join(EXPORTED_ALGOS)}, got {algo!r}")
 
 
-def _normalization(vn) -> dict | None:
-    if vn is None or not getattr(vn, "norm_obs", True):
+def _normalization(n: "bundle.ObsNormalizer | None") -> dict | None:
+    """VecNormalize's statistics; None without them (or with norm_obs off, which the bundle
+    loads as an unclipped identity)."""
+    if n is None or not math.isfinite(n.clip_obs):
         return None
-    return {"mean": np.asarray(vn.obs_rms.mean, dtype=np.float64).tolist(),
-            "var": np.asarray(vn.obs_rms.var, dtype=np.float64).tolist(),
-            "epsilon": float(vn.epsilon), "clip_obs": float(vn.clip_obs)}
+    return {"mean": n.mean.astype(np.float64).tolist(), "var": n.var.astype(np.float64).tolist(),
+            "epsilon": float(n.epsilon), "clip_obs": float(n.clip_obs)}
 
 
 def _check_finite(value: Any, field: str) -> None:
@@ -151,10 +147,12 @@ def _check_finite(value: Any, field: str) -> None:
         raise ValueError(f"{field}: must be a finite number, got {value} (the model holds a non-finite value)")
 
 
-def env_spec(model, meta: dict, vecnormalize=None) -> dict:
-    """What lies around the network: actuation, observation, normalisation, action box,
-    command scaling and operating range, from the env the model was trained on (any SB3 model)."""
-    env = _env_for(meta)
+def env_spec(pol: "bundle.Policy") -> dict:
+    """What lies around the network of a loaded bundle (`cartpend.policy.load`): actuation,
+    observation, normalisation, action box, command scaling and operating range, from the
+    env the model was trained on (any SB3 model)."""
+    model, meta = pol.model, pol.meta
+    env = _env_for(pol)
     try:
         base = env.unwrapped
         cfg, task = base._cfg, base.task
@@ -168,7 +166,7 @@ def env_spec(model, meta: dict, vecnormalize=None) -> dict:
         m_low, m_high = np.asarray(model.action_space.low, np.float64), np.asarray(model.action_space.high, np.float64)
         if m_low.shape != (1,) or not (np.allclose(m_low, low) and np.allclose(m_high, high)):
             raise ValueError(f"action space: the model's [{m_low}, {m_high}] is not the env's [{low}, {high}]")
-        norm = _normalization(vecnormalize)
+        norm = _normalization(pol.normalizer)
         width = task.obs_width
         if norm is not None and len(norm["mean"]) != width:
             raise ValueError(f"vecnormalize: statistics of {len(norm['mean'])} entries, the observation has {width}")
@@ -185,13 +183,12 @@ def env_spec(model, meta: dict, vecnormalize=None) -> dict:
         env.close()
 
 
-def policy_dict(model, meta: dict, vecnormalize=None, source: dict | None = None) -> dict:
-    """The policy file's content for a loaded SB3 `model` with its `meta` (see the module doc)."""
+def policy_dict(pol: "bundle.Policy", source: dict | None = None) -> dict:
+    """The policy file's content for a loaded bundle (see the module doc)."""
+    meta = pol.meta
     algo = meta.get("algo")
-    if algo not in ("ppo", "sac"):
-        raise ValueError(f'algo: must be "ppo" or "sac", got {algo!r}')
-    layers, squash, amap = _actor_layers(model, algo)
-    spec = env_spec(model, meta, vecnormalize)
+    layers, squash, amap = _actor_layers(pol.model, algo)
+    spec = env_spec(pol)
     low, high = spec.pop("action_box")
     out = {
         "format": FORMAT,
@@ -205,17 +202,6 @@ def policy_dict(model, meta: dict, vecnormalize=None, source: dict | None = None
     return out
 
 
-def load_model(model_path: str | Path):
-    """The SB3 model at `model_path` (with its meta beside it), on the CPU."""
-    import stable_baselines3 as sb3
-
-    meta = policy_meta(str(model_path))
-    algo = meta.get("algo")
-    if algo not in ("ppo", "sac"):
-        raise ValueError(f'algo: must be "ppo" or "sac" in {Path(model_path).with_suffix(".json").name}, got {algo!r}')
-    return {"ppo": sb3.PPO, "sac": sb3.SAC}[algo].load(str(model_path), device="cpu"), meta
-
-
 def export_policy(model_path: str | Path, out_path: str | Path | None = None) -> Path:
     """Writes the policy file of the model bundle `model_path` (MODEL.zip, MODEL.json and its
     VecNormalize statistics if any) to `out_path` (default `MODEL.policy.json`); returns the path."""
@@ -226,12 +212,14 @@ def export_policy(model_path: str | Path, out_path: str | Path | None = None) ->
         raise ValueError(f"model: expected MODEL.zip saved by `cartpend train` (SB3 model.save), got {model_path}")
     if not model_path.exists():
         raise ValueError(f"model: {model_path} does not exist")
+    algo = bundle.read_meta(model_path).get("algo")
+    if algo not in EXPORTED_ALGOS:
+        raise ValueError(f"algo: must be one of {', '.join(EXPORTED_ALGOS)} to be exported, got {algo!r}")
     out = Path(out_path) if out_path is not None else default_out_path(model_path)
     if out.resolve() == model_path.with_suffix(".json").resolve():
         raise ValueError(f"--out: {out} is the model's meta file; choose another name")
-    model, meta = load_model(model_path)
-    vn = load_vecnormalize(model_path, meta)
-    d = policy_dict(model, meta, vn, source={"model": str(model_path), "sb3_version": stable_baselines3.__version__})
+    pol = bundle.load(model_path)
+    d = policy_dict(pol, source={"model": str(model_path), "sb3_version": stable_baselines3.__version__})
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(d, allow_nan=False))
     return out
@@ -243,26 +231,21 @@ class PythonPolicy:
     the model sees what it was trained on (clipped, laid out, normalised by
     its VecNormalize statistics) and its action is scaled as the env does."""
 
-    def __init__(self, model, spec: dict):
+    def __init__(self, pol: "bundle.Policy", spec: dict | None = None):
+        spec = spec or env_spec(pol)
         o = spec["observation"]
-        self.model = model
+        self.pol = pol
         self.trig = o["layout"] == "trig"
         self.bound = np.asarray(o["bound"], dtype=np.float64)
-        n = spec.get("normalization")
-        self.norm = None if n is None else (np.asarray(n["mean"]), np.sqrt(np.asarray(n["var"]) + n["epsilon"]), n["clip_obs"])
         self.low, self.high = (float(v[0]) for v in spec["action_box"])
         self.scale = spec["command"]["scale"]
 
     def observation(self, reading) -> np.ndarray:
-        """The model's input for a reading `[x, x_dot, theta, theta_dot]`."""
+        """The env's observation for a reading `[x, x_dot, theta, theta_dot]` (before normalisation)."""
         r = np.asarray(reading, dtype=np.float64)
         v = np.array([r[0], r[1], math.cos(r[2]), math.sin(r[2]), r[3]]) if self.trig else r
-        v = np.clip(v, -self.bound, self.bound).astype(np.float32)
-        if self.norm is not None:
-            mean, std, clip = self.norm
-            v = np.clip((v - mean) / std, -clip, clip).astype(np.float32)
-        return v
+        return np.clip(v, -self.bound, self.bound).astype(np.float32)
 
     def __call__(self, reading) -> float:
-        a, _ = self.model.predict(self.observation(reading), deterministic=True)
+        a = self.pol.predict(self.observation(reading))  # normalised inside, as in training
         return float(np.clip(np.asarray(a).reshape(-1)[0], self.low, self.high)) * self.scale

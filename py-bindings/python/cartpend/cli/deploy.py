@@ -40,7 +40,8 @@ def add_arguments(p) -> None:
 
 
 def loop_ready_model(path: str):
-    """The SB3 model at `path`, made ready to be called from the 200 Hz loop.
+    """The policy bundle at `path` (`cartpend.policy.load`: model and its
+    normalisation), made ready to be called from the 200 Hz loop.
 
     One torch thread: a small MLP gains nothing from intra-op threads, and
     on a small host they compete for cores with the loop's spin-wait and
@@ -52,28 +53,26 @@ def loop_ready_model(path: str):
     import numpy as np
     import torch
 
-    from cartpend.benchmark import _load_model
+    from cartpend.policy import load
 
-    model = _load_model(path)
+    pol = load(path)
     torch.set_num_threads(1)
-    model.predict(np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True)
-    return model
+    pol.predict(np.zeros(pol.model.observation_space.shape, dtype=np.float32))
+    return pol
 
 
 def _python_policy(path: str, profile: str):
     """The SB3 model at `path` as a loop callable, behind its training pipeline
     (bounds, layout, VecNormalize statistics, action scaling)."""
     from cartpend._config import load_profile
-    from cartpend.benchmark import policy_meta
-    from cartpend.export import PythonPolicy, env_spec, load_vecnormalize
+    from cartpend.export import PythonPolicy
 
-    meta = policy_meta(path)
+    pol = loop_ready_model(path)
     rig_drive = load_profile(profile).actuation
-    if rig_drive != meta["actuation"]:
-        raise ValueError(f"actuation: the model was trained for the {meta['actuation']} drive, "
+    if rig_drive != pol.actuation:
+        raise ValueError(f"actuation: the model was trained for the {pol.actuation} drive, "
                          f"profile {profile} drives the amplifier in {rig_drive} mode")
-    model = loop_ready_model(path)
-    return PythonPolicy(model, env_spec(model, meta, load_vecnormalize(path, meta)))
+    return PythonPolicy(pol)
 
 
 def _rig_argv(args, policy: str) -> list[str]:
