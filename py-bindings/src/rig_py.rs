@@ -94,6 +94,31 @@ impl PyMlpPolicy {
         Ok(PyArray1::from_vec(py, out))
     }
 
+    /// Times `n` calls of `act` in Rust (each on a reading drawn near upright),
+    /// GIL released: the policy's own share of the loop's command latency.
+    /// Returns p50, p99, max (us), n, over_100us.
+    #[pyo3(signature = (n=10_000))]
+    fn time_act<'py>(&mut self, py: Python<'py>, n: usize) -> PyResult<Bound<'py, PyDict>> {
+        if n == 0 {
+            return Err(PyValueError::new_err("n: must be >= 1"));
+        }
+        let inner = &mut self.inner;
+        let s = py.detach(|| {
+            let mut s = rig::timing::Samples { us: Vec::with_capacity(n) };
+            let mut sink = 0.0;
+            for k in 0..n {
+                let f = (k % 97) as f64 / 97.0 - 0.5;
+                let r = [0.1 * f, 0.5 * f, 0.2 * f, 2.0 * f];
+                let t0 = std::time::Instant::now();
+                sink += inner.act(std::hint::black_box(&r));
+                s.push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+            std::hint::black_box(sink);
+            s
+        });
+        samples_dict(py, &s)
+    }
+
     /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
     fn check_profile(&self, profile: &str) -> PyResult<()> {
         let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
