@@ -149,7 +149,7 @@ fn quote_non_finite(text: &str) -> String {
     let mut rest = text;
     while let Some(c) = rest.chars().next() {
         if in_str {
-            in_str = !(c == '"' && !escaped);
+            in_str = c != '"' || escaped;
             escaped = c == '\\' && !escaped;
         } else if c == '"' {
             in_str = true;
