@@ -69,10 +69,24 @@ struct PyMlpPolicy {
 
 #[pymethods]
 impl PyMlpPolicy {
-    /// Loads and checks the policy file at `path`.
+    /// Loads and checks the policy file at `path`, for a rig described by
+    /// `profile` (built-in name or TOML path: the estimator's model).
     #[new]
-    fn new(path: PathBuf) -> PyResult<Self> {
-        Ok(PyMlpPolicy { inner: MlpPolicy::from_path(&path).map_err(PyValueError::new_err)? })
+    #[pyo3(signature = (path, profile="report-rig"))]
+    fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
+        let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
+        let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyMlpPolicy { inner: MlpPolicy::from_path(&path, &model).map_err(PyValueError::new_err)? })
+    }
+
+    /// Starts a run: the next `act` primes the observer with its reading.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    /// The observation the last `act` fed the network (before normalisation).
+    fn last_observation(&self) -> Vec<f32> {
+        self.inner.last_observation().to_vec()
     }
 
     /// The command (A or V) for a measured reading `[x, x_dot, theta, theta_dot]`,

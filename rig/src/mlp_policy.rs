@@ -8,9 +8,12 @@
 //! allocates nothing. The pipeline is the one the policy was trained
 //! behind, step by step:
 //!
-//! 1. observation: the measured reading `[x, x_dot, theta, theta_dot]`
-//!    clipped to the env's bounds, laid out `raw` or `trig`
-//!    (`[x, x_dot, cos theta, sin theta, theta_dot]`), as float32;
+//! 1. observation: env-core's [`Observer`] (the simulator's own code) fed
+//!    the measured reading `[x, x_dot, theta, theta_dot]` and the command
+//!    sent the period before: the reading (`measured`), the last k readings
+//!    and commands (`history`) or the EKF estimate (`estimate`), laid out
+//!    `raw` or `trig` (`[x, x_dot, cos theta, sin theta, theta_dot]`),
+//!    clipped to the env's bounds, as float32;
 //! 2. normalisation (VecNormalize): `clip((obs - mean) / sqrt(var + eps), +-clip_obs)`;
 //! 3. the MLP: `y = act(W x + b)` per layer;
 //! 4. action: optional tanh squash, then clip to the action box (PPO) or
@@ -23,7 +26,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::de::{self, Deserializer, Visitor};
 use serde::Deserialize;
 
-use env_core::Model;
+use env_core::{Layout, Model, ObsKind, Observer};
 
 use crate::policy::Policy;
 
@@ -98,8 +101,10 @@ struct ObsSpec {
     #[serde(default)]
     history_length: Option<u64>,
     width: u64,
-    /// Readings are clipped to +-bound (one per entry of the layout that is a reading).
+    /// One reading's entries are clipped to +-bound (one per entry of the layout).
     bound: Vec<Num>,
+    /// The amplifier range (A or V) the observer normalises commands by (`history`).
+    command_limit: Num,
 }
 
 #[derive(Deserialize)]
@@ -287,80 +292,34 @@ fn normalization(s: &NormSpec, width: usize) -> Result<Normalization, String> {
     Ok(Normalization { mean, std: var.iter().map(|v| (v + eps).sqrt()).collect(), clip })
 }
 
-/// How a reading becomes the network's observation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum ObsLayout {
-    /// `[x, x_dot, theta, theta_dot]`
-    Raw,
-    /// `[x, x_dot, cos theta, sin theta, theta_dot]`
-    Trig,
-}
-
-/// The measured observation: the reading clipped to the env's bounds.
-#[derive(Clone)]
-struct MeasuredObs {
-    layout: ObsLayout,
-    bound: Vec<f64>,
-}
-
-impl MeasuredObs {
-    fn width(&self) -> usize {
-        match self.layout {
-            ObsLayout::Raw => 4,
-            ObsLayout::Trig => 5,
-        }
+/// The observer the file asks for, on the rig's `model` (the estimator's physics).
+fn observer(s: &ObsSpec, model: &Model) -> Result<Observer, String> {
+    let name = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
+    if name == "state" {
+        return Err("observation.kind: \"state\" (the true state) is a simulator's observation; a rig only \
+                    measures: train with \"measured\", \"history\" or \"estimate\" to deploy"
+            .into());
     }
-
-    /// Written as float32, as the env hands it to the policy.
-    fn write(&self, r: &[f64; 4], out: &mut [f32]) {
-        let b = &self.bound;
-        let clip = |v: f64, k: usize| v.clamp(-b[k], b[k]) as f32;
-        match self.layout {
-            ObsLayout::Raw => (0..4).for_each(|k| out[k] = clip(r[k], k)),
-            ObsLayout::Trig => {
-                let (s, c) = r[2].sin_cos();
-                out[0] = clip(r[0], 0);
-                out[1] = clip(r[1], 1);
-                out[2] = c as f32;
-                out[3] = s as f32;
-                out[4] = clip(r[3], 4);
-            }
-        }
-    }
-}
-
-fn observation(s: &ObsSpec) -> Result<MeasuredObs, String> {
-    let kind = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
-    match kind {
-        "measured" => {}
-        "state" => {
-            return Err("observation.kind: \"state\" (the true state) is a simulator's observation; a rig only \
-                        measures: train with observation \"measured\" to deploy"
-                .into())
-        }
-        _ => {
-            return Err(format!(
-                "observation.kind: {kind:?} is not supported by this build yet (env_core::observation has not landed); \
-                 supported: \"measured\""
-            ))
-        }
-    }
-    if s.history_length.is_some() {
-        return Err("observation.history_length: only for kind \"history\"; must be null for \"measured\"".into());
-    }
-    let layout = match one_of("observation.layout", &s.layout, &["raw", "trig"])? {
-        "raw" => ObsLayout::Raw,
-        _ => ObsLayout::Trig,
+    let k = match (name, s.history_length) {
+        ("history", Some(k)) => k as usize,
+        ("history", None) => return Err("observation.history_length: required for kind \"history\"".into()),
+        (_, None) => 0,
+        (_, Some(_)) => return Err(format!("observation.history_length: only for kind \"history\"; must be null for {name:?}")),
     };
-    let mut obs = MeasuredObs { layout, bound: vec![] };
-    let w = obs.width();
-    if s.width as usize != w {
-        return Err(format!("observation.width: layout {:?} of kind \"measured\" has {w} entries, got {}", s.layout, s.width));
-    }
+    let kind = ObsKind::parse(name, k).map_err(|e| format!("observation.{e}"))?;
+    let layout = Layout::parse(one_of("observation.layout", &s.layout, &["raw", "trig"])?).map_err(|e| format!("observation.{e}"))?;
+    let w = layout.width();
     if s.bound.len() != w {
-        return Err(format!("observation.bound: expected {w} entries, got {}", s.bound.len()));
+        return Err(format!("observation.bound: layout {:?} has {w} entries per reading, got {}", s.layout, s.bound.len()));
     }
-    obs.bound = (0..w).map(|i| positive(&format!("observation.bound[{i}]"), s.bound[i])).collect::<Result<_, _>>()?;
+    let bound = (0..w).map(|i| positive(&format!("observation.bound[{i}]"), s.bound[i])).collect::<Result<Vec<_>, _>>()?;
+    let limit = positive("observation.command_limit", s.command_limit)?;
+    let obs = Observer::new(kind, layout, model, limit)
+        .and_then(|o| o.with_reading_bounds(&bound))
+        .map_err(|e| format!("observation: {e}"))?;
+    if s.width as usize != obs.width() {
+        return Err(format!("observation.width: kind {name:?} in layout {:?} has {} entries, got {}", s.layout, obs.width(), s.width));
+    }
     Ok(obs)
 }
 
@@ -415,7 +374,11 @@ pub struct MlpPolicy {
     name: String,
     actuation: String,
     range_rad: f64,
-    obs: MeasuredObs,
+    obs: Observer,
+    /// Whether the observer has seen this run's first reading ([`Policy::reset`] clears it).
+    primed: bool,
+    /// The command sent last period, clipped to the amplifier range: the observer's input.
+    last_command: f64,
     norm: Option<Normalization>,
     layers: Vec<Layer>,
     action: ActionMap,
@@ -426,27 +389,28 @@ pub struct MlpPolicy {
 }
 
 impl MlpPolicy {
-    /// Loads and checks a policy file written by `cartpend export`.
-    pub fn from_path(path: &Path) -> Result<Self, String> {
+    /// Loads and checks a policy file written by `cartpend export`, for a
+    /// rig described by `model` (the estimator's physics).
+    pub fn from_path(path: &Path, model: &Model) -> Result<Self, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read policy file {}: {e}", path.display()))?;
         // `MODEL.policy.json` (the export's default name) is `mlp:MODEL`.
         let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         let name = format!("mlp:{}", stem.strip_suffix(".policy").unwrap_or(&stem));
-        Self::from_json(&text, &name).map_err(|e| format!("policy file {}: {e}", path.display()))
+        Self::from_json(&text, &name, model).map_err(|e| format!("policy file {}: {e}", path.display()))
     }
 
     /// Loads and checks a policy from its JSON text.
-    pub fn from_json(text: &str, name: &str) -> Result<Self, String> {
+    pub fn from_json(text: &str, name: &str, model: &Model) -> Result<Self, String> {
         let text = quote_non_finite(text);
         check_header(&text)?;
         let spec: FileSpec = serde_json::from_str(&text).map_err(|e| format!("not a valid policy file: {e}"))?;
-        Self::from_spec(spec, name)
+        Self::from_spec(spec, name, model)
     }
 
-    fn from_spec(s: FileSpec, name: &str) -> Result<Self, String> {
+    fn from_spec(s: FileSpec, name: &str, model: &Model) -> Result<Self, String> {
         let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
         let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
-        let obs = observation(&s.observation)?;
+        let obs = observer(&s.observation, model)?;
         let width = obs.width();
         let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
         if s.layers.is_empty() {
@@ -469,6 +433,8 @@ impl MlpPolicy {
             actuation,
             range_rad,
             obs,
+            primed: false,
+            last_command: 0.0,
             norm,
             layers,
             action,
@@ -480,9 +446,9 @@ impl MlpPolicy {
     /// Loads a policy file for a deployment on a rig described by `profile`
     /// (built-in name or TOML path), checking the two fit together.
     pub fn for_rig(path: &Path, profile: &str) -> Result<Self, String> {
-        let p = Self::from_path(path)?;
         let prof = crate::deploy::load_profile(profile)?;
         let model = Model::from_profile(&prof).map_err(|e| e.to_string())?;
+        let p = Self::from_path(path, &model)?;
         p.check_model(&model).map_err(|e| format!("policy file {} on profile {profile}: {e}", path.display()))?;
         Ok(p)
     }
@@ -503,6 +469,11 @@ impl MlpPolicy {
             ));
         }
         Ok(())
+    }
+
+    /// The observation the last `act` fed the network (before normalisation).
+    pub fn last_observation(&self) -> &[f32] {
+        &self.obs_f32
     }
 
     /// Width of the network's observation.
@@ -566,10 +537,27 @@ fn check_header(text: &str) -> Result<(), String> {
 }
 
 impl Policy for MlpPolicy {
-    fn act(&mut self, obs: &[f64; 4]) -> f64 {
-        self.obs.write(obs, &mut self.obs_f32);
+    /// Feeds the observer (the run's first reading primes it, as an env's
+    /// reset does; then each reading comes with the command sent the period
+    /// before), writes the observation, evaluates the network.
+    fn act(&mut self, reading: &[f64; 4]) -> f64 {
+        if self.primed {
+            self.obs.update(reading, self.last_command);
+        } else {
+            self.obs.reset(reading);
+            self.primed = true;
+        }
+        self.obs.write(&mut self.obs_f32);
         let a = self.forward();
-        self.action.command(a)
+        let u = self.action.command(a);
+        let lim = self.obs.command_limit();
+        self.last_command = u.clamp(-lim, lim);
+        u
+    }
+
+    fn reset(&mut self) {
+        self.primed = false;
+        self.last_command = 0.0;
     }
 
     fn name(&self) -> String {
@@ -590,7 +578,7 @@ mod tests {
         serde_json::json!({
             "format": FORMAT, "version": 1, "source": {"algo": "ppo"}, "actuation": "current",
             "observation": {"kind": "measured", "layout": "raw", "history_length": null, "width": 4,
-                            "bound": [1.0, 10.0, std::f64::consts::PI, 50.0]},
+                            "bound": [1.0, 10.0, std::f64::consts::PI, 50.0], "command_limit": 12.0},
             "normalization": {"mean": [0.0, 0.0, 0.1, 0.0], "var": [1.0, 4.0, 0.25, 1.0], "epsilon": 1e-8, "clip_obs": 10.0},
             "layers": [
                 {"weight": [[0.1, 0.2, 0.3, 0.4], [-0.1, 0.0, 0.5, 0.2], [0.0, 1.0, 0.0, -1.0]], "bias": [0.0, 0.1, -0.1], "activation": "tanh"},
@@ -602,8 +590,12 @@ mod tests {
         })
     }
 
+    fn model() -> Model {
+        Model::from_profile(&env_core::Profile::report_rig()).unwrap()
+    }
+
     fn load(v: &serde_json::Value) -> Result<MlpPolicy, String> {
-        MlpPolicy::from_json(&v.to_string(), "t")
+        MlpPolicy::from_json(&v.to_string(), "t", &model())
     }
 
     fn err_of(v: &serde_json::Value) -> String {
@@ -658,7 +650,7 @@ mod tests {
     fn trig_layout_feeds_cos_and_sin() {
         let mut v = good();
         v["normalization"] = serde_json::Value::Null;
-        v["observation"] = serde_json::json!({"kind": "measured", "layout": "trig", "width": 5, "bound": [1.0, 10.0, 1.0, 1.0, 50.0]});
+        v["observation"] = serde_json::json!({"kind": "measured", "layout": "trig", "width": 5, "bound": [1.0, 10.0, 1.0, 1.0, 50.0], "command_limit": 12.0});
         v["layers"] = serde_json::json!([{"weight": [[0.0, 0.0, 0.25, 0.5, 0.0]], "bias": [0.0], "activation": "identity"}]);
         let mut p = load(&v).unwrap();
         let th: f64 = 3.0;
@@ -693,13 +685,13 @@ mod tests {
     fn non_finite_numbers_name_the_field() {
         // What Python's json.dumps writes for a NaN weight.
         let text = good().to_string().replacen("0.5,0.2]", "NaN,0.2]", 1);
-        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
         assert!(e.contains("layers[0].weight[1][2]: must be a finite number, got NaN"), "{e}");
         let text = good().to_string().replace("\"epsilon\":1e-8", "\"epsilon\":Infinity");
-        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
         assert!(e.contains("normalization.epsilon: must be a finite number, got inf"), "{e}");
         let text = good().to_string().replace("\"scale\":12.0", "\"scale\":-Infinity");
-        let e = MlpPolicy::from_json(&text, "t").err().unwrap();
+        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
         assert!(e.contains("command.scale: must be a finite number, got -inf"), "{e}");
         // A NaN inside a string is text, not a number.
         let mut v = good();
@@ -726,16 +718,69 @@ mod tests {
         assert!(err_of(&v).contains("low < high"), "{}", err_of(&v));
         let mut v = good();
         v["observation"]["kind"] = serde_json::json!("history");
-        assert!(err_of(&v).contains("observation.kind: \"history\" is not supported"), "{}", err_of(&v));
+        assert!(err_of(&v).contains("observation.history_length: required"), "{}", err_of(&v));
+        v["observation"]["history_length"] = serde_json::json!(0);
+        assert!(err_of(&v).contains("observation.history_length: must be an integer in [1, 1000], got 0"), "{}", err_of(&v));
+        v["observation"]["history_length"] = serde_json::json!(3);
+        assert!(err_of(&v).contains("observation.width: kind \"history\" in layout \"raw\" has 15 entries, got 4"), "{}", err_of(&v));
+        let mut v = good();
+        v["observation"]["history_length"] = serde_json::json!(3);
+        assert!(err_of(&v).contains("observation.history_length: only for kind \"history\""), "{}", err_of(&v));
+        let mut v = good();
+        v["observation"]["command_limit"] = serde_json::json!(0.0);
+        assert!(err_of(&v).contains("observation.command_limit: must be > 0"), "{}", err_of(&v));
         let mut v = good();
         v["observation"]["kind"] = serde_json::json!("state");
         assert!(err_of(&v).contains("observation.kind: \"state\""), "{}", err_of(&v));
         let mut v = good();
         v["surprise"] = serde_json::json!(1);
         assert!(err_of(&v).contains("unknown field `surprise`"), "{}", err_of(&v));
-        assert!(MlpPolicy::from_json("{not json", "t").err().unwrap().contains("not a JSON policy file"));
-        let e = MlpPolicy::from_path(Path::new("/nonexistent/p.json")).err().unwrap();
+        assert!(MlpPolicy::from_json("{not json", "t", &model()).err().unwrap().contains("not a JSON policy file"));
+        let e = MlpPolicy::from_path(Path::new("/nonexistent/p.json"), &model()).err().unwrap();
         assert!(e.contains("cannot read policy file /nonexistent/p.json"), "{e}");
+    }
+
+    /// A history of 2: `[r_new, r_old, u_prev / limit, u_before / limit]`, fed
+    /// from the run's readings and the policy's own commands, restarted by reset.
+    #[test]
+    fn history_observation_is_fed_the_readings_and_the_commands_sent() {
+        let mut v = good();
+        v["normalization"] = serde_json::Value::Null;
+        v["observation"]["kind"] = serde_json::json!("history");
+        v["observation"]["history_length"] = serde_json::json!(2);
+        v["observation"]["width"] = serde_json::json!(10);
+        // The command is 0.5 * theta (newest reading), in normalised units.
+        let mut w = vec![0.0; 10];
+        w[2] = 0.5;
+        v["layers"] = serde_json::json!([{"weight": [w], "bias": [0.0], "activation": "identity"}]);
+        let mut p = load(&v).unwrap();
+        p.reset();
+        let r0 = [0.01, 0.0, 0.2, 0.0];
+        let u0 = p.act(&r0);
+        assert_eq!(u0, (0.2f32 as f64 * 0.5) as f32 as f64 * 12.0);
+        let f = |x: f64| x as f32;
+        assert_eq!(p.last_observation(), &[f(0.01), 0.0, f(0.2), 0.0, f(0.01), 0.0, f(0.2), 0.0, 0.0, 0.0]);
+        let r1 = [0.02, 0.1, 4.0, -60.0]; // theta and theta_dot beyond the bounds: clipped
+        p.act(&r1);
+        let pi = std::f64::consts::PI as f32;
+        assert_eq!(p.last_observation(), &[f(0.02), f(0.1), pi, -50.0, f(0.01), 0.0, f(0.2), 0.0, f(u0 / 12.0), 0.0]);
+        p.reset();
+        p.act(&r1);
+        assert_eq!(&p.last_observation()[8..], &[0.0, 0.0], "a reset starts the commands afresh");
+    }
+
+    #[test]
+    fn estimate_observation_runs_and_stays_finite() {
+        let mut v = good();
+        v["observation"]["kind"] = serde_json::json!("estimate");
+        let mut p = load(&v).unwrap();
+        p.reset();
+        for k in 0..400 {
+            let t = k as f64 * 0.005;
+            let u = p.act(&[0.01 * t.sin(), 0.01 * t.cos(), 0.05 * (2.0 * t).sin(), 0.1 * (2.0 * t).cos()]);
+            assert!(u.is_finite() && u.abs() <= 12.0);
+        }
+        assert!(p.last_observation().iter().all(|x| x.is_finite()));
     }
 
     #[test]

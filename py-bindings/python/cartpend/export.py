@@ -5,8 +5,10 @@ the 200 Hz loop.
 The file holds the deterministic actor only, and everything between a
 measured reading and the amplifier command, in the order it is applied:
 
-    observation   {"kind": "measured", "layout": "raw"|"trig", "width": 4|5,
-                   "bound": [...]}              reading clipped to +-bound, float32
+    observation   {"kind": "measured"|"history"|"estimate", "layout": "raw"|"trig",
+                   "history_length": k|null, "width": ..., "bound": [...], "command_limit": A|V}
+                                                env-core's Observer on the readings and the
+                                                commands sent; one reading clipped to +-bound
     normalization null | {"mean", "var", "epsilon", "clip_obs"}   (VecNormalize)
     layers        [{"weight": out x in, "bias": out, "activation": ...}, ...]
     action        {"squash": "none"|"tanh", "map": "clip"|"rescale", "low", "high"}
@@ -32,8 +34,9 @@ from cartpend import policy as bundle
 FORMAT = "cartpend-mlp-policy"
 VERSION = 1
 
-#: Observation options this build can export (the rig measures; "state" is the simulator's truth).
-SUPPORTED_OBSERVATIONS = ("measured",)
+#: Observation options the Python fallback of `cartpend deploy` can build itself (the Rust
+#: loop runs env-core's observer for every option but "state", which a rig cannot measure).
+PYTHON_OBSERVATIONS = ("measured",)
 #: Algorithms whose MlpPolicy actor is exported (TQC's actor is SAC's).
 EXPORTED_ALGOS = ("ppo", "sac", "tqc")
 
@@ -64,16 +67,18 @@ def _env_for(pol: "bundle.Policy"):
 
     kwargs = pol.env_kwargs()
     obs_kind = kwargs.get("observation", "measured")
-    if obs_kind not in SUPPORTED_OBSERVATIONS:
-        if obs_kind == "state":
-            raise ValueError('env_kwargs.observation: "state" (the true state) exists only in simulation; '
-                             'a rig measures: train with observation "measured" to deploy')
-        raise ValueError(f"env_kwargs.observation: {obs_kind!r} cannot be exported yet (supported: "
-                         f"{', '.join(map(repr, SUPPORTED_OBSERVATIONS))})")
+    if obs_kind == "state":
+        raise ValueError('env_kwargs.observation: "state" (the true state) exists only in simulation; '
+                         'a rig measures: train with observation "measured", "history" or "estimate" to deploy')
     prof = _training_profile(pol.meta)
     if prof is not None:
         kwargs["profile"] = prof
-    return gym.make(pol.env_id, **kwargs)
+    try:
+        return gym.make(pol.env_id, **kwargs)
+    except (ValueError, TypeError) as e:
+        if obs_kind == "measured":
+            raise
+        raise ValueError(f"env_kwargs.observation: {obs_kind!r} cannot be exported: the environment refuses it ({e})") from None
 
 
 def _layers_of(modules, activation_after_last: str = "identity") -> list[dict]:
@@ -167,13 +172,16 @@ def env_spec(pol: "bundle.Policy") -> dict:
         if m_low.shape != (1,) or not (np.allclose(m_low, low) and np.allclose(m_high, high)):
             raise ValueError(f"action space: the model's [{m_low}, {m_high}] is not the env's [{low}, {high}]")
         norm = _normalization(pol.normalizer)
-        width = task.obs_width
+        width = int(env.observation_space.shape[0])
+        kind = cfg.observation
+        history = getattr(cfg, "history_length", None) if kind == "history" else None
         if norm is not None and len(norm["mean"]) != width:
             raise ValueError(f"vecnormalize: statistics of {len(norm['mean'])} entries, the observation has {width}")
         return {
             "actuation": meta["actuation"],
-            "observation": {"kind": cfg.observation, "layout": cfg.layout, "history_length": None, "width": width,
-                            "bound": [float(b) for b in task.rig_bounds()]},
+            "observation": {"kind": kind, "layout": cfg.layout, "history_length": history, "width": width,
+                            "bound": [float(b) for b in task.rig_bounds()[:5 if cfg.layout == "trig" else 4]],
+                            "command_limit": float(cfg.command_limit)},
             "normalization": norm,
             "action_box": (m_low.tolist(), m_high.tolist()),
             "command": {"units": cfg.action_units, "scale": float(cfg.action_scale)},
@@ -234,6 +242,9 @@ class PythonPolicy:
     def __init__(self, pol: "bundle.Policy", spec: dict | None = None):
         spec = spec or env_spec(pol)
         o = spec["observation"]
+        if o["kind"] not in PYTHON_OBSERVATIONS:
+            raise ValueError(f"--python-policy: observation {o['kind']!r} is computed by the Rust loop's observer only; "
+                             f"deploy the exported policy instead (without --python-policy)")
         self.pol = pol
         self.trig = o["layout"] == "trig"
         self.bound = np.asarray(o["bound"], dtype=np.float64)
