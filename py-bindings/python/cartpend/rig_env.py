@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cartpend import _core
-from cartpend._config import build_config
+from cartpend._config import build_config, make_observer
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
@@ -30,6 +30,8 @@ _IDS = {"cartpend/Balance-v0": "balance", "cartpend/Track-v0": "track", "cartpen
 SIM_ONLY = ("effects", "randomize", "kicks", "initial_state")
 
 STARTUP_MODES = ("full", "quick", "none")
+#: Observation options a rig can give (it has no true state).
+RIG_OBSERVATIONS = ("measured", "history", "estimate")
 HOMING_MODES = ("switches", "configured")
 
 class RigEnv(gym.Env):
@@ -53,10 +55,15 @@ class RigEnv(gym.Env):
 
     ## Observation space
 
-    As the simulated task (`help(cartpend.envs.BalanceEnv)`): the rig's
-    measured readings (encoder, potentiometer through the ADC, velocities by
-    difference and the filtered derivative, exactly as the simulator's
-    sensor model computes them), clipped to the same bounds, float32.
+    As the simulated task (`help(cartpend.envs.BalanceEnv)`), for
+    `observation="measured"` (default), `"history"` (with `history_length`)
+    or `"estimate"`: the rig's measured readings (encoder, potentiometer
+    through the ADC, velocities by difference and the filtered derivative,
+    exactly as the simulator's sensor model computes them) and the commands
+    sent go through the same Rust observer as in the simulated env, so the
+    rows are computed exactly as there; clipped to the same bounds, float32.
+    `info["reading"]` holds the measured reading `(x, x_dot, theta,
+    theta_dot)` behind each row.
 
     ## Action space
 
@@ -97,7 +104,9 @@ class RigEnv(gym.Env):
       `info["rig_stop"]` (dict) holds the reason, the loop's timing figures
       (period error, command latency, deadline misses) and the episode's
       log (`log_path`; `cartpend log export LOG --csv OUT` writes the CSV
-      the sim-vs-real workflow reads).
+      the sim-vs-real workflow reads). `info["termination"]` is `"angle"`
+      or `"soft_limit"` (terminated), `"time_limit"` (completed) or
+      `"rig_stop"` (a safety stop).
 
     Ctrl-C during `reset` or `step` stops the loop safely (command zero,
     motor disabled), then raises `KeyboardInterrupt`.
@@ -119,7 +128,7 @@ class RigEnv(gym.Env):
     | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal) |
     | `verbose` | True | print start-up stages |
     | `on_stage` | None | called with each start-up stage's name |
-    | `actuation`, `profile`, `params`, `action_units`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits |
+    | `actuation`, `profile`, `params`, `action_units`, `observation`, `history_length`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits, and the estimator's model |
 
     The simulation keywords (`effects`, `randomize`, `kicks`,
     `initial_state`, `observation="state"`) raise `TypeError`.
@@ -127,6 +136,8 @@ class RigEnv(gym.Env):
     ## Version history
 
     * v0: initial release.
+    * v0, later: `observation="history"` and `"estimate"`, `info["reading"]`,
+      `info["termination"]`.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -155,8 +166,11 @@ class RigEnv(gym.Env):
         for k in SIM_ONLY:
             if k in env_kwargs:
                 raise TypeError(f"RigEnv: {k!r} describes the simulation; the rig has its own physics and start")
-        if env_kwargs.get("observation", "measured") != "measured":
-            raise TypeError('RigEnv: observation must be "measured": the rig has no true state')
+        if env_kwargs.get("observation", "measured") not in RIG_OBSERVATIONS:
+            raise TypeError(
+                'RigEnv: observation must be "measured", "history" or "estimate", got '
+                f"{env_kwargs.get('observation')!r}: the rig has no true state"
+            )
         if startup not in STARTUP_MODES:
             raise ValueError(f"startup: must be one of {', '.join(map(repr, STARTUP_MODES))}, got {startup!r}")
         if homing not in HOMING_MODES:
@@ -167,9 +181,8 @@ class RigEnv(gym.Env):
         cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
         self._cfg = cfg
         self.task = task_class(cfg)
-        self._layout = cfg.layout
-        bounds = self.task.rig_bounds()
-        self._rig_high = np.array(bounds, dtype=np.float64)
+        # The simulated batch's observer, fed the rig's readings and the commands sent.
+        self._observer = make_observer(cfg)
         self.render_mode = cfg.render_mode
         self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
@@ -213,7 +226,8 @@ class RigEnv(gym.Env):
         raw, t = self._session.reset(self._stage)
         self._ended = False
         self._applied = 0.0
-        return self._observe(raw, t), {"t_s": t}
+        self._observer.reset(list(raw))
+        return self._observe(raw, t), {"t_s": t, "reading": tuple(raw)}
 
     def step(self, action):
         if self._ended:
@@ -221,7 +235,8 @@ class RigEnv(gym.Env):
         command = self._command(action)
         raw, t, late, ended = self._session.step(command)
         self._applied = command
-        info: dict[str, Any] = {"late": late}
+        self._observer.update(list(raw), command)
+        info: dict[str, Any] = {"late": late, "reading": tuple(raw)}
         terminated = truncated = False
         if ended is None:
             info["t_s"] = t
@@ -231,6 +246,10 @@ class RigEnv(gym.Env):
             info["rig_stop"] = ended
             terminated = ended["kind"] == "terminated"
             truncated = not terminated
+            if terminated:
+                info["termination"] = self.task.termination_cause(raw[0], raw[2], True, False)
+            else:
+                info["termination"] = "time_limit" if ended["kind"] == "completed" else "rig_stop"
             if ended["kind"] == "fault":
                 gym.logger.warn(f"RigEnv: {ended['reason']}")
         obs = self._observe(raw, t)
@@ -277,14 +296,9 @@ class RigEnv(gym.Env):
         return min(max(v, c.action_low), c.action_high) * c.action_scale
 
     def _observe(self, raw, t: float) -> np.ndarray:
-        x, x_dot, theta, theta_dot = raw
-        self._x, self._theta, self._t = x, theta, t
-        if self._layout == "trig":
-            rig = [x, x_dot, math.cos(theta), math.sin(theta), theta_dot]
-        else:
-            rig = [x, x_dot, theta, theta_dot]
-        rig = np.clip(np.array(rig), -self._rig_high, self._rig_high)
+        """The observer's row (the same Rust code as the simulated env's), then the task's entries."""
+        self._x, self._theta, self._t = raw[0], raw[2], t
         obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        obs[: len(rig)] = rig
+        obs[: self.task.rig_width] = self._observer.observation()
         self.task.extra(obs, t)
         return obs

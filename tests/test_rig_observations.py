@@ -1,0 +1,98 @@
+"""Issue 10: every observation option through `cartpend.RigEnv` against the
+virtual rig is what the simulated env computes.
+
+Two checks per option:
+
+1. Always: each RigEnv row is exactly the row of the Rust observer (the
+   simulated batch's own code, `_core.Observer`) fed the rig's measured
+   readings (`info["reading"]`) and the commands sent. The simulated env's
+   rows are that observer's rows for its readings
+   (`test_observations.py::test_rust_observer_fed_the_readings_gives_the_envs_rows`).
+2. When the run was clean (no late command, no missed deadline: the
+   virtual rig then latches every command on time, see
+   rig/src/virtual_rig.rs), the rig's readings and rows equal the simulated
+   env's on the same seed, initial state and actions, bit for bit. This VM
+   stalls (rig/README.md), so a run with a late command only gets check 1;
+   nothing here asserts on time.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cartpend
+from cartpend import _core
+from cartpend.baselines import RustPolicy
+from conftest import serve_virtual_rig
+
+TOLERANT = dict(max_misses=1000, sensor_timeout_periods=100, verbose=False)
+INITIAL = [0.0, 0.0, 0.05, 0.0]
+SEED = 7
+
+
+def _rig_run(observation: str, tmp_path):
+    """One 1 s episode of the report's LQR (on the measured reading) through RigEnv."""
+    lqr = RustPolicy("lqr-current-deadzone")
+    with serve_virtual_rig("--initial", ",".join(map(str, INITIAL)), "--assist", "0.5", "--seed", str(SEED)) as url:
+        env = cartpend.RigEnv(url, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=1.0,
+                              observation=observation, history_length=3, **TOLERANT)
+        obs, info = env.reset()
+        rows, readings, actions, late = [obs], [info["reading"]], [], False
+        first_t = info["t_s"]
+        while True:
+            a = lqr.predict(np.array(readings[-1], np.float32))[0]
+            obs, _, term, trunc, info = env.step(a)
+            assert env.observation_space.contains(obs)
+            rows.append(obs), readings.append(info["reading"]), actions.append(a)
+            late |= info["late"]
+            if term or trunc:
+                break
+        stop = info["rig_stop"]
+        cfg = env._cfg
+        env.close()
+    clean = first_t == 0.0 and not late and stop["deadline_misses"] == 0 and stop["kind"] == "completed"
+    return rows, readings, actions, cfg, clean
+
+
+@pytest.mark.parametrize("observation", ["measured", "history", "estimate"])
+def test_rig_rows_are_the_simulated_observers(observation, tmp_path):
+    rows, readings, actions, cfg, clean = _rig_run(observation, tmp_path)
+    assert len(actions) > 50
+    # 1. The Rust observer on the rig's readings and the commands sent.
+    o = _core.Observer(observation, cfg.layout, cfg.profile, cfg.command_limit, 3)
+    o.reset(list(readings[0]))
+    assert np.array_equal(rows[0], o.observation())
+    for t in range(1, len(rows)):
+        command = float(np.clip(np.float64(actions[t - 1][0]), cfg.action_low, cfg.action_high) * cfg.action_scale)
+        o.update(list(readings[t]), command)
+        assert np.array_equal(rows[t], o.observation()), t
+    if observation == "measured":
+        assert np.array_equal(rows[5], np.clip(readings[5], -o_bounds(cfg), o_bounds(cfg)).astype(np.float32))
+    # 2. A clean run is the simulated env's run, reading for reading.
+    if not clean:
+        print(f"{observation}: a late command or missed deadline in this run; exact sim comparison not possible")
+        return
+    sim = gym.make("cartpend/Balance-v0", observation=observation, history_length=3,
+                   initial_state=(INITIAL, INITIAL), kicks=[]).unwrapped
+    obs, _ = sim.reset(seed=SEED)
+    assert np.array_equal(obs, rows[0])
+    for t, a in enumerate(actions):
+        obs, *_ = sim.step(a)
+        assert np.array_equal(sim.reading, np.array(readings[t + 1])), t
+        assert np.array_equal(obs, rows[t + 1]), t
+
+
+def o_bounds(cfg) -> np.ndarray:
+    return np.array(_core.Observer("measured", cfg.layout, cfg.profile, cfg.command_limit).bounds)
+
+
+def test_rig_env_refuses_the_true_state(tmp_path):
+    with pytest.raises(TypeError, match='observation must be "measured", "history" or "estimate"'):
+        cartpend.RigEnv("udp://127.0.0.1:9", log_dir=str(tmp_path), observation="state")
+    with pytest.raises(ValueError, match=r"history_length: must be an int in \[1, 1000\]"):
+        cartpend.RigEnv("udp://127.0.0.1:9", log_dir=str(tmp_path), observation="history", history_length=0)
+    env = cartpend.RigEnv("udp://127.0.0.1:9", "swingup", log_dir=str(tmp_path), observation="history", history_length=2)
+    assert env.observation_space == gym.make("cartpend/SwingUp-v0", observation="history", history_length=2).observation_space
+    env.close()
