@@ -1,0 +1,135 @@
+"""The transfer check: a trained policy on the virtual rig, on the rig it was trained for and on rigs that differ.
+
+    .venv/bin/python benches/transfer.py POLICY.zip [POLICY.zip ...] [--seconds 30] [--out out/transfer]
+
+For each rig of `RIGS` (the nominal report-rig, then rigs whose friction,
+pivot damping or command delay differ from the training profile) and each
+policy (and the report's LQR):
+
+* **sim**: the simulator's prediction, `cartpend.evaluate` from the report's
+  start (theta0 = 0.2 rad, no kicks) on that rig's profile;
+* **rig**: `cartpend virtual-rig --profile ... ` served in real time, the
+  policy deployed with `cartpend deploy --policy` (exported to the Rust MLP,
+  no Python in the loop), the log exported and its figures computed from the
+  logged readings.
+
+It writes `transfer.md` and `transfer.json`. Real-time figures need a quiet
+machine: a run whose loop missed deadlines says so in its row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: name -> (virtual-rig arguments, the same rig as an env profile overlay)
+RIGS = {
+    "nominal": ([], {}),
+    "friction+50%": (
+        ["--set", "effects.coulomb.coulomb_n=7.935", "--set", "effects.stiction.breakaway_n=8.57",
+         "--set", "effects.viscous.rail_viscous_n_s_per_m=7.70"],
+        {"effects": {"coulomb": {"coulomb_n": 7.935}, "stiction": {"breakaway_n": 8.57},
+                     "viscous": {"rail_viscous_n_s_per_m": 7.70}}},
+    ),
+    "pivot-damping": (
+        ["--on", "pivot_damping", "--set", "effects.pivot_damping.pivot_damping_n_m_s_per_rad=0.005"],
+        {"effects": {"pivot_damping": {"on": True, "pivot_damping_n_m_s_per_rad": 0.005}}},
+    ),
+    "delay+1": (["--set", "effects.delay.command_delay_samples=2"], {"effects": {"delay": {"command_delay_samples": 2.0}}}),
+}
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out: Path) -> dict:
+    """One deployment on a fresh virtual rig; figures from the exported log."""
+    port = _free_port()
+    vr = subprocess.Popen([str(bindir / "cartpend"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
+                           "--idle-timeout", "30", *rig_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        time.sleep(0.5)
+        log = out.with_suffix(".log")
+        dep = subprocess.run([str(bindir / "cartpend"), "deploy", "--policy", policy, "--rig", f"udp://127.0.0.1:{port}",
+                              "--seconds", str(seconds), "--log", str(log), "--status-every", "0"],
+                             capture_output=True, text=True, timeout=seconds + 60)
+        csv_path = out.with_suffix(".csv")
+        subprocess.run([str(bindir / "cartpend"), "log", "export", str(log), "--csv", str(csv_path)],
+                       capture_output=True, text=True, check=True)
+    finally:
+        vr.terminate()
+        vr.wait(timeout=10)
+    rows = list(csv.DictReader(open(csv_path)))
+    t = np.array([float(r["t"]) for r in rows])
+    x = np.array([float(r["x"]) for r in rows])
+    th = np.array([float(r["theta"]) for r in rows])
+    u = np.array([float(r["u_sent"]) for r in rows])
+    misses = int(sum(int(r["deadline_missed"]) for r in rows))
+    ok = dep.returncode == 0 and len(t) > 0 and t[-1] >= seconds - 0.05
+    after = np.abs(x[t >= 10.0])
+    return {"success": bool(ok), "rms_theta_rad": float(np.sqrt(np.mean(th**2))) if ok else None,
+            "max_abs_x_after_10s_m": float(after.max()) if ok and len(after) else None,
+            "rms_command": float(np.sqrt(np.mean(u**2))) if ok else None,
+            "deadline_misses": misses, "deploy_rc": dep.returncode, "stop": dep.stdout.strip().splitlines()[-6:]}
+
+
+def sim_run(policy: str, overlay: dict, seconds: float) -> dict:
+    from cartpend import evaluate as ev
+
+    protocol = ev.Protocol.for_task("balance", starts=0, kicks=(), seconds=seconds)
+    profile = {"base": "report-rig", **overlay} if overlay else None
+    row = ev.evaluate(policy, protocol, profile=profile, lqr=False)[0]
+    return {"success": row.successes == row.runs, "rms_theta_rad": row.rms_theta_rad,
+            "max_abs_x_after_10s_m": row.max_abs_x_after_10s_m, "rms_command": row.rms_command}
+
+
+def _cell(v) -> str:
+    return "fell" if v is None else f"{v:.4f}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("policies", nargs="+", help="MODEL.zip bundles (cartpend train)")
+    p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--out", default="out/transfer")
+    p.add_argument("--rigs", default=",".join(RIGS), help="comma-separated: " + ", ".join(RIGS))
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    bindir = Path(sys.executable).parent
+    results = []
+    for policy in [*args.policies, "lqr"]:
+        for rig in args.rigs.split(","):
+            rig_args, overlay = RIGS[rig]
+            name = Path(policy).stem if policy != "lqr" else "lqr"
+            sim = sim_run(policy, overlay, args.seconds)
+            real = rig_run(bindir, policy, rig_args, args.seconds, out / f"{name}-{rig}")
+            results.append({"policy": name, "rig": rig, "sim": sim, "virtual_rig": real})
+            print(f"{name:24s} {rig:14s} sim {_cell(sim['rms_theta_rad'])}  rig {_cell(real['rms_theta_rad'])}"
+                  f"  (misses {real['deadline_misses']})", flush=True)
+    lines = ["| policy | rig | sim: balanced | sim: rms theta rad | sim: max abs x >10 s m | virtual rig: balanced | "
+             "virtual rig: rms theta rad | virtual rig: max abs x >10 s m | deadline misses |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        s, v = r["sim"], r["virtual_rig"]
+        lines.append(f"| {r['policy']} | {r['rig']} | {s['success']} | {_cell(s['rms_theta_rad'])} | "
+                     f"{_cell(s['max_abs_x_after_10s_m'])} | {v['success']} | {_cell(v['rms_theta_rad'])} | "
+                     f"{_cell(v['max_abs_x_after_10s_m'])} | {v['deadline_misses']} |")
+    (out / "transfer.md").write_text("\n".join(lines) + "\n")
+    (out / "transfer.json").write_text(json.dumps(results, indent=2))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
