@@ -48,7 +48,7 @@ py: $(VENV)/.stamp-cartpend $(VENV)/.stamp-tools
 # the default benchmark (LQR variants x both drives x every ablation x 3 seeds).
 demo: build py
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
-	$(VENV)/bin/cartpend bench --out out/demo
+	$(VENV)/bin/cartpend bench --pretrained --out out/demo
 
 test: py
 	$(CARGO) test --release --workspace

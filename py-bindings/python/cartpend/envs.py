@@ -256,6 +256,16 @@ class BalanceEnv(CartPendEnv):
     * Truncation: after `episode_length_s` (default 10 s = 2000 steps).
 
     Default kicks: +0.6 rad/s at 3 s and -0.6 rad/s at 6 s.
+
+    ## Evaluation
+
+    Results on this task are reported under one protocol (`cartpend.evaluate`,
+    `cartpend eval`, docs/baselines.md): 20 starts drawn from |x0| <= 0.1 m,
+    |x_dot0| <= 0.1 m/s, |theta0| <= 0.2 rad, |theta_dot0| <= 0.2 rad/s plus
+    the report's 0.2 rad start, the default kicks, 30 s on the full default
+    profile; success = never terminated, as k/n with its 95 % Wilson
+    interval; rms theta, max |x| after 10 s and rms command over the runs
+    that balanced; the report's LQR in the same runs.
 """
         + _OBSERVATION_OPTIONS
         + _COMMON_ARGS

@@ -10,12 +10,17 @@
 
 balance:
   n_envs: 16
-  n_timesteps: 2000000
+  # learns to balance every protocol start by about 500 k steps; trained to 2.4x that, stable
+  n_timesteps: 1200000
   normalize: true
   env_kwargs:
-    observation: history      # the last 4 measured readings and commands
-    history_length: 4
+    # the EKF's state estimate from the measured x and theta and the command sent: the raw
+    # readings (x_dot from encoder differences, the filtered theta_dot) make PPO collapse
+    # after it has learned (see docs/baselines.md)
+    observation: estimate
     episode_length_s: 30.0    # long episodes: a policy must hold the cart near the centre
+    # starts as wide as the evaluation protocol's box
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
   policy: MlpPolicy
   n_steps: 512
   batch_size: 512
@@ -23,7 +28,7 @@ balance:
   gamma: 0.99
   gae_lambda: 0.95
   learning_rate: lin_1.0e-4
-  clip_range: 0.2
+  clip_range: 0.1             # 0.2 learns the same but drifts on one start in three of 21 late in training
   target_kl: 0.02
   ent_coef: 0.0
   max_grad_norm: 0.5
