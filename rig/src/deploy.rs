@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use env_core::{Batch, Profile, Scenario};
+use env_core::{Model, Profile};
 
 use crate::host::{self, HostConfig, RunReport};
 use crate::policy::Policy;
@@ -71,6 +71,25 @@ pub fn load_profile(name: &str) -> Result<Profile, String> {
     }
 }
 
+/// The host's model of the rig: the profile's nominal values. Never a
+/// draw of its `[randomize]` table: that is for training, and the host's
+/// encoder scale, amplifier limit and period must be the rig's.
+pub fn rig_model(profile: &Profile) -> Result<Model, String> {
+    Model::from_profile(profile).map_err(|e| e.to_string())
+}
+
+/// The loop's configuration for a deployment on `model`'s rig: its soft
+/// limit (not the report rig's 0.5 m), the options' timeouts.
+pub fn host_config(opts: &DeployOptions, model: &Model) -> HostConfig {
+    let mut cfg = HostConfig::for_model(model, opts.seconds);
+    cfg.status_interval_s = opts.status_every_s;
+    cfg.sensor_timeout_periods = opts.sensor_timeout_periods;
+    cfg.max_consecutive_misses = opts.max_misses;
+    cfg.realtime_priority = opts.rt_priority;
+    cfg.calibration.encoder_zero_counts = opts.encoder_zero_counts;
+    cfg
+}
+
 /// Runs `policy` on the rig; `say` receives the progress lines (start-up
 /// stages, live status). `stop` ends the run safely when set (Ctrl-C).
 pub fn deploy(
@@ -80,15 +99,12 @@ pub fn deploy(
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<Deployment, String> {
     let profile = load_profile(&opts.profile)?;
-    let model = Batch::new(profile.clone(), Scenario::default(), 1, 0).map_err(|e| e.to_string())?.slot(0).model;
+    let model = rig_model(&profile)?;
+    let mut cfg = host_config(opts, &model);
+    cfg.validate(&model)?;
+    crate::host::check_range(policy.operating_range_rad())?;
     let addr: RigAddress = opts.rig.parse()?;
-    let mut link = Link::new(addr.open().map_err(|e| e.to_string())?);
-    let mut cfg = HostConfig::new(opts.seconds);
-    cfg.status_interval_s = opts.status_every_s;
-    cfg.sensor_timeout_periods = opts.sensor_timeout_periods;
-    cfg.max_consecutive_misses = opts.max_misses;
-    cfg.realtime_priority = opts.rt_priority;
-    cfg.calibration.encoder_zero_counts = opts.encoder_zero_counts;
+    let mut link: Link = addr.connect().map_err(|e| e.to_string())?;
     if opts.startup {
         let range = policy.operating_range_rad();
         let scfg = crate::startup::StartupConfig {
@@ -97,9 +113,10 @@ pub fn deploy(
             encoder_zero_counts: opts.encoder_zero_counts,
             ..Default::default()
         };
-        let t0 = std::time::Instant::now();
+        let clock = link.clock();
+        let t0 = clock.now();
         let cal = crate::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
-            say(&format!("start-up {:6.2} s: {st:?}: {}", t0.elapsed().as_secs_f64(), st.describe()))
+            say(&format!("start-up {:6.2} s: {st:?}: {}", (clock.now() - t0).as_secs_f64(), st.describe()))
         })
         .map_err(|e| e.to_string())?;
         say(&format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad));

@@ -15,6 +15,8 @@
 //! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
 //! - [`timing`]: precise waits and percentile summaries.
 
+pub mod check;
+pub mod clock;
 pub mod convert;
 pub mod deploy;
 pub mod host;
@@ -22,6 +24,7 @@ pub mod log;
 pub mod policy;
 pub mod protocol;
 pub mod session;
+pub mod sim;
 pub mod startup;
 pub mod timing;
 pub mod transport;

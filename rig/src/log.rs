@@ -163,6 +163,27 @@ impl Reader<'_> {
 /// Run metadata: `key=value` pairs (policy, profile, scales, period).
 pub type Meta = BTreeMap<String, String>;
 
+/// The file header: magic, record length, metadata and its CRC.
+pub fn header_bytes(meta: &Meta) -> Vec<u8> {
+    let text: String = meta.iter().map(|(k, v)| format!("{k}={}\n", v.replace('\n', " "))).collect();
+    let mut head = Vec::new();
+    head.extend_from_slice(MAGIC);
+    head.extend_from_slice(&(RECORD_LEN as u32).to_le_bytes());
+    head.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    head.extend_from_slice(text.as_bytes());
+    head.extend_from_slice(&CRC32.checksum(text.as_bytes()).to_le_bytes());
+    head
+}
+
+/// The bytes of a whole log, as [`LogWriter`] writes it (for in-memory runs).
+pub fn encode(meta: &Meta, records: &[Record]) -> Vec<u8> {
+    let mut b = header_bytes(meta);
+    for r in records {
+        b.extend_from_slice(&r.to_bytes());
+    }
+    b
+}
+
 /// Writes records on a thread of its own; the loop never waits on the disk.
 pub struct LogWriter {
     tx: Option<SyncSender<Record>>,
@@ -175,14 +196,7 @@ impl LogWriter {
     /// Creates (truncates) `path` and writes the header at once.
     pub fn create(path: &Path, meta: &Meta) -> io::Result<LogWriter> {
         let mut file = OpenOptions::new().create(true).write(true).truncate(true).open(path)?;
-        let text: String = meta.iter().map(|(k, v)| format!("{k}={}\n", v.replace('\n', " "))).collect();
-        let mut head = Vec::new();
-        head.extend_from_slice(MAGIC);
-        head.extend_from_slice(&(RECORD_LEN as u32).to_le_bytes());
-        head.extend_from_slice(&(text.len() as u32).to_le_bytes());
-        head.extend_from_slice(text.as_bytes());
-        head.extend_from_slice(&CRC32.checksum(text.as_bytes()).to_le_bytes());
-        file.write_all(&head)?;
+        file.write_all(&header_bytes(meta))?;
         file.sync_data()?;
         // 60 s of records at 200 Hz.
         let (tx, rx) = mpsc::sync_channel::<Record>(12_000);
@@ -338,6 +352,7 @@ pub fn to_csv(log: &LogContents) -> Result<String, String> {
     s.push_str(CSV_HEADER);
     s.push('\n');
     // The stop cycle's zero command may answer a sample, or none (timeout).
+    let mut last_row: Option<(f64, &Record)> = None;
     for (i, r) in samples.iter().enumerate() {
         let next = samples.get(i + 1).filter(|n| n.sensor_seq == r.sensor_seq.wrapping_add(1));
         let acted = r.has(flags::CYCLE);
@@ -351,6 +366,34 @@ pub fn to_csv(log: &LogContents) -> Result<String, String> {
             continue;
         }
         let t = (r.rig_time_us - t0) as f64 * 1e-6;
+        last_row = Some((t, r));
+        csv_row(&mut s, t, u, r, acted);
+    }
+    if let Some(stop) = stop_without_sample(log) {
+        // The stop cycle had no fresh sample (a lost or late frame): its zero
+        // command still ends the run, one row at the stop cycle's time.
+        let period_s = log.meta_f64("period_s").unwrap_or(0.005);
+        let t = match last_row {
+            Some((t, r)) => t + ((stop.t_s - cycle_time_of(log, r)) / period_s).round().max(1.0) * period_s,
+            None => 0.0,
+        };
+        csv_row(&mut s, t, 0.0, stop, true);
+    }
+    Ok(s)
+}
+
+/// The stop cycle's record when it carries no fresh sample (so it has no row of its own).
+fn stop_without_sample(log: &LogContents) -> Option<&Record> {
+    log.records.iter().rev().find(|r| r.has(flags::CYCLE)).filter(|r| r.has(flags::STOP) && !r.has(flags::FRESH))
+}
+
+/// The host time of the cycle that received sample `r`, s.
+fn cycle_time_of(log: &LogContents, r: &Record) -> f64 {
+    log.records.iter().find(|c| c.cycle == r.cycle && c.has(flags::CYCLE)).map_or(r.t_s, |c| c.t_s)
+}
+
+fn csv_row(s: &mut String, t: f64, u: f64, r: &Record, acted: bool) {
+    {
         let [x, xd, th, thd] = r.obs;
         let sent = if acted { format!("{}", r.command) } else { String::new() };
         s.push_str(&format!(
@@ -370,5 +413,4 @@ pub fn to_csv(log: &LogContents) -> Result<String, String> {
             r.has(flags::STOP) as u8,
         ));
     }
-    Ok(s)
 }

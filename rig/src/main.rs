@@ -9,6 +9,7 @@ use std::sync::Arc;
 use clap::{Args, Parser, Subcommand};
 use env_core::{InitialState, Scenario};
 
+use rig::timing::say_stdout;
 use rig::transport::{SerialTransport, Transport, UdpTransport};
 use rig::virtual_rig::{self, FaultPlan, VirtualRigConfig};
 
@@ -200,16 +201,18 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
             return Err(format!("--assist: must be a time > 0 s, got {t}"));
         }
     }
+    // Refuse a bad option or profile before anything is announced.
+    cfg.validate()?;
     let transport: Box<dyn Transport> = if a.pty {
         let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| e.to_string())?;
-        println!("virtual rig on serial://{path}");
+        say_stdout(&format!("virtual rig on serial://{path}"));
         // The host end must stay open for the pty to stay up.
         std::mem::forget(host_end);
         Box::new(rig_end)
     } else {
         let addr = a.udp.ok_or("give --udp 127.0.0.1:PORT or --pty")?;
         let t = UdpTransport::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
-        println!("virtual rig on udp://{}", t.local_addr());
+        say_stdout(&format!("virtual rig on udp://{}", t.local_addr()));
         Box::new(t)
     };
     let stop = Arc::new(AtomicBool::new(false));
@@ -217,10 +220,10 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
     let episodes = virtual_rig::serve(&cfg, transport, stop)?;
     for (i, e) in episodes.iter().enumerate() {
-        println!(
+        say_stdout(&format!(
             "episode {i}: {} ticks, {} commands, {} bad frames, watchdog held the output for {} ticks",
             e.ticks, e.commands_received, e.bad_frames_received, e.watchdog_ticks
-        );
+        ));
     }
     Ok(())
 }
@@ -228,7 +231,8 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
 fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
     let mut policy = rig::policy::by_name(&a.policy)?;
     if let Some(r) = a.angle_range {
-        policy = Box::new(RangeOverride { inner: policy, range: r });
+        rig::check::above("--angle-range", r, 0.0, std::f64::consts::PI, "rad")?;
+        policy = Box::new(rig::policy::WithRange { inner: policy, range_rad: r });
     }
     let opts = rig::deploy::DeployOptions {
         rig: a.rig,
@@ -246,53 +250,37 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
-    let d = rig::deploy::deploy(&opts, policy, stop, &|line| println!("{line}"))?;
+    let d = rig::deploy::deploy(&opts, policy, stop, &say_stdout)?;
     for line in rig::deploy::summary(&d) {
-        println!("{line}");
+        say_stdout(&line);
     }
     Ok(!d.report.reason().is_safety_stop())
 }
 
-/// A policy with another operating range.
-struct RangeOverride {
-    inner: Box<dyn rig::policy::Policy>,
-    range: f64,
-}
-
-impl rig::policy::Policy for RangeOverride {
-    fn act(&mut self, obs: &[f64; 4]) -> f64 {
-        self.inner.act(obs)
-    }
-    fn reset(&mut self) {
-        self.inner.reset()
-    }
-    fn name(&self) -> String {
-        self.inner.name()
-    }
-    fn operating_range_rad(&self) -> f64 {
-        self.range
-    }
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Die (safely: SIGTERM is a Ctrl-C) with the parent that started us.
+    if let Err(e) = rig::timing::die_with_parent() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     let r = match cli.cmd {
         Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
         Cmd::Deploy(a) => deploy_cmd(a),
         Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).and_then(|l| {
             let text = rig::log::to_csv(&l)?;
             std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
-            println!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display());
+            say_stdout(&format!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display()));
             Ok(true)
         }),
         Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map(|l| {
             for (k, v) in &l.meta {
-                println!("{k} = {v}");
+                say_stdout(&format!("{k} = {v}"));
             }
-            println!("records: {}, corrupt: {}, torn bytes at the end: {}", l.records.len(), l.corrupt, l.torn_bytes);
+            say_stdout(&format!("records: {}, corrupt: {}, torn bytes at the end: {}", l.records.len(), l.corrupt, l.torn_bytes));
             if let Some(r) = l.records.last() {
                 let stop = if r.has(rig::log::flags::STOP) { "stop" } else { "no stop" };
-                println!("last record: cycle {}, t {:.3} s, {stop}, command {}", r.cycle, r.t_s, r.command);
+                say_stdout(&format!("last record: cycle {}, t {:.3} s, {stop}, command {}", r.cycle, r.t_s, r.command));
             }
             true
         }),

@@ -67,3 +67,32 @@ pub fn by_name(name: &str) -> Result<Box<dyn Policy>, String> {
     };
     Ok(Box::new(ControllerPolicy { controller: Box::new(case.controller()), range_rad: LQR_RANGE_RAD }))
 }
+
+/// A policy with another operating range (`deploy --angle-range`). All
+/// else is the inner policy's, `act_at` (a time-dependent task) and
+/// `answer_was_late` (a late answer is a missed deadline) included.
+pub struct WithRange {
+    pub inner: Box<dyn Policy>,
+    pub range_rad: f64,
+}
+
+impl Policy for WithRange {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        self.inner.act(obs)
+    }
+    fn act_at(&mut self, obs: &[f64; 4], t_s: f64) -> f64 {
+        self.inner.act_at(obs, t_s)
+    }
+    fn answer_was_late(&self) -> bool {
+        self.inner.answer_was_late()
+    }
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        self.range_rad
+    }
+}

@@ -28,6 +28,7 @@ use crate::convert::Calibration;
 use crate::host::{self, HostConfig, RunReport};
 use crate::log::LogWriter;
 use crate::policy::Policy;
+use crate::clock::Clock;
 use crate::startup::{self, Stage, StartupConfig};
 use crate::transport::{Link, RigAddress};
 
@@ -120,10 +121,18 @@ pub enum Event {
     Failed(String),
 }
 
+/// The caller's answer to one cycle: the command, and (virtual time only)
+/// how long the caller took, s; `None` when the caller went on without
+/// answering (it called [`Session::next_event`] instead of [`Session::act`]).
+type Answer = (u64, Option<f64>, f64);
+
 /// The loop's policy: hands each observation to the caller, waits for its answer.
 struct ChannelPolicy {
     events: Sender<Event>,
-    actions: Receiver<(u64, f64)>,
+    actions: Receiver<Answer>,
+    /// The loop's clock: on a virtual one the wait for the caller takes no
+    /// time of its own, only the time the caller says it took.
+    clock: Arc<dyn Clock>,
     stop: Arc<AtomicBool>,
     cycle: u64,
     held: f64,
@@ -147,15 +156,23 @@ impl Policy for ChannelPolicy {
             self.stop.store(true, Ordering::Relaxed);
             return 0.0;
         }
+        if self.clock.is_virtual() {
+            return self.wait_virtual(cycle);
+        }
         // Spin rather than block: a blocked thread's wake-up costs this VM
         // hundreds of us, and the wait is within the loop's own deadline.
         let deadline = Instant::now() + self.timeout;
         loop {
             match self.actions.try_recv() {
-                Ok((k, u)) if k == cycle => {
+                Ok((k, Some(u), _)) if k == cycle => {
                     self.late = false;
                     self.held = u;
                     return u;
+                }
+                Ok((k, None, _)) if k == cycle => {
+                    // The caller went on without answering: it will not come.
+                    self.late = true;
+                    return self.held;
                 }
                 // An answer to an earlier cycle that came too late: dropped.
                 Ok(_) => continue,
@@ -191,10 +208,39 @@ impl Policy for ChannelPolicy {
     }
 }
 
+impl ChannelPolicy {
+    /// In virtual time: waits (in real time, as long as it takes) for the
+    /// caller's answer, then spends the time the caller took; an answer
+    /// that took longer than the timeout is late, as in real time.
+    fn wait_virtual(&mut self, cycle: u64) -> f64 {
+        let timeout_s = self.timeout.as_secs_f64();
+        loop {
+            match self.actions.recv() {
+                Ok((k, _, _)) if k != cycle => continue,
+                Ok((_, Some(u), took_s)) if took_s <= timeout_s => {
+                    self.clock.sleep(Duration::from_secs_f64(took_s.max(0.0)));
+                    self.late = false;
+                    self.held = u;
+                    return u;
+                }
+                Ok(_) => {
+                    self.clock.sleep(self.timeout);
+                    self.late = true;
+                    return self.held;
+                }
+                Err(_) => {
+                    self.stop.store(true, Ordering::Relaxed);
+                    return 0.0;
+                }
+            }
+        }
+    }
+}
+
 struct Running {
     thread: JoinHandle<(Option<Link>, Option<Calibration>)>,
     events: Receiver<Event>,
-    actions: Sender<(u64, f64)>,
+    actions: Sender<Answer>,
     stop: Arc<AtomicBool>,
 }
 
@@ -232,9 +278,12 @@ impl Session {
                 return Err(format!("in_range_rad: must be in (0, {}] rad (the operating range), got {r}", opts.range_rad));
             }
         }
+        let mut host = opts.host.clone();
+        host.seconds = opts.episode_s;
+        host.validate(&model)?;
         std::fs::create_dir_all(&opts.log_dir).map_err(|e| format!("log_dir {}: {e}", opts.log_dir.display()))?;
         let address: RigAddress = opts.rig.parse()?;
-        let link = Link::new(address.open().map_err(|e| format!("cannot open the rig at {}: {e}", opts.rig))?);
+        let link = address.connect().map_err(|e| format!("cannot open the rig at {}: {e}", opts.rig))?;
         let calibration = match opts.startup {
             StartupMode::Full => None,
             _ => Some(Calibration {
@@ -261,7 +310,7 @@ impl Session {
         let link = match self.link.take() {
             Some(l) => l,
             // Lost with a failed run: open it again.
-            None => Link::new(self.address.open().map_err(|e| format!("cannot open the rig at {}: {e}", self.opts.rig))?),
+            None => self.address.connect().map_err(|e| format!("cannot open the rig at {}: {e}", self.opts.rig))?,
         };
         self.episodes += 1;
         let (ev_tx, ev_rx) = mpsc::channel();
@@ -276,6 +325,7 @@ impl Session {
         let policy = ChannelPolicy {
             events: ev_tx.clone(),
             actions: act_rx,
+            clock: link.clock(),
             stop: stop.clone(),
             cycle: 0,
             held: 0.0,
@@ -322,6 +372,14 @@ impl Session {
     /// Answers the pending observation with `command` (A or V; the loop
     /// clamps it to the amplifier's limit). An error if none is pending.
     pub fn act(&mut self, command: f64) -> Result<(), String> {
+        self.act_after(command, 0.0)
+    }
+
+    /// [`Session::act`], for a caller that took `took_s` to answer. On a
+    /// virtual clock (`sim://`) the loop spends that time waiting (an answer
+    /// later than `action_timeout_s` is late); in real time the time it took
+    /// is real and `took_s` is ignored.
+    pub fn act_after(&mut self, command: f64, took_s: f64) -> Result<(), String> {
         if !command.is_finite() {
             return Err(format!("command: must be finite, got {command}"));
         }
@@ -329,7 +387,7 @@ impl Session {
             return Err("no observation is waiting for a command: call reset() first (the episode may have ended)".into());
         };
         // A closed channel means the loop already ended; its Ended event follows.
-        let _ = r.actions.send((cycle, command));
+        let _ = r.actions.send((cycle, Some(command), took_s));
         Ok(())
     }
 
@@ -339,6 +397,10 @@ impl Session {
         let Some(r) = &self.running else {
             return Err("no episode is running: call reset() first".into());
         };
+        if let Some(cycle) = self.pending.take() {
+            // Going on without answering: the loop holds its command (late).
+            let _ = r.actions.send((cycle, None, 0.0));
+        }
         // Spin briefly first: the next observation is normally due within a
         // period, and a blocked thread wakes late on a loaded machine.
         let spin_until = Instant::now() + timeout.min(SPIN_FOR_EVENT);

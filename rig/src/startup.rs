@@ -31,7 +31,7 @@
 
 use std::f64::consts::PI;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use env_core::sensors::wrap_angle;
 use env_core::Model;
@@ -106,8 +106,13 @@ pub struct StartupConfig {
     pub timeout_rest_s: f64,
     pub timeout_in_range_s: f64,
     /// Current of the sign pulses and of centring, A: above the rail's
-    /// breakaway (2.51 A on the report's rig), well below the limit.
+    /// breakaway (2.51 A on the report's rig), well below the limit. Under
+    /// current drive it is the command.
     pub probe_current_a: f64,
+    /// The same push under voltage drive, V: the command is in volts there,
+    /// and 3 "A" sent as 3 V is another push altogether (at standstill a
+    /// voltage V drives V / R amperes). `None`: voltage start-up is refused.
+    pub probe_voltage_v: Option<f64>,
     /// Length of each sign pulse, s.
     pub probe_s: f64,
     pub centre_tolerance_m: f64,
@@ -155,6 +160,7 @@ impl Default for StartupConfig {
             timeout_rest_s: 60.0,
             timeout_in_range_s: 120.0,
             probe_current_a: 3.0,
+            probe_voltage_v: None,
             probe_s: 0.15,
             centre_tolerance_m: 0.01,
             homing: Homing::Switches,
@@ -198,6 +204,8 @@ pub enum StartupError {
     /// The sign check found the cart beyond a soft-limit switch (motor cut).
     BeyondSwitch,
     SensorFault(String),
+    /// The configuration cannot work on this rig (named field, range).
+    Config(String),
     Stopped,
     Link(String),
 }
@@ -227,6 +235,7 @@ impl std::fmt::Display for StartupError {
                  push it back inside the +-0.5 m marks and start again"
             ),
             StartupError::SensorFault(s) => write!(f, "start-up: sensor check failed: {s}"),
+            StartupError::Config(s) => write!(f, "start-up: {s}"),
             StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C)"),
             StartupError::Link(e) => write!(f, "start-up: link error: {e}"),
         }
@@ -262,6 +271,27 @@ pub struct Startup {
     recent_counts: std::collections::VecDeque<i64>,
     pub calibration: Calibration,
     convert: RawToObservation,
+    /// The probe push in the amplifier's unit (A or V).
+    probe: f64,
+}
+
+/// The probe push as an amplifier command: amperes under current drive,
+/// the configured volts under voltage drive (or a clear refusal), checked
+/// against the amplifier's limit.
+fn probe_command(model: &Model, cfg: &StartupConfig) -> Result<f64, String> {
+    let limit = model.amp.limit;
+    match model.actuation {
+        env_core::Actuation::Current => crate::check::above("probe_current_a", cfg.probe_current_a, 0.0, limit, "A (the amplifier limit)"),
+        env_core::Actuation::Voltage => match cfg.probe_voltage_v {
+            Some(v) => crate::check::above("probe_voltage_v", v, 0.0, limit, "V (the amplifier limit)"),
+            None => Err(format!(
+                "probe_voltage_v: start-up under voltage drive needs the probe push in volts (probe_current_a = {} A is a current); \
+                 give probe_voltage_v in (0, {limit}] V, or run start-up with a current-drive profile",
+                cfg.probe_current_a
+            )),
+        },
+        other => Err(format!("start-up: actuation {other:?}: the rig takes current or voltage commands")),
+    }
 }
 
 impl Startup {
@@ -277,6 +307,7 @@ impl Startup {
         if !(cfg.slow_speed_m_s > 0.0 && cfg.slow_speed_m_s <= 0.5) {
             return Err(format!("slow_speed_m_s: must be in (0, 0.5] m/s, got {}", cfg.slow_speed_m_s));
         }
+        let probe = probe_command(model, &cfg)?;
         Ok(Startup {
             switch_clear: false,
             plus_edge_counts: 0,
@@ -296,6 +327,7 @@ impl Startup {
             sum_cos: 0.0,
             calibration,
             convert: RawToObservation::new(model, calibration)?,
+            probe,
             cfg,
         })
     }
@@ -338,7 +370,7 @@ impl Startup {
     fn slow_push(&self, direction: f64) -> Action {
         let x_dot = self.slow_x_dot();
         let push = x_dot.abs() < self.cfg.slow_speed_m_s || x_dot.signum() != direction;
-        Action { command: if push { direction * self.cfg.probe_current_a } else { 0.0 }, enable: true }
+        Action { command: if push { direction * self.probe } else { 0.0 }, enable: true }
     }
 
     /// One homing frame: push towards the stage's switch; the first frame
@@ -467,7 +499,7 @@ impl Startup {
                     if d_th.abs() > self.theta_moved.abs() {
                         self.theta_moved = d_th;
                     }
-                    return Ok(Action { command: self.cfg.probe_current_a, enable: true });
+                    return Ok(Action { command: self.probe, enable: true });
                 }
                 if self.n == pulse + 1 {
                     let moved = counts - self.start_counts;
@@ -483,7 +515,7 @@ impl Startup {
                 }
                 if self.n <= 2 * pulse {
                     // The same pulse back, to stop the cart where it started.
-                    return Ok(Action { command: -self.cfg.probe_current_a, enable: true });
+                    return Ok(Action { command: -self.probe, enable: true });
                 }
                 self.next(match self.cfg.homing {
                     Homing::Switches => Stage::HomePlus,
@@ -559,9 +591,10 @@ impl Startup {
     }
 }
 
-/// Runs start-up over `link`, one step per sensor frame, until `Ready`;
-/// returns the calibration for the host loop. On any error the motor is
-/// disabled before returning.
+/// Runs start-up over `link` (on its clock), one step per sensor frame,
+/// until `Ready`; returns the calibration for the host loop. On every
+/// error the motor is zeroed and disabled first ([`crate::host::safe_stop`],
+/// three times, as the host loop does), a link error included.
 pub fn run(
     link: &mut Link,
     model: &Model,
@@ -569,42 +602,52 @@ pub fn run(
     stop: &AtomicBool,
     on_stage: &mut dyn FnMut(Stage),
 ) -> Result<Calibration, StartupError> {
+    let r = drive(link, model, cfg, stop, on_stage);
+    if r.is_err() {
+        crate::host::safe_stop(link, 0);
+    }
+    r
+}
+
+/// How long start-up goes without a sensor frame before it says hello
+/// again, and before it gives up.
+const HELLO_AFTER: Duration = Duration::from_millis(500);
+const NO_FRAMES_FOR: Duration = Duration::from_secs(2);
+
+fn drive(
+    link: &mut Link,
+    model: &Model,
+    cfg: StartupConfig,
+    stop: &AtomicBool,
+    on_stage: &mut dyn FnMut(Stage),
+) -> Result<Calibration, StartupError> {
     let coding = AmpCoding::from_model(model).map_err(StartupError::SensorFault)?;
-    let mut sm = Startup::new(model, cfg).map_err(StartupError::SensorFault)?;
+    let mut sm = Startup::new(model, cfg).map_err(StartupError::Config)?;
+    let clock = link.clock();
+    let link_err = |e: std::io::Error| StartupError::Link(e.to_string());
+    let mut got = Vec::new();
     let mut frames = Vec::new();
-    let mut last_frame = Instant::now();
-    let mut last_seq = 0u32;
+    let mut last_frame = clock.now();
+    let mut last_seq = None;
     let mut stage = sm.stage;
     on_stage(stage);
-    link.send(Message::Heartbeat).map_err(|e| StartupError::Link(e.to_string()))?;
-    let disable = |link: &mut Link| {
-        let _ = link.send(Message::Command(CommandFrame { set_point_code: 0, enable: false, sensor_seq: 0 }));
-    };
+    link.send(Message::Heartbeat).map_err(link_err)?;
     loop {
         if stop.load(Ordering::Relaxed) {
-            disable(link);
             return Err(StartupError::Stopped);
         }
         frames.clear();
-        link.poll(&mut frames).map_err(|e| StartupError::Link(e.to_string()))?;
-        let newest = frames.iter().filter_map(|f| match f.msg {
-            Message::Sensor(s) if f.seq != last_seq => Some((f.seq, s)),
-            _ => None,
-        });
-        let mut got = false;
-        for (seq, s) in newest.collect::<Vec<_>>() {
-            got = true;
-            last_seq = seq;
-            let action = match sm.step(&s) {
-                Ok(a) => a,
-                Err(e) => {
-                    disable(link);
-                    return Err(e);
-                }
-            };
+        link.poll(&mut frames).map_err(link_err)?;
+        let now = clock.now();
+        got.clear();
+        got.extend(frames.drain(..).map(|f| (f, now)));
+        let fresh = crate::host::select_fresh(&got, last_seq);
+        for (s, seq, _, _) in &fresh {
+            last_seq = Some(*seq);
+            let action = sm.step(s)?;
             let (code, _) = coding.encode(action.command);
-            let msg = Message::Command(CommandFrame { set_point_code: code, enable: action.enable, sensor_seq: seq });
-            link.send(msg).map_err(|e| StartupError::Link(e.to_string()))?;
+            let msg = Message::Command(CommandFrame { set_point_code: code, enable: action.enable, sensor_seq: *seq });
+            link.send(msg).map_err(link_err)?;
             if sm.stage != stage {
                 stage = sm.stage;
                 on_stage(stage);
@@ -613,15 +656,14 @@ pub fn run(
                 return Ok(sm.calibration);
             }
         }
-        if got {
-            last_frame = Instant::now();
-        } else if last_frame.elapsed() > Duration::from_millis(500) {
-            link.send(Message::Heartbeat).map_err(|e| StartupError::Link(e.to_string()))?;
-            if last_frame.elapsed() > Duration::from_secs(2) {
-                disable(link);
+        if !fresh.is_empty() {
+            last_frame = now;
+        } else if now - last_frame > HELLO_AFTER {
+            link.send(Message::Heartbeat).map_err(link_err)?;
+            if now - last_frame > NO_FRAMES_FOR {
                 return Err(StartupError::SensorFault("no sensor frames for 2 s".into()));
             }
         }
-        std::thread::sleep(Duration::from_micros(300));
+        clock.sleep(Duration::from_micros(300));
     }
 }

@@ -106,3 +106,31 @@ impl Samples {
         self.us.iter().filter(|&&v| v > limit_us).count()
     }
 }
+
+/// Asks the kernel to send this process SIGTERM when its parent dies
+/// (`PR_SET_PDEATHSIG`), so that a `cartpend-rig` started by `cartpend
+/// deploy` or `cartpend virtual-rig` stops safely (SIGTERM is handled as
+/// Ctrl-C) instead of driving the rig on, re-parented to init, when its
+/// parent is killed. If the parent is already gone, returns an error (the
+/// caller exits).
+pub fn die_with_parent() -> Result<(), String> {
+    // SAFETY: plain system calls without pointers.
+    let parent = unsafe { libc::getppid() };
+    let r = unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) };
+    if r != 0 {
+        return Err(format!("PR_SET_PDEATHSIG: {}", std::io::Error::last_os_error()));
+    }
+    // The parent may have died before the call: then no signal comes.
+    if unsafe { libc::getppid() } != parent {
+        return Err("the parent process is gone".into());
+    }
+    Ok(())
+}
+
+/// Writes a line to stdout, ignoring errors: a closed stdout (`| head -2`)
+/// must never take a loop down.
+pub fn say_stdout(line: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{line}");
+}

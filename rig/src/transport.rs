@@ -6,7 +6,10 @@
 
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, UdpSocket};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::time::Duration;
+
+use crate::clock::{Clock, RealClock};
 
 use crate::protocol::{self, Decoder, Frame, MAX_FRAME};
 
@@ -22,23 +25,35 @@ pub trait Transport: Send {
     fn describe(&self) -> String;
 }
 
-/// Transport plus decoder: frames in, frames out.
+/// Transport plus decoder plus the clock of the side that holds it:
+/// frames in, frames out, and the time they are stamped and waited with.
 pub struct Link {
     pub transport: Box<dyn Transport>,
     pub decoder: Decoder,
     seq: u32,
-    started: Instant,
+    clock: Arc<dyn Clock>,
     buf: [u8; 2048],
 }
 
 impl Link {
+    /// A link on this machine's real clock (starting now).
     pub fn new(transport: Box<dyn Transport>) -> Self {
-        Link { transport, decoder: Decoder::new(), seq: 0, started: Instant::now(), buf: [0; 2048] }
+        Link::with_clock(transport, RealClock::new())
+    }
+
+    /// A link on `clock` (a simulated one, for the simulated link).
+    pub fn with_clock(transport: Box<dyn Transport>, clock: Arc<dyn Clock>) -> Self {
+        Link { transport, decoder: Decoder::new(), seq: 0, clock, buf: [0; 2048] }
+    }
+
+    /// The clock this side's loops run on.
+    pub fn clock(&self) -> Arc<dyn Clock> {
+        self.clock.clone()
     }
 
     /// Microseconds on this side's clock.
     pub fn now_us(&self) -> u64 {
-        self.started.elapsed().as_micros() as u64
+        self.clock.now().as_micros() as u64
     }
 
     /// Sends a message with the next sequence number; returns that number.
@@ -74,7 +89,7 @@ impl Link {
 
     /// Waits up to `timeout` for the first valid frame that `want` accepts.
     pub fn wait_for(&mut self, timeout: Duration, want: impl Fn(&Frame) -> bool) -> io::Result<Option<Frame>> {
-        let end = Instant::now() + timeout;
+        let end = self.clock.now() + timeout;
         let mut frames = Vec::new();
         loop {
             frames.clear();
@@ -83,10 +98,10 @@ impl Link {
                 return Ok(Some(f));
             }
             frames = Vec::new();
-            if Instant::now() >= end {
+            if self.clock.now() >= end {
                 return Ok(None);
             }
-            std::thread::sleep(Duration::from_micros(200));
+            self.clock.sleep(Duration::from_micros(200));
         }
     }
 }
@@ -237,11 +252,14 @@ impl Transport for SerialTransport {
     }
 }
 
-/// Where the rig is: `udp://HOST:PORT` or `serial:///dev/ttyACM0[?baud=N]`.
+/// Where the rig is: `udp://HOST:PORT`, `serial:///dev/ttyACM0[?baud=N]`,
+/// or `sim://?KEY=VALUE&...`: a virtual rig in this process, on a
+/// simulated clock and link (see [`crate::sim::SimSpec`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum RigAddress {
     Udp(SocketAddr),
     Serial { path: String, baud: u32 },
+    Sim(Box<crate::sim::SimSpec>),
 }
 
 impl std::str::FromStr for RigAddress {
@@ -259,6 +277,8 @@ impl std::str::FromStr for RigAddress {
                 return Err(format!("rig address {s}: no device path (expected serial:///dev/ttyACM0)"));
             }
             Ok(RigAddress::Serial { path: path.to_string(), baud })
+        } else if let Some(rest) = s.strip_prefix("sim://") {
+            Ok(RigAddress::Sim(Box::new(rest.parse().map_err(|e| format!("rig address {s}: {e}"))?)))
         } else {
             Err(format!("rig address {s}: expected udp://HOST:PORT or serial:///dev/PATH"))
         }
@@ -266,11 +286,23 @@ impl std::str::FromStr for RigAddress {
 }
 
 impl RigAddress {
+    /// The host end's transport (for a real link; `sim://` has none of its
+    /// own: use [`RigAddress::connect`]).
     pub fn open(&self) -> io::Result<Box<dyn Transport>> {
         Ok(match self {
             RigAddress::Udp(a) => Box::new(UdpTransport::connect(*a)?),
             RigAddress::Serial { path, baud } => Box::new(SerialTransport::open(path, *baud)?),
+            RigAddress::Sim(_) => return Err(io::Error::other("a sim:// rig has no transport of its own: connect() it")),
         })
+    }
+
+    /// The host's link to the rig, on the rig's clock: the real clock for
+    /// UDP and serial, the simulation's virtual clock for `sim://`.
+    pub fn connect(&self) -> io::Result<Link> {
+        match self {
+            RigAddress::Sim(spec) => crate::sim::Sim::start(spec).map(|s| s.host_link).map_err(io::Error::other),
+            _ => Ok(Link::new(self.open()?)),
+        }
     }
 }
 

@@ -9,13 +9,13 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use env_core::{Batch, Profile, Scenario};
+use env_core::{Batch, Model, Profile, Scenario};
 
+use crate::clock::RealClock;
 use crate::convert::AmpCoding;
 use crate::protocol::{self, status, FaultCode, Frame, Message, SensorFrame};
-use crate::timing::sleep_until;
 use crate::transport::{Link, Transport};
 
 /// Faults the virtual rig injects on purpose. Times are seconds since the
@@ -110,10 +110,11 @@ pub struct EpisodeRecord {
 }
 
 /// A tiny deterministic generator for fault injection (splitmix64).
-struct Dice(u64);
+pub struct Dice(pub u64);
 
 impl Dice {
-    fn next_f64(&mut self) -> f64 {
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -123,162 +124,362 @@ impl Dice {
     }
 }
 
+impl FaultPlan {
+    /// Refuses probabilities outside [0, 1] and non-finite or negative
+    /// times, naming the option (a NaN time never comes, a NaN spike is no spike).
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::check::{above, time_opt, within, MAX_SECONDS};
+        within("loss (loss_probability)", self.loss_probability, 0.0, 1.0, "")?;
+        within("delay (delay_s)", self.delay_s, 0.0, 10.0, "s")?;
+        within("jitter (jitter_s)", self.jitter_s, 0.0, 10.0, "s")?;
+        time_opt("spike_at (spike_at_s)", self.spike_at_s, MAX_SECONDS)?;
+        within("spike_rad", self.spike_rad, -10.0, 10.0, "rad")?;
+        time_opt("disconnect_at (disconnect_at_s)", self.disconnect_at_s, MAX_SECONDS)?;
+        time_opt("silence_at (silence_at_s)", self.silence_at_s, MAX_SECONDS)?;
+        time_opt("malformed_at (malformed_at_s)", self.malformed_at_s, MAX_SECONDS)?;
+        time_opt("lift_at (lift_at_s)", self.lift_at_s, MAX_SECONDS)?;
+        if let Some(a) = self.assist_after_s {
+            above("assist (assist_after_s)", a, 0.0, MAX_SECONDS, "s")?;
+        }
+        Ok(())
+    }
+}
+
+/// Refuses an initial state off the rail or not finite
+/// (`--initial 100,0,0,0` would start the cart 100 m down a 0.77 m rail).
+pub fn check_initial(s: [f64; 4], model: &Model) -> Result<(), String> {
+    use crate::check::within;
+    let rail = model.rail_half_length_m;
+    within("initial x", s[0], -rail, rail, "m (on the rail: rig.rail_half_length_m)")?;
+    within("initial x_dot", s[1], -10.0, 10.0, "m/s")?;
+    within("initial theta", s[2], -10.0, 10.0, "rad")?;
+    within("initial theta_dot", s[3], -100.0, 100.0, "rad/s")?;
+    Ok(())
+}
+
+impl VirtualRigConfig {
+    /// Checks every bound and time of the configuration and compiles the
+    /// rig's model; a bad profile or option is refused before anything is
+    /// served (or announced).
+    pub fn validate(&self) -> Result<Model, String> {
+        use crate::check::above;
+        self.faults.validate()?;
+        above("max_episode_s", self.max_episode_s, 0.0, crate::check::MAX_SECONDS, "s")?;
+        crate::check::count("watchdog_periods", self.watchdog_periods, 1, 1000)?;
+        if let Some(t) = self.idle_timeout_s {
+            above("idle_timeout (idle_timeout_s)", t, 0.0, crate::check::MAX_SECONDS, "s")?;
+        }
+        let probe = Batch::new(self.profile.clone(), self.scenario.clone(), 1, self.seed).map_err(|e| e.to_string())?;
+        let model = probe.slot(0).model;
+        check_initial(probe.state(0).to_array(), &model)?;
+        if model.amp.command_delay_samples < 1 {
+            return Err("the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
+                        the rig latches a command at the tick after it arrives"
+                .into());
+        }
+        crate::host::check_model(&model)?;
+        crate::convert::RawToObservation::new(&model, Default::default())?;
+        Ok(model)
+    }
+}
+
+/// When the rig machine wants to run next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wake {
+    pub at: Duration,
+    /// A tick or a release (wait precisely), or an idle poll (sleep coarsely).
+    pub precise: bool,
+}
+
+/// How often an idle rig looks for a host.
+const IDLE_POLL: Duration = Duration::from_micros(500);
+
+/// The virtual rig as a machine driven by time: [`RigMachine::next_wake`]
+/// says when it must run, [`RigMachine::wake`] runs it at that time. The
+/// real [`serve`] sleeps on the real clock between wakes; the simulation
+/// ([`crate::sim`]) runs it from inside the host's clock waits.
+pub struct RigMachine {
+    config: VirtualRigConfig,
+    coding: AmpCoding,
+    idle_since: Option<Duration>,
+    /// When an idle rig looks for a host next.
+    idle_poll_at: Duration,
+    episode: Option<Box<Episode>>,
+    pub episodes: Vec<EpisodeRecord>,
+    finished: bool,
+}
+
+impl RigMachine {
+    pub fn new(config: VirtualRigConfig) -> Result<RigMachine, String> {
+        let model = config.validate()?;
+        let coding = AmpCoding::from_model(&model)?;
+        Ok(RigMachine { config, coding, idle_since: None, idle_poll_at: Duration::ZERO, episode: None, episodes: Vec::new(), finished: false })
+    }
+
+    /// Served all its episodes, or no host came within the idle timeout.
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// The episode running now, if any (the harness reads its true state).
+    pub fn current(&self) -> Option<&EpisodeRecord> {
+        self.episode.as_ref().map(|e| &e.rec)
+    }
+
+    pub fn next_wake(&self, now: Duration) -> Wake {
+        match &self.episode {
+            Some(e) => {
+                let tick = e.tick_at();
+                let release = e.outbox.iter().map(|(t, _)| *t).min().filter(|r| *r < tick);
+                Wake { at: release.unwrap_or(tick), precise: true }
+            }
+            None => Wake { at: self.idle_poll_at.max(now.saturating_sub(IDLE_POLL)), precise: false },
+        }
+    }
+
+    /// Runs what is due at `now`: an idle poll, delayed frames, a tick.
+    pub fn wake(&mut self, now: Duration, link: &mut Link, stop: bool) -> Result<(), String> {
+        if stop {
+            self.end_episode();
+            self.finished = true;
+            return Ok(());
+        }
+        match self.episode.as_mut() {
+            None => self.idle(now, link),
+            Some(e) => {
+                e.release_due(now, link);
+                if now >= e.tick_at() && e.tick(now, link, &self.coding, &self.config)? {
+                    self.end_episode();
+                    self.idle_since = Some(now);
+                    self.finished = self.config.max_episodes.is_some_and(|m| self.episodes.len() as u32 >= m);
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn end_episode(&mut self) {
+        if let Some(e) = self.episode.take() {
+            self.episodes.push(e.rec);
+        }
+    }
+
+    /// Waits for a host: any valid frame starts an episode, whose first tick is now.
+    fn idle(&mut self, now: Duration, link: &mut Link) -> Result<(), String> {
+        let since = *self.idle_since.get_or_insert(now);
+        self.idle_poll_at = now + IDLE_POLL;
+        let mut frames = Vec::new();
+        link.poll(&mut frames).map_err(|e| e.to_string())?;
+        if frames.is_empty() {
+            let timed_out = self.config.idle_timeout_s.is_some_and(|t| (now - since).as_secs_f64() > t);
+            if timed_out && self.episodes.is_empty() {
+                self.finished = true;
+            }
+            return Ok(());
+        }
+        let seed = self.config.seed.wrapping_add(self.episodes.len() as u64);
+        let mut e = Box::new(Episode::new(&self.config, seed, now)?);
+        if e.tick(now, link, &self.coding, &self.config)? {
+            self.episodes.push(e.rec);
+        } else {
+            self.episode = Some(e);
+        }
+        Ok(())
+    }
+}
+
 /// Serves the simulator on `transport` until `stop` is set, the episode
 /// limit is reached, or no host came within the idle timeout.
 pub fn serve(config: &VirtualRigConfig, transport: Box<dyn Transport>, stop: Arc<AtomicBool>) -> Result<Vec<EpisodeRecord>, String> {
-    let probe = Batch::new(config.profile.clone(), config.scenario.clone(), 1, config.seed).map_err(|e| e.to_string())?;
-    let model = probe.slot(0).model;
-    if model.amp.command_delay_samples < 1 {
-        return Err("the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
-                    the rig latches a command at the tick after it arrives"
-            .into());
-    }
-    crate::convert::RawToObservation::new(&model, Default::default())?;
-    let coding = AmpCoding::from_model(&model)?;
+    let mut machine = RigMachine::new(config.clone())?;
     if config.realtime_priority > 0 {
         if let Err(e) = crate::timing::make_realtime(config.realtime_priority) {
             eprintln!("warning: {e}");
         }
     }
-    let mut link = Link::new(transport);
-    let mut episodes = Vec::new();
-    let idle_since = Instant::now();
-    let mut frames = Vec::new();
-    while !stop.load(Ordering::Relaxed) {
-        if config.max_episodes.is_some_and(|m| episodes.len() as u32 >= m) {
-            break;
+    let clock = RealClock::new();
+    let mut link = Link::with_clock(transport, clock.clone());
+    while !machine.finished() {
+        let w = machine.next_wake(clock.now());
+        if w.precise {
+            clock.sleep_until(w.at);
+        } else {
+            clock.sleep(w.at.saturating_sub(clock.now()));
         }
-        // Wait for a host: any valid frame starts an episode.
-        frames.clear();
-        link.poll(&mut frames).map_err(|e| e.to_string())?;
-        if frames.is_empty() {
-            if config.idle_timeout_s.is_some_and(|t| idle_since.elapsed().as_secs_f64() > t && episodes.is_empty()) {
-                break;
-            }
-            std::thread::sleep(Duration::from_micros(500));
-            continue;
-        }
-        let seed = config.seed.wrapping_add(episodes.len() as u64);
-        let rec = run_episode(config, &mut link, &coding, seed, &stop)?;
-        episodes.push(rec);
+        machine.wake(clock.now(), &mut link, stop.load(Ordering::Relaxed))?;
     }
-    Ok(episodes)
+    Ok(machine.episodes)
 }
 
 /// One episode: from the host's first frame until the host has been quiet
 /// for a second, the link was cut, or the episode limit.
-fn run_episode(
-    config: &VirtualRigConfig,
-    link: &mut Link,
-    coding: &AmpCoding,
-    seed: u64,
-    stop: &AtomicBool,
-) -> Result<EpisodeRecord, String> {
-    let mut batch = Batch::new(config.profile.clone(), config.scenario.clone(), 1, seed).map_err(|e| e.to_string())?;
-    let model = batch.slot(0).model;
-    let sensors = model.sensors;
-    let period = Duration::from_secs_f64(model.period_s);
-    let f = &config.faults;
-    let mut dice = Dice(f.seed ^ seed);
-    let mut rec = EpisodeRecord::default();
-    let t0 = Instant::now();
-    let at = |t: Option<f64>, now_s: f64| t.is_some_and(|t| now_s >= t);
-    // Latched command: (set-point code, enable, command seq).
-    let mut latched: (i32, bool, u32) = (0, false, 0);
-    let mut newest: Option<(i32, bool, u32)> = None;
-    let mut last_command_tick: Option<u64> = None;
-    let mut outbox: Vec<(Instant, Vec<u8>)> = Vec::new();
-    let mut frames = Vec::new();
-    let mut spiked = false;
-    let mut lifted = false;
-    let mut assist = Assistant::default();
-    let quiet_limit = (1.0 / model.period_s) as u64;
-    let mut t0 = t0;
-    for k in 0u64.. {
-        let mut tick_at = t0 + period * k as u32;
-        if Instant::now() > tick_at + period {
+struct Episode {
+    batch: Batch,
+    model: Model,
+    dice: Dice,
+    rec: EpisodeRecord,
+    /// Time of tick 0 (moved on when this machine stalls).
+    t0: Duration,
+    /// The next tick.
+    k: u64,
+    /// Latched command: (set-point code, enable, command seq).
+    latched: (i32, bool, u32),
+    last_command_tick: Option<u64>,
+    outbox: Vec<(Duration, Vec<u8>)>,
+    spiked: bool,
+    lifted: bool,
+    assist: Assistant,
+    frames: Vec<Frame>,
+}
+
+impl Episode {
+    fn new(config: &VirtualRigConfig, seed: u64, now: Duration) -> Result<Episode, String> {
+        let batch = Batch::new(config.profile.clone(), config.scenario.clone(), 1, seed).map_err(|e| e.to_string())?;
+        let model = batch.slot(0).model;
+        Ok(Episode {
+            batch,
+            model,
+            dice: Dice(config.faults.seed ^ seed),
+            rec: EpisodeRecord::default(),
+            t0: now,
+            k: 0,
+            latched: (0, false, 0),
+            last_command_tick: None,
+            outbox: Vec::new(),
+            spiked: false,
+            lifted: false,
+            assist: Assistant::default(),
+            frames: Vec::new(),
+        })
+    }
+
+    fn period(&self) -> Duration {
+        Duration::from_secs_f64(self.model.period_s)
+    }
+
+    fn tick_at(&self) -> Duration {
+        self.t0 + self.period() * self.k as u32
+    }
+
+    /// Sends the delayed frames that are due.
+    fn release_due(&mut self, now: Duration, link: &mut Link) {
+        let mut i = 0;
+        while i < self.outbox.len() {
+            if self.outbox[i].0 <= now {
+                let (_, b) = self.outbox.remove(i);
+                let _ = link.send_raw(&b);
+            } else {
+                i += 1;
+            }
+        }
+    }
+
+    /// Tick `k`: read the commands, latch, watchdog, step the physics,
+    /// sample and send. Returns whether the episode is over.
+    fn tick(&mut self, now: Duration, link: &mut Link, coding: &AmpCoding, config: &VirtualRigConfig) -> Result<bool, String> {
+        if now > self.tick_at() + self.period() {
             // This machine stalled for more than a period: let simulated time
             // stand still too, rather than step through the stall in a burst
             // (a virtual rig's physics only runs when it is computed).
-            t0 = Instant::now() - period * k as u32;
-            tick_at = t0 + period * k as u32;
-            rec.stalls += 1;
+            self.t0 = now.saturating_sub(self.period() * self.k as u32);
+            self.rec.stalls += 1;
         }
-        // Send delayed frames as they fall due, until the tick.
-        loop {
-            let next_release = outbox.iter().map(|(t, _)| *t).min();
-            match next_release {
-                Some(r) if r < tick_at => {
-                    sleep_until(r);
-                    let due: Vec<_> = outbox.iter().filter(|(t, _)| *t <= Instant::now()).map(|(_, b)| b.clone()).collect();
-                    outbox.retain(|(t, _)| *t > Instant::now());
-                    for b in due {
-                        let _ = link.send_raw(&b);
-                    }
-                }
-                _ => break,
-            }
-        }
-        sleep_until(tick_at);
-        let now_s = k as f64 * model.period_s;
+        let k = self.k;
+        self.k += 1;
+        let now_s = k as f64 * self.model.period_s;
+        let f = &config.faults;
         let disconnected = at(f.disconnect_at_s, now_s);
-        // Read everything that came in during the last period.
         if !disconnected {
-            frames.clear();
-            let bad_before = link.decoder.bad_frames;
-            link.poll(&mut frames).map_err(|e| e.to_string())?;
-            rec.bad_frames_received += link.decoder.bad_frames - bad_before;
-            for fr in &frames {
-                if let Message::Command(c) = fr.msg {
-                    if f.loss_probability > 0.0 && dice.next_f64() < f.loss_probability {
-                        continue;
-                    }
-                    rec.commands_received += 1;
-                    newest = Some((c.set_point_code, c.enable, fr.seq));
-                    last_command_tick = Some(k);
+            self.read_commands(k, link, f.loss_probability)?;
+        }
+        let watchdog = self.watchdog(k, config.watchdog_periods);
+        let u = if self.latched.1 { coding.decode(self.latched.0) } else { 0.0 };
+        if k > 0 {
+            self.batch.step(&[u]).map_err(|e| e.to_string())?;
+        }
+        self.hands(now_s, f)?;
+        let state = self.batch.state(0);
+        self.rec.true_state.push(state.to_array());
+        self.rec.latched_command.push(u);
+        self.rec.latched_seq.push(self.latched.2);
+        self.rec.ticks = k + 1;
+        let sensor = self.sample(now_s, watchdog, coding, config);
+        if !disconnected {
+            self.send_sample(k, now, now_s, sensor, link, f)?;
+        }
+        let quiet_limit = (1.0 / self.model.period_s) as u64;
+        let host_quiet = match self.last_command_tick {
+            Some(t) => k - t > quiet_limit,
+            None => k > 2 * quiet_limit,
+        };
+        Ok(host_quiet || now_s >= config.max_episode_s)
+    }
+
+    /// Everything that came in during the last period; the newest command is latched.
+    fn read_commands(&mut self, k: u64, link: &mut Link, loss: f64) -> Result<(), String> {
+        self.frames.clear();
+        let bad_before = link.decoder.bad_frames;
+        link.poll(&mut self.frames).map_err(|e| e.to_string())?;
+        self.rec.bad_frames_received += link.decoder.bad_frames - bad_before;
+        let mut newest = None;
+        for fr in &self.frames {
+            if let Message::Command(c) = fr.msg {
+                if loss > 0.0 && self.dice.next_f64() < loss {
+                    continue;
                 }
+                self.rec.commands_received += 1;
+                newest = Some((c.set_point_code, c.enable, fr.seq));
+                self.last_command_tick = Some(k);
             }
         }
-        if let Some(c) = newest.take() {
-            latched = c;
+        if let Some(c) = newest {
+            self.latched = c;
         }
-        // Watchdog: no command for `watchdog_periods` periods zeroes the output.
-        let watchdog = match last_command_tick {
-            Some(t) => k - t >= config.watchdog_periods,
-            None => k >= config.watchdog_periods,
+        Ok(())
+    }
+
+    /// No command for `periods` periods zeroes the output.
+    fn watchdog(&mut self, k: u64, periods: u64) -> bool {
+        let watchdog = match self.last_command_tick {
+            Some(t) => k - t >= periods,
+            None => k >= periods,
         };
         if watchdog {
-            latched = (0, false, latched.2);
-            rec.watchdog_ticks += 1;
+            self.latched = (0, false, self.latched.2);
+            self.rec.watchdog_ticks += 1;
         }
-        let u = if latched.1 { coding.decode(latched.0) } else { 0.0 };
-        if k > 0 {
-            batch.step(&[u]).map_err(|e| e.to_string())?;
-        }
-        if at(f.lift_at_s, now_s) && !lifted {
-            lifted = true;
-            let mut s = batch.state(0);
+        watchdog
+    }
+
+    /// A person's hands: the scheduled lift, and the assistant.
+    fn hands(&mut self, now_s: f64, f: &FaultPlan) -> Result<(), String> {
+        if at(f.lift_at_s, now_s) && !self.lifted {
+            self.lifted = true;
+            let mut s = self.batch.state(0);
             s.theta_rad = 0.0;
             s.theta_dot_rad_s = 0.0;
-            batch.set_state(0, s).map_err(|e| e.to_string())?;
+            self.batch.set_state(0, s).map_err(|e| e.to_string())?;
         }
         if let Some(after_s) = f.assist_after_s {
-            assist.step(&mut batch, &model, latched.1, after_s)?;
+            self.assist.step(&mut self.batch, &self.model, self.latched.1, after_s)?;
         }
-        let state = batch.state(0);
-        rec.true_state.push(state.to_array());
-        rec.latched_command.push(u);
-        rec.latched_seq.push(latched.2);
-        rec.ticks = k + 1;
-        let obs = batch.observation(0);
+        Ok(())
+    }
+
+    /// The sensor frame of this tick, with the scheduled spike.
+    fn sample(&mut self, now_s: f64, watchdog: bool, coding: &AmpCoding, config: &VirtualRigConfig) -> SensorFrame {
+        let f = &config.faults;
+        let sensors = self.model.sensors;
+        let state = self.batch.state(0);
+        let obs = self.batch.observation(0);
         let mut adc = sensors.angle_to_adc_code(obs[2]);
-        if at(f.spike_at_s, now_s) && !spiked {
-            spiked = true;
+        if at(f.spike_at_s, now_s) && !self.spiked {
+            self.spiked = true;
             adc += (f.spike_rad / (sensors.adc_lsb_v * sensors.pot_rad_per_v)).round() as i64;
         }
-        let soft = !model.motor_enabled(state.x_m);
+        let soft = !self.model.motor_enabled(state.x_m);
         let mut st = status::SIMULATED;
-        if latched.1 {
+        if self.latched.1 {
             st |= status::ENABLED;
         }
         if watchdog {
@@ -287,7 +488,7 @@ fn run_episode(
         if soft {
             st |= status::SOFT_LIMIT;
         }
-        if state.x_m.abs() >= model.rail_half_length_m {
+        if state.x_m.abs() >= self.model.rail_half_length_m {
             st |= status::RAIL_END;
         }
         let fault = if watchdog {
@@ -297,40 +498,43 @@ fn run_episode(
         } else {
             FaultCode::None
         };
-        let sensor = SensorFrame {
+        SensorFrame {
             encoder_counts: (sensors.position_to_counts(obs[0]) + config.encoder_offset_counts) as i32,
             adc_angle_code: adc as i32,
-            amp_readback_code: coding.encode(batch.slot(0).applied).0,
-            latched_set_point_code: if latched.1 { latched.0 } else { 0 },
-            command_seq: latched.2,
+            amp_readback_code: coding.encode(self.batch.slot(0).applied).0,
+            latched_set_point_code: if self.latched.1 { self.latched.0 } else { 0 },
+            command_seq: self.latched.2,
             status: st,
             fault,
-        };
-        let silent = at(f.silence_at_s, now_s);
-        let lost = f.loss_probability > 0.0 && dice.next_f64() < f.loss_probability;
-        if !disconnected && !silent && !lost {
-            let frame = Frame { seq: (k + 1) as u32, time_us: (now_s * 1e6).round() as u64, msg: Message::Sensor(sensor) };
-            let mut bytes = protocol::encode(&frame).as_slice().to_vec();
-            if at(f.malformed_at_s, now_s) {
-                let i = (dice.next_f64() * bytes.len() as f64) as usize % bytes.len();
-                bytes[i] ^= 0x40;
-            }
-            let extra = f.delay_s + f.jitter_s * dice.next_f64();
-            if extra > 0.0 {
-                outbox.push((Instant::now() + Duration::from_secs_f64(extra), bytes));
-            } else {
-                link.send_raw(&bytes).map_err(|e| e.to_string())?;
-            }
-        }
-        let host_quiet = match last_command_tick {
-            Some(t) => k - t > quiet_limit,
-            None => k > 2 * quiet_limit,
-        };
-        if stop.load(Ordering::Relaxed) || host_quiet || now_s >= config.max_episode_s {
-            break;
         }
     }
-    Ok(rec)
+
+    /// Sends the sample, or loses, damages or delays it as the plan says.
+    fn send_sample(&mut self, k: u64, now: Duration, now_s: f64, sensor: SensorFrame, link: &mut Link, f: &FaultPlan) -> Result<(), String> {
+        let silent = at(f.silence_at_s, now_s);
+        let lost = f.loss_probability > 0.0 && self.dice.next_f64() < f.loss_probability;
+        if silent || lost {
+            return Ok(());
+        }
+        let frame = Frame { seq: (k + 1) as u32, time_us: (now_s * 1e6).round() as u64, msg: Message::Sensor(sensor) };
+        let mut bytes = protocol::encode(&frame).as_slice().to_vec();
+        if at(f.malformed_at_s, now_s) {
+            let i = (self.dice.next_f64() * bytes.len() as f64) as usize % bytes.len();
+            bytes[i] ^= 0x40;
+        }
+        let extra = f.delay_s + f.jitter_s * self.dice.next_f64();
+        if extra > 0.0 {
+            self.outbox.push((now + Duration::from_secs_f64(extra), bytes));
+            Ok(())
+        } else {
+            link.send_raw(&bytes).map_err(|e| e.to_string())
+        }
+    }
+}
+
+/// Whether the scheduled time `t` has come at `now_s`.
+fn at(t: Option<f64>, now_s: f64) -> bool {
+    t.is_some_and(|t| now_s >= t)
 }
 
 /// Where the assistant lets go of the pendulum, rad.

@@ -159,3 +159,32 @@ pub fn run_fault(
     }
     o.unwrap()
 }
+
+/// What a run in virtual time gave: the loop's report, its log (encoded
+/// and read back, CRCs and all), and the rig's episode with its true states.
+pub struct SimOutcome {
+    pub report: RunReport,
+    pub log: LogContents,
+    pub rig: EpisodeRecord,
+    pub sim: rig::sim::Sim,
+}
+
+/// Runs `policy` with `host_cfg` against the simulated rig `spec`, in
+/// virtual time: no real clock is read, so the machine's load changes nothing.
+pub fn run_sim(spec: &rig::sim::SimSpec, policy: &mut dyn Policy, host_cfg: &HostConfig, stop: &AtomicBool) -> SimOutcome {
+    let mut sim = rig::sim::Sim::start(spec).unwrap_or_else(|e| panic!("{e}"));
+    let model = model();
+    let mut records: Vec<rig::log::Record> = Vec::new();
+    let meta = host::run_meta(&model, policy, "sim://", "report-rig", host_cfg);
+    let report = host::run(&mut sim.host_link, &model, policy, host_cfg, Some(&mut records), stop, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    // The rig's watchdog and end of episode, with the host silent.
+    sim.run_rig_for(0.1);
+    let log = log::parse(&log::encode(&meta, &records)).unwrap();
+    let rig = sim.rig_episodes().into_iter().next().expect("the rig served an episode");
+    SimOutcome { report, log, rig, sim }
+}
+
+/// [`assert_clean_stop`] for a run in virtual time.
+pub fn assert_clean_sim_stop(o: &SimOutcome) {
+    assert_clean_stop(&Outcome { report: o.report.clone(), log: o.log.clone(), rig: o.rig.clone() });
+}
