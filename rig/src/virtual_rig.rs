@@ -421,15 +421,21 @@ impl Episode {
         let bad_before = link.decoder.bad_frames;
         link.poll(&mut self.frames).map_err(|e| e.to_string())?;
         self.rec.bad_frames_received += link.decoder.bad_frames - bad_before;
-        let mut newest = None;
+        let mut newest: Option<(i32, bool, u32)> = None;
         for fr in &self.frames {
             if let Message::Command(c) = fr.msg {
                 if loss > 0.0 && self.dice.next_f64() < loss {
                     continue;
                 }
                 self.rec.commands_received += 1;
-                newest = Some((c.set_point_code, c.enable, fr.seq));
                 self.last_command_tick = Some(k);
+                // The newest by sequence number, not by arrival: a link that
+                // reorders must not let an older enabling command overtake
+                // the stop that followed it (found by the simulation harness).
+                let against = newest.map_or(self.latched.2, |n| n.2);
+                if !is_older(fr.seq, against) {
+                    newest = Some((c.set_point_code, c.enable, fr.seq));
+                }
             }
         }
         if let Some(c) = newest {
@@ -530,6 +536,17 @@ impl Episode {
             link.send_raw(&bytes).map_err(|e| e.to_string())
         }
     }
+}
+
+/// How far back (in sequence numbers) a command counts as older than the
+/// latched one; beyond it a lower number is a new host starting over.
+pub const REORDER_WINDOW: u32 = 1000;
+
+/// Whether command `seq` is older than the latched `latched` (wrapping):
+/// such a command arrived late, overtaken by a newer one, and is dropped.
+pub fn is_older(seq: u32, latched: u32) -> bool {
+    let d = latched.wrapping_sub(seq);
+    latched != 0 && d != 0 && d <= REORDER_WINDOW
 }
 
 /// Whether the scheduled time `t` has come at `now_s`.

@@ -1,0 +1,152 @@
+//! Every option that bounds or times something refuses NaN, infinities and
+//! out-of-range values with the field and the range in the message (a NaN
+//! bound switches its stop off); and the deployment takes the profile's
+//! nominal model and soft limit.
+
+mod common;
+
+use std::process::Command;
+
+use env_core::Profile;
+use rig::host::HostConfig;
+use rig::policy::Policy;
+use rig::virtual_rig::VirtualRigConfig;
+
+const BIN: &str = env!("CARGO_BIN_EXE_cartpend-rig");
+
+fn err_of(args: &[&str]) -> String {
+    let out = Command::new(BIN).args(args).output().unwrap();
+    assert!(!out.status.success(), "{args:?} was accepted");
+    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    text
+}
+
+#[test]
+fn deploy_options_name_the_field_and_range() {
+    let dep = |extra: &[&str]| {
+        let mut a = vec!["deploy", "--rig", "sim://", "--log", "/dev/null", "--status-every", "0"];
+        a.extend_from_slice(extra);
+        err_of(&a)
+    };
+    assert!(dep(&["--angle-range", "nan"]).contains("--angle-range: must be a finite number in (0, 3.14"));
+    assert!(dep(&["--seconds", "nan"]).contains("seconds: must be a finite number in (0,"));
+    assert!(dep(&["--seconds", "inf"]).contains("seconds: must be"));
+    assert!(dep(&["--sensor-timeout-periods", "0"]).contains("sensor_timeout_periods: must be in [1,"));
+}
+
+#[test]
+fn virtual_rig_options_name_the_field_and_range_before_announcing_anything() {
+    let vr = |extra: &[&str]| {
+        let mut a = vec!["virtual-rig", "--udp", "127.0.0.1:0"];
+        a.extend_from_slice(extra);
+        let e = err_of(&a);
+        assert!(!e.contains("virtual rig on"), "{e}");
+        e
+    };
+    assert!(vr(&["--loss", "2"]).contains("loss (loss_probability): must be a finite number in [0, 1]"));
+    assert!(vr(&["--delay", "nan"]).contains("delay (delay_s): must be"));
+    assert!(vr(&["--spike-rad", "nan"]).contains("spike_rad: must be"));
+    assert!(vr(&["--disconnect-at", "nan"]).contains("disconnect_at (disconnect_at_s): must be"));
+    assert!(vr(&["--idle-timeout", "nan"]).contains("idle_timeout (idle_timeout_s): must be"));
+    assert!(vr(&["--initial", "100,0,0,0"]).contains("initial x: must be a finite number in [-0.77, 0.77]"));
+    assert!(vr(&["--set", "effects.soft_limit.soft_limit_m=50"]).contains("soft_limit_m: must be a finite number in (0, 0.77]"));
+}
+
+#[test]
+fn host_config_refuses_a_soft_limit_off_the_rail() {
+    let m = common::model();
+    let mut c = HostConfig::for_model(&m, 10.0);
+    assert!(c.validate(&m).is_ok());
+    c.soft_limit_m = f64::NAN;
+    assert!(c.validate(&m).unwrap_err().starts_with("soft_limit_m: must be a finite number in (0, 0.5]"));
+    for v in [50.0, 0.0] {
+        let mut p = Profile::report_rig();
+        p.set("effects.soft_limit.soft_limit_m", v).unwrap();
+        if let Ok(m) = env_core::Model::from_profile(&p) {
+            let e = HostConfig::for_model(&m, 10.0).validate(&m).unwrap_err();
+            assert!(e.contains("soft_limit_m") && e.contains("0.77"), "{e}");
+        }
+    }
+    let e = rig::virtual_rig::RigMachine::new(VirtualRigConfig::new({
+        let mut p = Profile::report_rig();
+        p.set("effects.soft_limit.soft_limit_m", 50.0).unwrap();
+        p
+    }))
+    .err()
+    .unwrap();
+    assert!(e.contains("soft_limit_m"), "{e}");
+}
+
+#[test]
+fn deploy_takes_the_profiles_soft_limit_and_nominal_model() {
+    let mut p = Profile::report_rig();
+    p.set("effects.soft_limit.soft_limit_m", 0.3).unwrap();
+    let m = rig::deploy::rig_model(&p).unwrap();
+    let opts = rig::deploy::DeployOptions::new("sim://", 5.0, "/dev/null".into());
+    assert_eq!(rig::deploy::host_config(&opts, &m).soft_limit_m, 0.3);
+    // The nominal model: the same as the profile compiled, whatever its randomize table draws.
+    assert_eq!(m, env_core::Model::from_profile(&p).unwrap());
+    // Deadline and wake offset follow the period.
+    let mut p10 = Profile::report_rig();
+    p10.set("rig.control_period_s", 0.01).unwrap();
+    let m10 = rig::deploy::rig_model(&p10).unwrap();
+    let c = HostConfig::new(1.0);
+    assert_eq!((c.deadline_s(&m10), c.wake_offset_s(&m10)), (0.005, 0.002));
+}
+
+struct Late;
+impl Policy for Late {
+    fn act(&mut self, _: &[f64; 4]) -> f64 {
+        1.0
+    }
+    fn act_at(&mut self, _: &[f64; 4], t_s: f64) -> f64 {
+        t_s
+    }
+    fn answer_was_late(&self) -> bool {
+        true
+    }
+    fn name(&self) -> String {
+        "late".into()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        0.5
+    }
+}
+
+#[test]
+fn a_range_override_forwards_the_time_and_lateness() {
+    let mut p = rig::policy::WithRange { inner: Box::new(Late), range_rad: 0.2 };
+    assert_eq!(p.act_at(&[0.0; 4], 7.0), 7.0);
+    assert!(p.answer_was_late());
+    assert_eq!(p.operating_range_rad(), 0.2);
+}
+
+#[test]
+fn voltage_start_up_needs_its_probe_in_volts() {
+    let mut p = Profile::report_rig();
+    p.actuation = env_core::Actuation::Voltage;
+    let m = env_core::Model::from_profile(&p).unwrap();
+    let cfg = rig::startup::StartupConfig { homing: rig::startup::Homing::Configured, ..Default::default() };
+    let e = rig::startup::Startup::new(&m, cfg.clone()).err().unwrap();
+    assert!(e.starts_with("probe_voltage_v:"), "{e}");
+    let cfg = rig::startup::StartupConfig { probe_voltage_v: Some(3.3), ..cfg };
+    assert!(rig::startup::Startup::new(&m, cfg).is_ok());
+}
+
+#[test]
+fn a_failing_start_up_leaves_the_motor_disabled() {
+    // A rig whose ADC is railed fails the sensor check at its first frame.
+    let mut spec = rig::sim::SimSpec::new();
+    spec.rig.scenario = env_core::Scenario { initial: env_core::InitialState::fixed([0.0, 0.0, 3.14159, 0.0]), kicks: vec![] };
+    let mut sim = rig::sim::Sim::start(&spec).unwrap();
+    let m = common::model();
+    let cfg = rig::startup::StartupConfig { timeout_check_s: 0.0, ..Default::default() };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let e = rig::startup::run(&mut sim.host_link, &m, cfg, &stop, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, rig::startup::StartupError::Timeout { .. }), "{e}");
+    sim.run_rig_for(0.02);
+    let ep = sim.rig_episodes().into_iter().next().unwrap();
+    // The host's last three frames were the stop: the rig latched a disabled zero.
+    assert_eq!(*ep.latched_command.last().unwrap(), 0.0);
+    assert!(ep.commands_received >= 3);
+}

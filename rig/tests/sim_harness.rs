@@ -1,0 +1,275 @@
+//! The simulation harness: from one seed, a fault schedule (the virtual
+//! rig's faults, the link's, host stalls of 0.1-50 ms, late and failing
+//! policy answers, Ctrl-C at a random cycle); host and virtual rig run it
+//! in virtual time and every cycle is checked against the invariants:
+//!
+//! - a stop zeroes the command in its cycle, logged last with the STOP flag
+//!   and its reason, and the rig outputs zero once it latched it;
+//! - the motor is never driven past the soft limit or the angle range for
+//!   more than one period (the host stops in the cycle that reads it);
+//! - the rig's watchdog zeroes the motor within 3 periods of the host's silence;
+//! - the log holds every cycle up to the stop, each record's CRC valid;
+//! - no panic, no hang (the run ends within its virtual time budget).
+//!
+//! `SIM_SEEDS=N` sets the number of seeds (default 10 000), `SIM_SEED=S`
+//! replays one: a failure prints the command that does.
+
+mod common;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use rig::host::{HostConfig, StopReason};
+use rig::log::{self, flags, Record};
+use rig::policy::Policy;
+use rig::sim::{Sim, SimClock, SimSpec, Stall};
+use rig::virtual_rig::Dice;
+
+/// One seed's schedule.
+#[derive(Debug, Clone)]
+struct Schedule {
+    spec: SimSpec,
+    seconds: f64,
+    /// Cycles (policy calls) whose answer takes this long, s.
+    slow_calls: Vec<(u64, f64)>,
+    /// The policy returns NaN from this call on.
+    nan_from: Option<u64>,
+    /// Ctrl-C before this call.
+    ctrl_c_at: Option<u64>,
+    /// A policy that pushes hard (to reach the soft limit or the angle range).
+    push: f64,
+}
+
+fn draw(seed: u64) -> Schedule {
+    let mut d = Dice(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xC0FFEE);
+    let mut p = |x: f64| d.next_f64() < x;
+    let mut spec = SimSpec::new();
+    spec.rig.seed = seed;
+    spec.rig.faults.seed = seed;
+    spec.link.seed = seed ^ 0x5eed;
+    let seconds = 0.5 + 1.0 * uniform(seed, 1);
+    let u = |k: u64| uniform(seed, k);
+    let f = &mut spec.rig.faults;
+    if p(0.3) {
+        f.loss_probability = 0.1 * u(2);
+    }
+    if p(0.2) {
+        f.jitter_s = 0.004 * u(3);
+    }
+    if p(0.15) {
+        f.spike_at_s = Some(seconds * u(4));
+        f.spike_rad = 1.0 * (u(5) - 0.5);
+    }
+    if p(0.1) {
+        f.disconnect_at_s = Some(seconds * u(6));
+    }
+    if p(0.1) {
+        f.silence_at_s = Some(seconds * u(7));
+    }
+    if p(0.1) {
+        f.malformed_at_s = Some(seconds * u(8));
+    }
+    if p(0.2) {
+        spec.link.duplicate_probability = 0.2 * u(9);
+    }
+    if p(0.2) {
+        spec.link.jitter_s = 0.006 * u(10);
+    }
+    if p(0.1) {
+        spec.link.corrupt_probability = 0.05 * u(11);
+    }
+    if p(0.1) {
+        spec.link.cut = Some((seconds * u(12), 0.05 * u(13)));
+    }
+    let n_stalls = (u(14) * 4.0) as usize;
+    for i in 0..n_stalls {
+        spec.stalls.push(Stall { at_s: seconds * u(20 + i as u64), length_s: 1e-4 + 0.05 * u(30 + i as u64) });
+    }
+    let n = (seconds / 0.005) as u64;
+    let slow_calls = (0..(u(40) * 5.0) as u64).map(|i| ((u(41 + i) * n as f64) as u64, 0.006 * u(50 + i))).collect();
+    let nan_from = p(0.1).then(|| (u(60) * n as f64) as u64);
+    let ctrl_c_at = p(0.15).then(|| (u(61) * n as f64) as u64);
+    let push = if p(0.15) { 12.0 * (u(62) - 0.5) } else { 0.0 };
+    spec.rig.scenario = env_core::Scenario {
+        initial: env_core::InitialState::fixed([0.2 * (u(70) - 0.5), 0.0, 0.3 * (u(71) - 0.5), 0.0]),
+        kicks: vec![],
+    };
+    Schedule { spec, seconds, slow_calls, nan_from, ctrl_c_at, push }
+}
+
+/// A deterministic uniform draw in [0, 1) for (seed, key).
+fn uniform(seed: u64, key: u64) -> f64 {
+    Dice(seed ^ key.wrapping_mul(0xD1B5_4A32_D192_ED03)).next_f64()
+}
+
+/// The LQR, with the schedule's late answers, NaN and Ctrl-C.
+struct Scripted {
+    lqr: Box<dyn Policy>,
+    clock: Arc<SimClock>,
+    s: Schedule,
+    calls: u64,
+    stop: Arc<AtomicBool>,
+}
+
+impl Policy for Scripted {
+    fn act(&mut self, obs: &[f64; 4]) -> f64 {
+        let k = self.calls;
+        self.calls += 1;
+        if self.s.ctrl_c_at == Some(k) {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        if let Some(&(_, took)) = self.s.slow_calls.iter().find(|(c, _)| *c == k) {
+            self.clock.spend(Duration::from_secs_f64(took));
+        }
+        if self.s.nan_from.is_some_and(|n| k >= n) {
+            return f64::NAN;
+        }
+        if self.s.push != 0.0 {
+            return self.s.push;
+        }
+        self.lqr.act(obs)
+    }
+    fn name(&self) -> String {
+        "scripted".into()
+    }
+    fn operating_range_rad(&self) -> f64 {
+        0.5
+    }
+}
+
+/// Runs one seed; `Err` names the invariant that failed.
+fn check_seed(seed: u64) -> Result<(), String> {
+    let s = draw(seed);
+    let mut sim = Sim::start(&s.spec)?;
+    let model = common::model();
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut policy = Scripted { lqr: common::lqr(), clock: sim.clock.clone(), s: s.clone(), calls: 0, stop: stop.clone() };
+    let cfg = HostConfig::new(s.seconds);
+    let mut recs: Vec<Record> = Vec::new();
+    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {})?;
+    let end_s = sim.clock.as_ref().now_s();
+    // No hang: the run ends within its length plus the stalls and the connect timeout.
+    let budget = s.seconds + 3.0 + s.spec.stalls.iter().map(|x| x.length_s).sum::<f64>();
+    if end_s > budget {
+        return Err(format!("ran {end_s:.3} s of virtual time, budget {budget:.3} s"));
+    }
+    sim.run_rig_for(0.05);
+    let rig = sim.rig_episodes().into_iter().next().ok_or("the rig served no episode")?;
+    // The log: every record's CRC holds, every cycle is there, the stop is last.
+    let meta = log::Meta::new();
+    let l = log::parse(&log::encode(&meta, &recs))?;
+    if l.corrupt != 0 || l.records.len() != recs.len() {
+        return Err(format!("log: {} corrupt records", l.corrupt));
+    }
+    let cycles: Vec<_> = l.records.iter().filter(|r| r.has(flags::CYCLE)).collect();
+    if cycles.iter().enumerate().any(|(i, r)| r.cycle != i as u64) || cycles.len() as u64 != rep.cycles {
+        return Err("log: cycles missing or out of order".into());
+    }
+    let last = *cycles.last().ok_or("log: no cycle")?;
+    if !std::ptr::eq(last, l.records.last().unwrap()) || !last.has(flags::STOP) {
+        return Err("log: the stop cycle is not the last record".into());
+    }
+    if last.command != 0.0 || last.set_point_code != 0 {
+        return Err(format!("stop cycle sent {} instead of zero", last.command));
+    }
+    check_reason(rep.reason(), &s, &cycles, &cfg)?;
+    check_rig_side(&rig, last, &recs)?;
+    Ok(())
+}
+
+/// The stop has the reason its trigger calls for, in the cycle that saw it.
+fn check_reason(reason: &StopReason, s: &Schedule, cycles: &[&Record], cfg: &HostConfig) -> Result<(), String> {
+    // Never driven past the soft limit or the angle range: no cycle before
+    // the stop read a fresh sample beyond them.
+    for r in &cycles[..cycles.len() - 1] {
+        if r.has(flags::FRESH) && (r.obs[0].abs() >= cfg.soft_limit_m || r.obs[2].abs() > 0.5) {
+            return Err(format!("cycle {} read x {:.3} theta {:.3} and went on driving", r.cycle, r.obs[0], r.obs[2]));
+        }
+    }
+    let last = cycles.last().unwrap();
+    match reason {
+        StopReason::SoftLimit { .. } if last.obs[0].abs() < cfg.soft_limit_m && last.status & rig::protocol::status::SOFT_LIMIT == 0 => {
+            Err("soft-limit stop inside the limit".into())
+        }
+        StopReason::PolicyFailed { .. } if s.nan_from.is_none() => Err("policy failure without a failing policy".into()),
+        StopReason::UserStop if s.ctrl_c_at.is_none() => Err("user stop without Ctrl-C".into()),
+        StopReason::Completed if last.t_s + 1e-9 < s.seconds - 0.005 => Err(format!("completed early at {}", last.t_s)),
+        _ => Ok(()),
+    }
+}
+
+/// On the rig: once the stop command is latched the output is zero, and
+/// the watchdog zeroes it within 3 periods of the host's last command.
+fn check_rig_side(rig: &rig::virtual_rig::EpisodeRecord, last: &Record, recs: &[Record]) -> Result<(), String> {
+    let first_stop_seq = last.command_seq.saturating_sub(2);
+    if let Some(t) = rig.latched_seq.iter().position(|&q| q >= first_stop_seq && q != 0) {
+        if let Some(k) = rig.latched_command[t..].iter().position(|&u| u != 0.0) {
+            return Err(format!("rig drove {} at tick {} after latching the stop", rig.latched_command[t + k], t + k));
+        }
+    }
+    // Watchdog: a tick more than 3 periods after the last command the rig
+    // received (any) must have zero output.
+    let max_seq = recs.iter().map(|r| r.command_seq).max().unwrap_or(0);
+    let mut last_change = 0usize;
+    for t in 1..rig.latched_seq.len() {
+        if rig.latched_seq[t] != rig.latched_seq[t - 1] {
+            last_change = t;
+        }
+        let silent_for = t - last_change;
+        if silent_for > 3 && rig.latched_seq[t] != 0 && rig.latched_command[t] != 0.0 && rig.latched_seq[t] < max_seq {
+            // Silence since `last_change`: allowed only if commands kept coming
+            // with the same sequence (they cannot: every command has a new one).
+            return Err(format!("watchdog: tick {t} drove {} after {silent_for} periods without a new command", rig.latched_command[t]));
+        }
+    }
+    Ok(())
+}
+
+trait NowS {
+    fn now_s(&self) -> f64;
+}
+
+impl NowS for SimClock {
+    fn now_s(&self) -> f64 {
+        rig::clock::Clock::now(self).as_secs_f64()
+    }
+}
+
+fn replay_command(seed: u64) -> String {
+    format!("SIM_SEED={seed} cargo test --release -p rig --test sim_harness -- --nocapture")
+}
+
+#[test]
+fn ten_thousand_fault_schedules_keep_every_invariant() {
+    if let Some(seed) = std::env::var("SIM_SEED").ok().and_then(|s| s.parse().ok()) {
+        println!("seed {seed}: {:#?}", draw(seed));
+        check_seed(seed).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        return;
+    }
+    let n: u64 = std::env::var("SIM_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()) as u64;
+    let failures: Vec<(u64, String)> = std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..threads)
+            .map(|t| {
+                sc.spawn(move || {
+                    let mut bad = Vec::new();
+                    for seed in (t..n).step_by(threads as usize) {
+                        let r = std::panic::catch_unwind(|| check_seed(seed)).unwrap_or_else(|p| {
+                            Err(format!("panic: {}", p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()))
+                        });
+                        if let Err(e) = r {
+                            bad.push((seed, e));
+                        }
+                    }
+                    bad
+                })
+            })
+            .collect();
+        hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, e) in failures.iter().take(10) {
+        println!("seed {seed}: {e}\n  replay: {}", replay_command(*seed));
+    }
+    assert!(failures.is_empty(), "{} of {n} seeds broke an invariant; first: seed {} ({}); replay: {}", failures.len(), failures[0].0, failures[0].1, replay_command(failures[0].0));
+}
