@@ -14,7 +14,7 @@ VENV_ENV := VIRTUAL_ENV=$(VENV) PATH=$(VENV)/bin:$$PATH
 EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src rig/src -type f 2>/dev/null) \
 	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml rig/Cargo.toml
 
-.PHONY: demo test build bench bench-py py clean
+.PHONY: demo test test-realtime build bench bench-py py clean
 
 build:
 	$(CARGO) build --release --workspace
@@ -53,6 +53,12 @@ demo: build py
 test: py
 	$(CARGO) test --release --workspace
 	$(VPY) -m pytest tests/ -q
+
+# Tests that run on the real clock and real processes (signals, kill -9,
+# wall-clock kills): they can fail on a machine busy enough to stall for
+# seconds, so CI (`make test`) does not run them.
+test-realtime: py
+	$(CARGO) test --release -p rig --test cli -- --ignored --test-threads 1
 
 bench:
 	$(CARGO) bench -p env-core

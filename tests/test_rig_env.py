@@ -1,4 +1,9 @@
-"""Issue 5: `cartpend.RigEnv`, the gymnasium env over a rig, against the virtual rig on loopback."""
+"""Issue 5: `cartpend.RigEnv`, the gymnasium env over a rig, against the simulated rig (`sim://`).
+
+The rig, the link and the loop's clock are simulated (issue 13): the loop
+waits for each `step` in real time and runs in virtual time, so nothing here
+depends on how busy the machine is. The real transports have their own
+smoke tests (rig/tests/realtime_smoke.rs, tests/test_rig_realtime.py)."""
 
 from __future__ import annotations
 
@@ -16,21 +21,18 @@ import cartpend
 from cartpend.baselines import RustPolicy
 from cartpend.cli import main as cli_main
 from cartpend.cli._forward import find_tool
-from conftest import serve_virtual_rig
 
 # Nothing listens here: constructing a RigEnv opens the socket but sends nothing.
 NOWHERE = "udp://127.0.0.1:9"
 
-# This VM stalls for tens of ms at times (rig/README.md): the loop rides them
-# out here; the rig crate's tests check the timeout and miss stops themselves.
-TOLERANT = dict(max_misses=1000, sensor_timeout_periods=100, verbose=False)
+# The default timeouts: in virtual time no stall of this machine reaches the loop.
+TOLERANT = dict(verbose=False)
 
 
 @pytest.fixture
 def virtual_rig():
-    """A virtual rig near upright, with the assistant who lifts a fallen pendulum."""
-    with serve_virtual_rig("--initial", "0,0,0.05,0", "--assist", "0.5") as url:
-        yield url
+    """A simulated rig near upright, with the assistant who lifts a fallen pendulum."""
+    return "sim://?initial=0,0,0.05,0&assist=0.5"
 
 
 @pytest.mark.parametrize(
@@ -186,12 +188,12 @@ def test_full_start_up_homes_to_the_switches_then_balances(tmp_path):
     switch cuts the motor and the assistant pushes the cart back, as a person
     would. Then centring, rest, re-zero, and the assistant lifts the
     pendulum into range; the LQR balances about the centre found."""
-    rig_args = ("--initial", "0.1,0,3.14159,0", "--assist", "12", "--encoder-offset", "-2500",
-                "--on", "pivot_damping", "--set", "effects.pivot_damping.pivot_damping_n_m_s_per_rad=0.1",
-                # The potentiometer's seam is not exactly where the pendulum hangs.
-                "--on", "angle_offset", "--set", "effects.angle_offset.angle_offset_rad=0.03")
+    url = ("sim://?initial=0.1,0,3.14159,0&assist=12&encoder_offset=-2500"
+           "&on=pivot_damping&set=effects.pivot_damping.pivot_damping_n_m_s_per_rad:0.1"
+           # The potentiometer's seam is not exactly where the pendulum hangs.
+           "&on=angle_offset&set=effects.angle_offset.angle_offset_rad:0.03")
     stages: list[str] = []
-    with serve_virtual_rig(*rig_args) as url:
+    if True:
         env = cartpend.RigEnv(url, "balance", log_dir=str(tmp_path), startup="full", episode_length_s=2.0,
                               on_stage=stages.append, **TOLERANT)
         lqr = RustPolicy("lqr-current-deadzone")
@@ -221,18 +223,22 @@ def test_a_policy_trained_in_simulation_steps_the_rig_unchanged(virtual_rig, tmp
 
 
 def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
-    env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=30.0, **TOLERANT)
+    # A long episode in virtual time: it cannot end before the Ctrl-C, which
+    # comes after 200 steps (not after a real-time delay).
+    env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=600.0, **TOLERANT)
     lqr = RustPolicy("lqr-current-deadzone")
     obs, _ = env.reset()
-    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    timer = None
     steps = 0
     with pytest.raises(KeyboardInterrupt):
         while True:
             obs, *_ = env.step(lqr.predict(obs)[0])
             steps += 1
+            if steps == 200:
+                timer = threading.Thread(target=lambda: os.kill(os.getpid(), signal.SIGINT))
+                timer.start()
     timer.join()
-    assert steps > 50
+    assert steps >= 200
     # Ctrl-C lands while step waits for the loop (nearly all of the time):
     # the loop has stopped when KeyboardInterrupt reaches the caller. Had it
     # landed in the caller's own Python code, the loop would hold the last
@@ -246,7 +252,7 @@ def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
     last = _last_record(str(tmp_path / "episode-0001.log"))
     assert ", stop, command 0" in last, last
     t = float(last.split(" t ")[1].split(" s")[0])
-    assert 0.5 < t < 5.0
+    assert 200 * 0.005 <= t < 600.0
     env.close()
 
 
@@ -254,3 +260,22 @@ def test_virtual_rig_assist_is_checked():
     r = subprocess.run([find_tool("cartpend-rig"), "virtual-rig", "--udp", "127.0.0.1:0", "--assist", "0"],
                        capture_output=True, text=True, timeout=20)
     assert r.returncode != 0 and "--assist: must be a time > 0 s" in r.stdout + r.stderr
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--seconds", "nan"], "seconds: must be a finite number"),
+        (["--angle-range", "nan"], "--angle-range: must be a finite number"),
+        (["--sensor-timeout-periods", "0"], "sensor_timeout_periods: must be in"),
+    ],
+)
+def test_cartpend_deploy_refuses_bad_bounds(args, match, tmp_path, capfd):
+    code = cli_main(["deploy", "--rig", "sim://", "--log", str(tmp_path / "x.log"), "--status-every", "0", *args])
+    assert code != 0
+    assert match in capfd.readouterr().err
+
+
+def test_rig_env_refuses_a_zero_sensor_timeout(tmp_path):
+    with pytest.raises(ValueError, match="sensor_timeout_periods: must be"):
+        cartpend.RigEnv("sim://", log_dir=str(tmp_path), sensor_timeout_periods=0)

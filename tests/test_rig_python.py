@@ -1,4 +1,4 @@
-"""Issue 5, Python side: Python policies in the Rust 200 Hz loop, against the virtual rig on loopback."""
+"""Issue 5, Python side: Python policies in the Rust 200 Hz loop, against the simulated rig (`sim://`, virtual time)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,11 @@ import pytest
 
 from cartpend import _core
 from cartpend.cli import main as cli_main
-from conftest import serve_virtual_rig
 
 
 @pytest.fixture
 def virtual_rig():
-    with serve_virtual_rig() as url:
-        yield url
+    return "sim://"
 
 
 def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_path):
@@ -26,12 +24,10 @@ def test_python_callable_lqr_balances_through_the_rust_loop(virtual_rig, tmp_pat
         return lqr.command(obs)
 
     log = tmp_path / "run.log"
-    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, name="py-lqr", status_every_s=0.0, max_misses=1000, sensor_timeout_periods=100)
+    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, name="py-lqr", status_every_s=0.0)
     assert not rep["safety_stop"], rep["reason"]
-    # This VM stalls for tens of ms at times (see rig/README.md), so the sensor
-    # timeout rides out 0.5 s, as the rig crate's own tests do; cycles can be
-    # skipped, and a cycle without a fresh sensor frame does not ask the policy.
-    assert rep["cycles"] >= 500 and 0.5 * rep["cycles"] <= len(calls) <= rep["cycles"]
+    # Virtual time: every cycle runs, and each but the closing one asks the policy.
+    assert rep["cycles"] == 1001 and len(calls) == 1000
     assert rep["log_records"] >= rep["cycles"]  # one record per rig sample, drained ones included
     assert rep["max_abs_theta_rad"] < 0.5
     out = tmp_path / "run.csv"
@@ -57,7 +53,7 @@ def test_a_raising_policy_stops_the_run_safely_with_the_log_intact(virtual_rig, 
         return 0.0
 
     log = tmp_path / "run.log"
-    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, status_every_s=0.0, max_misses=1000, sensor_timeout_periods=100)
+    rep = _core.deploy_policy(virtual_rig, 5.0, str(log), policy, status_every_s=0.0)
     assert rep["safety_stop"]
     assert n["k"] == 21, rep["reason"]
     assert rep["log_records"] >= rep["cycles"]  # one record per rig sample, drained ones included
@@ -70,7 +66,7 @@ def test_cartpend_deploy_runs_an_sb3_model(virtual_rig, tmp_path):
     # A barely trained policy may well drop the pendulum: then the run ends in a
     # safety stop (exit 1); either way every cycle is logged.
     code = cli_main(["deploy", "--policy", str(model), "--rig", virtual_rig, "--seconds", "2", "--log", str(log), "--status-every", "0",
-                     "--sensor-timeout-periods", "100", "--max-misses", "1000"])
+                     ])
     assert code in (0, 1)
     out = tmp_path / "sb3.csv"
     assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0

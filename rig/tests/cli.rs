@@ -24,7 +24,9 @@ fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// Real time (the kill lands at a wall-clock moment): `make test-realtime`.
 #[test]
+#[ignore = "real time: make test-realtime"]
 fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
     let port = free_udp_port();
     let dir = std::env::temp_dir().join(format!("cartpend-rig-cli-{}", std::process::id()));
@@ -86,4 +88,66 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
         std::thread::sleep(Duration::from_millis(50));
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Starts a virtual rig and a deploy against it (tolerant of stalls), and
+/// waits until the deploy's log holds records.
+fn rig_and_deploy(dir: &std::path::Path, name: &str, stdout: Stdio) -> (std::process::Child, std::process::Child, std::path::PathBuf) {
+    let port = free_udp_port();
+    let log_path = dir.join(format!("{name}.log"));
+    let rig = Command::new(BIN)
+        .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10", "--initial", "0,0,3.14159,0"])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let deploy = Command::new(BIN)
+        .args(["deploy", "--policy", "lqr", "--rig", &format!("udp://127.0.0.1:{port}"), "--seconds", "30", "--angle-range", "3.14"])
+        .args(["--status-every", "0.05", "--sensor-timeout-periods", "200", "--max-misses", "100000", "--log"])
+        .arg(&log_path)
+        .stdout(stdout)
+        .spawn()
+        .unwrap();
+    let end = Instant::now() + Duration::from_secs(20);
+    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::log::RECORD_LEN as u64 {
+        assert!(Instant::now() < end, "no records within 20 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    (rig, deploy, log_path)
+}
+
+/// SIGTERM and SIGHUP get the safe stop of Ctrl-C: the log ends with the stop, command 0.
+#[test]
+#[ignore = "real time: make test-realtime"]
+fn sigterm_and_sighup_stop_safely() {
+    let dir = std::env::temp_dir().join(format!("cartpend-rig-sig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (sig, name) in [(libc::SIGTERM, "term"), (libc::SIGHUP, "hup")] {
+        let (mut rig, mut deploy, log_path) = rig_and_deploy(&dir, name, Stdio::null());
+        unsafe { libc::kill(deploy.id() as i32, sig) };
+        let st = deploy.wait().unwrap();
+        assert!(st.code().is_some(), "{name}: killed by the signal instead of stopping");
+        let l = rig::log::read(&log_path).unwrap();
+        let last = l.records.last().unwrap();
+        assert!(last.has(rig::log::flags::STOP) && last.command == 0.0, "{name}: no stop record");
+        let _ = rig.wait();
+    }
+}
+
+/// A closed stdout (`| head -2`) does not take the loop down.
+#[test]
+#[ignore = "real time: make test-realtime"]
+fn a_closed_stdout_does_not_panic_the_loop() {
+    let dir = std::env::temp_dir().join(format!("cartpend-rig-pipe-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (mut rig, mut deploy, log_path) = rig_and_deploy(&dir, "pipe", Stdio::piped());
+    drop(deploy.stdout.take()); // the reader goes away
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(deploy.try_wait().unwrap().is_none(), "the deploy died with its stdout");
+    unsafe { libc::kill(deploy.id() as i32, libc::SIGINT) };
+    let st = deploy.wait().unwrap();
+    assert_ne!(st.code(), Some(101), "panicked");
+    let last = *rig::log::read(&log_path).unwrap().records.last().unwrap();
+    assert!(last.has(rig::log::flags::STOP));
+    let _ = rig.wait();
 }

@@ -1,37 +1,28 @@
 //! The step-wise session (what `cartpend.RigEnv` runs on) against the
-//! virtual rig on loopback: episodes end for the loop's reasons, quick
+//! simulated rig (`sim://`, virtual time: the loop waits for the caller's
+//! answers in real time, and no stall of this machine reaches it): episodes end for the loop's reasons, quick
 //! resets bring a fallen pendulum back (the virtual rig's assistant lifts
 //! it), a caller that stops answering is caught, and every episode has its
 //! complete log.
 
 mod common;
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
-use env_core::{InitialState, Profile, Scenario};
 use rig::host::StopReason;
 use rig::log::{self, flags};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
-use rig::virtual_rig::{self, VirtualRigConfig};
 
-/// A virtual rig on a loopback port, near upright, with the assistant.
-fn serve(assist_s: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<Result<Vec<virtual_rig::EpisodeRecord>, String>>) {
-    let mut cfg = VirtualRigConfig::new(Profile::report_rig());
-    cfg.scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.05, 0.0]), kicks: vec![] };
-    cfg.faults.assist_after_s = Some(assist_s);
-    cfg.idle_timeout_s = Some(10.0);
-    let rig = virtual_rig::spawn_loopback(cfg).unwrap();
-    (rig.url(), rig.stop, rig.thread)
+/// A simulated rig near upright, with the assistant.
+fn serve(assist_s: f64) -> String {
+    format!("sim://?initial=0,0,0.05,0&assist={assist_s}")
 }
 
 fn options(url: &str, seconds: f64, dir: &str) -> SessionOptions {
     let mut o = SessionOptions::new(url, seconds, common::temp_path(dir));
     o.startup = StartupMode::None;
     o.in_range_rad = Some(0.1);
-    // Ride out this shared machine's stalls (the host-loop tests check the stops).
-    o.host = common::tolerant(seconds);
+    o.host = rig::host::HostConfig::new(seconds);
     o
 }
 
@@ -96,8 +87,7 @@ fn balance(s: &mut Session, lqr: &mut Box<dyn rig::policy::Policy>) -> Episode {
 
 #[test]
 fn episodes_reset_and_log() {
-    let _g = common::serial();
-    let (url, rig_stop, rig) = serve(0.3);
+    let url = serve(0.3);
     let mut s = Session::open(common::model(), options(&url, 3.0, "session-a")).unwrap();
     let mut lqr = rig::policy::by_name("lqr").unwrap();
 
@@ -134,31 +124,47 @@ fn episodes_reset_and_log() {
     let first = l3.records.iter().find(|r| r.has(flags::CYCLE)).unwrap();
     assert!(first.obs[2].abs() <= 0.1, "the episode starts in range: theta {}", first.obs[2]);
     assert!(s.calibration().is_some());
-    drop(s);
-    rig_stop.store(true, Ordering::Relaxed);
-    rig.join().unwrap().unwrap();
 }
 
 #[test]
 fn a_caller_that_stops_answering_is_stopped() {
-    let _g = common::serial();
-    let (url, rig_stop, rig) = serve(0.3);
-    let mut o = options(&url, 10.0, "session-b");
-    // Above this VM's stalls (up to ~80 ms), so that the silent caller, not a stall, trips it.
-    o.host.max_consecutive_misses = 30;
+    let url = serve(0.3);
+    let o = options(&url, 10.0, "session-b");
     let mut s = Session::open(common::model(), o).unwrap();
     let mut lqr = rig::policy::by_name("lqr").unwrap();
     // Answers for 1 s, then goes silent (a hung Python process).
     let e = episode(&mut s, &mut |o, t| (t < 1.0).then(|| lqr.act(o)));
     assert!(matches!(e.reason, StopReason::DeadlineMisses { .. }), "{}", e.reason);
-    assert!(e.late >= 10, "late answers seen: {}", e.late);
-    assert!(e.report_cycles >= 200, "stopped after the caller went silent at 1 s: {} cycles", e.report_cycles);
+    // Silent from the cycle at 1 s (cycle 200): the sixth late answer in a row (cycle 205) stops it.
+    assert_eq!(e.report_cycles, 206, "{} cycles", e.report_cycles);
     let l = log::read(&e.log_path).unwrap();
     let last = l.records.last().unwrap();
     assert!(last.has(flags::STOP) && last.command == 0.0);
-    drop(s);
-    rig_stop.store(true, Ordering::Relaxed);
-    rig.join().unwrap().unwrap();
+}
+
+#[test]
+fn interrupt_stops_the_episode_in_the_next_cycle() {
+    let mut s = Session::open(common::model(), options(&serve(0.3), 30.0, "session-e")).unwrap();
+    let mut lqr = rig::policy::by_name("lqr").unwrap();
+    s.start_episode().unwrap();
+    let mut steps = 0;
+    let ended = loop {
+        match s.next_event(Duration::from_secs(30)).unwrap().expect("an event") {
+            Event::Observation { obs, .. } => {
+                steps += 1;
+                if steps == 300 {
+                    s.interrupt(); // Ctrl-C while the caller is at work
+                }
+                s.act(lqr.act(&obs)).unwrap();
+            }
+            Event::Ended { report, log_path, .. } => break (report, log_path),
+            _ => {}
+        }
+    };
+    assert_eq!(ended.0.reason(), &StopReason::UserStop);
+    assert_eq!(ended.0.cycles, 301);
+    let last = *log::read(&ended.1).unwrap().records.last().unwrap();
+    assert!(last.has(flags::STOP) && last.command == 0.0 && last.cycle == 300);
 }
 
 #[test]

@@ -6,15 +6,14 @@
 mod common;
 
 use std::f64::consts::PI;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use common::*;
 use env_core::{EffectId, InitialState, Profile, Scenario};
 use rig::host::{self, StopReason};
 use rig::protocol::{status, FaultCode, SensorFrame};
 use rig::startup::{self, Homing, Stage, Startup, StartupConfig, StartupError};
-use rig::transport::{Link, UdpTransport};
-use rig::virtual_rig::{self, VirtualRigConfig};
+use rig::virtual_rig::VirtualRigConfig;
 
 fn frame(counts: i32, adc: i32) -> SensorFrame {
     SensorFrame { encoder_counts: counts, adc_angle_code: adc, amp_readback_code: 0, latched_set_point_code: 0, command_seq: 0, status: 0, fault: FaultCode::None }
@@ -199,7 +198,6 @@ fn a_stage_that_does_not_finish_times_out() {
 
 #[test]
 fn full_start_up_on_the_virtual_rig_then_balance() {
-    let _g = serial();
     let mut profile = Profile::report_rig();
     // A real pivot has some damping (the report's model has none): the
     // hanging pendulum comes to rest. A potentiometer offset to re-zero.
@@ -216,17 +214,20 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     // The person at the rig pushes the cart back from beyond a switch, and
     // after the re-zero lifts the pendulum into range.
     rig_cfg.faults.assist_after_s = Some(12.0);
-    rig_cfg.max_episodes = Some(1);
-    rig_cfg.idle_timeout_s = Some(5.0);
-    let virtual_rig::Loopback { addr, stop: rig_stop, thread: rig } = virtual_rig::spawn_loopback(rig_cfg).unwrap();
-    let model = env_core::Batch::new(profile, Scenario::default(), 1, 0).unwrap().slot(0).model;
-    let mut link = Link::new(Box::new(UdpTransport::connect(addr).unwrap()));
+    // In virtual time: about 40 s of start-up in well under a second, and
+    // no stall of this machine in it.
+    let mut spec = rig::sim::SimSpec::new();
+    spec.rig = rig_cfg;
+    let mut sim = rig::sim::Sim::start(&spec).unwrap();
+    let model = env_core::Model::from_profile(&profile).unwrap();
+    let link = &mut sim.host_link;
+    let clock = link.clock();
     let stop = AtomicBool::new(false);
     let mut stages = Vec::new();
-    let t0 = std::time::Instant::now();
+    let t0 = clock.now();
     let cfg = StartupConfig { timeout_rest_s: 40.0, timeout_in_range_s: 10.0, ..Default::default() };
-    let cal = startup::run(&mut link, &model, cfg, &stop, &mut |s| {
-        println!("{:6.2} s: {s:?}", t0.elapsed().as_secs_f64());
+    let cal = startup::run(link, &model, cfg, &stop, &mut |s| {
+        println!("{:6.2} s: {s:?}", (clock.now() - t0).as_secs_f64());
         stages.push(s)
     })
     .unwrap_or_else(|e| panic!("{e}"));
@@ -251,14 +252,13 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     // ADC step), averaging out what was left of the swing.
     assert!((cal.angle_offset_rad - 0.03).abs() < 0.001, "offset {}", cal.angle_offset_rad);
     // The balancing loop takes over with that calibration.
-    let mut cfg = tolerant(3.0);
+    let mut cfg = rig::host::HostConfig::new(3.0);
     cfg.calibration = cal;
     let mut policy = lqr();
-    let rep = host::run(&mut link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap();
+    let rep = host::run(link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap();
     assert_eq!(rep.reason(), &StopReason::Completed, "{}", rep.reason());
     assert!(rep.max_abs_theta_rad < 0.1, "max |theta| {}", rep.max_abs_theta_rad);
-    let ep = rig.join().unwrap().unwrap();
-    rig_stop.store(true, Ordering::Relaxed);
+    let ep = sim.rig_episodes();
     let x_end = ep[0].true_state.last().unwrap()[0];
     println!(
         "start-up then 3 s balance; zero error {zero_error} counts; offset {:.4} rad; x at the end {x_end:.3} m",

@@ -26,12 +26,25 @@ def find_tool(name: str) -> str:
 
 
 def forward(name: str, argv: list[str]) -> int:
-    """Runs the tool with `argv`; its exit status is ours."""
+    """Runs the tool with `argv`; its exit status is ours. SIGTERM and
+    SIGHUP are passed on to it (it stops safely on them, as on Ctrl-C) and
+    waited for; if this process is killed outright, the tool gets SIGTERM
+    from the kernel (it asks for PR_SET_PDEATHSIG) and stops all the same."""
+    import signal
+
     tool = find_tool(name)
+    proc = subprocess.Popen([tool, *argv], env=os.environ.copy())
+    passed = (signal.SIGTERM, signal.SIGHUP)
+    old = {s: signal.signal(s, lambda sig, _f: proc.send_signal(sig)) for s in passed}
     try:
-        return subprocess.call([tool, *argv], env=os.environ.copy())
-    except KeyboardInterrupt:  # the tool got the signal too and stops safely
-        return 130
+        while True:
+            try:
+                return proc.wait()
+            except KeyboardInterrupt:  # the tool got the signal too and stops safely
+                continue
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def forwarding(tool: str, *prefix: str, empty: tuple[str, ...] = ()):
