@@ -51,6 +51,6 @@ fn main() {
         late(&rep.period_error, 100.0),
         late(&rep.period_error, 1000.0)
     );
-    println!("missed deadlines: {} (deadline: command out within {:.1} ms of the cycle's start)", rep.deadline_misses, HostConfig::new(1.0).deadline_s * 1e3);
+    println!("missed deadlines: {} (deadline: command out within {:.1} ms of the cycle's start)", rep.deadline_misses, HostConfig::new(1.0).deadline_s(&model) * 1e3);
     println!("max |theta| {:.4} rad, max |x| {:.4} m", rep.max_abs_theta_rad, rep.max_abs_x_m);
 }
