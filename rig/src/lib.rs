@@ -16,6 +16,8 @@
 //! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
 //! - [`timing`]: precise waits and percentile summaries.
 
+pub mod check;
+pub mod clock;
 pub mod convert;
 pub mod deploy;
 pub mod host;
@@ -24,6 +26,7 @@ pub mod mlp_policy;
 pub mod policy;
 pub mod protocol;
 pub mod session;
+pub mod sim;
 pub mod startup;
 pub mod timing;
 pub mod transport;
