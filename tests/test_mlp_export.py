@@ -148,7 +148,8 @@ def test_swingup_trig_layout_and_relu_sac_in_physical_units(tmp_path):
 def test_export_refuses_what_it_cannot_run(tmp_path):
     path, _, meta = make_bundle(tmp_path, "ppo", vecnormalize=False)
     side = path.with_suffix(".json")
-    for kwargs, msg in [({"observation": "history", "history_length": 4}, "observation: 'history' cannot be exported"),
+    # a model of 4 inputs whose MODEL.json claims a 4-reading history (20 entries)
+    for kwargs, msg in [({"observation": "history", "history_length": 4}, r"the model takes \(4,\), the env cartpend/Balance-v0 gives \(20,\)"),
                         ({"observation": "state"}, '"state"')]:
         side.write_text(json.dumps({**meta, "env_kwargs": {**meta["env_kwargs"], **kwargs}}))
         with pytest.raises(ValueError, match=msg):

@@ -42,3 +42,43 @@ def test_shipped_policy_meets_its_recorded_row(path):
     else:
         assert row.success_rate >= rec["success_rate"] - 0.35, row
     assert row.rms_theta_rad == pytest.approx(rec["rms_theta_rad"], rel=0.35)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_policy_exported_to_rust_commands_what_it_commands_in_simulation(path, tmp_path):
+    """The deploy chain: the Rust MLP, fed only the measured readings (as on the rig), runs its own
+    observer and commands what the SB3 model commands on the simulated env's observations."""
+    import gymnasium as gym
+    import numpy as np
+
+    from cartpend import _core
+    from cartpend.export import export_policy
+
+    from cartpend._config import load_profile
+
+    pol = policy_mod.load(path)
+    rig = load_profile("report-rig")
+    rig.actuation = pol.actuation  # the rig's amplifier runs in the policy's mode
+    (tmp_path / "rig.toml").write_text(rig.to_toml())
+    rust = _core.MlpPolicy(str(export_policy(path, tmp_path / "p.json")), str(tmp_path / "rig.toml"))
+    env = gym.make(pol.env_id, **pol.env_kwargs(), initial_state="report", kicks=[(0.5, 0.6)]).unwrapped
+    obs, _ = env.reset(seed=3)
+    rust.reset()
+    scale = env._cfg.action_scale
+    worst = 0.0
+    for _ in range(400):
+        want = float(np.clip(pol.predict(obs)[0], -1, 1)) * scale
+        got = rust.act(list(env.reading))
+        worst = max(worst, abs(got - want))
+        obs, _r, term, trunc, _ = env.step(np.array([want / scale], np.float32))
+        assert not (term or trunc)
+    assert worst < 1e-3 * scale, worst
+
+
+def test_a_policy_of_the_other_drive_is_refused_by_the_rust_loop_policy(tmp_path):
+    from cartpend import _core
+    from cartpend.export import export_policy
+
+    volt = next(p for p in SHIPPED if policy_mod.read_meta(p)["actuation"] == "voltage")
+    with pytest.raises(ValueError, match="trained for the voltage drive"):
+        _core.MlpPolicy(str(export_policy(volt, tmp_path / "v.json")), "report-rig")

@@ -74,9 +74,8 @@ impl PyMlpPolicy {
     #[new]
     #[pyo3(signature = (path, profile="report-rig"))]
     fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
-        let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
-        let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(PyMlpPolicy { inner: MlpPolicy::from_path(&path, &model).map_err(PyValueError::new_err)? })
+        // `for_rig` refuses a policy of the other drive: its estimator would run the wrong model
+        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(PyValueError::new_err)? })
     }
 
     /// Starts a run: the next `act` primes the observer with its reading.
