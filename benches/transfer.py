@@ -8,13 +8,16 @@ policy (and the report's LQR):
 
 * **sim**: the simulator's prediction, `cartpend.evaluate` from the report's
   start (theta0 = 0.2 rad, no kicks) on that rig's profile;
-* **rig**: `cartpend virtual-rig --profile ... ` served in real time, the
-  policy deployed with `cartpend deploy --policy` (exported to the Rust MLP,
-  no Python in the loop), the log exported and its figures computed from the
-  logged readings.
+* **rig**: the virtual rig with that rig's profile, the policy deployed with
+  `cartpend deploy --policy` (exported to the Rust MLP, no Python in the
+  loop), the log exported and its figures computed from the logged
+  readings. By default the rig is `sim://` (the virtual rig in the deploy
+  process, on the simulated clock: the same host loop, deterministic,
+  whatever the machine's load); `--clock real` serves `cartpend
+  virtual-rig` over loopback UDP in real time instead (needs a quiet
+  machine: a run whose loop missed deadlines says so in its row).
 
-It writes `transfer.md` and `transfer.json`. Real-time figures need a quiet
-machine: a run whose loop missed deadlines says so in its row.
+It writes `transfer.md` and `transfer.json`.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: name -> (virtual-rig arguments, the same rig as an env profile overlay)
+#: name -> (virtual-rig arguments, the same rig as an env profile overlay); sim:// takes the same as KEY=VALUE
 RIGS = {
     "nominal": ([], {}),
     "friction+50%": (
@@ -53,23 +56,45 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out: Path) -> dict:
+def sim_url(rig_args: list[str]) -> str:
+    """The `sim://` rig of virtual-rig arguments (`--set P=V` -> `set=P:V`, `--on E` -> `on=E`)."""
+    parts, it = [], iter(rig_args)
+    for flag in it:
+        value = next(it)
+        if flag == "--set":
+            path, _, v = value.partition("=")
+            parts.append(f"set={path}:{v}")
+        elif flag == "--on":
+            parts.append(f"on={value}")
+        else:
+            raise ValueError(f"{flag}: no sim:// equivalent")
+    return "sim://?" + "&".join(parts)
+
+
+def _deploy(bindir: Path, policy: str, rig: str, seconds: float, log: Path):
+    return subprocess.run([str(bindir / "cartpend"), "deploy", "--policy", policy, "--rig", rig,
+                           "--seconds", str(seconds), "--log", str(log), "--status-every", "0"],
+                          capture_output=True, text=True, timeout=seconds + 600)
+
+
+def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out: Path, clock: str) -> dict:
     """One deployment on a fresh virtual rig; figures from the exported log."""
-    port = _free_port()
-    vr = subprocess.Popen([str(bindir / "cartpend"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
-                           "--idle-timeout", "30", *rig_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        time.sleep(0.5)
-        log = out.with_suffix(".log")
-        dep = subprocess.run([str(bindir / "cartpend"), "deploy", "--policy", policy, "--rig", f"udp://127.0.0.1:{port}",
-                              "--seconds", str(seconds), "--log", str(log), "--status-every", "0"],
-                             capture_output=True, text=True, timeout=seconds + 60)
-        csv_path = out.with_suffix(".csv")
-        subprocess.run([str(bindir / "cartpend"), "log", "export", str(log), "--csv", str(csv_path)],
-                       capture_output=True, text=True, check=True)
-    finally:
-        vr.terminate()
-        vr.wait(timeout=10)
+    log = out.with_suffix(".log")
+    if clock == "sim":
+        dep = _deploy(bindir, policy, sim_url(rig_args), seconds, log)
+    else:
+        port = _free_port()
+        vr = subprocess.Popen([str(bindir / "cartpend"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
+                               "--idle-timeout", "30", *rig_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            time.sleep(0.5)
+            dep = _deploy(bindir, policy, f"udp://127.0.0.1:{port}", seconds, log)
+        finally:
+            vr.terminate()
+            vr.wait(timeout=10)
+    csv_path = out.with_suffix(".csv")
+    subprocess.run([str(bindir / "cartpend"), "log", "export", str(log), "--csv", str(csv_path)],
+                   capture_output=True, text=True, check=True)
     rows = list(csv.DictReader(open(csv_path)))
     t = np.array([float(r["t"]) for r in rows])
     x = np.array([float(r["x"]) for r in rows])
@@ -104,6 +129,7 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--out", default="out/transfer")
     p.add_argument("--rigs", default=",".join(RIGS), help="comma-separated: " + ", ".join(RIGS))
+    p.add_argument("--clock", choices=["sim", "real"], default="sim", help="sim:// on the simulated clock (default), or a real-time virtual rig over UDP")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -114,7 +140,7 @@ def main(argv=None) -> int:
             rig_args, overlay = RIGS[rig]
             name = Path(policy).stem if policy != "lqr" else "lqr"
             sim = sim_run(policy, overlay, args.seconds)
-            real = rig_run(bindir, policy, rig_args, args.seconds, out / f"{name}-{rig}")
+            real = rig_run(bindir, policy, rig_args, args.seconds, out / f"{name}-{rig}", args.clock)
             results.append({"policy": name, "rig": rig, "sim": sim, "virtual_rig": real})
             print(f"{name:24s} {rig:14s} sim {_cell(sim['rms_theta_rad'])}  rig {_cell(real['rms_theta_rad'])}"
                   f"  (misses {real['deadline_misses']})", flush=True)
