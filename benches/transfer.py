@@ -37,9 +37,10 @@ import numpy as np
 RIGS = {
     "nominal": ([], {}),
     "friction+50%": (
-        ["--set", "effects.coulomb.coulomb_n=7.935", "--set", "effects.stiction.breakaway_n=8.57",
+        # breakaway first: a profile checks breakaway >= Coulomb at every single change
+        ["--set", "effects.stiction.breakaway_n=8.57", "--set", "effects.coulomb.coulomb_n=7.935",
          "--set", "effects.viscous.rail_viscous_n_s_per_m=7.70"],
-        {"effects": {"coulomb": {"coulomb_n": 7.935}, "stiction": {"breakaway_n": 8.57},
+        {"effects": {"stiction": {"breakaway_n": 8.57}, "coulomb": {"coulomb_n": 7.935},
                      "viscous": {"rail_viscous_n_s_per_m": 7.70}}},
     ),
     "pivot-damping": (
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
     for policy in [*args.policies, "lqr"]:
         for rig in args.rigs.split(","):
             rig_args, overlay = RIGS[rig]
-            name = Path(policy).stem if policy != "lqr" else "lqr"
+            name = "lqr" if policy == "lqr" else (Path(policy).stem if Path(policy).stem != "policy" else Path(policy).parent.name)
             sim = sim_run(policy, overlay, args.seconds)
             real = rig_run(bindir, policy, rig_args, args.seconds, out / f"{name}-{rig}", args.clock)
             results.append({"policy": name, "rig": rig, "sim": sim, "virtual_rig": real})
