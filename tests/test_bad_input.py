@@ -130,16 +130,16 @@ def test_bad_profile_file(tmp_path):
 def test_track_and_vector_specific():
     with pytest.raises(ValueError, match="reference_amplitude_m: must be in"):
         gym.make("cartpend/Track-v0", reference_amplitude_m=0.9)
-    with pytest.raises(ValueError, match="num_envs: must be at least 1"):
+    with pytest.raises(ValueError, match=r"num_envs: must be in \[1, "):
         make_vec("cartpend/Balance-v0", 0)
     with pytest.raises(ValueError, match="autoreset_mode: must be"):
         make_vec("cartpend/Balance-v0", 2, autoreset_mode="whenever")
 
 
 def test_bad_seeds(env, venv):
-    with pytest.raises(ValueError, match="seed: must be a non-negative int"):
+    with pytest.raises(ValueError, match=r"seed: must be an int in \[0, 2\*\*64\)"):
         env.reset(seed=-1)
-    with pytest.raises(ValueError, match=r"seed\[1\]: must be a non-negative int or None"):
+    with pytest.raises(ValueError, match=r"seed\[1\]: must be an int in \[0, 2\*\*64\) or None"):
         venv.reset(seed=[1, "x", 2, 3])
 
 
@@ -197,3 +197,43 @@ def test_bad_initial_state_forms():
         gym.make("cartpend/Balance-v0", initial_state=([0, "a", 0, 0], [0, 0, 0, 0]))
     with pytest.raises(ValueError, match="each have 4 entries"):
         gym.make("cartpend/Balance-v0", initial_state=([0, 0, 0], [0, 0, 0]))
+
+
+# -- issue 13, "Messages": each names its field
+def test_seeds_beyond_64_bits_name_the_field():
+    import gymnasium as gym
+
+    env = gym.make("cartpend/Balance-v0")
+    with pytest.raises(ValueError, match=r"seed: must be an int in \[0, 2\*\*64\)"):
+        env.reset(seed=2**64)
+    venv = gym.make_vec("cartpend/Balance-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match=r"seed: must be an int in \[0, 2\*\*64 - num_envs\]"):
+        venv.reset(seed=2**64 - 2)
+    with pytest.raises(TypeError, match="seed: must be an int, a list of ints"):
+        venv.reset(seed=1.0)
+    with pytest.raises(ValueError, match=r"env_index: must be an int in \[0, 3\)"):
+        venv.unwrapped.kick(-1, 0.1)
+
+
+def test_an_absurd_num_envs_is_refused_not_allocated():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"num_envs: must be in \[1, 1000000\]"):
+        gym.make_vec("cartpend/Balance-v0", num_envs=10**12, vectorization_mode="vector_entry_point")
+
+
+def test_profile_check_names_the_file_that_failed(tmp_path, capsys):
+    from cartpend.cli import main as cli_main
+
+    bad = tmp_path / "b.toml"
+    bad.write_text('name = "b"\nactuation = "current"\n[rig]\ncart_mass_kg = -1\n')
+    assert cli_main(["profile", "check", "report-rig", str(bad)]) == 2
+    assert str(bad) in capsys.readouterr().err
+
+
+def test_an_option_before_the_command_is_named(capsys):
+    from cartpend.cli import main as cli_main
+
+    with pytest.raises(SystemExit):
+        cli_main(["--bogus"])
+    assert "unrecognized option '--bogus'" in capsys.readouterr().err

@@ -204,7 +204,7 @@ fn loop_policy(
     let p: Box<dyn Policy> = if let Ok(m) = policy.bind(py).cast::<PyMlpPolicy>() {
         let m = m.borrow();
         m.check_profile(profile)?;
-        Box::new(RangeOf { inner: m.inner.clone(), range_rad })
+        Box::new(rig::policy::WithRange { inner: Box::new(m.inner.clone()), range_rad })
     } else if policy.bind(py).is_callable() {
         Box::new(PyPolicy { f: policy, name: name.to_string(), range_rad, stop: stop.clone() })
     } else {
@@ -219,27 +219,6 @@ fn loop_policy(
         .ok_or_else(|| PyValueError::new_err(format!("send_controller: unknown controller {c:?}")))?
         .controller();
     Ok(Box::new(Shadowed { measured: p, sent: ControllerPolicy { controller: Box::new(controller), range_rad } }))
-}
-
-/// An exported MLP with the deployment's angle range.
-struct RangeOf {
-    inner: MlpPolicy,
-    range_rad: f64,
-}
-
-impl Policy for RangeOf {
-    fn act(&mut self, obs: &[f64; 4]) -> f64 {
-        self.inner.act(obs)
-    }
-    fn reset(&mut self) {
-        self.inner.reset()
-    }
-    fn name(&self) -> String {
-        self.inner.name()
-    }
-    fn operating_range_rad(&self) -> f64 {
-        self.range_rad
-    }
 }
 
 /// p50, p99, max, n and the count over 100 us of a set of timing samples (us).

@@ -127,8 +127,8 @@ class CartPendEnv(gym.Env):
 
     # -- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: must be a non-negative int or None, got {seed!r}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64):
+            raise ValueError(f"seed: must be an int in [0, 2**64) or None, got {seed!r}")
         super().reset(seed=seed)
         if options:
             raise ValueError(f"options: none are supported, got {sorted(options)}")

@@ -24,6 +24,9 @@ from cartpend._config import build_config, make_batch
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
+#: More environments than this would not fit in memory (each keeps its model, observer and buffers).
+MAX_NUM_ENVS = 1_000_000
+
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -60,8 +63,8 @@ class CartPendVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, autoreset_mode: Any = "next_step", **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs: must be an int, got {type(num_envs).__name__}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs: must be at least 1, got {num_envs}")
+        if not 1 <= num_envs <= MAX_NUM_ENVS:
+            raise ValueError(f"num_envs: must be in [1, {MAX_NUM_ENVS}], got {num_envs}")
         if isinstance(autoreset_mode, AutoresetMode):
             mode = autoreset_mode
         elif autoreset_mode in _MODES:
@@ -113,17 +116,21 @@ class CartPendVectorEnv(VectorEnv):
             else:
                 b.reset_all(None)
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            if seed < 0:
-                raise ValueError(f"seed: must be a non-negative int, got {seed}")
+            if not 0 <= seed <= 2**64 - n:
+                # environment i is seeded seed + i, a 64-bit unsigned number
+                raise ValueError(f"seed: must be an int in [0, 2**64 - num_envs], got {seed}")
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))
             b.reset_all(int(seed))
         else:
-            seeds = list(seed)
+            try:
+                seeds = list(seed)
+            except TypeError:
+                raise TypeError(f"seed: must be an int, a list of ints (one per environment) or None, got {type(seed).__name__}") from None
             if len(seeds) != n:
                 raise ValueError(f"seed: a list of seeds needs one per environment ({n}), got {len(seeds)}")
             for i, s in enumerate(seeds):
-                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
-                    raise ValueError(f"seed[{i}]: must be a non-negative int or None, got {s!r}")
+                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s < 2**64):
+                    raise ValueError(f"seed[{i}]: must be an int in [0, 2**64) or None, got {s!r}")
             for i, s in enumerate(seeds):
                 b.reset_env(i, None if s is None else int(s))
         self._seeded = True
@@ -208,6 +215,8 @@ class CartPendVectorEnv(VectorEnv):
         return self._batch.profile
 
     def kick(self, env_index: int, delta_theta_dot_rad_s: float) -> None:
+        if isinstance(env_index, bool) or not isinstance(env_index, (int, np.integer)) or not 0 <= env_index < self.num_envs:
+            raise ValueError(f"env_index: must be an int in [0, {self.num_envs}), got {env_index!r}")
         self._batch.kick(int(env_index), float(delta_theta_dot_rad_s))
 
 

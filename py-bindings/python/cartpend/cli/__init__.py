@@ -50,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
             # A forwarding subcommand: its tool parses every argument, --help too.
             return int(mod.run_argv(argv[1:]) or 0)
     parser = build_parser()
+    if argv and argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
+        parser.error(f"unrecognized option {argv[0]!r}: options follow a command; commands: {', '.join(SUBCOMMANDS)}")
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)

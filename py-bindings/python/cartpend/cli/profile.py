@@ -58,6 +58,9 @@ def _check(args: argparse.Namespace) -> int:
     import cartpend
 
     for path in args.paths:
-        p = cartpend.load_profile(path)
+        try:
+            p = cartpend.load_profile(path)
+        except (ValueError, TypeError) as e:
+            raise type(e)(f"{path}: {e}") from None
         print(f"{path}: ok ({p.actuation}; on: {', '.join(p.effects_on())})")
     return 0
