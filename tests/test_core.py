@@ -82,6 +82,8 @@ def test_bad_constructor_arguments():
     z = [0.0] * 4
     with pytest.raises(ValueError, match="num_envs: must be at least 1"):
         _core.Batch(p, 0, 0, z, z, [], -1, 1, 12)
+    with pytest.raises(ValueError, match="num_envs: must be at most 1000000"):
+        _core.Batch(p, 10**12, 0, z, z, [], -1, 1, 12)
     with pytest.raises(ValueError, match=r"initial_state.theta_rad: must be a finite range with low <= high"):
         _core.Batch(p, 1, 0, [0, 0, 1, 0], z, [], -1, 1, 12)
     with pytest.raises(ValueError, match=r"kicks\[0\].time_s: must be >= 0 s"):

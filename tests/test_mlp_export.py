@@ -255,7 +255,7 @@ def test_python_policy_fallback_applies_vecnormalize(tmp_path):
     with serve_virtual_rig("--initial", "0,0,0.05,0") as url:
         code = cli_main(["deploy", "--policy", str(path), "--python-policy", "--rig", url, "--seconds", "2", "--log", str(log),
                          "--status-every", "0", "--sensor-timeout-periods", "100", "--max-misses", "100000"])
-    assert code in (0, 1)  # the Python path can miss deadlines on a stalling VM; the commands are what count
+    assert code in (0, 2)  # 2: a safety stop (the Python path can miss deadlines on a stalling VM); the commands are what count
     acted = [r for r in _log_rows(tmp_path, log) if r["acted"] == "1" and r["stop"] == "0"]
     assert len(acted) > 50
     sent = np.array([float(r["u_sent"]) for r in acted])

@@ -64,10 +64,10 @@ def test_cartpend_deploy_runs_an_sb3_model(virtual_rig, tmp_path):
     assert cli_main(["train", "--steps", "512", "--n-envs", "2", "--out", str(model), "--eval-seeds", "1", "--eval-seconds", "1", "--quiet"]) == 0
     log = tmp_path / "sb3.log"
     # A barely trained policy may well drop the pendulum: then the run ends in a
-    # safety stop (exit 1); either way every cycle is logged.
+    # safety stop (exit 2, as cartpend-rig deploy); either way every cycle is logged.
     code = cli_main(["deploy", "--policy", str(model), "--rig", virtual_rig, "--seconds", "2", "--log", str(log), "--status-every", "0",
                      ])
-    assert code in (0, 1)
+    assert code in (0, 2)
     out = tmp_path / "sb3.csv"
     assert cli_main(["log", "export", str(log), "--csv", str(out)]) == 0
     assert len(list(csv.DictReader(open(out)))) > 10

@@ -37,11 +37,18 @@ pub struct Batch {
     slots: Vec<EnvSlot>,
 }
 
+/// The most environments one batch holds (each keeps its model, observer and buffers).
+pub const MAX_ENVS: usize = 1_000_000;
+
 impl Batch {
     /// `n` environments, environment `i` seeded with `seed + i`, already reset.
     pub fn new(profile: Profile, scenario: Scenario, n: usize, seed: u64) -> Result<Batch, ConfigError> {
         if n == 0 {
             return Err(ConfigError::new("num_envs", "must be at least 1, got 0"));
+        }
+        if n > MAX_ENVS {
+            // refused here rather than aborting the process on a failed allocation
+            return Err(ConfigError::new("num_envs", format!("must be at most {MAX_ENVS}, got {n}")));
         }
         scenario.validate()?;
         let model = Model::from_profile(&profile)?;

@@ -10,7 +10,8 @@ NAME = "deploy"
 HELP = "run a policy (lqr, a model.zip from `cartpend train`, a policy.json from `cartpend export`) on a rig at 200 Hz; write the log"
 DESCRIPTION = (
     "Run a policy on the rig behind --rig (udp://HOST:PORT or serial:///dev/ttyACM0) for --seconds, "
-    "printing live status and writing an append-only, crash-safe log (`cartpend log export LOG --csv OUT`). "
+    "printing live status and writing an append-only, crash-safe log (`cartpend log export LOG --csv OUT`); "
+    "exit status 0 when the run completed, 2 when a safety stop ended it. "
     "Rust policies (lqr, Table 7 case names, POLICY.json) run in `cartpend-rig`. A stable-baselines3 MLP "
     "model (PPO or SAC MlpPolicy) is exported on the fly (`cartpend export`) and runs there too, with no "
     "Python in the 200 Hz loop; --python-policy calls the model's `predict` from the loop instead (for "
@@ -114,4 +115,4 @@ def run(args) -> int:
                               sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
     for line in rep["summary"]:
         print(line)
-    return 1 if rep["safety_stop"] else 0
+    return 2 if rep["safety_stop"] else 0  # as cartpend-rig deploy: 2 = a safety stop ended the run
