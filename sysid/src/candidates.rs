@@ -28,9 +28,43 @@ pub struct Candidate {
     pub low: f64,
     pub high: f64,
     pub scale: Scale,
+    /// `Some(value)`: the effect is already on at `value` and this candidate
+    /// corrects it (a refit); `None`: the effect is missing and is added.
+    pub refit_from: Option<f64>,
+    /// A parameter moved in proportion with the fitted one (ratio to it):
+    /// a rail friction level moves its breakaway with its sliding level, so
+    /// "friction 50 % higher" is one parameter, as the rig's mu changes.
+    pub tied: Option<(EffectId, &'static str, f64)>,
 }
 
 impl Candidate {
+    /// Whether `v` sits on the search range's ends (within 1 % of its
+    /// width; integer ranges exactly), other than at a natural zero:
+    /// the true value may lie beyond, and the report must say so.
+    pub fn at_bound(&self, v: f64) -> Option<&'static str> {
+        let tol = if self.scale == Scale::Integer { 0.0 } else { 0.01 * (self.high - self.low) };
+        if v >= self.high - tol {
+            Some("high")
+        } else if v <= self.low + tol && self.low > 0.0 {
+            Some("low")
+        } else {
+            None
+        }
+    }
+
+    /// `profile` with this candidate's parameter at `value` (and the tied
+    /// one moved with it), or `None` if that breaks a profile rule.
+    pub fn apply(&self, profile: &Profile, value: f64) -> Option<Profile> {
+        let mut p = profile.clone();
+        p.set_on(self.id, true);
+        p.set(&self.path(), value).ok()?;
+        if let Some((id, key, ratio)) = self.tied {
+            p.set(&format!("effects.{}.{key}", id.name()), value * ratio).ok()?;
+        }
+        p.validate().ok()?;
+        Some(p)
+    }
+
     /// Dotted profile path of the fitted parameter.
     pub fn path(&self) -> String {
         format!("effects.{}.{}", self.id.name(), self.key)
@@ -76,7 +110,7 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
     };
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
-    (high > low).then_some(Candidate { id, key, low, high, scale })
+    (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None })
 }
 
 /// `profile` with effect `id` on and its parameter `key` at `value`, or
@@ -87,4 +121,56 @@ pub fn with_effect(profile: &Profile, id: EffectId, key: &str, value: f64) -> Op
     p.set(&format!("effects.{}.{key}", id.name()), value).ok()?;
     p.validate().ok()?;
     Some(p)
+}
+
+/// Effects already on whose main parameter a round also refits: the
+/// levels a rig's log can correct (friction, dead zone, delay, lags,
+/// pivot damping, the angle's zero). Saturation, motor inertia and the
+/// sensor resolutions are left as the profile has them.
+pub const REFITTABLE: &[EffectId] = &[
+    EffectId::Viscous,
+    EffectId::Coulomb,
+    EffectId::Stiction,
+    EffectId::DeadZone,
+    EffectId::Delay,
+    EffectId::AmpLag,
+    EffectId::PivotDamping,
+    EffectId::AngleOffset,
+    EffectId::BackEmf,
+];
+
+/// The refit of an effect that is on: its main parameter over a range
+/// around the current value (a third to three times, or the missing-effect
+/// range where that is wider), or `None` if it is off or not refittable.
+pub fn refit_candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Option<Candidate> {
+    use EffectId::*;
+    if !profile.is_on(id) || !REFITTABLE.contains(&id) {
+        return None;
+    }
+    let key = main_key(id, profile.actuation);
+    let now = profile.value(id, key);
+    let mut off = profile.clone();
+    off.set_on(id, false);
+    let base = candidate(id, &off, max_abs_command)?;
+    let (mut low, mut high) = (base.low, base.high);
+    let mut tied = None;
+    match id {
+        Coulomb if profile.is_on(Stiction) && now > 0.0 => {
+            // Sliding and breakaway move together (one friction level).
+            let ratio = profile.value(Stiction, "breakaway_n") / now;
+            tied = Some((Stiction, "breakaway_n", ratio));
+            (low, high) = (now / 3.0, (3.0 * now).min(30.0 / ratio));
+        }
+        Stiction => {
+            let coulomb = if profile.is_on(Coulomb) { profile.value(Coulomb, "coulomb_n") } else { 0.0 };
+            (low, high) = (coulomb, (3.0 * now).max(coulomb + 1.0));
+        }
+        AngleOffset => (low, high) = (now - 0.2, now + 0.2),
+        Delay | AmpLag => {}
+        _ if now > 0.0 => (low, high) = (low.min(now / 3.0), high.max(3.0 * now)),
+        _ => {}
+    }
+    let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
+    let (low, high) = (low.max(spec.min), high.min(spec.max));
+    (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied })
 }

@@ -20,6 +20,12 @@ pub struct Log {
     pub theta_rad: Vec<f64>,
     pub x_dot_m_s: Option<Vec<f64>>,
     pub theta_dot_rad_s: Option<Vec<f64>>,
+    /// Every repair the reader made, one line each naming the row and column,
+    /// so the report can say what was changed in the measured data.
+    pub repairs: Vec<String>,
+    /// Plausibility doubts that did not stop the read (a column that looks
+    /// like another), one line each naming the column.
+    pub warnings: Vec<String>,
 }
 
 impl Log {
@@ -92,8 +98,32 @@ pub enum DataError {
     Unsorted { row: usize, t: f64, prev: f64 },
     #[error("row {row}: gap of {gap_s} s after t = {t} s, but the log's period is {period_s} s: rows must be at a fixed rate")]
     Gap { row: usize, t: f64, gap_s: f64, period_s: f64 },
-    #[error("the log has {0} rows; need at least 10")]
-    TooShort(usize),
+    /// `dropped`: duplicate rows dropped before counting.
+    #[error("the log has {rows} rows{}; need at least {MIN_ROWS}", dropped_note(*dropped))]
+    TooShort { rows: usize, dropped: usize },
+    #[error("the file is empty: expected a header t,u,x,theta[,x_dot,theta_dot] and at least {MIN_ROWS} rows")]
+    Empty,
+    #[error("the file has a header but no data rows; need at least {MIN_ROWS}")]
+    NoRows,
+    #[error("row {row}: column {column:?}: {value} is not a finite number")]
+    NonFinite { row: usize, column: String, value: f64 },
+    #[error("row {row}: column {column:?}: {value} {unit} is implausible; allowed {low}..{high} {unit} ({why})")]
+    OutOfRange { row: usize, column: String, value: f64, low: f64, high: f64, unit: &'static str, why: &'static str },
+    #[error("column {column:?} reaches {max_abs:.2} (row {row}): it looks like degrees; the reader needs radians in -pi..pi, as the potentiometer reads (multiply by pi/180)")]
+    Degrees { row: usize, column: String, max_abs: f64 },
+    #[error("the log's sample period is {log_s} s but the profile's rig.control_period_s is {profile_s} s: the replay steps the model once per row; resample the log or use a profile of the log's rate")]
+    RateMismatch { log_s: f64, profile_s: f64 },
+}
+
+/// Fewest rows a log may have (after repairs): the state fit alone needs 13.
+pub const MIN_ROWS: usize = 10;
+
+fn dropped_note(dropped: usize) -> String {
+    if dropped > 0 {
+        format!(" after dropping {dropped} duplicate time(s)")
+    } else {
+        String::new()
+    }
 }
 
 /// Column indices of the header.
@@ -117,6 +147,9 @@ pub fn read_csv(path: &Path, repair: Repair) -> Result<Log, DataError> {
 pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, DataError> {
     let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(reader);
     let header = rdr.headers().map_err(|e| DataError::Io { path: "header".into(), message: e.to_string() })?.clone();
+    if header.iter().all(str::is_empty) {
+        return Err(DataError::Empty);
+    }
     let find = |name: &str| header.iter().position(|h| h == name);
     let cols = Columns {
         t: find("t").ok_or(DataError::MissingColumn("t"))?,
@@ -126,14 +159,44 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
         x_dot: find("x_dot"),
         theta_dot: find("theta_dot"),
     };
-    // Rows as read, with their file row numbers, before any check.
-    let mut rows: Vec<(usize, [f64; 6])> = Vec::new();
+    let mut rows = read_rows(&mut rdr, &cols)?;
+    if rows.is_empty() {
+        return Err(DataError::NoRows);
+    }
+    check_ranges(&rows, &cols)?;
+    let mut repairs = Vec::new();
+    check_times(&mut rows, repair, &mut repairs)?;
+    fill_nans(&mut rows, repair, &mut repairs)?;
+    let col = |k: usize| rows.iter().map(|r| r.1[k]).collect::<Vec<f64>>();
+    let mut log = Log {
+        t_s: col(0),
+        u: col(1),
+        x_m: col(2),
+        theta_rad: col(3),
+        x_dot_m_s: cols.x_dot.map(|_| col(4)),
+        theta_dot_rad_s: cols.theta_dot.map(|_| col(5)),
+        repairs,
+        warnings: vec![],
+    };
+    log.warnings = plausibility_warnings(&log);
+    Ok(log)
+}
+
+type Row = (usize, [f64; 6]);
+
+/// Rows as read, with their file row numbers; an infinite value (or one
+/// too large for f64) is an error here, a NaN is checked later.
+fn read_rows<R: std::io::Read>(rdr: &mut csv::Reader<R>, cols: &Columns) -> Result<Vec<Row>, DataError> {
+    let mut rows: Vec<Row> = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let row = i + 2;
         let rec = rec.map_err(|e| DataError::BadValue { row, column: "-".into(), message: e.to_string() })?;
         let get = |c: usize, name: &str| -> Result<f64, DataError> {
-            let s = rec.get(c).unwrap_or("");
-            parse_number(s).map_err(|message| DataError::BadValue { row, column: name.into(), message })
+            let v = parse_number(rec.get(c).unwrap_or("")).map_err(|message| DataError::BadValue { row, column: name.into(), message })?;
+            if v.is_infinite() {
+                return Err(DataError::NonFinite { row, column: name.into(), value: v });
+            }
+            Ok(v)
         };
         let opt = |c: Option<usize>, name: &str| -> Result<f64, DataError> { c.map_or(Ok(0.0), |c| get(c, name)) };
         rows.push((
@@ -148,20 +211,7 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
             ],
         ));
     }
-    if rows.len() < 10 {
-        return Err(DataError::TooShort(rows.len()));
-    }
-    check_times(&mut rows, repair)?;
-    fill_nans(&mut rows, repair)?;
-    let col = |k: usize| rows.iter().map(|r| r.1[k]).collect::<Vec<f64>>();
-    Ok(Log {
-        t_s: col(0),
-        u: col(1),
-        x_m: col(2),
-        theta_rad: col(3),
-        x_dot_m_s: cols.x_dot.map(|_| col(4)),
-        theta_dot_rad_s: cols.theta_dot.map(|_| col(5)),
-    })
+    Ok(rows)
 }
 
 /// A number, or NaN for an empty cell or `nan` (checked later, where the row can be named).
@@ -174,17 +224,61 @@ fn parse_number(s: &str) -> Result<f64, String> {
 
 const COLUMN_NAMES: [&str; 6] = ["t", "u", "x", "theta", "x_dot", "theta_dot"];
 
-/// Times must be finite, increasing, without repeats, at a fixed rate.
-fn check_times(rows: &mut Vec<(usize, [f64; 6])>, repair: Repair) -> Result<(), DataError> {
+/// Largest angle magnitude the reader accepts, rad: the potentiometer's
+/// ADC reads -pi..pi (its +-10 V range is 0.314 rad/V), plus room for an
+/// angle offset.
+pub const MAX_ABS_THETA_RAD: f64 = std::f64::consts::PI + 0.05;
+
+/// The plausible range of each data column: (bound, unit, why). Values
+/// beyond it are a unit or scaling error, not a measurement of this rig.
+const PLAUSIBLE: [(f64, &str, &str); 5] = [
+    (1000.0, "A or V", "the amplifier's limits are 12 A / 36 V"),
+    (10.0, "m", "the rail's half-length is 0.77 m"),
+    (MAX_ABS_THETA_RAD, "rad", "the potentiometer reads -pi..pi"),
+    (100.0, "m/s", "no cart on a 1.67 m rail moves faster"),
+    (1000.0, "rad/s", "no pendulum swings faster"),
+];
+
+/// Every data value within its plausible range; a theta column that fits
+/// it only in degrees is named as such.
+fn check_ranges(rows: &[Row], cols: &Columns) -> Result<(), DataError> {
+    let present = [true, true, true, cols.x_dot.is_some(), cols.theta_dot.is_some()];
+    for (j, &(bound, unit, why)) in PLAUSIBLE.iter().enumerate().filter(|(j, _)| present[*j]) {
+        let k = j + 1;
+        let Some((row, v)) = rows.iter().map(|r| (r.0, r.1[k])).find(|(_, v)| v.abs() > bound) else { continue };
+        if k == 3 {
+            if let Some(e) = degrees(rows) {
+                return Err(e);
+            }
+        }
+        return Err(DataError::OutOfRange { row, column: COLUMN_NAMES[k].into(), value: v, low: -bound, high: bound, unit, why });
+    }
+    Ok(())
+}
+
+/// The theta column read as degrees: every value within +-180 (plus the
+/// offset room) and at least 5 % of them beyond the radian range.
+fn degrees(rows: &[Row]) -> Option<DataError> {
+    let th = || rows.iter().map(|r| (r.0, r.1[3])).filter(|(_, v)| !v.is_nan());
+    let (row, max_abs) = th().fold((0, 0.0f64), |m, (r, v)| if v.abs() > m.1 { (r, v.abs()) } else { m });
+    let beyond = th().filter(|(_, v)| v.abs() > MAX_ABS_THETA_RAD).count();
+    let fits = max_abs.to_radians() <= MAX_ABS_THETA_RAD;
+    (fits && beyond * 20 >= th().count()).then(|| DataError::Degrees { row, column: "theta".into(), max_abs })
+}
+
+/// Times must be finite, increasing, without repeats, at a fixed rate; at
+/// least [`MIN_ROWS`] remain after dropping repeats.
+fn check_times(rows: &mut Vec<Row>, repair: Repair, repairs: &mut Vec<String>) -> Result<(), DataError> {
     if let Some((row, _)) = rows.iter().find(|r| !r.1[0].is_finite()) {
         return Err(DataError::NaN { row: *row, column: "t".into() });
     }
-    let mut kept: Vec<(usize, [f64; 6])> = Vec::with_capacity(rows.len());
+    let mut kept: Vec<Row> = Vec::with_capacity(rows.len());
     for r in rows.drain(..) {
         if let Some(prev) = kept.last() {
             let (t, tp) = (r.1[0], prev.1[0]);
             if t == tp {
                 if repair.drop_duplicates {
+                    repairs.push(format!("row {}: duplicate time {t} s dropped (kept row {})", r.0, prev.0));
                     continue;
                 }
                 return Err(DataError::Duplicate { row: r.0, t });
@@ -196,12 +290,19 @@ fn check_times(rows: &mut Vec<(usize, [f64; 6])>, repair: Repair) -> Result<(), 
         kept.push(r);
     }
     *rows = kept;
+    if rows.len() < MIN_ROWS {
+        return Err(DataError::TooShort { rows: rows.len(), dropped: repairs.len() });
+    }
+    check_rate(rows)
+}
+
+/// Every step within 10 % of the median step (logged timestamps are rounded).
+fn check_rate(rows: &[Row]) -> Result<(), DataError> {
     let mut steps: Vec<f64> = rows.windows(2).map(|w| w[1].1[0] - w[0].1[0]).collect();
     steps.sort_by(|a, b| a.total_cmp(b));
     let period = steps[steps.len() / 2];
     for w in rows.windows(2) {
         let gap = w[1].1[0] - w[0].1[0];
-        // A fixed rate within 10 % jitter: logged timestamps are rounded.
         if (gap - period).abs() > 0.1 * period {
             return Err(DataError::Gap { row: w[1].0, t: w[0].1[0], gap_s: gap, period_s: period });
         }
@@ -209,20 +310,86 @@ fn check_times(rows: &mut Vec<(usize, [f64; 6])>, repair: Repair) -> Result<(), 
     Ok(())
 }
 
-/// NaNs in the data columns are errors, or, if asked, isolated ones are interpolated.
-fn fill_nans(rows: &mut [(usize, [f64; 6])], repair: Repair) -> Result<(), DataError> {
+/// NaNs in the data columns are errors, or, if asked, isolated ones are
+/// interpolated: the angle on its unwrapped value, so that a gap beside
+/// the +-pi seam (a hanging pendulum reads +-3.14) is filled near +-pi, not 0.
+fn fill_nans(rows: &mut [Row], repair: Repair, repairs: &mut Vec<String>) -> Result<(), DataError> {
     for k in 1..6 {
         for i in 0..rows.len() {
             if !rows[i].1[k].is_nan() {
                 continue;
             }
             let isolated = i > 0 && i + 1 < rows.len() && rows[i - 1].1[k].is_finite() && rows[i + 1].1[k].is_finite();
-            if repair.interpolate_nan && isolated {
-                rows[i].1[k] = 0.5 * (rows[i - 1].1[k] + rows[i + 1].1[k]);
-            } else {
+            if !(repair.interpolate_nan && isolated) {
                 return Err(DataError::NaN { row: rows[i].0, column: COLUMN_NAMES[k].into() });
             }
+            let (a, b) = (rows[i - 1].1[k], rows[i + 1].1[k]);
+            let v = if k == 3 { wrap_angle(a + 0.5 * wrap_angle(b - a)) } else { 0.5 * (a + b) };
+            rows[i].1[k] = v;
+            repairs.push(format!("row {}: {} NaN filled with {v} (mean of rows {} and {}{})", rows[i].0, COLUMN_NAMES[k], rows[i - 1].0, rows[i + 1].0, if k == 3 { ", on the unwrapped angle" } else { "" }));
         }
+    }
+    Ok(())
+}
+
+/// The angle in (-pi, pi].
+fn wrap_angle(a: f64) -> f64 {
+    env_core::sensors::wrap_angle(a)
+}
+
+/// Angle noise (from second differences) above which the theta column is
+/// unlikely to be a potentiometer angle, rad: 40x the rig's 0.5 mrad.
+pub const MAX_THETA_NOISE_RAD: f64 = 0.02;
+
+/// Doubts about columns that read but look like something else: a
+/// position column that follows its velocity column instead of
+/// integrating to it, an angle as noisy as a derivative.
+fn plausibility_warnings(log: &Log) -> Vec<String> {
+    let mut w = Vec::new();
+    let ts = log.period_s();
+    for (name, pos, vel, vname, angle) in [
+        ("theta", &log.theta_rad, &log.theta_dot_rad_s, "theta_dot", true),
+        ("x", &log.x_m, &log.x_dot_m_s, "x_dot", false),
+    ] {
+        let Some(vel) = vel else { continue };
+        let d: Vec<f64> = pos.windows(2).map(|p| if angle { wrap_angle(p[1] - p[0]) } else { p[1] - p[0] } / ts).collect();
+        let (r_deriv, r_self) = (correlation(&d, &vel[1..]), correlation(&pos[1..], &vel[1..]));
+        if let (Some(rd), Some(rs)) = (r_deriv, r_self) {
+            if rs > 0.9 && rd < 0.5 {
+                w.push(format!("column {name:?} looks like a velocity: it follows {vname} (correlation {rs:.2}) while its derivative does not ({rd:.2}); check the header"));
+            }
+        }
+    }
+    let noise = crate::experiment::noise_sigma(&log.theta_rad, true);
+    if noise > MAX_THETA_NOISE_RAD {
+        w.push(format!(
+            "column \"theta\" has {:.1} mrad of sample-to-sample noise, more than {:.0} mrad: is a velocity or another signal under the theta header?",
+            1e3 * noise,
+            1e3 * MAX_THETA_NOISE_RAD
+        ));
+    }
+    w
+}
+
+/// Pearson correlation, `None` if either series is constant.
+fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len().min(b.len()) as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    (saa > 1e-18 && sbb > 1e-18).then(|| sab / (saa * sbb).sqrt())
+}
+
+/// The log's rate must be the profile's control rate (within 1 %): the
+/// replay steps the model once per row.
+pub fn check_rate_matches(log: &Log, control_period_s: f64) -> Result<(), DataError> {
+    let log_s = log.period_s();
+    if (log_s - control_period_s).abs() > 0.01 * control_period_s {
+        return Err(DataError::RateMismatch { log_s, profile_s: control_period_s });
     }
     Ok(())
 }

@@ -38,6 +38,11 @@ pub trait Experiment: Sync {
     }
     /// Why an effect cannot be identified from this data, if it cannot.
     fn why_not_identifiable(&self, id: EffectId, profile: &Profile) -> Option<String>;
+    /// Whether the loop may refit effect `id` if it is already on (see
+    /// [`crate::candidates::refit_candidate`]); by default every refittable one.
+    fn can_refit(&self, _id: EffectId) -> bool {
+        true
+    }
 }
 
 /// Sums of squared residuals per channel over one subset of samples.

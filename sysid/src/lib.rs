@@ -12,6 +12,7 @@
 pub mod candidates;
 pub mod data;
 pub mod experiment;
+pub mod lookalike;
 pub mod optimize;
 pub mod plots;
 pub mod regions;

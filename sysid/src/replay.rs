@@ -140,9 +140,20 @@ pub fn replay_model(profile: &Profile) -> Option<Model> {
     Model::from_profile(&p).ok()
 }
 
-/// Simulates samples `start..end` of the log from the measured state at `start`,
-/// writing predicted measurements into `x`, `theta` (indexed from `start`).
-fn run_segment(model: &Model, log: &Log, start: usize, end: usize, x: &mut [f64], theta: &mut [f64]) {
+/// A start state in the measurement's frame: x (m), x_dot (m/s), theta as
+/// the sensor reads it (rad, angle offset included), theta_dot (rad/s).
+/// Kept in that frame so that a candidate angle offset still applies.
+pub type MeasuredStart = [f64; 4];
+
+/// The model's state for a start given in the measurement's frame.
+fn state_from_measured(model: &Model, m: MeasuredStart) -> State {
+    State { x_m: m[0], x_dot_m_s: m[1], theta_rad: wrap_angle(m[2] - model.sensors.angle_offset_rad), theta_dot_rad_s: m[3] }
+}
+
+/// Simulates samples `start..end` of the log from the state at `start`
+/// (`s0`, or the local estimate from the measurements), writing predicted
+/// measurements into `x`, `theta` (indexed from `start`).
+fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<MeasuredStart>, x: &mut [f64], theta: &mut [f64]) {
     let scenario = Scenario { initial: env_core::InitialState::fixed([0.0; 4]), kicks: vec![] };
     let mut slot = EnvSlot::new(*model, 0);
     // The commands already in flight when the segment starts.
@@ -156,7 +167,7 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, x: &mut [f64]
         let in_flight = log.u[(start - 1).saturating_sub(delay)];
         slot.amp_state = model.amp.shape(in_flight);
     }
-    let mut s = estimate_state(model, log, start);
+    let mut s = s0.map_or_else(|| estimate_state(model, log, start), |m| state_from_measured(model, m));
     let th0 = log.theta_rad[start];
     slot.sensor_memory = SensorMemory { prev_x_m: log.x_m[start], prev_theta_rad: th0, theta_dot_filtered: s.theta_dot_rad_s };
     slot.measurement_line = DelayLine::filled([log.x_m[start], s.x_dot_m_s, th0, s.theta_dot_rad_s]);
@@ -171,16 +182,26 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, x: &mut [f64]
 
 /// Predicts the log's measurements with `model`.
 pub fn predict(model: &Model, log: &Log, mode: ReplayMode) -> Prediction {
-    let starts: Vec<usize> = match mode {
+    predict_segments(model, log, &mode_starts(log, mode))
+}
+
+/// The restart points of a replay mode.
+fn mode_starts(log: &Log, mode: ReplayMode) -> Vec<usize> {
+    match mode {
         ReplayMode::Free => vec![0],
         ReplayMode::Shooting { horizon } => (0..log.len()).step_by(horizon.max(2)).collect(),
-    };
-    predict_segments(model, log, &starts)
+    }
 }
 
 /// Predicts the log as independent runs, each from the measured state at
 /// one of `starts` (ascending, the first 0) to the next start.
 pub fn predict_segments(model: &Model, log: &Log, starts: &[usize]) -> Prediction {
+    predict_segments_from(model, log, starts, None)
+}
+
+/// Like [`predict_segments`], with the state at sample 0 given (`start0`,
+/// see [`fit_start`]) rather than estimated locally.
+pub fn predict_segments_from(model: &Model, log: &Log, starts: &[usize], start0: Option<MeasuredStart>) -> Prediction {
     let n = log.len();
     let mut x = vec![0.0; n];
     let mut theta = vec![0.0; n];
@@ -197,9 +218,143 @@ pub fn predict_segments(model: &Model, log: &Log, starts: &[usize]) -> Predictio
     }
     pieces.into_par_iter().for_each(|(s, xs, ts)| {
         let end = s + xs.len();
-        run_segment(model, log, s, end, xs, ts);
+        run_segment(model, log, s, end, if s == 0 { start0 } else { None }, xs, ts);
     });
     Prediction { x_m: x, theta_rad: theta, restart }
+}
+
+/// Samples the start state is fitted over: 0.5 s at 200 Hz, a third of
+/// the hanging pendulum's period, long enough to average the angle noise
+/// and short enough that a missing effect has not yet bent the trajectory.
+pub const START_FIT_SAMPLES: usize = 100;
+
+/// The state at sample 0, fitted: the start of a free run of `model` that
+/// best matches the first `samples` measurements (angle residuals wrapped,
+/// so the +-pi seam of a hanging pendulum costs nothing).
+///
+/// Why: the local quadratic fit at sample 0 is one-sided, and its slope
+/// there carries several times the noise of a centred fit (about 0.1 rad/s
+/// on the rig's angle). An undamped hanging pendulum keeps that spurious
+/// swing for the whole free run, so the gap of clean data varied 16x
+/// between noise seeds. The cart's velocity stays zero if its encoder
+/// does not move.
+pub fn fit_start(model: &Model, log: &Log, samples: usize) -> MeasuredStart {
+    let guess = estimate_state(model, log, 0);
+    let g = [guess.x_m, guess.x_dot_m_s, wrap_angle(guess.theta_rad + model.sensors.angle_offset_rad), guess.theta_dot_rad_s];
+    let k = samples.min(log.len());
+    let cart_rests = log.x_m[..k.min(REST_HALF_WIDTH + 1)].iter().all(|v| *v == log.x_m[0]);
+    let sigma_x = model.sensors.encoder_m_per_count.max(1e-6);
+    let sigma_th = noise_sigma(&log.theta_rad[..k], true).max(1e-4);
+    let build = |v: &[f64]| -> MeasuredStart {
+        if cart_rests {
+            [g[0], 0.0, v[0], v[1]]
+        } else {
+            [v[2], v[3], v[0], v[1]]
+        }
+    };
+    let cost = |v: &[f64]| -> f64 {
+        let p = predict_segments_from(model, &log_head(log, k), &[0], Some(build(v)));
+        let ex: f64 = p.x_m.iter().zip(&log.x_m).map(|(a, b)| ((a - b) / sigma_x).powi(2)).sum();
+        let et: f64 = p.theta_rad.iter().zip(&log.theta_rad).map(|(a, b)| (wrap_angle(a - b) / sigma_th).powi(2)).sum();
+        ex + et
+    };
+    use crate::candidates::Scale::Linear;
+    use crate::optimize::{minimize_joint, Range1};
+    let r = |c: f64, h: f64| Range1 { low: c - h, high: c + h, scale: Linear };
+    let mut ranges = vec![r(g[2], 0.05), r(g[3], 1.0)];
+    let mut start = vec![g[2], g[3]];
+    if !cart_rests {
+        ranges.extend([r(g[0], 0.005), r(g[1], 0.2)]);
+        start.extend([g[0], g[1]]);
+    }
+    let (best, _) = minimize_joint(&cost, &ranges, &start, 200);
+    let mut m = build(&best);
+    m[2] = wrap_angle(m[2]);
+    m
+}
+
+/// `start` refined for `model` by two Gauss-Newton steps on the same
+/// residuals as [`fit_start`] (finite-difference Jacobian): the start is a
+/// nuisance parameter of every model, and one fitted with the nominal model
+/// absorbs that model's error (a pendulum reading 0.02 rad off its rest
+/// would start swinging in a model without the offset). Cheap: 3 (cart at
+/// rest) or 5 short runs per step.
+pub fn refine_start(model: &Model, log: &Log, start: MeasuredStart, samples: usize) -> MeasuredStart {
+    let k = samples.min(log.len());
+    let head = log_head(log, k);
+    let cart_rests = start[1] == 0.0 && head.x_m[..k.min(REST_HALF_WIDTH + 1)].iter().all(|v| *v == head.x_m[0]);
+    let free: &[usize] = if cart_rests { &[2, 3] } else { &[2, 3, 0, 1] };
+    let steps = [1e-3, 1e-2, 1e-4, 1e-3];
+    let sigma_x = model.sensors.encoder_m_per_count.max(1e-6);
+    let sigma_th = noise_sigma(&head.theta_rad, true).max(1e-4);
+    let residual = |m: MeasuredStart| -> Vec<f64> {
+        let p = predict_segments_from(model, &head, &[0], Some(m));
+        let rx = p.x_m.iter().zip(&head.x_m).map(|(a, b)| (a - b) / sigma_x);
+        let rt = p.theta_rad.iter().zip(&head.theta_rad).map(|(a, b)| wrap_angle(a - b) / sigma_th);
+        rx.chain(rt).collect()
+    };
+    let mut m = start;
+    for _ in 0..2 {
+        let r0 = residual(m);
+        let cols: Vec<Vec<f64>> = free
+            .iter()
+            .map(|&j| {
+                let mut mj = m;
+                mj[j] += steps[j];
+                residual(mj).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect()
+            })
+            .collect();
+        let Some(delta) = gauss_newton_step(&cols, &r0) else { break };
+        let mut next = m;
+        for (&j, d) in free.iter().zip(&delta) {
+            next[j] -= d;
+        }
+        let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
+        if cost(&residual(next)) >= cost(&r0) {
+            break;
+        }
+        m = next;
+    }
+    m[2] = wrap_angle(m[2]);
+    m
+}
+
+/// The Gauss-Newton step `(J'J)^-1 J'r` for Jacobian columns `cols`, by
+/// Gaussian elimination with partial pivoting (at most 4 unknowns).
+fn gauss_newton_step(cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
+    let n = cols.len();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut a: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| dot(&cols[i], &cols[j])).chain([dot(&cols[i], r)]).collect()).collect();
+    for c in 0..n {
+        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        a.swap(c, p);
+        if a[c][c].abs() < 1e-12 {
+            return None;
+        }
+        for i in 0..n {
+            if i != c {
+                let f = a[i][c] / a[c][c];
+                for j in c..=n {
+                    a[i][j] -= f * a[c][j];
+                }
+            }
+        }
+    }
+    Some((0..n).map(|i| a[i][n] / a[i][i]).collect())
+}
+
+/// The first `k` rows of a log (for short fits).
+fn log_head(log: &Log, k: usize) -> Log {
+    let cut = |v: &Vec<f64>| v[..k].to_vec();
+    Log {
+        t_s: cut(&log.t_s),
+        u: cut(&log.u),
+        x_m: cut(&log.x_m),
+        theta_rad: cut(&log.theta_rad),
+        x_dot_m_s: log.x_dot_m_s.as_ref().map(cut),
+        theta_dot_rad_s: log.theta_dot_rad_s.as_ref().map(cut),
+        ..Log::default()
+    }
 }
 
 /// Samples either side of a restart at which the encoder must not move:
@@ -247,6 +402,11 @@ pub struct TimeSeries {
     actuation: env_core::Actuation,
     max_abs_u: f64,
     floors: Vec<f64>,
+    /// The state at sample 0, fitted once with the nominal model
+    /// ([`fit_start`]); each replayed model refines it ([`refine_start`]).
+    pub start0: Option<MeasuredStart>,
+    /// Samples the start state is fitted over.
+    pub start_samples: usize,
 }
 
 /// Length of the alternating fit / held-out windows of a shooting replay, s.
@@ -282,7 +442,14 @@ impl TimeSeries {
             noise_sigma(&log.x_m, false).max(count_m),
             noise_sigma(&log.theta_rad, true).max(2.0 * lsb_rad),
         ];
+        let head = match mode {
+            ReplayMode::Free => START_FIT_SAMPLES,
+            ReplayMode::Shooting { horizon } => horizon.min(START_FIT_SAMPLES),
+        };
+        let start0 = replay_model(nominal).map(|m| fit_start(&m, &log, head));
         TimeSeries {
+            start0,
+            start_samples: head,
             floors,
             log,
             mode,
@@ -296,7 +463,13 @@ impl TimeSeries {
 
     /// Residuals of an already compiled model, replayed in the gap's mode.
     pub fn residuals_of(&self, model: &Model) -> (Prediction, Vec<Vec<f64>>) {
-        self.residuals_of_prediction(predict(model, &self.log, self.mode))
+        let s0 = self.start_for(model);
+        self.residuals_of_prediction(predict_segments_from(model, &self.log, &mode_starts(&self.log, self.mode), s0))
+    }
+
+    /// The start state for `model`: the nominal fit, refined for it.
+    pub fn start_for(&self, model: &Model) -> Option<MeasuredStart> {
+        self.start0.map(|s| refine_start(model, &self.log, s, self.start_samples))
     }
 
     fn residuals_of_prediction(&self, p: Prediction) -> (Prediction, Vec<Vec<f64>>) {
@@ -323,7 +496,8 @@ impl Experiment for TimeSeries {
 
     fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
         let model = replay_model(profile)?;
-        Some(self.residuals_of_prediction(predict_segments(&model, &self.log, &self.fit_starts)).1)
+        let s0 = self.start_for(&model);
+        Some(self.residuals_of_prediction(predict_segments_from(&model, &self.log, &self.fit_starts, s0)).1)
     }
 
     fn gap_residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {

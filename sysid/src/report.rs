@@ -41,6 +41,15 @@ pub struct Summary {
     pub rounds: Vec<Round>,
     pub cost_evaluations: usize,
     pub diagnosis_s: f64,
+    /// Look-alike pairs this log could not separate, with the experiment that would.
+    pub ambiguous: Vec<crate::lookalike::Ambiguity>,
+    /// Every change the reader made to the measured data (`--repair`), by row.
+    pub repairs: Vec<String>,
+    /// Plausibility doubts about the data, by column.
+    pub warnings: Vec<String>,
+    /// Per channel, the RMS residual that carries no information (sensor
+    /// noise, one encoder count): a gap near it is as good as the data allow.
+    pub noise_floor: BTreeMap<String, f64>,
 }
 
 fn gap_map(g: &Gap) -> BTreeMap<String, ChannelGap> {
@@ -63,6 +72,10 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, 
         rounds: o.rounds.clone(),
         cost_evaluations: o.evaluations,
         diagnosis_s: secs,
+        ambiguous: o.ambiguous.clone(),
+        repairs: vec![],
+        warnings: vec![],
+        noise_floor: BTreeMap::new(),
     }
 }
 
@@ -78,7 +91,10 @@ fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> Res {
 /// Writes everything for a diagnosed log; returns the summary.
 pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> Result<Summary, Box<dyn std::error::Error>> {
     let exp = &d.experiment;
-    let s = summary(data, model, &exp.mode.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
+    let mut s = summary(data, model, &exp.mode.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
+    s.repairs = exp.log.repairs.clone();
+    s.warnings = exp.log.warnings.clone();
+    s.noise_floor = exp.channel_names().iter().map(|c| c.to_string()).zip(exp.floors()).collect();
     let mut profile = d.outcome.profile.clone();
     profile.description = format!("{} + identified by sysid from {data}: {}", d.nominal.name, names(&d.outcome.named));
     write_common(dir, &s, &profile)?;
@@ -134,6 +150,19 @@ pub fn write_static(
     Ok(s)
 }
 
+/// What a reader must know about a named effect: a refit of a value the
+/// profile had wrong, a fitted value on its search bound.
+fn effect_note(e: &NamedEffect) -> String {
+    let mut n = Vec::new();
+    if let Some(r) = &e.refit {
+        n.push(format!("refit: {r}"));
+    }
+    if let Some(b) = &e.at_bound {
+        n.push(format!("**at its search bound ({b})**: the true value may lie beyond, or it stands in for another effect"));
+    }
+    n.join("; ")
+}
+
 fn names(named: &[NamedEffect]) -> String {
     if named.is_empty() {
         "nothing".into()
@@ -147,23 +176,48 @@ fn header(s: &Summary, nominal: &str) -> String {
     let _ = writeln!(md, "# Sim-vs-real: {}\n", s.data);
     let _ = writeln!(md, "- model: `{}` (profile `{nominal}`)\n- replay: {}\n- samples: {}\n- named effects, in the order found: **{}**", s.model, s.replay, s.samples, names(&s.named_effects));
     let _ = writeln!(md, "- diagnosis time: {:.2} s ({} cost evaluations)\n", s.diagnosis_s, s.cost_evaluations);
-    md.push_str("## Gap per channel (same metric before and after)\n\n| channel | RMS before | RMS after | normalized before | normalized after |\n|---|---:|---:|---:|---:|\n");
+    md.push_str(&data_notes(s));
+    md.push_str("## Gap per channel (same metric before and after)\n\n| channel | RMS before | RMS after | noise floor | normalized before | normalized after |\n|---|---:|---:|---:|---:|---:|\n");
     for (name, b) in &s.gap_before {
         let a = s.gap_after[name];
-        let _ = writeln!(md, "| {name} | {:.5} | {:.5} | {:.4} | {:.4} |", b.rms, a.rms, b.normalized, a.normalized);
+        let floor = s.noise_floor.get(name).map_or("-".to_string(), |f| format!("{f:.5}"));
+        let _ = writeln!(md, "| {name} | {:.5} | {:.5} | {floor} | {:.4} | {:.4} |", b.rms, a.rms, b.normalized, a.normalized);
     }
-    let _ = writeln!(md, "| **total** (RMS of normalized) | | | {:.4} | {:.4} |", s.gap_total_before, s.gap_total_after);
-    md.push_str("\nNormalized: RMS residual over the standard deviation of the measured channel.\n");
-    md.push_str("\n## Named effects\n\n| effect | parameters |\n|---|---|\n");
+    let _ = writeln!(md, "| **total** (RMS of normalized) | | | | {:.4} | {:.4} |", s.gap_total_before, s.gap_total_after);
+    md.push_str("\nNormalized: RMS residual over the standard deviation of the measured channel. Noise floor: the RMS residual a perfect model leaves (the channel's measured noise, at least one encoder count / two ADC steps).\n");
+    md.push_str("\n## Named effects\n\n| effect | parameters | note |\n|---|---|---|\n");
     for e in &s.named_effects {
         let p: Vec<String> = e.params.iter().map(|(k, v)| format!("{k} = {v:.6}")).collect();
-        let _ = writeln!(md, "| {} | {} |", e.name, p.join(", "));
+        let _ = writeln!(md, "| {} | {} | {} |", e.name, p.join(", "), effect_note(e));
+    }
+    for a in &s.ambiguous {
+        let _ = writeln!(md, "\n**Ambiguous: `{}` or `{}`** (named: `{}`). {}. To separate them, log {}.", a.effects[0], a.effects[1], a.named, a.why, a.experiment);
     }
     if !s.calibrated.is_empty() {
         md.push_str("\nCalibrated rig constants (refitted together with the named effects):\n\n");
         for (k, v) in &s.calibrated {
             let _ = writeln!(md, "- `{k}` = {v:.6}");
         }
+    }
+    md
+}
+
+/// The data section: repairs made and plausibility warnings, if any.
+fn data_notes(s: &Summary) -> String {
+    let mut md = String::new();
+    if !s.repairs.is_empty() {
+        let _ = writeln!(md, "## Repairs made to the data ({})\n", s.repairs.len());
+        for r in &s.repairs {
+            let _ = writeln!(md, "- {r}");
+        }
+        md.push('\n');
+    }
+    if !s.warnings.is_empty() {
+        md.push_str("## Warnings about the data\n\n");
+        for w in &s.warnings {
+            let _ = writeln!(md, "- {w}");
+        }
+        md.push('\n');
     }
     md
 }
@@ -190,11 +244,15 @@ fn region_table(rows: &[RegionRow]) -> String {
 }
 
 fn tail(s: &Summary) -> String {
-    let mut md = String::from("\n## Candidates, round by round\n\nEach missing effect fitted by its main parameter; gain = held-out RMS reduction, BIC delta = held-out log-likelihood gain minus k ln n; `*` = significant.\n");
+    let mut md = String::from("\n## Candidates, round by round\n\nEach missing effect fitted by its main parameter, and each effect already on refitted from its value (`refit from`); gain = held-out RMS reduction, BIC delta = held-out log-likelihood gain minus k ln n; `*` = significant; `bound` = the fitted value sits on its search range's end.\n");
     for (i, r) in s.rounds.iter().enumerate() {
-        let _ = writeln!(md, "\nRound {} -> {}\n\n| effect | parameter | value | gain | BIC delta | |\n|---|---|---:|---:|---:|---|", i + 1, r.chosen.as_deref().unwrap_or("none significant: stop"));
+        let _ = writeln!(md, "\nRound {} -> {}\n\n| effect | parameter | value | refit from | gain | BIC delta | | bound |\n|---|---|---:|---:|---:|---:|---|---|", i + 1, r.chosen.as_deref().unwrap_or("none significant: stop"));
         for c in &r.candidates {
-            let _ = writeln!(md, "| {} | {} | {:.6} | {:.1} % | {:.1} | {} |", c.name, c.param, c.value, 100.0 * c.gain, c.bic_delta, if c.significant { "*" } else { "" });
+            let from = c.refit_from.map_or(String::new(), |f| format!("{f:.6}"));
+            let _ = writeln!(md, "| {} | {} | {:.6} | {from} | {:.1} % | {:.1} | {} | {} |", c.name, c.param, c.value, 100.0 * c.gain, c.bic_delta, if c.significant { "*" } else { "" }, c.at_bound.as_deref().unwrap_or(""));
+        }
+        for (name, why) in &r.rejected {
+            let _ = writeln!(md, "\nNot named: `{name}` was significant on held-out data but {why} once added.");
         }
     }
     md.push_str("\n## Not tried\n\n");
@@ -204,6 +262,6 @@ fn tail(s: &Summary) -> String {
     for k in &s.skipped {
         let _ = writeln!(md, "- `{}`: {}", k.name, k.reason);
     }
-    md.push_str("\nEffects already on in the model are not candidates.\n");
+    md.push_str("\nEffects already on in the model are refitted, not added: viscous, coulomb (with its breakaway in proportion), stiction, dead_zone, delay, amp_lag, pivot_damping, angle_offset, back_emf.\n");
     md
 }

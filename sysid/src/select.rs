@@ -21,8 +21,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::candidates::{candidate, with_effect, Candidate, Scale};
-use crate::experiment::{score, Experiment, Score};
+use crate::candidates::{candidate, refit_candidate, Candidate, Scale};
+use crate::experiment::{gap, score, Experiment, Score};
+use crate::lookalike::{decide, Ambiguity, Fitted};
 use crate::optimize::{minimize_1d, minimize_1d_with, minimize_joint, Range1};
 
 /// A rig constant freed in the joint refit (a calibration, not an effect):
@@ -58,6 +59,14 @@ impl Default for Options {
 pub struct NamedEffect {
     pub name: String,
     pub params: BTreeMap<String, f64>,
+    /// For an effect that was on with a wrong value: what changed
+    /// ("coulomb_n 5.29 -> 7.94 N, breakaway_n moved with it").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refit: Option<String>,
+    /// The fitted value sits on its search range's end ("high" or "low"):
+    /// the truth may lie beyond, or another effect is being imitated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub at_bound: Option<String>,
 }
 
 /// One candidate's result in one round.
@@ -72,12 +81,21 @@ pub struct CandidateResult {
     pub bic_delta: f64,
     pub significant: bool,
     pub evaluations: usize,
+    /// The value the profile had, for a refit of an effect already on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refit_from: Option<f64>,
+    /// "high" or "low" if the fitted value sits on its search bound.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub at_bound: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Round {
     pub candidates: Vec<CandidateResult>,
     pub chosen: Option<String>,
+    /// Significant candidates not named because, added and refitted, they
+    /// made the gap worse: (name, why).
+    pub rejected: Vec<(String, String)>,
 }
 
 /// Everything the loop found.
@@ -90,6 +108,8 @@ pub struct Outcome {
     pub calibrated: BTreeMap<String, f64>,
     pub profile: Profile,
     pub evaluations: usize,
+    /// Look-alike pairs this data could not separate.
+    pub ambiguous: Vec<Ambiguity>,
 }
 
 /// RMS reduction (geometric mean over channels) for a drop of the
@@ -152,7 +172,7 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
         if let Some(s) = cache.lock().unwrap().get(&v.to_bits()) {
             return s.clone();
         }
-        let s = with_effect(profile, c.id, c.key, v).map(|p| score(exp, &p));
+        let s = c.apply(profile, v).map(|p| score(exp, &p));
         cache.lock().unwrap().insert(v.to_bits(), s.clone());
         s
     };
@@ -187,12 +207,9 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
     let mut calibrated: BTreeMap<String, f64> =
         opts.calibrate.iter().map(|c| (c.path.clone(), profile.get(&c.path).unwrap_or(f64::NAN))).collect();
     let mut current = score(exp, &profile);
+    let mut ambiguous = Vec::new();
     while named.len() < opts.max_effects {
-        let cands: Vec<Candidate> = EffectId::ALL
-            .iter()
-            .filter(|id| !profile.is_on(**id) && exp.why_not_identifiable(**id, &profile).is_none())
-            .filter_map(|id| candidate(*id, &profile, max_abs_command))
-            .collect();
+        let cands = round_candidates(exp, &profile, max_abs_command);
         if cands.is_empty() {
             break;
         }
@@ -222,33 +239,115 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
                     bic_delta: bic,
                     significant: gain >= min_gain && bic > 0.0,
                     evaluations: *evals,
+                    refit_from: c.refit_from,
+                    at_bound: c.at_bound(*v).map(String::from),
                 }
             })
             .collect();
         evaluations += results.iter().map(|r| r.evaluations).sum::<usize>();
         results.sort_by(|a, b| b.gain.total_cmp(&a.gain));
-        let best = results.iter().find(|r| r.significant).cloned();
-        rounds.push(Round { candidates: results, chosen: best.as_ref().map(|b| b.name.clone()) });
-        let Some(best) = best else { break };
-        let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
-        profile = with_effect(&profile, c.id, c.key, v).expect("fitted profile is valid");
-        named.push((c.clone(), v));
-        if named.len() >= 2 || !opts.calibrate.is_empty() {
-            evaluations += refit(exp, &mut profile, &named, opts, &mut calibrated);
+        let gap_now = gap(exp, &profile).total();
+        let mut rejected = Vec::new();
+        let mut chosen = None;
+        let order = try_order(exp, &profile, &fits, &results, &mut ambiguous);
+        for best in order.iter() {
+            let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
+            let Some(mut trial) = c.apply(&profile, v) else { continue };
+            let mut trial_named = named.clone();
+            note_named(&mut trial_named, &c, v);
+            let mut trial_cal = calibrated.clone();
+            let refit_evals = if trial_named.len() >= 2 || !opts.calibrate.is_empty() {
+                refit(exp, &mut trial, &trial_named, opts, &mut trial_cal)
+            } else {
+                0
+            };
+            evaluations += refit_evals;
+            let gap_trial = gap(exp, &trial).total();
+            if !(gap_trial <= gap_now) {
+                rejected.push((best.name.clone(), format!("gap {gap_now:.5} -> {gap_trial:.5}: worse")));
+                continue;
+            }
+            (profile, named, calibrated) = (trial, trial_named, trial_cal);
+            chosen = Some((best.clone(), c));
+            break;
         }
+        rounds.push(Round { candidates: results, chosen: chosen.as_ref().map(|b| b.0.name.clone()), rejected });
+        let Some((best, c)) = chosen else { break };
         current = score(exp, &profile);
         if opts.progress {
             eprintln!("named {} ({} = {:.5})", best.name, best.param, profile.value(c.id, c.key));
         }
     }
-    let named = named
-        .iter()
-        .map(|(c, _)| NamedEffect {
-            name: c.id.name().into(),
-            params: c.id.spec().params.iter().map(|s| (s.key.to_string(), profile.value(c.id, s.key))).collect(),
-        })
-        .collect();
-    Outcome { named, rounds, skipped, calibrated, profile, evaluations }
+    let named = named.iter().map(|(c, _)| named_effect(c, &profile)).collect();
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous }
+}
+
+/// The significant candidates in the order to try: by held-out gain, fits
+/// on their search bound last, except that a best candidate's look-alike goes first when a joint fit
+/// of the pair shows the look-alike is the one that moved
+/// ([`crate::lookalike::decide`]).
+fn try_order(
+    exp: &dyn Experiment,
+    profile: &Profile,
+    fits: &[(Candidate, f64, f64, usize)],
+    results: &[CandidateResult],
+    ambiguous: &mut Vec<Ambiguity>,
+) -> Vec<CandidateResult> {
+    let mut order: Vec<CandidateResult> = results.iter().filter(|r| r.significant).cloned().collect();
+    // A value on its search bound is more likely a stand-in for another
+    // effect than the effect itself: interior fits go first (stable sort).
+    order.sort_by_key(|r| r.at_bound.is_some());
+    let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1 });
+    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return order };
+    for k in 1..order.len() {
+        let Some(b) = fitted(&order[k].name) else { continue };
+        match decide(exp, profile, &a, &b, ambiguous) {
+            Some(true) => {
+                let r = order.remove(k);
+                order.insert(0, r);
+                break;
+            }
+            Some(false) => break,
+            None => {}
+        }
+    }
+    order
+}
+
+/// This round's candidates: every missing effect the data can show, and a
+/// refit of every refittable effect already on.
+fn round_candidates(exp: &dyn Experiment, profile: &Profile, max_abs_command: f64) -> Vec<Candidate> {
+    let usable = |id: &&EffectId| exp.why_not_identifiable(**id, profile).is_none();
+    let added = EffectId::ALL.iter().filter(|id| !profile.is_on(**id)).filter(usable).filter_map(|id| candidate(*id, profile, max_abs_command));
+    let refits = EffectId::ALL.iter().filter(|id| profile.is_on(**id) && exp.can_refit(**id)).filter(usable).filter_map(|id| refit_candidate(*id, profile, max_abs_command));
+    added.chain(refits).collect()
+}
+
+/// Records a named candidate; a refit of an effect named earlier in this
+/// run replaces that entry (keeping the first value it was refitted from).
+fn note_named(named: &mut Vec<(Candidate, f64)>, c: &Candidate, v: f64) {
+    if let Some(k) = named.iter().position(|(n, _)| n.id == c.id) {
+        let from = named[k].0.refit_from;
+        named[k] = (Candidate { refit_from: from, ..c.clone() }, v);
+    } else {
+        named.push((c.clone(), v));
+    }
+}
+
+/// The summary entry of a named effect, with its refit and bound notes.
+fn named_effect(c: &Candidate, profile: &Profile) -> NamedEffect {
+    let v = profile.value(c.id, c.key);
+    let unit = c.id.spec().params.iter().find(|p| p.key == c.key).map_or("", |p| p.unit);
+    let refit = c.refit_from.map(|from| {
+        let tied = c.tied.map_or(String::new(), |(id, key, _)| format!(", {key} moved with it to {:.4}", profile.value(id, key)));
+        format!("{} {from} -> {v:.4} {unit}{tied}", c.key)
+    });
+    NamedEffect {
+        name: c.id.name().into(),
+        params: c.id.spec().params.iter().map(|s| (s.key.to_string(), profile.value(c.id, s.key))).collect(),
+        refit,
+        at_bound: c.at_bound(v).map(String::from),
+    }
 }
 
 /// Refits the named effects' continuous parameters and the calibrations
@@ -263,7 +362,8 @@ fn refit(
 ) -> usize {
     let mut paths = Vec::new();
     let mut ranges = Vec::new();
-    for (c, _) in named.iter().filter(|(c, _)| c.scale != Scale::Integer) {
+    let continuous: Vec<&Candidate> = named.iter().map(|(c, _)| c).filter(|c| c.scale != Scale::Integer).collect();
+    for c in &continuous {
         paths.push(c.path());
         ranges.push(Range1 { low: c.low, high: c.high, scale: c.scale });
     }
@@ -276,9 +376,14 @@ fn refit(
     }
     let start: Vec<f64> = paths.iter().map(|p| profile.get(p).unwrap()).collect();
     let base = profile.clone();
+    // Named effects through their candidates (tied parameters move along),
+    // then the calibrations.
     let build = |v: &[f64]| -> Option<Profile> {
         let mut p = base.clone();
-        for (path, x) in paths.iter().zip(v) {
+        for (c, x) in continuous.iter().zip(v) {
+            p = c.apply(&p, *x)?;
+        }
+        for (path, x) in paths.iter().zip(v).skip(continuous.len()) {
             p.set(path, *x).ok()?;
         }
         p.validate().ok()?;

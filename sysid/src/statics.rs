@@ -188,4 +188,10 @@ impl<T: RowTable> Experiment for T {
     fn why_not_identifiable(&self, id: EffectId, _: &Profile) -> Option<String> {
         T::why_not(id)
     }
+    /// The report's tables identify what Table 1's constants leave out; the
+    /// constants that are on (back-EMF from the motor's data sheet) are not
+    /// refitted, or Table 5's viscous term would trade against back-EMF.
+    fn can_refit(&self, _id: EffectId) -> bool {
+        false
+    }
 }

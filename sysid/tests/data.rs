@@ -99,3 +99,145 @@ fn repair_list_parses() {
     assert_eq!(Repair::parse("drop-duplicates, interpolate-nan").unwrap(), Repair { drop_duplicates: true, interpolate_nan: true });
     assert!(Repair::parse("guess").is_err());
 }
+
+// ---- issue 12/13: bad and implausible input ----
+
+fn read_text(text: &str, repair: Repair) -> Result<sysid::data::Log, DataError> {
+    read_csv_from(text.as_bytes(), repair)
+}
+
+#[test]
+fn constant_time_with_all_repairs_is_an_error_not_a_panic() {
+    let rows: Vec<String> = (0..20).map(|_| "0.5,0.5,0.0,0.1".to_string()).collect();
+    let err = read(&rows, Repair::parse("all").unwrap()).unwrap_err();
+    assert_eq!(err, DataError::TooShort { rows: 1, dropped: 19 }, "{err}");
+    assert!(err.to_string().contains("after dropping 19 duplicate"), "{err}");
+}
+
+#[test]
+fn the_row_minimum_counts_rows_left_after_dropping_duplicates() {
+    // 12 rows, 4 of them repeats: 8 distinct samples are too few.
+    let mut rows: Vec<String> = (0..8).map(|i| format!("{},0.5,0.0,0.1", i as f64 * 0.005)).collect();
+    for k in [1, 3, 5, 7] {
+        rows.insert(k, rows[k - 1].clone());
+    }
+    assert_eq!(rows.len(), 12);
+    let err = read(&rows, Repair { drop_duplicates: true, ..Repair::default() }).unwrap_err();
+    assert_eq!(err, DataError::TooShort { rows: 8, dropped: 4 }, "{err}");
+}
+
+#[test]
+fn infinite_values_are_refused_naming_row_and_column() {
+    for (col, cell) in [(1, "inf"), (2, "inf"), (3, "-inf"), (2, "1e400")] {
+        let mut rows = good_rows();
+        let mut f: Vec<&str> = rows[5].split(',').collect();
+        f[col] = cell;
+        rows[5] = f.join(",");
+        let err = read(&rows, Repair::parse("all").unwrap()).unwrap_err();
+        let name = ["t", "u", "x", "theta"][col];
+        assert!(matches!(&err, DataError::NonFinite { row: 7, column, .. } if column == name), "{cell} in {name}: {err}");
+        assert!(err.to_string().contains(name) && err.to_string().contains("row 7"), "{err}");
+    }
+}
+
+#[test]
+fn infinite_velocity_is_refused() {
+    let text = "t,u,x,theta,x_dot,theta_dot\n".to_string()
+        + &(0..12).map(|i| format!("{},0,0,0,{},0\n", i as f64 * 0.005, if i == 4 { "inf" } else { "0" })).collect::<String>();
+    let err = read_text(&text, Repair::default()).unwrap_err();
+    assert!(matches!(&err, DataError::NonFinite { row: 6, column, .. } if column == "x_dot"), "{err}");
+}
+
+#[test]
+fn implausible_magnitudes_are_refused_with_the_allowed_range() {
+    for (col, cell, name) in [(2, "1e300", "x"), (3, "1e10", "theta"), (1, "5e6", "u")] {
+        let mut rows = good_rows();
+        let mut f: Vec<&str> = rows[3].split(',').collect();
+        f[col] = cell;
+        rows[3] = f.join(",");
+        let err = read(&rows, Repair::default()).unwrap_err();
+        assert!(matches!(&err, DataError::OutOfRange { row: 5, column, .. } if column == name), "{name}: {err}");
+        assert!(err.to_string().contains("allowed"), "{err}");
+    }
+}
+
+#[test]
+fn an_empty_file_says_it_is_empty() {
+    assert_eq!(read_text("", Repair::default()).unwrap_err(), DataError::Empty);
+    assert!(read_text("", Repair::default()).unwrap_err().to_string().contains("empty"));
+    assert_eq!(read_text("t,u,x,theta\n", Repair::default()).unwrap_err(), DataError::NoRows);
+}
+
+#[test]
+fn theta_in_degrees_is_refused() {
+    // A hanging pendulum logged in degrees: 180 +- noise.
+    let rows: Vec<String> = (0..40).map(|i| format!("{},0,0.0,{}", i as f64 * 0.005, if i % 2 == 0 { 179.9 } else { -179.95 })).collect();
+    let err = read(&rows, Repair::default()).unwrap_err();
+    assert!(matches!(&err, DataError::Degrees { column, .. } if column == "theta"), "{err}");
+    assert!(err.to_string().contains("degrees"), "{err}");
+}
+
+/// A hanging pendulum at the +-pi seam, swinging slightly, with one NaN on the seam.
+fn seam_rows() -> Vec<String> {
+    (0..40)
+        .map(|i| {
+            let a = std::f64::consts::PI + 0.002 * (i as f64 * 0.3).sin();
+            let w = env_core::sensors::wrap_angle(a);
+            format!("{},0,0.0,{w}", i as f64 * 0.005)
+        })
+        .collect()
+}
+
+#[test]
+fn interpolate_nan_on_the_seam_interpolates_the_unwrapped_angle() {
+    let mut rows = seam_rows();
+    // Find a sample whose neighbours straddle the seam.
+    let vals: Vec<f64> = rows.iter().map(|r| r.rsplit(',').next().unwrap().parse().unwrap()).collect();
+    let k = (1..39).find(|&i| vals[i - 1].signum() != vals[i + 1].signum()).expect("a seam crossing");
+    rows[k] = format!("{},0,0.0,nan", k as f64 * 0.005);
+    let log = read(&rows, Repair { interpolate_nan: true, ..Repair::default() }).unwrap();
+    assert!(log.theta_rad[k].abs() > 3.1, "filled with {} beside {} and {}", log.theta_rad[k], vals[k - 1], vals[k + 1]);
+    assert_eq!(log.repairs.len(), 1, "{:?}", log.repairs);
+    assert!(log.repairs[0].contains("theta") && log.repairs[0].contains(&format!("row {}", k + 2)), "{:?}", log.repairs);
+}
+
+#[test]
+fn every_repair_is_recorded() {
+    let mut rows = good_rows();
+    rows[5] = "0.025,nan,0.0,0.1".into();
+    rows.insert(9, rows[8].clone());
+    let log = read(&rows, Repair::parse("all").unwrap()).unwrap();
+    assert_eq!(log.repairs.len(), 2, "{:?}", log.repairs);
+    assert!(log.repairs.iter().any(|r| r.contains("duplicate") && r.contains("row 11")), "{:?}", log.repairs);
+    assert!(log.repairs.iter().any(|r| r.contains("u") && r.contains("row 7")), "{:?}", log.repairs);
+    assert!(read(&good_rows(), Repair::parse("all").unwrap()).unwrap().repairs.is_empty());
+}
+
+#[test]
+fn a_velocity_under_the_theta_header_is_flagged() {
+    // theta_dot logged twice: once under "theta"; the theta column's derivative
+    // does not follow theta_dot, the column itself does.
+    let text = "t,u,x,theta,x_dot,theta_dot\n".to_string()
+        + &(0..200)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                let thd = 0.8 * (4.1 * t).cos();
+                format!("{t},0,0,{thd},0,{thd}\n")
+            })
+            .collect::<String>();
+    let log = read_text(&text, Repair::default()).unwrap();
+    assert!(log.warnings.iter().any(|w| w.contains("theta") && w.contains("velocity")), "{:?}", log.warnings);
+}
+
+#[test]
+fn a_consistent_log_gets_no_warning() {
+    let text = "t,u,x,theta,x_dot,theta_dot\n".to_string()
+        + &(0..200)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                format!("{t},0,0,{},0,{}\n", 0.2 * (4.1 * t).sin(), 0.82 * (4.1 * t).cos())
+            })
+            .collect::<String>();
+    let log = read_text(&text, Repair::default()).unwrap();
+    assert!(log.warnings.is_empty(), "{:?}", log.warnings);
+}

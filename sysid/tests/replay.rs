@@ -1,6 +1,9 @@
 //! Replay: the mode chosen for a log, restart points at rest, and a correct
 //! model reproducing its own data to within the sensor noise.
 
+mod common;
+
+use common::refsim::{mix_log, RigParams};
 use env_core::{Actuation, Profile};
 use sysid::experiment::gap;
 use sysid::replay::{rest_starts, ReplayMode, TimeSeries, REST_HALF_WIDTH};
@@ -45,3 +48,16 @@ fn the_true_model_reproduces_its_data_to_the_noise() {
         assert!(th.rms < 10.0 * 0.0005, "theta {th:?}");
     }
 }
+
+#[test]
+fn hanging_rest_on_the_seam_reads_as_one_angle_near_pi() {
+    // The engine's first samples flip between +3.14 and -3.14.
+    let log = mix_log(&RigParams::thesis(), 2.0, 3);
+    assert!(log.theta_rad[..50].iter().any(|t| *t > 3.0) && log.theta_rad[..50].iter().any(|t| *t < -3.0), "no seam flips");
+    let exp = TimeSeries::new(log, ReplayMode::Free, &Profile::report_rig());
+    let s = exp.start0.unwrap();
+    assert!(std::f64::consts::PI - s[2].abs() < 0.003, "theta0 {}", s[2]);
+    assert!(s[3].abs() < 0.02, "spurious theta_dot0 {} rad/s", s[3]);
+    assert_eq!(s[1], 0.0, "cart at rest");
+}
+

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use env_core::Profile;
-use sysid::data::{read_csv, write_csv, Repair};
+use sysid::data::{check_rate_matches, read_csv, write_csv, Repair, MIN_ROWS};
 use sysid::replay::ReplayMode;
 use sysid::report::{write_static, write_time_series};
 use sysid::select::{identify, Calibration, Options};
@@ -111,12 +111,37 @@ fn load_profile(spec: &str) -> Result<Profile, String> {
     }
 }
 
+/// A number option must be finite and inside its range: a NaN passes every
+/// `<` check and would silently turn a test or a length off.
+fn check_option(name: &str, v: f64, low: f64, high: f64, low_open: bool) -> Result<(), String> {
+    let above = if low_open { v > low } else { v >= low };
+    if v.is_finite() && above && v <= high {
+        Ok(())
+    } else {
+        let l = if low_open { "(" } else { "[" };
+        Err(format!("--{name} {v}: allowed {l}{low}, {high}]"))
+    }
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Fit { data, model, out, replay, horizon, min_gain, max_effects, repair, time, quiet } => {
+            if let Some(g) = min_gain {
+                check_option("min-gain", g, 0.0, 1.0, false)?;
+            }
+            if horizon < 2 {
+                return Err(format!("--horizon {horizon}: allowed 2 or more samples"));
+            }
             let nominal = load_profile(&model)?;
             let repair = Repair::parse(&repair)?;
             let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
+            check_rate_matches(&log, nominal.rig("control_period_s")).map_err(|e| format!("{}: {e}", data.display()))?;
+            for r in &log.repairs {
+                eprintln!("repaired: {r}");
+            }
+            for w in &log.warnings {
+                eprintln!("warning: {w}");
+            }
             let started = Instant::now();
             let mode = match replay {
                 Replay::Auto => None,
@@ -136,7 +161,18 @@ fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::Synth { model, hide, excitation, seconds, amplitude, theta0, seed, out, truth_out } => {
+            check_option("seconds", seconds, 0.0, 3600.0, true)?;
+            if let Some(a) = amplitude {
+                check_option("amplitude", a, 0.0, 1000.0, false)?;
+            }
+            if let Some(t) = theta0 {
+                check_option("theta0", t, -std::f64::consts::PI, std::f64::consts::PI, false)?;
+            }
             let nominal = load_profile(&model)?;
+            let rows = (seconds / nominal.rig("control_period_s")).round() as usize;
+            if rows < MIN_ROWS {
+                return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
+            }
             let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>()?;
             let truth = truth_profile(&nominal, &hidden)?;
             let mut spec = if excitation == Excitation::Balance {

@@ -60,3 +60,4 @@ pub fn assert_single(d: &Diagnosis, id: EffectId, truth: f64) {
 pub fn open_loop(actuation: Actuation) -> SynthSpec {
     SynthSpec::open_loop(Excitation::Mix, 30.0, actuation)
 }
+pub mod refsim;

@@ -1,0 +1,153 @@
+//! Look-alike effects: pairs one log may not tell apart (Coulomb friction
+//! and a dead zone both take a constant off the drive force; a delay and an
+//! amplifier lag both make the cart answer late).
+//!
+//! When the best candidate of a round has a significant look-alike, the two
+//! are fitted jointly. If the pair explains clearly more than the best one
+//! alone, the data separate them, and the joint fit says which one moved:
+//! the one left at its value is not the missing effect. If the pair adds
+//! nothing and the look-alike alone fits about as well, the log cannot
+//! separate them: the loop names the better one and reports the pair as
+//! ambiguous, with the experiment that would separate them.
+
+use env_core::{EffectId, Profile};
+use serde::Serialize;
+
+use crate::candidates::{Candidate, Scale};
+use crate::experiment::{gap, score, Experiment};
+
+use crate::optimize::{minimize_1d, minimize_joint, Range1};
+
+/// The pairs, with the experiment that separates them.
+pub const LOOK_ALIKES: &[(EffectId, EffectId, &str)] = &[
+    (EffectId::Coulomb, EffectId::DeadZone, "a coast-down (a pulse, then zero command while the cart slides: Coulomb friction acts at u = 0, a dead zone does not), or ramps started from rest and from motion"),
+    (EffectId::Stiction, EffectId::DeadZone, "slow ramps from rest and from motion: stiction acts only on a cart at rest, a dead zone at any speed"),
+    (EffectId::Delay, EffectId::AmpLag, "a chirp to 10 Hz or 10 ms pulses: a delay shifts every frequency by the same time, a lag attenuates the fast ones"),
+    (EffectId::Viscous, EffectId::BackEmf, "the same steady speeds in current drive (the current loop removes back-EMF), or voltage drive at two supply levels"),
+];
+
+/// A pair the log could not separate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ambiguity {
+    pub effects: [String; 2],
+    /// The one the loop named (the better single fit).
+    pub named: String,
+    pub why: String,
+    /// The experiment that would separate them.
+    pub experiment: String,
+}
+
+/// The look-alikes of `id`, with their separating experiments.
+fn partner(id: EffectId) -> impl Iterator<Item = (EffectId, &'static str)> {
+    LOOK_ALIKES.iter().filter_map(move |&(a, b, e)| {
+        if a == id {
+            Some((b, e))
+        } else if b == id {
+            Some((a, e))
+        } else {
+            None
+        }
+    })
+}
+
+/// A pair whose gap is below this share of the better single's explains
+/// something neither does alone: both are needed.
+pub const SEPARATES_RATIO: f64 = 0.7;
+/// Singles whose gaps are within this factor of each other fit about as
+/// well: the log does not tell them apart.
+pub const SAME_FIT_RATIO: f64 = 1.5;
+
+/// One fitted candidate: its candidate and its fitted value.
+pub struct Fitted<'a> {
+    pub c: &'a Candidate,
+    pub value: f64,
+}
+
+/// The decision for the best candidate `a` given a significant look-alike
+/// `b`: `Some(true)` to try `b` first, `Some(false)` to keep `a`; an
+/// ambiguity is pushed when the data cannot tell. `None`: not a pair.
+pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, ambiguous: &mut Vec<Ambiguity>) -> Option<bool> {
+    let (_, experiment) = partner(a.c.id).find(|(id, _)| *id == b.c.id)?;
+    // Judged on the reported gap (one free run for an open-loop log): the
+    // fitting cost of restarted segments is floored by the noise and
+    // compresses the difference between a right and a stand-in effect.
+    let gap_of = |p: Option<Profile>| p.map_or(f64::INFINITY, |p| gap(exp, &p).total());
+    let (ja, jb) = joint(exp, profile, a, b);
+    let gap_a = polished_gap(exp, profile, a);
+    let gap_b = polished_gap(exp, profile, b);
+    let gap_j = gap_of(a.c.apply(profile, ja).and_then(|p| b.c.apply(&p, jb)));
+    if gap_j < SEPARATES_RATIO * gap_a.min(gap_b) {
+        // Both are needed: the better one now, its partner in a later round.
+        return Some(false);
+    }
+    if gap_a.max(gap_b) >= SAME_FIT_RATIO * gap_a.min(gap_b) {
+        // One suffices, and the data say which.
+        return Some(gap_b < gap_a);
+    }
+    // Tie-break: a missing effect before a refit of a value the profile
+    // took from a measurement (the report's eq. 47 friction).
+    let b_first = a.c.refit_from.is_some() && b.c.refit_from.is_none();
+    ambiguous.push(Ambiguity {
+        effects: [a.c.id.name().into(), b.c.id.name().into()],
+        named: if b_first { b.c.id.name() } else { a.c.id.name() }.into(),
+        why: format!(
+            "each alone leaves a gap of {gap_a:.4} ({}) and {gap_b:.4} ({}), the two together {gap_j:.4}: this log cannot tell them apart",
+            a.c.id.name(),
+            b.c.id.name()
+        ),
+        experiment: experiment.into(),
+    });
+    Some(b_first)
+}
+
+/// Share of a candidate's search range the single fit is polished over.
+pub const POLISH_SHARE: f64 = 0.03;
+
+/// The gap of a single candidate, minimized near its fitted value: a free
+/// run with stick-slip is so sensitive (a dead zone 0.1 % off doubles the
+/// gap of a 30 s log) that the fitted value's gap alone would decide a
+/// pair by the fit's last digit.
+fn polished_gap(exp: &dyn Experiment, profile: &Profile, f: &Fitted) -> f64 {
+    let gap_at = |v: f64| f.c.apply(profile, v).map_or(f64::INFINITY, |p| gap(exp, &p).total());
+    if f.c.scale == Scale::Integer {
+        return gap_at(f.value);
+    }
+    let half = POLISH_SHARE * (f.c.high - f.c.low);
+    let range = Range1 { low: (f.value - half).max(f.c.low), high: (f.value + half).min(f.c.high), scale: Scale::Linear };
+    minimize_1d(&gap_at, range).cost.min(gap_at(f.value))
+}
+
+/// The pair fitted together on the fitting cost: Nelder-Mead for two
+/// continuous parameters from each single fit (the other at its neutral
+/// value), the better end kept; for a whole-number one, each of its
+/// fitted and neutral values with the other fitted in 1-D.
+fn joint(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted) -> (f64, f64) {
+    let both = |va: f64, vb: f64| -> f64 {
+        let p = a.c.apply(profile, va).and_then(|p| b.c.apply(&p, vb));
+        p.map_or(1e300, |p| {
+            let c = score(exp, &p).all().cost();
+            if c.is_finite() { c } else { 1e300 }
+        })
+    };
+    let range = |c: &Candidate| Range1 { low: c.low, high: c.high, scale: c.scale };
+    let b0 = b.c.refit_from.unwrap_or(b.c.low);
+    let a0 = a.c.refit_from.unwrap_or(a.c.low);
+    if a.c.scale == Scale::Integer || b.c.scale == Scale::Integer {
+        let a_int = a.c.scale == Scale::Integer;
+        let (int_vals, other) = if a_int { ([a.value, a.c.refit_from.unwrap_or(a.c.low)], b.c) } else { ([b.value, b0], a.c) };
+        let mut best = (a.value, b0, f64::INFINITY);
+        for iv in int_vals {
+            let m = minimize_1d(&|ov| if a_int { both(iv, ov) } else { both(ov, iv) }, range(other));
+            if m.cost < best.2 {
+                best = if a_int { (iv, m.value, m.cost) } else { (m.value, iv, m.cost) };
+            }
+        }
+        return (best.0, best.1);
+    }
+    let f = |v: &[f64]| both(v[0], v[1]);
+    let ranges = [range(a.c), range(b.c)];
+    let (va, ca) = minimize_joint(&f, &ranges, &[a.value, b0], 60);
+    let (vb, cb) = minimize_joint(&f, &ranges, &[a0, b.value], 60);
+    let v = if ca <= cb { va } else { vb };
+    (v[0], v[1])
+}

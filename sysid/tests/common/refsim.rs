@@ -1,0 +1,257 @@
+//! An independent reference simulator of the rig, for test data.
+//!
+//! Why: logs made by env-core and fitted with env-core prove the workflow,
+//! not the model (an inverse crime). This engine shares no code with
+//! env-core: its own equations (Lagrange, rod pendulum), its own integrator
+//! (semi-implicit Euler at 10 kHz), its own stick-slip rule (the cart sticks
+//! when a substep's velocity changes sign, and breaks away when the force the
+//! rail must hold exceeds the breakaway), its own amplifier and its own
+//! sensor layer (centred encoder counts, a wrapped potentiometer through a
+//! 16-bit ADC, Box-Muller noise from xorshift, a backward-Euler filtered
+//! derivative). Parameters come from ../shared/reference/thesis-numbers.md,
+//! with report-rig's friction choice (5.29 N sliding, 5.715 N breakaway, no
+//! current dead zone) and its one-sample command delay. Current drive only.
+
+#![allow(dead_code)]
+
+use std::f64::consts::PI;
+
+use sysid::data::Log;
+
+/// Physical and sensor parameters of the reference rig.
+#[derive(Debug, Clone, Copy)]
+pub struct RigParams {
+    pub cart_mass_kg: f64,
+    pub pendulum_mass_kg: f64,
+    /// Pivot to centre of mass, l = L/2.
+    pub com_m: f64,
+    pub gravity_m_s2: f64,
+    pub torque_constant_n_m_per_a: f64,
+    pub pulley_radius_m: f64,
+    pub rotor_inertia_kg_m2: f64,
+    pub rail_viscous_n_s_per_m: f64,
+    pub bearing_damping_n_m_s_per_rad: f64,
+    pub coulomb_n: f64,
+    pub breakaway_n: f64,
+    pub pivot_damping_n_m_s_per_rad: f64,
+    pub dead_zone_a: f64,
+    pub max_current_a: f64,
+    pub command_delay_samples: usize,
+    pub amp_time_constant_s: f64,
+    pub soft_limit_m: f64,
+    pub angle_offset_rad: f64,
+    pub encoder_m_per_count: f64,
+    pub pot_rad_per_v: f64,
+    pub adc_bits: u32,
+    pub adc_range_v: f64,
+    pub noise_theta_rad: f64,
+    pub derivative_time_constant_s: f64,
+    pub period_s: f64,
+    /// Integration substeps per sample period.
+    pub substeps: usize,
+}
+
+impl RigParams {
+    /// The report's rig (thesis-numbers.md) as report-rig counts it.
+    pub fn thesis() -> RigParams {
+        RigParams {
+            cart_mass_kg: 1.3032,
+            pendulum_mass_kg: 0.277,
+            com_m: 0.434,
+            gravity_m_s2: 9.80655,
+            torque_constant_n_m_per_a: 0.0592,
+            pulley_radius_m: 0.026,
+            rotor_inertia_kg_m2: 3.5e-5,
+            rail_viscous_n_s_per_m: 5.1343,
+            bearing_damping_n_m_s_per_rad: 7.64e-5,
+            coulomb_n: 5.29,
+            breakaway_n: 5.715,
+            pivot_damping_n_m_s_per_rad: 0.0,
+            dead_zone_a: 0.0,
+            max_current_a: 12.0,
+            command_delay_samples: 1,
+            amp_time_constant_s: 0.0,
+            soft_limit_m: 0.5,
+            angle_offset_rad: 0.0,
+            encoder_m_per_count: 0.000327,
+            pot_rad_per_v: 0.314,
+            adc_bits: 16,
+            adc_range_v: 10.0,
+            noise_theta_rad: 5e-4,
+            derivative_time_constant_s: 0.01,
+            period_s: 0.005,
+            substeps: 50,
+        }
+    }
+
+    /// Cart mass plus the rotor inertia seen at the belt, kg.
+    fn cart_inertia_kg(&self) -> f64 {
+        self.cart_mass_kg + self.rotor_inertia_kg_m2 / (self.pulley_radius_m * self.pulley_radius_m)
+    }
+
+    /// Rail viscous friction plus bearing damping seen at the belt, N s/m.
+    fn viscous_n_s_per_m(&self) -> f64 {
+        self.rail_viscous_n_s_per_m + self.bearing_damping_n_m_s_per_rad / (self.pulley_radius_m * self.pulley_radius_m)
+    }
+
+    /// Amplifier output for a command: clipped, then the dead zone removed.
+    fn amplifier_a(&self, u: f64) -> f64 {
+        let c = u.max(-self.max_current_a).min(self.max_current_a);
+        if c.abs() <= self.dead_zone_a {
+            0.0
+        } else {
+            c - self.dead_zone_a * c.signum()
+        }
+    }
+}
+
+/// True state plus the stick flag.
+#[derive(Debug, Clone, Copy)]
+struct Body {
+    x_m: f64,
+    v_m_s: f64,
+    th_rad: f64,
+    w_rad_s: f64,
+    stuck: bool,
+}
+
+/// Accelerations of cart and pendulum for a drive force and a rail
+/// friction force (both on the cart), from the 2x2 mass matrix.
+fn accelerations(p: &RigParams, b: &Body, drive_n: f64, friction_n: f64) -> (f64, f64) {
+    let (m, l) = (p.pendulum_mass_kg, p.com_m);
+    let j_pivot = m * l * l / 3.0 + m * l * l;
+    let (s, c) = b.th_rad.sin_cos();
+    let a11 = p.cart_inertia_kg() + m;
+    let a12 = m * l * c;
+    let r1 = drive_n - friction_n - p.viscous_n_s_per_m() * b.v_m_s + m * l * s * b.w_rad_s * b.w_rad_s;
+    let r2 = m * p.gravity_m_s2 * l * s - p.pivot_damping_n_m_s_per_rad * b.w_rad_s;
+    let det = a11 * j_pivot - a12 * a12;
+    ((r1 * j_pivot - a12 * r2) / det, (a11 * r2 - a12 * r1) / det)
+}
+
+/// The force the rail must hold to keep a stuck cart still (ẍ = 0).
+fn holding_force_n(p: &RigParams, b: &Body, drive_n: f64) -> f64 {
+    let (m, l) = (p.pendulum_mass_kg, p.com_m);
+    let j_pivot = m * l * l / 3.0 + m * l * l;
+    let (s, c) = b.th_rad.sin_cos();
+    let w_dot = (m * p.gravity_m_s2 * l * s - p.pivot_damping_n_m_s_per_rad * b.w_rad_s) / j_pivot;
+    drive_n - m * l * c * w_dot + m * l * s * b.w_rad_s * b.w_rad_s
+}
+
+/// One semi-implicit Euler substep with the stick-slip rule.
+fn substep(p: &RigParams, b: &mut Body, drive_n: f64, h: f64) {
+    if b.stuck {
+        let hold = holding_force_n(p, b, drive_n);
+        if hold.abs() <= p.breakaway_n {
+            let (_, w_dot) = accelerations(p, b, drive_n, hold);
+            b.w_rad_s += h * w_dot;
+            b.th_rad += h * b.w_rad_s;
+            return;
+        }
+        b.stuck = false;
+        // Breaking away: sliding friction opposes the impending motion.
+        let (a, w_dot) = accelerations(p, b, drive_n, p.coulomb_n * hold.signum());
+        b.v_m_s += h * a;
+        b.w_rad_s += h * w_dot;
+    } else {
+        let v0 = b.v_m_s;
+        let (a, w_dot) = accelerations(p, b, drive_n, p.coulomb_n * v0.signum());
+        b.v_m_s += h * a;
+        b.w_rad_s += h * w_dot;
+        if v0 != 0.0 && b.v_m_s * v0 <= 0.0 {
+            b.v_m_s = 0.0;
+            b.stuck = true;
+        }
+    }
+    b.x_m += h * b.v_m_s;
+    b.th_rad += h * b.w_rad_s;
+}
+
+/// xorshift64* with Box-Muller normals.
+struct Noise(u64);
+
+impl Noise {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        ((self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+
+    fn normal(&mut self) -> f64 {
+        let (a, b) = (self.uniform(), self.uniform());
+        (-2.0 * a.ln()).sqrt() * (2.0 * PI * b).cos()
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI { w + 2.0 * PI } else { w }
+}
+
+/// The sensor layer: encoder, potentiometer through the ADC, derivatives.
+struct Sensors {
+    noise: Noise,
+    prev: Option<(f64, f64)>,
+    theta_dot_f: f64,
+}
+
+impl Sensors {
+    fn read(&mut self, p: &RigParams, b: &Body) -> [f64; 4] {
+        let x = (b.x_m / p.encoder_m_per_count).round() * p.encoder_m_per_count;
+        let lsb_v = 2.0 * p.adc_range_v / (1u64 << p.adc_bits) as f64;
+        let angle = wrap(b.th_rad + p.angle_offset_rad + p.noise_theta_rad * self.noise.normal());
+        let volts = (angle / p.pot_rad_per_v).clamp(-p.adc_range_v, p.adc_range_v);
+        let th = wrap((volts / lsb_v).round() * lsb_v * p.pot_rad_per_v);
+        let (xd, thd) = match self.prev {
+            None => (0.0, 0.0),
+            Some((px, pth)) => {
+                let raw = wrap(th - pth) / p.period_s;
+                let tf = p.derivative_time_constant_s;
+                self.theta_dot_f = (tf * self.theta_dot_f + p.period_s * raw) / (tf + p.period_s);
+                ((x - px) / p.period_s, self.theta_dot_f)
+            }
+        };
+        self.prev = Some((x, th));
+        [x, xd, th, thd]
+    }
+}
+
+/// Runs the rig open loop: `pattern[k]` minus `centering_a_per_m` times the
+/// measured x (so a long log stays off the soft limit), from `start`
+/// (x, v, theta, omega). Returns the log as the rig would write it.
+pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, start: [f64; 4], seed: u64) -> Log {
+    let mut b = Body { x_m: start[0], v_m_s: start[1], th_rad: start[2], w_rad_s: start[3], stuck: start[1] == 0.0 };
+    let mut sensors = Sensors { noise: Noise(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1), prev: None, theta_dot_f: 0.0 };
+    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
+    let mut sent: Vec<f64> = Vec::with_capacity(pattern.len());
+    let mut amp_a = 0.0;
+    let h = p.period_s / p.substeps as f64;
+    for (k, u_pattern) in pattern.iter().enumerate() {
+        let obs = sensors.read(p, &b);
+        let u = u_pattern - centering_a_per_m * obs[0];
+        sent.push(u);
+        log.t_s.push(k as f64 * p.period_s);
+        log.u.push(u);
+        log.x_m.push(obs[0]);
+        log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
+        log.theta_rad.push(obs[2]);
+        log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
+        let applied = if k >= p.command_delay_samples { sent[k - p.command_delay_samples] } else { 0.0 };
+        let target_a = p.amplifier_a(applied);
+        for _ in 0..p.substeps {
+            amp_a = if p.amp_time_constant_s > 0.0 { target_a + (amp_a - target_a) * (-h / p.amp_time_constant_s).exp() } else { target_a };
+            let live = b.x_m.abs() < p.soft_limit_m;
+            let drive_n = if live { amp_a * p.torque_constant_n_m_per_a / p.pulley_radius_m } else { 0.0 };
+            substep(p, &mut b, drive_n, h);
+        }
+    }
+    log
+}
+
+/// The standard open-loop test log: sysid's mixed excitation (steps, ramps,
+/// chirp, PRBS, small commands) at 4 A for `seconds`, hanging pendulum at rest.
+pub fn mix_log(p: &RigParams, seconds: f64, seed: u64) -> Log {
+    let pattern = sysid::synth::excitation(sysid::synth::Excitation::Mix, 4.0, seconds, p.period_s);
+    run_open_loop(p, &pattern, 2.0, [0.0, 0.0, PI, 0.0], seed)
+}

@@ -1,0 +1,99 @@
+//! Wrong values of effects that are on are corrected, named as refits, on
+//! logs of the independent reference engine (tests/common/refsim.rs):
+//! rail friction +-50 %, command delay +-1 sample, dead zone +-50 %. Clean
+//! engine logs name nothing.
+
+mod common;
+
+use common::refsim::{mix_log, RigParams};
+use env_core::{EffectId, Profile};
+use sysid::select::Options;
+use sysid::workflow::{diagnose, Diagnosis};
+
+fn diagnose_engine(p: &RigParams, nominal: &Profile, seed: u64) -> Diagnosis {
+    let d = diagnose(mix_log(p, 30.0, seed), nominal, None, &Options::default());
+    common::print(&d);
+    d
+}
+
+/// Exactly `id` named, as a refit, its main parameter within 15 % of
+/// `truth` (exactly, for whole numbers), not on a bound, the gap halved.
+fn assert_refit(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    assert_eq!(names, vec![id.name()], "named {names:?}");
+    let e = &d.outcome.named[0];
+    assert!(e.refit.is_some(), "{e:?} not marked as a refit");
+    assert!(e.at_bound.is_none(), "{e:?} at its bound");
+    let v = e.params[key];
+    eprintln!("RESULT {}: {} ; fitted {v:.4}, truth {truth}, gap {:.5} -> {:.5}", id.name(), e.refit.as_deref().unwrap(), d.gap_before.total(), d.gap_after.total());
+    assert!((v - truth).abs() <= 0.15 * truth.abs() + 1e-9, "{key} fitted {v}, truth {truth}");
+    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
+}
+
+fn friction_scaled(k: f64) -> RigParams {
+    let mut p = RigParams::thesis();
+    p.coulomb_n *= k;
+    p.breakaway_n *= k;
+    p
+}
+
+#[test]
+fn rail_friction_50_percent_high_is_refitted() {
+    let p = friction_scaled(1.5);
+    let d = diagnose_engine(&p, &Profile::report_rig(), 1);
+    assert_refit(&d, EffectId::Coulomb, "coulomb_n", p.coulomb_n);
+}
+
+#[test]
+fn rail_friction_50_percent_low_is_refitted() {
+    let p = friction_scaled(0.5);
+    let d = diagnose_engine(&p, &Profile::report_rig(), 2);
+    assert_refit(&d, EffectId::Coulomb, "coulomb_n", p.coulomb_n);
+}
+
+#[test]
+fn delay_one_sample_long_is_refitted() {
+    let mut p = RigParams::thesis();
+    p.command_delay_samples = 2;
+    let d = diagnose_engine(&p, &Profile::report_rig(), 3);
+    assert_refit(&d, EffectId::Delay, "command_delay_samples", 2.0);
+}
+
+#[test]
+fn delay_one_sample_short_is_refitted() {
+    let mut p = RigParams::thesis();
+    p.command_delay_samples = 0;
+    let d = diagnose_engine(&p, &Profile::report_rig(), 4);
+    assert_refit(&d, EffectId::Delay, "command_delay_samples", 0.0);
+}
+
+/// report-rig with a 1 A current dead zone: the nominal of the dead-zone refits.
+fn dead_zone_nominal() -> Profile {
+    let mut n = Profile::report_rig();
+    n.set("effects.dead_zone.dead_zone_current_a", 1.0).unwrap();
+    n
+}
+
+#[test]
+fn dead_zone_50_percent_high_is_refitted() {
+    let mut p = RigParams::thesis();
+    p.dead_zone_a = 1.5;
+    let d = diagnose_engine(&p, &dead_zone_nominal(), 5);
+    assert_refit(&d, EffectId::DeadZone, "dead_zone_current_a", 1.5);
+}
+
+#[test]
+fn dead_zone_50_percent_low_is_refitted() {
+    let mut p = RigParams::thesis();
+    p.dead_zone_a = 0.5;
+    let d = diagnose_engine(&p, &dead_zone_nominal(), 6);
+    assert_refit(&d, EffectId::DeadZone, "dead_zone_current_a", 0.5);
+}
+
+#[test]
+fn clean_engine_logs_name_nothing() {
+    for seed in [11, 12, 13] {
+        let d = diagnose_engine(&RigParams::thesis(), &Profile::report_rig(), seed);
+        assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
+    }
+}
