@@ -90,10 +90,23 @@ fn dead_zone_50_percent_low_is_refitted() {
     assert_refit(&d, EffectId::DeadZone, "dead_zone_current_a", 0.5);
 }
 
+/// 20 noise seeds, 20 s each: refits of nine effects that are on must not
+/// turn noise into a correction (0 false positives).
 #[test]
 fn clean_engine_logs_name_nothing() {
-    for seed in [11, 12, 13] {
-        let d = diagnose_engine(&RigParams::thesis(), &Profile::report_rig(), seed);
+    let p = RigParams::thesis();
+    for seed in 101..121 {
+        let d = diagnose(mix_log(&p, 20.0, seed), &Profile::report_rig(), None, &Options::default());
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
+        assert!(d.outcome.ambiguous.is_empty(), "seed {seed}: {:?}", d.outcome.ambiguous);
     }
+}
+
+/// The second source: env-core's own synth, rail friction 50 % high.
+#[test]
+fn synth_rail_friction_50_percent_high_is_refitted() {
+    let nominal = Profile::report_rig();
+    let truth_hidden = ["stiction=breakaway_n=8.5725", "coulomb=coulomb_n=7.935"];
+    let d = common::run(&nominal, &truth_hidden, &common::open_loop(env_core::Actuation::Current));
+    assert_refit(&d, EffectId::Coulomb, "coulomb_n", 7.935);
 }
