@@ -64,9 +64,9 @@ pub struct Fitted<'a> {
 }
 
 /// The decision for the best candidate `a` given a significant look-alike
-/// `b`: `Some(true)` to try `b` first, `Some(false)` to keep `a`; an
+/// `b`: `(true, why)` to try `b` first, `(false, why)` to keep `a`; an
 /// ambiguity is pushed when the data cannot tell. `None`: not a pair.
-pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, ambiguous: &mut Vec<Ambiguity>) -> Option<bool> {
+pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, ambiguous: &mut Vec<Ambiguity>) -> Option<(bool, String)> {
     let (_, experiment) = partner(a.c.id).find(|(id, _)| *id == b.c.id)?;
     // Judged on the reported gap (one free run for an open-loop log): the
     // fitting cost of restarted segments is floored by the noise and
@@ -76,13 +76,16 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
     let gap_a = polished_gap(exp, profile, a);
     let gap_b = polished_gap(exp, profile, b);
     let gap_j = gap_of(a.c.apply(profile, ja).and_then(|p| b.c.apply(&p, jb)));
+    let (na, nb) = (a.c.id.name(), b.c.id.name());
+    let gaps = format!("alone, {na} leaves a gap of {gap_a:.4} and {nb} {gap_b:.4}; together {gap_j:.4}");
     if gap_j < SEPARATES_RATIO * gap_a.min(gap_b) {
         // Both are needed: the better one now, its partner in a later round.
-        return Some(false);
+        return Some((false, format!("look-alikes {na} and {nb} both needed ({gaps})")));
     }
     if gap_a.max(gap_b) >= SAME_FIT_RATIO * gap_a.min(gap_b) {
         // One suffices, and the data say which.
-        return Some(gap_b < gap_a);
+        let (first, other) = if gap_b < gap_a { (nb, na) } else { (na, nb) };
+        return Some((gap_b < gap_a, format!("look-alikes: {first} named, not {other} ({gaps})")));
     }
     // Tie-break: a missing effect before a refit of a value the profile
     // took from a measurement (the report's eq. 47 friction).
@@ -97,7 +100,7 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
         ),
         experiment: experiment.into(),
     });
-    Some(b_first)
+    Some((b_first, format!("look-alikes {na} and {nb} not separated by this log ({gaps})")))
 }
 
 /// Share of a candidate's search range the single fit is polished over.

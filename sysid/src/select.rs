@@ -96,6 +96,9 @@ pub struct Round {
     /// Significant candidates not named because, added and refitted, they
     /// made the gap worse: (name, why).
     pub rejected: Vec<(String, String)>,
+    /// How a look-alike pair was decided in this round, if one was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub look_alikes: Option<String>,
 }
 
 /// Everything the loop found.
@@ -249,7 +252,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         let gap_now = gap(exp, &profile).total();
         let mut rejected = Vec::new();
         let mut chosen = None;
-        let order = try_order(exp, &profile, &fits, &results, &mut ambiguous);
+        let (order, look_alikes) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
         for best in order.iter() {
             let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
             let Some(mut trial) = c.apply(&profile, v) else { continue };
@@ -271,7 +274,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
             chosen = Some((best.clone(), c));
             break;
         }
-        rounds.push(Round { candidates: results, chosen: chosen.as_ref().map(|b| b.0.name.clone()), rejected });
+        rounds.push(Round { candidates: results, chosen: chosen.as_ref().map(|b| b.0.name.clone()), rejected, look_alikes });
         let Some((best, c)) = chosen else { break };
         current = score(exp, &profile);
         if opts.progress {
@@ -292,26 +295,24 @@ fn try_order(
     fits: &[(Candidate, f64, f64, usize)],
     results: &[CandidateResult],
     ambiguous: &mut Vec<Ambiguity>,
-) -> Vec<CandidateResult> {
+) -> (Vec<CandidateResult>, Option<String>) {
     let mut order: Vec<CandidateResult> = results.iter().filter(|r| r.significant).cloned().collect();
     // A value on its search bound is more likely a stand-in for another
     // effect than the effect itself: interior fits go first (stable sort).
     order.sort_by_key(|r| r.at_bound.is_some());
     let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1 });
-    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return order };
+    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None) };
     for k in 1..order.len() {
         let Some(b) = fitted(&order[k].name) else { continue };
-        match decide(exp, profile, &a, &b, ambiguous) {
-            Some(true) => {
+        if let Some((b_first, why)) = decide(exp, profile, &a, &b, ambiguous) {
+            if b_first {
                 let r = order.remove(k);
                 order.insert(0, r);
-                break;
             }
-            Some(false) => break,
-            None => {}
+            return (order, Some(why));
         }
     }
-    order
+    (order, None)
 }
 
 /// This round's candidates: every missing effect the data can show, and a
