@@ -45,7 +45,8 @@ $(VENV)/.stamp-tools: $(VENV)/.stamp-venv $(TOOL_SOURCES)
 py: $(VENV)/.stamp-cartpend $(VENV)/.stamp-tools
 
 # The main job: the report's LQR from 0.2 rad on both shipped profiles, then
-# the default benchmark (LQR variants x both drives x every ablation x 3 seeds).
+# the default benchmark (LQR variants and the shipped PPO policies x both drives x
+# every ablation x 3 seeds).
 demo: build py
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
 	$(VENV)/bin/cartpend bench --pretrained --out out/demo
