@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from cartpend import _core
+from cartpend.evaluate import table_cell
 
 #: Figures of merit, in table order (keys of `_core.figures`).
 FIGURES = [
@@ -263,18 +264,14 @@ def write_tables(results: list[Result], out: Path) -> dict[str, Path]:
     return paths
 
 
-def _cell(v: float | None, spec: str) -> str:
-    return "fell" if v is None else format(v, spec)
-
-
 def markdown_table(agg: list[dict]) -> str:
     head = ["controller", "drive", "variant", "seeds", "success", "upright s", "settle s", "rms theta rad", "max abs x m", "max abs x >10s m", "rms cmd", "peak cmd"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in agg:
         lines.append(
             f"| {a['controller']} | {a['actuation']} | {a['variant']} | {a['seeds']} | {a['success']:.2f} | "
-            f"{a['time_upright_s']:.2f} | {_cell(a['settling_time_s'], '.2f')} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
-            f"{_cell(a['max_abs_x_after_10s_m'], '.3f')} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
+            f"{a['time_upright_s']:.2f} | {table_cell(a['settling_time_s'], '.2f')} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
+            f"{table_cell(a['max_abs_x_after_10s_m'], '.3f')} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
         )
     return "\n".join(lines) + "\n"
 

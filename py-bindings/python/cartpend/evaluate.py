@@ -342,7 +342,7 @@ def _task_of(policy) -> str:
     return next((task for task, i in TASK_IDS.items() if i == env_id), "balance")
 
 
-def _fmt(v, spec: str) -> str:
+def table_cell(v, spec: str) -> str:
     """A figure for a table: "fell" when no run succeeded, "n/a" when the runs do not define it."""
     if v is None:
         return "fell"
@@ -362,7 +362,7 @@ def markdown(rows: Sequence[Row], protocol: Protocol) -> str:
     for r in rows:
         lines.append(
             f"| {r.controller} | {r.actuation} | {r.observation} | {r.successes}/{r.runs} | "
-            f"[{r.ci95[0]:.2f}, {r.ci95[1]:.2f}] | {_fmt(r.rms_theta_rad, '.4f')} | "
-            f"{_fmt(r.max_abs_x_after_10s_m, '.3f')} | {_fmt(r.rms_command, '.2f')} | {r.mean_time_upright_s:.1f} |"
+            f"[{r.ci95[0]:.2f}, {r.ci95[1]:.2f}] | {table_cell(r.rms_theta_rad, '.4f')} | "
+            f"{table_cell(r.max_abs_x_after_10s_m, '.3f')} | {table_cell(r.rms_command, '.2f')} | {r.mean_time_upright_s:.1f} |"
         )
     return "\n".join(lines) + "\n"
