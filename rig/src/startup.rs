@@ -453,141 +453,178 @@ impl Startup {
     }
 
     /// One sensor frame in, one action out; `Err` ends start-up (zero the motor).
+    /// Each stage has its own method below, in the order start-up runs them.
     pub fn step(&mut self, f: &SensorFrame) -> Result<Action, StartupError> {
         self.n += 1;
         let obs = self.convert.observe(f.encoder_counts as i64, f.adc_angle_code as i64, 1);
-        let (x, x_dot, th) = (obs[0], obs[1], obs[2]);
         let counts = f.encoder_counts as i64;
         if self.recent_counts.len() == SPEED_WINDOW {
             self.recent_counts.pop_front();
         }
         self.recent_counts.push_back(counts);
-        let timeout = |s: &Self, limit: f64| -> Result<(), StartupError> {
-            if s.secs(s.n) > limit {
-                Err(StartupError::Timeout { stage: s.stage, seconds: limit })
-            } else {
-                Ok(())
-            }
-        };
+        self.check_timeout()?;
+        let (x, x_dot, th) = (obs[0], obs[1], obs[2]);
         match self.stage {
-            Stage::CheckSensors => {
-                timeout(self, self.cfg.timeout_check_s)?;
-                if f.status & status::FAULT != 0 && f.fault != crate::protocol::FaultCode::Watchdog {
-                    return Err(StartupError::SensorFault(format!("rig reports fault {:?}", f.fault)));
-                }
-                if f.adc_angle_code.unsigned_abs() >= crate::convert::FULL_SCALE_CODE as u32 {
-                    return Err(StartupError::SensorFault(format!("ADC railed at code {}", f.adc_angle_code)));
-                }
-                self.held += 1;
-                if self.held >= 10 {
-                    self.next(if self.cfg.quick { Stage::Centre } else { Stage::CheckSigns });
-                    self.start_counts = counts;
-                    self.start_theta = th;
-                    self.theta_moved = 0.0;
-                }
-                Ok(IDLE)
-            }
-            Stage::CheckSigns => {
-                timeout(self, self.cfg.timeout_signs_s)?;
-                let pulse = self.samples(self.cfg.probe_s);
-                if self.n == 1 && f.status & status::SOFT_LIMIT != 0 {
-                    return Err(StartupError::BeyondSwitch);
-                }
-                let d_th = wrap_angle(th - self.start_theta);
-                if self.n <= pulse {
-                    // Track the largest angle excursion while pushing +x.
-                    if d_th.abs() > self.theta_moved.abs() {
-                        self.theta_moved = d_th;
-                    }
-                    return Ok(Action { command: self.probe, enable: true });
-                }
-                if self.n == pulse + 1 {
-                    let moved = counts - self.start_counts;
-                    if moved.abs() < 3 {
-                        return Err(StartupError::NoMotion { counts: moved });
-                    }
-                    if moved < 0 {
-                        return Err(StartupError::EncoderReversed { counts: moved });
-                    }
-                    if self.theta_moved.abs() < 0.002 || self.theta_moved.signum() != self.expected_theta_sign {
-                        return Err(StartupError::PotentiometerReversed { delta_rad: self.theta_moved });
-                    }
-                }
-                if self.n <= 2 * pulse {
-                    // The same pulse back, to stop the cart where it started.
-                    return Ok(Action { command: -self.probe, enable: true });
-                }
-                self.next(match self.cfg.homing {
-                    Homing::Switches => Stage::HomePlus,
-                    Homing::Configured => Stage::Centre,
-                });
-                Ok(IDLE)
-            }
-            Stage::HomePlus | Stage::HomeMinus => {
-                timeout(self, self.cfg.timeout_home_s)?;
-                self.home(f, counts)
-            }
-            Stage::Centre => {
-                timeout(self, self.cfg.timeout_centre_s)?;
-                if x.abs() <= self.cfg.centre_tolerance_m {
-                    self.held += 1;
-                    if self.held >= self.samples(0.1) {
-                        // A quick reset of a balancing task need not wait for a
-                        // fallen pendulum to stop swinging: it is lifted anyway.
-                        let quick_lift = self.cfg.quick && self.cfg.in_range_rad.is_some();
-                        self.next(if quick_lift { Stage::WaitInRange } else { Stage::WaitAtRest });
-                    }
-                    return Ok(IDLE);
-                }
-                self.held = 0;
-                Ok(self.slow_push(-x.signum()))
-            }
-            Stage::WaitAtRest => {
-                timeout(self, self.cfg.timeout_rest_s)?;
-                let hold = self.swing_samples(self.cfg.rest_hold_periods.max(2));
-                if !self.at_rest(th, counts, x_dot, hold) {
-                    return Ok(IDLE);
-                }
-                if self.cfg.quick {
-                    self.next(Stage::Ready);
-                } else {
-                    self.next(Stage::ReZero);
-                    self.sum_sin = 0.0;
-                    self.sum_cos = 0.0;
-                }
-                Ok(IDLE)
-            }
-            Stage::ReZero => {
-                // Circular mean: the hanging angle sits on the potentiometer's +-pi seam.
-                self.sum_sin += th.sin();
-                self.sum_cos += th.cos();
-                if self.n >= self.swing_samples(self.cfg.rezero_periods.max(1)) {
-                    let hanging = self.sum_sin.atan2(self.sum_cos);
-                    self.calibration.angle_offset_rad += wrap_angle(hanging - PI);
-                    self.convert.calibration = self.calibration;
-                    self.convert.restart();
-                    match self.cfg.in_range_rad {
-                        Some(_) => self.next(Stage::WaitInRange),
-                        None => self.next(Stage::Ready),
-                    }
-                }
-                Ok(IDLE)
-            }
-            Stage::WaitInRange => {
-                timeout(self, self.cfg.timeout_in_range_s)?;
-                let range = self.cfg.in_range_rad.unwrap_or(0.0);
-                if th.abs() <= range {
-                    self.held += 1;
-                } else {
-                    self.held = 0;
-                }
-                if self.held >= self.samples(self.cfg.in_range_hold_s) {
-                    self.next(Stage::Ready);
-                }
-                Ok(IDLE)
-            }
+            Stage::CheckSensors => self.check_sensors(f, counts, th),
+            Stage::CheckSigns => self.check_signs(f, counts, th),
+            Stage::HomePlus | Stage::HomeMinus => self.home(f, counts),
+            Stage::Centre => Ok(self.centre(x)),
+            Stage::WaitAtRest => Ok(self.wait_at_rest(th, counts, x_dot)),
+            Stage::ReZero => Ok(self.re_zero(th)),
+            Stage::WaitInRange => Ok(self.wait_in_range(th)),
             Stage::Ready => Ok(IDLE),
         }
+    }
+
+    /// The stage's time limit, if it has one (re-zeroing has a fixed length).
+    fn stage_timeout_s(&self) -> Option<f64> {
+        let c = &self.cfg;
+        match self.stage {
+            Stage::CheckSensors => Some(c.timeout_check_s),
+            Stage::CheckSigns => Some(c.timeout_signs_s),
+            Stage::HomePlus | Stage::HomeMinus => Some(c.timeout_home_s),
+            Stage::Centre => Some(c.timeout_centre_s),
+            Stage::WaitAtRest => Some(c.timeout_rest_s),
+            Stage::WaitInRange => Some(c.timeout_in_range_s),
+            Stage::ReZero | Stage::Ready => None,
+        }
+    }
+
+    fn check_timeout(&self) -> Result<(), StartupError> {
+        match self.stage_timeout_s() {
+            Some(limit) if self.secs(self.n) > limit => Err(StartupError::Timeout { stage: self.stage, seconds: limit }),
+            _ => Ok(()),
+        }
+    }
+
+    /// Ten clean frames: no fault but the watchdog's (the rig was idle), no
+    /// railed ADC.
+    fn check_sensors(&mut self, f: &SensorFrame, counts: i64, th: f64) -> Result<Action, StartupError> {
+        if f.status & status::FAULT != 0 && f.fault != crate::protocol::FaultCode::Watchdog {
+            return Err(StartupError::SensorFault(format!("rig reports fault {:?}", f.fault)));
+        }
+        if f.adc_angle_code.unsigned_abs() >= crate::convert::FULL_SCALE_CODE as u32 {
+            return Err(StartupError::SensorFault(format!("ADC railed at code {}", f.adc_angle_code)));
+        }
+        self.held += 1;
+        if self.held >= 10 {
+            self.next(if self.cfg.quick { Stage::Centre } else { Stage::CheckSigns });
+            self.start_counts = counts;
+            self.start_theta = th;
+            self.theta_moved = 0.0;
+        }
+        Ok(IDLE)
+    }
+
+    /// A probe pulse towards +x and the same pulse back: the encoder must
+    /// count up, and the pendulum must swing the way the model says.
+    fn check_signs(&mut self, f: &SensorFrame, counts: i64, th: f64) -> Result<Action, StartupError> {
+        let pulse = self.samples(self.cfg.probe_s);
+        if self.n == 1 && f.status & status::SOFT_LIMIT != 0 {
+            return Err(StartupError::BeyondSwitch);
+        }
+        let d_th = wrap_angle(th - self.start_theta);
+        if self.n <= pulse {
+            // Track the largest angle excursion while pushing +x.
+            if d_th.abs() > self.theta_moved.abs() {
+                self.theta_moved = d_th;
+            }
+            return Ok(Action { command: self.probe, enable: true });
+        }
+        if self.n == pulse + 1 {
+            self.judge_signs(counts - self.start_counts)?;
+        }
+        if self.n <= 2 * pulse {
+            // The same pulse back, to stop the cart where it started.
+            return Ok(Action { command: -self.probe, enable: true });
+        }
+        self.next(match self.cfg.homing {
+            Homing::Switches => Stage::HomePlus,
+            Homing::Configured => Stage::Centre,
+        });
+        Ok(IDLE)
+    }
+
+    /// After the +x pulse: did the cart move, forwards, and did the angle
+    /// move the expected way?
+    fn judge_signs(&self, moved_counts: i64) -> Result<(), StartupError> {
+        if moved_counts.abs() < 3 {
+            return Err(StartupError::NoMotion { counts: moved_counts });
+        }
+        if moved_counts < 0 {
+            return Err(StartupError::EncoderReversed { counts: moved_counts });
+        }
+        if self.theta_moved.abs() < 0.002 || self.theta_moved.signum() != self.expected_theta_sign {
+            return Err(StartupError::PotentiometerReversed { delta_rad: self.theta_moved });
+        }
+        Ok(())
+    }
+
+    /// Slow pushes towards x = 0 until the cart has stood within the
+    /// tolerance for 0.1 s.
+    fn centre(&mut self, x: f64) -> Action {
+        if x.abs() > self.cfg.centre_tolerance_m {
+            self.held = 0;
+            return self.slow_push(-x.signum());
+        }
+        self.held += 1;
+        if self.held >= self.samples(0.1) {
+            // A quick reset of a balancing task need not wait for a
+            // fallen pendulum to stop swinging: it is lifted anyway.
+            let quick_lift = self.cfg.quick && self.cfg.in_range_rad.is_some();
+            self.next(if quick_lift { Stage::WaitInRange } else { Stage::WaitAtRest });
+        }
+        IDLE
+    }
+
+    /// Waits for the pendulum to hang still ([`Self::at_rest`]).
+    fn wait_at_rest(&mut self, th: f64, counts: i64, x_dot: f64) -> Action {
+        let hold = self.swing_samples(self.cfg.rest_hold_periods.max(2));
+        if !self.at_rest(th, counts, x_dot, hold) {
+            return IDLE;
+        }
+        if self.cfg.quick {
+            self.next(Stage::Ready);
+        } else {
+            self.next(Stage::ReZero);
+            self.sum_sin = 0.0;
+            self.sum_cos = 0.0;
+        }
+        IDLE
+    }
+
+    /// Averages the hanging angle over whole swing periods and moves the
+    /// potentiometer offset so that it reads pi.
+    fn re_zero(&mut self, th: f64) -> Action {
+        // Circular mean: the hanging angle sits on the potentiometer's +-pi seam.
+        self.sum_sin += th.sin();
+        self.sum_cos += th.cos();
+        if self.n >= self.swing_samples(self.cfg.rezero_periods.max(1)) {
+            let hanging = self.sum_sin.atan2(self.sum_cos);
+            self.calibration.angle_offset_rad += wrap_angle(hanging - PI);
+            self.convert.calibration = self.calibration;
+            self.convert.restart();
+            match self.cfg.in_range_rad {
+                Some(_) => self.next(Stage::WaitInRange),
+                None => self.next(Stage::Ready),
+            }
+        }
+        IDLE
+    }
+
+    /// Waits for a person to lift the pendulum into the task's range and
+    /// hold it there.
+    fn wait_in_range(&mut self, th: f64) -> Action {
+        let range = self.cfg.in_range_rad.unwrap_or(0.0);
+        if th.abs() <= range {
+            self.held += 1;
+        } else {
+            self.held = 0;
+        }
+        if self.held >= self.samples(self.cfg.in_range_hold_s) {
+            self.next(Stage::Ready);
+        }
+        IDLE
     }
 }
 
