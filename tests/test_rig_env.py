@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import cartpend
+from cartpend import _core
 from cartpend.baselines import RustPolicy
 from cartpend.cli import main as cli_main
 from cartpend.cli._forward import find_tool
@@ -279,3 +280,26 @@ def test_cartpend_deploy_refuses_bad_bounds(args, match, tmp_path, capfd):
 def test_rig_env_refuses_a_zero_sensor_timeout(tmp_path):
     with pytest.raises(ValueError, match="sensor_timeout_periods: must be"):
         cartpend.RigEnv("sim://", log_dir=str(tmp_path), sensor_timeout_periods=0)
+
+
+def _log_meta(log_path: str) -> dict[str, str]:
+    """The `key = value` header of `cartpend-rig log info`."""
+    r = subprocess.run([find_tool("cartpend-rig"), "log", "info", log_path], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 0, r.stderr
+    return dict(ln.split(" = ", 1) for ln in r.stdout.splitlines() if " = " in ln)
+
+
+def test_the_rig_host_runs_on_the_profiles_nominal_values_not_a_randomized_draw(virtual_rig, tmp_path):
+    """Issue 13: with a `[randomize]` table in the profile, RigSession took the
+    host's model from a random draw (encoder scale, pot gain, period): the
+    host must convert and time with the nominal values."""
+    profile = _core.Profile.builtin("report-rig")
+    profile.set_randomize("rig.pot_rad_per_v", 0.2, 0.3)
+    env = cartpend.RigEnv(virtual_rig, "balance", profile=profile, log_dir=str(tmp_path), startup="none",
+                          episode_length_s=0.1, **TOLERANT)
+    env.reset()
+    while not any(env.step(np.zeros(1, np.float32))[2:4]):
+        pass
+    env.close()
+    meta = _log_meta(str(tmp_path / "episode-0001.log"))
+    assert float(meta["pot_rad_per_v"]) == 0.314, meta

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use env_core::{Batch, Profile, Scenario};
+use env_core::Profile;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -451,7 +451,9 @@ impl PyRigSession {
             None => Profile::report_rig(),
             Some(t) => Profile::from_toml_str(t).map_err(|e| PyValueError::new_err(e.to_string()))?,
         };
-        let model = Batch::new(profile, Scenario::default(), 1, 0).map_err(|e| PyValueError::new_err(e.to_string()))?.slot(0).model;
+        // The host's model is the profile's nominal values, never a draw of its
+        // `[randomize]` table (as `cartpend deploy`).
+        let model = rig::deploy::rig_model(&profile).map_err(PyValueError::new_err)?;
         if sensor_timeout_periods == 0 {
             return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
         }
