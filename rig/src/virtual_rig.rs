@@ -107,6 +107,10 @@ pub struct EpisodeRecord {
     pub latched_command: Vec<f64>,
     /// Sequence number of the command frame latched at every tick (0: none).
     pub latched_seq: Vec<u32>,
+    /// Ticks at which a person's hands set the state (the lift, the
+    /// assistant), with the state they set: with the latched commands, what
+    /// replays the episode exactly.
+    pub hands: Vec<(u64, [f64; 4])>,
 }
 
 /// A tiny deterministic generator for fault injection (splitmix64).
@@ -397,7 +401,9 @@ impl Episode {
         if k > 0 {
             self.batch.step(&[u]).map_err(|e| e.to_string())?;
         }
-        self.hands(now_s, f)?;
+        if self.hands(now_s, f)? {
+            self.rec.hands.push((k, self.batch.state(0).to_array()));
+        }
         let state = self.batch.state(0);
         self.rec.true_state.push(state.to_array());
         self.rec.latched_command.push(u);
@@ -457,19 +463,22 @@ impl Episode {
         watchdog
     }
 
-    /// A person's hands: the scheduled lift, and the assistant.
-    fn hands(&mut self, now_s: f64, f: &FaultPlan) -> Result<(), String> {
+    /// A person's hands: the scheduled lift, and the assistant. Returns
+    /// whether they set the state.
+    fn hands(&mut self, now_s: f64, f: &FaultPlan) -> Result<bool, String> {
+        let mut moved = false;
         if at(f.lift_at_s, now_s) && !self.lifted {
             self.lifted = true;
             let mut s = self.batch.state(0);
             s.theta_rad = 0.0;
             s.theta_dot_rad_s = 0.0;
             self.batch.set_state(0, s).map_err(|e| e.to_string())?;
+            moved = true;
         }
         if let Some(after_s) = f.assist_after_s {
-            self.assist.step(&mut self.batch, &self.model, self.latched.1, after_s)?;
+            moved |= self.assist.step(&mut self.batch, &self.model, self.latched.1, after_s)?;
         }
-        Ok(())
+        Ok(moved)
     }
 
     /// The sensor frame of this tick, with the scheduled spike.
@@ -571,7 +580,8 @@ struct Assistant {
 }
 
 impl Assistant {
-    fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<(), String> {
+    /// One tick of the assistant; returns whether it set the state.
+    fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<bool, String> {
         let after = (after_s / model.period_s).round().max(1.0) as u64;
         let push_after = (ASSIST_PUSH_AFTER_S / model.period_s).round() as u64;
         let s = batch.state(0);
@@ -584,13 +594,15 @@ impl Assistant {
             let x_m = s.x_m.signum() * (model.soft_limit_m - 0.05).max(0.0);
             batch.set_state(0, env_core::State { x_m, x_dot_m_s: 0.0, ..s }).map_err(|e| e.to_string())?;
             self.stranded_ticks = 0;
+            return Ok(true);
         } else if self.disabled_ticks >= after && s.theta_rad.abs() > 0.05 {
             // Lift the pendulum and let go of it still, a little off upright
             // (no hand finds the unstable equilibrium exactly).
             batch.set_state(0, env_core::State { theta_rad: ASSIST_LIFT_RAD, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
             self.disabled_ticks = 0;
+            return Ok(true);
         }
-        Ok(())
+        Ok(false)
     }
 }
 

@@ -8,7 +8,9 @@
 //! - the motor is never driven past the soft limit or the angle range for
 //!   more than one period (the host stops in the cycle that reads it);
 //! - the rig's watchdog zeroes the motor within 3 periods of the host's silence;
-//! - the log holds every cycle up to the stop, each record's CRC valid;
+//! - the log holds every cycle up to the stop, each record's CRC valid, and
+//!   its exported CSV replays through the simulator's sensor model bit for
+//!   bit ([`check_csv_replays`]);
 //! - no panic, no hang (the run ends within its virtual time budget).
 //!
 //! `SIM_SEEDS=N` sets the number of seeds (default 10 000), `SIM_SEED=S`
@@ -157,7 +159,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     sim.run_rig_for(0.05);
     let rig = sim.rig_episodes().into_iter().next().ok_or("the rig served no episode")?;
     // The log: every record's CRC holds, every cycle is there, the stop is last.
-    let meta = log::Meta::new();
+    let meta = rig::host::run_meta(&model, &policy, "sim://", "report-rig", &cfg);
     let l = log::parse(&log::encode(&meta, &recs))?;
     if l.corrupt != 0 || l.records.len() != recs.len() {
         return Err(format!("log: {} corrupt records", l.corrupt));
@@ -175,6 +177,95 @@ fn check_seed(seed: u64) -> Result<(), String> {
     }
     check_reason(rep.reason(), &s, &cycles, &cfg)?;
     check_rig_side(&rig, last, &recs)?;
+    check_csv_replays(&s, &rig, &log::to_csv(&l)?)
+}
+
+/// One sensor reading the rig sent, replayed: tick, encoder count, ADC code.
+struct Replayed {
+    encoder_counts: i64,
+    adc_code: i64,
+}
+
+/// Replays the rig's episode in a fresh simulator (env-core's `Batch`, its
+/// sensor model, the same seed) from the commands the rig latched and the
+/// states a person's hands set, and returns every tick's raw reading as the
+/// rig's sensor model makes it, the scheduled spike added.
+fn replay_readings(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord) -> Result<Vec<Replayed>, String> {
+    let cfg = &s.spec.rig;
+    let mut batch = env_core::Batch::new(cfg.profile.clone(), cfg.scenario.clone(), 1, cfg.seed).map_err(|e| e.to_string())?;
+    let model = batch.slot(0).model;
+    let sensors = model.sensors;
+    let mut hands = rig.hands.iter().peekable();
+    let mut spiked = false;
+    let mut out = Vec::with_capacity(rig.ticks as usize);
+    for k in 0..rig.ticks {
+        if k > 0 {
+            batch.step(&[rig.latched_command[k as usize]]).map_err(|e| e.to_string())?;
+        }
+        if let Some((_, x)) = hands.next_if(|(t, _)| *t == k) {
+            batch.set_state(0, env_core::State::from_array(*x)).map_err(|e| e.to_string())?;
+        }
+        if batch.state(0).to_array() != rig.true_state[k as usize] {
+            return Err(format!("replay: tick {k}: state {:?}, the rig's {:?}", batch.state(0), rig.true_state[k as usize]));
+        }
+        let obs = batch.observation(0);
+        let mut adc_code = sensors.angle_to_adc_code(obs[2]);
+        let f = &cfg.faults;
+        if f.spike_at_s.is_some_and(|t| k as f64 * model.period_s >= t) && !spiked {
+            spiked = true;
+            adc_code += (f.spike_rad / (sensors.adc_lsb_v * sensors.pot_rad_per_v)).round() as i64;
+        }
+        out.push(Replayed { encoder_counts: sensors.position_to_counts(obs[0]) + cfg.encoder_offset_counts, adc_code });
+    }
+    Ok(out)
+}
+
+/// The exported CSV against the replay: every row's raw count and code are
+/// the replayed tick's (`sensor_seq` is tick + 1), its `x` and `theta` their
+/// conversion, and its `u` the command the rig latched for the next tick;
+/// the rows are the distinct samples the host received, in order.
+fn check_csv_replays(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord, csv: &str) -> Result<(), String> {
+    let replay = replay_readings(s, rig)?;
+    let model = common::model();
+    let convert = rig::convert::RawToObservation::new(&model, Default::default())?;
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().ok_or("csv: empty")?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("csv: no column {name}"));
+    let (c_u, c_x, c_th, c_seq, c_enc, c_adc) = (col("u")?, col("x")?, col("theta")?, col("sensor_seq")?, col("encoder_counts")?, col("adc_code")?);
+    let (c_known, c_stop) = (col("u_known")?, col("stop")?);
+    let mut last_seq = 0u64;
+    let rows: Vec<&str> = lines.collect();
+    for (row, line) in rows.iter().enumerate() {
+        let v: Vec<&str> = line.split(',').collect();
+        let num = |c: usize| v[c].parse::<f64>().map_err(|e| format!("csv row {row}: {e}"));
+        let seq = num(c_seq)? as u64;
+        let Some(tick) = seq.checked_sub(1).filter(|t| (*t as usize) < replay.len()) else {
+            return Err(format!("csv row {row}: sensor_seq {seq} is no tick of the rig's episode"));
+        };
+        let last_row = row + 1 == rows.len();
+        // Only the stop without a sample of its own repeats the last sample.
+        let held_stop = last_row && v[c_stop] == "1" && seq == last_seq;
+        if seq <= last_seq && !held_stop {
+            return Err(format!("csv row {row}: sensor_seq {seq} after {last_seq}"));
+        }
+        last_seq = seq;
+        let r = &replay[tick as usize];
+        let (enc, adc) = (num(c_enc)? as i64, num(c_adc)? as i64);
+        if (enc, adc) != (r.encoder_counts, r.adc_code) {
+            return Err(format!("csv row {row} (tick {tick}): counts {enc}, code {adc}; the sensor model gives {}, {}", r.encoder_counts, r.adc_code));
+        }
+        let (x, th) = convert.position_angle(enc, adc);
+        if num(c_x)?.to_bits() != x.to_bits() || num(c_th)?.to_bits() != th.to_bits() {
+            return Err(format!("csv row {row}: x {} theta {} are not the conversion {x} {th}", v[c_x], v[c_th]));
+        }
+        let u = num(c_u)?;
+        // The last row's u is the stop; every other row's is what the rig
+        // latched at the next tick (0 once the watchdog or a switch cut it).
+        let next = (tick + 1) as usize;
+        if !last_row && v[c_known] == "1" && next < rig.latched_command.len() && u.to_bits() != rig.latched_command[next].to_bits() {
+            return Err(format!("csv row {row}: u {u}, the rig latched {} at tick {next}", rig.latched_command[next]));
+        }
+    }
     Ok(())
 }
 
