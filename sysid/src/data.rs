@@ -26,6 +26,10 @@ pub struct Log {
     /// Plausibility doubts that did not stop the read (a column that looks
     /// like another), one line each naming the column.
     pub warnings: Vec<String>,
+    /// Rows the `fill-gaps` repair inserted for lost samples (empty: none).
+    /// The replay steps the model through them with the command held, and
+    /// compares nothing there: they are not measurements.
+    pub filled: Vec<bool>,
 }
 
 impl Log {
@@ -48,6 +52,11 @@ impl Log {
     }
 
     /// Duration, s.
+    /// Whether row `i` was inserted for a lost sample.
+    pub fn is_filled(&self, i: usize) -> bool {
+        self.filled.get(i).copied().unwrap_or(false)
+    }
+
     pub fn duration_s(&self) -> f64 {
         match (self.t_s.first(), self.t_s.last()) {
             (Some(a), Some(b)) => b - a,
@@ -63,18 +72,26 @@ pub struct Repair {
     pub drop_duplicates: bool,
     /// Replace an isolated NaN (finite neighbours on both sides) by the mean of its neighbours.
     pub interpolate_nan: bool,
+    /// Fill a gap of whole periods (lost samples, up to [`MAX_FILLED_PERIODS`])
+    /// with rows that hold the command and are not compared ([`Log::filled`]).
+    pub fill_gaps: bool,
 }
 
+/// Longest gap `fill-gaps` fills, in periods: over a longer one the
+/// replay would run open loop on a command nobody measured.
+pub const MAX_FILLED_PERIODS: usize = 20;
+
 impl Repair {
-    /// Parses a comma-separated list: `drop-duplicates`, `interpolate-nan`, `all`.
+    /// Parses a comma-separated list: `drop-duplicates`, `interpolate-nan`, `fill-gaps`, `all`.
     pub fn parse(list: &str) -> Result<Repair, String> {
         let mut r = Repair::default();
         for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             match item {
                 "drop-duplicates" => r.drop_duplicates = true,
                 "interpolate-nan" => r.interpolate_nan = true,
-                "all" => r = Repair { drop_duplicates: true, interpolate_nan: true },
-                _ => return Err(format!("unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, all")),
+                "fill-gaps" => r.fill_gaps = true,
+                "all" => r = Repair { drop_duplicates: true, interpolate_nan: true, fill_gaps: true },
+                _ => return Err(format!("unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, fill-gaps, all")),
             }
         }
         Ok(r)
@@ -96,7 +113,7 @@ pub enum DataError {
     Duplicate { row: usize, t: f64 },
     #[error("row {row}: time {t} s is before the previous row's {prev} s: rows must be in time order")]
     Unsorted { row: usize, t: f64, prev: f64 },
-    #[error("row {row}: gap of {gap_s} s after t = {t} s, but the log's period is {period_s} s: rows must be at a fixed rate")]
+    #[error("row {row}: gap of {gap_s} s after t = {t} s, but the log's period is {period_s} s: rows must be at a fixed rate (pass --repair fill-gaps to fill lost samples, whole periods up to {MAX_FILLED_PERIODS})")]
     Gap { row: usize, t: f64, gap_s: f64, period_s: f64 },
     /// `dropped`: duplicate rows dropped before counting.
     #[error("the log has {rows} rows{}; need at least {MIN_ROWS}", dropped_note(*dropped))]
@@ -167,6 +184,7 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
     let mut repairs = Vec::new();
     check_times(&mut rows, repair, &mut repairs)?;
     fill_nans(&mut rows, repair, &mut repairs)?;
+    let filled = check_rate(&mut rows, repair, &mut repairs)?;
     let col = |k: usize| rows.iter().map(|r| r.1[k]).collect::<Vec<f64>>();
     let mut log = Log {
         t_s: col(0),
@@ -177,6 +195,7 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
         theta_dot_rad_s: cols.theta_dot.map(|_| col(5)),
         repairs,
         warnings: vec![],
+        filled,
     };
     log.warnings = plausibility_warnings(&log);
     Ok(log)
@@ -293,21 +312,62 @@ fn check_times(rows: &mut Vec<Row>, repair: Repair, repairs: &mut Vec<String>) -
     if rows.len() < MIN_ROWS {
         return Err(DataError::TooShort { rows: rows.len(), dropped: repairs.len() });
     }
-    check_rate(rows)
+    Ok(())
 }
 
-/// Every step within 10 % of the median step (logged timestamps are rounded).
-fn check_rate(rows: &[Row]) -> Result<(), DataError> {
+/// Every step within 10 % of the median step (logged timestamps are
+/// rounded); with `fill_gaps`, a gap of whole periods is filled
+/// ([`fill_gap`]). Returns which rows were filled (empty: none).
+fn check_rate(rows: &mut Vec<Row>, repair: Repair, repairs: &mut Vec<String>) -> Result<Vec<bool>, DataError> {
     let mut steps: Vec<f64> = rows.windows(2).map(|w| w[1].1[0] - w[0].1[0]).collect();
     steps.sort_by(|a, b| a.total_cmp(b));
     let period = steps[steps.len() / 2];
-    for w in rows.windows(2) {
-        let gap = w[1].1[0] - w[0].1[0];
-        if (gap - period).abs() > 0.1 * period {
-            return Err(DataError::Gap { row: w[1].0, t: w[0].1[0], gap_s: gap, period_s: period });
+    let mut out: Vec<Row> = Vec::with_capacity(rows.len());
+    let mut filled = Vec::with_capacity(rows.len());
+    for r in rows.drain(..) {
+        if let Some(prev) = out.last().copied() {
+            let gap = r.1[0] - prev.1[0];
+            if (gap - period).abs() > 0.1 * period {
+                let periods = (gap / period).round();
+                let whole = periods >= 2.0 && (gap - periods * period).abs() <= 0.1 * period;
+                if !(repair.fill_gaps && whole && periods as usize <= MAX_FILLED_PERIODS) {
+                    return Err(DataError::Gap { row: r.0, t: prev.1[0], gap_s: gap, period_s: period });
+                }
+                let n = periods as usize - 1;
+                for row in fill_gap(&prev, &r, n) {
+                    out.push(row);
+                    filled.push(true);
+                }
+                repairs.push(format!(
+                    "row {}: {n} lost sample(s) after t = {} s filled (command held, x and theta interpolated, not compared in the replay)",
+                    r.0, prev.1[0]
+                ));
+            }
         }
+        out.push(r);
+        filled.push(false);
     }
-    Ok(())
+    *rows = out;
+    Ok(if filled.iter().any(|f| *f) { filled } else { Vec::new() })
+}
+
+/// `n` rows evenly between `a` and `b`: the command held at `a`'s (the rig
+/// keeps its latched command until a new one comes), the readings
+/// interpolated (the angle on its unwrapped value, across the +-pi seam).
+/// They carry `b`'s file row number, for messages.
+fn fill_gap(a: &Row, b: &Row, n: usize) -> Vec<Row> {
+    (1..=n)
+        .map(|j| {
+            let f = j as f64 / (n + 1) as f64;
+            let mut v = [0.0; 6];
+            for k in 0..6 {
+                v[k] = a.1[k] + f * (b.1[k] - a.1[k]);
+            }
+            v[1] = a.1[1];
+            v[3] = wrap_angle(a.1[3] + f * wrap_angle(b.1[3] - a.1[3]));
+            (b.0, v)
+        })
+        .collect()
 }
 
 /// NaNs in the data columns are errors, or, if asked, isolated ones are

@@ -472,15 +472,12 @@ impl TimeSeries {
         self.start0.map(|s| refine_start(model, &self.log, s, self.start_samples))
     }
 
+    /// Residuals, NaN (not compared) at restarts and at rows filled for
+    /// lost samples: those are not measurements.
     fn residuals_of_prediction(&self, p: Prediction) -> (Prediction, Vec<Vec<f64>>) {
-        let rx = p.x_m.iter().zip(&self.log.x_m).zip(&p.restart).map(|((a, b), r)| if *r { f64::NAN } else { a - b }).collect();
-        let rt = p
-            .theta_rad
-            .iter()
-            .zip(&self.log.theta_rad)
-            .zip(&p.restart)
-            .map(|((a, b), r)| if *r { f64::NAN } else { wrap_angle(a - b) })
-            .collect();
+        let skip = |i: usize| p.restart[i] || self.log.is_filled(i);
+        let rx = (0..p.x_m.len()).map(|i| if skip(i) { f64::NAN } else { p.x_m[i] - self.log.x_m[i] }).collect();
+        let rt = (0..p.theta_rad.len()).map(|i| if skip(i) { f64::NAN } else { wrap_angle(p.theta_rad[i] - self.log.theta_rad[i]) }).collect();
         (p, vec![rx, rt])
     }
 }

@@ -96,7 +96,7 @@ fn bad_number_names_row_and_column() {
 
 #[test]
 fn repair_list_parses() {
-    assert_eq!(Repair::parse("drop-duplicates, interpolate-nan").unwrap(), Repair { drop_duplicates: true, interpolate_nan: true });
+    assert_eq!(Repair::parse("drop-duplicates, interpolate-nan").unwrap(), Repair { drop_duplicates: true, interpolate_nan: true, fill_gaps: false });
     assert!(Repair::parse("guess").is_err());
 }
 

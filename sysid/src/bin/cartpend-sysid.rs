@@ -56,7 +56,9 @@ enum Command {
         /// Name at most this many effects.
         #[arg(long, default_value_t = 6)]
         max_effects: usize,
-        /// Repairs to allow, comma-separated: drop-duplicates, interpolate-nan, all.
+        /// Repairs to allow, comma-separated: drop-duplicates, interpolate-nan,
+        /// fill-gaps (lost samples of a lossy link: the command held, the rows
+        /// not compared), all.
         #[arg(long, default_value = "")]
         repair: String,
         /// Print the diagnosis time on stdout.
