@@ -37,3 +37,24 @@ def test_cartpend_sysid_names_a_hidden_coulomb_friction(tmp_path):
 def test_cartpend_sysid_help_is_the_tools_help(capfd):
     assert cli_main(["sysid", "--help"]) == 0
     assert "synth" in capfd.readouterr().out
+
+
+def test_a_lossy_rig_runs_csv_goes_into_sysid_with_fill_gaps(tmp_path, capfd):
+    """Issue 13: a lossy run's exported CSV had gaps that sysid refused
+    ("rows must be at a fixed rate"), and no repair existed."""
+    import csv as _csv
+
+    log, out_csv = tmp_path / "run.log", tmp_path / "run.csv"
+    rig = "sim://?initial=0,0,0.05,0&loss=0.03&seed=5"
+    assert cli_main(["deploy", "--rig", rig, "--seconds", "4", "--log", str(log), "--status-every", "0",
+                     "--sensor-timeout-periods", "100", "--max-misses", "100000"]) == 0
+    assert cli_main(["log", "export", str(log), "--csv", str(out_csv)]) == 0
+    rows = list(_csv.DictReader(open(out_csv)))
+    assert rows[-1]["stop"] == "1" and float(rows[-1]["u"]) == 0.0
+    assert any(r["u_known"] == "0" for r in rows[:-1]), "a lost sample leaves the command before it unknown"
+    capfd.readouterr()
+    assert cli_main(["sysid", "fit", "--data", str(out_csv), "--out", str(tmp_path / "a")]) != 0
+    assert "--repair fill-gaps" in capfd.readouterr().err
+    assert cli_main(["sysid", "fit", "--data", str(out_csv), "--repair", "fill-gaps", "--out", str(tmp_path / "b")]) == 0
+    summary = json.load(open(tmp_path / "b" / "summary.json"))
+    assert any("lost sample" in r for r in summary["repairs"]), summary["repairs"]
