@@ -134,6 +134,53 @@ fn sigterm_and_sighup_stop_safely() {
     }
 }
 
+/// Killing the process that started `cartpend-rig deploy` (as `cartpend
+/// deploy` does, here a shell) with SIGKILL stops the loop safely: the
+/// kernel sends it SIGTERM (`PR_SET_PDEATHSIG`), handled as Ctrl-C. Before,
+/// the loop was re-parented to init and drove the rig until `--seconds` ran out.
+#[test]
+#[ignore = "real time: make test-realtime"]
+fn the_loop_dies_safely_with_its_killed_parent() {
+    let dir = std::env::temp_dir().join(format!("cartpend-rig-orphan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let port = free_udp_port();
+    let log_path = dir.join("orphan.log");
+    let mut rig = Command::new(BIN)
+        .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10", "--initial", "0,0,3.14159,0"])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let deploy = format!(
+        "{BIN} deploy --policy lqr --rig udp://127.0.0.1:{port} --seconds 60 --angle-range 3.14 --status-every 0 \
+         --sensor-timeout-periods 200 --max-misses 100000 --log {} >/dev/null & echo $!; wait",
+        log_path.display()
+    );
+    let mut parent = Command::new("sh").args(["-c", &deploy]).stdout(Stdio::piped()).spawn().unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(parent.stdout.take().unwrap()), &mut line).unwrap();
+    let child: i32 = line.trim().parse().unwrap();
+    let end = Instant::now() + Duration::from_secs(20);
+    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::log::RECORD_LEN as u64 {
+        assert!(Instant::now() < end, "no records within 20 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    parent.kill().unwrap(); // SIGKILL
+    parent.wait().unwrap();
+    // Gone (or a zombie waiting for init) well before its 60 s are up.
+    let gone = |pid: i32| std::fs::read_to_string(format!("/proc/{pid}/stat")).map_or(true, |s| s.split(' ').nth(2) == Some("Z"));
+    let end = Instant::now() + Duration::from_secs(10);
+    while !gone(child) {
+        assert!(Instant::now() < end, "the loop still runs 10 s after its parent was killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let l = rig::log::read(&log_path).unwrap();
+    let last = l.records.last().unwrap();
+    assert!(last.has(rig::log::flags::STOP) && last.command == 0.0, "no safe stop: last command {}", last.command);
+    let _ = rig.wait();
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// A closed stdout (`| head -2`) does not take the loop down.
 #[test]
 #[ignore = "real time: make test-realtime"]
