@@ -133,15 +133,18 @@ impl Layout {
     }
 
     /// Writes `r` in this layout, each entry clipped to its bound, into `out`
-    /// (which holds at least [`Layout::width`] entries).
+    /// (which holds at least [`Layout::width`] entries). The angle is wrapped
+    /// to -pi..pi first: the true state's angle is continuous (3.22 rad is
+    /// -3.06 rad, not the bound 3.14); a measured one is already wrapped.
     #[inline]
     fn write(self, r: &[f64; 4], bounds: &[f64], out: &mut [f32]) {
         let clip = |v: f64, k: usize| v.clamp(-bounds[k], bounds[k]) as f32;
         match self {
             Layout::Raw => {
-                for k in 0..4 {
-                    out[k] = clip(r[k], k);
-                }
+                out[0] = clip(r[0], 0);
+                out[1] = clip(r[1], 1);
+                out[2] = clip(crate::sensors::wrap_angle(r[2]), 2);
+                out[3] = clip(r[3], 3);
             }
             Layout::Trig => {
                 let (s, c) = r[2].sin_cos();

@@ -215,3 +215,17 @@ fn estimate_survives_non_finite_readings() {
     o.update(&[0.0, 0.0, 0.1, 0.0], f64::NAN);
     assert!(o.current().iter().all(|v| v.is_finite()));
 }
+
+/// Issue 11: a true angle past pi reads wrapped in a raw state row (3.22 rad
+/// is 3.22 - 2 pi), not clipped at the bound pi.
+#[test]
+fn a_raw_state_row_wraps_the_angle() {
+    let model = Model::from_profile(&Profile::report_rig()).unwrap();
+    for (theta, want) in [(3.22, 3.22 - 2.0 * std::f64::consts::PI), (-7.0, -7.0 + 2.0 * std::f64::consts::PI), (1.0, 1.0)] {
+        let mut o = Observer::new(ObsKind::State, Layout::Raw, &model, 12.0).unwrap();
+        o.reset(&[0.1, 0.0, theta, 2.0]);
+        let mut row = [0f32; 4];
+        o.write(&mut row);
+        assert_eq!(row, [0.1, 0.0, want as f32, 2.0], "theta {theta}");
+    }
+}
