@@ -188,6 +188,9 @@ def test_diverged_simulation_is_an_error_not_a_nan():
         for k in range(200):
             obs, r, *_ = v.step(np.full((3, 1), 1.0 if k % 2 else -1.0, np.float32))
             assert np.all(np.isfinite(obs))
+    # Issue 11: the batch wrote the NaNs into the caller's buffers before it raised.
+    inner = v.unwrapped if hasattr(v, "unwrapped") else v
+    assert np.all(np.isfinite(inner._obs)) and np.all(np.isfinite(inner._state))
 
 
 def test_bad_initial_state_forms():

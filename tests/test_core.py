@@ -69,10 +69,13 @@ def test_bad_buffers_and_indices_are_python_errors():
     for call in (lambda: b.state(3), lambda: b.reset_env(7), lambda: b.kick(3, 1.0), lambda: b.observation(5)):
         with pytest.raises(IndexError, match=r"env index \d: must be in \[0, 3\)"):
             call()
-    with pytest.raises(ValueError, match="must be finite"):
+    # Issue 11: these named the actions ("action[2]: ...").
+    with pytest.raises(ValueError, match=r"^delta_theta_dot_rad_s: must be a finite number, got NaN$"):
         b.kick(0, float("nan"))
-    with pytest.raises(ValueError, match="must be a finite number"):
+    with pytest.raises(ValueError, match=r"^state\.x_dot_m_s: must be a finite number, got inf$"):
         b.set_state(0, [0.0, float("inf"), 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"^state\.theta_rad: must be a finite number, got NaN$"):
+        b.set_state(0, [0.0, 0.0, float("nan"), 0.0])
     with pytest.raises(ValueError, match="mask: expected 3 flags"):
         b.reset_where(np.array([True]))
 

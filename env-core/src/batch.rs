@@ -233,9 +233,10 @@ impl Batch {
         if i >= self.len() {
             return Err(StepError::BadIndex { index: i, len: self.len() });
         }
-        for (k, v) in s.to_array().iter().enumerate() {
+        const FIELDS: [&str; 4] = ["state.x_m", "state.x_dot_m_s", "state.theta_rad", "state.theta_dot_rad_s"];
+        for (field, v) in FIELDS.iter().zip(s.to_array()) {
             if !v.is_finite() {
-                return Err(StepError::NonFinite { index: k, value: *v });
+                return Err(StepError::NonFiniteValue { field, value: v });
             }
         }
         self.set_state_unchecked(i, s);
@@ -270,7 +271,7 @@ impl Batch {
             return Err(StepError::BadIndex { index: i, len: self.len() });
         }
         if !delta_theta_dot_rad_s.is_finite() {
-            return Err(StepError::NonFinite { index: i, value: delta_theta_dot_rad_s });
+            return Err(StepError::NonFiniteValue { field: "delta_theta_dot_rad_s", value: delta_theta_dot_rad_s });
         }
         self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
         self.refresh_state_observer(i);

@@ -38,6 +38,9 @@ pub enum StepError {
     NonFinite { index: usize, value: f64 },
     /// An environment index outside the batch.
     BadIndex { index: usize, len: usize },
+    /// A state or kick value (not an action) is NaN or infinite: `field`
+    /// names it, so the message does not send the user to the actions.
+    NonFiniteValue { field: &'static str, value: f64 },
 }
 
 impl fmt::Display for StepError {
@@ -51,6 +54,9 @@ impl fmt::Display for StepError {
             }
             StepError::BadIndex { index, len } => {
                 write!(f, "env index {index}: must be in [0, {len})")
+            }
+            StepError::NonFiniteValue { field, value } => {
+                write!(f, "{field}: must be a finite number, got {value}")
             }
         }
     }

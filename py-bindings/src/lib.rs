@@ -582,14 +582,15 @@ impl PyBatch {
         self.reading_masked = false;
         read?;
         self.run_step(py, masked)?;
-        self.fill(obs, state, steps, applied)?;
+        // Checked before the buffers are written: a diverged step leaves the
+        // caller's arrays as they were (the last finite step), never NaN.
         let b = &self.inner;
-        match (0..b.len()).find(|&i| {
+        if let Some(i) = (0..b.len()).find(|&i| {
             !(b.x_m[i].is_finite() && b.x_dot_m_s[i].is_finite() && b.theta_rad[i].is_finite() && b.theta_dot_rad_s[i].is_finite())
         }) {
-            Some(i) => self.check_finite(i),
-            None => Ok(()),
+            return self.check_finite(i);
         }
+        self.fill(obs, state, steps, applied)
     }
 
     /// Writes the current observations, states, step counts and applied commands.
@@ -730,11 +731,6 @@ impl PyBatch {
     /// Adds `delta_theta_dot_rad_s` to environment `i`'s angular velocity now.
     fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> PyResult<()> {
         self.check_index(i)?;
-        if !delta_theta_dot_rad_s.is_finite() {
-            return Err(PyValueError::new_err(format!(
-                "delta_theta_dot_rad_s: must be finite, got {delta_theta_dot_rad_s}"
-            )));
-        }
         self.inner.kick(i, delta_theta_dot_rad_s).map_err(step_err)
     }
 }
