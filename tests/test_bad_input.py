@@ -240,3 +240,21 @@ def test_an_option_before_the_command_is_named(capsys):
     with pytest.raises(SystemExit):
         cli_main(["--bogus"])
     assert "unrecognized option '--bogus'" in capsys.readouterr().err
+
+
+def test_profile_changes_are_validated_together_in_any_order():
+    """Issue 11: Coulomb friction raised above the old breakaway failed when
+    set first, and worked in the reverse order."""
+    both = [("effects.coulomb.coulomb_n", 7.0), ("effects.stiction.breakaway_n", 8.0)]
+    for order in (both, both[::-1]):
+        env = gym.make("cartpend/Balance-v0", params=dict(order))
+        assert env.unwrapped.profile.get("effects.coulomb.coulomb_n") == 7.0
+        p = cartpend._core.Profile.builtin("report-rig")
+        for path, v in order:
+            p.set(path, v)
+        p.validate()
+    with pytest.raises(ValueError, match=r"effects\.stiction\.breakaway_n: must be >= effects\.coulomb\.coulomb_n \(7 N\)"):
+        gym.make("cartpend/Balance-v0", params={"effects.coulomb.coulomb_n": 7.0})
+    with pytest.raises(ValueError, match="breakaway_n: must be >="):
+        gym.make("cartpend/Balance-v0", profile={"base": "report-rig", "effects": {"coulomb": {"coulomb_n": 7.0}}})
+

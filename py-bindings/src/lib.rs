@@ -172,9 +172,15 @@ impl PyProfile {
         self.inner.get(path).map_err(config_err)
     }
 
-    /// Sets the value at a dotted path, range-checked.
+    /// Sets the value at a dotted path, range-checked. Checks across fields
+    /// (breakaway >= Coulomb) wait for `validate()` or the profile's use, so
+    /// that several changes can be made in any order.
     fn set(&mut self, path: &str, value: f64) -> PyResult<()> {
-        self.inner.set(path, value).map_err(config_err)?;
+        self.inner.set(path, value).map_err(config_err)
+    }
+
+    /// The checks across fields, on the whole profile.
+    fn validate(&self) -> PyResult<()> {
         self.inner.validate().map_err(config_err)
     }
 
@@ -185,7 +191,7 @@ impl PyProfile {
     /// Switches an effect of the catalog on or off by name.
     fn set_on(&mut self, effect: &str, on: bool) -> PyResult<()> {
         self.inner.set_on(effect_id(effect)?, on);
-        self.inner.validate().map_err(config_err)
+        Ok(())
     }
 
     /// Draws the parameter at `path` uniformly from [low, high] at each reset.

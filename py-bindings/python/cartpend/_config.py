@@ -160,6 +160,7 @@ def _overlay(d: Mapping) -> "_core.Profile":
                 p.set_on(name, value)
             elif key != "reason":
                 p.set(f"effects.{name}.{key}", _number(f"profile.effects.{name}.{key}", value))
+    p.validate()  # across fields, after every change
     _set_randomize(p, "profile.randomize", d.get("randomize"))
     return p
 
@@ -256,6 +257,8 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         profile.set_on(name, on)
     for path, value in _check_mapping("params", kwargs.get("params")).items():
         profile.set(path, _number(f"params[{path!r}]", value))
+    # After every change, so that their order does not matter.
+    profile.validate()
     _set_randomize(profile, "randomize", kwargs.get("randomize"))
 
     if actuation == "current":

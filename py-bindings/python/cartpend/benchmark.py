@@ -60,6 +60,7 @@ def variant_toml(variant: str, profile_toml: str | None) -> str:
     rng = np.random.default_rng(HELD_OUT_SEED + k)
     for path, (lo, hi) in randomize_ranges().items():
         prof.set(path, float(rng.uniform(lo, hi)))
+    prof.validate()
     return prof.to_toml()
 
 
