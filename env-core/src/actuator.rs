@@ -74,11 +74,17 @@ pub struct Drive {
     /// Velocity-proportional force of the motor: back-EMF (voltage mode) plus
     /// bearing damping seen at the cart, N s/m.
     pub damping_n_s_per_m: f64,
-    /// Rotor and pulley inertia seen at the cart, gamma = J k_g / r_m^2, kg.
+    /// Rotor and pulley inertia seen at the cart, gamma = J k_g^2 / r_m^2, kg.
+    /// (The report's eq. A6 writes k_g; the rotor turns k_g x_dot / r_m, so
+    /// its kinetic energy J (k_g x_dot / r_m)^2 / 2 gives k_g^2. Equal at the
+    /// rig's k_g = 1.)
     pub rotor_mass_kg: f64,
 }
 
 impl Drive {
+    /// Every motor-side term reflects to the cart through the shaft speed
+    /// `k_g x_dot / r_m`: a torque at the shaft is a force `k_g / r_m` at the
+    /// cart, so inertia, bearing damping and back-EMF all carry `k_g^2 / r_m^2`.
     pub fn from_profile(p: &Profile) -> Self {
         let k_t = p.rig("torque_constant_n_m_per_a");
         let k_g = p.rig("gear_ratio");
@@ -88,19 +94,20 @@ impl Drive {
             return Drive { gain_n_per_unit: 1.0, damping_n_s_per_m: 0.0, rotor_mass_kg: 0.0 };
         }
         let bearing = if p.is_on(EffectId::Viscous) {
-            p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad") * k_g / (r_m * r_m)
+            p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad") * k_g * k_g / (r_m * r_m)
         } else {
             0.0
         };
         let rotor_mass_kg = if p.is_on(EffectId::MotorInertia) {
-            p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2") * k_g / (r_m * r_m)
+            p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2") * k_g * k_g / (r_m * r_m)
         } else {
             0.0
         };
         match p.actuation {
             Actuation::Current => Drive { gain_n_per_unit: k_t * k_g / r_m, damping_n_s_per_m: bearing, rotor_mass_kg },
             Actuation::Voltage => {
-                // eq. A6: F = k_T k_g/(r_m R) V - (k_T k_g^2 k_e/(r_m^2 R) + B k_g/r_m^2) x_dot - gamma x_ddot
+                // eq. A6: F = k_T k_g/(r_m R) V - (k_T k_g^2 k_e/(r_m^2 R) + B k_g^2/r_m^2) x_dot - gamma x_ddot
+                // (the report has B k_g / r_m^2; see `rotor_mass_kg`)
                 let emf = if p.is_on(EffectId::BackEmf) {
                     k_t * k_g * k_g * p.value(EffectId::BackEmf, "back_emf_v_s_per_rad") / (r_m * r_m * r_ohm)
                 } else {

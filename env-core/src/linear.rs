@@ -96,6 +96,9 @@ pub fn report_voltage_model(p: &Profile, b_n_s_per_m: f64) -> LinearModel {
     let ke = p.value(EffectId::BackEmf, "back_emf_v_s_per_rad");
     let bm = p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad");
     let jr = p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2");
+    // The report reflects J and B with k_g (the simulator, physically, with
+    // k_g^2: `actuator::Drive`); kept as written, this function reproduces
+    // the report. The two agree at the rig's k_g = 1.
     let z = 1.0 + jr * kg / (rm * rm * mt * pp);
     let damp = bm * kg / (rm * rm) + kt * ke * kg * kg / (rm * rm * res) + b_n_s_per_m;
     #[rustfmt::skip]

@@ -158,3 +158,35 @@ fn kicks_change_angular_velocity_at_their_time() {
     step_env(&mut slot, &mut s, 0.0, &sc);
     assert!(s.theta_dot_rad_s > 0.69, "{}", s.theta_dot_rad_s);
 }
+
+/// Issue 11: every motor-side term reflects to the cart with k_g^2 / r_m^2.
+/// Derived here from the shaft speed omega = k_g x_dot / r_m: rotor kinetic
+/// energy J omega^2 / 2 = gamma x_dot^2 / 2; bearing power B omega^2 =
+/// c x_dot^2; back-EMF k_e omega drives a current whose force opposes x_dot.
+#[test]
+fn gear_ratio_reflects_inertia_bearing_and_back_emf_squared() {
+    use env_core::actuator::Drive;
+    for k_g in [1.0, 2.0, 3.5] {
+        let mut p = Profile::report_rig();
+        p.actuation = Actuation::Voltage;
+        p.set("rig.gear_ratio", k_g).unwrap();
+        p.set_on(EffectId::MotorInertia, true);
+        p.set_on(EffectId::BackEmf, true);
+        let (r_m, k_t, r_ohm) = (p.rig("pulley_radius_m"), p.rig("torque_constant_n_m_per_a"), p.rig("armature_resistance_ohm"));
+        let j = p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2");
+        let b = p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad");
+        let k_e = p.value(EffectId::BackEmf, "back_emf_v_s_per_rad");
+        let x_dot = 0.7;
+        let omega = k_g * x_dot / r_m;
+        let gamma = j * omega * omega / (x_dot * x_dot);
+        let bearing = b * omega * omega / (x_dot * x_dot);
+        // Current from the back-EMF alone, force at the cart through k_t k_g / r_m.
+        let emf = (k_e * omega / r_ohm) * k_t * k_g / r_m / x_dot;
+        let d = Drive::from_profile(&p);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        assert!(close(d.rotor_mass_kg, gamma), "k_g {k_g}: gamma {} vs {gamma}", d.rotor_mass_kg);
+        assert!(close(d.damping_n_s_per_m, bearing + emf), "k_g {k_g}: damping {} vs {}", d.damping_n_s_per_m, bearing + emf);
+        p.actuation = Actuation::Current;
+        assert!(close(Drive::from_profile(&p).damping_n_s_per_m, bearing), "k_g {k_g}: current-mode damping");
+    }
+}
