@@ -14,12 +14,14 @@
 //! - [`startup`]: the start-up state machine (sensor checks, centring, re-zeroing);
 //! - [`log`]: the append-only crash-safe log and its CSV export;
 //! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
-//! - [`timing`]: precise waits and percentile summaries.
+//! - [`timing`]: precise waits and percentile summaries;
+//! - [`error`]: the crate's one error type, [`Error`], and its [`Result`].
 
 pub mod check;
 pub mod clock;
 pub mod convert;
 pub mod deploy;
+pub mod error;
 pub mod host;
 pub mod log;
 pub mod mlp_policy;
@@ -31,3 +33,5 @@ pub mod startup;
 pub mod timing;
 pub mod transport;
 pub mod virtual_rig;
+
+pub use error::{Error, Result};

@@ -242,6 +242,8 @@ impl std::fmt::Display for StartupError {
     }
 }
 
+impl std::error::Error for StartupError {}
+
 /// The start-up state machine.
 pub struct Startup {
     pub cfg: StartupConfig,
