@@ -21,6 +21,12 @@ use rig::mlp_policy::MlpPolicy;
 use rig::policy::{ControllerPolicy, Policy};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
 
+/// A rig error raised as `ValueError` (a bad argument, profile or policy
+/// file), with the rig's text.
+fn value_err(e: rig::Error) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
 /// A Python callable `f([x, x_dot, theta, theta_dot]) -> command (A or V)`.
 struct PyPolicy {
     f: Py<PyAny>,
@@ -277,7 +283,7 @@ fn deploy_policy<'py>(
     opts.profile = profile.to_string();
     opts.status_every_s = status_every_s;
     opts.startup = startup;
-    opts.homing = homing.parse().map_err(PyValueError::new_err)?;
+    opts.homing = homing.parse().map_err(value_err)?;
     opts.encoder_zero_counts = encoder_zero_counts;
     opts.sensor_timeout_periods = sensor_timeout_periods;
     opts.max_misses = max_misses;
@@ -461,7 +467,7 @@ impl PyRigSession {
         o.range_rad = range_rad;
         o.in_range_rad = in_range_rad;
         o.startup = startup.parse::<StartupMode>().map_err(PyValueError::new_err)?;
-        o.startup_config.homing = homing.parse().map_err(PyValueError::new_err)?;
+        o.startup_config.homing = homing.parse().map_err(value_err)?;
         o.startup_config.encoder_zero_counts = encoder_zero_counts;
         o.action_timeout_s = action_timeout_s;
         o.host.soft_limit_m = soft_limit_m;

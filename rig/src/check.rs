@@ -3,27 +3,30 @@
 //! name and the allowed range in the message. A NaN compares false with
 //! everything, so a check written as `v < 0.0 => error` lets it through and
 //! turns the bound off; these checks are written the other way round.
+//! Each refusal is an [`Error::Config`] whose field is `field`.
+
+use crate::{Error, Result};
 
 /// `v` within `[lo, hi]` (`unit` for the message), or an error naming `field`.
-pub fn within(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+pub fn within(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(v)
     } else {
-        Err(format!("{field}: must be a finite number in [{lo}, {hi}]{}, got {v}", unit_suffix(unit)))
+        Err(Error::config(field, format!("must be a finite number in [{lo}, {hi}]{}, got {v}", unit_suffix(unit))))
     }
 }
 
 /// `v` within `(lo, hi]`, or an error naming `field`.
-pub fn above(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, String> {
+pub fn above(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
     if v.is_finite() && v > lo && v <= hi {
         Ok(v)
     } else {
-        Err(format!("{field}: must be a finite number in ({lo}, {hi}]{}, got {v}", unit_suffix(unit)))
+        Err(Error::config(field, format!("must be a finite number in ({lo}, {hi}]{}, got {v}", unit_suffix(unit))))
     }
 }
 
 /// An optional time (s since some start): finite and in `[0, hi]` when given.
-pub fn time_opt(field: &str, v: Option<f64>, hi: f64) -> Result<(), String> {
+pub fn time_opt(field: &str, v: Option<f64>, hi: f64) -> Result<()> {
     match v {
         Some(t) => within(field, t, 0.0, hi, "s").map(|_| ()),
         None => Ok(()),
@@ -31,11 +34,11 @@ pub fn time_opt(field: &str, v: Option<f64>, hi: f64) -> Result<(), String> {
 }
 
 /// An integer count within `[lo, hi]`.
-pub fn count(field: &str, v: u64, lo: u64, hi: u64) -> Result<u64, String> {
+pub fn count(field: &str, v: u64, lo: u64, hi: u64) -> Result<u64> {
     if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{field}: must be in [{lo}, {hi}], got {v}"))
+        Err(Error::config(field, format!("must be in [{lo}, {hi}], got {v}")))
     }
 }
 

@@ -8,6 +8,8 @@
 use env_core::sensors::{wrap_angle, Observation, SensorMemory, Sensors};
 use env_core::Model;
 
+use crate::{Error, Result};
+
 /// Where the rig's raw zero points are: found by homing and re-zeroing.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Calibration {
@@ -29,13 +31,15 @@ pub struct RawToObservation {
 impl RawToObservation {
     /// Needs a model with encoder and ADC quantization on: those give the
     /// counts-per-metre and volts-per-code the raw readings are in.
-    pub fn new(model: &Model, calibration: Calibration) -> Result<Self, String> {
+    pub fn new(model: &Model, calibration: Calibration) -> Result<Self> {
         let s = model.sensors;
         let positive = |v: f64| v > 0.0; // false for NaN too
         if !positive(s.encoder_m_per_count) || !positive(s.adc_lsb_v) {
-            return Err("the rig profile must have encoder_quantization and adc_quantization on: \
-                        they give the scale of the raw encoder counts and ADC codes"
-                .into());
+            return Err(Error::Unsupported(
+                "the rig profile must have encoder_quantization and adc_quantization on: \
+                 they give the scale of the raw encoder counts and ADC codes"
+                    .into(),
+            ));
         }
         Ok(RawToObservation { sensors: s, calibration, memory: SensorMemory::default(), primed: false })
     }
@@ -88,10 +92,10 @@ pub struct AmpCoding {
 pub const FULL_SCALE_CODE: i32 = 32767;
 
 impl AmpCoding {
-    pub fn from_model(model: &Model) -> Result<Self, String> {
+    pub fn from_model(model: &Model) -> Result<Self> {
         let limit = model.amp.limit;
         if !limit.is_finite() || limit <= 0.0 {
-            return Err("the rig profile must have saturation on: the amplifier limit sets the set-point scale".into());
+            return Err(Error::Unsupported("the rig profile must have saturation on: the amplifier limit sets the set-point scale".into()));
         }
         Ok(AmpCoding { units_per_code: limit / FULL_SCALE_CODE as f64, limit })
     }

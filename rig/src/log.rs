@@ -16,6 +16,8 @@ use std::sync::mpsc::{self, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use crate::{Error, Result};
+
 const MAGIC: &[u8; 8] = b"CPRIGLG1";
 /// Bytes per record, CRC included.
 pub const RECORD_LEN: usize = 120;
@@ -285,36 +287,37 @@ pub struct LogContents {
 
 impl LogContents {
     /// A metadata value parsed as a number.
-    pub fn meta_f64(&self, key: &str) -> Result<f64, String> {
-        let v = self.meta.get(key).ok_or_else(|| format!("log metadata has no `{key}`"))?;
-        v.parse().map_err(|e| format!("log metadata `{key}` = {v}: {e}"))
+    pub fn meta_f64(&self, key: &str) -> Result<f64> {
+        let v = self.meta.get(key).ok_or_else(|| Error::Log(format!("log metadata has no `{key}`")))?;
+        v.parse().map_err(|e| Error::Log(format!("log metadata `{key}` = {v}: {e}")))
     }
 }
 
 /// Reads a log, recovering every complete record.
-pub fn read(path: &Path) -> Result<LogContents, String> {
+pub fn read(path: &Path) -> Result<LogContents> {
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(|e| format!("cannot read log {}: {e}", path.display()))?;
-    parse(&bytes).map_err(|e| format!("log {}: {e}", path.display()))
+        .map_err(|e| Error::io(format!("cannot read log {}", path.display()), e))?;
+    parse(&bytes).map_err(|e| Error::Log(format!("log {}: {e}", path.display())))
 }
 
 /// Parses log bytes (see [`read`]).
-pub fn parse(bytes: &[u8]) -> Result<LogContents, String> {
+pub fn parse(bytes: &[u8]) -> Result<LogContents> {
+    let corrupt = |m: &str| Error::Log(m.into());
     if bytes.len() < 16 || &bytes[..8] != MAGIC {
-        return Err("not a cartpend rig log (no CPRIGLG1 header)".into());
+        return Err(corrupt("not a cartpend rig log (no CPRIGLG1 header)"));
     }
     let rec_len = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
     let meta_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
     if rec_len != RECORD_LEN {
-        return Err(format!("record length {rec_len}, this reader knows {RECORD_LEN}"));
+        return Err(Error::Log(format!("record length {rec_len}, this reader knows {RECORD_LEN}")));
     }
-    let meta_end = 16usize.checked_add(meta_len).filter(|&e| e + 4 <= bytes.len()).ok_or("header is truncated")?;
+    let meta_end = 16usize.checked_add(meta_len).filter(|&e| e + 4 <= bytes.len()).ok_or_else(|| corrupt("header is truncated"))?;
     let text = &bytes[16..meta_end];
     let crc = u32::from_le_bytes(bytes[meta_end..meta_end + 4].try_into().unwrap());
     if CRC32.checksum(text) != crc {
-        return Err("header metadata fails its CRC".into());
+        return Err(corrupt("header metadata fails its CRC"));
     }
     let meta = String::from_utf8_lossy(text)
         .lines()
@@ -342,7 +345,7 @@ pub const CSV_HEADER: &str = "t,u,x,theta,x_dot,theta_dot,u_sent,sensor_seq,enco
 /// `t` to `t + Ts` (report units: A or V), `x .. theta_dot` the observation.
 /// A lost sample leaves a gap in `t`. `u_sent` is what the host sent in
 /// answer to this sample (empty if it did not act on it).
-pub fn to_csv(log: &LogContents) -> Result<String, String> {
+pub fn to_csv(log: &LogContents) -> Result<String> {
     let scale = log.meta_f64("amp_units_per_code")?;
     let mut samples: Vec<&Record> = log.records.iter().filter(|r| r.has(flags::FRESH)).collect();
     samples.sort_by_key(|r| r.sensor_seq);

@@ -272,13 +272,13 @@ fn main() -> ExitCode {
     let r = match cli.cmd {
         Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
         Cmd::Deploy(a) => deploy_cmd(a),
-        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).and_then(|l| {
+        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).map_err(String::from).and_then(|l| {
             let text = rig::log::to_csv(&l)?;
             std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
             say_stdout(&format!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display()));
             Ok(true)
         }),
-        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map(|l| {
+        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map_err(String::from).map(|l| {
             for (k, v) in &l.meta {
                 say_stdout(&format!("{k} = {v}"));
             }

@@ -39,6 +39,7 @@ use env_core::Model;
 use crate::convert::{AmpCoding, Calibration, RawToObservation};
 use crate::protocol::{status, CommandFrame, Message, SensorFrame};
 use crate::transport::Link;
+use crate::Error;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
@@ -84,12 +85,12 @@ pub enum Homing {
 }
 
 impl std::str::FromStr for Homing {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = Error;
+    fn from_str(s: &str) -> crate::Result<Self> {
         match s {
             "switches" => Ok(Homing::Switches),
             "configured" => Ok(Homing::Configured),
-            _ => Err(format!("homing: must be \"switches\" or \"configured\", got {s:?}")),
+            _ => Err(Error::config("homing", format!("must be \"switches\" or \"configured\", got {s:?}"))),
         }
     }
 }
@@ -280,34 +281,39 @@ pub struct Startup {
 /// The probe push as an amplifier command: amperes under current drive,
 /// the configured volts under voltage drive (or a clear refusal), checked
 /// against the amplifier's limit.
-fn probe_command(model: &Model, cfg: &StartupConfig) -> Result<f64, String> {
+fn probe_command(model: &Model, cfg: &StartupConfig) -> crate::Result<f64> {
     let limit = model.amp.limit;
     match model.actuation {
         env_core::Actuation::Current => crate::check::above("probe_current_a", cfg.probe_current_a, 0.0, limit, "A (the amplifier limit)"),
         env_core::Actuation::Voltage => match cfg.probe_voltage_v {
             Some(v) => crate::check::above("probe_voltage_v", v, 0.0, limit, "V (the amplifier limit)"),
-            None => Err(format!(
-                "probe_voltage_v: start-up under voltage drive needs the probe push in volts (probe_current_a = {} A is a current); \
-                 give probe_voltage_v in (0, {limit}] V, or run start-up with a current-drive profile",
-                cfg.probe_current_a
+            None => Err(Error::config(
+                "probe_voltage_v",
+                format!(
+                    "start-up under voltage drive needs the probe push in volts (probe_current_a = {} A is a current); \
+                     give probe_voltage_v in (0, {limit}] V, or run start-up with a current-drive profile",
+                    cfg.probe_current_a
+                ),
             )),
         },
-        other => Err(format!("start-up: actuation {other:?}: the rig takes current or voltage commands")),
+        other => Err(Error::Unsupported(format!("start-up: actuation {other:?}: the rig takes current or voltage commands"))),
     }
 }
 
 impl Startup {
-    pub fn new(model: &Model, cfg: StartupConfig) -> Result<Startup, String> {
+    pub fn new(model: &Model, cfg: StartupConfig) -> crate::Result<Startup> {
         // Ask the model which way theta goes: hanging, at rest, cart pushed +x.
         let (_, th_dd) = model.body.accelerations(PI, 0.0, 1.0);
         let calibration = Calibration { encoder_zero_counts: cfg.encoder_zero_counts, angle_offset_rad: cfg.angle_offset_rad };
         if cfg.homing == Homing::Switches && !cfg.quick && !model.soft_limit_m.is_finite() {
-            return Err("homing: \"switches\" needs the profile's soft_limit effect (the switches it homes to); \
-                        use homing \"configured\" on a rig without them"
-                .into());
+            return Err(Error::config(
+                "homing",
+                "\"switches\" needs the profile's soft_limit effect (the switches it homes to); \
+                 use homing \"configured\" on a rig without them",
+            ));
         }
         if !(cfg.slow_speed_m_s > 0.0 && cfg.slow_speed_m_s <= 0.5) {
-            return Err(format!("slow_speed_m_s: must be in (0, 0.5] m/s, got {}", cfg.slow_speed_m_s));
+            return Err(Error::config("slow_speed_m_s", format!("must be in (0, 0.5] m/s, got {}", cfg.slow_speed_m_s)));
         }
         let probe = probe_command(model, &cfg)?;
         Ok(Startup {
@@ -623,8 +629,8 @@ fn drive(
     stop: &AtomicBool,
     on_stage: &mut dyn FnMut(Stage),
 ) -> Result<Calibration, StartupError> {
-    let coding = AmpCoding::from_model(model).map_err(StartupError::SensorFault)?;
-    let mut sm = Startup::new(model, cfg).map_err(StartupError::Config)?;
+    let coding = AmpCoding::from_model(model).map_err(|e| StartupError::SensorFault(e.to_string()))?;
+    let mut sm = Startup::new(model, cfg).map_err(|e| StartupError::Config(e.to_string()))?;
     let clock = link.clock();
     let link_err = |e: std::io::Error| StartupError::Link(e.to_string());
     let mut got = Vec::new();

@@ -6,6 +6,8 @@
 
 use std::time::{Duration, Instant};
 
+use crate::{Error, Result};
+
 /// How long before a deadline the sleep ends and the spin begins.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(400);
 
@@ -65,14 +67,14 @@ impl std::fmt::Display for Summary {
 /// `priority` (1-99), so that a busy machine does not delay its wake-ups by
 /// whole time slices. Needs root or CAP_SYS_NICE; returns why not otherwise
 /// (the loop then runs under the normal scheduler, with worse timing).
-pub fn make_realtime(priority: i32) -> Result<(), String> {
+pub fn make_realtime(priority: i32) -> Result<()> {
     let param = libc::sched_param { sched_priority: priority };
     // SAFETY: plain system call on the calling thread with a valid parameter.
     let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
     if r == 0 {
         Ok(())
     } else {
-        Err(format!("real-time scheduling (SCHED_FIFO {priority}) refused: {}", std::io::Error::from_raw_os_error(r)))
+        Err(Error::System(format!("real-time scheduling (SCHED_FIFO {priority}) refused: {}", std::io::Error::from_raw_os_error(r))))
     }
 }
 
@@ -113,16 +115,16 @@ impl Samples {
 /// Ctrl-C) instead of driving the rig on, re-parented to init, when its
 /// parent is killed. If the parent is already gone, returns an error (the
 /// caller exits).
-pub fn die_with_parent() -> Result<(), String> {
+pub fn die_with_parent() -> Result<()> {
     // SAFETY: plain system calls without pointers.
     let parent = unsafe { libc::getppid() };
     let r = unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) };
     if r != 0 {
-        return Err(format!("PR_SET_PDEATHSIG: {}", std::io::Error::last_os_error()));
+        return Err(Error::System(format!("PR_SET_PDEATHSIG: {}", std::io::Error::last_os_error())));
     }
     // The parent may have died before the call: then no signal comes.
     if unsafe { libc::getppid() } != parent {
-        return Err("the parent process is gone".into());
+        return Err(Error::System("the parent process is gone".into()));
     }
     Ok(())
 }

@@ -128,7 +128,8 @@ fn voltage_start_up_needs_its_probe_in_volts() {
     let m = env_core::Model::from_profile(&p).unwrap();
     let cfg = rig::startup::StartupConfig { homing: rig::startup::Homing::Configured, ..Default::default() };
     let e = rig::startup::Startup::new(&m, cfg.clone()).err().unwrap();
-    assert!(e.starts_with("probe_voltage_v:"), "{e}");
+    assert!(matches!(&e, rig::Error::Config { field, .. } if field == "probe_voltage_v"), "{e:?}");
+    assert!(e.to_string().starts_with("probe_voltage_v:"), "{e}");
     let cfg = rig::startup::StartupConfig { probe_voltage_v: Some(3.3), ..cfg };
     assert!(rig::startup::Startup::new(&m, cfg).is_ok());
 }

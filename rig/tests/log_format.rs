@@ -52,7 +52,7 @@ fn every_complete_record_is_recovered_whatever_the_cut() {
     let l = log::parse(&bad).unwrap();
     assert_eq!((l.records.len(), l.corrupt), (49, 1));
     // Not a log at all: a clear error.
-    assert!(log::parse(b"hello").unwrap_err().contains("not a cartpend rig log"));
+    assert!(log::parse(b"hello").unwrap_err().to_string().contains("not a cartpend rig log"));
     std::fs::remove_file(&path).ok();
 }
 

@@ -131,7 +131,7 @@ fn homing_catches_a_wrong_encoder_scale() {
     let mut p = Profile::report_rig();
     p.set_on(EffectId::SoftLimit, false);
     let m = env_core::Batch::new(p, Scenario::default(), 1, 0).unwrap().slot(0).model;
-    let e = Startup::new(&m, StartupConfig::default()).err().unwrap();
+    let e = Startup::new(&m, StartupConfig::default()).err().unwrap().to_string();
     assert!(e.contains("soft_limit") && e.contains("configured"), "{e}");
     assert!(Startup::new(&m, StartupConfig { homing: Homing::Configured, ..Default::default() }).is_ok());
 }
