@@ -140,7 +140,7 @@ impl PyMlpPolicy {
 
     /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
     fn check_profile(&self, profile: &str) -> PyResult<()> {
-        let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
+        let prof = rig::deploy::load_profile(profile).map_err(value_err)?;
         let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
         self.inner.check_model(&model).map_err(PyValueError::new_err)
     }

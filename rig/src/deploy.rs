@@ -63,19 +63,19 @@ pub struct Deployment {
 }
 
 /// Loads a profile by built-in name or `.toml` path.
-pub fn load_profile(name: &str) -> Result<Profile, String> {
+pub fn load_profile(name: &str) -> crate::Result<Profile> {
     if name.ends_with(".toml") {
-        Profile::from_path(std::path::Path::new(name)).map_err(|e| e.to_string())
+        Ok(Profile::from_path(std::path::Path::new(name))?)
     } else {
-        Profile::builtin(name).map_err(|e| e.to_string())
+        Ok(Profile::builtin(name)?)
     }
 }
 
 /// The host's model of the rig: the profile's nominal values. Never a
 /// draw of its `[randomize]` table: that is for training, and the host's
 /// encoder scale, amplifier limit and period must be the rig's.
-pub fn rig_model(profile: &Profile) -> Result<Model, String> {
-    Model::from_profile(profile).map_err(|e| e.to_string())
+pub fn rig_model(profile: &Profile) -> crate::Result<Model> {
+    Ok(Model::from_profile(profile)?)
 }
 
 /// The loop's configuration for a deployment on `model`'s rig: its soft

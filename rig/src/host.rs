@@ -23,6 +23,7 @@ use crate::policy::Policy;
 use crate::protocol::{status, CommandFrame, FaultCode, Frame, Message, SensorFrame};
 use crate::timing::{Samples, SPIN_MARGIN};
 use crate::transport::Link;
+use crate::Error;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct HostConfig {
@@ -94,7 +95,7 @@ impl HostConfig {
 
     /// Refuses every bound or time that is not finite or out of its range
     /// (a NaN bound would switch its stop off), naming the field.
-    pub fn validate(&self, model: &Model) -> Result<(), String> {
+    pub fn validate(&self, model: &Model) -> crate::Result<()> {
         use crate::check::{above, count, within, MAX_SECONDS};
         check_model(model)?;
         above("seconds", self.seconds, 0.0, MAX_SECONDS, "s")?;
@@ -107,9 +108,8 @@ impl HostConfig {
         above("max_position_step_m", self.max_position_step_m, 0.0, 2.0 * model.rail_half_length_m, "m")?;
         above("connect_timeout_s", self.connect_timeout_s, 0.0, 3600.0, "s")?;
         within("status_interval_s", self.status_interval_s, 0.0, MAX_SECONDS, "s")?;
-        count("realtime_priority", self.realtime_priority.max(-1) as u64, 0, 99).map_err(|_| {
-            format!("realtime_priority: must be in [0, 99], got {}", self.realtime_priority)
-        })?;
+        count("realtime_priority", self.realtime_priority.max(-1) as u64, 0, 99)
+            .map_err(|_| Error::config("realtime_priority", format!("must be in [0, 99], got {}", self.realtime_priority)))?;
         within("calibration.angle_offset_rad", self.calibration.angle_offset_rad, -std::f64::consts::PI, std::f64::consts::PI, "rad")?;
         Ok(())
     }
@@ -128,7 +128,7 @@ pub fn host_soft_limit_m(model: &Model) -> f64 {
 /// The profile's limits make sense for a rig: a soft limit inside the rail
 /// (a switch at 50 m on a 0.77 m rail never trips; one at 0 never lets the
 /// motor run).
-pub fn check_model(model: &Model) -> Result<(), String> {
+pub fn check_model(model: &Model) -> crate::Result<()> {
     if model.soft_limit_m.is_finite() {
         crate::check::above(
             "profile effects.soft_limit.soft_limit_m",
@@ -143,11 +143,11 @@ pub fn check_model(model: &Model) -> Result<(), String> {
 }
 
 /// The policy's operating range: NaN would turn the angle stop off.
-pub fn check_range(range_rad: f64) -> Result<f64, String> {
+pub fn check_range(range_rad: f64) -> crate::Result<f64> {
     if range_rad > 0.0 {
         Ok(range_rad)
     } else {
-        Err(format!("operating range (angle range): must be a number > 0 rad (inf: no angle stop), got {range_rad}"))
+        Err(Error::config("operating range (angle range)", format!("must be a number > 0 rad (inf: no angle stop), got {range_rad}")))
     }
 }
 
@@ -353,7 +353,7 @@ pub fn run(
     log: Option<&mut dyn RecordSink>,
     stop: &AtomicBool,
     on_status: &mut dyn FnMut(&LiveStatus),
-) -> Result<RunReport, String> {
+) -> crate::Result<RunReport> {
     cfg.validate(model)?;
     let range_rad = check_range(policy.operating_range_rad())?;
     let coding = AmpCoding::from_model(model)?;
@@ -408,17 +408,22 @@ const NO_FRAME: SensorFrame = SensorFrame {
 };
 
 /// Says hello until the rig streams; returns its first sensor frame and when it came.
-fn connect(link: &mut Link, cfg: &HostConfig) -> Result<(Frame, Duration), String> {
+fn connect(link: &mut Link, cfg: &HostConfig) -> crate::Result<(Frame, Duration)> {
     let clock = link.clock();
     let connect_end = clock.now() + Duration::from_secs_f64(cfg.connect_timeout_s);
     loop {
-        link.send(Message::Heartbeat).map_err(|e| format!("cannot reach the rig at {}: {e}", link.transport.describe()))?;
+        link.send(Message::Heartbeat)
+            .map_err(|e| Error::Link(format!("cannot reach the rig at {}: {e}", link.transport.describe())))?;
         let wait = Duration::from_millis(50).min(connect_end.saturating_sub(clock.now()));
-        if let Some(f) = link.wait_for(wait, |f| matches!(f.msg, Message::Sensor(_))).map_err(|e| e.to_string())? {
+        if let Some(f) = link.wait_for(wait, |f| matches!(f.msg, Message::Sensor(_))).map_err(|e| Error::Link(e.to_string()))? {
             return Ok((f, clock.now()));
         }
         if clock.now() >= connect_end {
-            return Err(format!("the rig at {} sent no sensor frame within {:.1} s", link.transport.describe(), cfg.connect_timeout_s));
+            return Err(Error::Link(format!(
+                "the rig at {} sent no sensor frame within {:.1} s",
+                link.transport.describe(),
+                cfg.connect_timeout_s
+            )));
         }
     }
 }
@@ -438,7 +443,7 @@ impl Loop<'_> {
                 Err(e) => {
                     // The cycle never ran: stop with the last sample we have.
                     let cyc = Cycle { scheduled: self.clock.now(), wake: self.clock.now(), t_s: self.k as f64 * self.period_s, period_error_us: 0.0, n_fresh: 0, frame_age_us: f32::NAN };
-                    return self.stop(&cyc, StopReason::Link(e), flags::CYCLE, 0.0, &mut log);
+                    return self.stop(&cyc, StopReason::Link(e.to_string()), flags::CYCLE, 0.0, &mut log);
                 }
             };
             let (fresh_reason, cyc) = self.ingest(cyc, &mut log);
@@ -469,8 +474,9 @@ impl Loop<'_> {
     }
 
     /// Waits for the cycle's scheduled start, polling the link (spinning
-    /// from shortly before the frame is due, to time its arrival).
-    fn wait_for_cycle(&mut self) -> Result<Cycle, String> {
+    /// from shortly before the frame is due, to time its arrival). An I/O
+    /// error of the link ends the run (a [`StopReason::Link`]).
+    fn wait_for_cycle(&mut self) -> std::io::Result<Cycle> {
         let scheduled = self.anchor + Duration::from_secs_f64(self.period_s) * self.k as u32;
         if self.k > 0 {
             self.got.clear();
@@ -705,7 +711,7 @@ fn wait_polling(
     deadline: Duration,
     got: &mut Vec<(Frame, Duration)>,
     scratch: &mut Vec<Frame>,
-) -> Result<Option<Duration>, String> {
+) -> std::io::Result<Option<Duration>> {
     let clock = link.clock();
     let now = clock.now();
     if spin_from > now {
@@ -715,7 +721,7 @@ fn wait_polling(
     let mut first = true;
     loop {
         scratch.clear();
-        link.poll(scratch).map_err(|e| e.to_string())?;
+        link.poll(scratch)?;
         let t = clock.now();
         if first && t > spin_from + Duration::from_micros(200) {
             blind = Some(t);

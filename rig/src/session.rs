@@ -515,7 +515,7 @@ impl EpisodeJob {
         let written = log.finish();
         let ev = match (result, written) {
             (Ok(report), Ok(n)) => Event::Ended { report: Box::new(report), log_path: self.log_path.clone(), log_records: n },
-            (Err(e), _) => Event::Failed(e),
+            (Err(e), _) => Event::Failed(e.to_string()),
             (Ok(_), Err(e)) => Event::Failed(format!("log {}: {e}", self.log_path.display())),
         };
         let _ = self.events.send(ev);

@@ -23,6 +23,7 @@ use env_core::{EffectId, InitialState, Scenario};
 use crate::clock::Clock;
 use crate::transport::{Link, Transport};
 use crate::virtual_rig::{Dice, FaultPlan, RigMachine, VirtualRigConfig};
+use crate::{Error, Result};
 
 /// Faults of the link itself (on top of the virtual rig's own
 /// [`FaultPlan`]), applied to every datagram in either direction.
@@ -42,7 +43,7 @@ pub struct LinkFaults {
 }
 
 impl LinkFaults {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<()> {
         use crate::check::within;
         within("link_loss", self.loss_probability, 0.0, 1.0, "")?;
         within("link_duplicate", self.duplicate_probability, 0.0, 1.0, "")?;
@@ -94,16 +95,16 @@ impl PartialEq for SimSpec {
     }
 }
 
-fn num(key: &str, v: &str) -> Result<f64, String> {
-    v.parse::<f64>().map_err(|e| format!("{key}={v}: {e}"))
+fn num(key: &str, v: &str) -> Result<f64> {
+    v.parse::<f64>().map_err(|e| Error::config(format!("{key}={v}"), e.to_string()))
 }
 
-fn nums(key: &str, v: &str) -> Result<Vec<f64>, String> {
+fn nums(key: &str, v: &str) -> Result<Vec<f64>> {
     v.split(',').map(|x| num(key, x)).collect()
 }
 
 impl std::str::FromStr for SimSpec {
-    type Err = String;
+    type Err = Error;
     /// `[?]key=value&...`: `profile`, `on` (an effect, repeatable),
     /// `set=PATH:VALUE`, `initial=x,x_dot,theta,theta_dot`, `seed`,
     /// `encoder_offset`, `assist`, the virtual rig's faults (`loss`, `delay`,
@@ -111,25 +112,28 @@ impl std::str::FromStr for SimSpec {
     /// `malformed_at`, `lift_at`), the link's (`link_loss`,
     /// `link_duplicate`, `link_corrupt`, `link_delay`, `link_jitter`,
     /// `link_cut=AT,SECONDS`) and host stalls (`stall=AT,SECONDS`, repeatable).
-    fn from_str(s: &str) -> Result<SimSpec, String> {
+    fn from_str(s: &str) -> Result<SimSpec> {
         let mut spec = SimSpec::new();
         let mut initial = None;
         let f = &mut spec.rig.faults;
         for kv in s.trim_start_matches('?').split('&').filter(|x| !x.is_empty()) {
-            let (k, v) = kv.split_once('=').ok_or_else(|| format!("{kv}: expected KEY=VALUE"))?;
+            let (k, v) = kv.split_once('=').ok_or_else(|| Error::config(kv, "expected KEY=VALUE"))?;
             match k {
                 "profile" => spec.rig.profile = crate::deploy::load_profile(v)?,
                 "on" => {
-                    let id = EffectId::from_name(v).ok_or_else(|| format!("on={v}: unknown effect"))?;
+                    let id = EffectId::from_name(v).ok_or_else(|| Error::config(format!("on={v}"), "unknown effect"))?;
                     spec.rig.profile.set_on(id, true);
                 }
                 "set" => {
-                    let (path, x) = v.split_once(':').ok_or_else(|| format!("set={v}: expected PATH:VALUE"))?;
-                    spec.rig.profile.set(path, num(k, x)?).map_err(|e| e.to_string())?;
+                    let (path, x) = v.split_once(':').ok_or_else(|| Error::config(format!("set={v}"), "expected PATH:VALUE"))?;
+                    spec.rig.profile.set(path, num(k, x)?)?;
                 }
                 "initial" => initial = Some(nums(k, v)?),
-                "seed" => spec.rig.seed = v.parse().map_err(|e| format!("seed={v}: {e}"))?,
-                "encoder_offset" => spec.rig.encoder_offset_counts = v.parse().map_err(|e| format!("encoder_offset={v}: {e}"))?,
+                "seed" => spec.rig.seed = v.parse::<u64>().map_err(|e| Error::config(format!("seed={v}"), e.to_string()))?,
+                "encoder_offset" => {
+                    spec.rig.encoder_offset_counts =
+                        v.parse::<i64>().map_err(|e| Error::config(format!("encoder_offset={v}"), e.to_string()))?
+                }
                 "assist" => f.assist_after_s = Some(num(k, v)?),
                 "loss" => f.loss_probability = num(k, v)?,
                 "delay" => f.delay_s = num(k, v)?,
@@ -147,7 +151,7 @@ impl std::str::FromStr for SimSpec {
                 "link_jitter" => spec.link.jitter_s = num(k, v)?,
                 "link_cut" | "stall" => {
                     let p = nums(k, v)?;
-                    let [a, d] = p[..] else { return Err(format!("{k}={v}: expected AT,SECONDS")) };
+                    let [a, d] = p[..] else { return Err(Error::config(format!("{k}={v}"), "expected AT,SECONDS")) };
                     if k == "stall" {
                         crate::check::within("stall at", a, 0.0, crate::check::MAX_SECONDS, "s")?;
                         crate::check::within("stall length", d, 0.0, 60.0, "s")?;
@@ -156,11 +160,11 @@ impl std::str::FromStr for SimSpec {
                         spec.link.cut = Some((a, d));
                     }
                 }
-                _ => return Err(format!("{k}: unknown key of a sim:// rig")),
+                _ => return Err(Error::config(k, "unknown key of a sim:// rig")),
             }
         }
         if let Some(s) = initial {
-            let [x, xd, th, thd] = s[..] else { return Err(format!("initial: expected 4 values, got {}", s.len())) };
+            let [x, xd, th, thd] = s[..] else { return Err(Error::config("initial", format!("expected 4 values, got {}", s.len()))) };
             spec.rig.scenario = Scenario { initial: InitialState::fixed([x, xd, th, thd]), kicks: vec![] };
         }
         spec.rig.faults.seed = spec.rig.seed;
@@ -304,7 +308,7 @@ pub struct World {
     net: Arc<Mutex<Net>>,
     stalls: Vec<Stall>,
     /// The rig machine's first error (it then stops).
-    pub error: Option<String>,
+    pub error: Option<Error>,
     /// Sum of the host stalls taken, s.
     pub stalled_s: f64,
 }
@@ -404,7 +408,7 @@ pub struct Sim {
 }
 
 impl Sim {
-    pub fn start(spec: &SimSpec) -> Result<Sim, String> {
+    pub fn start(spec: &SimSpec) -> Result<Sim> {
         spec.link.validate()?;
         let rig = RigMachine::new(spec.rig.clone())?;
         let time = Arc::new(AtomicU64::new(0));

@@ -12,6 +12,7 @@ use std::time::Duration;
 use crate::clock::{Clock, RealClock};
 
 use crate::protocol::{self, Decoder, Frame, MAX_FRAME};
+use crate::Error;
 
 pub trait Transport: Send {
     /// Sends one encoded frame. A link that is gone may drop it silently:
@@ -263,24 +264,26 @@ pub enum RigAddress {
 }
 
 impl std::str::FromStr for RigAddress {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = Error;
+    /// A bad address is an [`Error::Config`] whose field is the address.
+    fn from_str(s: &str) -> crate::Result<Self> {
+        let bad = |message: String| Error::config(format!("rig address {s}"), message);
         if let Some(rest) = s.strip_prefix("udp://") {
-            let addr = rest.parse().map_err(|e| format!("rig address {s}: {e} (expected udp://127.0.0.1:PORT)"))?;
+            let addr = rest.parse::<SocketAddr>().map_err(|e| bad(format!("{e} (expected udp://127.0.0.1:PORT)")))?;
             Ok(RigAddress::Udp(addr))
         } else if let Some(rest) = s.strip_prefix("serial://") {
             let (path, baud) = match rest.split_once("?baud=") {
-                Some((p, b)) => (p, b.parse().map_err(|e| format!("rig address {s}: baud: {e}"))?),
+                Some((p, b)) => (p, b.parse::<u32>().map_err(|e| bad(format!("baud: {e}")))?),
                 None => (rest, 921_600),
             };
             if path.is_empty() {
-                return Err(format!("rig address {s}: no device path (expected serial:///dev/ttyACM0)"));
+                return Err(bad("no device path (expected serial:///dev/ttyACM0)".into()));
             }
             Ok(RigAddress::Serial { path: path.to_string(), baud })
         } else if let Some(rest) = s.strip_prefix("sim://") {
-            Ok(RigAddress::Sim(Box::new(rest.parse().map_err(|e| format!("rig address {s}: {e}"))?)))
+            Ok(RigAddress::Sim(Box::new(rest.parse::<crate::sim::SimSpec>().map_err(|e| bad(e.to_string()))?)))
         } else {
-            Err(format!("rig address {s}: expected udp://HOST:PORT or serial:///dev/PATH"))
+            Err(bad("expected udp://HOST:PORT or serial:///dev/PATH".into()))
         }
     }
 }
@@ -297,11 +300,13 @@ impl RigAddress {
     }
 
     /// The host's link to the rig, on the rig's clock: the real clock for
-    /// UDP and serial, the simulation's virtual clock for `sim://`.
-    pub fn connect(&self) -> io::Result<Link> {
+    /// UDP and serial, the simulation's virtual clock for `sim://`. A
+    /// transport that cannot be opened is an [`Error::Link`]; a `sim://`
+    /// spec the virtual rig refuses keeps its own error.
+    pub fn connect(&self) -> crate::Result<Link> {
         match self {
-            RigAddress::Sim(spec) => crate::sim::Sim::start(spec).map(|s| s.host_link).map_err(io::Error::other),
-            _ => Ok(Link::new(self.open()?)),
+            RigAddress::Sim(spec) => crate::sim::Sim::start(spec).map(|s| s.host_link),
+            _ => Ok(Link::new(self.open().map_err(|e| Error::Link(e.to_string()))?)),
         }
     }
 }

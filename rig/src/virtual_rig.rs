@@ -17,6 +17,12 @@ use crate::clock::RealClock;
 use crate::convert::AmpCoding;
 use crate::protocol::{self, status, FaultCode, Frame, Message, SensorFrame};
 use crate::transport::{Link, Transport};
+use crate::{Error, Result};
+
+/// A link that failed under the rig: the episode cannot go on.
+fn link_err(e: std::io::Error) -> Error {
+    Error::Link(e.to_string())
+}
 
 /// Faults the virtual rig injects on purpose. Times are seconds since the
 /// episode started (the host's first heartbeat).
@@ -127,7 +133,7 @@ impl Dice {
 impl FaultPlan {
     /// Refuses probabilities outside [0, 1] and non-finite or negative
     /// times, naming the option (a NaN time never comes, a NaN spike is no spike).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<()> {
         use crate::check::{above, time_opt, within, MAX_SECONDS};
         within("loss (loss_probability)", self.loss_probability, 0.0, 1.0, "")?;
         within("delay (delay_s)", self.delay_s, 0.0, 10.0, "s")?;
@@ -147,7 +153,7 @@ impl FaultPlan {
 
 /// Refuses an initial state off the rail or not finite
 /// (`--initial 100,0,0,0` would start the cart 100 m down a 0.77 m rail).
-pub fn check_initial(s: [f64; 4], model: &Model) -> Result<(), String> {
+pub fn check_initial(s: [f64; 4], model: &Model) -> Result<()> {
     use crate::check::within;
     let rail = model.rail_half_length_m;
     within("initial x", s[0], -rail, rail, "m (on the rail: rig.rail_half_length_m)")?;
@@ -161,7 +167,7 @@ impl VirtualRigConfig {
     /// Checks every bound and time of the configuration and compiles the
     /// rig's model; a bad profile or option is refused before anything is
     /// served (or announced).
-    pub fn validate(&self) -> Result<Model, String> {
+    pub fn validate(&self) -> Result<Model> {
         use crate::check::above;
         self.faults.validate()?;
         above("max_episode_s", self.max_episode_s, 0.0, crate::check::MAX_SECONDS, "s")?;
@@ -169,13 +175,15 @@ impl VirtualRigConfig {
         if let Some(t) = self.idle_timeout_s {
             above("idle_timeout (idle_timeout_s)", t, 0.0, crate::check::MAX_SECONDS, "s")?;
         }
-        let probe = Batch::new(self.profile.clone(), self.scenario.clone(), 1, self.seed).map_err(|e| e.to_string())?;
+        let probe = Batch::new(self.profile.clone(), self.scenario.clone(), 1, self.seed)?;
         let model = probe.slot(0).model;
         check_initial(probe.state(0).to_array(), &model)?;
         if model.amp.command_delay_samples < 1 {
-            return Err("the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
-                        the rig latches a command at the tick after it arrives"
-                .into());
+            return Err(Error::Unsupported(
+                "the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
+                 the rig latches a command at the tick after it arrives"
+                    .into(),
+            ));
         }
         crate::host::check_model(&model)?;
         crate::convert::RawToObservation::new(&model, Default::default())?;
@@ -210,7 +218,7 @@ pub struct RigMachine {
 }
 
 impl RigMachine {
-    pub fn new(config: VirtualRigConfig) -> Result<RigMachine, String> {
+    pub fn new(config: VirtualRigConfig) -> Result<RigMachine> {
         let model = config.validate()?;
         let coding = AmpCoding::from_model(&model)?;
         Ok(RigMachine { config, coding, idle_since: None, idle_poll_at: Duration::ZERO, episode: None, episodes: Vec::new(), finished: false })
@@ -238,7 +246,7 @@ impl RigMachine {
     }
 
     /// Runs what is due at `now`: an idle poll, delayed frames, a tick.
-    pub fn wake(&mut self, now: Duration, link: &mut Link, stop: bool) -> Result<(), String> {
+    pub fn wake(&mut self, now: Duration, link: &mut Link, stop: bool) -> Result<()> {
         if stop {
             self.end_episode();
             self.finished = true;
@@ -265,11 +273,11 @@ impl RigMachine {
     }
 
     /// Waits for a host: any valid frame starts an episode, whose first tick is now.
-    fn idle(&mut self, now: Duration, link: &mut Link) -> Result<(), String> {
+    fn idle(&mut self, now: Duration, link: &mut Link) -> Result<()> {
         let since = *self.idle_since.get_or_insert(now);
         self.idle_poll_at = now + IDLE_POLL;
         let mut frames = Vec::new();
-        link.poll(&mut frames).map_err(|e| e.to_string())?;
+        link.poll(&mut frames).map_err(link_err)?;
         if frames.is_empty() {
             let timed_out = self.config.idle_timeout_s.is_some_and(|t| (now - since).as_secs_f64() > t);
             if timed_out && self.episodes.is_empty() {
@@ -290,7 +298,7 @@ impl RigMachine {
 
 /// Serves the simulator on `transport` until `stop` is set, the episode
 /// limit is reached, or no host came within the idle timeout.
-pub fn serve(config: &VirtualRigConfig, transport: Box<dyn Transport>, stop: Arc<AtomicBool>) -> Result<Vec<EpisodeRecord>, String> {
+pub fn serve(config: &VirtualRigConfig, transport: Box<dyn Transport>, stop: Arc<AtomicBool>) -> Result<Vec<EpisodeRecord>> {
     let mut machine = RigMachine::new(config.clone())?;
     if config.realtime_priority > 0 {
         if let Err(e) = crate::timing::make_realtime(config.realtime_priority) {
@@ -333,8 +341,8 @@ struct Episode {
 }
 
 impl Episode {
-    fn new(config: &VirtualRigConfig, seed: u64, now: Duration) -> Result<Episode, String> {
-        let batch = Batch::new(config.profile.clone(), config.scenario.clone(), 1, seed).map_err(|e| e.to_string())?;
+    fn new(config: &VirtualRigConfig, seed: u64, now: Duration) -> Result<Episode> {
+        let batch = Batch::new(config.profile.clone(), config.scenario.clone(), 1, seed)?;
         let model = batch.slot(0).model;
         Ok(Episode {
             batch,
@@ -376,7 +384,7 @@ impl Episode {
 
     /// Tick `k`: read the commands, latch, watchdog, step the physics,
     /// sample and send. Returns whether the episode is over.
-    fn tick(&mut self, now: Duration, link: &mut Link, coding: &AmpCoding, config: &VirtualRigConfig) -> Result<bool, String> {
+    fn tick(&mut self, now: Duration, link: &mut Link, coding: &AmpCoding, config: &VirtualRigConfig) -> Result<bool> {
         if now > self.tick_at() + self.period() {
             // This machine stalled for more than a period: let simulated time
             // stand still too, rather than step through the stall in a burst
@@ -395,7 +403,7 @@ impl Episode {
         let watchdog = self.watchdog(k, config.watchdog_periods);
         let u = if self.latched.1 { coding.decode(self.latched.0) } else { 0.0 };
         if k > 0 {
-            self.batch.step(&[u]).map_err(|e| e.to_string())?;
+            self.batch.step(&[u])?;
         }
         self.hands(now_s, f)?;
         let state = self.batch.state(0);
@@ -416,10 +424,10 @@ impl Episode {
     }
 
     /// Everything that came in during the last period; the newest command is latched.
-    fn read_commands(&mut self, k: u64, link: &mut Link, loss: f64) -> Result<(), String> {
+    fn read_commands(&mut self, k: u64, link: &mut Link, loss: f64) -> Result<()> {
         self.frames.clear();
         let bad_before = link.decoder.bad_frames;
-        link.poll(&mut self.frames).map_err(|e| e.to_string())?;
+        link.poll(&mut self.frames).map_err(link_err)?;
         self.rec.bad_frames_received += link.decoder.bad_frames - bad_before;
         let mut newest: Option<(i32, bool, u32)> = None;
         for fr in &self.frames {
@@ -458,13 +466,13 @@ impl Episode {
     }
 
     /// A person's hands: the scheduled lift, and the assistant.
-    fn hands(&mut self, now_s: f64, f: &FaultPlan) -> Result<(), String> {
+    fn hands(&mut self, now_s: f64, f: &FaultPlan) -> Result<()> {
         if at(f.lift_at_s, now_s) && !self.lifted {
             self.lifted = true;
             let mut s = self.batch.state(0);
             s.theta_rad = 0.0;
             s.theta_dot_rad_s = 0.0;
-            self.batch.set_state(0, s).map_err(|e| e.to_string())?;
+            self.batch.set_state(0, s)?;
         }
         if let Some(after_s) = f.assist_after_s {
             self.assist.step(&mut self.batch, &self.model, self.latched.1, after_s)?;
@@ -516,7 +524,7 @@ impl Episode {
     }
 
     /// Sends the sample, or loses, damages or delays it as the plan says.
-    fn send_sample(&mut self, k: u64, now: Duration, now_s: f64, sensor: SensorFrame, link: &mut Link, f: &FaultPlan) -> Result<(), String> {
+    fn send_sample(&mut self, k: u64, now: Duration, now_s: f64, sensor: SensorFrame, link: &mut Link, f: &FaultPlan) -> Result<()> {
         let silent = at(f.silence_at_s, now_s);
         let lost = f.loss_probability > 0.0 && self.dice.next_f64() < f.loss_probability;
         if silent || lost {
@@ -533,7 +541,7 @@ impl Episode {
             self.outbox.push((now + Duration::from_secs_f64(extra), bytes));
             Ok(())
         } else {
-            link.send_raw(&bytes).map_err(|e| e.to_string())
+            link.send_raw(&bytes).map_err(link_err)
         }
     }
 }
@@ -571,7 +579,7 @@ struct Assistant {
 }
 
 impl Assistant {
-    fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<(), String> {
+    fn step(&mut self, batch: &mut Batch, model: &env_core::Model, enabled: bool, after_s: f64) -> Result<()> {
         let after = (after_s / model.period_s).round().max(1.0) as u64;
         let push_after = (ASSIST_PUSH_AFTER_S / model.period_s).round() as u64;
         let s = batch.state(0);
@@ -582,12 +590,12 @@ impl Assistant {
             // Push the cart back inside the soft limit by hand: the motor
             // cannot drive it back from beyond the switch.
             let x_m = s.x_m.signum() * (model.soft_limit_m - 0.05).max(0.0);
-            batch.set_state(0, env_core::State { x_m, x_dot_m_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+            batch.set_state(0, env_core::State { x_m, x_dot_m_s: 0.0, ..s })?;
             self.stranded_ticks = 0;
         } else if self.disabled_ticks >= after && s.theta_rad.abs() > 0.05 {
             // Lift the pendulum and let go of it still, a little off upright
             // (no hand finds the unstable equilibrium exactly).
-            batch.set_state(0, env_core::State { theta_rad: ASSIST_LIFT_RAD, theta_dot_rad_s: 0.0, ..s }).map_err(|e| e.to_string())?;
+            batch.set_state(0, env_core::State { theta_rad: ASSIST_LIFT_RAD, theta_dot_rad_s: 0.0, ..s })?;
             self.disabled_ticks = 0;
         }
         Ok(())
@@ -600,7 +608,7 @@ pub struct Loopback {
     pub addr: std::net::SocketAddr,
     /// Set to end the serving thread.
     pub stop: Arc<AtomicBool>,
-    pub thread: std::thread::JoinHandle<Result<Vec<EpisodeRecord>, String>>,
+    pub thread: std::thread::JoinHandle<Result<Vec<EpisodeRecord>>>,
 }
 
 impl Loopback {
@@ -624,7 +632,7 @@ pub fn spawn(
     config: VirtualRigConfig,
     transport: Box<dyn Transport>,
     stop: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<Result<Vec<EpisodeRecord>, String>> {
+) -> std::thread::JoinHandle<Result<Vec<EpisodeRecord>>> {
     std::thread::Builder::new()
         .name("virtual-rig".into())
         .spawn(move || serve(&config, transport, stop))

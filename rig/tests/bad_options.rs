@@ -58,12 +58,14 @@ fn host_config_refuses_a_soft_limit_off_the_rail() {
     let mut c = HostConfig::for_model(&m, 10.0);
     assert!(c.validate(&m).is_ok());
     c.soft_limit_m = f64::NAN;
-    assert!(c.validate(&m).unwrap_err().starts_with("soft_limit_m: must be a finite number in (0, 0.5]"));
+    let e = c.validate(&m).unwrap_err();
+    assert!(matches!(&e, rig::Error::Config { field, .. } if field == "soft_limit_m"), "{e:?}");
+    assert!(e.to_string().starts_with("soft_limit_m: must be a finite number in (0, 0.5]"), "{e}");
     for v in [50.0, 0.0] {
         let mut p = Profile::report_rig();
         p.set("effects.soft_limit.soft_limit_m", v).unwrap();
         if let Ok(m) = env_core::Model::from_profile(&p) {
-            let e = HostConfig::for_model(&m, 10.0).validate(&m).unwrap_err();
+            let e = HostConfig::for_model(&m, 10.0).validate(&m).unwrap_err().to_string();
             assert!(e.contains("soft_limit_m") && e.contains("0.77"), "{e}");
         }
     }
@@ -73,7 +75,8 @@ fn host_config_refuses_a_soft_limit_off_the_rail() {
         p
     }))
     .err()
-    .unwrap();
+    .unwrap()
+    .to_string();
     assert!(e.contains("soft_limit_m"), "{e}");
 }
 
