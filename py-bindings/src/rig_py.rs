@@ -81,7 +81,7 @@ impl PyMlpPolicy {
     #[pyo3(signature = (path, profile="report-rig"))]
     fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
         // `for_rig` refuses a policy of the other drive: its estimator would run the wrong model
-        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(PyValueError::new_err)? })
+        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(value_err)? })
     }
 
     /// Starts a run: the next `act` primes the observer with its reading.
@@ -108,7 +108,7 @@ impl PyMlpPolicy {
         let mut out = Vec::with_capacity(a.nrows());
         for r in a.rows() {
             row.iter_mut().zip(r.iter()).for_each(|(d, s)| *d = *s);
-            out.push(self.inner.action_for_obs(&row).map_err(PyValueError::new_err)?);
+            out.push(self.inner.action_for_obs(&row).map_err(value_err)?);
         }
         Ok(PyArray1::from_vec(py, out))
     }
@@ -142,7 +142,7 @@ impl PyMlpPolicy {
     fn check_profile(&self, profile: &str) -> PyResult<()> {
         let prof = rig::deploy::load_profile(profile).map_err(value_err)?;
         let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        self.inner.check_model(&model).map_err(PyValueError::new_err)
+        self.inner.check_model(&model).map_err(value_err)
     }
 
     #[getter]
@@ -291,7 +291,7 @@ fn deploy_policy<'py>(
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });
-    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(PyValueError::new_err)?;
+    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(value_err)?;
     let r = &d.report;
     let out = PyDict::new(py);
     out.set_item("reason", r.reason().to_string())?;
@@ -315,7 +315,7 @@ fn deploy_watching_signals(
     policy: Box<dyn Policy>,
     stop: Arc<AtomicBool>,
     say: &(dyn Fn(&str) + Sync),
-) -> Result<rig::deploy::Deployment, String> {
+) -> rig::Result<rig::deploy::Deployment> {
     let flag = stop.clone();
     std::thread::scope(|s| {
         let h = s.spawn(|| deploy(opts, policy, stop, say));
@@ -325,7 +325,7 @@ fn deploy_watching_signals(
                 flag.store(true, Ordering::Relaxed);
             }
         }
-        h.join().map_err(|_| "the deployment panicked".to_string())?
+        h.join().map_err(|_| rig::Error::System("the deployment panicked".into()))?
     })
 }
 
@@ -360,7 +360,7 @@ impl PyRigSession {
     fn wait(&self, py: Python<'_>, on_stage: Option<&Bound<'_, PyAny>>) -> PyResult<Next> {
         let mut interrupted: Option<PyErr> = None;
         loop {
-            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(session_err)?;
+            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(|e| session_err(e.to_string()))?;
             // Every time round, not only on a quiet slice: events come every
             // period, and a signal left for later would be raised in the
             // caller's Python code, away from the loop it must stop.
@@ -466,7 +466,7 @@ impl PyRigSession {
         o.policy_name = policy_name.to_string();
         o.range_rad = range_rad;
         o.in_range_rad = in_range_rad;
-        o.startup = startup.parse::<StartupMode>().map_err(PyValueError::new_err)?;
+        o.startup = startup.parse::<StartupMode>().map_err(value_err)?;
         o.startup_config.homing = homing.parse().map_err(value_err)?;
         o.startup_config.encoder_zero_counts = encoder_zero_counts;
         o.action_timeout_s = action_timeout_s;
@@ -474,7 +474,7 @@ impl PyRigSession {
         o.host.sensor_timeout_periods = sensor_timeout_periods;
         o.host.max_consecutive_misses = max_misses;
         o.host.realtime_priority = rt_priority;
-        let s = Session::open(model, o).map_err(PyValueError::new_err)?;
+        let s = Session::open(model, o).map_err(value_err)?;
         Ok(PyRigSession { inner: Mutex::new(s) })
     }
 
@@ -483,7 +483,7 @@ impl PyRigSession {
     /// observation: `(obs [x, x_dot, theta, theta_dot], t_s)`.
     #[pyo3(signature = (on_stage=None))]
     fn reset(&self, py: Python<'_>, on_stage: Option<Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, f64)> {
-        py.detach(|| lock(&self.inner).start_episode()).map_err(session_err)?;
+        py.detach(|| lock(&self.inner).start_episode()).map_err(|e| session_err(e.to_string()))?;
         match self.wait(py, on_stage.as_ref())? {
             Next::Obs(obs, t_s, _) => Ok((obs.to_vec(), t_s)),
             Next::Ended(r, ..) => Err(session_err(format!("the episode ended before its first observation: {}", r.reason()))),
@@ -497,6 +497,7 @@ impl PyRigSession {
     /// final_obs, timing, log_path).
     fn step<'py>(&self, py: Python<'py>, command: f64) -> PyResult<(Vec<f64>, f64, bool, Option<Bound<'py, PyDict>>)> {
         lock(&self.inner).act(command).map_err(|e| {
+            let e = e.to_string();
             if e.starts_with("command:") {
                 PyValueError::new_err(e)
             } else {

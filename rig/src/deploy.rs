@@ -13,6 +13,7 @@ use crate::host::{self, HostConfig, RunReport};
 use crate::policy::Policy;
 use crate::startup::Homing;
 use crate::transport::{Link, RigAddress};
+use crate::Error;
 
 /// What a deployment needs besides the policy.
 #[derive(Debug, Clone)]
@@ -97,14 +98,14 @@ pub fn deploy(
     mut policy: Box<dyn Policy>,
     stop: Arc<AtomicBool>,
     say: &(dyn Fn(&str) + Sync),
-) -> Result<Deployment, String> {
+) -> crate::Result<Deployment> {
     let profile = load_profile(&opts.profile)?;
     let model = rig_model(&profile)?;
     let mut cfg = host_config(opts, &model);
     cfg.validate(&model)?;
     crate::host::check_range(policy.operating_range_rad())?;
     let addr: RigAddress = opts.rig.parse()?;
-    let mut link: Link = addr.connect().map_err(|e| e.to_string())?;
+    let mut link: Link = addr.connect()?;
     if opts.startup {
         let range = policy.operating_range_rad();
         let scfg = crate::startup::StartupConfig {
@@ -117,14 +118,13 @@ pub fn deploy(
         let t0 = clock.now();
         let cal = crate::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
             say(&format!("start-up {:6.2} s: {st:?}: {}", (clock.now() - t0).as_secs_f64(), st.describe()))
-        })
-        .map_err(|e| e.to_string())?;
+        })?;
         say(&format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad));
         cfg.calibration = cal;
     }
     let meta = host::run_meta(&model, policy.as_ref(), &opts.rig, &profile.name, &cfg);
     let mut log = crate::log::LogWriter::create(&opts.log, &meta)
-        .map_err(|e| format!("cannot create log {}: {e}", opts.log.display()))?;
+        .map_err(|e| Error::io(format!("cannot create log {}", opts.log.display()), e))?;
     say(&format!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), opts.seconds, opts.log.display()));
     // The loop runs on a thread of its own.
     let (rep, written) = std::thread::scope(|s| {
@@ -135,11 +135,11 @@ pub fn deploy(
                 let written = log.finish();
                 (r, written)
             })
-            .map_err(|e| e.to_string())?
+            .map_err(|e| Error::System(e.to_string()))?
             .join()
-            .map_err(|_| "the host loop panicked".to_string())
+            .map_err(|_| Error::System("the host loop panicked".into()))
     })?;
-    Ok(Deployment { report: rep?, log_records: written.map_err(|e| format!("log: {e}"))? })
+    Ok(Deployment { report: rep?, log_records: written.map_err(|e| Error::io("log", e))? })
 }
 
 /// The closing lines of a deployment, for people.

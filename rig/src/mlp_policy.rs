@@ -29,6 +29,7 @@ use serde::Deserialize;
 use env_core::{Layout, Model, ObsKind, Observer};
 
 use crate::policy::Policy;
+use crate::Error;
 
 /// The `format` field every policy file carries.
 pub const FORMAT: &str = "cartpend-mlp-policy";
@@ -173,37 +174,39 @@ fn quote_non_finite(text: &str) -> String {
 
 // ---------------------------------------------------------------- validation
 
-fn finite(field: &str, v: Num) -> Result<f64, String> {
+// A bad value of the file is an `Error::Config` whose field is its JSON path.
+
+fn finite(field: &str, v: Num) -> crate::Result<f64> {
     if v.0.is_finite() {
         Ok(v.0)
     } else {
-        Err(format!("{field}: must be a finite number, got {}", v.0))
+        Err(Error::config(field, format!("must be a finite number, got {}", v.0)))
     }
 }
 
-fn positive(field: &str, v: Num) -> Result<f64, String> {
+fn positive(field: &str, v: Num) -> crate::Result<f64> {
     let x = finite(field, v)?;
     if x > 0.0 {
         Ok(x)
     } else {
-        Err(format!("{field}: must be > 0, got {x}"))
+        Err(Error::config(field, format!("must be > 0, got {x}")))
     }
 }
 
-fn finite_vec(field: &str, v: &[Num], len: usize) -> Result<Vec<f64>, String> {
+fn finite_vec(field: &str, v: &[Num], len: usize) -> crate::Result<Vec<f64>> {
     if v.len() != len {
-        return Err(format!("{field}: expected {len} entries, got {}", v.len()));
+        return Err(Error::config(field, format!("expected {len} entries, got {}", v.len())));
     }
     v.iter().enumerate().map(|(i, x)| finite(&format!("{field}[{i}]"), *x)).collect()
 }
 
 /// One of `allowed`, or an error naming the field and the choices.
-fn one_of<'a>(field: &str, v: &'a str, allowed: &[&str]) -> Result<&'a str, String> {
+fn one_of<'a>(field: &str, v: &'a str, allowed: &[&str]) -> crate::Result<&'a str> {
     if allowed.contains(&v) {
         Ok(v)
     } else {
         let list: Vec<String> = allowed.iter().map(|a| format!("{a:?}")).collect();
-        Err(format!("{field}: must be one of {}, got {v:?}", list.join(", ")))
+        Err(Error::config(field, format!("must be one of {}, got {v:?}", list.join(", "))))
     }
 }
 
@@ -218,7 +221,7 @@ enum Activation {
 }
 
 impl Activation {
-    fn parse(field: &str, s: &str) -> Result<Self, String> {
+    fn parse(field: &str, s: &str) -> crate::Result<Self> {
         Ok(match one_of(field, s, &["identity", "tanh", "relu", "elu", "leaky_relu"])? {
             "identity" => Activation::Identity,
             "tanh" => Activation::Tanh,
@@ -249,19 +252,22 @@ struct Layer {
     out: DVector<f64>,
 }
 
-fn layer(i: usize, s: &LayerSpec, in_width: usize) -> Result<Layer, String> {
+fn layer(i: usize, s: &LayerSpec, in_width: usize) -> crate::Result<Layer> {
     let f = format!("layers[{i}]");
     let rows = s.weight.len();
     if rows == 0 {
-        return Err(format!("{f}.weight: must have at least one row"));
+        return Err(Error::config(format!("{f}.weight"), "must have at least one row"));
     }
     let mut w = DMatrix::zeros(rows, in_width);
     for (r, row) in s.weight.iter().enumerate() {
         if row.len() != in_width {
-            return Err(format!(
-                "{f}.weight[{r}]: expected {in_width} columns (the width of {}), got {}",
-                if i == 0 { "the observation".to_string() } else { format!("layers[{}]", i - 1) },
-                row.len()
+            return Err(Error::config(
+                format!("{f}.weight[{r}]"),
+                format!(
+                    "expected {in_width} columns (the width of {}), got {}",
+                    if i == 0 { "the observation".to_string() } else { format!("layers[{}]", i - 1) },
+                    row.len()
+                ),
             ));
         }
         for (c, v) in row.iter().enumerate() {
@@ -281,11 +287,11 @@ struct Normalization {
     clip: f64,
 }
 
-fn normalization(s: &NormSpec, width: usize) -> Result<Normalization, String> {
+fn normalization(s: &NormSpec, width: usize) -> crate::Result<Normalization> {
     let mean = finite_vec("normalization.mean", &s.mean, width)?;
     let var = finite_vec("normalization.var", &s.var, width)?;
     if let Some(i) = var.iter().position(|v| *v < 0.0) {
-        return Err(format!("normalization.var[{i}]: must be >= 0, got {}", var[i]));
+        return Err(Error::config(format!("normalization.var[{i}]"), format!("must be >= 0, got {}", var[i])));
     }
     let eps = positive("normalization.epsilon", s.epsilon)?;
     let clip = positive("normalization.clip_obs", s.clip_obs)?;
@@ -293,32 +299,44 @@ fn normalization(s: &NormSpec, width: usize) -> Result<Normalization, String> {
 }
 
 /// The observer the file asks for, on the rig's `model` (the estimator's physics).
-fn observer(s: &ObsSpec, model: &Model) -> Result<Observer, String> {
+fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
     let name = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
     if name == "state" {
-        return Err("observation.kind: \"state\" (the true state) is a simulator's observation; a rig only \
-                    measures: train with \"measured\", \"history\" or \"estimate\" to deploy"
-            .into());
+        return Err(Error::config(
+            "observation.kind",
+            "\"state\" (the true state) is a simulator's observation; a rig only \
+             measures: train with \"measured\", \"history\" or \"estimate\" to deploy",
+        ));
     }
     let k = match (name, s.history_length) {
         ("history", Some(k)) => k as usize,
-        ("history", None) => return Err("observation.history_length: required for kind \"history\"".into()),
+        ("history", None) => return Err(Error::config("observation.history_length", "required for kind \"history\"")),
         (_, None) => 0,
-        (_, Some(_)) => return Err(format!("observation.history_length: only for kind \"history\"; must be null for {name:?}")),
+        (_, Some(_)) => {
+            return Err(Error::config("observation.history_length", format!("only for kind \"history\"; must be null for {name:?}")))
+        }
     };
-    let kind = ObsKind::parse(name, k).map_err(|e| format!("observation.{e}"))?;
-    let layout = Layout::parse(one_of("observation.layout", &s.layout, &["raw", "trig"])?).map_err(|e| format!("observation.{e}"))?;
+    // env-core names the field within the observation: put it under `observation.`.
+    let within = |e: env_core::ConfigError| Error::config(format!("observation.{}", e.field), e.message);
+    let kind = ObsKind::parse(name, k).map_err(within)?;
+    let layout = Layout::parse(one_of("observation.layout", &s.layout, &["raw", "trig"])?).map_err(within)?;
     let w = layout.width();
     if s.bound.len() != w {
-        return Err(format!("observation.bound: layout {:?} has {w} entries per reading, got {}", s.layout, s.bound.len()));
+        return Err(Error::config(
+            "observation.bound",
+            format!("layout {:?} has {w} entries per reading, got {}", s.layout, s.bound.len()),
+        ));
     }
     let bound = (0..w).map(|i| positive(&format!("observation.bound[{i}]"), s.bound[i])).collect::<Result<Vec<_>, _>>()?;
     let limit = positive("observation.command_limit", s.command_limit)?;
     let obs = Observer::new(kind, layout, model, limit)
         .and_then(|o| o.with_reading_bounds(&bound))
-        .map_err(|e| format!("observation: {e}"))?;
+        .map_err(|e| Error::config("observation", e.to_string()))?;
     if s.width as usize != obs.width() {
-        return Err(format!("observation.width: kind {name:?} in layout {:?} has {} entries, got {}", s.layout, obs.width(), s.width));
+        return Err(Error::config(
+            "observation.width",
+            format!("kind {name:?} in layout {:?} has {} entries, got {}", s.layout, obs.width(), s.width),
+        ));
     }
     Ok(obs)
 }
@@ -333,21 +351,24 @@ struct ActionMap {
     command_scale: f64,
 }
 
-fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> Result<ActionMap, String> {
+fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::Result<ActionMap> {
     if out_width != 1 {
-        return Err(format!("layers: the last layer must have 1 output (the command), got {out_width}"));
+        return Err(Error::config("layers", format!("the last layer must have 1 output (the command), got {out_width}")));
     }
     let squash_tanh = one_of("action.squash", &a.squash, &["none", "tanh"])? == "tanh";
     let rescale = one_of("action.map", &a.map, &["clip", "rescale"])? == "rescale";
     let low = finite_vec("action.low", &a.low, 1)?[0];
     let high = finite_vec("action.high", &a.high, 1)?[0];
     if low >= high {
-        return Err(format!("action.low, action.high: must satisfy low < high, got [{low}, {high}]"));
+        return Err(Error::config("action.low, action.high", format!("must satisfy low < high, got [{low}, {high}]")));
     }
     let units = one_of("command.units", &c.units, &["normalized", "physical"])?;
     let command_scale = positive("command.scale", c.scale)?;
     if units == "physical" && command_scale != 1.0 {
-        return Err(format!("command.scale: must be 1 for units \"physical\" (the action is the command), got {command_scale}"));
+        return Err(Error::config(
+            "command.scale",
+            format!("must be 1 for units \"physical\" (the action is the command), got {command_scale}"),
+        ));
     }
     Ok(ActionMap { squash_tanh, rescale, low, high, command_scale })
 }
@@ -390,31 +411,35 @@ pub struct MlpPolicy {
 
 impl MlpPolicy {
     /// Loads and checks a policy file written by `cartpend export`, for a
-    /// rig described by `model` (the estimator's physics).
-    pub fn from_path(path: &Path, model: &Model) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read policy file {}: {e}", path.display()))?;
+    /// rig described by `model` (the estimator's physics). Any fault of
+    /// the file is an [`Error::Policy`] that names it ([`Error::Io`] if it
+    /// cannot be read).
+    pub fn from_path(path: &Path, model: &Model) -> crate::Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(format!("cannot read policy file {}", path.display()), e))?;
         // `MODEL.policy.json` (the export's default name) is `mlp:MODEL`.
         let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         let name = format!("mlp:{}", stem.strip_suffix(".policy").unwrap_or(&stem));
-        Self::from_json(&text, &name, model).map_err(|e| format!("policy file {}: {e}", path.display()))
+        Self::from_json(&text, &name, model).map_err(|e| Error::Policy(format!("policy file {}: {e}", path.display())))
     }
 
-    /// Loads and checks a policy from its JSON text.
-    pub fn from_json(text: &str, name: &str, model: &Model) -> Result<Self, String> {
+    /// Loads and checks a policy from its JSON text: a bad value is an
+    /// [`Error::Config`] naming its field, text that is not a policy file
+    /// an [`Error::Policy`].
+    pub fn from_json(text: &str, name: &str, model: &Model) -> crate::Result<Self> {
         let text = quote_non_finite(text);
         check_header(&text)?;
-        let spec: FileSpec = serde_json::from_str(&text).map_err(|e| format!("not a valid policy file: {e}"))?;
+        let spec: FileSpec = serde_json::from_str(&text).map_err(|e| Error::Policy(format!("not a valid policy file: {e}")))?;
         Self::from_spec(spec, name, model)
     }
 
-    fn from_spec(s: FileSpec, name: &str, model: &Model) -> Result<Self, String> {
+    fn from_spec(s: FileSpec, name: &str, model: &Model) -> crate::Result<Self> {
         let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
         let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
         let obs = observer(&s.observation, model)?;
         let width = obs.width();
         let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
         if s.layers.is_empty() {
-            return Err("layers: must hold at least one layer (the output layer)".into());
+            return Err(Error::config("layers", "must hold at least one layer (the output layer)"));
         }
         let mut layers = Vec::with_capacity(s.layers.len());
         let mut in_width = width;
@@ -425,7 +450,10 @@ impl MlpPolicy {
         }
         let last = s.layers.len() - 1;
         if layers[last].activation != Activation::Identity {
-            return Err(format!("layers[{last}].activation: the output layer must be \"identity\", got {:?}", s.layers[last].activation));
+            return Err(Error::config(
+                format!("layers[{last}].activation"),
+                format!("the output layer must be \"identity\", got {:?}", s.layers[last].activation),
+            ));
         }
         let action = action_map(&s.action, &s.command, in_width)?;
         Ok(MlpPolicy {
@@ -445,11 +473,11 @@ impl MlpPolicy {
 
     /// Loads a policy file for a deployment on a rig described by `profile`
     /// (built-in name or TOML path), checking the two fit together.
-    pub fn for_rig(path: &Path, profile: &str) -> Result<Self, String> {
+    pub fn for_rig(path: &Path, profile: &str) -> crate::Result<Self> {
         let prof = crate::deploy::load_profile(profile)?;
-        let model = Model::from_profile(&prof).map_err(|e| e.to_string())?;
+        let model = Model::from_profile(&prof)?;
         let p = Self::from_path(path, &model)?;
-        p.check_model(&model).map_err(|e| format!("policy file {} on profile {profile}: {e}", path.display()))?;
+        p.check_model(&model).map_err(|e| Error::Policy(format!("policy file {} on profile {profile}: {e}", path.display())))?;
         Ok(p)
     }
 
@@ -460,12 +488,12 @@ impl MlpPolicy {
 
     /// Checks the policy fits the rig's model: its commands are in the
     /// model's unit only if both have the same drive.
-    pub fn check_model(&self, model: &Model) -> Result<(), String> {
+    pub fn check_model(&self, model: &Model) -> crate::Result<()> {
         let rig = model.actuation.as_str();
         if rig != self.actuation {
-            return Err(format!(
-                "actuation: the policy was trained for the {} drive, the rig profile drives the amplifier in {rig} mode",
-                self.actuation
+            return Err(Error::config(
+                "actuation",
+                format!("the policy was trained for the {} drive, the rig profile drives the amplifier in {rig} mode", self.actuation),
             ));
         }
         Ok(())
@@ -483,9 +511,9 @@ impl MlpPolicy {
 
     /// The env's action for an observation the env gave (`obs_width` entries,
     /// before normalisation): what SB3's `predict(obs, deterministic=True)` returns.
-    pub fn action_for_obs(&mut self, obs: &[f32]) -> Result<f64, String> {
+    pub fn action_for_obs(&mut self, obs: &[f32]) -> crate::Result<f64> {
         if obs.len() != self.obs_width() {
-            return Err(format!("obs: expected {} entries, got {}", self.obs_width(), obs.len()));
+            return Err(Error::config("obs", format!("expected {} entries, got {}", self.obs_width(), obs.len())));
         }
         self.obs_f32.copy_from_slice(obs);
         Ok(self.forward())
@@ -517,22 +545,25 @@ impl MlpPolicy {
 
 /// Checks `format` and `version` first, so a file of another version gets
 /// that said rather than a complaint about its fields.
-fn check_header(text: &str) -> Result<(), String> {
+fn check_header(text: &str) -> crate::Result<()> {
     #[derive(Deserialize)]
     struct Header {
         format: Option<String>,
         version: Option<serde_json::Value>,
     }
-    let h: Header = serde_json::from_str(text).map_err(|e| format!("not a JSON policy file: {e}"))?;
+    let h: Header = serde_json::from_str(text).map_err(|e| Error::Policy(format!("not a JSON policy file: {e}")))?;
     match h.format.as_deref() {
         Some(FORMAT) => {}
-        Some(f) => return Err(format!("format: expected {FORMAT:?}, got {f:?}")),
-        None => return Err(format!("format: missing; a policy file from `cartpend export` says {FORMAT:?}")),
+        Some(f) => return Err(Error::config("format", format!("expected {FORMAT:?}, got {f:?}"))),
+        None => return Err(Error::config("format", format!("missing; a policy file from `cartpend export` says {FORMAT:?}"))),
     }
     match h.version.as_ref().and_then(|v| v.as_u64()) {
         Some(VERSION) => Ok(()),
-        Some(v) => Err(format!("version: this build reads version {VERSION}, the file is version {v} (export it again with this cartpend)")),
-        None => Err(format!("version: must be the integer {VERSION}, got {:?}", h.version)),
+        Some(v) => Err(Error::config(
+            "version",
+            format!("this build reads version {VERSION}, the file is version {v} (export it again with this cartpend)"),
+        )),
+        None => Err(Error::config("version", format!("must be the integer {VERSION}, got {:?}", h.version))),
     }
 }
 
@@ -594,14 +625,14 @@ mod tests {
         Model::from_profile(&env_core::Profile::report_rig()).unwrap()
     }
 
-    fn load(v: &serde_json::Value) -> Result<MlpPolicy, String> {
+    fn load(v: &serde_json::Value) -> crate::Result<MlpPolicy> {
         MlpPolicy::from_json(&v.to_string(), "t", &model())
     }
 
     fn err_of(v: &serde_json::Value) -> String {
         match load(v) {
             Ok(_) => panic!("expected an error"),
-            Err(e) => e,
+            Err(e) => e.to_string(),
         }
     }
 
@@ -686,12 +717,13 @@ mod tests {
         // What Python's json.dumps writes for a NaN weight.
         let text = good().to_string().replacen("0.5,0.2]", "NaN,0.2]", 1);
         let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
-        assert!(e.contains("layers[0].weight[1][2]: must be a finite number, got NaN"), "{e}");
+        assert!(matches!(&e, Error::Config { field, .. } if field == "layers[0].weight[1][2]"), "{e:?}");
+        assert!(e.to_string().contains("layers[0].weight[1][2]: must be a finite number, got NaN"), "{e}");
         let text = good().to_string().replace("\"epsilon\":1e-8", "\"epsilon\":Infinity");
-        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
+        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap().to_string();
         assert!(e.contains("normalization.epsilon: must be a finite number, got inf"), "{e}");
         let text = good().to_string().replace("\"scale\":12.0", "\"scale\":-Infinity");
-        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap();
+        let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap().to_string();
         assert!(e.contains("command.scale: must be a finite number, got -inf"), "{e}");
         // A NaN inside a string is text, not a number.
         let mut v = good();
@@ -735,9 +767,11 @@ mod tests {
         let mut v = good();
         v["surprise"] = serde_json::json!(1);
         assert!(err_of(&v).contains("unknown field `surprise`"), "{}", err_of(&v));
-        assert!(MlpPolicy::from_json("{not json", "t", &model()).err().unwrap().contains("not a JSON policy file"));
+        let e = MlpPolicy::from_json("{not json", "t", &model()).err().unwrap();
+        assert!(matches!(e, Error::Policy(_)) && e.to_string().contains("not a JSON policy file"), "{e:?}");
         let e = MlpPolicy::from_path(Path::new("/nonexistent/p.json"), &model()).err().unwrap();
-        assert!(e.contains("cannot read policy file /nonexistent/p.json"), "{e}");
+        assert!(matches!(e, Error::Io { .. }), "{e:?}");
+        assert!(e.to_string().contains("cannot read policy file /nonexistent/p.json"), "{e}");
     }
 
     /// A history of 2: `[r_new, r_old, u_prev / limit, u_before / limit]`, fed
@@ -789,7 +823,7 @@ mod tests {
         let mut prof = env_core::Profile::report_rig();
         assert!(p.check_model(&Model::from_profile(&prof).unwrap()).is_ok());
         prof.actuation = env_core::Actuation::Voltage;
-        let e = p.check_model(&Model::from_profile(&prof).unwrap()).err().unwrap();
+        let e = p.check_model(&Model::from_profile(&prof).unwrap()).err().unwrap().to_string();
         assert!(e.contains("trained for the current drive") && e.contains("voltage mode"), "{e}");
     }
 }

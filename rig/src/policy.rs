@@ -6,6 +6,8 @@
 
 use baselines::controllers::{Controller, ReportCase};
 
+use crate::Error;
+
 pub trait Policy: Send {
     /// The amplifier command (A or V) for a measured observation
     /// `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
@@ -56,13 +58,13 @@ pub const LQR_RANGE_RAD: f64 = 0.5;
 /// A policy by its command-line name: `lqr` is the report's best controller
 /// (Table 7, current drive, dead-zone compensated); the Table 7 case names
 /// (`lqr-current-filtered`, ...) pick the others.
-pub fn by_name(name: &str) -> Result<Box<dyn Policy>, String> {
+pub fn by_name(name: &str) -> crate::Result<Box<dyn Policy>> {
     let case = if name == "lqr" {
         ReportCase::CurrentDeadZone
     } else {
         *ReportCase::ALL.iter().find(|c| c.name() == name).ok_or_else(|| {
             let names: Vec<_> = ReportCase::ALL.iter().map(|c| c.name()).collect();
-            format!("unknown policy `{name}`: expected lqr or one of {}", names.join(", "))
+            Error::Policy(format!("unknown policy `{name}`: expected lqr or one of {}", names.join(", ")))
         })?
     };
     Ok(Box::new(ControllerPolicy { controller: Box::new(case.controller()), range_rad: LQR_RANGE_RAD }))

@@ -31,6 +31,7 @@ use crate::policy::Policy;
 use crate::clock::Clock;
 use crate::startup::{self, Stage, StartupConfig};
 use crate::transport::{Link, RigAddress};
+use crate::{Error, Result};
 
 /// How long [`Session::next_event`] spins before it blocks.
 const SPIN_FOR_EVENT: Duration = Duration::from_millis(6);
@@ -50,13 +51,13 @@ pub enum StartupMode {
 }
 
 impl std::str::FromStr for StartupMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
         match s {
             "full" => Ok(StartupMode::Full),
             "quick" => Ok(StartupMode::Quick),
             "none" => Ok(StartupMode::None),
-            _ => Err(format!("startup: must be \"full\", \"quick\" or \"none\", got {s:?}")),
+            _ => Err(Error::config("startup", format!("must be \"full\", \"quick\" or \"none\", got {s:?}"))),
         }
     }
 }
@@ -117,7 +118,9 @@ pub enum Event {
     /// The run ended (its reason says why; every reason but `Completed` is
     /// a safety stop), with its log.
     Ended { report: Box<RunReport>, log_path: PathBuf, log_records: u64 },
-    /// The episode could not start: the start-up failed or the rig is unreachable.
+    /// The episode could not start: the start-up failed or the rig is
+    /// unreachable. The error as text: an event is `Clone`, and the
+    /// [`Error`] it came from may hold an I/O error, which is not.
     Failed(String),
 }
 
@@ -260,30 +263,30 @@ pub struct Session {
 
 impl Session {
     /// Checks the options and opens the link (no frame is sent yet).
-    pub fn open(model: Model, opts: SessionOptions) -> Result<Session, String> {
+    pub fn open(model: Model, opts: SessionOptions) -> Result<Session> {
         if !(opts.episode_s.is_finite() && opts.episode_s > 0.0) {
-            return Err(format!("episode_s: must be a time > 0 s, got {}", opts.episode_s));
+            return Err(Error::config("episode_s", format!("must be a time > 0 s, got {}", opts.episode_s)));
         }
         if opts.range_rad.is_nan() || opts.range_rad <= 0.0 {
-            return Err(format!("range_rad: must be > 0 rad (inf: no limit), got {}", opts.range_rad));
+            return Err(Error::config("range_rad", format!("must be > 0 rad (inf: no limit), got {}", opts.range_rad)));
         }
         if !(opts.action_timeout_s.is_finite() && opts.action_timeout_s > 0.0 && opts.action_timeout_s < model.period_s) {
-            return Err(format!(
-                "action_timeout_s: must be in (0, {}) s (less than a period), got {}",
-                model.period_s, opts.action_timeout_s
+            return Err(Error::config(
+                "action_timeout_s",
+                format!("must be in (0, {}) s (less than a period), got {}", model.period_s, opts.action_timeout_s),
             ));
         }
         if let Some(r) = opts.in_range_rad {
             if !(r.is_finite() && r > 0.0 && r <= opts.range_rad) {
-                return Err(format!("in_range_rad: must be in (0, {}] rad (the operating range), got {r}", opts.range_rad));
+                return Err(Error::config("in_range_rad", format!("must be in (0, {}] rad (the operating range), got {r}", opts.range_rad)));
             }
         }
         let mut host = opts.host.clone();
         host.seconds = opts.episode_s;
         host.validate(&model)?;
-        std::fs::create_dir_all(&opts.log_dir).map_err(|e| format!("log_dir {}: {e}", opts.log_dir.display()))?;
+        std::fs::create_dir_all(&opts.log_dir).map_err(|e| Error::io(format!("log_dir {}", opts.log_dir.display()), e))?;
         let address: RigAddress = opts.rig.parse()?;
-        let link = address.connect().map_err(|e| format!("cannot open the rig at {}: {e}", opts.rig))?;
+        let link = address.connect().map_err(|e| Error::Link(format!("cannot open the rig at {}: {e}", opts.rig)))?;
         let calibration = match opts.startup {
             StartupMode::Full => None,
             _ => Some(Calibration {
@@ -305,12 +308,12 @@ impl Session {
 
     /// Ends the running episode, if any, and starts the next: start-up,
     /// then the loop. Wait for its first [`Event::Observation`] with [`Session::next_event`].
-    pub fn start_episode(&mut self) -> Result<(), String> {
+    pub fn start_episode(&mut self) -> Result<()> {
         self.end_episode();
         let link = match self.link.take() {
             Some(l) => l,
             // Lost with a failed run: open it again.
-            None => self.address.connect().map_err(|e| format!("cannot open the rig at {}: {e}", self.opts.rig))?,
+            None => self.address.connect().map_err(|e| Error::Link(format!("cannot open the rig at {}: {e}", self.opts.rig)))?,
         };
         self.episodes += 1;
         let (ev_tx, ev_rx) = mpsc::channel();
@@ -348,7 +351,7 @@ impl Session {
         let thread = std::thread::Builder::new()
             .name("rig-session".into())
             .spawn(move || job.run(link, policy))
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| Error::System(e.to_string()))?;
         self.running = Some(Running { thread, events: ev_rx, actions: act_tx, stop });
         self.pending = None;
         Ok(())
@@ -370,8 +373,9 @@ impl Session {
     }
 
     /// Answers the pending observation with `command` (A or V; the loop
-    /// clamps it to the amplifier's limit). An error if none is pending.
-    pub fn act(&mut self, command: f64) -> Result<(), String> {
+    /// clamps it to the amplifier's limit). A non-finite command is an
+    /// [`Error::Config`]; with none pending, an [`Error::Session`].
+    pub fn act(&mut self, command: f64) -> Result<()> {
         self.act_after(command, 0.0)
     }
 
@@ -379,12 +383,14 @@ impl Session {
     /// virtual clock (`sim://`) the loop spends that time waiting (an answer
     /// later than `action_timeout_s` is late); in real time the time it took
     /// is real and `took_s` is ignored.
-    pub fn act_after(&mut self, command: f64, took_s: f64) -> Result<(), String> {
+    pub fn act_after(&mut self, command: f64, took_s: f64) -> Result<()> {
         if !command.is_finite() {
-            return Err(format!("command: must be finite, got {command}"));
+            return Err(Error::config("command", format!("must be finite, got {command}")));
         }
         let (Some(r), Some(cycle)) = (&self.running, self.pending.take()) else {
-            return Err("no observation is waiting for a command: call reset() first (the episode may have ended)".into());
+            return Err(Error::Session(
+                "no observation is waiting for a command: call reset() first (the episode may have ended)".into(),
+            ));
         };
         // A closed channel means the loop already ended; its Ended event follows.
         let _ = r.actions.send((cycle, Some(command), took_s));
@@ -393,9 +399,9 @@ impl Session {
 
     /// The next event of the running episode, waiting at most `timeout`
     /// (`None` when nothing came). After `Ended` or `Failed` the episode is over.
-    pub fn next_event(&mut self, timeout: Duration) -> Result<Option<Event>, String> {
+    pub fn next_event(&mut self, timeout: Duration) -> Result<Option<Event>> {
         let Some(r) = &self.running else {
-            return Err("no episode is running: call reset() first".into());
+            return Err(Error::Session("no episode is running: call reset() first".into()));
         };
         if let Some(cycle) = self.pending.take() {
             // Going on without answering: the loop holds its command (late).
@@ -427,7 +433,7 @@ impl Session {
             Err(RecvTimeoutError::Timeout) => Ok(None),
             Err(RecvTimeoutError::Disconnected) => {
                 self.join();
-                Err("the rig session's thread ended without a word (it panicked?)".into())
+                Err(Error::System("the rig session's thread ended without a word (it panicked?)".into()))
             }
         }
     }

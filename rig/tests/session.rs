@@ -173,17 +173,22 @@ fn bad_options_are_named() {
     let mut o = SessionOptions::new("udp://127.0.0.1:9", 10.0, common::temp_path("session-c"));
     o.action_timeout_s = 0.01;
     let e = Session::open(m, o.clone()).err().unwrap();
-    assert!(e.starts_with("action_timeout_s: must be in (0, 0.005)"), "{e}");
+    assert!(matches!(&e, rig::Error::Config { field, .. } if field == "action_timeout_s"), "{e:?}");
+    assert!(e.to_string().starts_with("action_timeout_s: must be in (0, 0.005)"), "{e}");
     o.action_timeout_s = 0.002;
     o.episode_s = f64::NAN;
-    assert!(Session::open(m, o.clone()).err().unwrap().starts_with("episode_s:"));
+    assert!(Session::open(m, o.clone()).err().unwrap().to_string().starts_with("episode_s:"));
     o.episode_s = 1.0;
     o.in_range_rad = Some(2.0);
-    assert!(Session::open(m, o.clone()).err().unwrap().starts_with("in_range_rad:"));
+    assert!(Session::open(m, o.clone()).err().unwrap().to_string().starts_with("in_range_rad:"));
     o.in_range_rad = None;
     o.rig = "tcp://x".into();
-    assert!(Session::open(m, o).is_err());
+    assert!(matches!(Session::open(m, o).err().unwrap(), rig::Error::Config { .. }));
     let mut s = Session::open(m, SessionOptions::new("udp://127.0.0.1:9", 1.0, common::temp_path("session-d"))).unwrap();
-    assert!(s.act(1.0).unwrap_err().contains("reset()"));
-    assert!(s.act(f64::NAN).unwrap_err().starts_with("command: must be finite"));
+    // The bindings raise RuntimeError for the one, ValueError for the other, by variant.
+    let e = s.act(1.0).unwrap_err();
+    assert!(matches!(e, rig::Error::Session(_)) && e.to_string().contains("reset()"), "{e:?}");
+    let e = s.act(f64::NAN).unwrap_err();
+    assert!(matches!(&e, rig::Error::Config { field, .. } if field == "command"), "{e:?}");
+    assert!(e.to_string().starts_with("command: must be finite"), "{e}");
 }
