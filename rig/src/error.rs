@@ -111,14 +111,6 @@ impl From<env_core::ConfigError> for Error {
     }
 }
 
-/// Temporary, while the crate moves from `String` errors to [`Error`]:
-/// lets a function not yet converted pass a converted one's error on with `?`.
-impl From<Error> for String {
-    fn from(e: Error) -> String {
-        e.to_string()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -12,6 +12,7 @@ use env_core::{InitialState, Scenario};
 use rig::timing::say_stdout;
 use rig::transport::{SerialTransport, Transport, UdpTransport};
 use rig::virtual_rig::{self, FaultPlan, VirtualRigConfig};
+use rig::{Error, Result};
 
 #[derive(Parser)]
 #[command(name = "cartpend-rig", about = "Deploy policies on the cart-pendulum rig (or the virtual rig) at 200 Hz")]
@@ -161,24 +162,25 @@ enum LogCmd {
     Info { log: PathBuf },
 }
 
-fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
+fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
     let mut profile = rig::deploy::load_profile(&a.profile)?;
     for name in &a.effects_on {
-        let id = env_core::EffectId::from_name(name)
-            .ok_or_else(|| format!("--on {name}: unknown effect; known: {}", env_core::effect_names().join(", ")))?;
+        let id = env_core::EffectId::from_name(name).ok_or_else(|| {
+            Error::config(format!("--on {name}"), format!("unknown effect; known: {}", env_core::effect_names().join(", ")))
+        })?;
         profile.set_on(id, true);
     }
     for kv in &a.sets {
-        let (path, v) = kv.split_once('=').ok_or_else(|| format!("--set {kv}: expected PATH=VALUE"))?;
-        let v: f64 = v.parse().map_err(|e| format!("--set {kv}: {e}"))?;
-        profile.set(path, v).map_err(|e| e.to_string())?;
+        let (path, v) = kv.split_once('=').ok_or_else(|| Error::config(format!("--set {kv}"), "expected PATH=VALUE"))?;
+        let v = v.parse::<f64>().map_err(|e| Error::config(format!("--set {kv}"), e.to_string()))?;
+        profile.set(path, v)?;
     }
     let mut cfg = VirtualRigConfig::new(profile);
     cfg.seed = a.seed;
     cfg.encoder_offset_counts = a.encoder_offset;
     if let Some(s) = a.initial {
         if s.len() != 4 {
-            return Err(format!("--initial: expected 4 values x,x_dot,theta,theta_dot, got {}", s.len()));
+            return Err(Error::config("--initial", format!("expected 4 values x,x_dot,theta,theta_dot, got {}", s.len())));
         }
         cfg.scenario = Scenario { initial: InitialState::fixed([s[0], s[1], s[2], s[3]]), kicks: vec![] };
     }
@@ -199,26 +201,26 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
     };
     if let Some(t) = a.assist {
         if !(t.is_finite() && t > 0.0) {
-            return Err(format!("--assist: must be a time > 0 s, got {t}"));
+            return Err(Error::config("--assist", format!("must be a time > 0 s, got {t}")));
         }
     }
     // Refuse a bad option or profile before anything is announced.
     cfg.validate()?;
     let transport: Box<dyn Transport> = if a.pty {
-        let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| e.to_string())?;
+        let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| Error::Link(e.to_string()))?;
         say_stdout(&format!("virtual rig on serial://{path}"));
         // The host end must stay open for the pty to stay up.
         std::mem::forget(host_end);
         Box::new(rig_end)
     } else {
-        let addr = a.udp.ok_or("give --udp 127.0.0.1:PORT or --pty")?;
-        let t = UdpTransport::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        let addr = a.udp.ok_or_else(|| Error::Unsupported("give --udp 127.0.0.1:PORT or --pty".into()))?;
+        let t = UdpTransport::bind(addr).map_err(|e| Error::Link(format!("cannot listen on {addr}: {e}")))?;
         say_stdout(&format!("virtual rig on udp://{}", t.local_addr()));
         Box::new(t)
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
-    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
+    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;
     let episodes = virtual_rig::serve(&cfg, transport, stop)?;
     for (i, e) in episodes.iter().enumerate() {
         say_stdout(&format!(
@@ -229,7 +231,7 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
+fn deploy_cmd(a: DeployArgs) -> Result<bool> {
     let mut policy: Box<dyn rig::policy::Policy> = if a.policy.ends_with(".json") {
         Box::new(rig::mlp_policy::MlpPolicy::for_rig(std::path::Path::new(&a.policy), &a.profile)?)
     } else {
@@ -254,7 +256,7 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool, String> {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
-    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| e.to_string())?;
+    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;
     let d = rig::deploy::deploy(&opts, policy, stop, &say_stdout)?;
     for line in rig::deploy::summary(&d) {
         say_stdout(&line);
@@ -272,13 +274,13 @@ fn main() -> ExitCode {
     let r = match cli.cmd {
         Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
         Cmd::Deploy(a) => deploy_cmd(a),
-        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).map_err(String::from).and_then(|l| {
+        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).and_then(|l| {
             let text = rig::log::to_csv(&l)?;
-            std::fs::write(&csv, text).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+            std::fs::write(&csv, text).map_err(|e| Error::io(format!("cannot write {}", csv.display()), e))?;
             say_stdout(&format!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display()));
             Ok(true)
         }),
-        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map_err(String::from).map(|l| {
+        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map(|l| {
             for (k, v) in &l.meta {
                 say_stdout(&format!("{k} = {v}"));
             }

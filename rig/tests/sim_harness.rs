@@ -141,13 +141,13 @@ impl Policy for Scripted {
 /// Runs one seed; `Err` names the invariant that failed.
 fn check_seed(seed: u64) -> Result<(), String> {
     let s = draw(seed);
-    let mut sim = Sim::start(&s.spec)?;
+    let mut sim = Sim::start(&s.spec).map_err(|e| e.to_string())?;
     let model = common::model();
     let stop = Arc::new(AtomicBool::new(false));
     let mut policy = Scripted { lqr: common::lqr(), clock: sim.clock.clone(), s: s.clone(), calls: 0, stop: stop.clone() };
     let cfg = HostConfig::new(s.seconds);
     let mut recs: Vec<Record> = Vec::new();
-    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {})?;
+    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {}).map_err(|e| e.to_string())?;
     let end_s = sim.clock.as_ref().now_s();
     // No hang: the run ends within its length plus the stalls and the connect timeout.
     let budget = s.seconds + 3.0 + s.spec.stalls.iter().map(|x| x.length_s).sum::<f64>();
@@ -158,7 +158,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     let rig = sim.rig_episodes().into_iter().next().ok_or("the rig served no episode")?;
     // The log: every record's CRC holds, every cycle is there, the stop is last.
     let meta = log::Meta::new();
-    let l = log::parse(&log::encode(&meta, &recs))?;
+    let l = log::parse(&log::encode(&meta, &recs)).map_err(|e| e.to_string())?;
     if l.corrupt != 0 || l.records.len() != recs.len() {
         return Err(format!("log: {} corrupt records", l.corrupt));
     }
