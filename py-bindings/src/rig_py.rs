@@ -350,8 +350,15 @@ enum Next {
     Ended(Box<RunReport>, PathBuf, u64),
 }
 
-fn session_err(e: String) -> PyErr {
-    PyRuntimeError::new_err(e)
+/// A session call's error as Python sees it, by its kind: a bad value the
+/// caller passed (`rig::Error::Config`, e.g. a non-finite command) is a
+/// `ValueError`; anything else (no observation waiting, no episode running,
+/// the rig unreachable, the loop's thread gone) a `RuntimeError`.
+fn session_err(e: rig::Error) -> PyErr {
+    match e {
+        rig::Error::Config { .. } => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
 }
 
 impl PyRigSession {
@@ -360,7 +367,7 @@ impl PyRigSession {
     fn wait(&self, py: Python<'_>, on_stage: Option<&Bound<'_, PyAny>>) -> PyResult<Next> {
         let mut interrupted: Option<PyErr> = None;
         loop {
-            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(|e| session_err(e.to_string()))?;
+            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(session_err)?;
             // Every time round, not only on a quiet slice: events come every
             // period, and a signal left for later would be raised in the
             // caller's Python code, away from the loop it must stop.
@@ -393,7 +400,8 @@ impl PyRigSession {
                     if let Some(e) = interrupted {
                         return Err(e);
                     }
-                    return Err(session_err(msg));
+                    // The episode's thread reports its failure as text.
+                    return Err(PyRuntimeError::new_err(msg));
                 }
             }
         }
@@ -483,10 +491,10 @@ impl PyRigSession {
     /// observation: `(obs [x, x_dot, theta, theta_dot], t_s)`.
     #[pyo3(signature = (on_stage=None))]
     fn reset(&self, py: Python<'_>, on_stage: Option<Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, f64)> {
-        py.detach(|| lock(&self.inner).start_episode()).map_err(|e| session_err(e.to_string()))?;
+        py.detach(|| lock(&self.inner).start_episode()).map_err(session_err)?;
         match self.wait(py, on_stage.as_ref())? {
             Next::Obs(obs, t_s, _) => Ok((obs.to_vec(), t_s)),
-            Next::Ended(r, ..) => Err(session_err(format!("the episode ended before its first observation: {}", r.reason()))),
+            Next::Ended(r, ..) => Err(PyRuntimeError::new_err(format!("the episode ended before its first observation: {}", r.reason()))),
         }
     }
 
@@ -496,14 +504,7 @@ impl PyRigSession {
     /// None or a dict (kind "completed" | "terminated" | "fault", reason,
     /// final_obs, timing, log_path).
     fn step<'py>(&self, py: Python<'py>, command: f64) -> PyResult<(Vec<f64>, f64, bool, Option<Bound<'py, PyDict>>)> {
-        lock(&self.inner).act(command).map_err(|e| {
-            let e = e.to_string();
-            if e.starts_with("command:") {
-                PyValueError::new_err(e)
-            } else {
-                session_err(e)
-            }
-        })?;
+        lock(&self.inner).act(command).map_err(session_err)?;
         match self.wait(py, None)? {
             Next::Obs(obs, t_s, late) => Ok((obs.to_vec(), t_s, late, None)),
             Next::Ended(r, path, n) => {
