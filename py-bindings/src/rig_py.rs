@@ -21,6 +21,12 @@ use rig::mlp_policy::MlpPolicy;
 use rig::policy::{ControllerPolicy, Policy};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
 
+/// A rig error raised as `ValueError` (a bad argument, profile or policy
+/// file), with the rig's text.
+fn value_err(e: rig::Error) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
 /// A Python callable `f([x, x_dot, theta, theta_dot]) -> command (A or V)`.
 struct PyPolicy {
     f: Py<PyAny>,
@@ -75,7 +81,7 @@ impl PyMlpPolicy {
     #[pyo3(signature = (path, profile="report-rig"))]
     fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
         // `for_rig` refuses a policy of the other drive: its estimator would run the wrong model
-        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(PyValueError::new_err)? })
+        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(value_err)? })
     }
 
     /// Starts a run: the next `act` primes the observer with its reading.
@@ -102,7 +108,7 @@ impl PyMlpPolicy {
         let mut out = Vec::with_capacity(a.nrows());
         for r in a.rows() {
             row.iter_mut().zip(r.iter()).for_each(|(d, s)| *d = *s);
-            out.push(self.inner.action_for_obs(&row).map_err(PyValueError::new_err)?);
+            out.push(self.inner.action_for_obs(&row).map_err(value_err)?);
         }
         Ok(PyArray1::from_vec(py, out))
     }
@@ -134,9 +140,9 @@ impl PyMlpPolicy {
 
     /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
     fn check_profile(&self, profile: &str) -> PyResult<()> {
-        let prof = rig::deploy::load_profile(profile).map_err(PyValueError::new_err)?;
+        let prof = rig::deploy::load_profile(profile).map_err(value_err)?;
         let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        self.inner.check_model(&model).map_err(PyValueError::new_err)
+        self.inner.check_model(&model).map_err(value_err)
     }
 
     #[getter]
@@ -277,7 +283,7 @@ fn deploy_policy<'py>(
     opts.profile = profile.to_string();
     opts.status_every_s = status_every_s;
     opts.startup = startup;
-    opts.homing = homing.parse().map_err(PyValueError::new_err)?;
+    opts.homing = homing.parse().map_err(value_err)?;
     opts.encoder_zero_counts = encoder_zero_counts;
     opts.sensor_timeout_periods = sensor_timeout_periods;
     opts.max_misses = max_misses;
@@ -285,7 +291,7 @@ fn deploy_policy<'py>(
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });
-    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(PyValueError::new_err)?;
+    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(value_err)?;
     let r = &d.report;
     let out = PyDict::new(py);
     out.set_item("reason", r.reason().to_string())?;
@@ -309,7 +315,7 @@ fn deploy_watching_signals(
     policy: Box<dyn Policy>,
     stop: Arc<AtomicBool>,
     say: &(dyn Fn(&str) + Sync),
-) -> Result<rig::deploy::Deployment, String> {
+) -> rig::Result<rig::deploy::Deployment> {
     let flag = stop.clone();
     std::thread::scope(|s| {
         let h = s.spawn(|| deploy(opts, policy, stop, say));
@@ -319,7 +325,7 @@ fn deploy_watching_signals(
                 flag.store(true, Ordering::Relaxed);
             }
         }
-        h.join().map_err(|_| "the deployment panicked".to_string())?
+        h.join().map_err(|_| rig::Error::System("the deployment panicked".into()))?
     })
 }
 
@@ -344,8 +350,15 @@ enum Next {
     Ended(Box<RunReport>, PathBuf, u64),
 }
 
-fn session_err(e: String) -> PyErr {
-    PyRuntimeError::new_err(e)
+/// A session call's error as Python sees it, by its kind: a bad value the
+/// caller passed (`rig::Error::Config`, e.g. a non-finite command) is a
+/// `ValueError`; anything else (no observation waiting, no episode running,
+/// the rig unreachable, the loop's thread gone) a `RuntimeError`.
+fn session_err(e: rig::Error) -> PyErr {
+    match e {
+        rig::Error::Config { .. } => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
 }
 
 impl PyRigSession {
@@ -387,7 +400,8 @@ impl PyRigSession {
                     if let Some(e) = interrupted {
                         return Err(e);
                     }
-                    return Err(session_err(msg));
+                    // The episode's thread reports its failure as text.
+                    return Err(PyRuntimeError::new_err(msg));
                 }
             }
         }
@@ -462,15 +476,15 @@ impl PyRigSession {
         o.policy_name = policy_name.to_string();
         o.range_rad = range_rad;
         o.in_range_rad = in_range_rad;
-        o.startup = startup.parse::<StartupMode>().map_err(PyValueError::new_err)?;
-        o.startup_config.homing = homing.parse().map_err(PyValueError::new_err)?;
+        o.startup = startup.parse::<StartupMode>().map_err(value_err)?;
+        o.startup_config.homing = homing.parse().map_err(value_err)?;
         o.startup_config.encoder_zero_counts = encoder_zero_counts;
         o.action_timeout_s = action_timeout_s;
         o.host.soft_limit_m = soft_limit_m;
         o.host.sensor_timeout_periods = sensor_timeout_periods;
         o.host.max_consecutive_misses = max_misses;
         o.host.realtime_priority = rt_priority;
-        let s = Session::open(model, o).map_err(PyValueError::new_err)?;
+        let s = Session::open(model, o).map_err(value_err)?;
         Ok(PyRigSession { inner: Mutex::new(s) })
     }
 
@@ -482,7 +496,7 @@ impl PyRigSession {
         py.detach(|| lock(&self.inner).start_episode()).map_err(session_err)?;
         match self.wait(py, on_stage.as_ref())? {
             Next::Obs(obs, t_s, _) => Ok((obs.to_vec(), t_s)),
-            Next::Ended(r, ..) => Err(session_err(format!("the episode ended before its first observation: {}", r.reason()))),
+            Next::Ended(r, ..) => Err(PyRuntimeError::new_err(format!("the episode ended before its first observation: {}", r.reason()))),
         }
     }
 
@@ -492,13 +506,7 @@ impl PyRigSession {
     /// None or a dict (kind "completed" | "terminated" | "fault", reason,
     /// final_obs, timing, log_path).
     fn step<'py>(&self, py: Python<'py>, command: f64) -> PyResult<(Vec<f64>, f64, bool, Option<Bound<'py, PyDict>>)> {
-        lock(&self.inner).act(command).map_err(|e| {
-            if e.starts_with("command:") {
-                PyValueError::new_err(e)
-            } else {
-                session_err(e)
-            }
-        })?;
+        lock(&self.inner).act(command).map_err(session_err)?;
         match self.wait(py, None)? {
             Next::Obs(obs, t_s, late) => Ok((obs.to_vec(), t_s, late, None)),
             Next::Ended(r, path, n) => {

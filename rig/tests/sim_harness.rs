@@ -143,13 +143,13 @@ impl Policy for Scripted {
 /// Runs one seed; `Err` names the invariant that failed.
 fn check_seed(seed: u64) -> Result<(), String> {
     let s = draw(seed);
-    let mut sim = Sim::start(&s.spec)?;
+    let mut sim = Sim::start(&s.spec).map_err(|e| e.to_string())?;
     let model = common::model();
     let stop = Arc::new(AtomicBool::new(false));
     let mut policy = Scripted { lqr: common::lqr(), clock: sim.clock.clone(), s: s.clone(), calls: 0, stop: stop.clone() };
     let cfg = HostConfig::new(s.seconds);
     let mut recs: Vec<Record> = Vec::new();
-    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {})?;
+    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {}).map_err(|e| e.to_string())?;
     let end_s = sim.clock.as_ref().now_s();
     // No hang: the run ends within its length plus the stalls and the connect timeout.
     let budget = s.seconds + 3.0 + s.spec.stalls.iter().map(|x| x.length_s).sum::<f64>();
@@ -160,7 +160,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     let rig = sim.rig_episodes().into_iter().next().ok_or("the rig served no episode")?;
     // The log: every record's CRC holds, every cycle is there, the stop is last.
     let meta = rig::host::run_meta(&model, &policy, "sim://", "report-rig", &cfg);
-    let l = log::parse(&log::encode(&meta, &recs))?;
+    let l = log::parse(&log::encode(&meta, &recs)).map_err(|e| e.to_string())?;
     if l.corrupt != 0 || l.records.len() != recs.len() {
         return Err(format!("log: {} corrupt records", l.corrupt));
     }
@@ -177,7 +177,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     }
     check_reason(rep.reason(), &s, &cycles, &cfg)?;
     check_rig_side(&rig, last, &recs)?;
-    check_csv_replays(&s, &rig, &log::to_csv(&l)?)
+    check_csv_replays(&s, &rig, &log::to_csv(&l).map_err(|e| e.to_string())?)
 }
 
 /// One sensor reading the rig sent, replayed: tick, encoder count, ADC code.
@@ -227,7 +227,7 @@ fn replay_readings(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord) -> Resul
 fn check_csv_replays(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord, csv: &str) -> Result<(), String> {
     let replay = replay_readings(s, rig)?;
     let model = common::model();
-    let convert = rig::convert::RawToObservation::new(&model, Default::default())?;
+    let convert = rig::convert::RawToObservation::new(&model, Default::default()).map_err(|e| e.to_string())?;
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().ok_or("csv: empty")?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("csv: no column {name}"));
