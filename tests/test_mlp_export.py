@@ -18,7 +18,7 @@ import cartpend
 from cartpend import _core
 from cartpend.cli import main as cli_main
 from cartpend import policy as bundle
-from cartpend.export import FORMAT, PythonPolicy, export_policy
+from cartpend.export import FORMAT, PythonPolicy, export_policy, wrap_angle
 from conftest import serve_virtual_rig
 
 N_OBS = 10_000
@@ -115,13 +115,15 @@ def test_the_loop_path_clips_readings_and_scales_to_the_amplifier_command(tmp_pa
     p = _core.MlpPolicy(str(export_policy(path)))
     py = PythonPolicy(bundle.load(path))
     rng = np.random.default_rng(2)
-    # Readings inside the bounds, and beyond them (clipped to the bounds, as the env does).
+    # Readings inside the bounds, and beyond them (clipped to the bounds, the
+    # angle wrapped, as the env's observer does).
     readings = rng.uniform([-2, -20, -4, -80], [2, 20, 4, 80], size=(300, 4))
     rust = np.array([p.act(list(r)) for r in readings])
     python = np.array([py(list(r)) for r in readings])
     assert np.max(np.abs(rust - python)) <= TOL * 12.0
     assert np.max(np.abs(rust)) <= 12.0 and np.std(rust) > 1.0
     clipped = np.clip(readings, -np.array([1.0, 10.0, math.pi, 50.0]), [1.0, 10.0, math.pi, 50.0])
+    clipped[:, 2] = [wrap_angle(t) for t in readings[:, 2]]
     again = np.array([p.act(list(r)) for r in clipped])
     np.testing.assert_array_equal(rust, again)
     assert p.actuation == "current" and p.obs_width == 4 and p.operating_range_rad == 0.5

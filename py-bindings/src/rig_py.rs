@@ -467,7 +467,7 @@ impl PyRigSession {
         };
         // The host's model is the profile's nominal values, never a draw of its
         // `[randomize]` table (as `cartpend deploy`).
-        let model = rig::deploy::rig_model(&profile).map_err(PyValueError::new_err)?;
+        let model = rig::deploy::rig_model(&profile).map_err(value_err)?;
         if sensor_timeout_periods == 0 {
             return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
         }

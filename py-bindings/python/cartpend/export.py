@@ -233,10 +233,18 @@ def export_policy(model_path: str | Path, out_path: str | Path | None = None) ->
     return out
 
 
+def wrap_angle(a: float) -> float:
+    """`env_core::sensors::wrap_angle`: to (-pi, pi], pi itself kept."""
+    if -math.pi < a <= math.pi:
+        return a
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if w == -math.pi else w
+
+
 class PythonPolicy:
     """An SB3 model behind the same pipeline as the exported file, in numpy:
     `cartpend deploy --python-policy` calls it with each measured reading, so
-    the model sees what it was trained on (clipped, laid out, normalised by
+    the model sees what it was trained on (wrapped, clipped, laid out, normalised by
     its VecNormalize statistics) and its action is scaled as the env does."""
 
     def __init__(self, pol: "bundle.Policy", spec: dict | None = None):
@@ -253,8 +261,12 @@ class PythonPolicy:
 
     def observation(self, reading) -> np.ndarray:
         """The env's observation for a reading `[x, x_dot, theta, theta_dot]` (before normalisation)."""
-        r = np.asarray(reading, dtype=np.float64)
-        v = np.array([r[0], r[1], math.cos(r[2]), math.sin(r[2]), r[3]]) if self.trig else r
+        r = np.array(reading, dtype=np.float64)
+        if self.trig:
+            v = np.array([r[0], r[1], math.cos(r[2]), math.sin(r[2]), r[3]])
+        else:  # the angle wrapped to -pi..pi, then clipped, as the Rust observer does
+            v = r
+            v[2] = wrap_angle(v[2])
         return np.clip(v, -self.bound, self.bound).astype(np.float32)
 
     def __call__(self, reading) -> float:
