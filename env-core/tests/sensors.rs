@@ -42,6 +42,35 @@ fn filtered_derivative_tracks_a_steady_rotation() {
     assert!(worst < 0.35, "relative error {worst}");
 }
 
+/// The filter's own signature (issue 11: the test above also passed with the
+/// filter off): with it on, the measured rate is the backward-Euler
+/// recursion of s/(T s + 1) on the true angles, y = (T y_prev + d_theta)/(T + Ts),
+/// and differs from the plain difference d_theta / Ts; with it off, it is the
+/// plain difference.
+#[test]
+fn derivative_filter_is_the_first_order_lag_and_off_is_the_plain_difference() {
+    for on in [true, false] {
+        let mut p = Profile::ideal(env_core::Actuation::Force);
+        p.set_on(env_core::EffectId::DerivativeFilter, on);
+        let t_s = p.value(env_core::EffectId::DerivativeFilter, "derivative_time_constant_s");
+        let ts = p.rig("control_period_s");
+        let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.3, 0.0]), kicks: vec![] };
+        let mut b = Batch::new(p, sc, 1, 0).unwrap();
+        let (mut prev, mut y, mut apart) = (b.state(0).theta_rad, 0.0, 0.0f64);
+        for _ in 0..60 {
+            b.step(&[0.0]).unwrap();
+            let th = b.state(0).theta_rad;
+            let d = th - prev;
+            prev = th;
+            y = if on { (t_s * y + d) / (t_s + ts) } else { d / ts };
+            let measured = b.observation(0)[3];
+            assert!((measured - y).abs() <= 1e-9 * y.abs().max(1.0), "filter {on}: {measured} vs {y}");
+            apart = apart.max((measured - d / ts).abs());
+        }
+        assert_eq!(apart > 0.05, on, "filter {on}: largest distance from the plain difference {apart}");
+    }
+}
+
 #[test]
 fn measured_angle_wraps_like_the_potentiometer() {
     let p = Profile::report_rig();
