@@ -125,3 +125,15 @@ def test_short_train_produces_a_model_that_bench_evaluates(tmp_path):
                      "--variants", "full", "--seeds", "1", "--seconds", "3", "--out", str(out), "--quiet", "--no-plots"]) == 0
     rows = json.loads((out / "runs.json").read_text())
     assert {r["controller"] for r in rows} == {"lqr-current-deadzone", "policy:ppo"}
+
+
+def test_the_default_sweep_leaves_out_ablations_that_change_nothing():
+    """Issue 11: report-rig's dead zone is 0 A in current mode, so its
+    no-dead_zone row repeated the full one; in voltage mode (0.87 V) it stays."""
+    jobs = benchmark.jobs(benchmark.Spec(controllers=["lqr-current-deadzone", "lqr-voltage-filtered"]))
+    by_mode = {a: {j.variant for j in jobs if j.actuation == a} for a in ("current", "voltage")}
+    assert "no-dead_zone" not in by_mode["current"] and "no-back_emf" not in by_mode["current"]
+    assert {"no-dead_zone", "no-back_emf", "no-coulomb"} <= by_mode["voltage"] and "no-coulomb" in by_mode["current"]
+    # Asked for by name, it runs.
+    named = benchmark.jobs(benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone"], variants=["no-dead_zone"]))
+    assert [j.variant for j in named] == ["no-dead_zone"]

@@ -39,6 +39,25 @@ pub fn variants(base: &Profile) -> Result<Vec<Variant>, ConfigError> {
     Ok(out)
 }
 
+/// Whether removing `v`'s effect changes nothing under `act`: the profile
+/// without it compiles to the same model as `base` (the report rig's dead
+/// zone is 0 A in current mode and only acts in voltage mode; back-EMF acts
+/// only in voltage mode, the current loop absorbs it). Such a row
+/// would repeat the full model's, so the default sweep leaves it out.
+pub fn is_noop(v: &Variant, base: &Profile, act: Actuation) -> bool {
+    let model = |p: &Profile| {
+        let mut p = p.clone();
+        p.actuation = act;
+        env_core::Model::from_profile(&p).ok()
+    };
+    v.removed.is_some() && model(&v.profile).is_some() && model(&v.profile) == model(base)
+}
+
+/// The variants of `base` that differ from the full model under `act`.
+pub fn variants_for(base: &Profile, act: Actuation) -> Result<Vec<Variant>, ConfigError> {
+    Ok(variants(base)?.into_iter().filter(|v| !is_noop(v, base, act)).collect())
+}
+
 /// The Rust controllers of the benchmark for one actuation mode.
 pub fn controller_names(actuation: Actuation) -> Vec<&'static str> {
     match actuation {
@@ -109,11 +128,14 @@ pub struct Job {
 
 /// Expands a spec into jobs (so a caller can show progress or farm them out).
 pub fn jobs(spec: &SweepSpec) -> Result<Vec<Job>, ConfigError> {
-    let all = variants(&spec.base)?;
-    let keep: Vec<Variant> =
-        all.into_iter().filter(|v| spec.variants.is_empty() || spec.variants.contains(&v.name)).collect();
     let mut out = Vec::new();
     for &act in &spec.actuations {
+        // Named variants run as asked; the default leaves out no-op ablations.
+        let keep: Vec<Variant> = if spec.variants.is_empty() {
+            variants_for(&spec.base, act)?
+        } else {
+            variants(&spec.base)?.into_iter().filter(|v| spec.variants.contains(&v.name)).collect()
+        };
         let names: Vec<String> = if spec.controllers.is_empty() {
             controller_names(act).iter().map(|s| s.to_string()).collect()
         } else {

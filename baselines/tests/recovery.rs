@@ -51,6 +51,16 @@ fn sweep_builds_ablation_variants_from_the_catalog() {
         assert!(names.contains(&format!("no-{e}").as_str()), "missing ablation of {e}");
     }
     assert!(names.contains(&"ideal") && names.contains(&"report-identified"));
+    // Issue 11: report-rig's dead zone is 0 A in current mode, so its
+    // ablation there repeated the full row (in voltage mode it is 0.87 V);
+    // back-EMF is inside the current loop's bandwidth, so also a no-op there.
+    let noops = |act| -> Vec<String> {
+        v.iter().filter(|x| sweep::is_noop(x, &base, act)).map(|x| x.name.clone()).collect()
+    };
+    assert_eq!(noops(Actuation::Current), vec!["no-dead_zone".to_string(), "no-back_emf".to_string()]);
+    assert!(noops(Actuation::Voltage).is_empty(), "{:?}", noops(Actuation::Voltage));
+    let current: Vec<String> = sweep::variants_for(&base, Actuation::Current).unwrap().into_iter().map(|v| v.name).collect();
+    assert!(!current.contains(&"no-dead_zone".to_string()) && current.contains(&"no-coulomb".to_string()));
     let spec = sweep::SweepSpec {
         base,
         actuations: vec![Actuation::Current, Actuation::Voltage],

@@ -48,11 +48,18 @@ fn controller_names(actuation_mode: &str) -> PyResult<Vec<&'static str>> {
     Ok(sweep::controller_names(actuation(actuation_mode)?))
 }
 
-/// Names of the benchmark's model variants of a profile (full, no-EFFECT, ideal, report-identified).
+/// Names of the benchmark's model variants of a profile (full, no-EFFECT,
+/// ideal, report-identified); with `actuation_mode`, without the ablations
+/// that change nothing in that mode (`sweep::is_noop`).
 #[pyfunction]
-#[pyo3(signature = (profile_toml=None))]
-fn variant_names(profile_toml: Option<&str>) -> PyResult<Vec<String>> {
-    Ok(sweep::variants(&profile_from(profile_toml)?).map_err(cfg)?.into_iter().map(|v| v.name).collect())
+#[pyo3(signature = (profile_toml=None, actuation_mode=None))]
+fn variant_names(profile_toml: Option<&str>, actuation_mode: Option<&str>) -> PyResult<Vec<String>> {
+    let base = profile_from(profile_toml)?;
+    let v = match actuation_mode {
+        None => sweep::variants(&base),
+        Some(a) => sweep::variants_for(&base, actuation(a)?),
+    };
+    Ok(v.map_err(cfg)?.into_iter().map(|v| v.name).collect())
 }
 
 /// The profile (TOML) of one benchmark variant of a base profile.

@@ -100,9 +100,12 @@ def jobs(spec: Spec) -> list[Job]:
     unknown = [v for v in spec.variants if v not in all_variants]
     if unknown:
         raise ValueError(f"variants: unknown {unknown}; allowed: {', '.join(all_variants)}")
-    variants = (spec.variants or all_variants) + [f"{RANDOM_PREFIX}{k}" for k in range(spec.robustness)]
+    randoms = [f"{RANDOM_PREFIX}{k}" for k in range(spec.robustness)]
     out: list[Job] = []
     for act in spec.actuations:
+        # By default, no ablation that changes nothing in this mode (it would
+        # repeat the full row: report-rig's 0 A dead zone in current mode).
+        variants = (spec.variants or list(_core.variant_names(spec.profile_toml, act))) + randoms
         names = list(_core.controller_names(act))
         chosen = [c for c in (spec.controllers or names) if c in names]
         for c in chosen:
