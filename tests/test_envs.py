@@ -234,3 +234,17 @@ def test_vector_env_checks():
     assert obs.dtype == np.float32 and v.observation_space.contains(obs)
     s = make_vec("cartpend/Balance-v0", 4, autoreset_mode="same_step")
     assert s.metadata["autoreset_mode"] is gym.vector.AutoresetMode.SAME_STEP
+
+
+def test_saturation_off_is_an_ablation_a_command_beyond_the_box_is_applied():
+    """Issue 11: the env clipped 14 A to the 12 A box with saturation on or
+    off, while the Rust Batch applies 14 A without saturation."""
+    applied = {}
+    for on in (True, False):
+        env = gym.make("cartpend/Balance-v0", action_units="physical", effects={"saturation": on}, kicks=[])
+        env.reset(seed=0)
+        for _ in range(3):  # through the command delay
+            env.step(np.array([14.0], np.float32))
+        applied[on] = env.unwrapped.applied_command
+    assert applied[True] == 12.0
+    assert applied[False] == pytest.approx(14.0)

@@ -291,6 +291,11 @@ struct PyBatch {
     action_low: f64,
     action_high: f64,
     action_scale: f64,
+    /// Whether actions are clipped to the box: only while the profile's
+    /// amplifier saturates. With `saturation` off the box is the nominal
+    /// range and a command beyond it is applied as sent, as the Rust
+    /// `Batch` does, so that removing saturation is an ablation.
+    clip_actions: bool,
     /// Entries each environment's observer writes.
     obs_width: usize,
     action_desc: String,
@@ -403,7 +408,8 @@ impl PyBatch {
                 self.action_desc
             )));
         }
-        Ok(v.clamp(self.action_low, self.action_high) * self.action_scale)
+        let v = if self.clip_actions { v.clamp(self.action_low, self.action_high) } else { v };
+        Ok(v * self.action_scale)
     }
 
     /// A diverged integration is reported, never passed on as a NaN observation.
@@ -440,7 +446,8 @@ impl PyBatch {
     ///
     /// `initial_low`/`initial_high` bound the uniform initial state
     /// `[x, x_dot, theta, theta_dot]`; `kicks` are `(time_s, delta_theta_dot_rad_s)`.
-    /// Actions are clipped to `[action_low, action_high]` and multiplied by
+    /// Actions are clipped to `[action_low, action_high]` (with the profile's
+    /// `saturation` on; off, they are applied as sent) and multiplied by
     /// `action_scale` to give the command (A, V or N). `observation` is
     /// "measured", "state", "history" (of `history_length` readings and
     /// commands) or "estimate"; `layout` "raw" or "trig"; each reading's
@@ -499,6 +506,7 @@ impl PyBatch {
             action_low,
             action_high,
             action_scale,
+            clip_actions: profile.inner.is_on(EffectId::Saturation),
             obs_width,
             action_desc,
         })

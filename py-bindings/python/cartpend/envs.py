@@ -53,7 +53,9 @@ _ACTION = """
     range, +-12 A (current mode) or +-36 V (voltage mode), i.e. the profile's
     `effects.saturation.max_current_a` / `max_voltage_v`. With
     `action_units="physical"`, `Box(-12, 12)` in A or `Box(-36, 36)` in V.
-    Actions outside the box are clipped; NaN or infinite actions, wrong
+    Actions outside the box are clipped (the amplifier saturates); with the
+    `saturation` effect off the box is the nominal range and an action
+    beyond it is applied as sent (an ablation). NaN or infinite actions, wrong
     shapes and non-numeric dtypes raise `ValueError` / `TypeError`. The
     command reaches the motor through the profile's effects (one-period
     delay, dead zone, saturation, the soft-limit switch).
@@ -92,6 +94,11 @@ _VERSIONS = """
     * v0, later: observation options `"history"` (with `history_length`) and
       `"estimate"`; `info["termination"]` at the episode's end. The default
       `"measured"` and `"state"` observations are unchanged, bit for bit.
+    * v0, fixes: `observation="state"` wraps the true angle to -pi..pi (it was
+      clipped at pi); with `saturation` off an action beyond the box is
+      applied (it was clipped); a gear ratio other than 1 reflects rotor
+      inertia and bearing damping with k_g^2 (was k_g). Nothing changes on
+      `report-rig` at default settings.
 """
 
 
