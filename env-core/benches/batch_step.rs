@@ -1,5 +1,6 @@
 //! Env-steps per second of the batch with every effect of the default
-//! profile on, at N = 1, 64, 1024 and 4096 (criterion prints elements/s).
+//! profile on, at N = 1, 64, 1024 and 4096 (criterion prints elements/s),
+//! and the cost of a reset with and without randomization.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use env_core::{Batch, Profile, Scenario};
@@ -24,5 +25,19 @@ fn bench_batch(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_batch);
+/// One env reset: without randomization it reuses the model compiled at
+/// construction; the peer, a one-entry `[randomize]` table, compiles a
+/// drawn profile at every reset (what every reset did before).
+fn bench_reset(c: &mut Criterion) {
+    let mut group = c.benchmark_group("reset_env");
+    let mut randomized = Profile::report_rig();
+    randomized.set_randomize("rig.cart_mass_kg", 1.3, 1.31).unwrap();
+    for (name, p) in [("nominal", Profile::report_rig()), ("randomized", randomized)] {
+        let mut batch = Batch::new(p, Scenario::default(), 1, 0).unwrap();
+        group.bench_function(name, |b| b.iter(|| batch.reset_env(0, None).unwrap()));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_batch, bench_reset);
 criterion_main!(benches);

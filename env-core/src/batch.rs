@@ -14,7 +14,7 @@ use crate::observation::{Layout, ObsKind, Observer};
 use crate::profile::Profile;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
-use crate::sim::{reset_env, step_env, EnvSlot};
+use crate::sim::{reset_env, reset_env_with_model, step_env, EnvSlot};
 
 /// One chunk of the batch as rayon's zip hands it over: the four state
 /// arrays, the observations, then the slots with their commands.
@@ -28,6 +28,8 @@ const CHUNK: usize = 64;
 
 pub struct Batch {
     profile: Profile,
+    /// The profile compiled once: every reset's model when nothing is randomized.
+    nominal: Model,
     scenario: Scenario,
     pub x_m: Vec<f64>,
     pub x_dot_m_s: Vec<f64>,
@@ -54,6 +56,7 @@ impl Batch {
         let model = Model::from_profile(&profile)?;
         let mut b = Batch {
             profile,
+            nominal: model,
             scenario,
             x_m: vec![0.0; n],
             x_dot_m_s: vec![0.0; n],
@@ -112,8 +115,11 @@ impl Batch {
             return Err(ResetError::Index(StepError::BadIndex { index: i, len: n }));
         }
         let mut s = self.state(i);
-        let obs = reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed)
-            .map_err(ResetError::Config)?;
+        let obs = if self.profile.randomize.is_empty() {
+            reset_env_with_model(&mut self.slots[i], &mut s, self.nominal, &self.scenario, seed)
+        } else {
+            reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed).map_err(ResetError::Config)?
+        };
         self.set_state_unchecked(i, s);
         self.obs[i] = obs;
         if let Some(o) = &mut self.slots[i].observer {
@@ -135,8 +141,7 @@ impl Batch {
         command_limit: f64,
         reading_bounds: Option<&[f64]>,
     ) -> Result<(), ConfigError> {
-        let model = Model::from_profile(&self.profile)?;
-        let mut proto = Observer::new(kind, layout, &model, command_limit)?;
+        let mut proto = Observer::new(kind, layout, &self.nominal, command_limit)?;
         if let Some(b) = reading_bounds {
             proto = proto.with_reading_bounds(b)?;
         }

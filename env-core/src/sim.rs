@@ -71,7 +71,24 @@ pub fn reset_env(
     if let Some(seed) = seed {
         slot.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     }
-    slot.model = sample_model(profile, &mut slot.rng)?;
+    let model = sample_model(profile, &mut slot.rng)?;
+    Ok(start_episode(slot, state, model, scenario))
+}
+
+/// [`reset_env`] with the model already compiled: a batch without
+/// randomization passes its nominal model, so a reset does no string
+/// look-ups or validation. The random stream is the same (an empty
+/// `[randomize]` table draws nothing).
+pub fn reset_env_with_model(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: &Scenario, seed: Option<u64>) -> Observation {
+    if let Some(seed) = seed {
+        slot.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    }
+    start_episode(slot, state, model, scenario)
+}
+
+/// The episode's model in place, the initial state drawn, the first reading.
+fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: &Scenario) -> Observation {
+    slot.model = model;
     *state = scenario.initial.sample(&mut slot.rng);
     slot.steps = 0;
     slot.amp_state = 0.0;
@@ -79,7 +96,7 @@ pub fn reset_env(
     slot.command_line = DelayLine::filled(0.0);
     let obs = slot.model.sensors.prime(&mut slot.sensor_memory, state, &mut slot.rng);
     slot.measurement_line = DelayLine::filled(obs);
-    Ok(obs)
+    obs
 }
 
 /// Advances one control period under `command` (A, V or N) and returns the
