@@ -223,7 +223,18 @@ def test_a_policy_trained_in_simulation_steps_the_rig_unchanged(virtual_rig, tmp
     env.close()
 
 
-def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's own SIGINT handler for the test: a shell that starts a
+    command in the background (`cmd &`, nohup) starts it with SIGINT
+    ignored, and Python then installs no KeyboardInterrupt handler, so the
+    Ctrl-C would never arrive (the run then completes its 600 s)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path, ctrl_c_raises):
     # A long episode in virtual time: it cannot end before the Ctrl-C, which
     # comes after 200 steps (not after a real-time delay).
     env = cartpend.RigEnv(virtual_rig, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=600.0, **TOLERANT)
@@ -233,7 +244,8 @@ def test_ctrl_c_in_step_stops_the_loop_safely(virtual_rig, tmp_path):
     steps = 0
     with pytest.raises(KeyboardInterrupt):
         while True:
-            obs, *_ = env.step(lqr.predict(obs)[0])
+            obs, _, term, trunc, info = env.step(lqr.predict(obs)[0])
+            assert not (term or trunc), f"the episode ended at step {steps + 1} before the Ctrl-C: {info['rig_stop']}"
             steps += 1
             if steps == 200:
                 timer = threading.Thread(target=lambda: os.kill(os.getpid(), signal.SIGINT))

@@ -54,6 +54,21 @@ impl Amplifier {
         mag.copysign(sat)
     }
 
+    /// The lagged output's mean over the next `h_s` seconds from `state`
+    /// towards `target`: held over a substep, it gives the motor the exact
+    /// impulse of the exponential, so the lag converges at second order in
+    /// the substep (the end value held over the substep ran it half a
+    /// substep early: first order).
+    #[inline]
+    pub fn lag_mean(&self, state: f64, target: f64, h_s: f64) -> f64 {
+        if self.time_constant_s <= 0.0 {
+            target
+        } else {
+            let x = h_s / self.time_constant_s;
+            target + (state - target) * (-(-x).exp_m1() / x)
+        }
+    }
+
     /// Advances the lagged output `state` towards `target` over `h_s` seconds
     /// (exact for a first-order lag under a held target).
     #[inline]

@@ -77,6 +77,51 @@ impl Model {
     /// the stick test. This keeps stick-slip accurate to the substep's order
     /// instead of losing a fraction of a substep at every reversal.
     pub fn substep(&self, s: State, u: f64, h_s: f64) -> State {
+        let end = self.rail_half_length_m;
+        if s.x_m.abs() >= end {
+            return self.from_rail_end(s, u, h_s);
+        }
+        let next = self.substep_on_rail(s, u, h_s);
+        if next.x_m.abs() <= end {
+            return next;
+        }
+        // The cart reaches the end inside the substep: stop it there (located
+        // on x like a velocity zero is on x_dot, so the stop converges at
+        // second order, not first), then run the rest of the substep.
+        let tau = h_s * (end - s.x_m.abs()) / (next.x_m.abs() - s.x_m.abs());
+        let hit = self.at_rail_end(self.substep_on_rail(s, u, tau));
+        self.from_rail_end(hit, u, h_s - tau)
+    }
+
+    /// A substep from against an end stop: while the stop has to push the
+    /// cart inwards to hold it (the drive and the pendulum press it
+    /// outwards), the cart stays there and the pendulum swings on a fixed
+    /// pivot; otherwise the cart leaves the end.
+    fn from_rail_end(&self, s: State, u: f64, h_s: f64) -> State {
+        let out = s.x_m.signum();
+        let hold = self.body.holding_friction_n(s.theta_rad, s.theta_dot_rad_s, self.drive.force_n(u, 0.0));
+        if s.x_dot_m_s * out >= 0.0 && hold * out <= 0.0 {
+            return self.stuck_substep(self.at_rail_end(s), h_s);
+        }
+        let next = self.substep_on_rail(s, u, h_s);
+        if next.x_m.abs() > self.rail_half_length_m {
+            self.at_rail_end(next)
+        } else {
+            next
+        }
+    }
+
+    /// The cart clamped to the rail's end and stopped (the pendulum keeps
+    /// its momentum about the pivot).
+    fn at_rail_end(&self, s: State) -> State {
+        let mut s = s;
+        s.x_m = s.x_m.clamp(-self.rail_half_length_m, self.rail_half_length_m);
+        self.body.stop_cart(&mut s);
+        s
+    }
+
+    /// One substep between the rail's ends (stick-slip events located).
+    fn substep_on_rail(&self, s: State, u: f64, h_s: f64) -> State {
         let mut s = s;
         let mut left = h_s;
         // Each pass either finishes the step or ends at a velocity zero or a
@@ -89,10 +134,6 @@ impl Model {
             let (next, used) = self.slide_or_stick(s, u, left, pass + 1 < MAX_SWITCHES_PER_SUBSTEP);
             s = next;
             left -= used;
-        }
-        if s.x_m.abs() > self.rail_half_length_m {
-            s.x_m = s.x_m.clamp(-self.rail_half_length_m, self.rail_half_length_m);
-            self.body.stop_cart(&mut s);
         }
         s
     }

@@ -99,6 +99,30 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
     obs
 }
 
+/// One substep with the amplifier's output (its mean over the substep,
+/// [`crate::actuator::Amplifier::lag_mean`]) on the motor while `enabled`.
+/// Where the cart crosses the soft-limit switch inside the substep, the
+/// substep is split at the crossing (located on x, as the rail end is), so
+/// the cut converges at second order in the substep.
+#[inline]
+fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
+    let on = |dt: f64| if enabled { m.amp.lag_mean(amp, target, dt) } else { 0.0 };
+    let next = m.substep(s, on(h), h);
+    if m.motor_enabled(next.x_m) == enabled || !m.soft_limit_m.is_finite() {
+        return next;
+    }
+    let (a, b) = (s.x_m.abs() - m.soft_limit_m, next.x_m.abs() - m.soft_limit_m);
+    if a == b {
+        return next;
+    }
+    let tau = (h * a / (a - b)).clamp(0.0, h);
+    let at_switch = m.substep(s, on(tau), tau);
+    let amp_there = m.amp.lag(amp, target, tau);
+    let rest = h - tau;
+    let after = if enabled { 0.0 } else { m.amp.lag_mean(amp_there, target, rest) };
+    m.substep(at_switch, after, rest)
+}
+
 /// Advances one control period under `command` (A, V or N) and returns the
 /// observation taken at its end.
 #[inline]
@@ -116,9 +140,10 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
     let mut amp = slot.amp_state;
     let mut out = 0.0;
     for _ in 0..m.substeps {
+        let enabled = m.motor_enabled(s.x_m);
+        s = drive_substep(m, s, amp, target, h, enabled);
         amp = m.amp.lag(amp, target, h);
-        out = if m.motor_enabled(s.x_m) { amp } else { 0.0 };
-        s = m.substep(s, out, h);
+        out = if enabled { amp } else { 0.0 };
     }
     *state = s;
     slot.amp_state = amp;

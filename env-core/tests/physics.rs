@@ -190,3 +190,73 @@ fn gear_ratio_reflects_inertia_bearing_and_back_emf_squared() {
         assert!(close(Drive::from_profile(&p).damping_n_s_per_m, bearing), "k_g {k_g}: current-mode damping");
     }
 }
+
+/// Issue 11: the amplifier lag converges at second order in the substep
+/// (it held the lag's end-of-substep value over the whole substep: first
+/// order). Ideal current-mode rig with `amp_lag`, a command switching sign
+/// every period, 1 s; errors against 640 substeps fall ~4x per halving.
+#[test]
+fn the_amplifier_lag_converges_at_second_order() {
+    let mut p = Profile::ideal(Actuation::Current);
+    p.set_on(EffectId::AmpLag, true);
+    let run = |substeps: f64| {
+        let mut q = p.clone();
+        q.set("rig.substeps", substeps).unwrap();
+        let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.2, 0.0]), kicks: vec![] };
+        let mut b = Batch::new(q, sc, 1, 0).unwrap();
+        for k in 0..200 {
+            b.step(&[if k % 2 == 0 { 3.0 } else { -2.0 }]).unwrap();
+        }
+        b.state(0)
+    };
+    let reference = run(640.0);
+    let err = |n: f64| {
+        let s = run(n);
+        (s.x_m - reference.x_m).abs() + (s.theta_rad - reference.theta_rad).abs()
+    };
+    let e: Vec<f64> = [5.0, 10.0, 20.0].iter().map(|n| err(*n)).collect();
+    eprintln!("amp lag errors at 5, 10, 20 substeps: {e:?}");
+    assert!(e[0] / e[1] > 3.0 && e[1] / e[2] > 3.0, "ratios {} {}", e[0] / e[1], e[1] / e[2]);
+}
+
+/// Errors of a 1 s run at 5, 10 and 20 substeps against 640.
+fn substep_errors(p: &Profile, start: [f64; 4], command: impl Fn(usize) -> f64) -> Vec<f64> {
+    let run = |substeps: f64| {
+        let mut q = p.clone();
+        q.set("rig.substeps", substeps).unwrap();
+        let sc = Scenario { initial: InitialState::fixed(start), kicks: vec![] };
+        let mut b = Batch::new(q, sc, 1, 0).unwrap();
+        for k in 0..200 {
+            b.step(&[command(k)]).unwrap();
+        }
+        b.state(0)
+    };
+    let r = run(640.0);
+    [5.0, 10.0, 20.0].iter().map(|n| run(*n)).map(|s| (s.x_m - r.x_m).abs() + (s.theta_rad - r.theta_rad).abs()).collect()
+}
+
+/// Issue 11: the rail-end stop is located inside the substep (it was
+/// applied at the substep's end, and a cart pressed against the end was
+/// stopped anew each substep): 1 s of a 25 N push into the end with the
+/// pendulum swinging was off by 1.6e-2 at 5 substeps against 640 (first
+/// order); located, and held as a fixed pivot while pressed, under 1e-6.
+#[test]
+fn the_rail_end_stop_is_located_inside_the_substep() {
+    let p = Profile::ideal(Actuation::Force);
+    let e = substep_errors(&p, [0.6, 0.4, 0.3, 0.0], |_| 25.0);
+    eprintln!("rail end errors at 5, 10, 20 substeps: {e:?}");
+    assert!(e.iter().all(|v| *v < 1e-6), "{e:?}");
+}
+
+/// Issue 11: the soft-limit switch cuts the motor where the cart crosses
+/// it inside the substep (it cut at the next substep's start: 5.8e-3 at 5
+/// substeps, first order); the cart then coasts into the rail end.
+#[test]
+fn the_soft_limit_cut_is_located_inside_the_substep() {
+    let mut p = Profile::ideal(Actuation::Current);
+    p.set_on(EffectId::SoftLimit, true);
+    p.set_on(EffectId::Viscous, true);
+    let e = substep_errors(&p, [0.35, 0.0, 0.1, 0.0], |_| 6.0);
+    eprintln!("soft limit errors at 5, 10, 20 substeps: {e:?}");
+    assert!(e.iter().all(|v| *v < 1e-6), "{e:?}");
+}
