@@ -97,8 +97,13 @@ _VERSIONS = """
     * v0, fixes: `observation="state"` wraps the true angle to -pi..pi (it was
       clipped at pi); with `saturation` off an action beyond the box is
       applied (it was clipped); a gear ratio other than 1 reflects rotor
-      inertia and bearing damping with k_g^2 (was k_g). Nothing changes on
-      `report-rig` at default settings.
+      inertia and bearing damping with k_g^2 (was k_g). Where the cart
+      crosses the soft-limit switch or reaches a rail end, the event is now
+      located inside the substep (it was taken at the substep's end): runs
+      that touch them differ by up to ~1e-2 over 1 s at the default 5
+      substeps, the old value's own error; `amp_lag` (off in `report-rig`)
+      drives with its exact mean over each substep. Runs that stay inside
+      the soft limits are unchanged, bit for bit.
 """
 
 
