@@ -190,7 +190,7 @@ def test_diverged_simulation_is_an_error_not_a_nan():
             assert np.all(np.isfinite(obs))
     # Issue 11: the batch wrote the NaNs into the caller's buffers before it raised.
     inner = v.unwrapped if hasattr(v, "unwrapped") else v
-    assert np.all(np.isfinite(inner._obs)) and np.all(np.isfinite(inner._state))
+    assert np.all(np.isfinite(inner._obs)) and np.all(np.isfinite(inner._rewards))
 
 
 def test_bad_initial_state_forms():

@@ -6,15 +6,20 @@ import pytest
 from cartpend import _core
 
 
-def batch(n=3, **kw):
-    args = dict(observation="measured", layout="raw")
+def spec(task="balance", profile=None, **kw):
+    args = dict(action_low=-1.0, action_high=1.0, action_scale=12.0, command_limit=12.0, max_steps=2000,
+                initial_low=[0, 0, -0.1, 0], initial_high=[0, 0, 0.1, 0], kicks=[(0.5, 0.2)])
     args.update(kw)
-    p = _core.Profile.builtin("report-rig")
-    return _core.Batch(p, n, 0, [0, 0, -0.1, 0], [0, 0, 0.1, 0], [(0.5, 0.2)], -1.0, 1.0, 12.0, **args)
+    return _core.TaskSpec(task, profile or _core.Profile.builtin("report-rig"), **args)
+
+
+def batch(n=3, task="balance", autoreset="off", **kw):
+    return _core.Batch(spec(task, **kw), n, 0, autoreset)
 
 
 def buffers(n, width=4):
-    return (np.zeros((n, width), np.float32), np.zeros((n, 4)), np.zeros(n, np.int64), np.zeros(n))
+    """obs, reward, terminated, truncated, cause."""
+    return (np.zeros((n, width), np.float32), np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, np.uint8))
 
 
 def test_profile_round_trip_and_accessors():
@@ -35,37 +40,99 @@ def test_profile_round_trip_and_accessors():
 def test_batch_step_writes_buffers_and_releases_the_gil_path():
     for n in (3, 200):  # below and above the parallel threshold
         b = batch(n)
-        obs, state, steps, applied = buffers(n)
-        b.step(np.full(n, 0.5), obs, state, steps, applied)
-        assert np.all(steps == 1) and np.all(np.isfinite(obs)) and obs.dtype == np.float32
-        b.step(np.full((n, 1), 0.5, np.float32), obs, state, steps, applied)
-        assert np.allclose(applied, 6.0)  # 0.5 x 12 A, one period late
-        assert state[0, 0] == b.state(0)[0]
+        obs, rew, term, trunc, cause = buffers(n)
+        b.step(np.full(n, 0.5), obs, rew, term, trunc, cause)
+        assert np.all(np.isfinite(obs)) and obs.dtype == np.float32 and np.all((rew > 0) & (rew <= 1))
+        assert all(b.steps(i) == 1 for i in range(n))
+        b.step(np.full((n, 1), 0.5, np.float32), obs, rew, term, trunc, cause)
+        assert np.allclose(b.applied_all(), 6.0)  # 0.5 x 12 A, one period late
+        assert b.states()[0, 0] == b.state(0)[0]
+        assert not term.any() and not trunc.any() and not cause.any()
 
 
-def test_masked_step_leaves_inactive_envs():
-    b = batch(4)
-    obs, state, steps, applied = buffers(4)
-    b.fill(obs, state, steps, applied)
-    before = state.copy()
-    b.step(np.zeros(4), obs, state, steps, applied, np.array([True, False, True, False]))
-    assert list(steps) == [1, 0, 1, 0]
-    assert np.array_equal(state[1], before[1]) and np.array_equal(state[3], before[3])
-    with pytest.raises(ValueError, match="active: expected 4 flags, got 2"):
-        b.step(np.zeros(4), obs, state, steps, applied, np.array([True, False]))
+def test_rust_spec_terminates_truncates_and_names_the_cause():
+    assert _core.cause_names() == [None, "angle", "soft_limit", "time_limit"]
+    s = spec(max_angle_rad=0.5)
+    assert s.terminated_by(0.0, 0.51) == "angle" and s.terminated_by(0.5, 0.0) == "soft_limit"
+    assert s.terminated_by(0.49, -0.5) is None
+    assert s.outcome(0.0, 0.0, 2000) == (False, True, "time_limit")
+    assert s.outcome(0.6, 0.6, 2000) == (True, True, "angle")  # termination wins
+    assert spec("swingup").terminated_by(0.0, 3.0) is None and spec("swingup").max_angle_rad == float("inf")
+    # a start past the angle: the first step terminates, with its code
+    b = batch(2, initial_low=[0, 0, 0.6, 0], initial_high=[0, 0, 0.6, 0], kicks=[])
+    obs, rew, term, trunc, cause = buffers(2)
+    b.step(np.zeros(2), obs, rew, term, trunc, cause)
+    assert term.all() and list(cause) == [1, 1]
+    # the command: clipped while saturating, scaled, NaN refused with the range
+    assert s.command(2.0) == 12.0 and s.command(-0.25) == -3.0
+    with pytest.raises(ValueError, match=r"action: must be finite, got NaN; allowed: finite numbers in \[-1, 1\]"):
+        s.command(float("nan"))
+    p = _core.Profile.builtin("report-rig")
+    p.set_on("saturation", False)
+    assert spec(profile=p).command(2.0) == 24.0  # ablation: applied as sent
+
+
+def test_next_step_autoreset_in_rust_matches_a_lone_env():
+    """Env i of a next-step batch steps, ends, is reset by the next step
+    (reward 0, flags false) and continues its stream like a lone env."""
+    n, w = 3, 4
+    b = batch(n, autoreset="next_step", max_steps=4, kicks=[])
+    lone = batch(1, max_steps=4, kicks=[])
+    lone.reset_env(0, 2)  # env 2 of the batch is seeded 0 + 2
+    obs, rew, term, trunc, cause = buffers(n, w)
+    rows = []
+    for k in range(9):
+        b.step(np.full(n, 0.2), obs, rew, term, trunc, cause)
+        rows.append(obs[2].copy())
+        if k == 4:
+            assert np.all(rew == 0) and not trunc.any() and all(b.steps(i) == 0 for i in range(n))
+        if k in (3, 8):
+            assert trunc.all() and list(cause) == [3, 3, 3]
+    for k in range(9):
+        if k == 4:
+            lone.reset_env(0)
+            o = lone.observation(0)
+        else:
+            o, *_ = lone.step_one(np.array([0.2]))
+        assert np.array_equal(o, rows[k]), k
+
+
+def test_same_step_autoreset_in_rust_keeps_the_final_row():
+    n = 2
+    b = batch(n, autoreset="same_step", max_steps=3, kicks=[])
+    obs, rew, term, trunc, cause = buffers(n)
+    final = np.full((n, 4), np.nan, np.float32)
+    for _ in range(2):
+        b.step(np.zeros(n), obs, rew, term, trunc, cause, final)
+    assert np.isnan(final).all()
+    b.step(np.zeros(n), obs, rew, term, trunc, cause, final)
+    assert trunc.all() and np.isfinite(final).all() and all(b.steps(i) == 0 for i in range(n))
+    assert np.array_equal(obs[0], b.observation(0)) and not np.array_equal(final, obs)
+
+
+def test_track_row_ends_with_the_reference():
+    b = batch(1, task="track")
+    assert b.obs_width == 5 and b.obs_bounds[-1] == 0.2
+    for _ in range(300):
+        o, *_ = b.step_one(np.zeros(1))
+    t = b.time_s(0)
+    assert o[4] == np.float32(0.2 * np.sin(2 * np.pi / 8.0 * t)) and t == pytest.approx(1.5)
 
 
 def test_bad_buffers_and_indices_are_python_errors():
     b = batch(3)
-    obs, state, steps, applied = buffers(3)
-    with pytest.raises(ValueError, match=r"obs: shape must be \(3, 4..8\)"):
-        b.fill(np.zeros((3, 3), np.float32), state, steps, applied)
+    obs, rew, term, trunc, cause = buffers(3)
+    with pytest.raises(ValueError, match=r"obs: shape must be \(3, 4\)"):
+        b.step(np.zeros(3), np.zeros((3, 3), np.float32), rew, term, trunc, cause)
     with pytest.raises(ValueError, match="C-contiguous"):
-        b.fill(np.zeros((4, 3), np.float32).T[:, :], state, steps, applied)
+        b.observe(np.zeros((4, 3), np.float32).T[:, :])
     with pytest.raises(TypeError):
-        b.fill(np.zeros((3, 4), np.float64), state, steps, applied)  # wrong dtype
-    with pytest.raises(ValueError, match=r"state, steps, applied: shapes must be"):
-        b.fill(obs, np.zeros((3, 3)), steps, applied)
+        b.observe(np.zeros((3, 4), np.float64))  # wrong dtype
+    with pytest.raises(ValueError, match=r"reward: shape must be \(3,\)"):
+        b.step(np.zeros(3), obs, np.zeros(2), term, trunc, cause)
+    with pytest.raises(ValueError, match=r"action\[1\]: must be a finite number, got NaN"):
+        b.step(np.array([0.0, np.nan, 0.0]), obs, rew, term, trunc, cause)
+    assert b.steps(0) == 0  # nothing stepped
     for call in (lambda: b.state(3), lambda: b.reset_env(7), lambda: b.kick(3, 1.0), lambda: b.observation(5)):
         with pytest.raises(IndexError, match=r"env index \d: must be in \[0, 3\)"):
             call()
@@ -76,35 +143,43 @@ def test_bad_buffers_and_indices_are_python_errors():
         b.set_state(0, [0.0, float("inf"), 0.0, 0.0])
     with pytest.raises(ValueError, match=r"^state\.theta_rad: must be a finite number, got NaN$"):
         b.set_state(0, [0.0, 0.0, float("nan"), 0.0])
-    with pytest.raises(ValueError, match="mask: expected 3 flags"):
-        b.reset_where(np.array([True]))
+    with pytest.raises(ValueError, match="autoreset: must be"):
+        batch(1, autoreset="sometimes")
 
 
 def test_bad_constructor_arguments():
     p = _core.Profile.builtin("report-rig")
     z = [0.0] * 4
     with pytest.raises(ValueError, match="num_envs: must be at least 1"):
-        _core.Batch(p, 0, 0, z, z, [], -1, 1, 12)
+        _core.Batch(spec(), 0, 0)
     with pytest.raises(ValueError, match="num_envs: must be at most 1000000"):
-        _core.Batch(p, 10**12, 0, z, z, [], -1, 1, 12)
+        _core.Batch(spec(), 10**12, 0)
     with pytest.raises(ValueError, match=r"initial_state.theta_rad: must be a finite range with low <= high"):
-        _core.Batch(p, 1, 0, [0, 0, 1, 0], z, [], -1, 1, 12)
+        spec(initial_low=[0, 0, 1, 0], initial_high=z)
     with pytest.raises(ValueError, match=r"kicks\[0\].time_s: must be >= 0 s"):
-        _core.Batch(p, 1, 0, z, z, [(-1.0, 0.1)], -1, 1, 12)
+        spec(kicks=[(-1.0, 0.1)])
     with pytest.raises(ValueError, match="action bounds"):
-        _core.Batch(p, 1, 0, z, z, [], 1, -1, 12)
+        spec(action_low=1, action_high=-1)
     with pytest.raises(ValueError, match="observation: must be"):
-        _core.Batch(p, 1, 0, z, z, [], -1, 1, 12, "pixels")
-    with pytest.raises(ValueError, match="layout: must be"):
-        _core.Batch(p, 1, 0, z, z, [], -1, 1, 12, "measured", "polar")
+        spec(observation="pixels")
     with pytest.raises(ValueError, match="obs_bound: expected 4 entries"):
-        _core.Batch(p, 1, 0, z, z, [], -1, 1, 12, "measured", "raw", [1.0])
+        spec(obs_bound=[1.0])
+    with pytest.raises(ValueError, match="task: must be"):
+        spec("juggle")
+    with pytest.raises(ValueError, match=r"max_angle_rad: must be in \(0, pi\]"):
+        spec(max_angle_rad=float("nan"))
+    with pytest.raises(ValueError, match=r"reference_amplitude_m: must be in \[0, 0.5\) m"):
+        spec("track", reference_amplitude_m=0.6)
+    with pytest.raises(ValueError, match="command_limit: must be finite"):
+        spec(command_limit=float("inf"))
+    assert p.get("rig.cart_mass_kg") > 0
 
 
 def test_step_one_only_for_a_batch_of_one_and_trig_layout():
     with pytest.raises(ValueError, match="only for a batch of one"):
-        batch(2).step_one(np.zeros(1), 4)
-    b = batch(1, observation="state", layout="trig")
-    obs, x, xd, th, thd, steps, applied = b.step_one(np.zeros(1), 6)
-    assert obs.shape == (6,) and obs[5] == 0.0 and steps == 1
+        batch(2).step_one(np.zeros(1))
+    b = batch(1, task="swingup", observation="state")
+    obs, reward, term, trunc, cause = b.step_one(np.zeros(1))
+    th = b.state(0)[2]
+    assert obs.shape == (5,) and b.steps(0) == 1 and cause is None and 0 <= reward <= 1
     assert obs[2] == pytest.approx(np.cos(th), abs=1e-6) and obs[3] == pytest.approx(np.sin(th), abs=1e-6)

@@ -118,7 +118,7 @@ def test_balance_terminates_past_angle_and_truncates_on_time():
     flags = [env.step(np.zeros(1, np.float32))[3] for _ in range(7)]
     assert flags == [False] * 6 + [True]
     env = gym.make("cartpend/Balance-v0", episode_length_s=0.1)
-    assert env.unwrapped._max_steps == 20
+    assert env.unwrapped.task.spec.max_steps == 20
 
 
 def test_soft_limit_terminates():
@@ -131,16 +131,29 @@ def test_soft_limit_terminates():
     assert term and abs(env.unwrapped.state[0]) >= 0.5
 
 
-def test_same_physics_in_single_and_vector_tasks_agree_on_reward():
-    """The scalar and numpy forms of each task's reward are the same formula."""
+def _card_reward(env_id, x, th, u, t):
+    """Each card's reward formula, written out here apart from the Rust spec."""
+    soft, u_max = 0.5, 12.0
+    e = ((x - 0.2 * np.sin(2 * np.pi * t / 8.0)) / 0.25) ** 2 if "Track" in env_id else (x / soft) ** 2
+    return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * np.minimum(e, 1)) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1))
+
+
+def test_the_spec_reward_is_the_cards_formula_and_is_what_step_returns():
+    """The Rust spec's reward is the formula on each card; a step returns it
+    for the true state, the applied command and the time after the step."""
     for env_id in ENV_IDS:
         env = gym.make(env_id).unwrapped
-        task = env.task
+        spec = env.task.spec
         rng = np.random.default_rng(1)
         x, th, u, t = rng.uniform(-0.6, 0.6, 50), rng.uniform(-4, 4, 50), rng.uniform(-15, 15, 50), rng.uniform(0, 20, 50)
-        vec = task.reward_vec(x, th, u, t)
-        scal = [task.reward(*args) for args in zip(x, th, u, t)]
-        np.testing.assert_allclose(vec, scal, rtol=1e-12, atol=1e-15)
+        got = [spec.reward(*args) for args in zip(x, th, u, t)]
+        np.testing.assert_allclose(got, _card_reward(env_id, x, th, u, t), rtol=1e-12, atol=1e-15)
+        env.reset(seed=3)
+        for k in range(40):
+            _, r, *_ = env.step(np.array([0.3 * np.sin(k / 5)], np.float32))
+            s = env.state
+            assert r == pytest.approx(_card_reward(env_id, s[0], s[2], env.applied_command, env.time_s), rel=1e-12)
+            assert r == spec.reward(s[0], s[2], env.applied_command, env.time_s)
 
 
 def test_effect_switches_and_state_observation():

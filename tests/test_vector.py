@@ -14,6 +14,11 @@ STEPS = 400
 KW = dict(episode_length_s=0.4)
 
 
+
+def _steps(v) -> np.ndarray:
+    """Control periods since each env's reset."""
+    return np.array([v.unwrapped._batch.steps(i) for i in range(v.num_envs)])
+
 def run_singles(env_id, actions, mode, **kw):
     """8 single environments seeded SEED + i, driven as the vector env's mode says."""
     envs = [gym.make(env_id, **KW, **kw) for _ in range(N)]
@@ -82,11 +87,11 @@ def test_next_step_autoreset_semantics():
     obs, rew, term, trunc, infos = v.step(np.ones((3, 1), np.float32))
     assert np.all(rew == 0) and not term.any() and not trunc.any()
     assert not np.array_equal(obs, last)
-    assert np.all(v.unwrapped._steps == 0)
+    assert np.all(_steps(v) == 0)
     assert np.all(v.unwrapped.applied_commands == 0)
     # and the episode runs again
     obs2, rew2, *_ = v.step(a)
-    assert np.all(v.unwrapped._steps == 1) and np.all(rew2 > 0)
+    assert np.all(_steps(v) == 1) and np.all(rew2 > 0)
 
 
 def test_next_step_autoreset_ignores_the_action_of_a_resetting_env():
@@ -117,11 +122,11 @@ def test_same_step_autoreset_semantics():
     assert trunc.all() and np.all(rew > 0)
     assert infos["_final_obs"].all() and infos["_final_info"].all()
     assert all(isinstance(o, np.ndarray) and o.shape == (4,) for o in infos["final_obs"])
-    assert np.all(v.unwrapped._steps == 0)  # the returned obs is the reset one
+    assert np.all(_steps(v) == 0)  # the returned obs is the reset one
     for i in range(3):
         assert not np.array_equal(infos["final_obs"][i], obs[i])
     _, rew, term, trunc, _ = v.step(a)
-    assert np.all(v.unwrapped._steps == 1) and not trunc.any()
+    assert np.all(_steps(v) == 1) and not trunc.any()
 
 
 def test_terminated_env_resets_alone():
@@ -136,9 +141,9 @@ def test_terminated_env_resets_alone():
         if term[1]:
             break
     assert term[1] and not term[0]
-    steps0 = v.unwrapped._steps[0]
+    steps0 = _steps(v)[0]
     obs, rew, term, trunc, _ = v.step(a)
-    assert v.unwrapped._steps[1] == 0 and v.unwrapped._steps[0] == steps0 + 1
+    assert _steps(v)[1] == 0 and _steps(v)[0] == steps0 + 1
     assert rew[1] == 0 and rew[0] > 0
 
 

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use crate::dynamics::State;
-use crate::error::{ConfigError, StepError};
+use crate::error::{ConfigError, Error, StepError};
 use crate::model::Model;
 use crate::observation::{Layout, ObsKind, Observer};
 use crate::profile::Profile;
@@ -65,12 +65,7 @@ impl Batch {
             obs: vec![[0.0; 4]; n],
             slots: (0..n).map(|i| EnvSlot::new(model, seed.wrapping_add(i as u64))).collect(),
         };
-        for i in 0..n {
-            b.reset_env(i, Some(seed.wrapping_add(i as u64))).map_err(|e| match e {
-                ResetError::Config(c) => c,
-                ResetError::Index(s) => ConfigError::new("env", s.to_string()),
-            })?;
-        }
+        b.reset_all(Some(seed))?;
         Ok(b)
     }
 
@@ -90,35 +85,28 @@ impl Batch {
         &self.scenario
     }
 
-    /// Replaces the scenario used from the next reset (and kicks from now on).
-    pub fn set_scenario(&mut self, scenario: Scenario) -> Result<(), ConfigError> {
-        scenario.validate()?;
-        self.scenario = scenario;
-        Ok(())
-    }
-
     /// Resets every environment, environment `i` seeded with `seed + i`.
     pub fn reset_all(&mut self, seed: Option<u64>) -> Result<(), ConfigError> {
-        for i in 0..self.len() {
-            self.reset_env(i, seed.map(|s| s.wrapping_add(i as u64))).map_err(|e| match e {
-                ResetError::Config(c) => c,
-                ResetError::Index(s) => ConfigError::new("env", s.to_string()),
-            })?;
-        }
-        Ok(())
+        (0..self.len()).try_for_each(|i| self.reset_valid(i, seed.map(|s| s.wrapping_add(i as u64))))
     }
 
     /// Resets environment `i`; with `seed`, its stream restarts from it.
-    pub fn reset_env(&mut self, i: usize, seed: Option<u64>) -> Result<(), ResetError> {
+    pub fn reset_env(&mut self, i: usize, seed: Option<u64>) -> Result<(), Error> {
         let n = self.len();
         if i >= n {
-            return Err(ResetError::Index(StepError::BadIndex { index: i, len: n }));
+            return Err(StepError::BadIndex { index: i, len: n }.into());
         }
+        Ok(self.reset_valid(i, seed)?)
+    }
+
+    /// [`Batch::reset_env`] on an index known to be in range: only a
+    /// randomized draw the profile rejects can fail.
+    fn reset_valid(&mut self, i: usize, seed: Option<u64>) -> Result<(), ConfigError> {
         let mut s = self.state(i);
         let obs = if self.profile.randomize.is_empty() {
             reset_env_with_model(&mut self.slots[i], &mut s, self.nominal, &self.scenario, seed)
         } else {
-            reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed).map_err(ResetError::Config)?
+            reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed)?
         };
         self.set_state_unchecked(i, s);
         self.obs[i] = obs;
@@ -283,21 +271,3 @@ impl Batch {
         Ok(())
     }
 }
-
-/// Why a reset failed: a bad index, or a randomized draw the profile rejects.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ResetError {
-    Index(StepError),
-    Config(ConfigError),
-}
-
-impl std::fmt::Display for ResetError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ResetError::Index(e) => e.fmt(f),
-            ResetError::Config(e) => e.fmt(f),
-        }
-    }
-}
-
-impl std::error::Error for ResetError {}

@@ -41,6 +41,9 @@ pub enum StepError {
     /// A state or kick value (not an action) is NaN or infinite: `field`
     /// names it, so the message does not send the user to the actions.
     NonFiniteValue { field: &'static str, value: f64 },
+    /// The integration of environment `env` diverged: the profile's values
+    /// make it unstable at this substep. Reported instead of a NaN observation.
+    Diverged { env: usize, state: [f64; 4], steps: u64 },
 }
 
 impl fmt::Display for StepError {
@@ -58,8 +61,45 @@ impl fmt::Display for StepError {
             StepError::NonFiniteValue { field, value } => {
                 write!(f, "{field}: must be a finite number, got {value}")
             }
+            StepError::Diverged { env, state, steps } => write!(
+                f,
+                "env {env}: the simulation diverged (state {state:?} after {steps} steps): the profile's values make the \
+                 integration unstable; use more rig.substeps or a shorter rig.control_period_s, and reset the environment"
+            ),
         }
     }
 }
 
 impl std::error::Error for StepError {}
+
+/// Every error of env-core: a bad configuration, or a bad input or
+/// divergence at step time. The bindings map it to Python exceptions in one
+/// place (`py-bindings/src/errors.rs`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    Config(ConfigError),
+    Step(StepError),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Config(e) => e.fmt(f),
+            Error::Step(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl From<ConfigError> for Error {
+    fn from(e: ConfigError) -> Self {
+        Error::Config(e)
+    }
+}
+
+impl From<StepError> for Error {
+    fn from(e: StepError) -> Self {
+        Error::Step(e)
+    }
+}

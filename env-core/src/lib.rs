@@ -13,7 +13,9 @@
 //! - [`scenario`], [`randomize`]: initial states, kicks, domain randomization;
 //! - [`linear`]: Jacobians, the report's linear models, ZOH discretization;
 //! - [`observation`], [`estimator`]: what a policy sees (reading, true state,
-//!   history, Kalman estimate), the same in simulation and on the rig.
+//!   history, Kalman estimate), the same in simulation and on the rig;
+//! - [`task`], [`task_batch`]: the env's contract (actions, observation
+//!   row, reward, termination, starts and kicks) and N envs stepped by it.
 
 pub mod actuator;
 pub mod batch;
@@ -31,12 +33,16 @@ pub mod randomize;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod task;
+pub mod task_batch;
 
 pub use batch::Batch;
 pub use dynamics::State;
 pub use effects::{effect_names, EffectId, CATALOG};
-pub use error::{ConfigError, StepError};
+pub use error::{ConfigError, Error, StepError};
 pub use model::Model;
 pub use observation::{Layout, ObsKind, Observer};
 pub use profile::{Actuation, Profile};
 pub use scenario::{InitialState, Kick, Scenario};
+pub use task::{ActionSpec, Cause, ObservationSpec, Reference, TaskKind, TaskSpec, Termination};
+pub use task_batch::{Autoreset, StepOut, TaskBatch};

@@ -116,6 +116,13 @@ impl Layout {
         }
     }
 
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Layout::Raw => "raw",
+            Layout::Trig => "trig",
+        }
+    }
+
     /// Entries of one reading.
     pub fn width(self) -> usize {
         match self {

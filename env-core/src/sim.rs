@@ -138,13 +138,13 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
     let h = m.substep_s();
     let mut s = *state;
     let mut amp = slot.amp_state;
-    let mut out = 0.0;
     for _ in 0..m.substeps {
-        let enabled = m.motor_enabled(s.x_m);
-        s = drive_substep(m, s, amp, target, h, enabled);
+        s = drive_substep(m, s, amp, target, h, m.motor_enabled(s.x_m));
         amp = m.amp.lag(amp, target, h);
-        out = if enabled { amp } else { 0.0 };
     }
+    // What reaches the motor at the period's end: the switch's state there,
+    // also when the cart crossed it inside the last substep.
+    let out = if m.motor_enabled(s.x_m) { amp } else { 0.0 };
     *state = s;
     slot.amp_state = amp;
     slot.applied = out;

@@ -260,3 +260,28 @@ fn the_soft_limit_cut_is_located_inside_the_substep() {
     eprintln!("soft limit errors at 5, 10, 20 substeps: {e:?}");
     assert!(e.iter().all(|v| *v < 1e-6), "{e:?}");
 }
+
+/// `applied` is what reaches the motor at the period's end: 0 wherever the
+/// cart ends the period beyond the switch, also when it crossed it inside the
+/// last substep (it was the lagged amplifier output there).
+#[test]
+fn applied_is_zero_whenever_the_period_ends_beyond_the_soft_limit() {
+    let p = Profile::report_rig();
+    let sc = Scenario { initial: InitialState { low: [0.40, 0.2, 0.0, 0.0], high: [0.45, 1.5, 0.0, 0.0] }, kicks: vec![] };
+    let mut b = Batch::new(p, sc, 400, 3).unwrap();
+    let u = vec![6.0; b.len()];
+    let (mut crossings, mut checked) = (0, 0);
+    for _ in 0..60 {
+        let before: Vec<f64> = b.x_m.clone();
+        b.step(&u).unwrap();
+        for i in 0..b.len() {
+            let limit = b.slot(i).model.soft_limit_m;
+            if b.x_m[i].abs() >= limit {
+                checked += 1;
+                crossings += usize::from(before[i].abs() < limit);
+                assert_eq!(b.slot(i).applied, 0.0, "env {i} ends at x = {} beyond the switch", b.x_m[i]);
+            }
+        }
+    }
+    assert!(crossings > 300 && checked > crossings, "{crossings} crossings, {checked} periods beyond");
+}

@@ -9,21 +9,20 @@ use pyo3::prelude::*;
 use baselines::controllers::Controller;
 use baselines::rollout::Trajectory;
 use baselines::{lqr, metrics, recovery, sweep};
-use env_core::{Actuation, ConfigError, InitialState, Kick, Profile, Scenario};
+use env_core::{Actuation, InitialState, Kick, Profile, Scenario};
 
-fn cfg(e: ConfigError) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
+use crate::errors::to_py;
+
 
 fn profile_from(toml: Option<&str>) -> PyResult<Profile> {
     match toml {
         None => Ok(Profile::report_rig()),
-        Some(t) => Profile::from_toml_str(t).map_err(cfg),
+        Some(t) => Profile::from_toml_str(t).map_err(to_py),
     }
 }
 
 fn actuation(s: &str) -> PyResult<Actuation> {
-    Actuation::parse("actuation", s).map_err(cfg)
+    Actuation::parse("actuation", s).map_err(to_py)
 }
 
 /// Discrete LQR on the report's ZOH model (eq. 26 or 28): the design as JSON.
@@ -59,7 +58,7 @@ fn variant_names(profile_toml: Option<&str>, actuation_mode: Option<&str>) -> Py
         None => sweep::variants(&base),
         Some(a) => sweep::variants_for(&base, actuation(a)?),
     };
-    Ok(v.map_err(cfg)?.into_iter().map(|v| v.name).collect())
+    Ok(v.map_err(to_py)?.into_iter().map(|v| v.name).collect())
 }
 
 /// The profile (TOML) of one benchmark variant of a base profile.
@@ -67,7 +66,7 @@ fn variant_names(profile_toml: Option<&str>, actuation_mode: Option<&str>) -> Py
 #[pyo3(signature = (variant, profile_toml=None))]
 fn variant_profile(variant: &str, profile_toml: Option<&str>) -> PyResult<String> {
     sweep::variants(&profile_from(profile_toml)?)
-        .map_err(cfg)?
+        .map_err(to_py)?
         .into_iter()
         .find(|v| v.name == variant)
         .map(|v| v.profile.to_toml_string())
@@ -86,7 +85,7 @@ impl PyController {
     #[pyo3(signature = (name, profile_toml=None))]
     fn new(name: &str, profile_toml: Option<&str>) -> PyResult<Self> {
         let p = profile_from(profile_toml)?;
-        Ok(PyController { inner: sweep::make_controller(name, &p).map_err(cfg)? })
+        Ok(PyController { inner: sweep::make_controller(name, &p).map_err(to_py)? })
     }
 
     /// Amplifier command (A or V) for a measured observation [x, x_dot, theta, theta_dot].
@@ -112,7 +111,7 @@ fn scenario(initial: [f64; 4], kicks: Vec<(f64, f64)>) -> PyResult<Scenario> {
         initial: InitialState::fixed(initial),
         kicks: kicks.into_iter().map(|(t, d)| Kick { time_s: t, delta_theta_dot_rad_s: d }).collect(),
     };
-    sc.validate().map_err(cfg)?;
+    sc.validate().map_err(to_py)?;
     Ok(sc)
 }
 
@@ -150,7 +149,7 @@ fn run_job<'py>(
     }
     let base = profile_from(profile_toml)?;
     let v = sweep::variants(&base)
-        .map_err(cfg)?
+        .map_err(to_py)?
         .into_iter()
         .find(|v| v.name == variant)
         .ok_or_else(|| PyValueError::new_err(format!("variant: unknown {variant:?}; see variant_names()")))?;
@@ -163,7 +162,7 @@ fn run_job<'py>(
     }
     let job = sweep::Job { controller: controller.to_string(), actuation: act, variant: v, seed };
     let sc = scenario(initial, kicks)?;
-    let (row, tr) = py.detach(|| sweep::run_job(&job, &sc, seconds)).map_err(cfg)?;
+    let (row, tr) = py.detach(|| sweep::run_job(&job, &sc, seconds)).map_err(to_py)?;
     Ok(flatten(py, serde_json::to_string(&row).expect("row serializes"), tr))
 }
 
@@ -213,7 +212,7 @@ fn critical_angle(
 ) -> PyResult<f64> {
     let mut p = profile_from(profile_toml)?;
     p.actuation = actuation(actuation_mode)?;
-    sweep::make_controller(controller, &p).map_err(cfg)?;
+    sweep::make_controller(controller, &p).map_err(to_py)?;
     let name = controller.to_string();
     let q = p.clone();
     let make = move || sweep::make_controller(&name, &q).expect("checked above");

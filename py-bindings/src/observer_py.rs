@@ -8,7 +8,8 @@ use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::{config_err, PyProfile};
+use crate::errors::to_py;
+use crate::profile_py::PyProfile;
 
 /// The observation kind named `observation`, with `history_length` checked
 /// (it may arrive negative from Python).
@@ -18,11 +19,11 @@ pub(crate) fn parse_kind(observation: &str, history_length: i64) -> PyResult<Obs
             "history_length: must be an integer in [1, {MAX_HISTORY_LENGTH}], got {history_length}"
         )));
     }
-    ObsKind::parse(observation, history_length.max(1) as usize).map_err(config_err)
+    ObsKind::parse(observation, history_length.max(1) as usize).map_err(to_py)
 }
 
 pub(crate) fn parse_layout(layout: &str) -> PyResult<Layout> {
-    Layout::parse(layout).map_err(config_err)
+    Layout::parse(layout).map_err(to_py)
 }
 
 fn check_reading(reading: &[f64; 4]) -> PyResult<()> {
@@ -37,7 +38,7 @@ fn check_reading(reading: &[f64; 4]) -> PyResult<()> {
 /// V), gives the observation row, exactly as `Batch` computes it.
 #[pyclass(name = "Observer", module = "cartpend._core")]
 pub(crate) struct PyObserver {
-    inner: Observer,
+    pub(crate) inner: Observer,
 }
 
 #[pymethods]
@@ -49,8 +50,8 @@ impl PyObserver {
     #[pyo3(signature = (kind, layout, profile, command_limit, history_length = 4))]
     fn new(kind: &str, layout: &str, profile: &PyProfile, command_limit: f64, history_length: i64) -> PyResult<Self> {
         let kind = parse_kind(kind, history_length)?;
-        let model = Model::from_profile(&profile.inner).map_err(config_err)?;
-        let inner = Observer::new(kind, parse_layout(layout)?, &model, command_limit).map_err(config_err)?;
+        let model = Model::from_profile(&profile.inner).map_err(to_py)?;
+        let inner = Observer::new(kind, parse_layout(layout)?, &model, command_limit).map_err(to_py)?;
         Ok(PyObserver { inner })
     }
 

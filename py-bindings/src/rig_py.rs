@@ -21,11 +21,10 @@ use rig::mlp_policy::MlpPolicy;
 use rig::policy::{ControllerPolicy, Policy};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
 
+use crate::errors::to_py;
+
 /// A rig error raised as `ValueError` (a bad argument, profile or policy
 /// file), with the rig's text.
-fn value_err(e: rig::Error) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
 
 /// A Python callable `f([x, x_dot, theta, theta_dot]) -> command (A or V)`.
 struct PyPolicy {
@@ -81,7 +80,7 @@ impl PyMlpPolicy {
     #[pyo3(signature = (path, profile="report-rig"))]
     fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
         // `for_rig` refuses a policy of the other drive: its estimator would run the wrong model
-        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(value_err)? })
+        Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(to_py)? })
     }
 
     /// Starts a run: the next `act` primes the observer with its reading.
@@ -108,7 +107,7 @@ impl PyMlpPolicy {
         let mut out = Vec::with_capacity(a.nrows());
         for r in a.rows() {
             row.iter_mut().zip(r.iter()).for_each(|(d, s)| *d = *s);
-            out.push(self.inner.action_for_obs(&row).map_err(value_err)?);
+            out.push(self.inner.action_for_obs(&row).map_err(to_py)?);
         }
         Ok(PyArray1::from_vec(py, out))
     }
@@ -140,9 +139,9 @@ impl PyMlpPolicy {
 
     /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
     fn check_profile(&self, profile: &str) -> PyResult<()> {
-        let prof = rig::deploy::load_profile(profile).map_err(value_err)?;
-        let model = env_core::Model::from_profile(&prof).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        self.inner.check_model(&model).map_err(value_err)
+        let prof = rig::deploy::load_profile(profile).map_err(to_py)?;
+        let model = env_core::Model::from_profile(&prof).map_err(to_py)?;
+        self.inner.check_model(&model).map_err(to_py)
     }
 
     #[getter]
@@ -283,7 +282,7 @@ fn deploy_policy<'py>(
     opts.profile = profile.to_string();
     opts.status_every_s = status_every_s;
     opts.startup = startup;
-    opts.homing = homing.parse().map_err(value_err)?;
+    opts.homing = homing.parse().map_err(to_py)?;
     opts.encoder_zero_counts = encoder_zero_counts;
     opts.sensor_timeout_periods = sensor_timeout_periods;
     opts.max_misses = max_misses;
@@ -291,7 +290,7 @@ fn deploy_policy<'py>(
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });
-    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(value_err)?;
+    let d = deploy_watching_signals(py, &opts, p, stop, &say).map_err(to_py)?;
     let r = &d.report;
     let out = PyDict::new(py);
     out.set_item("reason", r.reason().to_string())?;
@@ -354,12 +353,6 @@ enum Next {
 /// caller passed (`rig::Error::Config`, e.g. a non-finite command) is a
 /// `ValueError`; anything else (no observation waiting, no episode running,
 /// the rig unreachable, the loop's thread gone) a `RuntimeError`.
-fn session_err(e: rig::Error) -> PyErr {
-    match e {
-        rig::Error::Config { .. } => PyValueError::new_err(e.to_string()),
-        _ => PyRuntimeError::new_err(e.to_string()),
-    }
-}
 
 impl PyRigSession {
     /// Waits for the next observation or the end, checking signals; stage
@@ -367,7 +360,7 @@ impl PyRigSession {
     fn wait(&self, py: Python<'_>, on_stage: Option<&Bound<'_, PyAny>>) -> PyResult<Next> {
         let mut interrupted: Option<PyErr> = None;
         loop {
-            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(session_err)?;
+            let ev = py.detach(|| lock(&self.inner).next_event(SIGNAL_SLICE)).map_err(to_py)?;
             // Every time round, not only on a quiet slice: events come every
             // period, and a signal left for later would be raised in the
             // caller's Python code, away from the loop it must stop.
@@ -463,11 +456,11 @@ impl PyRigSession {
         }
         let profile = match profile_toml {
             None => Profile::report_rig(),
-            Some(t) => Profile::from_toml_str(t).map_err(|e| PyValueError::new_err(e.to_string()))?,
+            Some(t) => Profile::from_toml_str(t).map_err(to_py)?,
         };
         // The host's model is the profile's nominal values, never a draw of its
         // `[randomize]` table (as `cartpend deploy`).
-        let model = rig::deploy::rig_model(&profile).map_err(value_err)?;
+        let model = rig::deploy::rig_model(&profile).map_err(to_py)?;
         if sensor_timeout_periods == 0 {
             return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
         }
@@ -476,15 +469,15 @@ impl PyRigSession {
         o.policy_name = policy_name.to_string();
         o.range_rad = range_rad;
         o.in_range_rad = in_range_rad;
-        o.startup = startup.parse::<StartupMode>().map_err(value_err)?;
-        o.startup_config.homing = homing.parse().map_err(value_err)?;
+        o.startup = startup.parse::<StartupMode>().map_err(to_py)?;
+        o.startup_config.homing = homing.parse().map_err(to_py)?;
         o.startup_config.encoder_zero_counts = encoder_zero_counts;
         o.action_timeout_s = action_timeout_s;
         o.host.soft_limit_m = soft_limit_m;
         o.host.sensor_timeout_periods = sensor_timeout_periods;
         o.host.max_consecutive_misses = max_misses;
         o.host.realtime_priority = rt_priority;
-        let s = Session::open(model, o).map_err(value_err)?;
+        let s = Session::open(model, o).map_err(to_py)?;
         Ok(PyRigSession { inner: Mutex::new(s) })
     }
 
@@ -493,7 +486,7 @@ impl PyRigSession {
     /// observation: `(obs [x, x_dot, theta, theta_dot], t_s)`.
     #[pyo3(signature = (on_stage=None))]
     fn reset(&self, py: Python<'_>, on_stage: Option<Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, f64)> {
-        py.detach(|| lock(&self.inner).start_episode()).map_err(session_err)?;
+        py.detach(|| lock(&self.inner).start_episode()).map_err(to_py)?;
         match self.wait(py, on_stage.as_ref())? {
             Next::Obs(obs, t_s, _) => Ok((obs.to_vec(), t_s)),
             Next::Ended(r, ..) => Err(PyRuntimeError::new_err(format!("the episode ended before its first observation: {}", r.reason()))),
@@ -506,7 +499,7 @@ impl PyRigSession {
     /// None or a dict (kind "completed" | "terminated" | "fault", reason,
     /// final_obs, timing, log_path).
     fn step<'py>(&self, py: Python<'py>, command: f64) -> PyResult<(Vec<f64>, f64, bool, Option<Bound<'py, PyDict>>)> {
-        lock(&self.inner).act(command).map_err(session_err)?;
+        lock(&self.inner).act(command).map_err(to_py)?;
         match self.wait(py, None)? {
             Next::Obs(obs, t_s, late) => Ok((obs.to_vec(), t_s, late, None)),
             Next::Ended(r, path, n) => {

@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use env_core::Model;
+use env_core::{Cause, Model, Termination};
 
 use crate::clock::{secs_between, shift, Clock};
 use crate::convert::{AmpCoding, Calibration, RawToObservation};
@@ -320,7 +320,9 @@ struct Loop<'a> {
     period_s: f64,
     wake_offset: Duration,
     deadline: Duration,
-    range_rad: f64,
+    /// The task spec's termination, applied to the measured values: the
+    /// policy's operating range and the host's soft limit.
+    termination: Termination,
     sampler: Sampler,
     rep: RunReport,
     /// The schedule: cycle k starts at `anchor + k * period`.
@@ -375,7 +377,7 @@ pub fn run(
         period_s: model.period_s,
         wake_offset,
         deadline: Duration::from_secs_f64(cfg.deadline_s(model)),
-        range_rad,
+        termination: Termination { max_angle_rad: range_rad, x_limit_m: cfg.soft_limit_m, max_steps: u64::MAX },
         sampler: Sampler { convert, last_seq: None, last_obs: [0.0; 4], last_frame: NO_FRAME, last_rig_time_us: 0 },
         rep: RunReport::default(),
         anchor: first_arrival + wake_offset,
@@ -587,10 +589,13 @@ impl Loop<'_> {
             Some(StopReason::UserStop)
         } else if self.missing_periods >= self.cfg.sensor_timeout_periods {
             Some(StopReason::SensorTimeout { periods: self.missing_periods, bad_frames: self.rep.bad_frames })
-        } else if fresh && (obs[0].abs() >= self.cfg.soft_limit_m || frame.status & status::SOFT_LIMIT != 0) {
+        } else if fresh && frame.status & status::SOFT_LIMIT != 0 {
             Some(StopReason::SoftLimit { x_m: obs[0] })
-        } else if fresh && obs[2].abs() > self.range_rad {
-            Some(StopReason::AngleOutOfRange { theta_rad: obs[2], range_rad: self.range_rad })
+        } else if let Some(cause) = fresh.then(|| self.termination.terminated_by(obs[0], obs[2])).flatten() {
+            Some(match cause {
+                Cause::Angle => StopReason::AngleOutOfRange { theta_rad: obs[2], range_rad: self.termination.max_angle_rad },
+                _ => StopReason::SoftLimit { x_m: obs[0] },
+            })
         } else if fresh && frame.status & status::FAULT != 0 && frame.fault != FaultCode::Watchdog {
             Some(StopReason::RigFault { code: frame.fault, status: frame.status })
         } else if cyc.t_s >= self.cfg.seconds - 0.5 * self.period_s {

@@ -333,26 +333,6 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
     )
 
 
-def make_observer(cfg: EnvConfig) -> "_core.Observer":
-    """The Rust observer of `cfg`'s observation option: its width and bounds,
-    and (for the rig env) the same computation the simulated batch runs."""
-    return _core.Observer(cfg.observation, cfg.layout, cfg.profile, cfg.command_limit, cfg.history_length)
-
-
-def make_batch(cfg: EnvConfig, num_envs: int, seed: int, obs_bound: list | None = None) -> "_core.Batch":
-    return _core.Batch(
-        cfg.profile,
-        num_envs,
-        seed,
-        cfg.initial_low,
-        cfg.initial_high,
-        cfg.kicks,
-        cfg.action_low,
-        cfg.action_high,
-        cfg.action_scale,
-        cfg.observation,
-        cfg.layout,
-        obs_bound,
-        history_length=cfg.history_length,
-        command_limit=cfg.command_limit,
-    )
+def make_batch(spec: "_core.TaskSpec", num_envs: int, seed: int, autoreset: str = "off") -> "_core.Batch":
+    """`num_envs` envs of `spec` in Rust, env i seeded `seed + i`."""
+    return _core.Batch(spec, num_envs, seed, autoreset)

@@ -1,8 +1,9 @@
 """The single environments: `gymnasium.Env`s over a `_core.Batch` of one.
 
-The physics is the Rust batch's, the same as the vector environments'; this
-module only scales actions, computes the task's reward and termination and
-draws frames.
+The physics and the contract (action scaling, observation row, reward,
+termination) are the Rust task batch's, the same as the vector
+environments'; a step is one call into Rust. This module holds the env cards,
+checks the keywords and draws frames.
 """
 
 from __future__ import annotations
@@ -104,6 +105,16 @@ _VERSIONS = """
       substeps, the old value's own error; `amp_lag` (off in `report-rig`)
       drives with its exact mean over each substep. Runs that stay inside
       the soft limits are unchanged, bit for bit.
+    * v0, task spec: the contract (action scaling, observation row, reward,
+      termination, autoreset) moved into Rust (`env-core/src/task.rs`), read
+      by the single, vector and rig envs alike. Observations, rewards,
+      terminations, causes and final observations are bit-identical to
+      before for the same seeds (every task x observation option, single,
+      next-step and same-step vector envs, checked). One fix: the applied
+      command of a period that ends beyond the soft-limit switch is 0 (it
+      was the amplifier's output when the cart crossed the switch inside the
+      period's last substep); this changes the reward of that terminal step
+      only.
 """
 
 
@@ -117,24 +128,13 @@ class CartPendEnv(gym.Env):
         cfg = build_config(type(self).__name__, self.task_class.defaults, kwargs)
         self._cfg = cfg
         self.task = self.task_class(cfg)
-        self._width = self.task.obs_width
-        self._batch = make_batch(cfg, 1, 0)
+        self._batch = make_batch(self.task.spec, 1, 0)
         self.render_mode = cfg.render_mode
         self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._seeded = False
         self._view = EnvView(cfg, self.metadata["render_fps"])
-        self._x = 0.0
-        self._theta = 0.0
-        self._applied = 0.0
-        self._t = 0.0
-        # hot-path constants
-        self._period = cfg.period_s
-        self._max_steps = cfg.max_steps
-        self._reward = self.task.reward
-        self._terminated = self.task.terminated
-        self._extra = self.task.extra if self.task.extra_obs else None
         self._step_one = self._batch.step_one
 
     # -- gymnasium API
@@ -151,31 +151,20 @@ class CartPendEnv(gym.Env):
         else:
             self._batch.reset_env(0, None)
         self._seeded = True
-        obs = self._batch.observation(0, self._width)
-        self._x, _, self._theta, _ = self._batch.state(0)
-        self._applied = 0.0
-        self._t = 0.0
-        if self._extra is not None:
-            self._extra(obs, 0.0)
         if self.render_mode == "human":
             self.render()
-        return obs, {}
+        return self._batch.observation(0), {}
 
     def step(self, action):
-        obs, x, _, theta, _, steps, applied = self._step_one(action, self._width)
-        t = steps * self._period
-        self._x, self._theta, self._applied, self._t = x, theta, applied, t
-        if self._extra is not None:
-            self._extra(obs, t)
+        obs, reward, terminated, truncated, cause = self._step_one(action)
         if self.render_mode == "human":
             self.render()
-        terminated, truncated = self._terminated(x, theta), steps >= self._max_steps
-        info = {"termination": self.task.termination_cause(x, theta, terminated, truncated)} if terminated or truncated else {}
-        return obs, self._reward(x, theta, applied, t), terminated, truncated, info
+        return obs, reward, terminated, truncated, ({"termination": cause} if cause is not None else {})
 
     def render(self):
-        x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
-        return self._view.draw(self.render_mode, self._x, self._theta, self._applied, x_ref)
+        b = self._batch
+        x, _, theta, _ = b.state(0)
+        return self._view.draw(self.render_mode, x, theta, b.applied(0), self.task.x_ref(b.time_s(0)))
 
     def close(self):
         self._view.close()
@@ -204,7 +193,7 @@ class CartPendEnv(gym.Env):
 
     @property
     def time_s(self) -> float:
-        return self._batch.steps(0) * self._period
+        return self._batch.time_s(0)
 
     def kick(self, delta_theta_dot_rad_s: float) -> None:
         """Taps the pendulum now: its angular velocity jumps by the given amount."""

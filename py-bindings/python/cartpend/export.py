@@ -180,7 +180,7 @@ def env_spec(pol: "bundle.Policy") -> dict:
         return {
             "actuation": meta["actuation"],
             "observation": {"kind": kind, "layout": cfg.layout, "history_length": history, "width": width,
-                            "bound": [float(b) for b in task.rig_bounds()[:5 if cfg.layout == "trig" else 4]],
+                            "bound": [float(b) for b in task.spec.obs_bounds[:5 if cfg.layout == "trig" else 4]],
                             "command_limit": float(cfg.command_limit)},
             "normalization": norm,
             "action_box": (m_low.tolist(), m_high.tolist()),

@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cartpend import _core
-from cartpend._config import build_config, make_observer
+from cartpend._config import build_config
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
@@ -181,8 +181,9 @@ class RigEnv(gym.Env):
         cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
         self._cfg = cfg
         self.task = task_class(cfg)
-        # The simulated batch's observer, fed the rig's readings and the commands sent.
-        self._observer = make_observer(cfg)
+        # The spec's observer (the simulated batch's), fed the rig's readings and the commands sent.
+        self._spec = self.task.spec
+        self._observer = self._spec.observer()
         self.render_mode = cfg.render_mode
         self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
@@ -199,8 +200,8 @@ class RigEnv(gym.Env):
         self._session = _core.RigSession(
             rig,
             str(log_dir),
-            cfg.max_steps * cfg.period_s,
-            cfg.max_angle_rad,
+            self._spec.max_steps * self._spec.period_s,
+            self._spec.max_angle_rad,
             in_range_rad,
             profile_toml=profile.to_toml(),
             profile_name=profile.name,
@@ -209,7 +210,7 @@ class RigEnv(gym.Env):
             homing=homing,
             encoder_zero_counts=int(encoder_zero_counts),
             action_timeout_s=float(action_timeout_s),
-            soft_limit_m=cfg.x_limit_m,
+            soft_limit_m=self._spec.x_limit_m,
             sensor_timeout_periods=int(sensor_timeout_periods),
             max_misses=int(max_misses),
             rt_priority=int(realtime_priority),
@@ -247,20 +248,20 @@ class RigEnv(gym.Env):
             terminated = ended["kind"] == "terminated"
             truncated = not terminated
             if terminated:
-                info["termination"] = self.task.termination_cause(raw[0], raw[2], True, False)
+                # the spec's thresholds on the measured values; the switch alone means the soft limit
+                info["termination"] = self._spec.terminated_by(raw[0], raw[2]) or "soft_limit"
             else:
                 info["termination"] = "time_limit" if ended["kind"] == "completed" else "rig_stop"
             if ended["kind"] == "fault":
                 gym.logger.warn(f"RigEnv: {ended['reason']}")
         obs = self._observe(raw, t)
-        reward = self.task.reward(self._x, self._theta, command, t)
+        reward = self._spec.reward(self._x, self._theta, command, t)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
     def render(self):
-        x_ref = self.task.x_ref(self._t) if isinstance(self.task, TrackTask) else None
-        return self._view.draw(self.render_mode, self._x, self._theta, self._applied, x_ref)
+        return self._view.draw(self.render_mode, self._x, self._theta, self._applied, self.task.x_ref(self._t))
 
     def close(self):
         """Stops a running episode safely (command zero, motor disabled)."""
@@ -282,23 +283,19 @@ class RigEnv(gym.Env):
             print(f"rig start-up: {name}: {description}", flush=True)
 
     def _command(self, action) -> float:
-        """The action as a physical command (A or V), checked as the simulated env checks it."""
+        """The action as a physical command (A or V), by the spec, as the simulated env converts it."""
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
             raise TypeError(f"action: must be a number or a (1,) array, got {type(action).__name__}") from None
         if a.size != 1:
             raise ValueError(f"action: must hold 1 value, got shape {a.shape}")
-        v = float(a.reshape(-1)[0])
-        if not math.isfinite(v):
-            raise ValueError(f"action: must be finite, got {v}")
-        c = self._cfg
-        return min(max(v, c.action_low), c.action_high) * c.action_scale
+        return self._spec.command(float(a.reshape(-1)[0]))
 
     def _observe(self, raw, t: float) -> np.ndarray:
         """The observer's row (the same Rust code as the simulated env's), then the task's entries."""
         self._x, self._theta, self._t = raw[0], raw[2], t
         obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         obs[: self.task.rig_width] = self._observer.observation()
-        self.task.extra(obs, t)
+        obs[self.task.rig_width :] = self._spec.extra(t)
         return obs

@@ -1,9 +1,10 @@
-"""The three tasks: defaults, observation layout, reward and termination.
+"""The three tasks: their defaults and the spec builder.
 
-Each task is written twice, once on Python floats (the single environment,
-where numpy calls on scalars would cost more than the physics) and once on
-numpy arrays (the vector environment, no per-environment Python work). Both
-forms are the same formula; the tests check that they agree.
+The contract of an env (the action box and its scaling, the observation row,
+the reward, termination and truncation, starts and kicks) is env-core's task
+spec (`env-core/src/task.rs`), the same for the single env, the vector env,
+`RigEnv` and the rig host. This module only builds a `_core.TaskSpec` from an
+env's checked keywords; the env cards (`cartpend.envs`) describe it.
 """
 
 from __future__ import annotations
@@ -12,188 +13,95 @@ import math
 
 import numpy as np
 
-from cartpend._config import EnvConfig, TaskDefaults, _number, make_observer
+from cartpend import _core
+from cartpend._config import EnvConfig, TaskDefaults, _number
 
-#: Weights of the reward factors (see each environment's card).
-CENTRE_WEIGHT = 0.5
-EFFORT_WEIGHT = 0.1
-TRACK_ERROR_SCALE_M = 0.25
 
-#: Observation bounds of one reading (the rail's hard stops are at +-0.77 m);
-#: the Rust observer (`env-core/src/observation.rs`) owns them, these mirror it for the cards.
-X_BOUND_M = 1.0
-X_DOT_BOUND_M_S = 10.0
-THETA_BOUND_RAD = math.pi
-THETA_DOT_BOUND_RAD_S = 50.0
+def _defaults(task: str, name: str, extra_kwargs: dict | None = None) -> TaskDefaults:
+    """A task's defaults as env-core defines them, with the card's keyword docs."""
+    d = _core.task_defaults(task)
+    return TaskDefaults(
+        name=name,
+        episode_length_s=d["episode_length_s"],
+        initial_low=tuple(d["initial_low"]),
+        initial_high=tuple(d["initial_high"]),
+        kicks=tuple(d["kicks"]),
+        max_angle_rad=d["max_angle_rad"],
+        layout=d["layout"],
+        extra_kwargs=extra_kwargs or {},
+    )
+
+
+def make_spec(task: str, cfg: EnvConfig, obs_bound: list | None = None) -> "_core.TaskSpec":
+    """The Rust task spec of `task` for the checked configuration `cfg`."""
+    ref = {}
+    if "reference_amplitude_m" in cfg.extra:
+        ref["reference_amplitude_m"] = _number("reference_amplitude_m", cfg.extra["reference_amplitude_m"])
+    if "reference_period_s" in cfg.extra:
+        ref["reference_period_s"] = _number("reference_period_s", cfg.extra["reference_period_s"])
+    return _core.TaskSpec(
+        task,
+        cfg.profile,
+        action_low=cfg.action_low,
+        action_high=cfg.action_high,
+        action_scale=cfg.action_scale,
+        command_limit=cfg.command_limit,
+        observation=cfg.observation,
+        history_length=cfg.history_length,
+        obs_bound=obs_bound,
+        max_angle_rad=cfg.max_angle_rad if math.isfinite(cfg.max_angle_rad) else None,
+        max_steps=cfg.max_steps,
+        initial_low=list(cfg.initial_low),
+        initial_high=list(cfg.initial_high),
+        kicks=list(cfg.kicks),
+        **ref,
+    )
 
 
 class Task:
-    """Balance: keep the pendulum up and the cart near the centre."""
+    """A task of an env: its defaults (class level) and its spec (per env)."""
 
-    defaults = TaskDefaults(
-        name="Balance",
-        episode_length_s=10.0,
-        initial_low=(-0.05, -0.05, -0.2, -0.2),
-        initial_high=(0.05, 0.05, 0.2, 0.2),
-        kicks=((3.0, 0.6), (6.0, -0.6)),
-        max_angle_rad=0.5,
-        layout="raw",
-    )
-    #: observation entries after the rig's (filled by the task)
-    extra_obs = 0
+    #: the task's name in env-core (`TaskKind`)
+    kind = "balance"
+    defaults = _defaults("balance", "Balance")
 
     def __init__(self, cfg: EnvConfig):
         self.cfg = cfg
-        self.x_limit = cfg.x_limit_m
-        self.max_angle = cfg.max_angle_rad
-        self.inv_limit = 1.0 / cfg.command_limit
-        self.inv_x2 = 1.0 / (cfg.x_limit_m**2) if cfg.x_limit_m > 0 else 0.0
-        self.period_s = cfg.period_s
-        self.max_steps = cfg.max_steps
-        observer = make_observer(cfg)
-        #: entries the Rust observer writes (the task's own follow)
-        self.rig_width = observer.width
-        self._rig_bounds = list(observer.bounds)
-
-    @property
-    def obs_width(self) -> int:
-        return self.rig_width + self.extra_obs
-
-    def rig_bounds(self) -> list:
-        """Bounds of the observer's entries, from the Rust observer; rows are clipped to them (in Rust)."""
-        return list(self._rig_bounds)
+        self.spec = make_spec(self.kind, cfg)
+        #: entries of a row: the Rust observer's, then the task's own (Track's x_ref)
+        self.obs_width = self.spec.obs_width
+        self.rig_width = self.spec.observer_width
+        self.extra_obs = self.obs_width - self.rig_width
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        high = np.array(self.rig_bounds() + self.extra_high(), dtype=np.float32)
+        high = np.array(self.spec.obs_bounds, dtype=np.float32)
         return -high, high
 
-    def extra_high(self) -> list:
-        return []
-
-    # -- scalar form (single environment)
-    def reward(self, x: float, theta: float, applied: float, t: float) -> float:
-        e = x * x * self.inv_x2
-        u = applied * self.inv_limit
-        return (
-            0.5
-            * (1.0 + math.cos(theta))
-            * (1.0 - CENTRE_WEIGHT * (e if e < 1.0 else 1.0))
-            * (1.0 - EFFORT_WEIGHT * min(u * u, 1.0))
-        )
-
-    def terminated(self, x: float, theta: float) -> bool:
-        return abs(theta) > self.max_angle or abs(x) >= self.x_limit
-
-    def termination_cause(self, x: float, theta: float, terminated: bool, truncated: bool) -> str | None:
-        """`"angle"` or `"soft_limit"` when terminated, `"time_limit"` when only truncated, else None."""
-        if terminated:
-            return "angle" if abs(theta) > self.max_angle else "soft_limit"
-        return "time_limit" if truncated else None
-
-    def extra(self, obs, t: float) -> None:
-        """Fills the task's own observation entries (none for Balance)."""
-
-    # -- vector form
-    def reward_vec(self, x: np.ndarray, theta: np.ndarray, applied: np.ndarray, t: np.ndarray) -> np.ndarray:
-        e = np.minimum(x * x * self.inv_x2, 1.0)
-        u = np.minimum(np.square(applied * self.inv_limit), 1.0)
-        return 0.5 * (1.0 + np.cos(theta)) * (1.0 - CENTRE_WEIGHT * e) * (1.0 - EFFORT_WEIGHT * u)
-
-    def terminated_vec(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        return (np.abs(theta) > self.max_angle) | (np.abs(x) >= self.x_limit)
-
-    def termination_cause_vec(self, x, theta, terminated, truncated) -> tuple[np.ndarray, np.ndarray]:
-        """Per environment as `termination_cause` (object array, None where
-        neither), and the mask of environments that have one."""
-        causes = np.full(len(x), None, dtype=object)
-        causes[truncated] = "time_limit"
-        causes[terminated] = np.where(np.abs(theta[terminated]) > self.max_angle, "angle", "soft_limit")
-        return causes, terminated | truncated
-
-    def extra_vec(self, obs: np.ndarray, t: np.ndarray) -> None:
-        pass
+    def x_ref(self, t: float) -> float | None:
+        """The cart's reference at `t` for drawing (None: the task has none)."""
+        return self.spec.x_ref(t) if self.extra_obs else None
 
 
 class BalanceTask(Task):
-    pass
+    """Balance: keep the pendulum up and the cart near the centre."""
 
 
 class TrackTask(Task):
     """Track: balance while the cart follows x_ref(t) = A sin(2 pi t / T)."""
 
-    defaults = TaskDefaults(
-        name="Track",
-        episode_length_s=20.0,
-        initial_low=(-0.05, -0.05, -0.2, -0.2),
-        initial_high=(0.05, 0.05, 0.2, 0.2),
-        kicks=(),
-        max_angle_rad=0.5,
-        layout="raw",
-        extra_kwargs={
+    kind = "track"
+    defaults = _defaults(
+        "track",
+        "Track",
+        {
             "reference_amplitude_m": "amplitude A of x_ref, m (default 0.2)",
             "reference_period_s": "period T of x_ref, s (default 8)",
         },
     )
-    extra_obs = 1
-
-    def __init__(self, cfg: EnvConfig):
-        super().__init__(cfg)
-        self.amplitude = _number("reference_amplitude_m", cfg.extra.get("reference_amplitude_m", 0.2))
-        self.ref_period = _number("reference_period_s", cfg.extra.get("reference_period_s", 8.0))
-        if not 0 <= self.amplitude < cfg.x_limit_m:
-            raise ValueError(
-                f"reference_amplitude_m: must be in [0, {cfg.x_limit_m}) m (inside the soft limit), got {self.amplitude}"
-            )
-        if self.ref_period <= 0:
-            raise ValueError(f"reference_period_s: must be > 0 s, got {self.ref_period}")
-        self.omega = 2.0 * math.pi / self.ref_period
-        self.inv_e2 = 1.0 / TRACK_ERROR_SCALE_M**2
-
-    def extra_high(self) -> list:
-        return [self.amplitude]
-
-    def x_ref(self, t: float) -> float:
-        return self.amplitude * math.sin(self.omega * t)
-
-    def reward(self, x: float, theta: float, applied: float, t: float) -> float:
-        err = x - self.amplitude * math.sin(self.omega * t)
-        e = err * err * self.inv_e2
-        u = applied * self.inv_limit
-        return (
-            0.5
-            * (1.0 + math.cos(theta))
-            * (1.0 - CENTRE_WEIGHT * (e if e < 1.0 else 1.0))
-            * (1.0 - EFFORT_WEIGHT * min(u * u, 1.0))
-        )
-
-    def extra(self, obs, t: float) -> None:
-        obs[self.rig_width] = self.amplitude * math.sin(self.omega * t)
-
-    def reward_vec(self, x, theta, applied, t):
-        err = x - self.amplitude * np.sin(self.omega * t)
-        e = np.minimum(err * err * self.inv_e2, 1.0)
-        u = np.minimum(np.square(applied * self.inv_limit), 1.0)
-        return 0.5 * (1.0 + np.cos(theta)) * (1.0 - CENTRE_WEIGHT * e) * (1.0 - EFFORT_WEIGHT * u)
-
-    def extra_vec(self, obs, t):
-        obs[:, self.rig_width] = self.amplitude * np.sin(self.omega * t)
 
 
 class SwingUpTask(Task):
     """SwingUp: from hanging down, swing up inside the soft limits and balance."""
 
-    defaults = TaskDefaults(
-        name="SwingUp",
-        episode_length_s=10.0,
-        initial_low=(-0.05, -0.05, math.pi - 0.05, -0.05),
-        initial_high=(0.05, 0.05, math.pi + 0.05, 0.05),
-        kicks=(),
-        max_angle_rad=None,
-        layout="trig",
-    )
-
-    def terminated(self, x: float, theta: float) -> bool:
-        return abs(x) >= self.x_limit
-
-    def terminated_vec(self, x, theta):
-        return np.abs(x) >= self.x_limit
+    kind = "swingup"
+    defaults = _defaults("swingup", "SwingUp")

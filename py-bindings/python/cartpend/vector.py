@@ -1,10 +1,11 @@
 """Vector environments: one `gymnasium.vector.VectorEnv` over the Rust batch.
 
 A step is one call into Rust (parallel with rayon, the GIL released) that
-writes observations, states, step counts and applied commands into arrays
-allocated once; rewards, terminations and truncations are numpy expressions
-over the whole batch. No Python code runs per environment, except building
-`final_obs` for the environments that just finished in same-step mode.
+scales the actions, steps the rigs, runs the autoreset and writes
+observations, rewards, terminated / truncated flags and termination causes
+into arrays allocated once, by the task spec (`env-core/src/task.rs`). No
+Python code runs per environment, except building `final_obs` for the
+environments that just finished in same-step mode.
 
 Environment i is seeded with `seed + i` and is bit-for-bit the single
 environment seeded `seed + i`, through its resets too.
@@ -20,12 +21,16 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from cartpend import _core
 from cartpend._config import build_config, make_batch
 from cartpend.render import EnvView
-from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
+from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask  # noqa: F401 (TrackTask: re-exported)
 
 #: More environments than this would not fit in memory (each keeps its model, observer and buffers).
 MAX_NUM_ENVS = 1_000_000
+
+#: cause code (`_core.Batch.step`) -> name, as an object array for fancy indexing
+_CAUSE_NAMES = np.array(_core.cause_names(), dtype=object)
 
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
@@ -84,7 +89,8 @@ class CartPendVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = cfg.render_mode
         self._width = self.task.obs_width
-        self._batch = make_batch(cfg, n, 0)
+        same_step = mode is AutoresetMode.SAME_STEP
+        self._batch = make_batch(self.task.spec, n, 0, "same_step" if same_step else "next_step")
 
         self.single_action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
@@ -94,15 +100,13 @@ class CartPendVectorEnv(VectorEnv):
 
         # buffers, allocated once
         self._obs = np.zeros((n, self._width), dtype=np.float32)
-        self._state = np.zeros((n, 4), dtype=np.float64)
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._applied = np.zeros(n, dtype=np.float64)
-        self._autoreset = np.zeros(n, dtype=bool)
+        self._final_obs = np.zeros((n, self._width), dtype=np.float32) if same_step else None
+        self._rewards = np.zeros(n, dtype=np.float64)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._cause = np.zeros(n, dtype=np.uint8)
         self._seeded = False
         self._view = EnvView(self._cfg, self.metadata["render_fps"])
-        self._period = cfg.period_s
-        self._max_steps = cfg.max_steps
-        self._extra = self.task.extra_obs > 0
 
     # -- gymnasium API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
@@ -134,67 +138,30 @@ class CartPendVectorEnv(VectorEnv):
             for i, s in enumerate(seeds):
                 b.reset_env(i, None if s is None else int(s))
         self._seeded = True
-        b.fill(self._obs, self._state, self._steps, self._applied)
-        if self._extra:
-            self.task.extra_vec(self._obs, self._steps * self._period)
-        self._autoreset[:] = False
+        b.observe(self._obs)
         return self._obs.copy(), {}
 
     def step(self, actions):
-        b = self._batch
-        obs, state, steps, applied = self._obs, self._state, self._steps, self._applied
-        same_step = self.autoreset_mode is AutoresetMode.SAME_STEP
-        mask = self._autoreset
-        resetting = (not same_step) and mask.any()
-        if resetting:
-            b.step(actions, obs, state, steps, applied, ~mask)
-            b.reset_where(mask)
-            b.fill(obs, state, steps, applied)
-        else:
-            b.step(actions, obs, state, steps, applied)
-        x, theta = state[:, 0], state[:, 2]
-        t = steps * self._period
-        rewards = self.task.reward_vec(x, theta, applied, t)
-        terminated = self.task.terminated_vec(x, theta)
-        truncated = steps >= self._max_steps
-        if resetting:
-            rewards[mask] = 0.0
-            terminated[mask] = False
-            truncated[mask] = False
+        terminated, truncated = self._terminated, self._truncated
+        self._batch.step(actions, self._obs, self._rewards, terminated, truncated, self._cause, self._final_obs)
         done = terminated | truncated
-        infos: dict = self._termination_info(x, theta, terminated, truncated) if done.any() else {}
-        if same_step:
-            if done.any():
-                if self._extra:
-                    self.task.extra_vec(obs, t)
-                idx = np.flatnonzero(done)
+        infos: dict = {}
+        if done.any():
+            infos = {"termination": _CAUSE_NAMES[self._cause], "_termination": done}
+            if self._final_obs is not None:
                 final = np.full(self.num_envs, None, dtype=object)
-                last = obs[idx].copy()
-                for k, i in enumerate(idx):
-                    final[i] = last[k]
+                for i in np.flatnonzero(done):
+                    final[i] = self._final_obs[i].copy()
                 infos.update({"final_obs": final, "_final_obs": done.copy(), "final_info": dict(infos), "_final_info": done.copy()})
-                b.reset_where(done)
-                b.fill(obs, state, steps, applied)
-                t = steps * self._period
-        else:
-            self._autoreset = done
-        if self._extra:
-            self.task.extra_vec(obs, t)
         if self.render_mode == "human":
             self.render()
-        return obs.copy(), rewards, terminated, truncated, infos
-
-    def _termination_info(self, x, theta, terminated, truncated) -> dict:
-        """`{"termination": causes, "_termination": mask}` (gymnasium's vector info convention)."""
-        causes, mask = self.task.termination_cause_vec(x, theta, terminated, truncated)
-        return {"termination": causes, "_termination": mask}
+        return self._obs.copy(), self._rewards.copy(), terminated.copy(), truncated.copy(), infos
 
     def render(self):
         """A frame of environment 0 (rgb_array), or shows it (human)."""
-        x, _, theta, _ = self._batch.state(0)
-        t = self._batch.steps(0) * self._period
-        x_ref = self.task.x_ref(t) if isinstance(self.task, TrackTask) else None
-        return self._view.draw(self.render_mode, x, theta, self._batch.applied(0), x_ref)
+        b = self._batch
+        x, _, theta, _ = b.state(0)
+        return self._view.draw(self.render_mode, x, theta, b.applied(0), self.task.x_ref(b.time_s(0)))
 
     def close_extras(self, **kwargs):
         self._view.close()
@@ -203,12 +170,12 @@ class CartPendVectorEnv(VectorEnv):
     @property
     def states(self) -> np.ndarray:
         """True states, shape (N, 4): `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]` (float64)."""
-        return self._state.copy()
+        return self._batch.states()
 
     @property
     def applied_commands(self) -> np.ndarray:
         """Commands that reached the motors in the last period, A or V."""
-        return self._applied.copy()
+        return self._batch.applied_all()
 
     @property
     def profile(self):

@@ -1,0 +1,334 @@
+//! The task spec: the environment's contract beside its physics.
+//!
+//! One [`TaskSpec`] says everything a learner and the rig agree on: the
+//! action box and its scaling to a command, the observation option and the
+//! task's own entries (Track's reference), the reward with its weights,
+//! termination and truncation, the initial-state box and the kicks.
+//! envpool's `EnvSpec` is the model: the simulated batch ([`crate::TaskBatch`]),
+//! the Python envs, `RigEnv` and the rig host read this one definition, so
+//! that a policy meets the same contract in simulation and on the rig.
+
+use crate::error::{ConfigError, StepError};
+use crate::observation::{Layout, ObsKind};
+use crate::scenario::{InitialState, Kick, Scenario};
+
+/// The three tasks of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    /// Keep the pendulum up and the cart near the centre, through kicks.
+    Balance,
+    /// Balance while the cart follows x_ref(t) = A sin(2 pi t / T).
+    Track,
+    /// From hanging down, swing up inside the soft limits and balance.
+    SwingUp,
+}
+
+/// Weights of the reward's factors; see [`TaskSpec::reward`].
+pub const CENTRE_WEIGHT: f64 = 0.5;
+pub const EFFORT_WEIGHT: f64 = 0.1;
+/// Track's position error at which the centre factor bottoms out, m.
+pub const TRACK_ERROR_SCALE_M: f64 = 0.25;
+
+/// A task's defaults: what an env gets when no keyword changes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskDefaults {
+    pub episode_length_s: f64,
+    pub initial: InitialState,
+    pub kicks: Vec<Kick>,
+    /// `None`: the task has no angle limit (SwingUp).
+    pub max_angle_rad: Option<f64>,
+    pub layout: Layout,
+    /// Track's reference: amplitude m, period s.
+    pub reference: Option<Reference>,
+}
+
+impl TaskKind {
+    pub const ALL: [TaskKind; 3] = [TaskKind::Balance, TaskKind::Track, TaskKind::SwingUp];
+
+    pub fn parse(name: &str) -> Result<TaskKind, ConfigError> {
+        match name.to_ascii_lowercase().as_str() {
+            "balance" => Ok(TaskKind::Balance),
+            "track" => Ok(TaskKind::Track),
+            "swingup" | "swing_up" => Ok(TaskKind::SwingUp),
+            _ => Err(ConfigError::new("task", format!("must be \"balance\", \"track\" or \"swingup\", got {name:?}"))),
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TaskKind::Balance => "balance",
+            TaskKind::Track => "track",
+            TaskKind::SwingUp => "swingup",
+        }
+    }
+
+    /// The defaults written on each env's card.
+    pub fn defaults(self) -> TaskDefaults {
+        let near_upright = InitialState { low: [-0.05, -0.05, -0.2, -0.2], high: [0.05, 0.05, 0.2, 0.2] };
+        let pi = std::f64::consts::PI;
+        match self {
+            TaskKind::Balance => TaskDefaults {
+                episode_length_s: 10.0,
+                initial: near_upright,
+                kicks: vec![
+                    Kick { time_s: 3.0, delta_theta_dot_rad_s: 0.6 },
+                    Kick { time_s: 6.0, delta_theta_dot_rad_s: -0.6 },
+                ],
+                max_angle_rad: Some(0.5),
+                layout: Layout::Raw,
+                reference: None,
+            },
+            TaskKind::Track => TaskDefaults {
+                episode_length_s: 20.0,
+                initial: near_upright,
+                kicks: Vec::new(),
+                max_angle_rad: Some(0.5),
+                layout: Layout::Raw,
+                reference: Some(Reference { amplitude_m: 0.2, period_s: 8.0 }),
+            },
+            TaskKind::SwingUp => TaskDefaults {
+                episode_length_s: 10.0,
+                initial: InitialState { low: [-0.05, -0.05, pi - 0.05, -0.05], high: [0.05, 0.05, pi + 0.05, 0.05] },
+                kicks: Vec::new(),
+                max_angle_rad: None,
+                layout: Layout::Trig,
+                reference: None,
+            },
+        }
+    }
+}
+
+/// The action box and how an action becomes a command (A, V or N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionSpec {
+    pub low: f64,
+    pub high: f64,
+    /// Command per action unit: the amplifier range for normalized actions, 1 for physical ones.
+    pub scale: f64,
+    /// Clip actions to the box. Only while the profile's amplifier
+    /// saturates: with `saturation` off a command beyond the box is applied
+    /// as sent, so that removing saturation is an ablation.
+    pub clip: bool,
+}
+
+impl ActionSpec {
+    pub fn new(low: f64, high: f64, scale: f64, clip: bool) -> Result<ActionSpec, ConfigError> {
+        if !(low.is_finite() && high.is_finite() && low < high) {
+            return Err(ConfigError::new("action bounds", format!("must be finite with low < high, got [{low}, {high}]")));
+        }
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(ConfigError::new("action_scale", format!("must be finite and > 0, got {scale}")));
+        }
+        Ok(ActionSpec { low, high, scale, clip })
+    }
+
+    /// The command for action `a` of environment `index`.
+    #[inline]
+    pub fn command(&self, index: usize, a: f64) -> Result<f64, StepError> {
+        if !a.is_finite() {
+            return Err(StepError::NonFinite { index, value: a });
+        }
+        let a = if self.clip { a.clamp(self.low, self.high) } else { a };
+        Ok(a * self.scale)
+    }
+
+    /// The largest command magnitude inside the box (normalizes commands in a history and the reward).
+    pub fn command_limit(&self) -> f64 {
+        self.scale * self.low.abs().max(self.high.abs())
+    }
+
+    /// What an action may be, for error messages.
+    pub fn describe(&self, unit: &str) -> String {
+        format!("allowed: finite numbers in [{}, {}] (x {} {unit})", self.low, self.high, self.scale)
+    }
+}
+
+/// Track's reference x_ref(t) = amplitude sin(2 pi t / period).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub amplitude_m: f64,
+    pub period_s: f64,
+}
+
+impl Reference {
+    #[inline]
+    pub fn at(&self, t_s: f64) -> f64 {
+        self.amplitude_m * (2.0 * std::f64::consts::PI / self.period_s * t_s).sin()
+    }
+}
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Cause {
+    /// |theta| > the angle limit (terminated).
+    Angle = 1,
+    /// |x| >= the soft limit (terminated).
+    SoftLimit = 2,
+    /// The episode's length ran out (truncated).
+    TimeLimit = 3,
+}
+
+impl Cause {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Cause::Angle => "angle",
+            Cause::SoftLimit => "soft_limit",
+            Cause::TimeLimit => "time_limit",
+        }
+    }
+
+    /// 0 for "still running", else the cause's code (for numpy buffers).
+    pub fn code(c: Option<Cause>) -> u8 {
+        c.map_or(0, |c| c as u8)
+    }
+}
+
+/// Termination and truncation thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Termination {
+    /// |theta| above it terminates; `inf` for no angle limit.
+    pub max_angle_rad: f64,
+    /// |x| at or beyond it terminates (the profile's soft limit), m.
+    pub x_limit_m: f64,
+    /// Control periods after which the episode is truncated.
+    pub max_steps: u64,
+}
+
+impl Termination {
+    /// Why `(x, theta)` ends the episode, if it does: the angle first. On
+    /// the rig `x` and `theta` are the measured values, in simulation the
+    /// true state.
+    #[inline]
+    pub fn terminated_by(&self, x_m: f64, theta_rad: f64) -> Option<Cause> {
+        if theta_rad.abs() > self.max_angle_rad {
+            Some(Cause::Angle)
+        } else if x_m.abs() >= self.x_limit_m {
+            Some(Cause::SoftLimit)
+        } else {
+            None
+        }
+    }
+
+    /// Terminated, truncated, and the cause (termination wins).
+    #[inline]
+    pub fn outcome(&self, x_m: f64, theta_rad: f64, steps: u64) -> (bool, bool, Option<Cause>) {
+        let term = self.terminated_by(x_m, theta_rad);
+        let truncated = steps >= self.max_steps;
+        let cause = term.or(if truncated { Some(Cause::TimeLimit) } else { None });
+        (term.is_some(), truncated, cause)
+    }
+}
+
+/// What the policy sees: the observer option, and the task's entries after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObservationSpec {
+    pub kind: ObsKind,
+    pub layout: Layout,
+    /// Commands in a history are divided by it (A or V).
+    pub command_limit: f64,
+    /// Replaces the default +- bounds of one reading's entries.
+    pub reading_bounds: Option<Vec<f64>>,
+}
+
+/// The whole contract of one env (see the module doc).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSpec {
+    pub kind: TaskKind,
+    pub action: ActionSpec,
+    pub observation: ObservationSpec,
+    pub termination: Termination,
+    pub scenario: Scenario,
+    /// Track's reference (None for the other tasks).
+    pub reference: Option<Reference>,
+    /// The command that makes the effort factor bottom out (the amplifier range), A or V.
+    pub reward_command_limit: f64,
+    /// Control period, s (time = steps x period).
+    pub period_s: f64,
+}
+
+impl TaskSpec {
+    /// Checks the values that the constructors of the parts do not.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.scenario.validate()?;
+        let t = &self.termination;
+        let angle_ok = t.max_angle_rad == f64::INFINITY || (t.max_angle_rad > 0.0 && t.max_angle_rad <= std::f64::consts::PI);
+        if !angle_ok {
+            return Err(ConfigError::new("max_angle_rad", format!("must be in (0, pi] rad (or inf: none), got {}", t.max_angle_rad)));
+        }
+        if !(t.x_limit_m.is_finite() && t.x_limit_m > 0.0) {
+            return Err(ConfigError::new("x_limit_m", format!("must be finite and > 0 m, got {}", t.x_limit_m)));
+        }
+        if t.max_steps == 0 {
+            return Err(ConfigError::new("max_episode_steps", "must be >= 1, got 0"));
+        }
+        if !(self.reward_command_limit.is_finite() && self.reward_command_limit > 0.0) {
+            return Err(ConfigError::new("command_limit", format!("must be finite and > 0, got {}", self.reward_command_limit)));
+        }
+        if !(self.period_s.is_finite() && self.period_s > 0.0) {
+            return Err(ConfigError::new("rig.control_period_s", format!("must be finite and > 0 s, got {}", self.period_s)));
+        }
+        if let Some(r) = &self.reference {
+            if !(r.amplitude_m.is_finite() && r.amplitude_m >= 0.0 && r.amplitude_m < t.x_limit_m) {
+                return Err(ConfigError::new(
+                    "reference_amplitude_m",
+                    format!("must be in [0, {}) m (inside the soft limit), got {}", t.x_limit_m, r.amplitude_m),
+                ));
+            }
+            if !(r.period_s.is_finite() && r.period_s > 0.0) {
+                return Err(ConfigError::new("reference_period_s", format!("must be finite and > 0 s, got {}", r.period_s)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Time after `steps` control periods, s.
+    #[inline]
+    pub fn time_s(&self, steps: u64) -> f64 {
+        steps as f64 * self.period_s
+    }
+
+    /// The cart's target position at time `t_s`: Track's reference, else the centre.
+    #[inline]
+    pub fn x_ref(&self, t_s: f64) -> f64 {
+        self.reference.map_or(0.0, |r| r.at(t_s))
+    }
+
+    /// The reward of one step, in [0, 1]:
+    ///
+    /// r = (1 + cos theta) / 2 * (1 - 0.5 min(e^2, 1)) * (1 - 0.1 min((u / u_max)^2, 1)),
+    ///
+    /// e = x / x_soft for Balance and SwingUp, (x - x_ref) / 0.25 m for
+    /// Track; u the command that reached the motor. Computed on the true
+    /// state in simulation, on the measured reading on the rig.
+    #[inline]
+    pub fn reward(&self, x_m: f64, theta_rad: f64, applied: f64, t_s: f64) -> f64 {
+        let e = match &self.reference {
+            Some(r) => {
+                let err = x_m - r.at(t_s);
+                err * err * (1.0 / (TRACK_ERROR_SCALE_M * TRACK_ERROR_SCALE_M))
+            }
+            None => x_m * x_m * (1.0 / (self.termination.x_limit_m * self.termination.x_limit_m)),
+        };
+        let u = applied * (1.0 / self.reward_command_limit);
+        0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e.min(1.0)) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0))
+    }
+
+    /// Entries the task writes after the observer's (Track: x_ref).
+    pub fn extra_width(&self) -> usize {
+        usize::from(self.reference.is_some())
+    }
+
+    /// +- bounds of the task's own entries.
+    pub fn extra_bounds(&self) -> Vec<f64> {
+        self.reference.iter().map(|r| r.amplitude_m).collect()
+    }
+
+    /// Writes the task's own entries at time `t_s` into `out[..extra_width()]`.
+    #[inline]
+    pub fn write_extra(&self, t_s: f64, out: &mut [f32]) {
+        if let Some(r) = &self.reference {
+            out[0] = r.at(t_s) as f32;
+        }
+    }
+}

@@ -1,0 +1,231 @@
+//! N envs of one task: the physics [`Batch`] read through a [`TaskSpec`].
+//!
+//! One [`TaskBatch::step`] takes the actions as the learner sends them
+//! (action units), turns them into commands by the spec, advances the rigs,
+//! and writes observation rows, rewards, terminated / truncated flags and the
+//! cause of each episode's end. It also runs gymnasium's autoreset modes, so
+//! a vector step is one call with no per-environment work outside Rust. The
+//! Python bindings only move these buffers to numpy.
+
+use crate::batch::Batch;
+use crate::dynamics::State;
+use crate::error::{ConfigError, Error, StepError};
+use crate::profile::Profile;
+use crate::task::{Cause, TaskSpec};
+
+/// What happens to an env whose episode ended (gymnasium's `AutoresetMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Autoreset {
+    /// Nothing: the caller resets (single envs, the rig).
+    Off,
+    /// The next step resets it instead of stepping it (its action is
+    /// ignored) and reports reward 0 with both flags false.
+    NextStep,
+    /// Reset within the same step; the finished row goes to `final_obs`.
+    SameStep,
+}
+
+/// Output buffers of one step, environment-major; `obs` and `final_obs` hold
+/// `num_envs x width` entries.
+pub struct StepOut<'a> {
+    pub obs: &'a mut [f32],
+    pub reward: &'a mut [f64],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    /// [`Cause::code`]: 0 running, 1 angle, 2 soft limit, 3 time limit.
+    pub cause: &'a mut [u8],
+    /// Same-step autoreset: the last row of each env that finished (other rows untouched).
+    pub final_obs: Option<&'a mut [f32]>,
+}
+
+pub struct TaskBatch {
+    batch: Batch,
+    spec: TaskSpec,
+    autoreset: Autoreset,
+    /// Commands in A / V / N (scratch).
+    commands: Vec<f64>,
+    /// Next-step autoreset: the envs this step resets instead of stepping.
+    pending: Vec<bool>,
+    /// Entries of the observer's part of a row; the task's follow.
+    observer_width: usize,
+}
+
+impl TaskBatch {
+    /// `n` envs of `spec` on `profile`, env `i` seeded with `seed + i`, reset.
+    pub fn new(profile: Profile, spec: TaskSpec, n: usize, seed: u64, autoreset: Autoreset) -> Result<TaskBatch, ConfigError> {
+        spec.validate()?;
+        let mut batch = Batch::new(profile, spec.scenario.clone(), n, seed)?;
+        let o = &spec.observation;
+        batch.set_observer(o.kind, o.layout, o.command_limit, o.reading_bounds.as_deref())?;
+        let observer_width = batch.observer(0).map_or(0, |o| o.width());
+        Ok(TaskBatch { batch, spec, autoreset, commands: vec![0.0; n], pending: vec![false; n], observer_width })
+    }
+
+    pub fn len(&self) -> usize {
+        self.batch.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.batch.is_empty()
+    }
+
+    pub fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    /// The physics underneath (states, slots, readings).
+    pub fn batch(&self) -> &Batch {
+        &self.batch
+    }
+
+    /// Entries of one observation row: the observer's, then the task's.
+    pub fn width(&self) -> usize {
+        self.observer_width + self.spec.extra_width()
+    }
+
+    /// +- bound of each entry of a row.
+    pub fn bounds(&self) -> Vec<f64> {
+        let mut b = self.batch.observer(0).map_or_else(Vec::new, |o| o.bounds());
+        b.extend(self.spec.extra_bounds());
+        b
+    }
+
+    /// Time of env `i`, s.
+    pub fn time_s(&self, i: usize) -> f64 {
+        self.spec.time_s(self.batch.slot(i).steps)
+    }
+
+    /// Steps every env by the spec (see the module doc). Nothing changes and
+    /// no buffer is written when an action is bad or an env diverges.
+    pub fn step(&mut self, actions: &[f64], mut out: StepOut<'_>) -> Result<(), Error> {
+        self.check_out(actions.len(), &out)?;
+        let any_pending = self.pending.iter().any(|&p| p);
+        for (i, &a) in actions.iter().enumerate() {
+            self.commands[i] = if self.pending[i] { 0.0 } else { self.spec.action.command(i, a)? };
+        }
+        let diverged = if any_pending {
+            let active: Vec<bool> = self.pending.iter().map(|p| !p).collect();
+            self.batch.step_where(&self.commands, &active)?;
+            self.first_diverged(Some(&active))
+        } else {
+            self.batch.step(&self.commands)?;
+            self.first_diverged(None)
+        };
+        if let Some(e) = diverged {
+            return Err(e.into());
+        }
+        self.score(out.reward, out.terminated, out.truncated, out.cause);
+        for i in 0..self.len() {
+            if self.pending[i] {
+                self.reset_in_range(i)?;
+            }
+        }
+        self.write_obs(out.obs);
+        let done = |i: usize| out.terminated[i] || out.truncated[i];
+        match self.autoreset {
+            Autoreset::Off => {}
+            Autoreset::NextStep => (0..self.len()).for_each(|i| self.pending[i] = done(i)),
+            Autoreset::SameStep => {
+                let w = self.width();
+                for i in (0..self.len()).filter(|&i| done(i)) {
+                    if let Some(f) = out.final_obs.as_deref_mut() {
+                        f[i * w..(i + 1) * w].copy_from_slice(&out.obs[i * w..(i + 1) * w]);
+                    }
+                    self.reset_in_range(i)?;
+                    self.write_row(i, &mut out.obs[i * w..(i + 1) * w]);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Rewards and end flags of the step just taken; an env reset by the
+    /// next-step autoreset scores 0 with both flags false.
+    fn score(&self, reward: &mut [f64], terminated: &mut [bool], truncated: &mut [bool], cause: &mut [u8]) {
+        let b = &self.batch;
+        for i in 0..self.len() {
+            if self.pending[i] {
+                (reward[i], terminated[i], truncated[i], cause[i]) = (0.0, false, false, 0);
+                continue;
+            }
+            let slot = b.slot(i);
+            let t = self.spec.time_s(slot.steps);
+            reward[i] = self.spec.reward(b.x_m[i], b.theta_rad[i], slot.applied, t);
+            let (term, trunc, c) = self.spec.termination.outcome(b.x_m[i], b.theta_rad[i], slot.steps);
+            (terminated[i], truncated[i], cause[i]) = (term, trunc, Cause::code(c));
+        }
+    }
+
+    fn first_diverged(&self, active: Option<&[bool]>) -> Option<StepError> {
+        let b = &self.batch;
+        (0..self.len()).filter(|&i| active.is_none_or(|a| a[i])).find_map(|i| {
+            let s = b.state(i).to_array();
+            (!s.iter().all(|v| v.is_finite())).then(|| StepError::Diverged { env: i, state: s, steps: b.slot(i).steps })
+        })
+    }
+
+    fn check_out(&self, n_actions: usize, out: &StepOut<'_>) -> Result<(), StepError> {
+        let n = self.len();
+        if n_actions != n {
+            return Err(StepError::WrongLength { expected: n, got: n_actions });
+        }
+        let w = self.width();
+        let ok = out.obs.len() == n * w
+            && out.reward.len() == n
+            && out.terminated.len() == n
+            && out.truncated.len() == n
+            && out.cause.len() == n
+            && out.final_obs.as_ref().is_none_or(|f| f.len() == n * w);
+        if ok {
+            Ok(())
+        } else {
+            Err(StepError::WrongLength { expected: n * w, got: out.obs.len() })
+        }
+    }
+
+    /// Every env's observation row into `obs` (`num_envs x width`).
+    pub fn write_obs(&self, obs: &mut [f32]) {
+        let w = self.width();
+        for (i, row) in obs.chunks_exact_mut(w).enumerate().take(self.len()) {
+            self.write_row(i, row);
+        }
+    }
+
+    /// Env `i`'s row: the observer's entries, then the task's at the env's time.
+    pub fn write_row(&self, i: usize, row: &mut [f32]) {
+        let ow = self.observer_width;
+        if let Some(o) = self.batch.observer(i) {
+            o.write(&mut row[..ow]);
+        }
+        self.spec.write_extra(self.time_s(i), &mut row[ow..]);
+    }
+
+    /// Resets every env; with `seed`, env `i` restarts its stream from `seed + i`.
+    pub fn reset_all(&mut self, seed: Option<u64>) -> Result<(), ConfigError> {
+        self.pending.fill(false);
+        self.batch.reset_all(seed)
+    }
+
+    /// Resets env `i`; with `seed`, its stream restarts from it.
+    pub fn reset_env(&mut self, i: usize, seed: Option<u64>) -> Result<(), Error> {
+        self.batch.reset_env(i, seed)?;
+        self.pending[i] = false;
+        Ok(())
+    }
+
+    fn reset_in_range(&mut self, i: usize) -> Result<(), Error> {
+        self.batch.reset_env(i, None)?;
+        self.pending[i] = false;
+        Ok(())
+    }
+
+    /// Overwrites the true state of env `i`.
+    pub fn set_state(&mut self, i: usize, s: State) -> Result<(), StepError> {
+        self.batch.set_state(i, s)
+    }
+
+    /// Adds a tap to env `i`'s angular velocity now.
+    pub fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> Result<(), StepError> {
+        self.batch.kick(i, delta_theta_dot_rad_s)
+    }
+}
