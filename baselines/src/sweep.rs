@@ -158,7 +158,7 @@ pub fn run_job(job: &Job, scenario: &Scenario, seconds: f64) -> Result<(Row, Tra
     p.actuation = job.actuation;
     let mut c = make_controller(&job.controller, &p)?;
     let tr = rollout::run(&p, scenario, c.as_mut(), seconds, job.seed)?;
-    let limit = if p.is_on(EffectId::SoftLimit) { p.value(EffectId::SoftLimit, "soft_limit_m") } else { 0.5 };
+    let limit = if p.is_on(EffectId::SoftLimit) { p.values::<env_core::effects::kinds::SoftLimit>().soft_limit_m } else { 0.5 };
     let row = Row {
         controller: job.controller.clone(),
         actuation: job.actuation.as_str().into(),

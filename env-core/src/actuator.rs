@@ -1,7 +1,7 @@
 //! From command to motor force: amplifier (saturation, dead zone, lag, delay)
 //! and motor (torque constant, back-EMF, bearing damping, rotor inertia).
 
-use crate::effects::EffectId;
+use crate::effects::kinds::*;
 use crate::profile::{Actuation, Profile};
 
 /// The amplifier between the controller's command and the motor.
@@ -22,23 +22,19 @@ pub struct Amplifier {
 
 impl Amplifier {
     pub fn from_profile(p: &Profile) -> Self {
-        let on = |id| p.is_on(id);
-        let (limit_key, dz_key) = match p.actuation {
-            Actuation::Current => ("max_current_a", "dead_zone_current_a"),
-            Actuation::Voltage => ("max_voltage_v", "dead_zone_voltage_v"),
+        let (sat, dz) = (p.params::<Saturation>(), p.params::<DeadZone>());
+        let (limit, dead_zone) = match p.actuation {
+            Actuation::Current => (sat.max_current_a, dz.dead_zone_current_a),
+            Actuation::Voltage => (sat.max_voltage_v, dz.dead_zone_voltage_v),
             // An ideal force actuator has no amplifier limits.
-            Actuation::Force => ("", ""),
+            Actuation::Force => (f64::INFINITY, 0.0),
         };
-        let force = p.actuation == Actuation::Force;
+        let delay = p.params::<Delay>();
         Amplifier {
-            limit: if on(EffectId::Saturation) && !force { p.value(EffectId::Saturation, limit_key) } else { f64::INFINITY },
-            dead_zone: if on(EffectId::DeadZone) && !force { p.value(EffectId::DeadZone, dz_key) } else { 0.0 },
-            time_constant_s: if on(EffectId::AmpLag) { p.value(EffectId::AmpLag, "amp_time_constant_s") } else { 0.0 },
-            command_delay_samples: if on(EffectId::Delay) {
-                p.value(EffectId::Delay, "command_delay_samples") as usize
-            } else {
-                0
-            },
+            limit,
+            dead_zone,
+            time_constant_s: p.params::<AmpLag>().amp_time_constant_s,
+            command_delay_samples: delay.command_delay_samples as usize,
         }
     }
 
@@ -108,26 +104,14 @@ impl Drive {
         if p.actuation == Actuation::Force {
             return Drive { gain_n_per_unit: 1.0, damping_n_s_per_m: 0.0, rotor_mass_kg: 0.0 };
         }
-        let bearing = if p.is_on(EffectId::Viscous) {
-            p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad") * k_g * k_g / (r_m * r_m)
-        } else {
-            0.0
-        };
-        let rotor_mass_kg = if p.is_on(EffectId::MotorInertia) {
-            p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2") * k_g * k_g / (r_m * r_m)
-        } else {
-            0.0
-        };
+        let bearing = p.params::<Viscous>().bearing_damping_n_m_s_per_rad * k_g * k_g / (r_m * r_m);
+        let rotor_mass_kg = p.params::<MotorInertia>().rotor_inertia_kg_m2 * k_g * k_g / (r_m * r_m);
         match p.actuation {
             Actuation::Current => Drive { gain_n_per_unit: k_t * k_g / r_m, damping_n_s_per_m: bearing, rotor_mass_kg },
             Actuation::Voltage => {
                 // eq. A6: F = k_T k_g/(r_m R) V - (k_T k_g^2 k_e/(r_m^2 R) + B k_g^2/r_m^2) x_dot - gamma x_ddot
                 // (the report has B k_g / r_m^2; see `rotor_mass_kg`)
-                let emf = if p.is_on(EffectId::BackEmf) {
-                    k_t * k_g * k_g * p.value(EffectId::BackEmf, "back_emf_v_s_per_rad") / (r_m * r_m * r_ohm)
-                } else {
-                    0.0
-                };
+                let emf = k_t * k_g * k_g * p.params::<BackEmf>().back_emf_v_s_per_rad / (r_m * r_m * r_ohm);
                 Drive { gain_n_per_unit: k_t * k_g / (r_m * r_ohm), damping_n_s_per_m: emf + bearing, rotor_mass_kg }
             }
             Actuation::Force => unreachable!(),

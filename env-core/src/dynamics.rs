@@ -11,7 +11,7 @@
 //! m l cos(theta) x''  + (I_p + m l^2) theta''  = m g l sin(theta) - B theta'
 //! ```
 
-use crate::effects::EffectId;
+use crate::effects::kinds::*;
 use crate::profile::{Actuation, Profile};
 
 /// The true state of one rig.
@@ -46,6 +46,10 @@ pub struct Body {
     pub mgl_n_m: f64,
     /// Pivot damping B, N m s/rad (0 without `pivot_damping`).
     pub pivot_damping_n_m_s: f64,
+    /// Dry friction torque of the pivot bearing, N m (0 without `pivot_coulomb`).
+    pub pivot_coulomb_n_m: f64,
+    /// Angular speed over which the dry torque rises to its level, rad/s.
+    pub pivot_coulomb_speed_rad_s: f64,
 }
 
 impl Body {
@@ -62,16 +66,15 @@ impl Body {
         // Report eq. 6: I_p = m l^2 / 3 about the centre of mass (a uniform rod).
         let i_p = m * l * l / 3.0;
         let rotor = if p.actuation == Actuation::Force { 0.0 } else { rotor_mass_kg };
+        let pivot_dry = p.params::<PivotCoulomb>();
         Body {
             mass_x_kg: p.rig("cart_mass_kg") + m + rotor,
             ml_kg_m: m * l,
             pivot_inertia_kg_m2: i_p + m * l * l,
             mgl_n_m: m * p.rig("gravity_m_s2") * l,
-            pivot_damping_n_m_s: if p.is_on(EffectId::PivotDamping) {
-                p.value(EffectId::PivotDamping, "pivot_damping_n_m_s_per_rad")
-            } else {
-                0.0
-            },
+            pivot_damping_n_m_s: p.params::<PivotDamping>().pivot_damping_n_m_s_per_rad,
+            pivot_coulomb_n_m: pivot_dry.pivot_coulomb_n_m,
+            pivot_coulomb_speed_rad_s: pivot_dry.pivot_coulomb_speed_rad_s,
         }
     }
 
@@ -87,7 +90,7 @@ impl Body {
     #[inline]
     pub fn accelerations_sc(&self, s: f64, c: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
         let r_x = force_n + self.ml_kg_m * theta_dot * theta_dot * s;
-        let r_t = self.mgl_n_m * s - self.pivot_damping_n_m_s * theta_dot;
+        let r_t = self.mgl_n_m * s - self.pivot_friction_n_m(theta_dot);
         if self.pivot_inertia_kg_m2 <= 0.0 {
             // Cart alone (no pendulum): the angle equation is empty.
             return (r_x / self.mass_x_kg, 0.0);
@@ -100,19 +103,29 @@ impl Body {
         )
     }
 
-    /// Angular acceleration of the pendulum while the cart is held still.
-    #[inline]
-    pub fn pendulum_on_fixed_cart(&self, theta_rad: f64, theta_dot: f64) -> f64 {
-        self.pendulum_on_fixed_cart_s(theta_rad.sin(), theta_dot)
-    }
-
-    /// [`Body::pendulum_on_fixed_cart`] given sin of the angle.
+    /// Angular acceleration of the pendulum while the cart is held still,
+    /// given sin of the angle.
     #[inline]
     pub fn pendulum_on_fixed_cart_s(&self, s: f64, theta_dot: f64) -> f64 {
         if self.pivot_inertia_kg_m2 <= 0.0 {
             return 0.0;
         }
-        (self.mgl_n_m * s - self.pivot_damping_n_m_s * theta_dot) / self.pivot_inertia_kg_m2
+        (self.mgl_n_m * s - self.pivot_friction_n_m(theta_dot)) / self.pivot_inertia_kg_m2
+    }
+
+    /// Friction torque at the pivot, opposing `theta_dot`, N m: viscous
+    /// (`pivot_damping`) plus the bearing's dry torque (`pivot_coulomb`).
+    /// The dry torque is smoothed with tanh over a small speed: unlike the
+    /// rail's, the pivot has no stick state of its own, which is the usual
+    /// model of a ball bearing's friction at the speeds a pendulum swings.
+    #[inline]
+    pub fn pivot_friction_n_m(&self, theta_dot: f64) -> f64 {
+        let dry = if self.pivot_coulomb_n_m > 0.0 {
+            self.pivot_coulomb_n_m * (theta_dot / self.pivot_coulomb_speed_rad_s).tanh()
+        } else {
+            0.0
+        };
+        self.pivot_damping_n_m_s * theta_dot + dry
     }
 
     /// Rail friction needed to keep the cart at rest under `drive_n`.

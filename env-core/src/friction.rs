@@ -6,6 +6,7 @@
 //! re-tested. Velocity zero is thus a state, not a sign flip, so the model
 //! neither chatters nor creeps.
 
+use crate::effects::kinds::*;
 use crate::effects::EffectId;
 use crate::profile::Profile;
 
@@ -23,22 +24,15 @@ pub struct RailFriction {
 
 impl RailFriction {
     pub fn from_profile(p: &Profile) -> Self {
-        let coulomb_n = if p.is_on(EffectId::Coulomb) { p.value(EffectId::Coulomb, "coulomb_n") } else { 0.0 };
+        let coulomb_n = p.params::<Coulomb>().coulomb_n;
+        // Without stiction the cart breaks away at the sliding level, and
+        // the Stribeck fall from breakaway to Coulomb has nothing to fall from.
         let stiction = p.is_on(EffectId::Stiction);
-        let breakaway_n = if stiction { p.value(EffectId::Stiction, "breakaway_n") } else { coulomb_n };
         RailFriction {
-            viscous_n_s_per_m: if p.is_on(EffectId::Viscous) {
-                p.value(EffectId::Viscous, "rail_viscous_n_s_per_m")
-            } else {
-                0.0
-            },
+            viscous_n_s_per_m: p.params::<Viscous>().rail_viscous_n_s_per_m,
             coulomb_n,
-            breakaway_n,
-            stribeck_velocity_m_s: if stiction && p.is_on(EffectId::Stribeck) {
-                p.value(EffectId::Stribeck, "stribeck_velocity_m_s")
-            } else {
-                0.0
-            },
+            breakaway_n: if stiction { p.params::<Stiction>().breakaway_n } else { coulomb_n },
+            stribeck_velocity_m_s: if stiction { p.params::<Stribeck>().stribeck_velocity_m_s } else { 0.0 },
         }
     }
 

@@ -4,7 +4,7 @@
 use nalgebra::{Complex, Matrix4, Matrix5, Vector4};
 
 use crate::dynamics::State;
-use crate::effects::EffectId;
+use crate::effects::kinds::*;
 use crate::model::Model;
 use crate::profile::Profile;
 
@@ -93,9 +93,10 @@ pub fn report_voltage_model(p: &Profile, b_n_s_per_m: f64) -> LinearModel {
     let kg = p.rig("gear_ratio");
     let rm = p.rig("pulley_radius_m");
     let res = p.rig("armature_resistance_ohm");
-    let ke = p.value(EffectId::BackEmf, "back_emf_v_s_per_rad");
-    let bm = p.value(EffectId::Viscous, "bearing_damping_n_m_s_per_rad");
-    let jr = p.value(EffectId::MotorInertia, "rotor_inertia_kg_m2");
+    // The report's numbers, whether the profile switches the effects on or not.
+    let ke = p.values::<BackEmf>().back_emf_v_s_per_rad;
+    let bm = p.values::<Viscous>().bearing_damping_n_m_s_per_rad;
+    let jr = p.values::<MotorInertia>().rotor_inertia_kg_m2;
     // The report reflects J and B with k_g (the simulator, physically, with
     // k_g^2: `actuator::Drive`); kept as written, this function reproduces
     // the report. The two agree at the rig's k_g = 1.

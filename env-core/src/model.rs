@@ -3,7 +3,7 @@
 
 use crate::actuator::{Amplifier, Drive};
 use crate::dynamics::{rk4, Body, State};
-use crate::effects::EffectId;
+use crate::effects::kinds::*;
 use crate::error::ConfigError;
 use crate::friction::RailFriction;
 use crate::profile::{Actuation, Profile};
@@ -42,7 +42,7 @@ impl Model {
             body: Body::from_profile(p, drive.rotor_mass_kg),
             friction: RailFriction::from_profile(p),
             sensors: Sensors::from_profile(p),
-            soft_limit_m: if p.is_on(EffectId::SoftLimit) { p.value(EffectId::SoftLimit, "soft_limit_m") } else { f64::INFINITY },
+            soft_limit_m: p.params::<SoftLimit>().soft_limit_m,
             rail_half_length_m: p.rig("rail_half_length_m"),
             period_s: p.rig("control_period_s"),
             substeps: p.rig("substeps") as usize,

@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::effects::{EffectId, CATALOG};
+use crate::effects::{kinds, Effect, EffectId, CATALOG};
 use crate::error::ConfigError;
 use crate::params::{find, ParamSpec, RIG_PARAMS};
 
@@ -229,8 +229,8 @@ impl Profile {
 
     /// Cross-field checks that no single range can express.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let coulomb = self.value(EffectId::Coulomb, "coulomb_n");
-        let breakaway = self.value(EffectId::Stiction, "breakaway_n");
+        let coulomb = self.values::<kinds::Coulomb>().coulomb_n;
+        let breakaway = self.values::<kinds::Stiction>().breakaway_n;
         if self.is_on(EffectId::Stiction) && self.is_on(EffectId::Coulomb) && breakaway < coulomb {
             return Err(ConfigError::new(
                 "effects.stiction.breakaway_n",
@@ -250,7 +250,23 @@ impl Profile {
         self.effects[id as usize].on = on;
     }
 
-    /// An effect parameter's value (whether the effect is on or not).
+    /// The typed parameters of effect `E`: its values while it is on, its
+    /// neutral values (the effect absent) while it is off.
+    pub fn params<E: Effect>(&self) -> E::Params {
+        if self.is_on(E::ID) {
+            self.values::<E>()
+        } else {
+            E::NEUTRAL
+        }
+    }
+
+    /// The typed parameters of effect `E` as set, whether it is on or not.
+    pub fn values<E: Effect>(&self) -> E::Params {
+        E::from_values(&self.effects[E::ID as usize].values)
+    }
+
+    /// An effect parameter's value by name (whether the effect is on or not),
+    /// for dotted paths from files and users; code uses [`Profile::params`].
     pub fn value(&self, id: EffectId, key: &str) -> f64 {
         let (i, _) = find(id.spec().params, key).unwrap_or_else(|| panic!("{} has no parameter {key}", id.name()));
         self.effects[id as usize].values[i]

@@ -11,7 +11,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::dynamics::State;
-use crate::effects::EffectId;
+use crate::effects::kinds::*;
 use crate::profile::Profile;
 
 /// A measured observation `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
@@ -45,32 +45,19 @@ pub struct SensorMemory {
 
 impl Sensors {
     pub fn from_profile(p: &Profile) -> Self {
-        let on = |id| p.is_on(id);
-        let adc = on(EffectId::AdcQuantization);
-        let adc_range_v = p.value(EffectId::AdcQuantization, "adc_range_v");
-        let bits = p.value(EffectId::AdcQuantization, "adc_bits");
+        let adc = p.params::<AdcQuantization>();
+        let noise = p.params::<SensorNoise>();
         Sensors {
-            encoder_m_per_count: if on(EffectId::EncoderQuantization) {
-                p.value(EffectId::EncoderQuantization, "encoder_m_per_count")
-            } else {
-                0.0
-            },
-            adc_lsb_v: if adc { 2.0 * adc_range_v / 2f64.powf(bits) } else { 0.0 },
-            adc_range_v: if adc { adc_range_v } else { f64::INFINITY },
+            encoder_m_per_count: p.params::<EncoderQuantization>().encoder_m_per_count,
+            // neutral: infinite bits and range, so a zero step and no clipping
+            adc_lsb_v: if adc.adc_bits.is_finite() { 2.0 * adc.adc_range_v / 2f64.powf(adc.adc_bits) } else { 0.0 },
+            adc_range_v: adc.adc_range_v,
             pot_rad_per_v: p.rig("pot_rad_per_v"),
-            noise_x_m: if on(EffectId::SensorNoise) { p.value(EffectId::SensorNoise, "noise_x_m") } else { 0.0 },
-            noise_theta_rad: if on(EffectId::SensorNoise) { p.value(EffectId::SensorNoise, "noise_theta_rad") } else { 0.0 },
-            angle_offset_rad: if on(EffectId::AngleOffset) { p.value(EffectId::AngleOffset, "angle_offset_rad") } else { 0.0 },
-            derivative_time_constant_s: if on(EffectId::DerivativeFilter) {
-                p.value(EffectId::DerivativeFilter, "derivative_time_constant_s")
-            } else {
-                0.0
-            },
-            measurement_delay_samples: if on(EffectId::Delay) {
-                p.value(EffectId::Delay, "measurement_delay_samples") as usize
-            } else {
-                0
-            },
+            noise_x_m: noise.noise_x_m,
+            noise_theta_rad: noise.noise_theta_rad,
+            angle_offset_rad: p.params::<AngleOffset>().angle_offset_rad,
+            derivative_time_constant_s: p.params::<DerivativeFilter>().derivative_time_constant_s,
+            measurement_delay_samples: p.params::<Delay>().measurement_delay_samples as usize,
             period_s: p.rig("control_period_s"),
         }
     }

@@ -285,3 +285,48 @@ fn applied_is_zero_whenever_the_period_ends_beyond_the_soft_limit() {
     }
     assert!(crossings > 300 && checked > crossings, "{crossings} crossings, {checked} periods beyond");
 }
+
+/// `pivot_coulomb`: a dry torque tau_c at the pivot takes energy
+/// tau_c (A1 + A2) per half swing from A1 to A2 (angles from hanging), so
+/// m g l (cos A2 - cos A1) = tau_c (A1 + A2): the amplitude falls by a fixed
+/// step (2 tau_c / m g l for small swings), not by a fixed ratio. The cart is
+/// held by stiction (breakaway far above the pendulum's reaction forces).
+#[test]
+fn pivot_coulomb_torque_takes_the_closed_form_energy_per_half_swing() {
+    let mut p = Profile::ideal(Actuation::Force);
+    p.set_on(EffectId::PivotCoulomb, true);
+    let tau_c = 0.005;
+    p.set("effects.pivot_coulomb.pivot_coulomb_n_m", tau_c).unwrap();
+    p.set_on(EffectId::Coulomb, true);
+    p.set_on(EffectId::Stiction, true);
+    p.set("effects.coulomb.coulomb_n", 500.0).unwrap();
+    p.set("effects.stiction.breakaway_n", 1000.0).unwrap();
+    let pi = std::f64::consts::PI;
+    let traj = run_open_loop(&p, [0.0, 0.0, pi - 0.2, 0.0], 0.0, 12.0);
+    assert!(traj.iter().all(|s| s.x_m == 0.0), "the cart stays stuck");
+    let m = p.rig("pendulum_mass_kg");
+    let mgl = m * p.rig("gravity_m_s2") * p.rig("pendulum_length_m") / 2.0;
+    // swing extrema: where theta_dot changes sign, the larger |theta - pi| of the two samples
+    let amp = |s: &State| (s.theta_rad - pi).abs();
+    let extrema: Vec<f64> = traj
+        .windows(2)
+        .filter(|w| w[0].theta_dot_rad_s * w[1].theta_dot_rad_s < 0.0)
+        .map(|w| amp(&w[0]).max(amp(&w[1])))
+        .filter(|a| *a > 0.03)
+        .collect();
+    assert!(extrema.len() >= 10, "{} extrema", extrema.len());
+    for w in extrema.windows(2) {
+        let (a1, a2) = (w[0], w[1]);
+        let lost = mgl * (a2.cos() - a1.cos());
+        let predicted = tau_c * (a1 + a2);
+        assert!((lost / predicted - 1.0).abs() < 0.03, "half swing {a1} -> {a2}: lost {lost} J, closed form {predicted} J");
+    }
+    // and the step is constant (dry), not a ratio (viscous): first and last steps agree within 5 %
+    let steps: Vec<f64> = extrema.windows(2).map(|w| w[0] - w[1]).collect();
+    let (first, last) = (steps[0], steps[steps.len() - 1]);
+    assert!((first / last - 1.0).abs() < 0.05, "steps {first} vs {last}");
+    // off, or at 0 N m, the pendulum swings on
+    p.set_on(EffectId::PivotCoulomb, false);
+    let free = run_open_loop(&p, [0.0, 0.0, pi - 0.2, 0.0], 0.0, 12.0);
+    assert!(free.iter().map(amp).fold(0.0, f64::max) > 0.199 && amp(free.last().unwrap()) < 0.2001);
+}

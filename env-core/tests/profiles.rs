@@ -11,11 +11,31 @@ fn catalog_has_the_fixed_names() {
     assert_eq!(
         effect_names(),
         vec![
-            "viscous", "coulomb", "stiction", "stribeck", "pivot_damping", "dead_zone", "saturation", "delay",
+            "viscous", "coulomb", "stiction", "stribeck", "pivot_damping", "pivot_coulomb", "dead_zone", "saturation", "delay",
             "amp_lag", "motor_inertia", "back_emf", "soft_limit", "encoder_quantization", "adc_quantization",
             "sensor_noise", "angle_offset", "derivative_filter"
         ]
     );
+}
+
+/// The catalog's typed parameters: the values while on, the neutral ones while off.
+#[test]
+fn typed_params_are_the_values_when_on_and_neutral_when_off() {
+    use env_core::effects::kinds::{Coulomb, Saturation, SoftLimit};
+    let mut p = Profile::builtin("report-identified").unwrap();
+    assert_eq!(p.params::<Coulomb>().coulomb_n, 11.206);
+    p.set("effects.coulomb.coulomb_n", 7.5).unwrap();
+    assert_eq!(p.params::<Coulomb>().coulomb_n, 7.5);
+    p.set_on(env_core::EffectId::Coulomb, false);
+    assert_eq!(p.params::<Coulomb>().coulomb_n, 0.0, "off: no friction");
+    assert_eq!(p.values::<Coulomb>().coulomb_n, 7.5, "the value is kept");
+    p.set_on(env_core::EffectId::Saturation, false);
+    p.set_on(env_core::EffectId::SoftLimit, false);
+    assert!(p.params::<Saturation>().max_current_a.is_infinite() && p.params::<SoftLimit>().soft_limit_m.is_infinite());
+    // every parameter of every effect is in its struct, in catalog order
+    for e in env_core::CATALOG {
+        assert!(!e.params.is_empty(), "{}", e.name);
+    }
 }
 
 #[test]

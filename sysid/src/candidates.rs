@@ -3,21 +3,17 @@
 //!
 //! Each effect is fitted by its main parameter (the one that sets its size in
 //! the profile's actuation mode); the others keep their catalog values. The
-//! search range is a physically plausible part of the parameter's
-//! [`env_core::params::ParamSpec`] range (a 1000 N Coulomb level is valid in a
-//! profile but not worth searching), clipped to that range and to the
-//! profile's cross-field rules (Coulomb <= breakaway).
+//! search range is the catalog entry's (`EffectSpec::search`: a physically
+//! plausible part of the parameter's range; a 1000 N Coulomb level is valid
+//! in a profile but not worth searching), narrowed here by what depends on
+//! the profile (Coulomb <= breakaway, the voltage-mode dead zone, the
+//! commands the log holds) and clipped to the parameter's range.
 
+use env_core::effects::kinds;
 use env_core::{Actuation, EffectId, Profile};
 
-/// How the search range is sampled by the coarse grid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Scale {
-    Linear,
-    Log,
-    /// Whole numbers: every value is tried.
-    Integer,
-}
+/// How the search range is sampled by the coarse grid (whole numbers: every value is tried).
+pub use env_core::effects::SearchScale as Scale;
 
 /// The parameter fitted for one effect.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,26 +84,20 @@ pub fn main_key(id: EffectId, actuation: Actuation) -> &'static str {
 pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Option<Candidate> {
     use EffectId::*;
     let key = main_key(id, profile.actuation);
-    let coulomb = if profile.is_on(Coulomb) { profile.value(Coulomb, "coulomb_n") } else { 0.0 };
+    let coulomb = profile.params::<kinds::Coulomb>().coulomb_n;
     let voltage = profile.actuation == Actuation::Voltage;
-    let (low, high, scale) = match id {
-        Viscous => (0.0, 30.0, Scale::Linear),
+    let search = id.spec().search?;
+    let (low, high) = match id {
         Coulomb => {
-            let cap = if profile.is_on(Stiction) { profile.value(Stiction, "breakaway_n") } else { 30.0 };
-            (0.0, cap.min(30.0), Scale::Linear)
+            let cap = if profile.is_on(Stiction) { profile.values::<kinds::Stiction>().breakaway_n } else { search.high };
+            (search.low, cap.min(search.high))
         }
-        Stiction => (coulomb, (coulomb * 3.0).max(10.0), Scale::Linear),
-        Stribeck => (1e-3, 0.5, Scale::Log),
-        PivotDamping => (0.0, 0.05, Scale::Linear),
-        DeadZone => (0.0, if voltage { 10.0 } else { 5.0 }, Scale::Linear),
-        Saturation => (0.05 * max_abs_command, max_abs_command, Scale::Linear),
-        Delay => (0.0, 8.0, Scale::Integer),
-        AmpLag => (1e-4, 0.1, Scale::Log),
-        MotorInertia => (1e-6, 1e-3, Scale::Log),
-        BackEmf => (0.0, 0.3, Scale::Linear),
-        AngleOffset => (-0.2, 0.2, Scale::Linear),
-        SoftLimit | EncoderQuantization | AdcQuantization | SensorNoise | DerivativeFilter => return None,
+        Stiction => (coulomb, (coulomb * 3.0).max(search.high)),
+        DeadZone if voltage => (search.low, 2.0 * search.high),
+        Saturation => (0.05 * max_abs_command, max_abs_command),
+        _ => (search.low, search.high),
     };
+    let scale = search.scale;
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
     (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None })
@@ -157,12 +147,12 @@ pub fn refit_candidate(id: EffectId, profile: &Profile, max_abs_command: f64) ->
     match id {
         Coulomb if profile.is_on(Stiction) && now > 0.0 => {
             // Sliding and breakaway move together (one friction level).
-            let ratio = profile.value(Stiction, "breakaway_n") / now;
+            let ratio = profile.values::<kinds::Stiction>().breakaway_n / now;
             tied = Some((Stiction, "breakaway_n", ratio));
             (low, high) = (now / 3.0, (3.0 * now).min(30.0 / ratio));
         }
         Stiction => {
-            let coulomb = if profile.is_on(Coulomb) { profile.value(Coulomb, "coulomb_n") } else { 0.0 };
+            let coulomb = profile.params::<kinds::Coulomb>().coulomb_n;
             (low, high) = (coulomb, (3.0 * now).max(coulomb + 1.0));
         }
         AngleOffset => (low, high) = (now - 0.2, now + 0.2),

@@ -83,7 +83,7 @@ pub const MAX_FILLED_PERIODS: usize = 20;
 
 impl Repair {
     /// Parses a comma-separated list: `drop-duplicates`, `interpolate-nan`, `fill-gaps`, `all`.
-    pub fn parse(list: &str) -> Result<Repair, String> {
+    pub fn parse(list: &str) -> Result<Repair, crate::Error> {
         let mut r = Repair::default();
         for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             match item {
@@ -91,7 +91,12 @@ impl Repair {
                 "interpolate-nan" => r.interpolate_nan = true,
                 "fill-gaps" => r.fill_gaps = true,
                 "all" => r = Repair { drop_duplicates: true, interpolate_nan: true, fill_gaps: true },
-                _ => return Err(format!("unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, fill-gaps, all")),
+                _ => {
+                    return Err(crate::Error::option(
+                        "--repair",
+                        format!("unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, fill-gaps, all"),
+                    ))
+                }
             }
         }
         Ok(r)

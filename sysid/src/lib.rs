@@ -9,8 +9,11 @@
 //! effects; [`statics`] runs the report's own static tables (Table 2, Table 5)
 //! through the same loop.
 
+pub use error::{Error, Result};
+
 pub mod candidates;
 pub mod data;
+pub mod error;
 pub mod experiment;
 pub mod lookalike;
 pub mod optimize;

@@ -24,6 +24,7 @@ pub const LOOK_ALIKES: &[(EffectId, EffectId, &str)] = &[
     (EffectId::Stiction, EffectId::DeadZone, "slow ramps from rest and from motion: stiction acts only on a cart at rest, a dead zone at any speed"),
     (EffectId::Delay, EffectId::AmpLag, "a chirp to 10 Hz or 10 ms pulses: a delay shifts every frequency by the same time, a lag attenuates the fast ones"),
     (EffectId::Viscous, EffectId::BackEmf, "the same steady speeds in current drive (the current loop removes back-EMF), or voltage drive at two supply levels"),
+    (EffectId::PivotDamping, EffectId::PivotCoulomb, "free swings of the hanging pendulum from a small and a large amplitude: a viscous pivot torque shrinks the swing by a fixed ratio per period, a dry one by a fixed angle"),
 ];
 
 /// A pair the log could not separate.

@@ -11,6 +11,8 @@ use crate::data::Log;
 use crate::regions::RegionRow;
 use crate::replay::Prediction;
 
+/// plotters' errors are generic over the backend: the drawing code keeps
+/// them boxed, and each public function turns them into [`crate::Error`].
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
 /// Most points drawn per series: a 60 s log at 200 Hz is decimated 4x.
@@ -36,7 +38,11 @@ fn bounds(series: &[&[f64]]) -> (f64, f64) {
 
 /// Measured vs simulated x and theta (theta as the deviation from the
 /// log's rest angle, 0 upright or pi hanging, so the potentiometer seam does not show).
-pub fn replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> PlotResult {
+pub fn replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> crate::Result<()> {
+    draw_replay(path, log, before, after).map_err(crate::Error::output(format!("plot {}", path.display())))
+}
+
+fn draw_replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> PlotResult {
     let root = SVGBackend::new(path, (1100, 750)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((2, 1));
@@ -72,7 +78,11 @@ pub fn replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -
 }
 
 /// RMS residual per region and channel, before (red) and after (blue).
-pub fn regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> PlotResult {
+pub fn regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> crate::Result<()> {
+    draw_regions(path, rows, channels).map_err(crate::Error::output(format!("plot {}", path.display())))
+}
+
+fn draw_regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> PlotResult {
     let root = SVGBackend::new(path, (1100, 380 * channels.len() as u32)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((channels.len(), 1));
@@ -111,7 +121,11 @@ pub fn regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> PlotResult
 }
 
 /// A static table: measured and predicted output against the input.
-pub fn static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> PlotResult {
+pub fn static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> crate::Result<()> {
+    draw_static_fit(path, title, input, measured, before, after).map_err(crate::Error::output(format!("plot {}", path.display())))
+}
+
+fn draw_static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> PlotResult {
     let root = SVGBackend::new(path, (900, 550)).into_drawing_area();
     root.fill(&WHITE)?;
     let (x0, x1) = bounds(&[input]);

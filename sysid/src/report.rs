@@ -11,6 +11,7 @@ use crate::experiment::{gap, ChannelGap, Experiment, Gap};
 use crate::regions::{localize, region_masks, window_masks, RegionRow};
 use crate::replay::replay_model;
 use crate::select::{NamedEffect, Outcome, Round};
+use crate::Error;
 use crate::workflow::Diagnosis;
 
 /// Seconds per window in the time localization table.
@@ -79,17 +80,25 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, 
     }
 }
 
-type Res = Result<(), Box<dyn std::error::Error>>;
+/// Writes `text` to `path`, an error naming the file.
+fn write_file(path: &Path, text: impl AsRef<[u8]>) -> crate::Result<()> {
+    std::fs::write(path, text).map_err(Error::output(format!("write {}", path.display())))
+}
 
-fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> Res {
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(s)? + "\n")?;
-    std::fs::write(dir.join("profile.toml"), profile.to_toml_string())?;
-    Ok(())
+fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> crate::Result<()> {
+    std::fs::create_dir_all(dir).map_err(Error::output(format!("create {}", dir.display())))?;
+    let json = serde_json::to_string_pretty(s).map_err(Error::output("summary.json"))?;
+    write_file(&dir.join("summary.json"), json + "\n")?;
+    write_file(&dir.join("profile.toml"), profile.to_toml_string())
+}
+
+/// The replay model of a profile, or an error naming which profile failed.
+fn model_of(p: &Profile, which: &str) -> crate::Result<env_core::Model> {
+    replay_model(p).ok_or_else(|| Error::Config(env_core::ConfigError::new("profile", format!("the {which} profile does not compile"))))
 }
 
 /// Writes everything for a diagnosed log; returns the summary.
-pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> Result<Summary, Box<dyn std::error::Error>> {
+pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> crate::Result<Summary> {
     let exp = &d.experiment;
     let mut s = summary(data, model, &exp.mode.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
     s.repairs = exp.log.repairs.clone();
@@ -98,8 +107,8 @@ pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, sec
     let mut profile = d.outcome.profile.clone();
     profile.description = format!("{} + identified by sysid from {data}: {}", d.nominal.name, names(&d.outcome.named));
     write_common(dir, &s, &profile)?;
-    let mb = replay_model(&d.nominal).ok_or("nominal profile does not compile")?;
-    let ma = replay_model(&d.outcome.profile).ok_or("identified profile does not compile")?;
+    let mb = model_of(&d.nominal, "nominal")?;
+    let ma = model_of(&d.outcome.profile, "identified")?;
     let (pb, rb) = exp.residuals_of(&mb);
     let (pa, ra) = exp.residuals_of(&ma);
     crate::plots::replay(&dir.join("replay.svg"), &exp.log, &pb, &pa)?;
@@ -114,7 +123,7 @@ pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, sec
     md.push_str(&region_table(&windows));
     md.push_str(&tail(&s));
     md.push_str("\n## Plots\n\n- `replay.svg`: measured vs simulated, before and after\n- `residual_by_region.svg`: RMS residual by region, before and after\n");
-    std::fs::write(dir.join("report.md"), md)?;
+    write_file(&dir.join("report.md"), md)?;
     Ok(s)
 }
 
@@ -128,7 +137,7 @@ pub fn write_static(
     o: &Outcome,
     input: &[f64],
     secs: f64,
-) -> Result<Summary, Box<dyn std::error::Error>> {
+) -> crate::Result<Summary> {
     let (before, after) = (gap(exp, nominal), gap(exp, &o.profile));
     let s = summary(title, &nominal.name, "steady-state predictor", input.len(), &before, &after, o, secs);
     write_common(dir, &s, &o.profile)?;
@@ -146,7 +155,7 @@ pub fn write_static(
     }
     md.push_str(&tail(&s));
     md.push_str("\n## Plots\n\n- `fit.svg`: measured rows and the model's predictions, before and after\n");
-    std::fs::write(dir.join("report.md"), md)?;
+    write_file(&dir.join("report.md"), md)?;
     Ok(s)
 }
 

@@ -10,6 +10,7 @@ use baselines::controllers::{Controller, ReportCase};
 use env_core::{Actuation, Batch, EffectId, InitialState, Kick, Profile, Scenario};
 
 use crate::data::Log;
+use crate::error::{Error, Result};
 
 /// One hidden effect: its name and the parameters it is given.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,26 +21,27 @@ pub struct Hidden {
 
 impl Hidden {
     /// Parses `EFFECT` or `EFFECT=key=value,key=value`.
-    pub fn parse(s: &str) -> Result<Hidden, String> {
+    pub fn parse(s: &str) -> Result<Hidden> {
         let (name, rest) = s.split_once('=').unwrap_or((s, ""));
-        let id = EffectId::from_name(name)
-            .ok_or_else(|| format!("unknown effect {name:?}; allowed: {}", env_core::effect_names().join(", ")))?;
+        let id = EffectId::from_name(name).ok_or_else(|| {
+            Error::option(s, format!("unknown effect {name:?}; allowed: {}", env_core::effect_names().join(", ")))
+        })?;
         let mut params = Vec::new();
         for kv in rest.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').ok_or_else(|| format!("{s}: expected key=value, got {kv:?}"))?;
-            let v: f64 = v.parse().map_err(|_| format!("{s}: {k}: not a number: {v:?}"))?;
+            let (k, v) = kv.split_once('=').ok_or_else(|| Error::option(s, format!("expected key=value, got {kv:?}")))?;
+            let v: f64 = v.parse().map_err(|_| Error::option(s, format!("{k}: not a number: {v:?}")))?;
             params.push((k.to_string(), v));
         }
         Ok(Hidden { id, params })
     }
 
     /// Puts the effect on in `profile` with its parameters.
-    pub fn apply(&self, profile: &mut Profile) -> Result<(), String> {
+    pub fn apply(&self, profile: &mut Profile) -> Result<()> {
         profile.set_on(self.id, true);
         for (k, v) in &self.params {
-            profile.set(&format!("effects.{}.{k}", self.id.name()), *v).map_err(|e| e.to_string())?;
+            profile.set(&format!("effects.{}.{k}", self.id.name()), *v)?;
         }
-        profile.validate().map_err(|e| e.to_string())
+        Ok(profile.validate()?)
     }
 }
 
@@ -183,7 +185,7 @@ impl SynthSpec {
 
 /// The truth profile: `nominal` with the hidden effects, sensor noise and
 /// quantization on (noise at the profile's values, or the catalog's).
-pub fn truth_profile(nominal: &Profile, hidden: &[Hidden]) -> Result<Profile, String> {
+pub fn truth_profile(nominal: &Profile, hidden: &[Hidden]) -> Result<Profile> {
     let mut p = nominal.clone();
     p.name = format!("{}+hidden", nominal.name);
     for h in hidden {
@@ -196,7 +198,7 @@ pub fn truth_profile(nominal: &Profile, hidden: &[Hidden]) -> Result<Profile, St
 }
 
 /// Simulates the truth profile and records it as a measured log.
-pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log, String> {
+pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
     let ts = truth.rig("control_period_s");
     let n = (spec.seconds / ts).round() as usize;
     let balance = spec.excitation == Excitation::Balance;
@@ -209,7 +211,7 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log, String> {
         vec![]
     };
     let scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, spec.theta0_rad, 0.0]), kicks };
-    let mut batch = Batch::new(truth.clone(), scenario, 1, spec.seed).map_err(|e| e.to_string())?;
+    let mut batch = Batch::new(truth.clone(), scenario, 1, spec.seed)?;
     let commands = if balance { vec![] } else { excitation(spec.excitation, spec.amplitude, spec.seconds, ts) };
     let mut controller = if balance {
         let case = if truth.actuation == Actuation::Voltage { ReportCase::VoltageFiltered } else { ReportCase::CurrentDeadZone };
@@ -231,7 +233,7 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log, String> {
         log.theta_rad.push(obs[2]);
         log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
         log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
-        batch.step(&[u]).map_err(|e| e.to_string())?;
+        batch.step(&[u])?;
     }
     Ok(log)
 }

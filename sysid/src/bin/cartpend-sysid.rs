@@ -135,7 +135,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 return Err(format!("--horizon {horizon}: allowed 2 or more samples"));
             }
             let nominal = load_profile(&model)?;
-            let repair = Repair::parse(&repair)?;
+            let repair = Repair::parse(&repair).map_err(|e| e.to_string())?;
             let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
             check_rate_matches(&log, nominal.rig("control_period_s")).map_err(|e| format!("{}: {e}", data.display()))?;
             for r in &log.repairs {
@@ -175,8 +175,8 @@ fn run(cli: Cli) -> Result<(), String> {
             if rows < MIN_ROWS {
                 return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
             }
-            let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>()?;
-            let truth = truth_profile(&nominal, &hidden)?;
+            let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>().map_err(|e| e.to_string())?;
+            let truth = truth_profile(&nominal, &hidden).map_err(|e| e.to_string())?;
             let mut spec = if excitation == Excitation::Balance {
                 SynthSpec::balance(seconds)
             } else {
@@ -187,7 +187,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 spec.theta0_rad = t;
             }
             spec.seed = seed;
-            let log = synthesize(&truth, &spec)?;
+            let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
             write_csv(&out, &log).map_err(|e| e.to_string())?;
             if let Some(p) = truth_out {
                 std::fs::write(&p, truth.to_toml_string()).map_err(|e| format!("{}: {e}", p.display()))?;
@@ -208,7 +208,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let input2: Vec<f64> = t2.rows.iter().map(|r| r.0).collect();
             write_static(&out.join("table2"), "Table 2: current (A) vs force with the cart blocked (N)", &t2, &nom2, &o2, &input2, started.elapsed().as_secs_f64())
                 .map_err(|e| e.to_string())?;
-            let dz = o2.profile.value(env_core::EffectId::DeadZone, "dead_zone_current_a");
+            let dz = o2.profile.values::<env_core::effects::kinds::DeadZone>().dead_zone_current_a;
             let slope = o2.profile.rig("pulley_radius_m") / o2.profile.rig("torque_constant_n_m_per_a");
             println!("Table 2: I = {slope:.4} F + {dz:.4}   (report: I = 0.482 F + 2.51)");
             let t5 = SteadySpeed::table5();
@@ -218,8 +218,8 @@ fn run(cli: Cli) -> Result<(), String> {
             let input5: Vec<f64> = t5.rows.iter().map(|r| r.1).collect();
             write_static(&out.join("table5"), "Table 5: steady speed (m/s) vs voltage (V)", &t5, &nom5, &o5, &input5, started.elapsed().as_secs_f64())
                 .map_err(|e| e.to_string())?;
-            let fc = o5.profile.value(env_core::EffectId::Coulomb, "coulomb_n");
-            let eps = o5.profile.value(env_core::EffectId::Viscous, "rail_viscous_n_s_per_m");
+            let fc = o5.profile.values::<env_core::effects::kinds::Coulomb>().coulomb_n;
+            let eps = o5.profile.values::<env_core::effects::kinds::Viscous>().rail_viscous_n_s_per_m;
             println!(
                 "Table 5: mu_c = {:.4} (F_c = {fc:.3} N), eps = {eps:.4} N s/m   (report LS: 0.7318, 4.4595; 2-row solve: 0.7230, 5.1343)",
                 fc / SteadySpeed::normal_force_n(&o5.profile)
