@@ -89,8 +89,7 @@ impl Sensors {
     pub fn prime(&self, mem: &mut SensorMemory, s: &State, rng: &mut Xoshiro256PlusPlus) -> Observation {
         let x = self.read_position(s.x_m, rng);
         let th = self.read_angle(s.theta_rad, rng);
-        *mem = SensorMemory { prev_x_m: x, prev_theta_rad: th, theta_dot_filtered: 0.0 };
-        [x, 0.0, th, 0.0]
+        self.prime_from(mem, x, th)
     }
 
     /// Takes one periodic reading.

@@ -532,7 +532,7 @@ impl Experiment for TimeSeries {
             SoftLimit => r("acts only beyond the switch position; set it from the rig"),
             Stribeck if !profile.is_on(Stiction) => r("needs stiction in the model first (it shapes the fall from breakaway to Coulomb)"),
             BackEmf if self.actuation != env_core::Actuation::Voltage => r("no effect in current mode (the current loop removes it)"),
-            PivotDamping | AngleOffset if !self.pendulum => r("no pendulum in this model"),
+            PivotDamping | PivotCoulomb | AngleOffset if !self.pendulum => r("no pendulum in this model"),
             Saturation if self.max_abs_u <= 0.0 => r("no command in the log"),
             DeadZone | Saturation | Delay | AmpLag | MotorInertia | BackEmf if self.actuation == env_core::Actuation::Force => {
                 r("force actuation has no amplifier or motor")
