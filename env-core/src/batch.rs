@@ -23,8 +23,19 @@ type Lanes<'a> = (
     (&'a mut [EnvSlot], &'a [f64]),
 );
 
-/// Environments per rayon task: large enough to amortize scheduling.
-const CHUNK: usize = 64;
+/// Fewest environments per rayon task: enough to amortize scheduling (on
+/// this 2-core VM, 64 envs split into 2 tasks of 32 ran no faster than one).
+const MIN_CHUNK: usize = 64;
+/// Most environments per rayon task: small enough for work stealing to even out the threads.
+const MAX_CHUNK: usize = 256;
+
+/// Environments per rayon task for a batch of `n`: an even share per thread
+/// within [`MIN_CHUNK`], [`MAX_CHUNK`] (4096 envs on 2 threads: 16 tasks of
+/// 256, where 64-env tasks cost scheduling). The split never changes
+/// results: each env draws only from its own stream.
+fn chunk_size(n: usize) -> usize {
+    n.div_ceil(rayon::current_num_threads().max(1)).clamp(MIN_CHUNK, MAX_CHUNK)
+}
 
 pub struct Batch {
     profile: Profile,
@@ -175,9 +186,10 @@ impl Batch {
             return Err(StepError::NonFinite { index, value });
         }
         let scenario = &self.scenario;
+        let size = chunk_size(n);
         let work = |(chunk, (((((x, xd), th), thd), obs), (slots, u))): (usize, Lanes<'_>)| {
             for j in 0..slots.len() {
-                if !is_active(chunk * CHUNK + j) {
+                if !is_active(chunk * size + j) {
                     continue;
                 }
                 let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
@@ -188,18 +200,18 @@ impl Batch {
                 (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
             }
         };
-        if n <= CHUNK {
+        if n <= size {
             let lanes = (&mut self.x_m[..], &mut self.x_dot_m_s[..]);
             let lanes = (((lanes, &mut self.theta_rad[..]), &mut self.theta_dot_rad_s[..]), &mut self.obs[..]);
             work((0, (lanes, (&mut self.slots[..], commands))));
         } else {
             self.x_m
-                .par_chunks_mut(CHUNK)
-                .zip(self.x_dot_m_s.par_chunks_mut(CHUNK))
-                .zip(self.theta_rad.par_chunks_mut(CHUNK))
-                .zip(self.theta_dot_rad_s.par_chunks_mut(CHUNK))
-                .zip(self.obs.par_chunks_mut(CHUNK))
-                .zip(self.slots.par_chunks_mut(CHUNK).zip(commands.par_chunks(CHUNK)))
+                .par_chunks_mut(size)
+                .zip(self.x_dot_m_s.par_chunks_mut(size))
+                .zip(self.theta_rad.par_chunks_mut(size))
+                .zip(self.theta_dot_rad_s.par_chunks_mut(size))
+                .zip(self.obs.par_chunks_mut(size))
+                .zip(self.slots.par_chunks_mut(size).zip(commands.par_chunks(size)))
                 .enumerate()
                 .for_each(work);
         }

@@ -82,7 +82,7 @@ impl Body {
     /// cart (motor plus friction), solving the 2x2 mass matrix exactly.
     #[inline]
     pub fn accelerations(&self, theta_rad: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
-        let (s, c) = theta_rad.sin_cos();
+        let (s, c) = sin_cos_memo(theta_rad);
         self.accelerations_sc(s, c, theta_dot, force_n)
     }
 
@@ -131,7 +131,7 @@ impl Body {
     /// Rail friction needed to keep the cart at rest under `drive_n`.
     #[inline]
     pub fn holding_friction_n(&self, theta_rad: f64, theta_dot: f64, drive_n: f64) -> f64 {
-        let (s, c) = theta_rad.sin_cos();
+        let (s, c) = sin_cos_memo(theta_rad);
         let thdd = self.pendulum_on_fixed_cart_s(s, theta_dot);
         -(drive_n + self.ml_kg_m * theta_dot * theta_dot * s - self.ml_kg_m * c * thdd)
     }
@@ -164,7 +164,7 @@ impl Body {
 /// step become one, which is most of the cost of a step.
 #[inline]
 pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> State {
-    let (s0, c0) = s.theta_rad.sin_cos();
+    let (s0, c0) = sin_cos_memo(s.theta_rad);
     let deriv = |z: &State, (sn, cs): (f64, f64)| {
         let (xdd, thdd) = f(z, sn, cs);
         [z.x_dot_m_s, xdd, z.theta_dot_rad_s, thdd]
@@ -187,6 +187,29 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
         k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
     }
     add(&s, &k, h)
+}
+
+thread_local! {
+    /// The last angle whose sine and cosine were taken on this thread.
+    static LAST_SIN_COS: std::cell::Cell<(f64, f64, f64)> = const { std::cell::Cell::new((f64::NAN, 0.0, 0.0)) };
+}
+
+/// `theta.sin_cos()`, remembered for the last angle: a substep takes the
+/// stick test's and the integrator's trigonometry at the same angle, and
+/// the next substep starts where this one ended. The values are the
+/// library's, so results are bit-for-bit those without the memo (a NaN
+/// angle never matches and is always recomputed).
+#[inline]
+pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
+    LAST_SIN_COS.with(|m| {
+        let (t, s, c) = m.get();
+        if t == theta {
+            return (s, c);
+        }
+        let (s, c) = theta.sin_cos();
+        m.set((theta, s, c));
+        (s, c)
+    })
 }
 
 /// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by
