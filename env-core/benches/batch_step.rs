@@ -3,7 +3,10 @@
 //! and the cost of a reset with and without randomization.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use env_core::{Batch, Profile, Scenario};
+use env_core::observation::ObsKind;
+use env_core::{
+    ActionSpec, Autoreset, Batch, ObservationSpec, Profile, Scenario, StepOut, TaskBatch, TaskKind, TaskSpec, Termination,
+};
 
 fn bench_batch(c: &mut Criterion) {
     let mut group = c.benchmark_group("batch_step_report_rig");
@@ -39,5 +42,46 @@ fn bench_reset(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_batch, bench_reset);
+/// The whole env step of the Balance task (actions scaled, physics,
+/// measured observer rows, rewards, flags, next-step autoreset): what a
+/// vector env's step costs in Rust, against the bare physics above.
+fn bench_task_batch(c: &mut Criterion) {
+    let p = Profile::report_rig();
+    let d = TaskKind::Balance.defaults();
+    let spec = TaskSpec {
+        kind: TaskKind::Balance,
+        action: ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap(),
+        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None },
+        termination: Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 },
+        scenario: Scenario { initial: d.initial, kicks: d.kicks },
+        reference: None,
+        reward_command_limit: 12.0,
+        period_s: 0.005,
+    };
+    let mut group = c.benchmark_group("task_batch_step_balance");
+    for n in [1usize, 64, 1024, 4096] {
+        let mut tb = TaskBatch::new(p.clone(), spec.clone(), n, 0, Autoreset::NextStep).unwrap();
+        let actions: Vec<f64> = (0..n).map(|i| ((i % 13) as f64 - 6.0) / 8.0).collect();
+        let w = tb.width();
+        let (mut obs, mut reward, mut te, mut tr, mut cause) =
+            (vec![0f32; n * w], vec![0.0; n], vec![false; n], vec![false; n], vec![0u8; n]);
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                let out = StepOut {
+                    obs: &mut obs,
+                    reward: &mut reward,
+                    terminated: &mut te,
+                    truncated: &mut tr,
+                    cause: &mut cause,
+                    final_obs: None,
+                };
+                tb.step(&actions, out).unwrap();
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_batch, bench_reset, bench_task_batch);
 criterion_main!(benches);

@@ -7,11 +7,18 @@
 //! a vector step is one call with no per-environment work outside Rust. The
 //! Python bindings only move these buffers to numpy.
 
+use rayon::prelude::*;
+
 use crate::batch::Batch;
 use crate::dynamics::State;
 use crate::error::{ConfigError, Error, StepError};
 use crate::profile::Profile;
 use crate::task::{Cause, TaskSpec};
+
+/// Batches above this many envs are scored and observed in parallel.
+const PARALLEL_ABOVE: usize = 64;
+/// Fewest envs per rayon task in the scoring and observation passes.
+const MIN_PER_TASK: usize = 256;
 
 /// What happens to an env whose episode ended (gymnasium's `AutoresetMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,19 +147,32 @@ impl TaskBatch {
     }
 
     /// Rewards and end flags of the step just taken; an env reset by the
-    /// next-step autoreset scores 0 with both flags false.
+    /// next-step autoreset scores 0 with both flags false. Parallel over
+    /// large batches, like the physics (each env's score is its own).
     fn score(&self, reward: &mut [f64], terminated: &mut [bool], truncated: &mut [bool], cause: &mut [u8]) {
         let b = &self.batch;
-        for i in 0..self.len() {
+        let one = |i: usize, r: &mut f64, te: &mut bool, tr: &mut bool, c: &mut u8| {
             if self.pending[i] {
-                (reward[i], terminated[i], truncated[i], cause[i]) = (0.0, false, false, 0);
-                continue;
+                (*r, *te, *tr, *c) = (0.0, false, false, 0);
+                return;
             }
             let slot = b.slot(i);
-            let t = self.spec.time_s(slot.steps);
-            reward[i] = self.spec.reward(b.x_m[i], b.theta_rad[i], slot.applied, t);
-            let (term, trunc, c) = self.spec.termination.outcome(b.x_m[i], b.theta_rad[i], slot.steps);
-            (terminated[i], truncated[i], cause[i]) = (term, trunc, Cause::code(c));
+            *r = self.spec.reward(b.x_m[i], b.theta_rad[i], slot.applied, self.spec.time_s(slot.steps));
+            let (term, trunc, why) = self.spec.termination.outcome(b.x_m[i], b.theta_rad[i], slot.steps);
+            (*te, *tr, *c) = (term, trunc, Cause::code(why));
+        };
+        let lanes = reward.iter_mut().zip(terminated.iter_mut()).zip(truncated.iter_mut()).zip(cause.iter_mut());
+        if self.len() <= PARALLEL_ABOVE {
+            lanes.enumerate().for_each(|(i, (((r, te), tr), c))| one(i, r, te, tr, c));
+        } else {
+            reward
+                .par_iter_mut()
+                .zip(terminated.par_iter_mut())
+                .zip(truncated.par_iter_mut())
+                .zip(cause.par_iter_mut())
+                .enumerate()
+                .with_min_len(MIN_PER_TASK)
+                .for_each(|(i, (((r, te), tr), c))| one(i, r, te, tr, c));
         }
     }
 
@@ -186,8 +206,11 @@ impl TaskBatch {
     /// Every env's observation row into `obs` (`num_envs x width`).
     pub fn write_obs(&self, obs: &mut [f32]) {
         let w = self.width();
-        for (i, row) in obs.chunks_exact_mut(w).enumerate().take(self.len()) {
-            self.write_row(i, row);
+        let rows = &mut obs[..self.len() * w];
+        if self.len() <= PARALLEL_ABOVE {
+            rows.chunks_exact_mut(w).enumerate().for_each(|(i, row)| self.write_row(i, row));
+        } else {
+            rows.par_chunks_exact_mut(w).enumerate().with_min_len(MIN_PER_TASK).for_each(|(i, row)| self.write_row(i, row));
         }
     }
 

@@ -221,3 +221,27 @@ fn a_diverging_env_is_an_error_naming_it_and_the_buffers_keep_the_last_step() {
     }
     assert!(bufs.obs.iter().all(|v| v.is_finite()) && bufs.reward[0].is_finite());
 }
+
+/// The parallel scoring and observation passes give the same buffers on 1
+/// and 2 threads, through next-step autoresets.
+#[test]
+fn task_batch_is_bit_identical_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let p = Profile::report_rig();
+            let mut tb = TaskBatch::new(p.clone(), spec(TaskKind::Track, &p, 150), 600, 5, Autoreset::NextStep).unwrap();
+            let mut bufs = Bufs::new(600, tb.width());
+            let mut all = Vec::new();
+            for k in 0..400 {
+                let a: Vec<f64> = (0..600).map(|i| (((i + 3 * k) % 9) as f64 - 4.0) / 3.0).collect();
+                tb.step(&a, bufs.out(false)).unwrap();
+                all.extend(bufs.obs.iter().map(|v| v.to_bits() as u64));
+                all.extend(bufs.reward.iter().map(|v| v.to_bits()));
+                all.extend(bufs.cause.iter().map(|&c| c as u64));
+            }
+            all
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
