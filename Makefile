@@ -14,7 +14,7 @@ VENV_ENV := VIRTUAL_ENV=$(VENV) PATH=$(VENV)/bin:$$PATH
 EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src rig/src -type f 2>/dev/null) \
 	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml rig/Cargo.toml
 
-.PHONY: demo test test-realtime build bench bench-py py clean
+.PHONY: demo test test-realtime build bench bench-py bench-all py clean
 
 build:
 	$(CARGO) build --release --workspace
@@ -68,6 +68,14 @@ bench:
 bench-py: py
 	$(VPY) -m pip install --quiet "envpool>=0.8" || echo "envpool is not installable here: its figures are skipped"
 	$(VPY) benches/python_envs.py
+
+# Every speed figure in one go: the Rust batch (criterion), then the Python
+# envs against their peers measured in the same run, as a table and as JSON.
+bench-all: py
+	$(CARGO) bench -p env-core --bench batch_step
+	$(VPY) -m pip install --quiet "envpool>=0.8" || echo "envpool is not installable here: its figures are skipped"
+	mkdir -p out
+	$(VPY) benches/python_envs.py --json out/bench.json
 
 clean:
 	$(CARGO) clean
