@@ -163,7 +163,7 @@ impl IntegralLqr {
             k,
             map,
             reference,
-            period_s: p.rig("control_period_s"),
+            period_s: p.rig_constants().control_period_s,
             xi_m_s: 0.0,
             steps: 0,
             label: format!("lqr-integral-{}", actuation.as_str()),
@@ -227,8 +227,8 @@ pub struct EnergySwingUp {
 impl EnergySwingUp {
     /// For the report's pendulum, handing over to `balance` (its force map is reused).
     pub fn for_profile(p: &env_core::Profile, balance: StateFeedback) -> Self {
-        let m = p.rig("pendulum_mass_kg");
-        let l = p.rig("pendulum_length_m") / 2.0;
+        let m = p.rig_constants().pendulum_mass_kg;
+        let l = p.rig_constants().pendulum_length_m / 2.0;
         let map = balance.map;
         EnergySwingUp {
             balance,
@@ -238,7 +238,7 @@ impl EnergySwingUp {
             max_force_n: 3.0,
             catch_rad: 0.4,
             catch_energy_fraction: 0.2,
-            mgl_n_m: m * p.rig("gravity_m_s2") * l,
+            mgl_n_m: m * p.rig_constants().gravity_m_s2 * l,
             pivot_inertia_kg_m2: m * l * l / 3.0 + m * l * l,
             map,
             balancing: false,

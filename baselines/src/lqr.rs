@@ -94,7 +94,7 @@ fn eigs(a: &Matrix4<f64>) -> Vec<Eig> {
 
 /// The report's design procedure: model, c2d (ZOH), dlqr.
 pub fn design(p: &Profile, actuation: Actuation, q_diag: [f64; 4], r: f64) -> Option<LqrDesign> {
-    let ts = p.rig("control_period_s");
+    let ts = p.rig_constants().control_period_s;
     let c = report_design_model(p, actuation);
     let d = zoh(&c, ts);
     let k = dlqr(&d, q_diag, r)?;
@@ -115,7 +115,7 @@ pub fn design(p: &Profile, actuation: Actuation, q_diag: [f64; 4], r: f64) -> Op
 /// so that a constant disturbance or reference leaves no steady error in x.
 /// Returns the 5 gains `[k_x, k_xdot, k_theta, k_thetadot, k_xi]`.
 pub fn design_integral(p: &Profile, actuation: Actuation, q_diag: [f64; 5], r: f64) -> Option<[f64; 5]> {
-    let ts = p.rig("control_period_s");
+    let ts = p.rig_constants().control_period_s;
     let d = zoh(&report_design_model(p, actuation), ts);
     let mut a = DMatrix::<f64>::zeros(5, 5);
     a.view_mut((0, 0), (4, 4)).copy_from(&d.a);

@@ -97,10 +97,10 @@ impl Drive {
     /// `k_g x_dot / r_m`: a torque at the shaft is a force `k_g / r_m` at the
     /// cart, so inertia, bearing damping and back-EMF all carry `k_g^2 / r_m^2`.
     pub fn from_profile(p: &Profile) -> Self {
-        let k_t = p.rig("torque_constant_n_m_per_a");
-        let k_g = p.rig("gear_ratio");
-        let r_m = p.rig("pulley_radius_m");
-        let r_ohm = p.rig("armature_resistance_ohm");
+        let k_t = p.rig_constants().torque_constant_n_m_per_a;
+        let k_g = p.rig_constants().gear_ratio;
+        let r_m = p.rig_constants().pulley_radius_m;
+        let r_ohm = p.rig_constants().armature_resistance_ohm;
         if p.actuation == Actuation::Force {
             return Drive { gain_n_per_unit: 1.0, damping_n_s_per_m: 0.0, rotor_mass_kg: 0.0 };
         }

@@ -61,17 +61,17 @@ impl Body {
 
     /// `rotor_mass_kg` is the motor's inertia seen at the cart (0 in force mode).
     pub fn from_profile(p: &Profile, rotor_mass_kg: f64) -> Self {
-        let m = p.rig("pendulum_mass_kg");
-        let l = p.rig("pendulum_length_m") / 2.0;
+        let m = p.rig_constants().pendulum_mass_kg;
+        let l = p.rig_constants().pendulum_length_m / 2.0;
         // Report eq. 6: I_p = m l^2 / 3 about the centre of mass (a uniform rod).
         let i_p = m * l * l / 3.0;
         let rotor = if p.actuation == Actuation::Force { 0.0 } else { rotor_mass_kg };
         let pivot_dry = p.params::<PivotCoulomb>();
         Body {
-            mass_x_kg: p.rig("cart_mass_kg") + m + rotor,
+            mass_x_kg: p.rig_constants().cart_mass_kg + m + rotor,
             ml_kg_m: m * l,
             pivot_inertia_kg_m2: i_p + m * l * l,
-            mgl_n_m: m * p.rig("gravity_m_s2") * l,
+            mgl_n_m: m * p.rig_constants().gravity_m_s2 * l,
             pivot_damping_n_m_s: p.params::<PivotDamping>().pivot_damping_n_m_s_per_rad,
             pivot_coulomb_n_m: pivot_dry.pivot_coulomb_n_m,
             pivot_coulomb_speed_rad_s: pivot_dry.pivot_coulomb_speed_rad_s,

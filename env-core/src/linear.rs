@@ -58,9 +58,9 @@ struct Rigid {
 
 impl Rigid {
     fn of(p: &Profile) -> Self {
-        let m = p.rig("pendulum_mass_kg");
-        let l = p.rig("pendulum_length_m") / 2.0;
-        Rigid { m_cart: p.rig("cart_mass_kg"), m, l, i_p: m * l * l / 3.0, g: p.rig("gravity_m_s2") }
+        let m = p.rig_constants().pendulum_mass_kg;
+        let l = p.rig_constants().pendulum_length_m / 2.0;
+        Rigid { m_cart: p.rig_constants().cart_mass_kg, m, l, i_p: m * l * l / 3.0, g: p.rig_constants().gravity_m_s2 }
     }
     /// The report's p = 1 - (m l)^2 / ((M + m)(I_p + m l^2)).
     fn p(&self) -> f64 {
@@ -89,10 +89,10 @@ pub fn report_force_model(p: &Profile, b_n_s_per_m: f64) -> LinearModel {
 pub fn report_voltage_model(p: &Profile, b_n_s_per_m: f64) -> LinearModel {
     let r = Rigid::of(p);
     let (mt, ml, j, pp) = (r.m_cart + r.m, r.m * r.l, r.i_p + r.m * r.l * r.l, r.p());
-    let kt = p.rig("torque_constant_n_m_per_a");
-    let kg = p.rig("gear_ratio");
-    let rm = p.rig("pulley_radius_m");
-    let res = p.rig("armature_resistance_ohm");
+    let kt = p.rig_constants().torque_constant_n_m_per_a;
+    let kg = p.rig_constants().gear_ratio;
+    let rm = p.rig_constants().pulley_radius_m;
+    let res = p.rig_constants().armature_resistance_ohm;
     // The report's numbers, whether the profile switches the effects on or not.
     let ke = p.values::<BackEmf>().back_emf_v_s_per_rad;
     let bm = p.values::<Viscous>().bearing_damping_n_m_s_per_rad;

@@ -43,9 +43,9 @@ impl Model {
             friction: RailFriction::from_profile(p),
             sensors: Sensors::from_profile(p),
             soft_limit_m: p.params::<SoftLimit>().soft_limit_m,
-            rail_half_length_m: p.rig("rail_half_length_m"),
-            period_s: p.rig("control_period_s"),
-            substeps: p.rig("substeps") as usize,
+            rail_half_length_m: p.rig_constants().rail_half_length_m,
+            period_s: p.rig_constants().control_period_s,
+            substeps: p.rig_constants().substeps as usize,
         })
     }
 

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 
 use crate::effects::{kinds, Effect, EffectId, CATALOG};
 use crate::error::ConfigError;
-use crate::params::{find, ParamSpec, RIG_PARAMS};
+use crate::params::{find, ParamSpec, RigConstants, RIG_PARAMS};
 
 /// How the command reaches the cart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -272,7 +272,13 @@ impl Profile {
         self.effects[id as usize].values[i]
     }
 
-    /// A rig constant's value.
+    /// The rig constants, typed: what code reads (`p.rig_constants().gear_ratio`).
+    pub fn rig_constants(&self) -> RigConstants {
+        RigConstants::from_values(&self.rig)
+    }
+
+    /// A rig constant's value by name, for dotted paths from files and
+    /// users; code uses [`Profile::rig_constants`].
     pub fn rig(&self, key: &str) -> f64 {
         let (i, _) = find(RIG_PARAMS, key).unwrap_or_else(|| panic!("no rig parameter {key}"));
         self.rig[i]

@@ -52,13 +52,13 @@ impl Sensors {
             // neutral: infinite bits and range, so a zero step and no clipping
             adc_lsb_v: if adc.adc_bits.is_finite() { 2.0 * adc.adc_range_v / 2f64.powf(adc.adc_bits) } else { 0.0 },
             adc_range_v: adc.adc_range_v,
-            pot_rad_per_v: p.rig("pot_rad_per_v"),
+            pot_rad_per_v: p.rig_constants().pot_rad_per_v,
             noise_x_m: noise.noise_x_m,
             noise_theta_rad: noise.noise_theta_rad,
             angle_offset_rad: p.params::<AngleOffset>().angle_offset_rad,
             derivative_time_constant_s: p.params::<DerivativeFilter>().derivative_time_constant_s,
             measurement_delay_samples: p.params::<Delay>().measurement_delay_samples as usize,
-            period_s: p.rig("control_period_s"),
+            period_s: p.rig_constants().control_period_s,
         }
     }
 

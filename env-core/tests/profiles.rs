@@ -38,6 +38,34 @@ fn typed_params_are_the_values_when_on_and_neutral_when_off() {
     }
 }
 
+/// The typed rig constants are the table's values, field by field.
+#[test]
+fn rig_constants_are_the_tables_values() {
+    let mut p = Profile::report_rig();
+    p.set("rig.gear_ratio", 3.0).unwrap();
+    p.set("rig.substeps", 7.0).unwrap();
+    let c = p.rig_constants();
+    let by_name = [
+        ("cart_mass_kg", c.cart_mass_kg),
+        ("pendulum_mass_kg", c.pendulum_mass_kg),
+        ("pendulum_length_m", c.pendulum_length_m),
+        ("gravity_m_s2", c.gravity_m_s2),
+        ("torque_constant_n_m_per_a", c.torque_constant_n_m_per_a),
+        ("armature_resistance_ohm", c.armature_resistance_ohm),
+        ("pulley_radius_m", c.pulley_radius_m),
+        ("gear_ratio", c.gear_ratio),
+        ("rail_half_length_m", c.rail_half_length_m),
+        ("pot_rad_per_v", c.pot_rad_per_v),
+        ("control_period_s", c.control_period_s),
+        ("substeps", c.substeps),
+    ];
+    assert_eq!(by_name.len(), env_core::params::RIG_PARAMS.len());
+    for (key, v) in by_name {
+        assert_eq!(p.rig(key), v, "{key}");
+    }
+    assert_eq!((c.gear_ratio, c.substeps), (3.0, 7.0));
+}
+
 #[test]
 fn shipped_profiles_load() {
     for name in env_core::profile::BUILTIN_PROFILES {

@@ -455,7 +455,7 @@ impl TimeSeries {
             mode,
             fit_starts,
             held,
-            pendulum: nominal.rig("pendulum_mass_kg") > 0.0,
+            pendulum: nominal.rig_constants().pendulum_mass_kg > 0.0,
             actuation: nominal.actuation,
             max_abs_u,
         }

@@ -125,7 +125,7 @@ impl SteadySpeed {
 
     /// Normal force of the cart on the rail, N (Table 5's mu_c = F_c / this).
     pub fn normal_force_n(profile: &Profile) -> f64 {
-        profile.rig("cart_mass_kg") * profile.rig("gravity_m_s2")
+        profile.rig_constants().cart_mass_kg * profile.rig_constants().gravity_m_s2
     }
 }
 

@@ -199,7 +199,7 @@ pub fn truth_profile(nominal: &Profile, hidden: &[Hidden]) -> Result<Profile> {
 
 /// Simulates the truth profile and records it as a measured log.
 pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
-    let ts = truth.rig("control_period_s");
+    let ts = truth.rig_constants().control_period_s;
     let n = (spec.seconds / ts).round() as usize;
     let balance = spec.excitation == Excitation::Balance;
     let kicks = if balance {

@@ -137,7 +137,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let nominal = load_profile(&model)?;
             let repair = Repair::parse(&repair).map_err(|e| e.to_string())?;
             let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
-            check_rate_matches(&log, nominal.rig("control_period_s")).map_err(|e| format!("{}: {e}", data.display()))?;
+            check_rate_matches(&log, nominal.rig_constants().control_period_s).map_err(|e| format!("{}: {e}", data.display()))?;
             for r in &log.repairs {
                 eprintln!("repaired: {r}");
             }
@@ -171,7 +171,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 check_option("theta0", t, -std::f64::consts::PI, std::f64::consts::PI, false)?;
             }
             let nominal = load_profile(&model)?;
-            let rows = (seconds / nominal.rig("control_period_s")).round() as usize;
+            let rows = (seconds / nominal.rig_constants().control_period_s).round() as usize;
             if rows < MIN_ROWS {
                 return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
             }
@@ -209,7 +209,7 @@ fn run(cli: Cli) -> Result<(), String> {
             write_static(&out.join("table2"), "Table 2: current (A) vs force with the cart blocked (N)", &t2, &nom2, &o2, &input2, started.elapsed().as_secs_f64())
                 .map_err(|e| e.to_string())?;
             let dz = o2.profile.values::<env_core::effects::kinds::DeadZone>().dead_zone_current_a;
-            let slope = o2.profile.rig("pulley_radius_m") / o2.profile.rig("torque_constant_n_m_per_a");
+            let slope = o2.profile.rig_constants().pulley_radius_m / o2.profile.rig_constants().torque_constant_n_m_per_a;
             println!("Table 2: I = {slope:.4} F + {dz:.4}   (report: I = 0.482 F + 2.51)");
             let t5 = SteadySpeed::table5();
             let nom5 = SteadySpeed::nominal();
