@@ -53,6 +53,8 @@ pub struct TaskBatch {
     commands: Vec<f64>,
     /// Next-step autoreset: the envs this step resets instead of stepping.
     pending: Vec<bool>,
+    /// The envs this step advances: `!pending` (scratch, so a step allocates nothing).
+    active: Vec<bool>,
     /// Entries of the observer's part of a row; the task's follow.
     observer_width: usize,
 }
@@ -65,7 +67,7 @@ impl TaskBatch {
         let o = &spec.observation;
         batch.set_observer(o.kind, o.layout, o.command_limit, o.reading_bounds.as_deref())?;
         let observer_width = batch.observer(0).map_or(0, |o| o.width());
-        Ok(TaskBatch { batch, spec, autoreset, commands: vec![0.0; n], pending: vec![false; n], observer_width })
+        Ok(TaskBatch { batch, spec, autoreset, commands: vec![0.0; n], pending: vec![false; n], active: vec![true; n], observer_width })
     }
 
     pub fn len(&self) -> usize {
@@ -111,9 +113,9 @@ impl TaskBatch {
             self.commands[i] = if self.pending[i] { 0.0 } else { self.spec.action.command(i, a)? };
         }
         let diverged = if any_pending {
-            let active: Vec<bool> = self.pending.iter().map(|p| !p).collect();
-            self.batch.step_where(&self.commands, &active)?;
-            self.first_diverged(Some(&active))
+            self.active.iter_mut().zip(&self.pending).for_each(|(a, p)| *a = !p);
+            self.batch.step_where(&self.commands, &self.active)?;
+            self.first_diverged(Some(&self.active))
         } else {
             self.batch.step(&self.commands)?;
             self.first_diverged(None)

@@ -17,6 +17,9 @@ use crate::profile_py::PyProfile;
 pub(crate) struct PyTaskSpec {
     pub(crate) inner: TaskSpec,
     pub(crate) profile: Profile,
+    /// Width and bounds of the observer's part of a row, found once at construction.
+    observer_width: usize,
+    observer_bounds: Vec<f64>,
 }
 
 impl PyTaskSpec {
@@ -95,8 +98,9 @@ impl PyTaskSpec {
             period_s: p.get("rig.control_period_s").map_err(to_py)?,
         };
         inner.validate().map_err(to_py)?;
-        let spec = PyTaskSpec { inner, profile: p.clone() };
-        spec.make_observer()?; // the observation option must build on this profile
+        let mut spec = PyTaskSpec { inner, profile: p.clone(), observer_width: 0, observer_bounds: Vec::new() };
+        let observer = spec.make_observer()?; // the observation option must build on this profile
+        (spec.observer_width, spec.observer_bounds) = (observer.width(), observer.bounds());
         Ok(spec)
     }
 
@@ -146,22 +150,22 @@ impl PyTaskSpec {
 
     /// Entries of one observation row (the observer's, then the task's).
     #[getter]
-    fn obs_width(&self) -> PyResult<usize> {
-        Ok(self.make_observer()?.width() + self.inner.extra_width())
+    fn obs_width(&self) -> usize {
+        self.observer_width + self.inner.extra_width()
     }
 
     /// Entries the observer writes (the task's own follow them).
     #[getter]
-    fn observer_width(&self) -> PyResult<usize> {
-        Ok(self.make_observer()?.width())
+    fn observer_width(&self) -> usize {
+        self.observer_width
     }
 
     /// +- bound of each entry of a row.
     #[getter]
-    fn obs_bounds(&self) -> PyResult<Vec<f64>> {
-        let mut b = self.make_observer()?.bounds();
+    fn obs_bounds(&self) -> Vec<f64> {
+        let mut b = self.observer_bounds.clone();
         b.extend(self.inner.extra_bounds());
-        Ok(b)
+        b
     }
 
     /// A fresh observer of the spec's option, for callers with their own readings (the rig).
