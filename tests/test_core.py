@@ -112,11 +112,13 @@ def test_same_step_autoreset_in_rust_keeps_the_final_row():
 
 def test_track_row_ends_with_the_reference():
     b = batch(1, task="track")
-    assert b.obs_width == 5 and b.obs_bounds[-1] == 0.2
+    w = 2 * np.pi / 8.0
+    assert b.obs_width == 6 and list(b.obs_bounds[-2:]) == [0.2, pytest.approx(0.2 * w)]
     for _ in range(300):
         o, *_ = b.step_one(np.zeros(1))
     t = b.time_s(0)
-    assert o[4] == np.float32(0.2 * np.sin(2 * np.pi / 8.0 * t)) and t == pytest.approx(1.5)
+    assert t == pytest.approx(1.5)
+    assert o[4] == np.float32(0.2 * np.sin(w * t)) and o[5] == np.float32(0.2 * w * np.cos(w * t))
 
 
 def test_bad_buffers_and_indices_are_python_errors():

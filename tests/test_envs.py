@@ -58,7 +58,7 @@ def test_spaces_float32_and_scaling():
     assert phys.action_space.high[0] == 12.0
     volt = gym.make("cartpend/Balance-v0", actuation="voltage", action_units="physical")
     assert volt.action_space.high[0] == 36.0
-    assert gym.make("cartpend/Track-v0").observation_space.shape == (5,)
+    assert gym.make("cartpend/Track-v0").observation_space.shape == (6,)
     assert gym.make("cartpend/SwingUp-v0").observation_space.shape == (5,)
 
 

@@ -35,7 +35,7 @@ def test_gymnasium_and_sb3_check_env(env_id, observation):
     [
         ("cartpend/Balance-v0", "history", 4, 4 * 4 + 4),
         ("cartpend/Balance-v0", "history", 1, 5),
-        ("cartpend/Track-v0", "history", 2, 2 * 4 + 2 + 1),
+        ("cartpend/Track-v0", "history", 2, 2 * 4 + 2 + 2),  # x_ref and its rate
         ("cartpend/SwingUp-v0", "history", 3, 3 * 5 + 3),
         ("cartpend/Balance-v0", "estimate", 4, 4),
         ("cartpend/SwingUp-v0", "estimate", 4, 5),

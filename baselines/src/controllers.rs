@@ -137,7 +137,8 @@ impl ReportCase {
 /// steady-state error in x), tracking a reference.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntegralLqr {
-    /// `[k_x, k_xdot, k_theta, k_thetadot, k_xi]`, u = -K [x - r, x_dot, theta, theta_dot, xi].
+    /// `[k_x, k_xdot, k_theta, k_thetadot, k_xi]`, u = -K [x - r, x_dot - r_dot, theta, theta_dot, xi]
+    /// (the reference's rate fed forward: without it the cart lags a moving reference).
     pub k: [f64; 5],
     pub map: ForceMap,
     pub reference: crate::reference::Reference,
@@ -178,8 +179,9 @@ impl IntegralLqr {
 
 impl Controller for IntegralLqr {
     fn command(&mut self, obs: &[f64; 4]) -> f64 {
-        let e = obs[0] - self.reference_now_m();
-        let z = [e, obs[1], obs[2], obs[3], self.xi_m_s];
+        let t_s = self.steps as f64 * self.period_s;
+        let e = obs[0] - self.reference.x_m(t_s);
+        let z = [e, obs[1] - self.reference.rate_m_s(t_s), obs[2], obs[3], self.xi_m_s];
         let u: f64 = -(0..5).map(|i| self.k[i] * z[i]).sum::<f64>();
         self.xi_m_s += self.period_s * e;
         self.steps += 1;

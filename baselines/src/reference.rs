@@ -27,4 +27,32 @@ impl Reference {
             Reference::Sine { amplitude_m, period_s } => amplitude_m * (2.0 * std::f64::consts::PI * t_s / period_s).sin(),
         }
     }
+
+    /// dx/dt of the reference, m/s: 0 between the jumps of a step or square
+    /// wave (a controller feeds it forward; a jump is no rate).
+    pub fn rate_m_s(&self, t_s: f64) -> f64 {
+        match *self {
+            Reference::Sine { amplitude_m, period_s } => {
+                let w = 2.0 * std::f64::consts::PI / period_s;
+                amplitude_m * w * (w * t_s).cos()
+            }
+            _ => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rate_is_the_derivative() {
+        let r = Reference::Sine { amplitude_m: 0.2, period_s: 8.0 };
+        let h = 1e-6;
+        for t in [0.0, 1.3, 4.9] {
+            let fd = (r.x_m(t + h) - r.x_m(t - h)) / (2.0 * h);
+            assert!((fd - r.rate_m_s(t)).abs() < 1e-8);
+        }
+        assert_eq!(Reference::Constant { x_m: 0.3 }.rate_m_s(2.0), 0.0);
+    }
 }

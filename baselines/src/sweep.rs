@@ -66,26 +66,56 @@ pub fn controller_names(actuation: Actuation) -> Vec<&'static str> {
     }
 }
 
+/// The integral LQR that follows Track's default reference, the baseline a
+/// learned Track policy is compared with (not in the Balance sweep: it
+/// would chase a sine there).
+pub fn track_controller_name(actuation: Actuation) -> &'static str {
+    match actuation {
+        Actuation::Voltage => "lqi-track-voltage",
+        _ => "lqi-track-current",
+    }
+}
+
+/// Track's default reference, as the baselines' reference type.
+fn track_reference() -> Reference {
+    let r = env_core::TaskKind::Track.defaults().reference.expect("Track has a reference");
+    Reference::Sine { amplitude_m: r.amplitude_m, period_s: r.period_s }
+}
+
 /// Builds a named controller for `profile` (the integral designs use its
 /// constants).
 pub fn make_controller(name: &str, profile: &Profile) -> Result<Box<dyn Controller>, ConfigError> {
     if let Some(case) = ReportCase::ALL.iter().find(|c| c.name() == name) {
         return Ok(Box::new(case.controller()));
     }
-    let integral = |act: Actuation, map: ForceMap, q: [f64; 5]| {
-        IntegralLqr::design(profile, act, q, map, Reference::Constant { x_m: 0.0 })
-            .map(|c| Box::new(c) as Box<dyn Controller>)
-            .ok_or_else(|| ConfigError::new("controller", format!("{name}: LQR design did not converge")))
+    const Q_CURRENT: [f64; 5] = [55.0, 1.0, 580.0, 1.0, 20.0];
+    const Q_VOLTAGE: [f64; 5] = [400.0, 1.0, 700.0, 1.0, 50.0];
+    let integral_to = |act: Actuation, map: ForceMap, q: [f64; 5], reference: Reference| {
+        let mut c = IntegralLqr::design(profile, act, q, map, reference)
+            .ok_or_else(|| ConfigError::new("controller", format!("{name}: LQR design did not converge")))?;
+        c.label = name.to_string();
+        Ok(Box::new(c) as Box<dyn Controller>)
     };
+    // Track's weights: the balance weights leave the cart's loop too slow for
+    // an 8 s sine (rms error 0.16 m, more than the reference's own 0.14 m);
+    // these came from a sweep of q_x and q_xdot on report-rig (rms 0.030 m
+    // current, 0.043 m voltage; a larger q_x destabilizes the voltage loop).
+    const Q_TRACK_CURRENT: [f64; 5] = [2.0e4, 100.0, 580.0, 1.0, 20.0];
+    const Q_TRACK_VOLTAGE: [f64; 5] = [2.0e4, 100.0, 580.0, 1.0, 20.0];
+    let centre = Reference::Constant { x_m: 0.0 };
     match name {
-        "lqr-integral-current" => integral(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, [55.0, 1.0, 580.0, 1.0, 20.0]),
-        "lqr-integral-voltage" => integral(Actuation::Voltage, ForceMap::Direct, [400.0, 1.0, 700.0, 1.0, 50.0]),
+        "lqr-integral-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_CURRENT, centre),
+        "lqr-integral-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_VOLTAGE, centre),
+        "lqi-track-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_TRACK_CURRENT, track_reference()),
+        "lqi-track-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_TRACK_VOLTAGE, track_reference()),
         _ => Err(ConfigError::new(
             "controller",
             format!(
-                "unknown controller {name:?}; allowed: {}, {}",
+                "unknown controller {name:?}; allowed: {}, {}, {}, {}",
                 controller_names(Actuation::Current).join(", "),
-                controller_names(Actuation::Voltage).join(", ")
+                controller_names(Actuation::Voltage).join(", "),
+                track_controller_name(Actuation::Current),
+                track_controller_name(Actuation::Voltage)
             ),
         )),
     }

@@ -60,3 +60,32 @@ fn energy_swing_up_catches_and_balances_within_the_soft_limit() {
     }
     assert!(ok >= 10, "swing-up succeeded {ok}/12");
 }
+
+/// rms of x - x_ref over a run, m.
+fn track_rms_m(tr: &rollout::Trajectory, r: &Reference) -> f64 {
+    let se: f64 = tr.t_s.iter().zip(&tr.state).map(|(t, s)| (s[0] - r.x_m(*t)).powi(2)).sum();
+    (se / tr.t_s.len() as f64).sqrt()
+}
+
+#[test]
+fn track_lqi_follows_the_tracks_sine_far_closer_than_the_balance_weights() {
+    // Track's baseline must be a fair opponent: on report-rig it follows the
+    // 0.2 m, 8 s sine to a few cm, where the balance-weighted integral LQR
+    // lags and overshoots by more than the reference's own rms (0.141 m).
+    let r = Reference::Sine { amplitude_m: 0.2, period_s: 8.0 };
+    for act in [Actuation::Current, Actuation::Voltage] {
+        let mut p = Profile::report_rig();
+        p.actuation = act;
+        let mut track = baselines::sweep::make_controller(baselines::sweep::track_controller_name(act), &p).unwrap();
+        let tr = rollout::run(&p, &Scenario::default(), track.as_mut(), 30.0, 3).unwrap();
+        let f = metrics::figures(&tr, 0.5);
+        assert!(f.success, "{act:?}: {f:?}");
+        let rms_track = track_rms_m(&tr, &r);
+        assert!(rms_track < 0.06, "{act:?}: tracking rms {rms_track}");
+        if act == Actuation::Current {
+            let mut slow = IntegralLqr::design(&p, act, [55.0, 1.0, 580.0, 1.0, 20.0], ForceMap::REPORT_DEAD_ZONE, r).unwrap();
+            let rms_slow = track_rms_m(&rollout::run(&p, &Scenario::default(), &mut slow, 30.0, 3).unwrap(), &r);
+            assert!(rms_slow > 0.141 && rms_track < rms_slow / 3.0, "track {rms_track} vs balance weights {rms_slow}");
+        }
+    }
+}

@@ -155,6 +155,18 @@ impl Reference {
     pub fn at(&self, t_s: f64) -> f64 {
         self.amplitude_m * (2.0 * std::f64::consts::PI / self.period_s * t_s).sin()
     }
+
+    /// dx_ref/dt at `t_s`, m/s.
+    #[inline]
+    pub fn rate_m_s(&self, t_s: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI / self.period_s;
+        self.amplitude_m * w * (w * t_s).cos()
+    }
+
+    /// The largest |dx_ref/dt|, m/s.
+    pub fn max_rate_m_s(&self) -> f64 {
+        self.amplitude_m * 2.0 * std::f64::consts::PI / self.period_s
+    }
 }
 
 /// Why an episode ended.
@@ -314,14 +326,16 @@ impl TaskSpec {
         0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e.min(1.0)) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0))
     }
 
-    /// Entries the task writes after the observer's (Track: x_ref).
+    /// Entries the task writes after the observer's (Track: x_ref and its
+    /// rate; x_ref alone does not tell a rising reference from a falling one,
+    /// so without the rate the observation would not be Markov).
     pub fn extra_width(&self) -> usize {
-        usize::from(self.reference.is_some())
+        2 * usize::from(self.reference.is_some())
     }
 
     /// +- bounds of the task's own entries.
     pub fn extra_bounds(&self) -> Vec<f64> {
-        self.reference.iter().map(|r| r.amplitude_m).collect()
+        self.reference.iter().flat_map(|r| [r.amplitude_m, r.max_rate_m_s()]).collect()
     }
 
     /// Writes the task's own entries at time `t_s` into `out[..extra_width()]`.
@@ -329,6 +343,7 @@ impl TaskSpec {
     pub fn write_extra(&self, t_s: f64, out: &mut [f32]) {
         if let Some(r) = &self.reference {
             out[0] = r.at(t_s) as f32;
+            out[1] = r.rate_m_s(t_s) as f32;
         }
     }
 }

@@ -75,10 +75,20 @@ fn reward_is_the_cards_formula_at_closed_form_points() {
     let t = spec(TaskKind::Track, &p, 4000);
     assert!((t.reward(0.2, 0.0, 0.0, 2.0) - 1.0).abs() < 1e-15);
     assert!((t.reward(0.2 - 0.125, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
-    assert_eq!(t.extra_width(), 1);
-    let mut row = [0f32];
+    assert_eq!(t.extra_width(), 2);
+    let mut row = [0f32; 2];
     t.write_extra(2.0, &mut row);
     assert_eq!(row[0], 0.2f32);
+    assert!(row[1].abs() < 1e-7, "at the crest the reference stands still");
+    t.write_extra(0.0, &mut row);
+    assert_eq!(row, [0.0, (0.2 * 2.0 * std::f64::consts::PI / 8.0) as f32]);
+    // the rate is the derivative of x_ref (central difference)
+    let h = 1e-6;
+    let r = t.reference.unwrap();
+    for t_s in [0.3, 1.7, 5.1] {
+        let fd = (r.at(t_s + h) - r.at(t_s - h)) / (2.0 * h);
+        assert!((fd - r.rate_m_s(t_s)).abs() < 1e-8);
+    }
 }
 
 #[test]

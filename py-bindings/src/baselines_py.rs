@@ -47,6 +47,12 @@ fn controller_names(actuation_mode: &str) -> PyResult<Vec<&'static str>> {
     Ok(sweep::controller_names(actuation(actuation_mode)?))
 }
 
+/// The integral LQR that follows Track's default reference, for one actuation mode.
+#[pyfunction]
+fn track_controller_name(actuation_mode: &str) -> PyResult<&'static str> {
+    Ok(sweep::track_controller_name(actuation(actuation_mode)?))
+}
+
 /// Names of the benchmark's model variants of a profile (full, no-EFFECT,
 /// ideal, report-identified); with `actuation_mode`, without the ablations
 /// that change nothing in that mode (`sweep::is_noop`).
@@ -224,6 +230,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_function(wrap_pyfunction!(lqr_design, m)?)?;
     m.add_function(wrap_pyfunction!(controller_names, m)?)?;
+    m.add_function(wrap_pyfunction!(track_controller_name, m)?)?;
     m.add_function(wrap_pyfunction!(variant_names, m)?)?;
     m.add_function(wrap_pyfunction!(variant_profile, m)?)?;
     m.add_function(wrap_pyfunction!(run_job, m)?)?;

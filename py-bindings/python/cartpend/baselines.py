@@ -23,9 +23,11 @@ def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float =
     return json.loads(_core.lqr_design(actuation, [float(v) for v in q], float(r), toml))
 
 
-def controller_names(actuation: str) -> list[str]:
-    """Rust controllers available for `actuation` ("current" or "voltage")."""
-    return list(_core.controller_names(actuation))
+def controller_names(actuation: str, *, track: bool = False) -> list[str]:
+    """Rust controllers available for `actuation` ("current" or "voltage"); with
+    `track=True` also the integral LQR that follows Track's default reference."""
+    names = list(_core.controller_names(actuation))
+    return names + [_core.track_controller_name(actuation)] if track else names
 
 
 def _profile_toml(profile) -> str | None:
@@ -48,8 +50,9 @@ class RustPolicy:
     def __init__(self, name: str, *, actuation: str = "current", profile: Any = None, action_units: str = "normalized"):
         if action_units not in ("normalized", "physical"):
             raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
-        if name not in controller_names(actuation):
-            raise ValueError(f"controller: {name!r} is not for {actuation} drive; allowed: {', '.join(controller_names(actuation))}")
+        if name not in controller_names(actuation, track=True):
+            allowed = ", ".join(controller_names(actuation, track=True))
+            raise ValueError(f"controller: {name!r} is not for {actuation} drive; allowed: {allowed}")
         self.name = name
         self.actuation = actuation
         self.action_units = action_units

@@ -72,8 +72,8 @@ _OBSERVATION_OPTIONS = """
     raw (Balance, Track: 4 entries x m, x_dot m/s, theta rad, theta_dot
     rad/s, bounds +-1, +-10, +-pi, +-50) or trig (SwingUp: 5 entries x,
     x_dot, cos theta, sin theta, theta_dot, bounds +-1, +-10, +-1, +-1,
-    +-50). Entries are clipped to their bounds; Track appends x_ref after
-    them.
+    +-50). Entries are clipped to their bounds; Track appends x_ref and
+    its rate dx_ref/dt after them.
 
     | option | shape (raw / trig) | entries | units |
     |---|---|---|---|
@@ -115,6 +115,9 @@ _VERSIONS = """
       was the amplifier's output when the cart crossed the switch inside the
       period's last substep); this changes the reward of that terminal step
       only.
+    * v0, Track: the observation ends with the reference's rate dx_ref/dt
+      after x_ref (one entry more), so that it is Markov. Dynamics, reward and
+      the other entries are unchanged.
 """
 
 
@@ -288,9 +291,11 @@ class TrackEnv(CartPendEnv):
 
     ## Observation space
 
-    `Box((5,), float32)`: x (m, +-1), x_dot (m/s, +-10), theta (rad, +-pi),
-    theta_dot (rad/s, +-50) as in Balance (measured or true), then the
-    reference x_ref(t) (m, in [-A, A]).
+    `Box((6,), float32)` with the default observation: x (m, +-1), x_dot
+    (m/s, +-10), theta (rad, +-pi), theta_dot (rad/s, +-50) as in Balance
+    (any observation option), then the reference x_ref(t) (m, in [-A, A])
+    and its rate dx_ref/dt (m/s, in [-2 pi A / T, 2 pi A / T]): without
+    the rate a rising and a falling reference look alike.
 """
         + _ACTION
         + """

@@ -38,6 +38,8 @@ from cartpend import _core
 
 #: The LQR each drive is compared with: the report's best controllers (Table 7).
 LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
+#: Track's baseline: the integral LQR (LQI) following the task's default reference.
+LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
 SWINGUP_UPRIGHT_RAD = 0.5
 SWINGUP_WITHIN_S = 10.0
@@ -317,7 +319,7 @@ def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr
     same runs (same starts, kicks and noise seeds). Returns one `Row` each, the policy's first."""
     from cartpend import policy as policy_mod
 
-    if isinstance(policy, (str, Path)) and not str(policy).startswith("lqr"):
+    if isinstance(policy, (str, Path)) and not str(policy).startswith(("lqr", "lqi")):
         policy = policy_mod.load(policy)
     if isinstance(policy, str):
         act = actuation or ("voltage" if "voltage" in policy else "current")
@@ -330,14 +332,17 @@ def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr
         actor, act = policy, policy.env_kwargs()["actuation"]
     protocol = protocol or Protocol.for_task(_task_of(policy))
     rows = [evaluate_actor(actor, protocol, profile)[0]]
-    if lqr and protocol.task == "balance" and not isinstance(actor, _LqrActor):
-        rows.append(evaluate_actor(_LqrActor(LQR_BY_ACTUATION[act], act, profile), protocol, profile)[0])
+    peers = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION}
+    if lqr and protocol.task in peers and not isinstance(actor, _LqrActor):
+        rows.append(evaluate_actor(_LqrActor(peers[protocol.task][act], act, profile), protocol, profile)[0])
     return rows
 
 
 def _task_of(policy) -> str:
     from cartpend.policy import TASK_IDS
 
+    if isinstance(policy, str) and policy.startswith("lqi-track"):
+        return "track"
     env_id = (getattr(policy, "meta", None) or {}).get("env_id")
     return next((task for task, i in TASK_IDS.items() if i == env_id), "balance")
 
@@ -350,19 +355,22 @@ def table_cell(v, spec: str) -> str:
 
 
 def markdown(rows: Sequence[Row], protocol: Protocol) -> str:
-    """The rows as a table, with the protocol above it."""
+    """The rows as a table, with the protocol above it (Track adds its tracking error)."""
+    track = protocol.task == "track"
     lines = [
         f"protocol: {protocol.task}, {protocol.starts} random starts in +-{list(protocol.box)}"
         + (" + the report's 0.2 rad start" if protocol.include_report_start else "")
         + f", kicks {list(protocol.kicks)}, {protocol.seconds:g} s, seed {protocol.seed}",
         "",
-        "| controller | drive | observation | success | 95 % CI | rms theta rad | max abs x >10 s m | rms cmd | mean upright s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| controller | drive | observation | success | 95 % CI | rms theta rad | max abs x >10 s m | rms cmd | mean upright s |"
+        + (" rms x - x_ref m |" if track else ""),
+        "|---|---|---|---|---|---|---|---|---|" + ("---|" if track else ""),
     ]
     for r in rows:
         lines.append(
             f"| {r.controller} | {r.actuation} | {r.observation} | {r.successes}/{r.runs} | "
             f"[{r.ci95[0]:.2f}, {r.ci95[1]:.2f}] | {table_cell(r.rms_theta_rad, '.4f')} | "
             f"{table_cell(r.max_abs_x_after_10s_m, '.3f')} | {table_cell(r.rms_command, '.2f')} | {r.mean_time_upright_s:.1f} |"
+            + (f" {table_cell(r.track_rms_m, '.4f')} |" if track else "")
         )
     return "\n".join(lines) + "\n"

@@ -122,7 +122,9 @@ def live_policy(model, vecnorm, spec: TrainSpec, path: Path) -> policy_mod.Polic
 
 
 def _score(row: ev.Row) -> tuple:
-    return (row.success_rate, -(row.rms_theta_rad if row.rms_theta_rad is not None else math.inf), row.mean_time_upright_s)
+    """Higher is better: success first, then the task's figure (Track: its tracking error, else rms theta)."""
+    figure = row.track_rms_m if row.track_rms_m is not None else row.rms_theta_rad
+    return (row.success_rate, -(figure if figure is not None else math.inf), row.mean_time_upright_s)
 
 
 def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
@@ -175,7 +177,8 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
                 policy_mod.save(self.model, best_path, pol.meta, vecnorm)
                 tag = " (best)"
             rms = "fell" if row.rms_theta_rad is None else f"{row.rms_theta_rad:.4f}"
-            self.last = f"eval {row.successes}/{row.runs} rms_th {rms}{tag}"
+            track = "" if row.track_rms_m is None else f" track_rms {row.track_rms_m:.4f}"
+            self.last = f"eval {row.successes}/{row.runs} rms_th {rms}{track}{tag}"
             if self.bar is not None and not self.bar.disable:
                 self.bar.set_postfix_str(self.last)
             print(f"[{self.model.num_timesteps} steps] {self.last}", file=sys.stderr, flush=True)

@@ -45,8 +45,10 @@ track:
   n_timesteps: 2000000
   normalize: true
   env_kwargs:
-    observation: history
-    history_length: 4
+    # as Balance: the EKF's estimate, then x_ref and its rate
+    observation: estimate
+    episode_length_s: 30.0
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
   policy: MlpPolicy
   n_steps: 512
   batch_size: 512
@@ -54,7 +56,10 @@ track:
   gamma: 0.99
   gae_lambda: 0.95
   learning_rate: lin_1.0e-4
+  clip_range: 0.1
   target_kl: 0.02
+  ent_coef: 0.0
+  max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
     log_std_init: -1.0
