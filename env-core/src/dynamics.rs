@@ -216,13 +216,42 @@ pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
 /// the angle-addition formulas with Taylor series of the small `d` (exact to
 /// rounding for |d| <= 0.05 rad: the first dropped terms are below 1e-20).
 /// Larger `d` falls back to the library on `theta`.
+///
+/// The series are in Horner form with precomputed coefficients: no
+/// division, which took most of the rotation's time (nine dependent
+/// divisions a call before v0-speed). The values differ from the library's
+/// in the last bit or two; [`reference_trig`] switches a thread back to the
+/// library everywhere, which the tests use as the reference path.
 #[inline]
 pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
-    if d.abs() > 0.05 {
+    if d.abs() > 0.05 || REFERENCE_TRIG.with(|r| r.get()) {
         return theta.sin_cos();
     }
+    const S3: f64 = 1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = 1.0 / 5040.0;
+    const S9: f64 = 1.0 / 362_880.0;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = 1.0 / 720.0;
+    const C8: f64 = 1.0 / 40_320.0;
+    const C10: f64 = 1.0 / 3_628_800.0;
     let d2 = d * d;
-    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+    let sd = d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9)));
+    let cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10))));
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+}
+
+thread_local! {
+    static REFERENCE_TRIG: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with every stage angle's sine and cosine taken from the library
+/// on this thread (the scalar reference path of the speed work): the fast
+/// rotation is checked against it. Only this thread is affected, so run the
+/// batch below its parallel threshold.
+pub fn reference_trig<T>(f: impl FnOnce() -> T) -> T {
+    let before = REFERENCE_TRIG.with(|r| r.replace(true));
+    let out = f();
+    REFERENCE_TRIG.with(|r| r.set(before));
+    out
 }

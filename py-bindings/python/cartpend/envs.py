@@ -115,6 +115,15 @@ _VERSIONS = """
       was the amplifier's output when the cart crossed the switch inside the
       period's last substep); this changes the reward of that terminal step
       only.
+    * v0, speed: the integrator's stage sines and cosines are rotated from
+      the substep's start by division-free series (they were the same series
+      with divisions): values differ from before in the last bits. Checked
+      against the library's sine and cosine at every stage to 1e-9 over 10 s
+      of closed loop with stick-slip and kicks (quantization off) and of a
+      driven swing with every effect on (`env-core/tests/fast_trig.rs`).
+      With quantized sensors in closed loop, any rounding change grows at the
+      upright pendulum's open-loop rate to the sensors' resolution within
+      seconds: runs are statistically, not bitwise, those of before.
     * v0, Track: the observation ends with the reference's rate dx_ref/dt
       after x_ref (one entry more), so that it is Markov. Dynamics, reward and
       the other entries are unchanged.
