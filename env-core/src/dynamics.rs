@@ -186,7 +186,13 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
     for i in 0..4 {
         k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
     }
-    add(&s, &k, h)
+    let end = add(&s, &k, h);
+    // The next substep starts here: rotate its trigonometry from this
+    // step's start too, instead of a library call (the period's first
+    // substep starts from the library's values, see `forget_sin_cos`).
+    let (se, ce) = sin_cos_near(s0, c0, end.theta_rad - s.theta_rad, end.theta_rad);
+    LAST_SIN_COS.with(|m| m.set((end.theta_rad, se, ce)));
+    end
 }
 
 thread_local! {
@@ -196,9 +202,9 @@ thread_local! {
 
 /// `theta.sin_cos()`, remembered for the last angle: a substep takes the
 /// stick test's and the integrator's trigonometry at the same angle, and
-/// the next substep starts where this one ended. The values are the
-/// library's, so results are bit-for-bit those without the memo (a NaN
-/// angle never matches and is always recomputed).
+/// the next substep starts where this one ended ([`rk4`] leaves its end
+/// angle's values, rotated from its start). A NaN angle never matches and
+/// is always recomputed.
 #[inline]
 pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
     LAST_SIN_COS.with(|m| {
@@ -210,6 +216,16 @@ pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
         m.set((theta, s, c));
         (s, c)
     })
+}
+
+/// Forgets the remembered angle, so the next [`sin_cos_memo`] calls the
+/// library. Each control period starts with it ([`crate::sim::step_env`]):
+/// the rotations never chain across periods, and a period's values depend
+/// only on its own env, never on which env the thread stepped before (env i
+/// of a batch equals a lone env, whatever the thread count).
+#[inline]
+pub fn forget_sin_cos() {
+    LAST_SIN_COS.with(|m| m.set((f64::NAN, 0.0, 0.0)));
 }
 
 /// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by

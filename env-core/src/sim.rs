@@ -127,6 +127,7 @@ fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bo
 /// observation taken at its end.
 #[inline]
 pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> Observation {
+    crate::dynamics::forget_sin_cos();
     let m = &slot.model;
     for kick in &scenario.kicks {
         if (kick.time_s / m.period_s).round() as u64 == slot.steps {
