@@ -134,7 +134,7 @@ def test_soft_limit_terminates():
 def _card_reward(env_id, x, th, u, t):
     """Each card's reward formula, written out here apart from the Rust spec."""
     soft, u_max = 0.5, 12.0
-    e = ((x - 0.2 * np.sin(2 * np.pi * t / 8.0)) / 0.25) ** 2 if "Track" in env_id else (x / soft) ** 2
+    e = ((x - 0.2 * np.sin(2 * np.pi * t / 8.0)) / 0.05) ** 2 if "Track" in env_id else (x / soft) ** 2
     return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * np.minimum(e, 1)) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1))
 
 

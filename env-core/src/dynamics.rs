@@ -50,6 +50,9 @@ pub struct Body {
     pub pivot_coulomb_n_m: f64,
     /// Angular speed over which the dry torque rises to its level, rad/s.
     pub pivot_coulomb_speed_rad_s: f64,
+    /// 1 / pivot_inertia_kg_m2 (0 without a pendulum): a multiplication in
+    /// the stuck cart's substep where a division took a third of its time.
+    inv_pivot_inertia_per_kg_m2: f64,
 }
 
 impl Body {
@@ -67,10 +70,12 @@ impl Body {
         let i_p = m * l * l / 3.0;
         let rotor = if p.actuation == Actuation::Force { 0.0 } else { rotor_mass_kg };
         let pivot_dry = p.params::<PivotCoulomb>();
+        let pivot_inertia_kg_m2 = i_p + m * l * l;
         Body {
             mass_x_kg: p.rig_constants().cart_mass_kg + m + rotor,
             ml_kg_m: m * l,
-            pivot_inertia_kg_m2: i_p + m * l * l,
+            pivot_inertia_kg_m2,
+            inv_pivot_inertia_per_kg_m2: if pivot_inertia_kg_m2 > 0.0 { 1.0 / pivot_inertia_kg_m2 } else { 0.0 },
             mgl_n_m: m * p.rig_constants().gravity_m_s2 * l,
             pivot_damping_n_m_s: p.params::<PivotDamping>().pivot_damping_n_m_s_per_rad,
             pivot_coulomb_n_m: pivot_dry.pivot_coulomb_n_m,
@@ -97,10 +102,12 @@ impl Body {
         }
         let a12 = self.ml_kg_m * c;
         let det = self.mass_x_kg * self.pivot_inertia_kg_m2 - a12 * a12;
-        (
-            (r_x * self.pivot_inertia_kg_m2 - a12 * r_t) / det,
-            (self.mass_x_kg * r_t - a12 * r_x) / det,
-        )
+        let (num_x, num_t) = (r_x * self.pivot_inertia_kg_m2 - a12 * r_t, self.mass_x_kg * r_t - a12 * r_x);
+        if reference_path() {
+            return (num_x / det, num_t / det);
+        }
+        let inv_det = 1.0 / det;
+        (num_x * inv_det, num_t * inv_det)
     }
 
     /// Angular acceleration of the pendulum while the cart is held still,
@@ -110,7 +117,11 @@ impl Body {
         if self.pivot_inertia_kg_m2 <= 0.0 {
             return 0.0;
         }
-        (self.mgl_n_m * s - self.pivot_friction_n_m(theta_dot)) / self.pivot_inertia_kg_m2
+        let torque = self.mgl_n_m * s - self.pivot_friction_n_m(theta_dot);
+        if reference_path() {
+            return torque / self.pivot_inertia_kg_m2;
+        }
+        torque * self.inv_pivot_inertia_per_kg_m2
     }
 
     /// Friction torque at the pivot, opposing `theta_dot`, N m: viscous
@@ -183,8 +194,14 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
     let z4 = add(&s, &k3, h);
     let k4 = deriv(&z4, sin_cos_near(s0, c0, z4.theta_rad - s.theta_rad, z4.theta_rad));
     let mut k = [0.0; 4];
-    for i in 0..4 {
-        k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
+    if reference_path() {
+        for i in 0..4 {
+            k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
+        }
+    } else {
+        for i in 0..4 {
+            k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (1.0 / 6.0);
+        }
     }
     let end = add(&s, &k, h);
     // The next substep starts here: rotate its trigonometry from this
@@ -235,12 +252,12 @@ pub fn forget_sin_cos() {
 ///
 /// The series are in Horner form with precomputed coefficients: no
 /// division, which took most of the rotation's time (nine dependent
-/// divisions a call before v0-speed). The values differ from the library's
-/// in the last bit or two; [`reference_trig`] switches a thread back to the
-/// library everywhere, which the tests use as the reference path.
+/// divisions a call before). The values differ from the library's in the
+/// last bit or two; [`reference_path`] switches a thread back to the
+/// library everywhere, which the tests use as the reference.
 #[inline]
 pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
-    if d.abs() > 0.05 || REFERENCE_TRIG.with(|r| r.get()) {
+    if d.abs() > 0.05 || reference_path() {
         return theta.sin_cos();
     }
     const S3: f64 = 1.0 / 6.0;
@@ -258,16 +275,23 @@ pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
 }
 
 thread_local! {
-    static REFERENCE_TRIG: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static REFERENCE_PATH: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Runs `f` with every stage angle's sine and cosine taken from the library
-/// on this thread (the scalar reference path of the speed work): the fast
-/// rotation is checked against it. Only this thread is affected, so run the
-/// batch below its parallel threshold.
-pub fn reference_trig<T>(f: impl FnOnce() -> T) -> T {
-    let before = REFERENCE_TRIG.with(|r| r.replace(true));
+/// Whether this thread runs the reference path (see [`with_reference_path`]).
+#[inline]
+pub fn reference_path() -> bool {
+    REFERENCE_PATH.with(|r| r.get())
+}
+
+/// Runs `f` on this thread's reference path: the scalar arithmetic the fast
+/// one replaced (the library's sine and cosine at every stage angle, true
+/// divisions by the mass matrix's determinant, the pivot inertia and 6),
+/// which the tests hold the fast path to. Only this thread is affected, so
+/// run a batch below its parallel threshold.
+pub fn with_reference_path<T>(f: impl FnOnce() -> T) -> T {
+    let before = REFERENCE_PATH.with(|r| r.replace(true));
     let out = f();
-    REFERENCE_TRIG.with(|r| r.set(before));
+    REFERENCE_PATH.with(|r| r.set(before));
     out
 }

@@ -26,8 +26,10 @@ pub enum TaskKind {
 /// Weights of the reward's factors; see [`TaskSpec::reward`].
 pub const CENTRE_WEIGHT: f64 = 0.5;
 pub const EFFORT_WEIGHT: f64 = 0.1;
-/// Track's position error at which the centre factor bottoms out, m.
-pub const TRACK_ERROR_SCALE_M: f64 = 0.25;
+/// Track's position error at which the centre factor bottoms out, m. At
+/// 0.25 m (before) PPO learned to balance but followed the 0.2 m sine to
+/// only 0.10 m rms; at 0.05 m it follows it to under 0.03 m (docs/baselines.md).
+pub const TRACK_ERROR_SCALE_M: f64 = 0.05;
 
 /// A task's defaults: what an env gets when no keyword changes it.
 #[derive(Debug, Clone, PartialEq)]
@@ -310,7 +312,7 @@ impl TaskSpec {
     ///
     /// r = (1 + cos theta) / 2 * (1 - 0.5 min(e^2, 1)) * (1 - 0.1 min((u / u_max)^2, 1)),
     ///
-    /// e = x / x_soft for Balance and SwingUp, (x - x_ref) / 0.25 m for
+    /// e = x / x_soft for Balance and SwingUp, (x - x_ref) / 0.05 m for
     /// Track; u the command that reached the motor. Computed on the true
     /// state in simulation, on the measured reading on the rig.
     #[inline]

@@ -74,7 +74,8 @@ fn reward_is_the_cards_formula_at_closed_form_points() {
     // Track scores the error to x_ref(t) = 0.2 sin(2 pi t / 8): at t = 2 s, x_ref = 0.2
     let t = spec(TaskKind::Track, &p, 4000);
     assert!((t.reward(0.2, 0.0, 0.0, 2.0) - 1.0).abs() < 1e-15);
-    assert!((t.reward(0.2 - 0.125, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
+    assert!((t.reward(0.2 - 0.025, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
+    assert!((t.reward(0.2 - 0.25, 0.0, 0.0, 2.0) - 0.5).abs() < 1e-12); // beyond 0.05 m: capped
     assert_eq!(t.extra_width(), 2);
     let mut row = [0f32; 2];
     t.write_extra(2.0, &mut row);

@@ -117,16 +117,21 @@ _VERSIONS = """
       only.
     * v0, speed: the integrator's stage sines and cosines are rotated from
       the substep's start by division-free series (they were the same series
-      with divisions): values differ from before in the last bits. Checked
-      against the library's sine and cosine at every stage to 1e-9 over 10 s
-      of closed loop with stick-slip and kicks (quantization off) and of a
-      driven swing with every effect on (`env-core/tests/fast_trig.rs`).
+      with divisions, and a library call at every substep's start), and
+      divisions by constants became multiplications by their reciprocals:
+      values differ from before in the last bits. Checked against the
+      reference path (the library's sine and cosine at every stage, true
+      divisions) to 1e-9 over 10 s of closed loop with stick-slip and kicks
+      (quantization off) and of a driven swing with every effect on
+      (`env-core/tests/fast_path.rs`).
       With quantized sensors in closed loop, any rounding change grows at the
       upright pendulum's open-loop rate to the sensors' resolution within
       seconds: runs are statistically, not bitwise, those of before.
     * v0, Track: the observation ends with the reference's rate dx_ref/dt
-      after x_ref (one entry more), so that it is Markov. Dynamics, reward and
-      the other entries are unchanged.
+      after x_ref (one entry more), so that it is Markov; the reward's
+      tracking error scale is 0.05 m (was 0.25 m, under which PPO balanced
+      but hardly followed the reference). Dynamics and the other entries are
+      unchanged.
 """
 
 
@@ -313,7 +318,7 @@ class TrackEnv(CartPendEnv):
     Per step, in [0, 1]:
 
         r = (1 + cos theta) / 2
-            * (1 - 0.5 * min(((x - x_ref) / 0.25 m)^2, 1))
+            * (1 - 0.5 * min(((x - x_ref) / 0.05 m)^2, 1))
             * (1 - 0.1 * min((u / u_max)^2, 1))
 
     on the true state, u the command that reached the motor.

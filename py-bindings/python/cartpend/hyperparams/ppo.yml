@@ -42,7 +42,8 @@ balance:
 
 track:
   n_envs: 16
-  n_timesteps: 2000000
+  # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
+  n_timesteps: 3000000
   normalize: true
   env_kwargs:
     # as Balance: the EKF's estimate, then x_ref and its rate
@@ -53,8 +54,9 @@ track:
   n_steps: 512
   batch_size: 512
   n_epochs: 10
-  gamma: 0.99
-  gae_lambda: 0.95
+  # a long horizon (2.5 s): the cart must start moving before the reference does
+  gamma: 0.998
+  gae_lambda: 0.98
   learning_rate: lin_1.0e-4
   clip_range: 0.1
   target_kl: 0.02

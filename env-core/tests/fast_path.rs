@@ -1,5 +1,6 @@
-//! The integrator's division-free stage trigonometry against the reference
-//! path (the library's sine and cosine at every stage angle): equal to a
+//! The integrator's fast arithmetic (division-free stage trigonometry,
+//! reciprocals in place of divisions) against the reference path (the
+//! library's sine and cosine at every stage angle, true divisions): equal to a
 //! couple of ulps per call, and to 1e-9 over 10 s of closed loop with
 //! stick-slip and kicks, and of a driven swing with every effect on.
 //!
@@ -13,7 +14,7 @@
 //! integrator; the driven swing below checks the quantized sensors where
 //! nothing feeds them back.
 
-use env_core::dynamics::{reference_trig, sin_cos_near};
+use env_core::dynamics::{with_reference_path, sin_cos_near};
 use env_core::{Batch, EffectId, InitialState, Kick, Profile, Scenario};
 
 #[test]
@@ -67,7 +68,7 @@ fn closed_loop(seed: u64, theta0: f64) -> (Vec<[f64; 4]>, usize) {
 fn closed_loop_with_stick_slip_matches_the_reference_path_to_1e_9() {
     for (seed, theta0) in [(1, 0.2), (2, -0.15), (3, 0.05), (4, 0.3)] {
         let (fast, stuck) = closed_loop(seed, theta0);
-        let (slow, _) = reference_trig(|| closed_loop(seed, theta0));
+        let (slow, _) = with_reference_path(|| closed_loop(seed, theta0));
         assert!(stuck > 50, "seed {seed}: the cart stuck in only {stuck} periods: no stick-slip to test");
         let worst = fast.iter().zip(&slow).flat_map(|(a, b)| (0..4).map(move |i| (a[i] - b[i]).abs())).fold(0.0, f64::max);
         assert!(worst < 1e-9, "seed {seed}: largest state difference {worst:e}");
@@ -79,7 +80,7 @@ fn closed_loop_with_stick_slip_matches_the_reference_path_to_1e_9() {
 fn the_reference_switch_changes_the_path() {
     // The comparison above means something only if the two paths differ.
     let (fast, _) = closed_loop(1, 0.2);
-    let (slow, _) = reference_trig(|| closed_loop(1, 0.2));
+    let (slow, _) = with_reference_path(|| closed_loop(1, 0.2));
     assert!(fast != slow, "the fast and the reference paths gave identical bits: the switch does nothing");
 }
 
@@ -106,7 +107,7 @@ fn driven_swing(seed: u64) -> (Vec<[f64; 4]>, Vec<[f64; 4]>, usize) {
 fn driven_swing_with_every_effect_matches_the_reference_path_to_1e_9() {
     for seed in [1, 2] {
         let (fast, fast_read, stuck) = driven_swing(seed);
-        let (slow, slow_read, _) = reference_trig(|| driven_swing(seed));
+        let (slow, slow_read, _) = with_reference_path(|| driven_swing(seed));
         assert!(stuck > 20 && stuck < 1800, "seed {seed}: the cart stuck in {stuck} of 2000 periods: no stick-slip");
         let worst = fast.iter().zip(&slow).flat_map(|(a, b)| (0..4).map(move |i| (a[i] - b[i]).abs())).fold(0.0, f64::max);
         assert!(worst < 1e-9, "seed {seed}: largest state difference {worst:e}");
