@@ -5,8 +5,9 @@
 For every row of `MATRIX` this runs the default `cartpend train` command
 (the recipe of cartpend/hyperparams, the seed shown), times it, evaluates
 the *final* model and the best checkpoint under the published protocol
-(20 random starts + the report's start, kicks, 30 s, full default profile),
-with the report's LQR in the same runs, and writes `table.md` and
+of its task (Balance: 20 random starts + the report's start, kicks, 30 s,
+full default profile), with the task's designed controller in the same runs
+(Balance: the report's LQR; Track: the tracking LQI), and writes `table.md` and
 `results.json` to --out. docs/baselines.md quotes these tables. It is a
 benchmark, not a test: its figures depend on the machine.
 """
@@ -29,6 +30,9 @@ MATRIX = {
     "balance-voltage-sac": ("balance", "voltage", "sac", []),
     "balance-current-ppo-estimate": ("balance", "current", "ppo", ["--observation", "estimate"]),
     "balance-current-ppo-randomized": ("balance", "current", "ppo", ["--randomize"]),
+    "track-current-ppo": ("track", "current", "ppo", []),
+    "track-voltage-ppo": ("track", "voltage", "ppo", []),
+    "swingup-current-ppo": ("swingup", "current", "ppo", []),
 }
 
 

@@ -137,3 +137,38 @@ def test_the_default_sweep_leaves_out_ablations_that_change_nothing():
     # Asked for by name, it runs.
     named = benchmark.jobs(benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone"], variants=["no-dead_zone"]))
     assert [j.variant for j in named] == ["no-dead_zone"]
+
+
+class _StandStill:
+    """A policy that commands nothing: it falls, and tracks nothing."""
+
+    name = "zero"
+
+    def env_kwargs(self):
+        return {"actuation": "current", "observation": "state"}
+
+    def start(self, n):
+        pass
+
+    def predict(self, obs):
+        return np.zeros((len(obs), 1), np.float32)
+
+
+def test_track_is_judged_beside_the_tracking_lqi_in_the_same_runs():
+    from cartpend import evaluate as ev
+
+    protocol = ev.Protocol.for_task("track", starts=2, seconds=10.0)
+    zero, lqi = ev.evaluate(_StandStill(), protocol)
+    assert lqi.controller == "lqi-track-current" and zero.runs == lqi.runs == 3
+    assert zero.successes == 0 and zero.track_rms_m is None  # fell: no figure, never 0
+    assert lqi.successes == 3 and 0.0 < lqi.track_rms_m < 0.06, lqi
+    table = ev.markdown([zero, lqi], protocol)
+    assert "rms x - x_ref m" in table and "| fell |" in table
+
+
+def test_the_tracking_lqi_is_a_controller_for_either_drive_but_not_in_the_balance_sweep():
+    assert "lqi-track-voltage" in cartpend.baselines.controller_names("voltage", track=True)
+    assert "lqi-track-current" not in cartpend.baselines.controller_names("current")
+    RustPolicy("lqi-track-current")
+    with pytest.raises(ValueError, match="not for voltage drive; allowed: .*lqi-track-voltage"):
+        RustPolicy("lqi-track-current", actuation="voltage")

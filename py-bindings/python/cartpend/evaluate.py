@@ -40,6 +40,8 @@ from cartpend import _core
 LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
 #: Track's baseline: the integral LQR (LQI) following the task's default reference.
 LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
+#: The designed controller each task's learned policy is compared with, in the same runs (SwingUp: none).
+PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION}
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
 SWINGUP_UPRIGHT_RAD = 0.5
 SWINGUP_WITHIN_S = 10.0
@@ -332,9 +334,8 @@ def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr
         actor, act = policy, policy.env_kwargs()["actuation"]
     protocol = protocol or Protocol.for_task(_task_of(policy))
     rows = [evaluate_actor(actor, protocol, profile)[0]]
-    peers = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION}
-    if lqr and protocol.task in peers and not isinstance(actor, _LqrActor):
-        rows.append(evaluate_actor(_LqrActor(peers[protocol.task][act], act, profile), protocol, profile)[0])
+    if lqr and protocol.task in PEER_BY_TASK and not isinstance(actor, _LqrActor):
+        rows.append(evaluate_actor(_LqrActor(PEER_BY_TASK[protocol.task][act], act, profile), protocol, profile)[0])
     return rows
 
 

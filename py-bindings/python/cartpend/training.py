@@ -217,7 +217,7 @@ def train(spec: TrainSpec) -> TrainResult:
 
 
 def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) -> TrainResult:
-    """The full protocol on the final (and best) model, the LQR beside them, recorded in MODEL.json."""
+    """The full protocol on the final (and best) model, the task's LQR (Track: LQI) beside them, recorded in MODEL.json."""
     import json
 
     overrides = {"starts": spec.final_starts}
@@ -237,8 +237,9 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) ->
         policy_mod.meta_path(path).write_text(json.dumps(meta, indent=2, default=float))
         if label == "best":
             paths.append(path)
-    if spec.recipe.task == "balance":
-        lqr = ev._LqrActor(ev.LQR_BY_ACTUATION[spec.actuation], spec.actuation, spec.profile)
+    peer = ev.PEER_BY_TASK.get(spec.recipe.task)
+    if peer is not None:
+        lqr = ev._LqrActor(peer[spec.actuation], spec.actuation, spec.profile)
         rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=spec.profile)[0]
     report = ev.markdown(list(rows.values()), protocol)
     report += f"\ntraining: {spec.recipe.n_timesteps} steps in {wall:.0f} s wall time\n"

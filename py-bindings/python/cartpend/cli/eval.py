@@ -11,14 +11,16 @@ HELP = "evaluate a trained policy or an LQR under the protocol: random starts, k
 DESCRIPTION = (
     "Run the evaluation protocol (cartpend.evaluate): random starts from a stated box plus the report's "
     "0.2 rad start, kicks, 30 s on the full default profile; success k/n with its 95%% Wilson interval, "
-    "rms theta, max |x| after 10 s and rms command over the runs that balanced. The drive's report LQR "
-    "runs in the same runs (same starts, kicks and noise seeds) unless --no-lqr. POLICY is a MODEL.zip "
-    "written by `cartpend train` (or any SB3 zip), or an LQR name (lqr, lqr-current-deadzone, ...)."
+    "rms theta, max |x| after 10 s and rms command over the runs that balanced (Track: also rms x - x_ref). "
+    "The task's designed controller (Balance: the drive's report LQR; Track: the tracking LQI, "
+    "lqi-track-current / lqi-track-voltage) runs in the same runs (same starts, kicks and noise seeds) "
+    "unless --no-lqr. POLICY is a MODEL.zip written by `cartpend train` (or any SB3 zip), or a controller "
+    "name (lqr, lqr-current-deadzone, lqi-track-current, ...)."
 )
 
 
 def add_arguments(p) -> None:
-    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / an LQR name (cartpend bench lists them)")
+    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / a controller name (cartpend bench lists them; lqi-track-current, lqi-track-voltage)")
     p.add_argument("--task", choices=["balance", "track", "swingup"], default=None, help="task (default: the model's, or balance)")
     p.add_argument("--actuation", choices=["current", "voltage"], default=None, help="drive, for an LQR name (default: current)")
     p.add_argument("--profile", default=None, help="rig profile: built-in name or TOML path (default: report-rig)")
@@ -26,7 +28,7 @@ def add_arguments(p) -> None:
     p.add_argument("--seconds", type=float, default=None, help="length of each run, s (default: 30 for balance)")
     p.add_argument("--seed", type=int, default=0, help="protocol seed: starts and noise (default: 0, the published one)")
     p.add_argument("--no-kicks", action="store_true", help="no kicks")
-    p.add_argument("--no-lqr", action="store_true", help="leave out the LQR row")
+    p.add_argument("--no-lqr", action="store_true", help="leave out the designed controller's row")
     p.add_argument("--json", metavar="FILE", default=None, help="also write the rows and the protocol as JSON")
 
 
@@ -54,7 +56,7 @@ def run(args) -> int:
     from cartpend import policy as policy_mod
 
     target = args.policy
-    if not target.startswith("lqr"):
+    if not target.startswith(("lqr", "lqi")):
         target = policy_mod.load(target)
         if args.actuation and args.actuation != target.actuation:
             raise ValueError(f"--actuation: the model was trained for {target.actuation} drive, not {args.actuation}")

@@ -75,8 +75,10 @@ swingup:
   n_timesteps: 3000000
   normalize: true
   env_kwargs:
-    observation: history
-    history_length: 4
+    # the EKF holds over the whole circle (it relinearizes every period)
+    observation: estimate
+    # as long as the protocol's runs: up within 10 s, then held
+    episode_length_s: 15.0
   policy: MlpPolicy
   n_steps: 512
   batch_size: 512
