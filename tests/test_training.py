@@ -157,15 +157,14 @@ def test_bundle_mismatches_are_clear_errors(tmp_path):
     path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo"}, vn)
     meta = json.loads(path.with_suffix(".json").read_text())
     # statistics of another observation width
-    other, vn5 = None, None
     from stable_baselines3.common.vec_env import VecNormalize
 
     from cartpend.sb3 import make_vec_env
 
-    vn5 = VecNormalize(make_vec_env("cartpend/Track-v0", n_envs=1, seed=0))
-    vn5.save(str(tmp_path / "five.pkl"))
-    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": "five.pkl"}))
-    with pytest.raises(ValueError, match="statistics for 5 observation entries"):
+    vn6 = VecNormalize(make_vec_env("cartpend/Track-v0", n_envs=1, seed=0))
+    vn6.save(str(tmp_path / "six.pkl"))
+    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": "six.pkl"}))
+    with pytest.raises(ValueError, match="statistics for 6 observation entries"):
         policy_mod.load(path)
     path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": "missing.pkl"}))
     with pytest.raises(ValueError, match="missing.pkl does not exist"):

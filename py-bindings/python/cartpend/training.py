@@ -178,6 +178,8 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
                 tag = " (best)"
             rms = "fell" if row.rms_theta_rad is None else f"{row.rms_theta_rad:.4f}"
             track = "" if row.track_rms_m is None else f" track_rms {row.track_rms_m:.4f}"
+            if protocol.task == "swingup":  # when the pendulum first came up (inf: never), the mean over the runs
+                track = f" up at {row.mean_time_upright_s:.1f} s"
             self.last = f"eval {row.successes}/{row.runs} rms_th {rms}{track}{tag}"
             if self.bar is not None and not self.bar.disable:
                 self.bar.set_postfix_str(self.last)
