@@ -131,11 +131,12 @@ def test_soft_limit_terminates():
     assert term and abs(env.unwrapped.state[0]) >= 0.5
 
 
-def _card_reward(env_id, x, th, u, t):
+def _card_reward(env_id, x, th, w, u, t):
     """Each card's reward formula, written out here apart from the Rust spec."""
     soft, u_max = 0.5, 12.0
     e = ((x - 0.2 * np.sin(2 * np.pi * t / 8.0)) / 0.05) ** 2 if "Track" in env_id else (x / soft) ** 2
-    return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * np.minimum(e, 1)) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1))
+    spin = 1 - 0.5 * np.minimum((w / 5.0) ** 2, 1) if "SwingUp" in env_id else 1.0
+    return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * np.minimum(e, 1)) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1)) * spin
 
 
 def test_the_spec_reward_is_the_cards_formula_and_is_what_step_returns():
@@ -146,14 +147,15 @@ def test_the_spec_reward_is_the_cards_formula_and_is_what_step_returns():
         spec = env.task.spec
         rng = np.random.default_rng(1)
         x, th, u, t = rng.uniform(-0.6, 0.6, 50), rng.uniform(-4, 4, 50), rng.uniform(-15, 15, 50), rng.uniform(0, 20, 50)
-        got = [spec.reward(*args) for args in zip(x, th, u, t)]
-        np.testing.assert_allclose(got, _card_reward(env_id, x, th, u, t), rtol=1e-12, atol=1e-15)
+        w = rng.uniform(-8, 8, 50)
+        got = [spec.reward(*args) for args in zip(x, th, w, u, t)]
+        np.testing.assert_allclose(got, _card_reward(env_id, x, th, w, u, t), rtol=1e-12, atol=1e-15)
         env.reset(seed=3)
         for k in range(40):
             _, r, *_ = env.step(np.array([0.3 * np.sin(k / 5)], np.float32))
             s = env.state
-            assert r == pytest.approx(_card_reward(env_id, s[0], s[2], env.applied_command, env.time_s), rel=1e-12)
-            assert r == spec.reward(s[0], s[2], env.applied_command, env.time_s)
+            assert r == pytest.approx(_card_reward(env_id, s[0], s[2], s[3], env.applied_command, env.time_s), rel=1e-12)
+            assert r == spec.reward(s[0], s[2], s[3], env.applied_command, env.time_s)
 
 
 def test_effect_switches_and_state_observation():

@@ -31,6 +31,14 @@ pub const EFFORT_WEIGHT: f64 = 0.1;
 /// only 0.10 m rms; at 0.05 m it follows it to under 0.03 m (docs/baselines.md).
 pub const TRACK_ERROR_SCALE_M: f64 = 0.05;
 
+/// SwingUp's pendulum speed at which the spin factor bottoms out, rad/s,
+/// and that factor's weight. Without it PPO learns to spin the pendulum
+/// round (half the upright reward on average, with no catch to learn);
+/// DeepMind Control's cartpole swing-up has the same "small velocity"
+/// factor, with the same margin and floor.
+pub const SWINGUP_SPIN_SCALE_RAD_S: f64 = 5.0;
+pub const SPIN_WEIGHT: f64 = 0.5;
+
 /// A task's defaults: what an env gets when no keyword changes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskDefaults {
@@ -310,13 +318,14 @@ impl TaskSpec {
 
     /// The reward of one step, in [0, 1]:
     ///
-    /// r = (1 + cos theta) / 2 * (1 - 0.5 min(e^2, 1)) * (1 - 0.1 min((u / u_max)^2, 1)),
+    /// r = (1 + cos theta) / 2 * (1 - 0.5 min(e^2, 1)) * (1 - 0.1 min((u / u_max)^2, 1)) * s,
     ///
+    /// s = 1 - 0.5 min((theta_dot / 5 rad/s)^2, 1) for SwingUp, 1 for the others;
     /// e = x / x_soft for Balance and SwingUp, (x - x_ref) / 0.05 m for
     /// Track; u the command that reached the motor. Computed on the true
     /// state in simulation, on the measured reading on the rig.
     #[inline]
-    pub fn reward(&self, x_m: f64, theta_rad: f64, applied: f64, t_s: f64) -> f64 {
+    pub fn reward(&self, x_m: f64, theta_rad: f64, theta_dot_rad_s: f64, applied: f64, t_s: f64) -> f64 {
         let e = match &self.reference {
             Some(r) => {
                 let err = x_m - r.at(t_s);
@@ -325,7 +334,13 @@ impl TaskSpec {
             None => x_m * x_m * (1.0 / (self.termination.x_limit_m * self.termination.x_limit_m)),
         };
         let u = applied * (1.0 / self.reward_command_limit);
-        0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e.min(1.0)) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0))
+        let spin = if self.kind == TaskKind::SwingUp {
+            let w = theta_dot_rad_s * (1.0 / SWINGUP_SPIN_SCALE_RAD_S);
+            1.0 - SPIN_WEIGHT * (w * w).min(1.0)
+        } else {
+            1.0
+        };
+        0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e.min(1.0)) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0)) * spin
     }
 
     /// Entries the task writes after the observer's (Track: x_ref and its

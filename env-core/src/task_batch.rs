@@ -159,7 +159,7 @@ impl TaskBatch {
                 return;
             }
             let slot = b.slot(i);
-            *r = self.spec.reward(b.x_m[i], b.theta_rad[i], slot.applied, self.spec.time_s(slot.steps));
+            *r = self.spec.reward(b.x_m[i], b.theta_rad[i], b.theta_dot_rad_s[i], slot.applied, self.spec.time_s(slot.steps));
             let (term, trunc, why) = self.spec.termination.outcome(b.x_m[i], b.theta_rad[i], slot.steps);
             (*te, *tr, *c) = (term, trunc, Cause::code(why));
         };

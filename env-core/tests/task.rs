@@ -64,18 +64,24 @@ impl Bufs {
 fn reward_is_the_cards_formula_at_closed_form_points() {
     let p = Profile::report_rig();
     let s = spec(TaskKind::Balance, &p, 2000);
-    assert_eq!(s.reward(0.0, 0.0, 0.0, 0.0), 1.0); // upright, centred, no effort
-    assert!(s.reward(0.0, std::f64::consts::PI, 0.0, 0.0).abs() < 1e-15); // hanging
-    assert!((s.reward(0.5, 0.0, 0.0, 0.0) - 0.5).abs() < 1e-15); // at the soft limit: centre factor 0.5
-    assert!((s.reward(0.0, 0.0, 12.0, 0.0) - 0.9).abs() < 1e-15); // full command: effort factor 0.9
-    assert!((s.reward(0.0, 0.0, -30.0, 0.0) - 0.9).abs() < 1e-15); // beyond: capped
+    assert_eq!(s.reward(0.0, 0.0, 0.0, 0.0, 0.0), 1.0); // upright, centred, no effort
+    assert!(s.reward(0.0, std::f64::consts::PI, 0.0, 0.0, 0.0).abs() < 1e-15); // hanging
+    assert!((s.reward(0.5, 0.0, 0.0, 0.0, 0.0) - 0.5).abs() < 1e-15); // at the soft limit: centre factor 0.5
+    assert!((s.reward(0.0, 0.0, 0.0, 12.0, 0.0) - 0.9).abs() < 1e-15); // full command: effort factor 0.9
+    assert!((s.reward(0.0, 0.0, 0.0, -30.0, 0.0) - 0.9).abs() < 1e-15); // beyond: capped
     let half = std::f64::consts::FRAC_PI_2;
-    assert!((s.reward(0.25, half, 6.0, 0.0) - 0.5 * 0.875 * 0.975).abs() < 1e-15);
+    assert!((s.reward(0.25, half, 0.0, 6.0, 0.0) - 0.5 * 0.875 * 0.975).abs() < 1e-15);
     // Track scores the error to x_ref(t) = 0.2 sin(2 pi t / 8): at t = 2 s, x_ref = 0.2
     let t = spec(TaskKind::Track, &p, 4000);
-    assert!((t.reward(0.2, 0.0, 0.0, 2.0) - 1.0).abs() < 1e-15);
-    assert!((t.reward(0.2 - 0.025, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
-    assert!((t.reward(0.2 - 0.25, 0.0, 0.0, 2.0) - 0.5).abs() < 1e-12); // beyond 0.05 m: capped
+    assert!((t.reward(0.2, 0.0, 0.0, 0.0, 2.0) - 1.0).abs() < 1e-15);
+    assert!((t.reward(0.2 - 0.025, 0.0, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
+    assert!((t.reward(0.2 - 0.25, 0.0, 0.0, 0.0, 2.0) - 0.5).abs() < 1e-12); // beyond 0.05 m: capped
+    // only SwingUp scores the pendulum's speed: 1 - 0.5 min((theta_dot / 5)^2, 1)
+    assert_eq!(s.reward(0.0, 0.0, 4.0, 0.0, 0.0), 1.0);
+    let w = spec(TaskKind::SwingUp, &p, 2000);
+    assert!((w.reward(0.0, 0.0, 2.5, 0.0, 0.0) - 0.875).abs() < 1e-15);
+    assert!((w.reward(0.0, 0.0, -9.0, 0.0, 0.0) - 0.5).abs() < 1e-15); // capped
+    assert_eq!(w.reward(0.0, 0.0, 0.0, 0.0, 0.0), 1.0);
     assert_eq!(t.extra_width(), 2);
     let mut row = [0f32; 2];
     t.write_extra(2.0, &mut row);
@@ -156,7 +162,7 @@ fn task_batch_is_the_physics_batch_plus_the_spec() {
             assert_eq!(&bufs.obs[i * 4..i * 4 + 4], &row);
             let st = b.state(i);
             let t = (k + 1) as f64 * 0.005;
-            assert_eq!(bufs.reward[i], s.reward(st.x_m, st.theta_rad, b.slot(i).applied, t));
+            assert_eq!(bufs.reward[i], s.reward(st.x_m, st.theta_rad, st.theta_dot_rad_s, b.slot(i).applied, t));
             let (te, tr, c) = s.termination.outcome(st.x_m, st.theta_rad, (k + 1) as u64);
             assert_eq!((bufs.terminated[i], bufs.truncated[i], bufs.cause[i]), (te, tr, Cause::code(c)));
         }

@@ -184,8 +184,8 @@ impl PyTaskSpec {
     }
 
     /// The reward of one step (see the env card).
-    fn reward(&self, x_m: f64, theta_rad: f64, applied: f64, t_s: f64) -> f64 {
-        self.inner.reward(x_m, theta_rad, applied, t_s)
+    fn reward(&self, x_m: f64, theta_rad: f64, theta_dot_rad_s: f64, applied: f64, t_s: f64) -> f64 {
+        self.inner.reward(x_m, theta_rad, theta_dot_rad_s, applied, t_s)
     }
 
     /// "angle" or "soft_limit" if `(x, theta)` terminates the episode, else None.

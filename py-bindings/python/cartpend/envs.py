@@ -132,6 +132,8 @@ _VERSIONS = """
       tracking error scale is 0.05 m (was 0.25 m, under which PPO balanced
       but hardly followed the reference). Dynamics and the other entries are
       unchanged.
+    * v0, SwingUp: the reward has a spin factor 1 - 0.5 min((theta_dot / 5
+      rad/s)^2, 1) (PPO learned to spin the pendulum round without it).
 """
 
 
@@ -377,8 +379,11 @@ class SwingUpEnv(CartPendEnv):
         r = (1 + cos theta) / 2
             * (1 - 0.5 * min((x / x_soft)^2, 1))
             * (1 - 0.1 * min((u / u_max)^2, 1))
+            * (1 - 0.5 * min((theta_dot / 5 rad/s)^2, 1))
 
-    on the true state; 0 hanging down, 1 upright at the centre.
+    on the true state; 0 hanging down, 1 upright at the centre and at rest.
+    The last factor (DeepMind Control's "small velocity") makes spinning
+    the pendulum round through the top pay half of holding it there.
 
     ## Starting state
 

@@ -216,7 +216,7 @@ class RigEnv(gym.Env):
             rt_priority=int(realtime_priority),
         )
         self._view = EnvView(cfg, self.metadata["render_fps"])
-        self._x = self._theta = self._applied = self._t = 0.0
+        self._x = self._theta = self._theta_dot = self._applied = self._t = 0.0
         self._ended = True
 
     # -- gymnasium API
@@ -255,7 +255,7 @@ class RigEnv(gym.Env):
             if ended["kind"] == "fault":
                 gym.logger.warn(f"RigEnv: {ended['reason']}")
         obs = self._observe(raw, t)
-        reward = self._spec.reward(self._x, self._theta, command, t)
+        reward = self._spec.reward(self._x, self._theta, self._theta_dot, command, t)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
@@ -294,7 +294,7 @@ class RigEnv(gym.Env):
 
     def _observe(self, raw, t: float) -> np.ndarray:
         """The observer's row (the same Rust code as the simulated env's), then the task's entries."""
-        self._x, self._theta, self._t = raw[0], raw[2], t
+        self._x, self._theta, self._theta_dot, self._t = raw[0], raw[2], raw[3], t
         obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         obs[: self.task.rig_width] = self._observer.observation()
         obs[self.task.rig_width :] = self._spec.extra(t)
