@@ -72,7 +72,8 @@ track:
 
 swingup:
   n_envs: 16
-  n_timesteps: 3000000
+  # learns the catch by about 1.8 M steps and keeps it from 3.2 M on (docs/baselines.md)
+  n_timesteps: 5000000
   normalize: true
   env_kwargs:
     # the EKF holds over the whole circle (it relinearizes every period)
@@ -86,7 +87,9 @@ swingup:
   gamma: 0.995
   gae_lambda: 0.95
   learning_rate: lin_3.0e-4
-  target_kl: 0.03
+  # as Balance's: 0.2 / 0.03 learned the catch but lost and found it again every few 100 k steps
+  clip_range: 0.1
+  target_kl: 0.02
   policy_kwargs:
     net_arch: [64, 64]
   eval:

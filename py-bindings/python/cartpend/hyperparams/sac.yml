@@ -5,27 +5,31 @@
 # format: 1
 
 balance:
-  n_envs: 8
-  n_timesteps: 400000
+  n_envs: 4
+  n_timesteps: 300000
   normalize: true
   env_kwargs:
-    observation: history
-    history_length: 4
+    # as PPO's recipe: the EKF's estimate, long episodes, the protocol's start box
+    observation: estimate
     episode_length_s: 30.0
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
   policy: MlpPolicy
-  learning_rate: 3.0e-4
-  buffer_size: 400000
+  # decayed to 0: at a constant rate SAC balanced 10/11 at 225 k steps and lost it by 300 k
+  learning_rate: lin_7.3e-4
+  buffer_size: 300000
   batch_size: 256
   learning_starts: 10000
   gamma: 0.99
-  tau: 0.005
+  tau: 0.02
   train_freq: 1
-  gradient_steps: 2
+  gradient_steps: 1
   ent_coef: auto
+  use_sde: true
   policy_kwargs:
     net_arch: [64, 64]
+    log_std_init: -3.0
   eval:
-    every_steps: 50000
+    every_steps: 25000
     starts: 10
     seconds: 30.0
 
