@@ -269,8 +269,16 @@ pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
     const C8: f64 = 1.0 / 40_320.0;
     const C10: f64 = 1.0 / 3_628_800.0;
     let d2 = d * d;
-    let sd = d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9)));
-    let cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10))));
+    // A substep's stage angles are usually within a few mrad of its start:
+    // there the series stop at d^5 and d^6 (the next terms are below 1e-21).
+    let (sd, cd) = if d.abs() < 0.003 {
+        (d - d * d2 * (S3 - d2 * S5), 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6)))
+    } else {
+        (
+            d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9))),
+            1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10)))),
+        )
+    };
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
 }
 

@@ -23,8 +23,9 @@ fn rotation_matches_the_library_to_a_few_ulps() {
     for i in 0..2000 {
         let theta0 = -3.2 + 6.4 * (i as f64) / 1999.0;
         let (s0, c0) = theta0.sin_cos();
-        for j in 0..=40 {
-            let d = -0.05 + 0.1 * (j as f64) / 40.0;
+        // both series: |d| < 0.003 and beyond
+        for j in 0..=80 {
+            let d = if j <= 40 { -0.05 + 0.1 * (j as f64) / 40.0 } else { -0.003 + 0.006 * ((j - 41) as f64) / 39.0 };
             let (s, c) = sin_cos_near(s0, c0, d, theta0 + d);
             let (rs, rc) = (theta0 + d).sin_cos();
             worst = worst.max((s - rs).abs()).max((c - rc).abs());
