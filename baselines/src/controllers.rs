@@ -170,11 +170,6 @@ impl IntegralLqr {
             label: format!("lqr-integral-{}", actuation.as_str()),
         })
     }
-
-    /// The reference now, m.
-    pub fn reference_now_m(&self) -> f64 {
-        self.reference.x_m(self.steps as f64 * self.period_s)
-    }
 }
 
 impl Controller for IntegralLqr {

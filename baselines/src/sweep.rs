@@ -100,14 +100,13 @@ pub fn make_controller(name: &str, profile: &Profile) -> Result<Box<dyn Controll
     // an 8 s sine (rms error 0.16 m, more than the reference's own 0.14 m);
     // these came from a sweep of q_x and q_xdot on report-rig (rms 0.030 m
     // current, 0.043 m voltage; a larger q_x destabilizes the voltage loop).
-    const Q_TRACK_CURRENT: [f64; 5] = [2.0e4, 100.0, 580.0, 1.0, 20.0];
-    const Q_TRACK_VOLTAGE: [f64; 5] = [2.0e4, 100.0, 580.0, 1.0, 20.0];
+    const Q_TRACK: [f64; 5] = [2.0e4, 100.0, 580.0, 1.0, 20.0];
     let centre = Reference::Constant { x_m: 0.0 };
     match name {
         "lqr-integral-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_CURRENT, centre),
         "lqr-integral-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_VOLTAGE, centre),
-        "lqi-track-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_TRACK_CURRENT, track_reference()),
-        "lqi-track-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_TRACK_VOLTAGE, track_reference()),
+        "lqi-track-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_TRACK, track_reference()),
+        "lqi-track-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_TRACK, track_reference()),
         _ => Err(ConfigError::new(
             "controller",
             format!(
