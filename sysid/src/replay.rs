@@ -42,7 +42,7 @@ impl ReplayMode {
     pub fn describe(&self) -> String {
         match self {
             ReplayMode::Free => "free run from the first measured state".into(),
-            ReplayMode::Shooting { horizon } => format!("{horizon}-step-ahead predictions from measured states (multiple shooting)"),
+            ReplayMode::Shooting { horizon } => format!("{horizon}-step-ahead predictions, each segment's start fitted (multiple shooting)"),
         }
     }
 }
@@ -180,6 +180,19 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<Me
     }
 }
 
+/// Predicted measurements (x, theta) of samples `start..end` from the start `s0`.
+pub fn segment(model: &Model, log: &Log, start: usize, end: usize, s0: MeasuredStart) -> (Vec<f64>, Vec<f64>) {
+    let (mut x, mut th) = (vec![0.0; end - start], vec![0.0; end - start]);
+    run_segment(model, log, start, end, Some(s0), &mut x, &mut th);
+    (x, th)
+}
+
+/// [`estimate_state`] in the measurement's frame.
+pub fn local_start(model: &Model, log: &Log, i: usize) -> MeasuredStart {
+    let s = estimate_state(model, log, i);
+    [s.x_m, s.x_dot_m_s, wrap_angle(s.theta_rad + model.sensors.angle_offset_rad), s.theta_dot_rad_s]
+}
+
 /// Predicts the log's measurements with `model`.
 pub fn predict(model: &Model, log: &Log, mode: ReplayMode) -> Prediction {
     predict_segments(model, log, &mode_starts(log, mode))
@@ -202,6 +215,12 @@ pub fn predict_segments(model: &Model, log: &Log, starts: &[usize]) -> Predictio
 /// Like [`predict_segments`], with the state at sample 0 given (`start0`,
 /// see [`fit_start`]) rather than estimated locally.
 pub fn predict_segments_from(model: &Model, log: &Log, starts: &[usize], start0: Option<MeasuredStart>) -> Prediction {
+    predict_segments_with(model, log, starts, |s| if s == 0 { start0 } else { None })
+}
+
+/// Like [`predict_segments`], with each segment's start state given by
+/// `start_at(sample)` (`None`: the local estimate from the measurements).
+pub fn predict_segments_with(model: &Model, log: &Log, starts: &[usize], start_at: impl Fn(usize) -> Option<MeasuredStart> + Sync) -> Prediction {
     let n = log.len();
     let mut x = vec![0.0; n];
     let mut theta = vec![0.0; n];
@@ -218,7 +237,7 @@ pub fn predict_segments_from(model: &Model, log: &Log, starts: &[usize], start0:
     }
     pieces.into_par_iter().for_each(|(s, xs, ts)| {
         let end = s + xs.len();
-        run_segment(model, log, s, end, if s == 0 { start0 } else { None }, xs, ts);
+        run_segment(model, log, s, end, start_at(s), xs, ts);
     });
     Prediction { x_m: x, theta_rad: theta, restart }
 }
@@ -281,66 +300,87 @@ pub fn fit_start(model: &Model, log: &Log, samples: usize) -> MeasuredStart {
 /// rest) or 5 short runs per step.
 pub fn refine_start(model: &Model, log: &Log, start: MeasuredStart, samples: usize) -> MeasuredStart {
     let k = samples.min(log.len());
-    let head = log_head(log, k);
-    let cart_rests = start[1] == 0.0 && head.x_m[..k.min(REST_HALF_WIDTH + 1)].iter().all(|v| *v == head.x_m[0]);
+    let sigmas = [model.sensors.encoder_m_per_count.max(1e-6), noise_sigma(&log.theta_rad[..k], true).max(1e-4)];
+    refine_segment(model, log, 0, k, start, 2, sigmas).start
+}
+
+/// A segment's start refined for a model, and that model's prediction from it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefinedSegment {
+    pub start: MeasuredStart,
+    /// Predicted x and theta for the segment's samples.
+    pub x_m: Vec<f64>,
+    pub theta_rad: Vec<f64>,
+}
+
+/// Refines the start of samples `start..end` for `model` by up to `iters`
+/// Gauss-Newton steps on the residuals of x and theta, each over its
+/// `sigmas` (m, rad), from `s0`. A step is kept only if it lowers the cost.
+/// A cart whose encoder does not move at the segment's start keeps its
+/// measured position and zero velocity: stick-slip models need exactly
+/// zero for a stuck cart, and only the angle is free.
+pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: MeasuredStart, iters: usize, sigmas: [f64; 2]) -> RefinedSegment {
+    let rest_end = (start + REST_HALF_WIDTH + 1).min(end);
+    let cart_rests = s0[1] == 0.0 && log.x_m[start..rest_end].iter().all(|v| *v == log.x_m[start]);
     let free: &[usize] = if cart_rests { &[2, 3] } else { &[2, 3, 0, 1] };
-    let steps = [1e-3, 1e-2, 1e-4, 1e-3];
-    let sigma_x = model.sensors.encoder_m_per_count.max(1e-6);
-    let sigma_th = noise_sigma(&head.theta_rad, true).max(1e-4);
-    let residual = |m: MeasuredStart| -> Vec<f64> {
-        let p = predict_segments_from(model, &head, &[0], Some(m));
-        let rx = p.x_m.iter().zip(&head.x_m).map(|(a, b)| (a - b) / sigma_x);
-        let rt = p.theta_rad.iter().zip(&head.theta_rad).map(|(a, b)| wrap_angle(a - b) / sigma_th);
-        rx.chain(rt).collect()
+    // Small enough that a stuck cart stays stuck (1 mm/s is below breakaway).
+    let steps = [1e-4, 1e-3, 1e-4, 1e-3];
+    let run = |m: MeasuredStart| {
+        let (x, th) = segment(model, log, start, end, m);
+        let r: Vec<f64> = (1..end - start)
+            .map(|k| (x[k] - log.x_m[start + k]) / sigmas[0])
+            .chain((1..end - start).map(|k| wrap_angle(th[k] - log.theta_rad[start + k]) / sigmas[1]))
+            .collect();
+        (RefinedSegment { start: m, x_m: x, theta_rad: th }, r)
     };
-    let mut m = start;
-    for _ in 0..2 {
-        let r0 = residual(m);
+    let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
+    let (mut best, mut r0) = run(s0);
+    for _ in 0..iters {
+        let m = best.start;
+        // A fresh Jacobian every step: a chord method (one Jacobian for all
+        // steps, one run per step) halved the time but stopped short, and
+        // biased the fits towards the nominal model (Coulomb 5.29 N as 4.0).
         let cols: Vec<Vec<f64>> = free
             .iter()
             .map(|&j| {
                 let mut mj = m;
                 mj[j] += steps[j];
-                residual(mj).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect()
+                run(mj).1.iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect()
             })
             .collect();
         let Some(delta) = gauss_newton_step(&cols, &r0) else { break };
-        let mut next = m;
-        for (&j, d) in free.iter().zip(&delta) {
-            next[j] -= d;
-        }
-        let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
-        if cost(&residual(next)) >= cost(&r0) {
-            break;
-        }
-        m = next;
-    }
-    m[2] = wrap_angle(m[2]);
-    m
-}
-
-/// The Gauss-Newton step `(J'J)^-1 J'r` for Jacobian columns `cols`, by
-/// Gaussian elimination with partial pivoting (at most 4 unknowns).
-fn gauss_newton_step(cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
-    let n = cols.len();
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let mut a: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| dot(&cols[i], &cols[j])).chain([dot(&cols[i], r)]).collect()).collect();
-    for c in 0..n {
-        let p = (c..n).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        a.swap(c, p);
-        if a[c][c].abs() < 1e-12 {
-            return None;
-        }
-        for i in 0..n {
-            if i != c {
-                let f = a[i][c] / a[c][c];
-                for j in c..=n {
-                    a[i][j] -= f * a[c][j];
-                }
+        // Halve a step that does not lower the cost (stick-slip makes the
+        // cost only piecewise smooth), at most twice.
+        let mut improved = false;
+        for scale in [1.0, 0.5, 0.25] {
+            let mut next = m;
+            for (&j, d) in free.iter().zip(&delta) {
+                next[j] -= scale * d;
+            }
+            next[2] = wrap_angle(next[2]);
+            let (cand, r) = run(next);
+            let (before, after) = (cost(&r0), cost(&r));
+            if after < before {
+                (best, r0) = (cand, r);
+                // Converged once a step gains less than 0.1 %.
+                improved = after < (1.0 - 1e-3) * before;
+                break;
             }
         }
+        if !improved {
+            break;
+        }
     }
-    Some((0..n).map(|i| a[i][n] / a[i][i]).collect())
+    best
+}
+
+/// The Gauss-Newton step `(J'J)^-1 J'r` for Jacobian columns `cols`
+/// (at most 4 unknowns), `None` if the columns are dependent.
+fn gauss_newton_step(cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
+    let j = nalgebra::DMatrix::from_fn(r.len(), cols.len(), |i, c| cols[c][i]);
+    let jt = j.transpose();
+    let step = (&jt * &j).cholesky()?.solve(&(jt * nalgebra::DVector::from_column_slice(r)));
+    Some(step.iter().copied().collect())
 }
 
 /// The first `k` rows of a log (for short fits).
@@ -407,6 +447,98 @@ pub struct TimeSeries {
     pub start0: Option<MeasuredStart>,
     /// Samples the start state is fitted over.
     pub start_samples: usize,
+    /// A shooting replay's segments, their starts fitted with the nominal model.
+    pub segments: Option<Segments>,
+}
+
+/// The segments of a shooting replay (k-step-ahead predictions of a closed
+/// loop), with each start fitted once by the nominal model.
+///
+/// Why: the start of a segment taken from the local fit carries a velocity
+/// error of a few mrad/s, and the upright pendulum grows it about 2.4x over
+/// 0.2 s: the true model's gap was ~9x the angle noise (0.33 normalized).
+/// Fitting each start (4 nuisance parameters against 78 readings) brings
+/// the true model to the noise floor. Each model then refines the nominal
+/// starts by one Gauss-Newton step ([`SEGMENT_REFINE_ITERATIONS`]): a start
+/// fitted by the nominal model alone would absorb part of the effect
+/// (Coulomb friction sticks a cart the nominal model keeps sliding).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segments {
+    /// First sample of each segment (the last one ends at the log's end).
+    pub starts: Vec<usize>,
+    /// The nominal model's fitted start of each segment.
+    pub seeds: Vec<MeasuredStart>,
+    /// Segments left out of every comparison: a tap or another disturbance
+    /// no model predicts (see [`DISTURBED_FACTOR`]).
+    pub disturbed: Vec<bool>,
+    /// Residual scales of x (m) and theta (rad) in the start fits.
+    pub sigmas: [f64; 2],
+}
+
+/// Gauss-Newton steps fitting each segment's start with the nominal model.
+pub const SEGMENT_SEED_ITERATIONS: usize = 3;
+/// Gauss-Newton steps (at most) refining those starts for each candidate
+/// model. Fewer left the fitted values biased towards the nominal model
+/// (an angle offset of 0.02 rad fitted as 0.016 with one or three steps,
+/// a delay of 2 samples as 1); the loop stops once a step gains < 0.1 %.
+pub const SEGMENT_REFINE_ITERATIONS: usize = 8;
+/// A segment whose nominal angle residual (fitted start) exceeds this many
+/// times the median segment's is disturbed: a tap on the pendulum changes
+/// its velocity inside the segment, which no start can absorb (the true
+/// model's tapped segments measured 6-14x the median, the others 0.7-2x).
+pub const DISTURBED_FACTOR: f64 = 4.0;
+
+impl Segments {
+    /// Fits every segment's start with the nominal `model` and marks the disturbed ones.
+    fn fit(model: &Model, log: &Log, horizon: usize, sigmas: [f64; 2]) -> Segments {
+        let n = log.len();
+        let starts: Vec<usize> = (0..n).step_by(horizon.max(2)).filter(|s| n - s >= 2).collect();
+        let ends: Vec<usize> = starts.iter().skip(1).copied().chain(std::iter::once(n)).collect();
+        let fitted: Vec<RefinedSegment> = starts
+            .par_iter()
+            .zip(&ends)
+            .map(|(&s, &e)| refine_segment(model, log, s, e, local_start(model, log, s), SEGMENT_SEED_ITERATIONS, sigmas))
+            .collect();
+        let theta_rms: Vec<f64> = fitted
+            .iter()
+            .zip(&starts)
+            .map(|(f, &s)| {
+                let r: Vec<f64> = f.theta_rad.iter().enumerate().skip(1).map(|(k, t)| wrap_angle(t - log.theta_rad[s + k])).collect();
+                crate::experiment::rms(&r)
+            })
+            .collect();
+        let mut sorted = theta_rms.clone();
+        sorted.sort_by(|a, b| a.total_cmp(b));
+        let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+        let disturbed = theta_rms.iter().map(|r| !(r.is_finite()) || *r > DISTURBED_FACTOR * median.max(sigmas[1])).collect();
+        Segments { seeds: fitted.iter().map(|f| f.start).collect(), starts, disturbed, sigmas }
+    }
+
+    /// `model`'s prediction, each segment from its seed refined for `model`.
+    fn predict(&self, model: &Model, log: &Log) -> Prediction {
+        let n = log.len();
+        let ends: Vec<usize> = self.starts.iter().skip(1).copied().chain(std::iter::once(n)).collect();
+        let pieces: Vec<RefinedSegment> = self
+            .starts
+            .par_iter()
+            .zip(&ends)
+            .zip(&self.seeds)
+            .map(|((&s, &e), &seed)| refine_segment(model, log, s, e, seed, SEGMENT_REFINE_ITERATIONS, self.sigmas))
+            .collect();
+        let mut p = Prediction { x_m: vec![0.0; n], theta_rad: vec![0.0; n], restart: vec![false; n] };
+        for ((&s, &e), (piece, &bad)) in self.starts.iter().zip(&ends).zip(pieces.iter().zip(&self.disturbed)) {
+            p.x_m[s..e].copy_from_slice(&piece.x_m);
+            p.theta_rad[s..e].copy_from_slice(&piece.theta_rad);
+            // A disturbed segment is not compared: marked like a restart.
+            p.restart[s..e].iter_mut().enumerate().for_each(|(k, r)| *r = k == 0 || bad);
+        }
+        p
+    }
+
+    /// How many segments are left out as disturbed.
+    pub fn disturbed_count(&self) -> usize {
+        self.disturbed.iter().filter(|d| **d).count()
+    }
 }
 
 /// Length of the alternating fit / held-out windows of a shooting replay, s.
@@ -446,8 +578,16 @@ impl TimeSeries {
             ReplayMode::Free => START_FIT_SAMPLES,
             ReplayMode::Shooting { horizon } => horizon.min(START_FIT_SAMPLES),
         };
-        let start0 = replay_model(nominal).map(|m| fit_start(&m, &log, head));
+        let nominal_model = replay_model(nominal);
+        let (start0, segments) = match mode {
+            ReplayMode::Free => (nominal_model.map(|m| fit_start(&m, &log, head)), None),
+            ReplayMode::Shooting { horizon } => {
+                let sigmas = [count_m.max(1e-6) / 12f64.sqrt(), floors[1]];
+                (None, nominal_model.map(|m| Segments::fit(&m, &log, horizon, sigmas)))
+            }
+        };
         TimeSeries {
+            segments,
             start0,
             start_samples: head,
             floors,
@@ -463,8 +603,25 @@ impl TimeSeries {
 
     /// Residuals of an already compiled model, replayed in the gap's mode.
     pub fn residuals_of(&self, model: &Model) -> (Prediction, Vec<Vec<f64>>) {
+        if let Some(seg) = &self.segments {
+            return self.residuals_of_prediction(seg.predict(model, &self.log));
+        }
         let s0 = self.start_for(model);
         self.residuals_of_prediction(predict_segments_from(model, &self.log, &mode_starts(&self.log, self.mode), s0))
+    }
+
+    /// The replay as the report states it: the mode, and for a shooting
+    /// replay how many segments were left out as disturbed.
+    pub fn describe(&self) -> String {
+        match &self.segments {
+            Some(seg) => format!(
+                "{}; {} of {} segments left out as disturbed (a tap or another jump no model predicts)",
+                self.mode.describe(),
+                seg.disturbed_count(),
+                seg.starts.len()
+            ),
+            None => self.mode.describe(),
+        }
     }
 
     /// The start state for `model`: the nominal fit, refined for it.
@@ -493,6 +650,9 @@ impl Experiment for TimeSeries {
 
     fn residuals(&self, profile: &Profile) -> Option<Vec<Vec<f64>>> {
         let model = replay_model(profile)?;
+        if self.segments.is_some() {
+            return Some(self.residuals_of(&model).1);
+        }
         let s0 = self.start_for(&model);
         Some(self.residuals_of_prediction(predict_segments_from(&model, &self.log, &self.fit_starts, s0)).1)
     }
@@ -506,15 +666,16 @@ impl Experiment for TimeSeries {
         self.held.clone()
     }
 
-    /// 10 % for a free run; 20 % for k-step-ahead predictions of a closed
-    /// loop, whose start states are estimated from the same noisy measurements
-    /// the controller turned into the logged commands: that correlated error
-    /// lets a smoothing effect (amp_lag) absorb up to ~15 % of the residual
-    /// of a correct model.
+    /// 10 % for a free run; 5 % for k-step-ahead predictions of a closed
+    /// loop. Each segment's start is fitted, so the true model's residual
+    /// sits at the angle noise and the largest gain of a wrong candidate on
+    /// clean balancing logs is about 0.5 % (it was 15 % with starts from the
+    /// local fit, when the limit was 20 %); a hidden effect's held-out gain
+    /// is smaller than in a free run, because balancing keeps the signals small.
     fn default_min_gain(&self) -> f64 {
         match self.mode {
             ReplayMode::Free => 0.10,
-            ReplayMode::Shooting { .. } => 0.20,
+            ReplayMode::Shooting { .. } => 0.05,
         }
     }
 

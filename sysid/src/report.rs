@@ -100,7 +100,7 @@ fn model_of(p: &Profile, which: &str) -> crate::Result<env_core::Model> {
 /// Writes everything for a diagnosed log; returns the summary.
 pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> crate::Result<Summary> {
     let exp = &d.experiment;
-    let mut s = summary(data, model, &exp.mode.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
+    let mut s = summary(data, model, &exp.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
     s.repairs = exp.log.repairs.clone();
     s.warnings = exp.log.warnings.clone();
     s.noise_floor = exp.channel_names().iter().map(|c| c.to_string()).zip(exp.floors()).collect();

@@ -8,7 +8,7 @@
 //! two tests that must both pass:
 //! - the Bayesian information criterion on the held-out residual improves
 //!   (the log-likelihood gain exceeds k ln n for k fitted parameters);
-//! - the held-out RMS residual falls by at least `min_gain` (10 %, 20 % for closed-loop logs): residuals
+//! - the held-out RMS residual falls by at least `min_gain` (10 %, 5 % for closed-loop logs): residuals
 //!   of a simulation are correlated in time, so the i.i.d. likelihood behind
 //!   the BIC overstates the evidence, and an effect that only bends the
 //!   prediction towards the noise must not be named.
@@ -38,7 +38,7 @@ pub struct Calibration {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// Smallest held-out RMS reduction (fraction) for an effect to be named;
-    /// `None`: the experiment's default (10 % free run, 20 % closed loop).
+    /// `None`: the experiment's default (10 % free run, 5 % closed loop).
     pub min_gain: Option<f64>,
     /// Stop after naming this many effects.
     pub max_effects: usize,

@@ -30,7 +30,7 @@ fn two_hidden_effects_are_both_named() {
 #[test]
 fn balancing_log_with_hidden_dead_zone() {
     // The report's best controller balances the rig through an extra 0.5 A
-    // amplifier dead zone; the replay predicts 0.2 s ahead from measured states.
+    // amplifier dead zone; the replay predicts 0.2 s ahead from fitted segment starts.
     let nom = nominal(Actuation::Current, &[EffectId::DeadZone]);
     let d = run(&nom, &["dead_zone=dead_zone_current_a=0.5"], &SynthSpec::balance(30.0));
     assert!(matches!(d.experiment.mode, ReplayMode::Shooting { .. }));

@@ -255,3 +255,68 @@ pub fn mix_log(p: &RigParams, seconds: f64, seed: u64) -> Log {
     let pattern = sysid::synth::excitation(sysid::synth::Excitation::Mix, 4.0, seconds, p.period_s);
     run_open_loop(p, &pattern, 2.0, [0.0, 0.0, PI, 0.0], seed)
 }
+
+/// A tap on the pendulum: at `time_s` its angular velocity jumps by `delta_rad_s`.
+#[derive(Debug, Clone, Copy)]
+pub struct Tap {
+    pub time_s: f64,
+    pub delta_rad_s: f64,
+}
+
+/// Taps every 3 s from 1.37 s, alternating +-0.3 rad/s: placed off any
+/// 40-sample grid, as a hand on a real rig would be.
+pub fn default_taps(seconds: f64) -> Vec<Tap> {
+    (0..).map(|k| (k, 1.37 + 3.0 * k as f64)).take_while(|(_, t)| *t < seconds)
+        .map(|(k, t)| Tap { time_s: t, delta_rad_s: if k % 2 == 0 { 0.3 } else { -0.3 } })
+        .collect()
+}
+
+/// The report's best controller on the rig, written here from the report
+/// (Table 7 "current, dead zone, filtered" gains; Appendix Ie force map:
+/// no command for |F| <= 1 N, else I = 0.482 F +- 2.51 A), over the
+/// measured [x, x_dot, theta, theta_dot].
+fn report_lqr_a(obs: &[f64; 4]) -> f64 {
+    const K: [f64; 4] = [-7.2231, -15.9656, -77.7324, -17.5079];
+    let force_n: f64 = -(0..4).map(|i| K[i] * obs[i]).sum::<f64>();
+    if force_n.abs() <= 1.0 {
+        0.0
+    } else {
+        0.482 * force_n + 2.51 * force_n.signum()
+    }
+}
+
+/// Balances the reference rig with the report's controller for `seconds`,
+/// from theta0 = 0.05 rad, with `taps`. Returns the log as the rig writes it.
+pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log {
+    let mut b = Body { x_m: 0.0, v_m_s: 0.0, th_rad: 0.05, w_rad_s: 0.0, stuck: true };
+    let mut sensors = Sensors { noise: Noise(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1), prev: None, theta_dot_f: 0.0 };
+    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
+    let n = (seconds / p.period_s).round() as usize;
+    let mut sent: Vec<f64> = Vec::with_capacity(n);
+    let mut amp_a = 0.0;
+    let h = p.period_s / p.substeps as f64;
+    for k in 0..n {
+        let t = k as f64 * p.period_s;
+        for tap in taps.iter().filter(|tap| tap.time_s >= t && tap.time_s < t + p.period_s) {
+            b.w_rad_s += tap.delta_rad_s;
+        }
+        let obs = sensors.read(p, &b);
+        let u = report_lqr_a(&obs);
+        sent.push(u);
+        log.t_s.push(t);
+        log.u.push(u);
+        log.x_m.push(obs[0]);
+        log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
+        log.theta_rad.push(obs[2]);
+        log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
+        let applied = if k >= p.command_delay_samples { sent[k - p.command_delay_samples] } else { 0.0 };
+        let target_a = p.amplifier_a(applied);
+        for _ in 0..p.substeps {
+            amp_a = if p.amp_time_constant_s > 0.0 { target_a + (amp_a - target_a) * (-h / p.amp_time_constant_s).exp() } else { target_a };
+            let live = b.x_m.abs() < p.soft_limit_m;
+            let drive_n = if live { amp_a * p.torque_constant_n_m_per_a / p.pulley_radius_m } else { 0.0 };
+            substep(p, &mut b, drive_n, h);
+        }
+    }
+    log
+}
