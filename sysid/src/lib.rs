@@ -7,7 +7,8 @@
 //! significantly ([`select`]); write the summary, report and plots
 //! ([`report`], [`plots`]). [`synth`] makes measured-like logs with hidden
 //! effects; [`statics`] runs the report's own static tables (Table 2, Table 5)
-//! through the same loop.
+//! through the same loop. [`sensitivity`] says which effects a log cannot
+//! identify, and what experiment would.
 
 pub use error::{Error, Result};
 
@@ -22,6 +23,7 @@ pub mod regions;
 pub mod report;
 pub mod replay;
 pub mod select;
+pub mod sensitivity;
 pub mod statics;
 pub mod synth;
 pub mod workflow;

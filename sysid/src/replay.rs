@@ -666,16 +666,17 @@ impl Experiment for TimeSeries {
         self.held.clone()
     }
 
-    /// 10 % for a free run; 5 % for k-step-ahead predictions of a closed
+    /// 10 % for a free run; 3 % for k-step-ahead predictions of a closed
     /// loop. Each segment's start is fitted, so the true model's residual
     /// sits at the angle noise and the largest gain of a wrong candidate on
     /// clean balancing logs is about 0.5 % (it was 15 % with starts from the
     /// local fit, when the limit was 20 %); a hidden effect's held-out gain
-    /// is smaller than in a free run, because balancing keeps the signals small.
+    /// is smaller than in a free run, because balancing keeps the signals
+    /// small (a one-sample delay missing from the model: 4.9 %).
     fn default_min_gain(&self) -> f64 {
         match self.mode {
             ReplayMode::Free => 0.10,
-            ReplayMode::Shooting { .. } => 0.05,
+            ReplayMode::Shooting { .. } => 0.03,
         }
     }
 

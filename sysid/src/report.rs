@@ -44,6 +44,9 @@ pub struct Summary {
     pub diagnosis_s: f64,
     /// Look-alike pairs this log could not separate, with the experiment that would.
     pub ambiguous: Vec<crate::lookalike::Ambiguity>,
+    /// Effects not named that this log cannot identify at typical size,
+    /// with the experiment that would.
+    pub cannot_identify: Vec<crate::sensitivity::Unidentifiable>,
     /// Every change the reader made to the measured data (`--repair`), by row.
     pub repairs: Vec<String>,
     /// Plausibility doubts about the data, by column.
@@ -74,6 +77,7 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, 
         cost_evaluations: o.evaluations,
         diagnosis_s: secs,
         ambiguous: o.ambiguous.clone(),
+        cannot_identify: o.unidentifiable.clone(),
         repairs: vec![],
         warnings: vec![],
         noise_floor: BTreeMap::new(),
@@ -201,6 +205,12 @@ fn header(s: &Summary, nominal: &str) -> String {
     }
     for a in &s.ambiguous {
         let _ = writeln!(md, "\n**Ambiguous: `{}` or `{}`** (named: `{}`). {}. To separate them, log {}.", a.effects[0], a.effects[1], a.named, a.why, a.experiment);
+    }
+    if !s.cannot_identify.is_empty() {
+        md.push_str("\n## What this log cannot identify\n\nAdded at its typical size, each of these changes the RMS residual by less than the naming threshold: the log carries too little of its signal to tell it from its absence. Nothing named does not mean it is absent.\n\n| effect | typical size tried | residual change | log this to identify it |\n|---|---|---:|---|\n");
+        for u in &s.cannot_identify {
+            let _ = writeln!(md, "| {} | {} = {} {} | {:+.2} % | {} |", u.effect, u.param, u.typical, u.unit, 100.0 * u.change, u.experiment);
+        }
     }
     if !s.calibrated.is_empty() {
         md.push_str("\nCalibrated rig constants (refitted together with the named effects):\n\n");

@@ -8,7 +8,7 @@
 //! two tests that must both pass:
 //! - the Bayesian information criterion on the held-out residual improves
 //!   (the log-likelihood gain exceeds k ln n for k fitted parameters);
-//! - the held-out RMS residual falls by at least `min_gain` (10 %, 5 % for closed-loop logs): residuals
+//! - the held-out RMS residual falls by at least `min_gain` (10 %, 3 % for closed-loop logs): residuals
 //!   of a simulation are correlated in time, so the i.i.d. likelihood behind
 //!   the BIC overstates the evidence, and an effect that only bends the
 //!   prediction towards the noise must not be named.
@@ -38,7 +38,7 @@ pub struct Calibration {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// Smallest held-out RMS reduction (fraction) for an effect to be named;
-    /// `None`: the experiment's default (10 % free run, 5 % closed loop).
+    /// `None`: the experiment's default (10 % free run, 3 % closed loop).
     pub min_gain: Option<f64>,
     /// Stop after naming this many effects.
     pub max_effects: usize,
@@ -113,6 +113,8 @@ pub struct Outcome {
     pub evaluations: usize,
     /// Look-alike pairs this data could not separate.
     pub ambiguous: Vec<Ambiguity>,
+    /// Effects not named that this data cannot identify at typical size.
+    pub unidentifiable: Vec<crate::sensitivity::Unidentifiable>,
 }
 
 /// RMS reduction (geometric mean over channels) for a drop of the
@@ -281,8 +283,9 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
             eprintln!("named {} ({} = {:.5})", best.name, best.param, profile.value(c.id, c.key));
         }
     }
+    let unidentifiable = crate::sensitivity::unidentifiable(exp, &profile, &round_candidates(exp, &profile, max_abs_command), min_gain);
     let named = named.iter().map(|(c, _)| named_effect(c, &profile)).collect();
-    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous }
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable }
 }
 
 /// The significant candidates in the order to try: by held-out gain, fits

@@ -85,3 +85,54 @@ fn coulomb() {
     let d = diagnose_truth(&RigParams::thesis(), &[EffectId::Coulomb], 1);
     assert_found(&d, EffectId::Coulomb, 5.29, clean_gap());
 }
+
+#[test]
+fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment() {
+    // 0.005 N m s/rad, ten times the catalog's value: balancing keeps the
+    // pendulum so slow that its torque moves the angle far below the noise
+    // (the residual changes by < 0.3 % between 0 and 0.01). The log cannot
+    // name it, and the report must say so rather than "none significant".
+    let truth = RigParams { pivot_damping_n_m_s_per_rad: 0.005, ..RigParams::thesis() };
+    let d = diagnose_truth(&truth, &[EffectId::PivotDamping, EffectId::Delay], 1);
+    let u = d.outcome.unidentifiable.iter().find(|u| u.effect == "pivot_damping").expect("pivot_damping not reported as unidentifiable");
+    assert!(u.change.abs() < 0.05 && u.experiment.contains("free swings"), "{u:?}");
+    // Delay is missing from this nominal model too, and the true rig has a
+    // one-sample delay: the log is sensitive to it, so it is named, not
+    // reported as unidentifiable.
+    assert!(d.outcome.unidentifiable.iter().all(|u| u.effect != "delay"), "{:?}", d.outcome.unidentifiable);
+    assert!(d.outcome.named.iter().any(|e| e.name == "delay"), "named {:?}", d.outcome.named);
+    let dir = std::env::temp_dir().join(format!("sysid-cannot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    sysid::report::write_time_series(&dir, &d, "refsim", "report-rig", 0.0).unwrap();
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("## What this log cannot identify") && md.contains("| pivot_damping |"), "{md}");
+    let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(json.contains("\"cannot_identify\""), "{json}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
+    // Every effect on in the model, the rig's rail friction 50 % above it.
+    // In a balancing log the cart slides only while it is pushed, so more
+    // Coulomb friction and a larger amplifier dead zone (which removes a
+    // fixed force from every push) fit about equally well: the loop must
+    // either refit Coulomb or report the pair as ambiguous with the
+    // experiment that separates them. Either way the gap closes.
+    let mut truth = RigParams::thesis();
+    truth.coulomb_n *= 1.5;
+    truth.breakaway_n *= 1.5;
+    let d = diagnose_truth(&truth, &[], 1);
+    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
+    eprintln!("RESULT friction +50 %: named {:?}, ambiguous {:?}, gap {before:.4} -> {after:.4}", d.outcome.named, d.outcome.ambiguous);
+    assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
+    let first = &d.outcome.named[0];
+    if first.name == "coulomb" {
+        let v = first.params["coulomb_n"];
+        assert!(first.refit.is_some() && (v - truth.coulomb_n).abs() <= 0.15 * truth.coulomb_n, "{first:?}");
+    } else {
+        let pair = d.outcome.ambiguous.iter().find(|a| a.effects.contains(&"coulomb".to_string()) && a.effects.contains(&first.name));
+        let pair = pair.unwrap_or_else(|| panic!("{} named, coulomb neither named nor reported ambiguous: {:?}", first.name, d.outcome.ambiguous));
+        assert!(pair.experiment.contains("coast-down"), "{pair:?}");
+    }
+}

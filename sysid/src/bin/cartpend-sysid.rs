@@ -50,7 +50,7 @@ enum Command {
         /// Samples per shooting segment.
         #[arg(long, default_value_t = DEFAULT_HORIZON_SAMPLES)]
         horizon: usize,
-        /// Smallest held-out RMS reduction to name an effect (default: 0.10 free run, 0.05 shooting).
+        /// Smallest held-out RMS reduction to name an effect (default: 0.10 free run, 0.03 shooting).
         #[arg(long)]
         min_gain: Option<f64>,
         /// Name at most this many effects.
