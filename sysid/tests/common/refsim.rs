@@ -217,21 +217,23 @@ impl Sensors {
     }
 }
 
-/// Runs the rig open loop: `pattern[k]` minus `centering_a_per_m` times the
-/// measured x (so a long log stays off the soft limit), from `start`
-/// (x, v, theta, omega). Returns the log as the rig would write it.
-pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, start: [f64; 4], seed: u64) -> Log {
-    let mut b = Body { x_m: start[0], v_m_s: start[1], th_rad: start[2], w_rad_s: start[3], stuck: start[1] == 0.0 };
+/// Runs the rig for `n` periods from `b` and logs it as the rig would.
+/// Each period, `disturb(t, body)` may change the body (a tap), the sensors
+/// read, and `command(k, reading)` gives the command sent; it reaches the
+/// amplifier `command_delay_samples` periods later.
+fn run(p: &RigParams, mut b: Body, n: usize, seed: u64, mut disturb: impl FnMut(f64, &mut Body), mut command: impl FnMut(usize, &[f64; 4]) -> f64) -> Log {
     let mut sensors = Sensors { noise: Noise(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1), prev: None, theta_dot_f: 0.0 };
     let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
-    let mut sent: Vec<f64> = Vec::with_capacity(pattern.len());
+    let mut sent: Vec<f64> = Vec::with_capacity(n);
     let mut amp_a = 0.0;
     let h = p.period_s / p.substeps as f64;
-    for (k, u_pattern) in pattern.iter().enumerate() {
+    for k in 0..n {
+        let t = k as f64 * p.period_s;
+        disturb(t, &mut b);
         let obs = sensors.read(p, &b);
-        let u = u_pattern - centering_a_per_m * obs[0];
+        let u = command(k, &obs);
         sent.push(u);
-        log.t_s.push(k as f64 * p.period_s);
+        log.t_s.push(t);
         log.u.push(u);
         log.x_m.push(obs[0]);
         log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
@@ -247,6 +249,14 @@ pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, sta
         }
     }
     log
+}
+
+/// Runs the rig open loop: `pattern[k]` minus `centering_a_per_m` times the
+/// measured x (so a long log stays off the soft limit), from `start`
+/// (x, v, theta, omega). Returns the log as the rig would write it.
+pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, start: [f64; 4], seed: u64) -> Log {
+    let b = Body { x_m: start[0], v_m_s: start[1], th_rad: start[2], w_rad_s: start[3], stuck: start[1] == 0.0 };
+    run(p, b, pattern.len(), seed, |_, _| {}, |k, obs| pattern[k] - centering_a_per_m * obs[0])
 }
 
 /// The standard open-loop test log: sysid's mixed excitation (steps, ramps,
@@ -288,35 +298,12 @@ fn report_lqr_a(obs: &[f64; 4]) -> f64 {
 /// Balances the reference rig with the report's controller for `seconds`,
 /// from theta0 = 0.05 rad, with `taps`. Returns the log as the rig writes it.
 pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log {
-    let mut b = Body { x_m: 0.0, v_m_s: 0.0, th_rad: 0.05, w_rad_s: 0.0, stuck: true };
-    let mut sensors = Sensors { noise: Noise(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1), prev: None, theta_dot_f: 0.0 };
-    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
+    let b = Body { x_m: 0.0, v_m_s: 0.0, th_rad: 0.05, w_rad_s: 0.0, stuck: true };
     let n = (seconds / p.period_s).round() as usize;
-    let mut sent: Vec<f64> = Vec::with_capacity(n);
-    let mut amp_a = 0.0;
-    let h = p.period_s / p.substeps as f64;
-    for k in 0..n {
-        let t = k as f64 * p.period_s;
+    let tap = |t: f64, body: &mut Body| {
         for tap in taps.iter().filter(|tap| tap.time_s >= t && tap.time_s < t + p.period_s) {
-            b.w_rad_s += tap.delta_rad_s;
+            body.w_rad_s += tap.delta_rad_s;
         }
-        let obs = sensors.read(p, &b);
-        let u = report_lqr_a(&obs);
-        sent.push(u);
-        log.t_s.push(t);
-        log.u.push(u);
-        log.x_m.push(obs[0]);
-        log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
-        log.theta_rad.push(obs[2]);
-        log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
-        let applied = if k >= p.command_delay_samples { sent[k - p.command_delay_samples] } else { 0.0 };
-        let target_a = p.amplifier_a(applied);
-        for _ in 0..p.substeps {
-            amp_a = if p.amp_time_constant_s > 0.0 { target_a + (amp_a - target_a) * (-h / p.amp_time_constant_s).exp() } else { target_a };
-            let live = b.x_m.abs() < p.soft_limit_m;
-            let drive_n = if live { amp_a * p.torque_constant_n_m_per_a / p.pulley_radius_m } else { 0.0 };
-            substep(p, &mut b, drive_n, h);
-        }
-    }
-    log
+    };
+    run(p, b, n, seed, tap, |_, obs| report_lqr_a(obs))
 }
