@@ -459,7 +459,7 @@ pub struct TimeSeries {
 /// 0.2 s: the true model's gap was ~9x the angle noise (0.33 normalized).
 /// Fitting each start (4 nuisance parameters against 78 readings) brings
 /// the true model to the noise floor. Each model then refines the nominal
-/// starts by one Gauss-Newton step ([`SEGMENT_REFINE_ITERATIONS`]): a start
+/// starts by up to [`SEGMENT_REFINE_ITERATIONS`] Gauss-Newton steps: a start
 /// fitted by the nominal model alone would absorb part of the effect
 /// (Coulomb friction sticks a cart the nominal model keeps sliding).
 #[derive(Debug, Clone, PartialEq)]
@@ -473,6 +473,11 @@ pub struct Segments {
     pub disturbed: Vec<bool>,
     /// Residual scales of x (m) and theta (rad) in the start fits.
     pub sigmas: [f64; 2],
+}
+
+/// Where each segment of `starts` ends: at the next start, the last at `n`.
+fn segment_ends(starts: &[usize], n: usize) -> Vec<usize> {
+    starts.iter().skip(1).copied().chain(std::iter::once(n)).collect()
 }
 
 /// Gauss-Newton steps fitting each segment's start with the nominal model.
@@ -493,7 +498,7 @@ impl Segments {
     fn fit(model: &Model, log: &Log, horizon: usize, sigmas: [f64; 2]) -> Segments {
         let n = log.len();
         let starts: Vec<usize> = (0..n).step_by(horizon.max(2)).filter(|s| n - s >= 2).collect();
-        let ends: Vec<usize> = starts.iter().skip(1).copied().chain(std::iter::once(n)).collect();
+        let ends = segment_ends(&starts, n);
         let fitted: Vec<RefinedSegment> = starts
             .par_iter()
             .zip(&ends)
@@ -517,7 +522,7 @@ impl Segments {
     /// `model`'s prediction, each segment from its seed refined for `model`.
     fn predict(&self, model: &Model, log: &Log) -> Prediction {
         let n = log.len();
-        let ends: Vec<usize> = self.starts.iter().skip(1).copied().chain(std::iter::once(n)).collect();
+        let ends = segment_ends(&self.starts, n);
         let pieces: Vec<RefinedSegment> = self
             .starts
             .par_iter()
