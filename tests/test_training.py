@@ -189,24 +189,30 @@ def test_bundle_mismatches_are_clear_errors(tmp_path):
 
 # -- cartpend train: a short run proves the wiring (not the target)
 def test_short_training_run_lengthens_episodes_and_writes_the_bundle(tmp_path):
+    """100 k steps (about 30 s on this machine, 60 s with both cores busy) at a constant lr 3e-4.
+
+    Why so many: at 40 k steps the mean episode length moved by 0.94-1.29x over four seeds,
+    which is noise, not learning. At 100 k the mean of the last 50 episodes was 2.9-3.8x that
+    of the first 50 on seeds 0-3, so 1.5x fails only if learning is broken."""
     from cartpend.recipes import load
     from cartpend.training import TrainSpec, train
 
-    recipe = load("ppo", "balance", [("n_timesteps", 40_000), ("n_envs", 8), ("n_steps", 256),
-                                     ("batch_size", 256), ("learning_rate", 3e-4), ("eval.every_steps", 20_000),
+    recipe = load("ppo", "balance", [("n_timesteps", 100_000), ("n_envs", 8), ("n_steps", 256),
+                                     ("batch_size", 256), ("learning_rate", 3e-4), ("eval.every_steps", 50_000),
                                      ("eval.starts", 2), ("eval.seconds", 5.0)])
     spec = TrainSpec(recipe=recipe, out=tmp_path / "p.zip", progress=False, final_starts=2, final_seconds=5.0)
     result = train(spec)
     meta = json.loads((tmp_path / "p.json").read_text())
     hist = meta["metrics"]["eval_history"]
-    assert [h["steps"] for h in hist] == [20_000, 40_000]
+    assert [h["steps"] for h in hist] == [50_000, 100_000]
     assert (tmp_path / "p.vecnormalize.pkl").exists() and (tmp_path / "p.best.zip").exists()
-    assert meta["hyperparams"]["n_timesteps"] == 40_000 and meta["metrics"]["protocol"]["runs"] == 3
+    assert meta["hyperparams"]["n_timesteps"] == 100_000 and meta["metrics"]["protocol"]["runs"] == 3
     assert set(result.rows) == {"final", "best", "lqr"} and result.rows["lqr"].successes == 3
-    # mean episode length over training rose: the first episodes against the last
+    # mean episode length over training rose: the first 50 episodes against the last 50
     lengths = result.episode_lengths
-    assert len(lengths) > 100
-    assert np.mean(lengths[-20:]) > 1.2 * np.mean(lengths[:50]), (np.mean(lengths[:50]), np.mean(lengths[-20:]))
+    assert len(lengths) > 300
+    first, last = np.mean(lengths[:50]), np.mean(lengths[-50:])
+    assert last > 1.5 * first, (first, last)
 
 
 def test_cli_eval_prints_the_policy_and_the_lqr(tmp_path, capsys):

@@ -17,6 +17,9 @@
 use env_core::dynamics::{with_reference_path, sin_cos_near};
 use env_core::{Batch, EffectId, InitialState, Kick, Profile, Scenario};
 
+mod common;
+use common::report_lqr;
+
 #[test]
 fn rotation_matches_the_library_to_a_few_ulps() {
     let mut worst: f64 = 0.0;
@@ -32,15 +35,6 @@ fn rotation_matches_the_library_to_a_few_ulps() {
         }
     }
     assert!(worst < 1e-15, "largest difference from the library {worst:e}");
-}
-
-/// The report's rig controller (Table 7, current drive, dead-zone
-/// compensated), u = map(-K y) in A.
-fn report_lqr(y: &[f64; 4]) -> f64 {
-    const K: [f64; 4] = [-7.2231, -15.9656, -77.7324, -17.5079];
-    let f: f64 = -(0..4).map(|i| K[i] * y[i]).sum::<f64>();
-    let u = if f > 1.0 { 0.482 * f + 2.51 } else if f < -1.0 { 0.482 * f - 2.51 } else { 0.0 };
-    u.clamp(-12.0, 12.0)
 }
 
 /// 10 s of the LQR on the full default profile; the true state every period

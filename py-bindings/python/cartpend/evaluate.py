@@ -314,6 +314,12 @@ def evaluate_actor(actor, protocol: Protocol, profile=None, extra_kwargs: dict |
     return summarize(actor.name, kw["actuation"], kw.get("observation", "measured"), runs), runs
 
 
+def is_controller_name(target: Any) -> bool:
+    """True for the name of a designed controller ("lqr", "lqr-current-deadzone", "lqi-..."), which
+    is built here, not loaded from a file: one rule for `evaluate` and `cartpend eval`."""
+    return isinstance(target, (str, Path)) and str(target).startswith(("lqr", "lqi"))
+
+
 def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr: bool = True,
              actuation: str | None = None) -> list[Row]:
     """Evaluates a policy (a `cartpend.policy.Policy`, a path to MODEL.zip, or an LQR name such as
@@ -321,7 +327,7 @@ def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr
     same runs (same starts, kicks and noise seeds). Returns one `Row` each, the policy's first."""
     from cartpend import policy as policy_mod
 
-    if isinstance(policy, (str, Path)) and not str(policy).startswith(("lqr", "lqi")):
+    if isinstance(policy, (str, Path)) and not is_controller_name(policy):
         policy = policy_mod.load(policy)
     if isinstance(policy, str):
         act = actuation or ("voltage" if "voltage" in policy else "current")

@@ -56,7 +56,7 @@ def run(args) -> int:
     from cartpend import policy as policy_mod
 
     target = args.policy
-    if not target.startswith(("lqr", "lqi")):
+    if not ev.is_controller_name(target):
         target = policy_mod.load(target)
         if args.actuation and args.actuation != target.actuation:
             raise ValueError(f"--actuation: the model was trained for {target.actuation} drive, not {args.actuation}")
