@@ -172,3 +172,24 @@ def test_the_tracking_lqi_is_a_controller_for_either_drive_but_not_in_the_balanc
     RustPolicy("lqi-track-current")
     with pytest.raises(ValueError, match="not for voltage drive; allowed: .*lqi-track-voltage"):
         RustPolicy("lqi-track-current", actuation="voltage")
+
+
+def test_a_swingup_run_is_judged_on_the_wrapped_angle_from_the_catch_on():
+    """A pendulum swung a full turn and balanced at theta = 2 pi is upright: its rms theta is that
+    of the balancing phase (wrapped), not of the unwrapped angle or of the swing."""
+    from cartpend import evaluate as ev
+
+    t = np.arange(0, 15.0, 0.005)
+    th = np.where(t < 2.0, np.pi + (np.pi - 0.01) * t / 2.0, 2 * np.pi + 0.01 * np.sin(7 * t))
+    states = np.stack([np.zeros_like(t), np.zeros_like(t), th, np.zeros_like(t)], axis=1)
+    run = ev.Run(np.zeros(4), 0, t, states, np.zeros_like(t), terminated=False)
+    ev._judge(run, ev.Protocol.for_task("swingup"), soft_limit_m=0.35)
+    assert run.success
+    caught = t >= run.figures["time_upright_s"]
+    wrapped = np.angle(np.exp(1j * th[caught]))
+    assert abs(run.figures["rms_theta_rad"] - np.sqrt(np.mean(wrapped**2))) < 1e-12
+    assert run.figures["rms_theta_rad"] < 0.05  # the unwrapped angle's rms would be about 6 rad
+    never = ev.Run(np.zeros(4), 0, t, np.stack([np.zeros_like(t)] * 2 + [np.full_like(t, np.pi)] + [np.zeros_like(t)], axis=1),
+                   np.zeros_like(t), terminated=False)
+    ev._judge(never, ev.Protocol.for_task("swingup"), soft_limit_m=0.35)
+    assert not never.success and np.isnan(never.figures["rms_theta_rad"])

@@ -15,7 +15,8 @@ be compared:
 * **Success.** The task's termination never fires (Balance: |theta| <= 0.5
   rad and |x| < the soft limit, on the true state, for the whole run).
   SwingUp: upright (|theta| < 0.5 rad) within 10 s and balanced from then on
-  inside the soft limits.
+  inside the soft limits; its rms theta is from the catch on, on the angle
+  wrapped to (-pi, pi].
 * **Figures.** Success k/n with its 95 % Wilson interval; over the runs that
   succeeded: mean rms theta, the largest |x| after 10 s, mean rms command.
   Figures of runs that fell are not averaged in; a row where every run
@@ -259,6 +260,10 @@ def _judge(run: Run, protocol: Protocol, soft_limit_m: float, x_ref=None) -> Non
               and bool(np.all(th[up[0]:] < SWINGUP_UPRIGHT_RAD)))
         run.success = ok
         run.figures["time_upright_s"] = float(run.t_s[up[0]]) if len(up) else math.inf
+        # rms theta of a swing-up: from the catch on, on the angle wrapped to (-pi, pi]. The
+        # unwrapped angle reads 2 pi for a pendulum balanced after a full turn, and the swing
+        # itself says nothing about how well it balances.
+        run.figures["rms_theta_rad"] = float(np.sqrt(np.mean(th[up[0]:] ** 2))) if len(up) else math.nan
     else:
         run.success = not run.terminated
     if x_ref is not None:
