@@ -8,12 +8,14 @@
 //! ([`report`], [`plots`]). [`synth`] makes measured-like logs with hidden
 //! effects; [`statics`] runs the report's own static tables (Table 2, Table 5)
 //! through the same loop. [`sensitivity`] says which effects a log cannot
-//! identify, and what experiment would.
+//! identify, and what experiment would; [`design`] describes and simulates
+//! that experiment.
 
 pub use error::{Error, Result};
 
 pub mod candidates;
 pub mod data;
+pub mod design;
 pub mod error;
 pub mod experiment;
 pub mod lookalike;

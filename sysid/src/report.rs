@@ -204,7 +204,7 @@ fn header(s: &Summary, nominal: &str) -> String {
         let _ = writeln!(md, "| {} | {} | {} |", e.name, p.join(", "), effect_note(e));
     }
     for a in &s.ambiguous {
-        let _ = writeln!(md, "\n**Ambiguous: `{}` or `{}`** (named: `{}`). {}. To separate them, log {}.", a.effects[0], a.effects[1], a.named, a.why, a.experiment);
+        let _ = writeln!(md, "\n**Ambiguous: `{}` or `{}`** (named: `{}`). {}. To separate them, log {} (`cartpend sysid design --for {},{}` describes and simulates it).", a.effects[0], a.effects[1], a.named, a.why, a.experiment, a.effects[0], a.effects[1]);
     }
     if !s.cannot_identify.is_empty() {
         md.push_str("\n## What this log cannot identify\n\nAdded at its typical size, each of these changes the RMS residual by less than the naming threshold: the log carries too little of its signal to tell it from its absence. Nothing named does not mean it is absent.\n\n| effect | typical size tried | residual change | log this to identify it |\n|---|---|---:|---|\n");

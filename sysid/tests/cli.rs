@@ -46,7 +46,7 @@ fn synth_then_fit_writes_summary_profile_report_and_plots() {
 
 #[test]
 fn model_accepts_a_builtin_name_and_every_subcommand_has_help() {
-    for args in [vec!["--help"], vec!["fit", "--help"], vec!["synth", "--help"], vec!["report-tables", "--help"]] {
+    for args in [vec!["--help"], vec!["fit", "--help"], vec!["synth", "--help"], vec!["design", "--help"], vec!["report-tables", "--help"]] {
         assert!(bin().args(&args).output().unwrap().status.success(), "{args:?}");
     }
     let dir = std::env::temp_dir().join(format!("sysid-cli-b-{}", std::process::id()));
@@ -56,5 +56,40 @@ fn model_accepts_a_builtin_name_and_every_subcommand_has_help() {
     let bad = bin().args(["fit", "--data", log.to_str().unwrap(), "--model", "no-such-rig", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown built-in profile"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `design`: the Coulomb / dead-zone pair gets the coast-down, and its
+/// simulated log holds one (zero command while the cart still slides); the
+/// pivot pair gets a free swing (no command, swinging from 0.3 rad).
+#[test]
+fn design_describes_and_simulates_the_separating_experiments() {
+    use sysid::data::{read_csv, Repair};
+    let dir = std::env::temp_dir().join(format!("sysid-cli-design-{}", std::process::id()));
+    let out = bin().args(["design", "--for", "coulomb,dead_zone", "--seconds", "10", "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("1. coulomb + dead_zone: a coast-down"), "{text}");
+    let log = read_csv(&dir.join("design-1-coulomb+dead_zone.csv"), Repair::default()).unwrap();
+    // off between pulses only the open-loop pattern's weak centring (u = -2 x) is sent: well
+    // under 0.5 A, about 1 N, too little to move the cart against its 5.3 N of Coulomb
+    // friction, so a cart that still moves there is coasting
+    let coasts = (0..log.len() - 5).filter(|&i| log.u[i..i + 5].iter().all(|u| u.abs() < 0.5) && (log.x_m[i + 5] - log.x_m[i]).abs() > 1e-3).count();
+    assert!(coasts > 0, "no stretch of near-zero command with the cart moving");
+
+    let out = bin().args(["design", "--for", "pivot_damping,pivot_coulomb", "--seconds", "5", "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success());
+    let log = read_csv(&dir.join("design-1-pivot_damping+pivot_coulomb.csv"), Repair::default()).unwrap();
+    assert!(log.u.iter().all(|u| u.abs() < 1e-9));
+    let from_hanging = |th: f64| (th - std::f64::consts::PI).sin().atan2((th - std::f64::consts::PI).cos()).abs();
+    let swing = log.theta_rad.iter().take(200).fold(0.0f64, |m, th| m.max(from_hanging(*th)));
+    assert!((0.25..0.35).contains(&swing), "swing {swing}");
+
+    let bad = bin().args(["design", "--for", "coulomb,frictionn"]).output().unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--for \"frictionn\": unknown effect; allowed: viscous"), "{err}");
+    let bad = bin().args(["design", "--for", "coulomb", "--seconds", "NaN"]).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--seconds NaN: allowed (0, 3600]"));
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -6,12 +6,13 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use env_core::Profile;
+use env_core::{EffectId, Profile};
 use sysid::data::{check_rate_matches, read_csv, write_csv, Repair, MIN_ROWS};
 use sysid::replay::ReplayMode;
 use sysid::report::{write_static, write_time_series};
 use sysid::select::{identify, Calibration, Options};
 use sysid::statics::{BlockedCart, SteadySpeed};
+use sysid::design::design;
 use sysid::synth::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 use sysid::workflow::{diagnose, DEFAULT_HORIZON_SAMPLES};
 
@@ -95,6 +96,23 @@ enum Command {
         /// Also write the truth profile (nominal + hidden effects) here.
         #[arg(long)]
         truth_out: Option<PathBuf>,
+    },
+    /// Describe the experiment that identifies each effect, or separates a look-alike pair (coulomb,dead_zone: a coast-down); with --out, simulate its log on the model.
+    Design {
+        /// Effects, comma-separated catalog names, e.g. coulomb,dead_zone.
+        #[arg(long = "for", value_delimiter = ',', required = true)]
+        effects: Vec<String>,
+        /// Nominal profile TOML path or built-in name (its drive sets the command units).
+        #[arg(long, default_value = "report-rig")]
+        model: String,
+        /// Length of each simulated run, s.
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Directory for one simulated log per experiment (design-1-coulomb+dead_zone.csv, ...): the command column is what to send the rig.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Run the report's Table 2 (current vs blocked force) and Table 5 (voltage vs steady speed) through the same loop.
     ReportTables {
@@ -196,6 +214,7 @@ fn run(cli: Cli) -> Result<(), String> {
             eprintln!("wrote {} ({} samples, |x| <= {xmax:.3} m)", out.display(), log.len());
             Ok(())
         }
+        Command::Design { effects, model, seconds, seed, out } => run_design(&effects, &model, seconds, seed, out.as_deref()),
         Command::ReportTables { out } => {
             let t2 = BlockedCart::table2();
             let nom2 = BlockedCart::nominal();
@@ -227,6 +246,40 @@ fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
     }
+}
+
+/// `design`: the experiments for the named effects, printed, and with `out`
+/// simulated on the model (noise and quantization on, as a measured log).
+fn run_design(names: &[String], model: &str, seconds: f64, seed: u64, out: Option<&Path>) -> Result<(), String> {
+    check_option("seconds", seconds, 0.0, 3600.0, true)?;
+    let ids = names
+        .iter()
+        .map(|n| EffectId::from_name(n.trim()).ok_or_else(|| format!("--for {n:?}: unknown effect; allowed: {}", env_core::effect_names().join(", "))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let nominal = load_profile(model)?;
+    let rows = (seconds / nominal.rig_constants().control_period_s).round() as usize;
+    if rows < MIN_ROWS {
+        return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
+    }
+    let truth = truth_profile(&nominal, &[]).map_err(|e| e.to_string())?;
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    for (i, step) in design(&ids, nominal.actuation, seconds).iter().enumerate() {
+        println!("{}. {}: {}", i + 1, step.effects.join(" + "), step.experiment);
+        match (&step.synth, out) {
+            (Some(spec), Some(dir)) => {
+                let spec = SynthSpec { seed, ..spec.clone() };
+                let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
+                let path = dir.join(format!("design-{}-{}.csv", i + 1, step.effects.join("+")));
+                write_csv(&path, &log).map_err(|e| e.to_string())?;
+                println!("   wrote {} ({:?}, amplitude {}, theta0 {:.3} rad, {} samples)", path.display(), spec.excitation, spec.amplitude, spec.theta0_rad, log.len());
+            }
+            (None, Some(_)) => println!("   not one open-loop run: run it on the rig as described"),
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {

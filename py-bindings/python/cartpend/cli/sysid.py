@@ -10,7 +10,7 @@ DESCRIPTION = HELP
 #: Arguments go to the tool unparsed, `--help` included.
 ADD_HELP = False
 
-_SUBCOMMANDS = {"fit", "synth", "report-tables", "help", "-h", "--help", "-V", "--version"}
+_SUBCOMMANDS = {"fit", "synth", "design", "report-tables", "help", "-h", "--help", "-V", "--version"}
 
 add_arguments, _, _ = forwarding("cartpend-sysid")
 
