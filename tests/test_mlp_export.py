@@ -35,7 +35,7 @@ def _perturb(model, seed: int, scale: float) -> None:
 
 
 def make_bundle(tmp_path, algo: str, *, vecnormalize: bool, env_id="cartpend/Balance-v0", task="balance",
-                actuation="current", net_arch=(16, 16), seed=0, env_kwargs=None, **algo_kwargs):
+                actuation="current", net_arch=(16, 16), seed=0, env_kwargs=None, model_kwargs=None, **algo_kwargs):
     """A model bundle as `cartpend train` writes it (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl), untrained."""
     import stable_baselines3 as sb3
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -43,7 +43,7 @@ def make_bundle(tmp_path, algo: str, *, vecnormalize: bool, env_id="cartpend/Bal
     kwargs = {"actuation": actuation, **(env_kwargs or {})}
     env = gym.make(env_id, **kwargs)
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
-    extra = {"buffer_size": 100} if algo == "sac" else {}
+    extra = {**({"buffer_size": 100} if algo == "sac" else {}), **(model_kwargs or {})}
     model = cls("MlpPolicy", env, policy_kwargs={"net_arch": list(net_arch), **algo_kwargs}, device="cpu", seed=seed, **extra)
     _perturb(model, seed, 0.3)
     path = tmp_path / f"{algo}.zip"
@@ -108,6 +108,25 @@ def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
     inside = np.mean(np.abs(want) < 0.99)
     assert inside > 0.3, inside
     assert np.std(want) > 0.1
+
+
+def test_gsde_sac_exports_with_its_clamped_mean_and_matches_sb3_predict(tmp_path):
+    """SAC with gSDE (the default SAC recipe, sac.yml): the mean passes SB3's
+    Hardtanh(+-clip_mean) before the tanh; the file says so and the Rust MLP applies it."""
+    path, model, meta = make_bundle(tmp_path, "sac", vecnormalize=True, seed=4, clip_mean=2.0,
+                                    model_kwargs={"use_sde": True})
+    assert model.policy.actor.use_sde
+    d = json.loads(export_policy(path).read_text())
+    assert d["action"]["clip_mean"] == 2.0
+    obs = random_obs(model.observation_space, N_OBS)
+    want = sb3_actions(model, path, obs)
+    got = _core.MlpPolicy(str(path.with_name("sac.policy.json"))).actions(obs)
+    assert np.max(np.abs(got - want)) <= TOL
+    # the clamp is reached for a third of these (a file without it would differ there), and
+    # a third are well inside it
+    clamped = np.mean(np.abs(want) >= np.tanh(2.0) - 1e-6)
+    inside = np.mean(np.abs(want) < np.tanh(2.0) - 0.05)
+    assert clamped > 0.1 and inside > 0.2 and np.std(want) > 0.1, (clamped, inside)
 
 
 def test_the_loop_path_clips_readings_and_scales_to_the_amplifier_command(tmp_path):

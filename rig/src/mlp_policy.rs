@@ -16,8 +16,9 @@
 //!    clipped to the env's bounds, as float32;
 //! 2. normalisation (VecNormalize): `clip((obs - mean) / sqrt(var + eps), +-clip_obs)`;
 //! 3. the MLP: `y = act(W x + b)` per layer;
-//! 4. action: optional tanh squash, then clip to the action box (PPO) or
-//!    rescale from [-1, 1] to it (SAC);
+//! 4. action: optional clamp of the mean to +-clip_mean (SAC with gSDE:
+//!    SB3's Hardtanh before the squash), optional tanh squash, then clip to
+//!    the action box (PPO) or rescale from [-1, 1] to it (SAC);
 //! 5. command: `clip(action, box) * command_scale` (A or V).
 
 use std::path::Path;
@@ -135,6 +136,10 @@ struct ActionSpec {
     map: String,
     low: Vec<Num>,
     high: Vec<Num>,
+    /// SAC with gSDE clamps the network's mean to +-clip_mean before the
+    /// tanh (SB3's `Hardtanh`); absent otherwise.
+    #[serde(default)]
+    clip_mean: Option<Num>,
 }
 
 #[derive(Deserialize)]
@@ -344,6 +349,7 @@ fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
 /// The action post-processing and its scaling to the command.
 #[derive(Clone)]
 struct ActionMap {
+    clip_mean: Option<f64>,
     squash_tanh: bool,
     rescale: bool,
     low: f64,
@@ -356,6 +362,7 @@ fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::Resul
         return Err(Error::config("layers", format!("the last layer must have 1 output (the command), got {out_width}")));
     }
     let squash_tanh = one_of("action.squash", &a.squash, &["none", "tanh"])? == "tanh";
+    let clip_mean = a.clip_mean.map(|c| positive("action.clip_mean", c)).transpose()?;
     let rescale = one_of("action.map", &a.map, &["clip", "rescale"])? == "rescale";
     let low = finite_vec("action.low", &a.low, 1)?[0];
     let high = finite_vec("action.high", &a.high, 1)?[0];
@@ -370,12 +377,13 @@ fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::Resul
             format!("must be 1 for units \"physical\" (the action is the command), got {command_scale}"),
         ));
     }
-    Ok(ActionMap { squash_tanh, rescale, low, high, command_scale })
+    Ok(ActionMap { clip_mean, squash_tanh, rescale, low, high, command_scale })
 }
 
 impl ActionMap {
     /// The env's action (float32, as SB3's `predict` returns it) from the network's output.
     fn action(&self, y: f64) -> f64 {
+        let y = self.clip_mean.map_or(y, |c| y.clamp(-c, c));
         let a = if self.squash_tanh { y.tanh() } else { y };
         let a = if self.rescale { self.low + 0.5 * (a + 1.0) * (self.high - self.low) } else { a.clamp(self.low, self.high) };
         a as f32 as f64
@@ -675,6 +683,22 @@ mod tests {
         let mut p = load(&v).unwrap();
         let want = ((0.3f32 as f64).tanh() * 2.0) as f32 as f64; // the env hands float32
         assert!((p.act(&[0.0, 0.0, 0.3, 0.0]) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gsde_sac_clamps_the_mean_before_the_squash() {
+        let mut v = good();
+        v["normalization"] = serde_json::Value::Null;
+        v["layers"] = serde_json::json!([{"weight": [[0.0, 0.0, 10.0, 0.0]], "bias": [0.0], "activation": "identity"}]);
+        v["action"] = serde_json::json!({"squash": "tanh", "map": "rescale", "low": [-1.0], "high": [1.0], "clip_mean": 0.5});
+        let mut p = load(&v).unwrap();
+        // 10 * 0.3 = 3 is clamped to 0.5 before the tanh
+        let want = (0.5f64.tanh() as f32 as f64) * 12.0;
+        assert!((p.act(&[0.0, 0.0, 0.3, 0.0]) - want).abs() < 1e-12);
+        for bad in [serde_json::json!("NaN"), serde_json::json!(0.0), serde_json::json!(-1.0)] {
+            v["action"]["clip_mean"] = bad;
+            assert!(err_of(&v).contains("action.clip_mean: must be"), "{}", err_of(&v));
+        }
     }
 
     #[test]

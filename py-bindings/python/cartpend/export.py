@@ -11,11 +11,12 @@ measured reading and the amplifier command, in the order it is applied:
                                                 commands sent; one reading clipped to +-bound
     normalization null | {"mean", "var", "epsilon", "clip_obs"}   (VecNormalize)
     layers        [{"weight": out x in, "bias": out, "activation": ...}, ...]
-    action        {"squash": "none"|"tanh", "map": "clip"|"rescale", "low", "high"}
+    action        {"squash": "none"|"tanh", "map": "clip"|"rescale", "low", "high"[, "clip_mean"]}
     command       {"units": "normalized"|"physical", "scale": amplifier limit or 1}
 
 PPO's `predict` clips the mean action to the action box; SAC's squashes it
-with tanh and rescales [-1, 1] to the box. The env then clips the action to
+with tanh and rescales [-1, 1] to the box (with gSDE, SB3 first clamps the
+mean to +-clip_mean with a Hardtanh: the file's `clip_mean`). The env then clips the action to
 its box and multiplies it by `scale` (A or V). `format` and `version` come
 first; the Rust loader refuses any other version.
 """
@@ -111,8 +112,23 @@ def _check_flatten(extractor) -> None:
         raise ValueError(f"features extractor: {type(extractor).__name__}; only MlpPolicy's FlattenExtractor is exported")
 
 
-def _actor_layers(model, algo: str) -> tuple[list[dict], str, str]:
-    """The deterministic actor's layers, its output squash and its action map."""
+def _sac_mean(actor) -> tuple[list, float | None]:
+    """SAC's mean head: a Linear, or with gSDE and clip_mean > 0 SB3's Linear + Hardtanh(-c, c),
+    returned as the Linear and c."""
+    import torch.nn as nn
+
+    mu = actor.mu
+    if isinstance(mu, nn.Sequential):
+        lin, clamp = list(mu)
+        if not (isinstance(clamp, nn.Hardtanh) and clamp.min_val == -clamp.max_val > -math.inf):
+            raise ValueError(f"policy: SAC's mean head {mu} is not Linear + a symmetric Hardtanh")
+        return [lin], float(clamp.max_val)
+    return [mu], None
+
+
+def _actor_layers(model, algo: str) -> tuple[list[dict], str, str, float | None]:
+    """The deterministic actor's layers, its output squash, its action map and the clamp of its
+    mean before the squash (SAC with gSDE), or None."""
     pol = model.policy
     if algo == "ppo":
         from stable_baselines3.common.policies import ActorCriticPolicy
@@ -121,13 +137,13 @@ def _actor_layers(model, algo: str) -> tuple[list[dict], str, str]:
             raise ValueError("policy: only PPO's MlpPolicy without gSDE is exported")
         _check_flatten(pol.pi_features_extractor)
         layers = _layers_of(list(pol.mlp_extractor.policy_net) + [pol.action_net])
-        return layers, "none", ("rescale" if pol.squash_output else "clip")
+        return layers, "none", ("rescale" if pol.squash_output else "clip"), None
     if algo in ("sac", "tqc"):
         actor = pol.actor
-        if actor.use_sde:
-            raise ValueError(f"policy: only {algo.upper()}'s MlpPolicy without gSDE is exported")
         _check_flatten(actor.features_extractor)
-        return _layers_of(list(actor.latent_pi) + [actor.mu]), "tanh", "rescale"
+        # deterministic gSDE is the squashed mean (the noise matrix only explores)
+        head, clip_mean = _sac_mean(actor)
+        return _layers_of(list(actor.latent_pi) + head), "tanh", "rescale", clip_mean
     raise ValueError(f"algo: must be one of {', '.join(EXPORTED_ALGOS)}, got {algo!r}")
 
 
@@ -195,7 +211,7 @@ def policy_dict(pol: "bundle.Policy", source: dict | None = None) -> dict:
     """The policy file's content for a loaded bundle (see the module doc)."""
     meta = pol.meta
     algo = meta.get("algo")
-    layers, squash, amap = _actor_layers(pol.model, algo)
+    layers, squash, amap, clip_mean = _actor_layers(pol.model, algo)
     spec = env_spec(pol)
     low, high = spec.pop("action_box")
     out = {
@@ -204,7 +220,8 @@ def policy_dict(pol: "bundle.Policy", source: dict | None = None) -> dict:
         "source": {"algo": algo, "env_id": meta.get("env_id"), "task": meta.get("task"), **(source or {})},
         **spec,
         "layers": layers,
-        "action": {"squash": squash, "map": amap, "low": low, "high": high},
+        "action": {"squash": squash, "map": amap, "low": low, "high": high,
+                   **({"clip_mean": clip_mean} if clip_mean is not None else {})},
     }
     _check_finite(out, "")
     return out
