@@ -15,7 +15,7 @@ use env_core::{Actuation, EffectId};
 
 use crate::lookalike::LOOK_ALIKES;
 use crate::sensitivity::identifying_experiment;
-use crate::synth::{default_amplitude, Excitation, SynthSpec};
+use crate::synth::{Excitation, SynthSpec};
 
 /// The starting angle of a free swing: 0.3 rad from hanging (the swing's
 /// decay is then the pivot's friction alone).
@@ -68,7 +68,6 @@ fn single_excitation(id: EffectId) -> Option<Excitation> {
 fn synth_spec(excitation: Excitation, effects: &[EffectId], actuation: Actuation, seconds: f64) -> SynthSpec {
     use EffectId::*;
     let mut spec = SynthSpec::open_loop(excitation, seconds, actuation);
-    spec.amplitude = default_amplitude(actuation);
     if effects.iter().all(|e| matches!(e, PivotDamping | PivotCoulomb)) {
         spec.amplitude = 0.0;
         spec.theta0_rad = PI - FREE_SWING_FROM_HANGING_RAD;
