@@ -166,6 +166,37 @@ def test_swingup_trig_layout_and_relu_sac_in_physical_units(tmp_path):
         assert p.act(list(r)) == pytest.approx(py(list(r)), abs=TOL * 12.0)
 
 
+def test_track_exports_with_its_reference_and_the_loop_writes_it_at_the_env_time(tmp_path):
+    """Track's observation ends with x_ref(t) and dx_ref/dt: the file carries the reference,
+    the Rust policy matches predict, and fed only the readings of a simulated run (one call
+    per period, as the loop) it builds the env's own observations, reference included."""
+    kwargs = {"observation": "estimate", "reference_amplitude_m": 0.15, "reference_period_s": 6.0}
+    path, model, meta = make_bundle(tmp_path, "ppo", vecnormalize=True, env_id="cartpend/Track-v0", task="track",
+                                    env_kwargs=kwargs, seed=4)
+    out = export_policy(path, tmp_path / "track.json")
+    d = json.loads(out.read_text())
+    assert d["observation"]["reference"] == {"amplitude_m": 0.15, "period_s": 6.0} and d["observation"]["width"] == 6
+    obs = random_obs(model.observation_space, N_OBS)
+    assert np.max(np.abs(_core.MlpPolicy(str(out)).actions(obs) - sb3_actions(model, path, obs))) <= TOL
+    p = _core.MlpPolicy(str(out))
+    env = gym.make("cartpend/Track-v0", **kwargs, kicks=[(0.3, 0.4)]).unwrapped
+    o, _ = env.reset(seed=2)
+    p.reset()
+    pol = bundle.load(path)
+    xref = []
+    for _ in range(300):
+        u = p.act(list(env.reading))
+        np.testing.assert_allclose(p.last_observation(), o, rtol=0, atol=1e-6)
+        xref.append(o[4])
+        assert u == pytest.approx(float(np.clip(pol.predict(o)[0], -1, 1)) * 12.0, abs=TOL * 12.0)
+        o, _r, term, trunc, _ = env.step(np.array([u / 12.0], np.float32))
+        if term or trunc:
+            break
+    assert len(xref) > 50 and max(xref) > 0.05  # the reference moved under the comparison
+    with pytest.raises(ValueError, match="reference entries are written by the Rust loop only"):
+        PythonPolicy(pol)
+
+
 def test_export_refuses_what_it_cannot_run(tmp_path):
     path, _, meta = make_bundle(tmp_path, "ppo", vecnormalize=False)
     side = path.with_suffix(".json")
@@ -182,7 +213,7 @@ def test_export_refuses_what_it_cannot_run(tmp_path):
     with pytest.raises(ValueError, match="vecnormalize file .*missing.pkl does not exist"):
         export_policy(path)
     side.write_text(json.dumps({**meta, "env_id": "cartpend/Track-v0", "task": "track"}))
-    with pytest.raises(ValueError, match="observation space|task 'track'"):
+    with pytest.raises(ValueError, match=r"the model takes \(4,\), the env cartpend/Track-v0 gives \(6,\)"):
         export_policy(path)
     side.write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="meta file"):

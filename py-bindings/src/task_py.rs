@@ -204,6 +204,12 @@ impl PyTaskSpec {
         self.inner.x_ref(t_s)
     }
 
+    /// Track's reference `(amplitude_m, period_s)`; None for the other tasks.
+    #[getter]
+    fn reference(&self) -> Option<(f64, f64)> {
+        self.inner.reference.map(|r| (r.amplitude_m, r.period_s))
+    }
+
     /// The task's own row entries at `t_s` (float32 values).
     fn extra(&self, t_s: f64) -> Vec<f32> {
         let mut out = vec![0f32; self.inner.extra_width()];

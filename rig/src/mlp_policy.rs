@@ -13,7 +13,9 @@
 //!    sent the period before: the reading (`measured`), the last k readings
 //!    and commands (`history`) or the EKF estimate (`estimate`), laid out
 //!    `raw` or `trig` (`[x, x_dot, cos theta, sin theta, theta_dot]`),
-//!    clipped to the env's bounds, as float32;
+//!    clipped to the env's bounds, as float32; then the task's own entries
+//!    (Track: x_ref(t) and dx_ref/dt, from the file's `observation.reference`,
+//!    at the loop's time);
 //! 2. normalisation (VecNormalize): `clip((obs - mean) / sqrt(var + eps), +-clip_obs)`;
 //! 3. the MLP: `y = act(W x + b)` per layer;
 //! 4. action: optional clamp of the mean to +-clip_mean (SAC with gSDE:
@@ -27,7 +29,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::de::{self, Deserializer, Visitor};
 use serde::Deserialize;
 
-use env_core::{Layout, Model, ObsKind, Observer};
+use env_core::{Layout, Model, ObsKind, Observer, Reference};
 
 use crate::policy::Policy;
 use crate::Error;
@@ -107,6 +109,17 @@ struct ObsSpec {
     bound: Vec<Num>,
     /// The amplifier range (A or V) the observer normalises commands by (`history`).
     command_limit: Num,
+    /// Track's reference: the observation ends with x_ref(t) and its rate.
+    #[serde(default)]
+    reference: Option<RefSpec>,
+}
+
+/// x_ref(t) = amplitude sin(2 pi t / period), as env-core's [`Reference`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RefSpec {
+    amplitude_m: Num,
+    period_s: Num,
 }
 
 #[derive(Deserialize)]
@@ -303,6 +316,14 @@ fn normalization(s: &NormSpec, width: usize) -> crate::Result<Normalization> {
     Ok(Normalization { mean, std: var.iter().map(|v| (v + eps).sqrt()).collect(), clip })
 }
 
+/// The file's reference (Track), checked as env-core's task spec checks it.
+fn reference(s: &ObsSpec) -> crate::Result<Option<Reference>> {
+    let Some(r) = &s.reference else { return Ok(None) };
+    let amplitude_m = positive("observation.reference.amplitude_m", r.amplitude_m)?;
+    let period_s = positive("observation.reference.period_s", r.period_s)?;
+    Ok(Some(Reference { amplitude_m, period_s }))
+}
+
 /// The observer the file asks for, on the rig's `model` (the estimator's physics).
 fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
     let name = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
@@ -337,10 +358,12 @@ fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
     let obs = Observer::new(kind, layout, model, limit)
         .and_then(|o| o.with_reading_bounds(&bound))
         .map_err(|e| Error::config("observation", e.to_string()))?;
-    if s.width as usize != obs.width() {
+    let extra = if s.reference.is_some() { 2 } else { 0 };
+    if s.width as usize != obs.width() + extra {
+        let with = if extra > 0 { " with a reference" } else { "" };
         return Err(Error::config(
             "observation.width",
-            format!("kind {name:?} in layout {:?} has {} entries, got {}", s.layout, obs.width(), s.width),
+            format!("kind {name:?} in layout {:?}{with} has {} entries, got {}", s.layout, obs.width() + extra, s.width),
         ));
     }
     Ok(obs)
@@ -404,6 +427,12 @@ pub struct MlpPolicy {
     actuation: String,
     range_rad: f64,
     obs: Observer,
+    /// Track's reference, written after the observer's entries.
+    reference: Option<Reference>,
+    /// The control period, s: the time of a cycle when the loop gives none.
+    period_s: f64,
+    /// Cycles since the run's first reading.
+    cycle: u64,
     /// Whether the observer has seen this run's first reading ([`Policy::reset`] clears it).
     primed: bool,
     /// The command sent last period, clipped to the amplifier range: the observer's input.
@@ -444,7 +473,8 @@ impl MlpPolicy {
         let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
         let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
         let obs = observer(&s.observation, model)?;
-        let width = obs.width();
+        let reference = reference(&s.observation)?;
+        let width = obs.width() + if reference.is_some() { 2 } else { 0 };
         let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
         if s.layers.is_empty() {
             return Err(Error::config("layers", "must hold at least one layer (the output layer)"));
@@ -469,6 +499,9 @@ impl MlpPolicy {
             actuation,
             range_rad,
             obs,
+            reference,
+            period_s: model.period_s,
+            cycle: 0,
             primed: false,
             last_command: 0.0,
             norm,
@@ -576,17 +609,32 @@ fn check_header(text: &str) -> crate::Result<()> {
 }
 
 impl Policy for MlpPolicy {
+    /// As [`Policy::act_at`] at the time the run's cycle count gives
+    /// (cycle k at k periods, as the env's step count does).
+    fn act(&mut self, reading: &[f64; 4]) -> f64 {
+        self.act_at(reading, f64::NAN)
+    }
+
     /// Feeds the observer (the run's first reading primes it, as an env's
     /// reset does; then each reading comes with the command sent the period
-    /// before), writes the observation, evaluates the network.
-    fn act(&mut self, reading: &[f64; 4]) -> f64 {
+    /// before), writes the observation (and the reference at `t_s`, or at
+    /// the cycle's time if `t_s` is not finite), evaluates the network.
+    fn act_at(&mut self, reading: &[f64; 4], t_s: f64) -> f64 {
         if self.primed {
             self.obs.update(reading, self.last_command);
         } else {
             self.obs.reset(reading);
             self.primed = true;
+            self.cycle = 0;
         }
-        self.obs.write(&mut self.obs_f32);
+        let t_s = if t_s.is_finite() { t_s } else { self.cycle as f64 * self.period_s };
+        self.cycle += 1;
+        let rig_width = self.obs.width();
+        self.obs.write(&mut self.obs_f32[..rig_width]);
+        if let Some(r) = &self.reference {
+            self.obs_f32[rig_width] = r.at(t_s) as f32;
+            self.obs_f32[rig_width + 1] = r.rate_m_s(t_s) as f32;
+        }
         let a = self.forward();
         let u = self.action.command(a);
         let lim = self.obs.command_limit();
@@ -596,6 +644,7 @@ impl Policy for MlpPolicy {
 
     fn reset(&mut self) {
         self.primed = false;
+        self.cycle = 0;
         self.last_command = 0.0;
     }
 
@@ -642,6 +691,35 @@ mod tests {
             Ok(_) => panic!("expected an error"),
             Err(e) => e.to_string(),
         }
+    }
+
+    /// A Track file: the observation ends with x_ref and dx_ref/dt at the
+    /// loop's time, or at k periods on the k-th cycle when no time is given.
+    #[test]
+    fn track_reference_entries_follow_the_loop_time() {
+        let mut v = good();
+        v["observation"]["width"] = serde_json::json!(6);
+        v["observation"]["reference"] = serde_json::json!({"amplitude_m": 0.2, "period_s": 8.0});
+        v["normalization"] = serde_json::Value::Null;
+        v["layers"][0]["weight"] = serde_json::json!([[0.1, 0.2, 0.3, 0.4, 1.0, 0.5], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]);
+        let mut p = load(&v).unwrap();
+        let want = Reference { amplitude_m: 0.2, period_s: 8.0 };
+        let r = [0.0, 0.0, 0.0, 0.0];
+        for k in 0..3 {
+            p.act(&r);
+            let t = k as f64 * 0.005;
+            assert_eq!(p.last_observation()[4..], [want.at(t) as f32, want.rate_m_s(t) as f32]);
+        }
+        p.act_at(&r, 2.0);
+        assert_eq!(p.last_observation()[4..], [want.at(2.0) as f32, want.rate_m_s(2.0) as f32]);
+        p.reset();
+        p.act(&r);
+        assert_eq!(p.last_observation()[4..], [0.0, want.rate_m_s(0.0) as f32]);
+        v["observation"]["width"] = serde_json::json!(4);
+        assert!(err_of(&v).contains("observation.width: kind \"measured\" in layout \"raw\" with a reference has 6 entries, got 4"), "{}", err_of(&v));
+        v["observation"]["width"] = serde_json::json!(6);
+        v["observation"]["reference"]["period_s"] = serde_json::json!("NaN");
+        assert!(err_of(&v).contains("observation.reference.period_s"), "{}", err_of(&v));
     }
 
     #[test]

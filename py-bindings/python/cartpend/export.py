@@ -6,9 +6,12 @@ The file holds the deterministic actor only, and everything between a
 measured reading and the amplifier command, in the order it is applied:
 
     observation   {"kind": "measured"|"history"|"estimate", "layout": "raw"|"trig",
-                   "history_length": k|null, "width": ..., "bound": [...], "command_limit": A|V}
+                   "history_length": k|null, "width": ..., "bound": [...], "command_limit": A|V
+                   [, "reference": {"amplitude_m", "period_s"}]}
                                                 env-core's Observer on the readings and the
-                                                commands sent; one reading clipped to +-bound
+                                                commands sent; one reading clipped to +-bound;
+                                                Track's x_ref(t) and dx_ref/dt after it, at
+                                                the loop's time
     normalization null | {"mean", "var", "epsilon", "clip_obs"}   (VecNormalize)
     layers        [{"weight": out x in, "bias": out, "activation": ...}, ...]
     action        {"squash": "none"|"tanh", "map": "clip"|"rescale", "low", "high"[, "clip_mean"]}
@@ -177,9 +180,10 @@ def env_spec(pol: "bundle.Policy") -> dict:
     try:
         base = env.unwrapped
         cfg, task = base._cfg, base.task
-        if task.extra_obs:
-            raise ValueError(f"task {meta.get('task')!r}: its observation has entries beyond the rig's reading "
-                             f"(the reference); only Balance and SwingUp are exported")
+        reference = task.spec.reference
+        if task.extra_obs and (reference is None or task.extra_obs != 2):
+            raise ValueError(f"task {meta.get('task')!r}: its observation has {task.extra_obs} entries beyond the "
+                             f"rig's reading that the policy file cannot describe")
         if model.observation_space.shape != env.observation_space.shape:
             raise ValueError(f"observation space: the model takes {model.observation_space.shape}, "
                              f"the env {meta['env_id']} gives {env.observation_space.shape}")
@@ -197,7 +201,9 @@ def env_spec(pol: "bundle.Policy") -> dict:
             "actuation": meta["actuation"],
             "observation": {"kind": kind, "layout": cfg.layout, "history_length": history, "width": width,
                             "bound": [float(b) for b in task.spec.obs_bounds[:5 if cfg.layout == "trig" else 4]],
-                            "command_limit": float(cfg.command_limit)},
+                            "command_limit": float(cfg.command_limit),
+                            **({"reference": {"amplitude_m": float(reference[0]), "period_s": float(reference[1])}}
+                               if reference is not None else {})},
             "normalization": norm,
             "action_box": (m_low.tolist(), m_high.tolist()),
             "command": {"units": cfg.action_units, "scale": float(cfg.action_scale)},
@@ -267,6 +273,9 @@ class PythonPolicy:
     def __init__(self, pol: "bundle.Policy", spec: dict | None = None):
         spec = spec or env_spec(pol)
         o = spec["observation"]
+        if "reference" in o:
+            raise ValueError("--python-policy: Track's reference entries are written by the Rust loop only; "
+                             "deploy the exported policy instead (without --python-policy)")
         if o["kind"] not in PYTHON_OBSERVATIONS:
             raise ValueError(f"--python-policy: observation {o['kind']!r} is computed by the Rust loop's observer only; "
                              f"deploy the exported policy instead (without --python-policy)")

@@ -44,8 +44,9 @@ META_KEYS = {
 }
 ALGOS = ("ppo", "sac", "tqc")
 TASK_IDS = {"balance": "cartpend/Balance-v0", "track": "cartpend/Track-v0", "swingup": "cartpend/SwingUp-v0"}
-#: Environment keywords that decide what the network sees and commands.
-CONTRACT_KWARGS = ("observation", "history_length", "action_units")
+#: Environment keywords that decide what the network sees and commands (Track's reference is
+#: part of its observation: a policy evaluated or exported on another reference is another task).
+CONTRACT_KWARGS = ("observation", "history_length", "action_units", "reference_amplitude_m", "reference_period_s")
 
 
 def algo_class(algo: str):
