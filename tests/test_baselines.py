@@ -139,6 +139,22 @@ def test_the_default_sweep_leaves_out_ablations_that_change_nothing():
     assert [j.variant for j in named] == ["no-dead_zone"]
 
 
+def test_the_balance_benchmark_refuses_a_policy_of_another_task_and_bench_pretrained_takes_balance_ones(tmp_path):
+    """A Track or SwingUp policy run from the benchmark's near-upright starts and scored on balance
+    figures would be a row that means nothing: it is refused, with the command that evaluates it."""
+    from cartpend.policy import pretrained_paths, read_meta
+
+    bare = tmp_path / "swing.zip"
+    bare.write_bytes(b"")
+    bare.with_suffix(".json").write_text(json.dumps({"algo": "ppo", "env_id": "cartpend/SwingUp-v0", "task": "swingup",
+                                                     "actuation": "current", "env_kwargs": {}}))
+    with pytest.raises(ValueError, match=r"trained for task 'swingup'.*cartpend eval"):
+        benchmark.jobs(benchmark.Spec(actuations=["current"], policies=[str(bare)]))
+    shipped = pretrained_paths("balance")
+    assert shipped and {read_meta(p)["task"] for p in shipped} == {"balance"}
+    assert len(shipped) < len(pretrained_paths())
+
+
 class _StandStill:
     """A policy that commands nothing: it falls, and tracks nothing."""
 

@@ -21,9 +21,10 @@ SHIPPED = policy_mod.pretrained_paths()
 SHORT_STARTS = 5
 
 
-def test_policies_are_shipped_for_both_drives():
-    acts = {policy_mod.read_meta(p)["actuation"] for p in SHIPPED}
-    assert acts == {"current", "voltage"}, [p.name for p in SHIPPED]
+def test_policies_are_shipped_for_both_drives_and_every_task():
+    metas = [policy_mod.read_meta(p) for p in SHIPPED]
+    assert {m["actuation"] for m in metas if m["task"] == "balance"} == {"current", "voltage"}, [p.name for p in SHIPPED]
+    assert {m["task"] for m in metas} == {"balance", "track", "swingup"}, [p.name for p in SHIPPED]
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
@@ -42,6 +43,8 @@ def test_shipped_policy_meets_its_recorded_row(path):
     else:
         assert row.success_rate >= rec["success_rate"] - 0.35, row
     assert row.rms_theta_rad == pytest.approx(rec["rms_theta_rad"], rel=0.35)
+    if rec["track_rms_m"] is not None:  # Track: the figure its row is about
+        assert row.track_rms_m == pytest.approx(rec["track_rms_m"], rel=0.35)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])

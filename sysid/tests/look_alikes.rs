@@ -10,16 +10,14 @@ use sysid::select::Options;
 use sysid::workflow::diagnose;
 
 /// Coulomb friction and a 1 A dead zone both missing from the nominal
-/// (issue 12: Coulomb used to absorb the dead zone, 7.55 N, silently).
-///
-/// Known failure, left visible: with stiction on at 5.715 N the Coulomb
-/// candidate is capped at the breakaway, below the 7.6 N a Coulomb-only
-/// explanation needs, so a 3.4 A dead zone and a 1.7 N breakaway are named
-/// instead (reported ambiguous with stiction, not with Coulomb). The fix is
-/// a Coulomb candidate that lifts the breakaway with it when it passes it.
+/// (issue 12: Coulomb used to absorb the dead zone, 7.55 N, silently). The
+/// mixed log holds coast-downs (zero command while the cart slides), which
+/// separate the two: the joint fit of the pair says both are needed, and
+/// both are named at their true values. (Before, the Coulomb candidate was
+/// capped at the breakaway already on and named at its single fit, where it
+/// had absorbed the dead zone: neither the truth nor an ambiguity came out.)
 #[test]
-#[ignore = "Coulomb candidate capped at the breakaway: see the doc comment"]
-fn coulomb_and_dead_zone_both_missing_are_named_or_ambiguous() {
+fn coulomb_and_dead_zone_both_missing_are_both_named_from_a_log_with_coast_downs() {
     let mut truth = RigParams::thesis();
     truth.dead_zone_a = 1.0;
     let mut nominal = Profile::report_rig();
@@ -29,16 +27,11 @@ fn coulomb_and_dead_zone_both_missing_are_named_or_ambiguous() {
     common::print(&d);
     let mut names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
     names.sort();
-    let ambiguous = d.outcome.ambiguous.iter().any(|a| a.effects.contains(&"coulomb".to_string()) && a.effects.contains(&"dead_zone".to_string()));
-    eprintln!("named {names:?}; ambiguous {:?}", d.outcome.ambiguous);
-    if names == ["coulomb", "dead_zone"] {
-        let dz = d.outcome.named.iter().find(|e| e.name == "dead_zone").unwrap().params["dead_zone_current_a"];
-        let fc = d.outcome.named.iter().find(|e| e.name == "coulomb").unwrap().params["coulomb_n"];
-        assert!((dz - 1.0).abs() < 0.15 && (fc - 5.29).abs() < 0.15 * 5.29, "dead zone {dz} A, coulomb {fc} N");
-    } else {
-        assert!(ambiguous, "named {names:?} and no ambiguity reported");
-        assert!(d.outcome.ambiguous[0].experiment.contains("coast-down"));
-    }
+    assert_eq!(names, ["coulomb", "dead_zone"], "ambiguous {:?}", d.outcome.ambiguous);
+    let dz = d.outcome.named.iter().find(|e| e.name == "dead_zone").unwrap().params["dead_zone_current_a"];
+    let fc = d.outcome.named.iter().find(|e| e.name == "coulomb").unwrap().params["coulomb_n"];
+    assert!((dz - 1.0).abs() < 0.15 && (fc - truth.coulomb_n).abs() < 0.15 * truth.coulomb_n, "dead zone {dz} A, coulomb {fc} N");
+    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total());
 }
 
 /// A dead zone refit where Coulomb is the better single fit: the joint fit

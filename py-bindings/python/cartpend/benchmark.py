@@ -112,6 +112,9 @@ def jobs(spec: Spec) -> list[Job]:
             out += [Job(c, act, v, s) for v in variants for s in spec.seeds]
         for path in spec.policies:
             meta = policy_meta(path)
+            if meta.get("task", "balance") != "balance":
+                raise ValueError(f"policy {path}: trained for task {meta.get('task')!r}; the benchmark is Balance's "
+                                 f"(starts near upright, balance figures): evaluate it with `cartpend eval {path}`")
             if meta["actuation"] == act:
                 out += [Job(f"policy:{Path(path).stem}", act, v, s, path) for v in variants for s in spec.seeds]
     bad = [c for c in spec.controllers if not any(c in _core.controller_names(a) for a in spec.actuations)]

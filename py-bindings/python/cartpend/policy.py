@@ -208,9 +208,11 @@ class Policy:
 PRETRAINED = Path(__file__).parent / "pretrained"
 
 
-def pretrained_paths() -> list[Path]:
-    """The policies shipped with the package (each with its MODEL.json: command, seed, metrics)."""
-    return sorted(p for p in PRETRAINED.glob("*.zip") if not p.stem.endswith(".best"))
+def pretrained_paths(task: str | None = None) -> list[Path]:
+    """The policies shipped with the package (each with its MODEL.json: command, seed, metrics),
+    all of them or those of one `task`."""
+    paths = sorted(p for p in PRETRAINED.glob("*.zip") if not p.stem.endswith(".best"))
+    return [p for p in paths if task is None or read_meta(p).get("task") == task]
 
 
 def load(path: str | Path) -> Policy:

@@ -25,7 +25,7 @@ def add_arguments(p) -> None:
     p.add_argument("--actuation", default="current,voltage", help="drive modes, comma-separated (default: current,voltage)")
     p.add_argument("--controllers", default="", help="Rust controllers to run, comma-separated (default: all for each drive)")
     p.add_argument("--policy", action="append", default=[], metavar="MODEL.zip", help="a saved policy to include (repeatable)")
-    p.add_argument("--pretrained", action="store_true", help="include the policies shipped with the package (cartpend/pretrained/)")
+    p.add_argument("--pretrained", action="store_true", help="include the Balance policies shipped with the package (cartpend/pretrained/)")
     p.add_argument("--robustness", type=int, default=0, metavar="N", help="add N held-out randomized profiles (random-K variants, ranges of hyperparams/randomize.yml) (default: 0)")
     p.add_argument("--variants", default="", help="variants to run, comma-separated (default: all)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per combination (default: 3)")
@@ -56,7 +56,7 @@ def run(args) -> int:
         profile_toml=load_profile(args.profile).to_toml() if args.profile else None,
         actuations=acts,
         controllers=_list(args.controllers),
-        policies=list(args.policy) + ([str(p) for p in pretrained_paths()] if args.pretrained else []),
+        policies=list(args.policy) + ([str(p) for p in pretrained_paths("balance")] if args.pretrained else []),
         variants=_list(args.variants),
         seeds=list(range(args.seeds)),
         seconds=args.seconds,
