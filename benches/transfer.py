@@ -17,6 +17,11 @@ policy (and the report's LQR):
   virtual-rig` over loopback UDP in real time instead (needs a quiet
   machine: a run whose loop missed deadlines says so in its row).
 
+A Track policy is judged on its task too: it runs from the report's start
+with its reference, and the rows add the rms of x - x_ref (the virtual
+rig's from the logged x and the reference at the logged time). SwingUp
+policies are refused (the check starts near upright).
+
 It writes `transfer.md` and `transfer.json`.
 """
 
@@ -78,6 +83,32 @@ def _deploy(bindir: Path, policy: str, rig: str, seconds: float, log: Path):
                           capture_output=True, text=True, timeout=seconds + 600)
 
 
+def task_of(policy: str) -> str:
+    """The task a policy was trained for ("balance" for the LQR)."""
+    if policy == "lqr":
+        return "balance"
+    from cartpend.policy import read_meta
+
+    task = read_meta(policy).get("task", "balance")
+    if task not in ("balance", "track"):
+        raise SystemExit(f"{policy}: task {task!r}; the transfer check starts near upright (Balance and Track policies only)")
+    return task
+
+
+def x_ref_of(policy: str):
+    """x_ref(t) of a Track policy's env, as the env and the Rust loop compute it."""
+    import gymnasium as gym
+
+    import cartpend  # noqa: F401  (registers the envs)
+    from cartpend.policy import load
+
+    pol = load(policy)
+    env = gym.make(pol.env_id, **pol.env_kwargs()).unwrapped
+    spec = env.task.spec
+    env.close()
+    return np.vectorize(spec.x_ref)
+
+
 def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out: Path, clock: str) -> dict:
     """One deployment on a fresh virtual rig; figures from the exported log."""
     log = out.with_suffix(".log")
@@ -104,7 +135,10 @@ def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out:
     misses = int(sum(int(r["deadline_missed"]) for r in rows))
     ok = dep.returncode == 0 and len(t) > 0 and t[-1] >= seconds - 0.05
     after = np.abs(x[t >= 10.0])
-    return {"success": bool(ok), "rms_theta_rad": float(np.sqrt(np.mean(th**2))) if ok else None,
+    track = None
+    if ok and task_of(policy) == "track":
+        track = float(np.sqrt(np.mean((x - x_ref_of(policy)(t)) ** 2)))
+    return {"success": bool(ok), "rms_theta_rad": float(np.sqrt(np.mean(th**2))) if ok else None, "track_rms_m": track,
             "max_abs_x_after_10s_m": float(after.max()) if ok and len(after) else None,
             "rms_command": float(np.sqrt(np.mean(u**2))) if ok else None,
             "deadline_misses": misses, "deploy_rc": dep.returncode, "stop": dep.stdout.strip().splitlines()[-6:]}
@@ -113,10 +147,10 @@ def rig_run(bindir: Path, policy: str, rig_args: list[str], seconds: float, out:
 def sim_run(policy: str, overlay: dict, seconds: float) -> dict:
     from cartpend import evaluate as ev
 
-    protocol = ev.Protocol.for_task("balance", starts=0, kicks=(), seconds=seconds)
+    protocol = ev.Protocol.for_task(task_of(policy), starts=0, kicks=(), seconds=seconds)
     profile = {"base": "report-rig", **overlay} if overlay else None
     row = ev.evaluate(policy, protocol, profile=profile, lqr=False)[0]
-    return {"success": row.successes == row.runs, "rms_theta_rad": row.rms_theta_rad,
+    return {"success": row.successes == row.runs, "rms_theta_rad": row.rms_theta_rad, "track_rms_m": row.track_rms_m,
             "max_abs_x_after_10s_m": row.max_abs_x_after_10s_m, "rms_command": row.rms_command}
 
 
@@ -142,16 +176,20 @@ def main(argv=None) -> int:
             name = "lqr" if policy == "lqr" else (Path(policy).stem if Path(policy).stem != "policy" else Path(policy).parent.name)
             sim = sim_run(policy, overlay, args.seconds)
             real = rig_run(bindir, policy, rig_args, args.seconds, out / f"{name}-{rig}", args.clock)
-            results.append({"policy": name, "rig": rig, "sim": sim, "virtual_rig": real})
+            results.append({"policy": name, "task": task_of(policy), "rig": rig, "sim": sim, "virtual_rig": real})
             print(f"{name:24s} {rig:14s} sim {_cell(sim['rms_theta_rad'])}  rig {_cell(real['rms_theta_rad'])}"
                   f"  (misses {real['deadline_misses']})", flush=True)
-    lines = ["| policy | rig | sim: balanced | sim: rms theta rad | sim: max abs x >10 s m | virtual rig: balanced | "
-             "virtual rig: rms theta rad | virtual rig: max abs x >10 s m | deadline misses |", "|---|---|---|---|---|---|---|---|---|"]
+    track = any(r["sim"]["track_rms_m"] is not None for r in results)
+    cols = ["balanced", "rms theta rad", "max abs x >10 s m"] + (["rms x - x_ref m"] if track else [])
+    keys = ["rms_theta_rad", "max_abs_x_after_10s_m"] + (["track_rms_m"] if track else [])
+    head = ["policy", "rig"] + [f"sim: {c}" for c in cols] + [f"virtual rig: {c}" for c in cols] + ["deadline misses"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in results:
         s, v = r["sim"], r["virtual_rig"]
-        lines.append(f"| {r['policy']} | {r['rig']} | {s['success']} | {_cell(s['rms_theta_rad'])} | "
-                     f"{_cell(s['max_abs_x_after_10s_m'])} | {v['success']} | {_cell(v['rms_theta_rad'])} | "
-                     f"{_cell(v['max_abs_x_after_10s_m'])} | {v['deadline_misses']} |")
+        cell = lambda d, k: "n/a" if k == "track_rms_m" and r["task"] != "track" else _cell(d[k])  # noqa: E731
+        cells = [r["policy"], r["rig"], str(s["success"]), *(cell(s, k) for k in keys),
+                 str(v["success"]), *(cell(v, k) for k in keys), str(v["deadline_misses"])]
+        lines.append("| " + " | ".join(cells) + " |")
     (out / "transfer.md").write_text("\n".join(lines) + "\n")
     (out / "transfer.json").write_text(json.dumps(results, indent=2))
     print("\n".join(lines))
