@@ -31,7 +31,7 @@ def test_policies_are_shipped_for_both_drives_and_every_task():
 def test_shipped_policy_meets_its_recorded_row(path):
     meta = json.loads(path.with_suffix(".json").read_text())
     rec = meta["metrics"]["protocol"]
-    assert meta["command"] and meta["seed"] is not None and rec["runs"] >= 21
+    assert meta["command"] and meta["seed"] is not None and rec["runs"] >= 20  # the protocol's 20 random starts (+ the report's start but for SwingUp)
     assert path.stat().st_size < 400_000  # small enough to ship
     pol = policy_mod.load(path)
     proto = dict(rec["protocol"])
