@@ -6,7 +6,7 @@
 //! search range is the catalog entry's (`EffectSpec::search`: a physically
 //! plausible part of the parameter's range; a 1000 N Coulomb level is valid
 //! in a profile but not worth searching), narrowed here by what depends on
-//! the profile (a breakaway lifted with Coulomb, the voltage-mode dead zone, the
+//! the profile (Coulomb <= breakaway, the voltage-mode dead zone, the
 //! commands the log holds) and clipped to the parameter's range.
 
 use env_core::effects::kinds;
@@ -31,11 +31,6 @@ pub struct Candidate {
     /// a rail friction level moves its breakaway with its sliding level, so
     /// "friction 50 % higher" is one parameter, as the rig's mu changes.
     pub tied: Option<(EffectId, &'static str, f64)>,
-    /// A parameter that must stay at or above the fitted one, raised to it
-    /// when the fitted value passes it: a missing Coulomb level under a
-    /// breakaway already on (capping Coulomb at the breakaway left a
-    /// Coulomb-only explanation out of reach, and a look-alike was named).
-    pub lifts: Option<(EffectId, &'static str)>,
 }
 
 impl Candidate {
@@ -61,11 +56,6 @@ impl Candidate {
         p.set(&self.path(), value).ok()?;
         if let Some((id, key, ratio)) = self.tied {
             p.set(&format!("effects.{}.{key}", id.name()), value * ratio).ok()?;
-        }
-        if let Some((id, key)) = self.lifts {
-            if p.value(id, key) < value {
-                p.set(&format!("effects.{}.{key}", id.name()), value).ok()?;
-            }
         }
         p.validate().ok()?;
         Some(p)
@@ -97,9 +87,11 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
     let coulomb = profile.params::<kinds::Coulomb>().coulomb_n;
     let voltage = profile.actuation == Actuation::Voltage;
     let search = id.spec().search?;
-    // Coulomb <= breakaway: the breakaway is lifted with a Coulomb level that passes it.
-    let lifts = (id == Coulomb && profile.is_on(Stiction)).then_some((Stiction, "breakaway_n"));
     let (low, high) = match id {
+        Coulomb => {
+            let cap = if profile.is_on(Stiction) { profile.values::<kinds::Stiction>().breakaway_n } else { search.high };
+            (search.low, cap.min(search.high))
+        }
         Stiction => (coulomb, (coulomb * 3.0).max(search.high)),
         DeadZone if voltage => (search.low, 2.0 * search.high),
         Saturation => (0.05 * max_abs_command, max_abs_command),
@@ -108,7 +100,7 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
     let scale = search.scale;
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
-    (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None, lifts })
+    (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None })
 }
 
 /// `profile` with effect `id` on and its parameter `key` at `value`, or
@@ -170,5 +162,5 @@ pub fn refit_candidate(id: EffectId, profile: &Profile, max_abs_command: f64) ->
     }
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
-    (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied, lifts: None })
+    (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied })
 }

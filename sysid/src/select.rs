@@ -254,12 +254,9 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         let gap_now = gap(exp, &profile).total();
         let mut rejected = Vec::new();
         let mut chosen = None;
-        let (order, look_alikes, joint) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
+        let (order, look_alikes) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
         for best in order.iter() {
-            let (c, mut v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
-            if let Some((_, jv)) = joint.as_ref().filter(|(name, _)| *name == best.name) {
-                v = *jv;
-            }
+            let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
             let Some(mut trial) = c.apply(&profile, v) else { continue };
             let mut trial_named = named.clone();
             note_named(&mut trial_named, &c, v);
@@ -294,33 +291,31 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
 /// The significant candidates in the order to try: by held-out gain, fits
 /// on their search bound last, except that a best candidate's look-alike goes first when a joint fit
 /// of the pair shows the look-alike is the one that moved
-/// ([`crate::lookalike::decide`]); with the record's note, and the value
-/// to name the first at when the pair's joint fit says both are needed.
+/// ([`crate::lookalike::decide`]).
 fn try_order(
     exp: &dyn Experiment,
     profile: &Profile,
     fits: &[(Candidate, f64, f64, usize)],
     results: &[CandidateResult],
     ambiguous: &mut Vec<Ambiguity>,
-) -> (Vec<CandidateResult>, Option<String>, Option<(String, f64)>) {
+) -> (Vec<CandidateResult>, Option<String>) {
     let mut order: Vec<CandidateResult> = results.iter().filter(|r| r.significant).cloned().collect();
     // A value on its search bound is more likely a stand-in for another
     // effect than the effect itself: interior fits go first (stable sort).
     order.sort_by_key(|r| r.at_bound.is_some());
     let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1 });
-    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None, None) };
+    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None) };
     for k in 1..order.len() {
         let Some(b) = fitted(&order[k].name) else { continue };
-        if let Some(d) = decide(exp, profile, &a, &b, ambiguous) {
-            if d.b_first {
+        if let Some((b_first, why)) = decide(exp, profile, &a, &b, ambiguous) {
+            if b_first {
                 let r = order.remove(k);
                 order.insert(0, r);
             }
-            let joint = d.a_joint.map(|v| (order[0].name.clone(), v));
-            return (order, Some(d.why), joint);
+            return (order, Some(why));
         }
     }
-    (order, None, None)
+    (order, None)
 }
 
 /// This round's candidates: every missing effect the data can show, and a
