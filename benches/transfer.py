@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import socket
 import subprocess
@@ -83,8 +84,10 @@ def _deploy(bindir: Path, policy: str, rig: str, seconds: float, log: Path):
                           capture_output=True, text=True, timeout=seconds + 600)
 
 
+@functools.cache
 def task_of(policy: str) -> str:
-    """The task a policy was trained for ("balance" for the LQR)."""
+    """The task a policy was trained for ("balance" for the LQR); read once
+    per policy, not once per rig run."""
     if policy == "lqr":
         return "balance"
     from cartpend.policy import read_meta
@@ -95,8 +98,10 @@ def task_of(policy: str) -> str:
     return task
 
 
+@functools.cache
 def x_ref_of(policy: str):
-    """x_ref(t) of a Track policy's env, as the env and the Rust loop compute it."""
+    """x_ref(t) of a Track policy's env, as the env and the Rust loop compute
+    it; built once per policy (it makes an env)."""
     import gymnasium as gym
 
     import cartpend  # noqa: F401  (registers the envs)

@@ -161,6 +161,18 @@ pub struct Reference {
 }
 
 impl Reference {
+    /// Entries a reference adds after the observer's: x_ref(t), dx_ref/dt.
+    /// The env and the rig's policy loop both write them through
+    /// [`Reference::write_entries`], so the two cannot drift apart.
+    pub const ENTRIES: usize = 2;
+
+    /// Writes x_ref and dx_ref/dt at `t_s` into `out[..Reference::ENTRIES]`.
+    #[inline]
+    pub fn write_entries(&self, t_s: f64, out: &mut [f32]) {
+        out[0] = self.at(t_s) as f32;
+        out[1] = self.rate_m_s(t_s) as f32;
+    }
+
     #[inline]
     pub fn at(&self, t_s: f64) -> f64 {
         self.amplitude_m * (2.0 * std::f64::consts::PI / self.period_s * t_s).sin()
@@ -347,7 +359,7 @@ impl TaskSpec {
     /// rate; x_ref alone does not tell a rising reference from a falling one,
     /// so without the rate the observation would not be Markov).
     pub fn extra_width(&self) -> usize {
-        2 * usize::from(self.reference.is_some())
+        self.reference.map_or(0, |_| Reference::ENTRIES)
     }
 
     /// +- bounds of the task's own entries.
@@ -359,8 +371,7 @@ impl TaskSpec {
     #[inline]
     pub fn write_extra(&self, t_s: f64, out: &mut [f32]) {
         if let Some(r) = &self.reference {
-            out[0] = r.at(t_s) as f32;
-            out[1] = r.rate_m_s(t_s) as f32;
+            r.write_entries(t_s, out);
         }
     }
 }

@@ -358,7 +358,7 @@ fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
     let obs = Observer::new(kind, layout, model, limit)
         .and_then(|o| o.with_reading_bounds(&bound))
         .map_err(|e| Error::config("observation", e.to_string()))?;
-    let extra = if s.reference.is_some() { 2 } else { 0 };
+    let extra = if s.reference.is_some() { Reference::ENTRIES } else { 0 };
     if s.width as usize != obs.width() + extra {
         let with = if extra > 0 { " with a reference" } else { "" };
         return Err(Error::config(
@@ -474,7 +474,7 @@ impl MlpPolicy {
         let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
         let obs = observer(&s.observation, model)?;
         let reference = reference(&s.observation)?;
-        let width = obs.width() + if reference.is_some() { 2 } else { 0 };
+        let width = obs.width() + reference.map_or(0, |_| Reference::ENTRIES);
         let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
         if s.layers.is_empty() {
             return Err(Error::config("layers", "must hold at least one layer (the output layer)"));
@@ -632,8 +632,7 @@ impl Policy for MlpPolicy {
         let rig_width = self.obs.width();
         self.obs.write(&mut self.obs_f32[..rig_width]);
         if let Some(r) = &self.reference {
-            self.obs_f32[rig_width] = r.at(t_s) as f32;
-            self.obs_f32[rig_width + 1] = r.rate_m_s(t_s) as f32;
+            r.write_entries(t_s, &mut self.obs_f32[rig_width..]);
         }
         let a = self.forward();
         let u = self.action.command(a);
