@@ -6,7 +6,7 @@
 //! search range is the catalog entry's (`EffectSpec::search`: a physically
 //! plausible part of the parameter's range; a 1000 N Coulomb level is valid
 //! in a profile but not worth searching), narrowed here by what depends on
-//! the profile (Coulomb <= breakaway, the voltage-mode dead zone, the
+//! the profile (a breakaway lifted with Coulomb, the voltage-mode dead zone, the
 //! commands the log holds) and clipped to the parameter's range.
 
 use env_core::effects::kinds;
@@ -31,9 +31,36 @@ pub struct Candidate {
     /// a rail friction level moves its breakaway with its sliding level, so
     /// "friction 50 % higher" is one parameter, as the rig's mu changes.
     pub tied: Option<(EffectId, &'static str, f64)>,
+    /// A parameter that must stay at or above the fitted one, raised to it
+    /// when the fitted value passes it: a missing Coulomb level under a
+    /// breakaway already on (capping Coulomb at the breakaway left a
+    /// Coulomb-only explanation out of reach, and a look-alike was named).
+    pub lifts: Option<(EffectId, &'static str)>,
+    /// Where the cost changes its shape inside the range, so each side is
+    /// searched on its own ([`Candidate::segments`]): the breakaway a
+    /// lifting Coulomb level starts to raise. Over one grid on 0-30 N the
+    /// cells were 1.9 N wide and the closed-loop Coulomb fit landed 8 %
+    /// low (4.87 N for 5.29 N); below the breakaway, as when it was capped
+    /// there, the grid is as fine as before.
+    pub split_at: Option<f64>,
 }
 
 impl Candidate {
+    /// The search range as the ranges to search one by one: the whole
+    /// range, or its two sides of [`Candidate::split_at`].
+    pub fn segments(&self) -> Vec<(f64, f64)> {
+        match self.split_at.filter(|&v| v > self.low && v < self.high) {
+            Some(v) => vec![(self.low, v), (v, self.high)],
+            None => vec![(self.low, self.high)],
+        }
+    }
+
+    /// The segment `value` lies in (the lower one at the split itself).
+    pub fn segment_of(&self, value: f64) -> (f64, f64) {
+        let segs = self.segments();
+        segs.iter().copied().find(|&(_, hi)| value <= hi).unwrap_or(segs[segs.len() - 1])
+    }
+
     /// Whether `v` sits on the search range's ends (within 1 % of its
     /// width; integer ranges exactly), other than at a natural zero:
     /// the true value may lie beyond, and the report must say so.
@@ -56,6 +83,11 @@ impl Candidate {
         p.set(&self.path(), value).ok()?;
         if let Some((id, key, ratio)) = self.tied {
             p.set(&format!("effects.{}.{key}", id.name()), value * ratio).ok()?;
+        }
+        if let Some((id, key)) = self.lifts {
+            if p.value(id, key) < value {
+                p.set(&format!("effects.{}.{key}", id.name()), value).ok()?;
+            }
         }
         p.validate().ok()?;
         Some(p)
@@ -87,11 +119,10 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
     let coulomb = profile.params::<kinds::Coulomb>().coulomb_n;
     let voltage = profile.actuation == Actuation::Voltage;
     let search = id.spec().search?;
+    // Coulomb <= breakaway: the breakaway is lifted with a Coulomb level that passes it.
+    let lifts = (id == Coulomb && profile.is_on(Stiction)).then_some((Stiction, "breakaway_n"));
+    let split_at = lifts.map(|_| profile.values::<kinds::Stiction>().breakaway_n);
     let (low, high) = match id {
-        Coulomb => {
-            let cap = if profile.is_on(Stiction) { profile.values::<kinds::Stiction>().breakaway_n } else { search.high };
-            (search.low, cap.min(search.high))
-        }
         Stiction => (coulomb, (coulomb * 3.0).max(search.high)),
         DeadZone if voltage => (search.low, 2.0 * search.high),
         Saturation => (0.05 * max_abs_command, max_abs_command),
@@ -100,7 +131,7 @@ pub fn candidate(id: EffectId, profile: &Profile, max_abs_command: f64) -> Optio
     let scale = search.scale;
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
-    (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None })
+    (high > low).then_some(Candidate { id, key, low, high, scale, refit_from: None, tied: None, lifts, split_at })
 }
 
 /// `profile` with effect `id` on and its parameter `key` at `value`, or
@@ -162,5 +193,5 @@ pub fn refit_candidate(id: EffectId, profile: &Profile, max_abs_command: f64) ->
     }
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
-    (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied })
+    (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied, lifts: None, split_at: None })
 }

@@ -8,7 +8,9 @@
 //! the one left at its value is not the missing effect. If the pair adds
 //! nothing and the look-alike alone fits about as well, the log cannot
 //! separate them: the loop names the better one and reports the pair as
-//! ambiguous, with the experiment that would separate them.
+//! ambiguous, with the experiment that would separate them. When both are
+//! needed, the better one is named at its value in the joint fit, not at
+//! its single fit, where it has absorbed its partner.
 
 use env_core::{EffectId, Profile};
 use serde::Serialize;
@@ -64,10 +66,23 @@ pub struct Fitted<'a> {
     pub value: f64,
 }
 
+/// What [`decide`] found for a best candidate and its look-alike.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// Try the look-alike first.
+    pub b_first: bool,
+    /// For the round's record.
+    pub why: String,
+    /// Both are needed: the best candidate's value in the joint fit, to name
+    /// it at. At its single fit it has absorbed its partner (Coulomb 7.57 N
+    /// for 5.29 N and a 1 A dead zone), so the partner alone would find
+    /// nothing left to explain in the next round.
+    pub a_joint: Option<f64>,
+}
+
 /// The decision for the best candidate `a` given a significant look-alike
-/// `b`: `(true, why)` to try `b` first, `(false, why)` to keep `a`; an
-/// ambiguity is pushed when the data cannot tell. `None`: not a pair.
-pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, ambiguous: &mut Vec<Ambiguity>) -> Option<(bool, String)> {
+/// `b`; an ambiguity is pushed when the data cannot tell. `None`: not a pair.
+pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, ambiguous: &mut Vec<Ambiguity>) -> Option<Decision> {
     let (_, experiment) = partner(a.c.id).find(|(id, _)| *id == b.c.id)?;
     // Judged on the reported gap (one free run for an open-loop log): the
     // fitting cost of restarted segments is floored by the noise and
@@ -81,12 +96,13 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
     let gaps = format!("alone, {na} leaves a gap of {gap_a:.4} and {nb} {gap_b:.4}; together {gap_j:.4}");
     if gap_j < SEPARATES_RATIO * gap_a.min(gap_b) {
         // Both are needed: the better one now, its partner in a later round.
-        return Some((false, format!("look-alikes {na} and {nb} both needed ({gaps})")));
+        let why = format!("look-alikes {na} and {nb} both needed ({gaps}); {na} named at its joint value {ja:.4}");
+        return Some(Decision { b_first: false, why, a_joint: Some(ja) });
     }
     if gap_a.max(gap_b) >= SAME_FIT_RATIO * gap_a.min(gap_b) {
         // One suffices, and the data say which.
         let (first, other) = if gap_b < gap_a { (nb, na) } else { (na, nb) };
-        return Some((gap_b < gap_a, format!("look-alikes: {first} named, not {other} ({gaps})")));
+        return Some(Decision { b_first: gap_b < gap_a, why: format!("look-alikes: {first} named, not {other} ({gaps})"), a_joint: None });
     }
     // Tie-break: a missing effect before a refit of a value the profile
     // took from a measurement (the report's eq. 47 friction).
@@ -101,7 +117,7 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
         ),
         experiment: experiment.into(),
     });
-    Some((b_first, format!("look-alikes {na} and {nb} not separated by this log ({gaps})")))
+    Some(Decision { b_first, why: format!("look-alikes {na} and {nb} not separated by this log ({gaps})"), a_joint: None })
 }
 
 /// Share of a candidate's search range the single fit is polished over.
@@ -116,7 +132,10 @@ fn polished_gap(exp: &dyn Experiment, profile: &Profile, f: &Fitted) -> f64 {
     if f.c.scale == Scale::Integer {
         return gap_at(f.value);
     }
-    let half = POLISH_SHARE * (f.c.high - f.c.low);
+    // A share of the segment the value lies in, not of the whole range: a
+    // Coulomb level's polish stays as narrow as when it was capped at the breakaway.
+    let (low, high) = f.c.segment_of(f.value);
+    let half = POLISH_SHARE * (high - low);
     let range = Range1 { low: (f.value - half).max(f.c.low), high: (f.value + half).min(f.c.high), scale: Scale::Linear };
     minimize_1d(&gap_at, range).cost.min(gap_at(f.value))
 }

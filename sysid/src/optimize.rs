@@ -112,6 +112,22 @@ pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: 
     best
 }
 
+/// [`minimize_1d_with`] over each of `segments` (consecutive sub-ranges of
+/// one range, same scale) on its own, the lowest kept: where the cost
+/// changes its shape at a known value, a grid across it wastes its points.
+pub fn minimize_segments<F: Fn(f64) -> f64 + Sync>(f: &F, segments: &[(f64, f64)], scale: Scale, polish: bool) -> Minimum {
+    let mut best = Minimum { value: f64::NAN, cost: f64::INFINITY, evaluations: 0 };
+    for &(low, high) in segments {
+        let m = minimize_1d_with(f, Range1 { low, high, scale }, polish);
+        let evaluations = best.evaluations + m.evaluations;
+        if m.cost < best.cost || best.value.is_nan() {
+            best = m;
+        }
+        best.evaluations = evaluations;
+    }
+    best
+}
+
 /// Cost over unit coordinates of several ranges, for argmin.
 struct JointCost<'a, F: Fn(&[f64]) -> f64> {
     f: &'a F,
@@ -169,4 +185,35 @@ fn argmin_of(costs: &[f64]) -> (usize, f64) {
         .copied()
         .enumerate()
         .fold((0, f64::INFINITY), |(bi, bc), (i, c)| if c < bc { (i, c) } else { (bi, bc) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each segment is searched on its own and the lowest minimum wins,
+    /// on whichever side of the split it lies; the evaluations add up.
+    #[test]
+    fn segments_are_searched_apart_and_the_lowest_minimum_is_kept() {
+        let segs = [(0.0, 5.0), (5.0, 30.0)];
+        for truth in [3.3, 21.7] {
+            let f = |v: f64| (v - truth).powi(2);
+            let m = minimize_segments(&f, &segs, Scale::Linear, true);
+            assert!((m.value - truth).abs() < 1e-3, "truth {truth}: {m:?}");
+            let one = minimize_1d(&f, Range1 { low: 0.0, high: 5.0, scale: Scale::Linear }).evaluations;
+            assert!(m.evaluations > one, "{m:?}");
+        }
+    }
+
+    /// A valley narrower than a grid cell of the whole range is found in
+    /// the segment that holds it, where the whole range's grids miss it.
+    #[test]
+    fn a_narrow_valley_beside_the_split_is_found_in_its_segment() {
+        // A broad bowl about 20 and a deeper, 0.05-wide notch at 5.29.
+        let f = |v: f64| 1.0 + 0.001 * (v - 20.0).powi(2) - 2.0 * (-((v - 5.29) / 0.05).powi(2)).exp();
+        let whole = minimize_1d(&f, Range1 { low: 0.0, high: 30.0, scale: Scale::Linear });
+        let split = minimize_segments(&f, &[(0.0, 5.715), (5.715, 30.0)], Scale::Linear, true);
+        assert!((split.value - 5.29).abs() < 0.01 && split.cost < 0.0, "{split:?}");
+        assert!(whole.cost > split.cost, "whole {whole:?} against split {split:?}");
+    }
 }

@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::candidates::{candidate, refit_candidate, Candidate, Scale};
 use crate::experiment::{gap, score, Experiment, Score};
 use crate::lookalike::{decide, Ambiguity, Fitted};
-use crate::optimize::{minimize_1d, minimize_1d_with, minimize_joint, Range1};
+use crate::optimize::{minimize_joint, minimize_segments, Range1};
 
 /// A rig constant freed in the joint refit (a calibration, not an effect):
 /// e.g. the torque constant when fitting a force map.
@@ -171,7 +171,7 @@ fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
 /// (a held-out gain is smaller still) skips the cross-validation and is
 /// reported with its in-sample cost.
 fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool, base: (f64, usize), min_gain: f64) -> (f64, f64, usize) {
-    let range = Range1 { low: c.low, high: c.high, scale: c.scale };
+    let segments = c.segments();
     let cache: Mutex<HashMap<u64, Option<Score>>> = Mutex::new(HashMap::new());
     let scored = |v: f64| -> Option<Score> {
         if let Some(s) = cache.lock().unwrap().get(&v.to_bits()) {
@@ -182,12 +182,12 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
         s
     };
     let cost = |v: f64, which: Samples| -> f64 { which.cost_of(scored(v).as_ref()) };
-    let m_all = minimize_1d(&|v| cost(v, Samples::All), range);
+    let m_all = minimize_segments(&|v| cost(v, Samples::All), &segments, c.scale, true);
     if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
         return (m_all.value, m_all.cost, cache.lock().unwrap().len());
     }
-    let m_fit = minimize_1d_with(&|v| cost(v, Samples::Fit), range, false);
-    let m_test = minimize_1d_with(&|v| cost(v, Samples::Test), range, false);
+    let m_fit = minimize_segments(&|v| cost(v, Samples::Fit), &segments, c.scale, false);
+    let m_test = minimize_segments(&|v| cost(v, Samples::Test), &segments, c.scale, false);
     let held_out = cost(m_fit.value, Samples::Test) + cost(m_test.value, Samples::Fit);
     let evaluations = cache.lock().unwrap().len();
     (m_all.value, held_out, evaluations)
@@ -254,9 +254,12 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         let gap_now = gap(exp, &profile).total();
         let mut rejected = Vec::new();
         let mut chosen = None;
-        let (order, look_alikes) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
+        let (order, look_alikes, joint) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
         for best in order.iter() {
-            let (c, v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
+            let (c, mut v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
+            if let Some((_, jv)) = joint.as_ref().filter(|(name, _)| *name == best.name) {
+                v = *jv;
+            }
             let Some(mut trial) = c.apply(&profile, v) else { continue };
             let mut trial_named = named.clone();
             note_named(&mut trial_named, &c, v);
@@ -291,31 +294,33 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
 /// The significant candidates in the order to try: by held-out gain, fits
 /// on their search bound last, except that a best candidate's look-alike goes first when a joint fit
 /// of the pair shows the look-alike is the one that moved
-/// ([`crate::lookalike::decide`]).
+/// ([`crate::lookalike::decide`]); with the record's note, and the value
+/// to name the first at when the pair's joint fit says both are needed.
 fn try_order(
     exp: &dyn Experiment,
     profile: &Profile,
     fits: &[(Candidate, f64, f64, usize)],
     results: &[CandidateResult],
     ambiguous: &mut Vec<Ambiguity>,
-) -> (Vec<CandidateResult>, Option<String>) {
+) -> (Vec<CandidateResult>, Option<String>, Option<(String, f64)>) {
     let mut order: Vec<CandidateResult> = results.iter().filter(|r| r.significant).cloned().collect();
     // A value on its search bound is more likely a stand-in for another
     // effect than the effect itself: interior fits go first (stable sort).
     order.sort_by_key(|r| r.at_bound.is_some());
     let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1 });
-    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None) };
+    let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None, None) };
     for k in 1..order.len() {
         let Some(b) = fitted(&order[k].name) else { continue };
-        if let Some((b_first, why)) = decide(exp, profile, &a, &b, ambiguous) {
-            if b_first {
+        if let Some(d) = decide(exp, profile, &a, &b, ambiguous) {
+            if d.b_first {
                 let r = order.remove(k);
                 order.insert(0, r);
             }
-            return (order, Some(why));
+            let joint = d.a_joint.map(|v| (order[0].name.clone(), v));
+            return (order, Some(d.why), joint);
         }
     }
-    (order, None)
+    (order, None, None)
 }
 
 /// This round's candidates: every missing effect the data can show, and a

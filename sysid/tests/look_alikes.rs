@@ -11,23 +11,12 @@ use sysid::workflow::diagnose;
 
 /// Coulomb friction and a 1 A dead zone both missing from the nominal
 /// (issue 12: Coulomb used to absorb the dead zone, 7.55 N, silently). The
-/// mixed log holds coast-downs (pulses, then no command while the cart
-/// slides), which separate the two.
-///
-/// Known failure, left visible. Two faults stand in the way:
-/// 1. The Coulomb candidate is capped at the breakaway already on (5.715 N),
-///    so its single fit sits on that bound and is tried last; the
-///    stiction/dead-zone pair is decided first, and a 3.4 A dead zone and a
-///    1.7 N breakaway are named (reported ambiguous with stiction).
-/// 2. When a pair's joint fit says both are needed, the best one is named at
-///    its single fit, where it has absorbed its partner.
-/// Lifting the breakaway with Coulomb instead of capping it, and naming the
-/// best of a "both needed" pair at its joint value, made this test pass
-/// (5.295 N and 0.997 A named, gap 9.17 -> 0.0049), but the wider Coulomb
-/// range broke `closed_loop.rs::coulomb` (4.87 N, and a Stribeck velocity
-/// named at its bound): the Coulomb fit on that range needs work first.
+/// mixed log holds coast-downs (zero command while the cart slides), which
+/// separate the two: the joint fit of the pair says both are needed, and
+/// both are named at their true values. (Before, the Coulomb candidate was
+/// capped at the breakaway already on and named at its single fit, where it
+/// had absorbed the dead zone: neither the truth nor an ambiguity came out.)
 #[test]
-#[ignore = "Coulomb candidate capped at the breakaway: see the doc comment"]
 fn coulomb_and_dead_zone_both_missing_are_both_named_from_a_log_with_coast_downs() {
     let mut truth = RigParams::thesis();
     truth.dead_zone_a = 1.0;
