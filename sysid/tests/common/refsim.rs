@@ -47,6 +47,14 @@ pub struct RigParams {
     pub noise_theta_rad: f64,
     pub derivative_time_constant_s: f64,
     pub period_s: f64,
+    /// The amplifier drives the motor's voltage (report 4.2.2), not its
+    /// current: the motor current is (V - k_e omega) / R, so the cart's
+    /// speed brakes it (back-EMF).
+    pub voltage_drive: bool,
+    pub armature_resistance_ohm: f64,
+    pub back_emf_v_s_per_rad: f64,
+    pub max_voltage_v: f64,
+    pub dead_zone_v: f64,
     /// Integration substeps per sample period.
     pub substeps: usize,
 }
@@ -80,6 +88,11 @@ impl RigParams {
             noise_theta_rad: 5e-4,
             derivative_time_constant_s: 0.01,
             period_s: 0.005,
+            voltage_drive: false,
+            armature_resistance_ohm: 1.1,
+            back_emf_v_s_per_rad: 0.0592,
+            max_voltage_v: 36.0,
+            dead_zone_v: 0.87,
             substeps: 50,
         }
     }
@@ -94,14 +107,36 @@ impl RigParams {
         self.rail_viscous_n_s_per_m + self.bearing_damping_n_m_s_per_rad / (self.pulley_radius_m * self.pulley_radius_m)
     }
 
-    /// Amplifier output for a command: clipped, then the dead zone removed.
-    fn amplifier_a(&self, u: f64) -> f64 {
-        let c = u.max(-self.max_current_a).min(self.max_current_a);
-        if c.abs() <= self.dead_zone_a {
+    /// The report's rig on its voltage amplifier (Table 1's R and k_e,
+    /// 4.2.2's 0.87 V dead zone, the KEPCO's 36 V).
+    pub fn thesis_voltage() -> RigParams {
+        RigParams { voltage_drive: true, ..RigParams::thesis() }
+    }
+
+    /// Amplifier output for a command (A, or V on the voltage drive):
+    /// clipped, then the dead zone removed.
+    fn amplifier_out(&self, u: f64) -> f64 {
+        let (limit, dead) = if self.voltage_drive { (self.max_voltage_v, self.dead_zone_v) } else { (self.max_current_a, self.dead_zone_a) };
+        let c = u.max(-limit).min(limit);
+        if c.abs() <= dead {
             0.0
         } else {
-            c - self.dead_zone_a * c.signum()
+            c - dead * c.signum()
         }
+    }
+
+    /// The belt's force on the cart for the amplifier output `out` (A or V)
+    /// at cart speed `v_m_s`. On the voltage drive the motor current is the
+    /// armature's Ohm's law with the back-EMF of the shaft speed v / r
+    /// (inductance neglected: L/R is far below a substep).
+    fn drive_force_n(&self, out: f64, v_m_s: f64) -> f64 {
+        let r = self.pulley_radius_m;
+        let current_a = if self.voltage_drive {
+            (out - self.back_emf_v_s_per_rad * v_m_s / r) / self.armature_resistance_ohm
+        } else {
+            out
+        };
+        current_a * self.torque_constant_n_m_per_a / r
     }
 }
 
@@ -225,7 +260,7 @@ fn run(p: &RigParams, mut b: Body, n: usize, seed: u64, mut disturb: impl FnMut(
     let mut sensors = Sensors { noise: Noise(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1), prev: None, theta_dot_f: 0.0 };
     let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
     let mut sent: Vec<f64> = Vec::with_capacity(n);
-    let mut amp_a = 0.0;
+    let mut amp = 0.0;
     let h = p.period_s / p.substeps as f64;
     for k in 0..n {
         let t = k as f64 * p.period_s;
@@ -240,11 +275,13 @@ fn run(p: &RigParams, mut b: Body, n: usize, seed: u64, mut disturb: impl FnMut(
         log.theta_rad.push(obs[2]);
         log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
         let applied = if k >= p.command_delay_samples { sent[k - p.command_delay_samples] } else { 0.0 };
-        let target_a = p.amplifier_a(applied);
+        let target = p.amplifier_out(applied);
         for _ in 0..p.substeps {
-            amp_a = if p.amp_time_constant_s > 0.0 { target_a + (amp_a - target_a) * (-h / p.amp_time_constant_s).exp() } else { target_a };
+            amp = if p.amp_time_constant_s > 0.0 { target + (amp - target) * (-h / p.amp_time_constant_s).exp() } else { target };
+            // Past the soft limit the amplifier holds 0 (A, or V: the
+            // voltage drive's shorted motor still brakes by its back-EMF).
             let live = b.x_m.abs() < p.soft_limit_m;
-            let drive_n = if live { amp_a * p.torque_constant_n_m_per_a / p.pulley_radius_m } else { 0.0 };
+            let drive_n = p.drive_force_n(if live { amp } else { 0.0 }, b.v_m_s);
             substep(p, &mut b, drive_n, h);
         }
     }
@@ -260,10 +297,18 @@ pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, sta
 }
 
 /// The standard open-loop test log: sysid's mixed excitation (steps, ramps,
-/// chirp, PRBS, small commands) at 4 A for `seconds`, hanging pendulum at rest.
+/// chirp, PRBS, small commands) for `seconds`, hanging pendulum at rest; at
+/// 4 A with 2 A/m of centering, or on the voltage drive at `sysid synth`'s
+/// amplitude and centering for it (only the command pattern is sysid's).
 pub fn mix_log(p: &RigParams, seconds: f64, seed: u64) -> Log {
-    let pattern = sysid::synth::excitation(sysid::synth::Excitation::Mix, 4.0, seconds, p.period_s);
-    run_open_loop(p, &pattern, 2.0, [0.0, 0.0, PI, 0.0], seed)
+    let (amplitude, centering) = if p.voltage_drive {
+        let v = env_core::Actuation::Voltage;
+        (sysid::synth::default_amplitude(v), sysid::synth::centering_gain_per_m(v))
+    } else {
+        (4.0, 2.0)
+    };
+    let pattern = sysid::synth::excitation(sysid::synth::Excitation::Mix, amplitude, seconds, p.period_s);
+    run_open_loop(p, &pattern, centering, [0.0, 0.0, PI, 0.0], seed)
 }
 
 /// A tap on the pendulum: at `time_s` its angular velocity jumps by `delta_rad_s`.
