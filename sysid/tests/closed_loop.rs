@@ -136,3 +136,39 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
         assert!(pair.experiment.contains("coast-down"), "{pair:?}");
     }
 }
+
+/// Exactly the delay named, as a refit to `truth` samples, and the gap's
+/// excess over the clean floor at least halved.
+fn assert_delay_refit(truth_samples: usize) {
+    let truth = RigParams { command_delay_samples: truth_samples, ..RigParams::thesis() };
+    let d = diagnose_truth(&truth, &[], 1);
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
+    eprintln!("RESULT delay {truth_samples} against 1: named {:?}, gap {before:.4} -> {after:.4}, floor {floor:.4}", d.outcome.named);
+    assert_eq!(names, vec!["delay"], "named {names:?}");
+    let e = &d.outcome.named[0];
+    assert!(e.refit.is_some() && e.at_bound.is_none(), "{e:?}");
+    assert_eq!(e.params["command_delay_samples"], truth_samples as f64, "{e:?}");
+    assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
+}
+
+// Issue 12: a wrong value of an effect that is on is corrected as a refit,
+// not explained by a stand-in (with the rig's delay 2 samples against the
+// model's 1, amp_lag was named before). Every effect is on in the model.
+#[test]
+fn delay_one_sample_long_is_refitted_from_a_balancing_log() {
+    assert_delay_refit(2);
+}
+
+/// Known failure, left visible: the refit 1 -> 0 samples is fitted right
+/// (0 samples, held-out gain 2.91 %, BIC +451) but falls just under the
+/// 3 % a closed-loop candidate must gain to be named, and the gap's excess
+/// over the clean floor is small (0.0281 against 0.0263). Lowering that
+/// threshold needs a clean-seed scan first (wrong candidates gain < 0.5 %
+/// on the 3 clean seeds tested; amp_lag gained 2.99 % as the stand-in of
+/// the long delay before the delay was named).
+#[test]
+#[ignore = "the 1 -> 0 delay refit gains 2.91 %, under the 3 % closed-loop threshold: see the doc comment"]
+fn delay_one_sample_short_is_refitted_from_a_balancing_log() {
+    assert_delay_refit(0);
+}
