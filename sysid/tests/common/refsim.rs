@@ -340,7 +340,14 @@ fn report_lqr_a(obs: &[f64; 4]) -> f64 {
     }
 }
 
-/// Balances the reference rig with the report's controller for `seconds`,
+/// The report's voltage controller (Table 7 "voltage, filtered" gains, in
+/// volts, no dead-zone compensation) over the measured state.
+fn report_lqr_v(obs: &[f64; 4]) -> f64 {
+    const K: [f64; 4] = [-19.3516, -22.2838, -79.3598, -18.0547];
+    -(0..4).map(|i| K[i] * obs[i]).sum::<f64>()
+}
+
+/// Balances the reference rig with the report's controller for its drive for `seconds`,
 /// from theta0 = 0.05 rad, with `taps`. Returns the log as the rig writes it.
 pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log {
     let b = Body { x_m: 0.0, v_m_s: 0.0, th_rad: 0.05, w_rad_s: 0.0, stuck: true };
@@ -350,5 +357,6 @@ pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log 
             body.w_rad_s += tap.delta_rad_s;
         }
     };
-    run(p, b, n, seed, tap, |_, obs| report_lqr_a(obs))
+    let voltage = p.voltage_drive;
+    run(p, b, n, seed, tap, |_, obs| if voltage { report_lqr_v(obs) } else { report_lqr_a(obs) })
 }
