@@ -38,10 +38,11 @@ pub struct Candidate {
     pub lifts: Option<(EffectId, &'static str)>,
     /// Where the cost changes its shape inside the range, so each side is
     /// searched on its own ([`Candidate::segments`]): the breakaway a
-    /// lifting Coulomb level starts to raise. Over one grid on 0-30 N the
-    /// cells were 1.9 N wide and the closed-loop Coulomb fit landed 8 %
-    /// low (4.87 N for 5.29 N); below the breakaway, as when it was capped
-    /// there, the grid is as fine as before.
+    /// lifting Coulomb level starts to raise. With one grid over 0-30 N
+    /// (1.9 N cells) a closed-loop log's Coulomb fit moved to 4.87 N and a
+    /// Stribeck velocity was named beside it at its bound; searched in two
+    /// segments, the part below the breakaway is gridded as finely as when
+    /// Coulomb was capped there (4.78 N for 5.29 N, and nothing else named).
     pub split_at: Option<f64>,
 }
 
