@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -19,8 +20,9 @@ def test_every_shipped_recipe_loads_for_every_task_it_names():
     import yaml
 
     for algo in ("ppo", "sac"):
-        for task in yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text()):
-            r = recipes.load(algo, task)
+        tasks = yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text())
+        for task, actuation in itertools.product(tasks, recipes.ACTUATIONS):
+            r = recipes.load(algo, task, actuation=actuation)
             assert r.n_envs >= 1 and r.n_timesteps >= 1 and r.eval["every_steps"] >= 1
 
 
@@ -47,6 +49,60 @@ def test_bad_overrides_name_the_key(override, match):
         recipes.load("ppo", "balance", [recipes.parse_override(override)])
 
 
+def _recipe_file(tmp_path, monkeypatch, text: str) -> None:
+    (tmp_path / "ppo.yml").write_text(text)
+    monkeypatch.setattr(recipes, "HERE", tmp_path)
+
+
+BY_DRIVE = """
+balance:
+  n_timesteps: 1000
+  gamma: 0.99
+  env_kwargs: {observation: estimate, episode_length_s: 30.0}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+  by_actuation:
+    voltage:
+      gamma: 0.995
+      env_kwargs: {episode_length_s: 10.0}
+      policy_kwargs: {log_std_init: -2.0}
+"""
+
+
+def test_by_actuation_values_replace_the_tasks_for_that_drive_only(tmp_path, monkeypatch):
+    _recipe_file(tmp_path, monkeypatch, BY_DRIVE)
+    cur = recipes.load("ppo", "balance")
+    volt = recipes.load("ppo", "balance", actuation="voltage")
+    assert cur.actuation == "current" and volt.actuation == "voltage"
+    assert cur.algo_kwargs["gamma"] == 0.99 and volt.algo_kwargs["gamma"] == 0.995
+    # nested mappings are merged key by key: what the drive does not name stays the task's
+    assert cur.env_kwargs == {"observation": "estimate", "episode_length_s": 30.0}
+    assert volt.env_kwargs == {"observation": "estimate", "episode_length_s": 10.0}
+    assert volt.algo_kwargs["policy_kwargs"] == {"net_arch": [64, 64], "log_std_init": -2.0}
+    assert "by_actuation" not in volt.record and volt.record["gamma"] == 0.995
+    # --set applies after the drive's values
+    assert recipes.load("ppo", "balance", [("gamma", 0.9)], actuation="voltage").algo_kwargs["gamma"] == 0.9
+
+
+@pytest.mark.parametrize("text, actuation, match", [
+    (BY_DRIVE, "torque", "actuation: allowed current, voltage; got 'torque'"),
+    (BY_DRIVE.replace("    voltage:", "    volts:"), "current", "by_actuation.volts: unknown drive; allowed: current, voltage"),
+    ("balance:\n  by_actuation: [voltage]\n", "current", "by_actuation must be a mapping"),
+    ("balance:\n  by_actuation: {voltage: 3}\n", "voltage", "by_actuation.voltage must be a mapping"),
+    ("balance:\n  by_actuation: {voltage: {bogus: 1}}\n", "voltage", "unknown hyperparameter 'bogus'"),
+])
+def test_bad_by_actuation_entries_are_named(tmp_path, monkeypatch, text, actuation, match):
+    _recipe_file(tmp_path, monkeypatch, text)
+    with pytest.raises(ValueError, match=match):
+        recipes.load("ppo", "balance", actuation=actuation)
+
+
+def test_a_recipe_loaded_for_one_drive_cannot_train_the_other():
+    from cartpend.training import TrainSpec
+
+    with pytest.raises(ValueError, match="loaded for the current drive, the training is on voltage"):
+        TrainSpec(recipe=recipes.load("ppo", "balance"), actuation="voltage")
+
+
 def test_unknown_algo_or_task_recipe_is_refused():
     with pytest.raises(ValueError, match="no recipes for 'a2c'"):
         recipes.load("a2c", "balance")
@@ -64,7 +120,7 @@ def test_cli_train_rejects_an_unknown_hyperparameter(capsys):
 def test_show_recipe_prints_the_overridden_values(capsys):
     assert cli_main(["train", "--algo", "sac", "--set", "batch_size=64", "--show-recipe"]) == 0
     out = capsys.readouterr().out
-    assert "sac/balance" in out and "batch_size: 64" in out
+    assert "sac/balance/current" in out and "batch_size: 64" in out
 
 
 # -- evaluation protocol

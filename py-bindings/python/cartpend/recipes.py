@@ -6,6 +6,14 @@ returns a `Recipe`: the algorithm's constructor keywords, apart from what
 `cartpend train` itself consumes (`n_envs`, `n_timesteps`, `normalize`,
 `env_kwargs`, `eval`). An unknown key, in a file or an override, is an error
 naming it and the allowed keys.
+
+A task's recipe may hold a `by_actuation` mapping: values for one drive
+(`current` or `voltage`) that replace the task's own when training on that
+drive, merged key by key into nested mappings (`env_kwargs`, `eval`,
+`policy_kwargs`). The two drives are different control problems (the
+voltage drive's command sets a speed against the back-EMF, the current
+drive's a force), and one set of values need not suit both. `--set`
+overrides apply after it.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ OWN_KEYS = {
     "eval": "evaluation callback: every_steps, starts, seconds",
 }
 EVAL_KEYS = ("every_steps", "starts", "seconds")
+ACTUATIONS = ("current", "voltage")
 
 
 @dataclass
@@ -42,6 +51,8 @@ class Recipe:
     algo_kwargs: dict = field(default_factory=dict)
     #: every value as written (schedules as their "lin_X" text): what MODEL.json records
     record: dict = field(default_factory=dict)
+    #: the drive whose `by_actuation` values were merged in
+    actuation: str = "current"
 
 
 def _file(algo: str) -> Path:
@@ -57,6 +68,33 @@ def raw(algo: str, task: str) -> dict:
     if task not in table:
         raise ValueError(f"task: {algo}.yml has no recipe for {task!r}; it has {', '.join(sorted(table))}")
     return copy.deepcopy(table[task])
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    """`base` with `extra`'s values, nested mappings merged key by key."""
+    out = copy.deepcopy(base)
+    for k, v in extra.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def for_actuation(algo: str, task: str, d: dict, actuation: str) -> dict:
+    """The recipe `d` with its `by_actuation` values for `actuation` merged in (and the mapping removed)."""
+    if actuation not in ACTUATIONS:
+        raise ValueError(f"actuation: allowed {', '.join(ACTUATIONS)}; got {actuation!r}")
+    table = d.pop("by_actuation", None) or {}
+    if not isinstance(table, dict):
+        raise ValueError(f"{algo}.yml/{task}: by_actuation must be a mapping of drive to values, got {table!r}")
+    bad = sorted(set(table) - set(ACTUATIONS))
+    if bad:
+        raise ValueError(f"{algo}.yml/{task}: by_actuation.{bad[0]}: unknown drive; allowed: {', '.join(ACTUATIONS)}")
+    extra = table.get(actuation) or {}
+    if not isinstance(extra, dict):
+        raise ValueError(f"{algo}.yml/{task}: by_actuation.{actuation} must be a mapping, got {extra!r}")
+    return _merge(d, extra)
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -119,9 +157,9 @@ def _check_number(name: str, v: Any) -> None:
         raise ValueError(f"{name}: must be finite, got {v}")
 
 
-def load(algo: str, task: str, overrides: list[tuple[str, Any]] = ()) -> Recipe:
-    """The recipe of `algo` for `task` with `overrides` applied, checked."""
-    d = raw(algo, task)
+def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation: str = "current") -> Recipe:
+    """The recipe of `algo` for `task` on the `actuation` drive, with `overrides` applied, checked."""
+    d = for_actuation(algo, task, raw(algo, task), actuation)
     for key, value in overrides:
         _apply(d, key, value)
     allowed = _allowed_algo_keys(algo)
@@ -159,6 +197,7 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = ()) -> Recipe:
         eval=ev,
         algo_kwargs=algo_kwargs,
         record=record,
+        actuation=actuation,
     )
 
 

@@ -45,6 +45,12 @@ class TrainSpec:
     final_seconds: float | None = None
     command: str | None = None
 
+    def __post_init__(self):
+        # a recipe's by_actuation values are for one drive: training another on them is a mistake
+        if self.recipe.actuation != self.actuation:
+            raise ValueError(f"actuation: the recipe was loaded for the {self.recipe.actuation} drive, "
+                             f"the training is on {self.actuation}; load it with actuation={self.actuation!r}")
+
 
 @dataclass
 class TrainResult:

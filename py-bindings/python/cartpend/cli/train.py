@@ -81,11 +81,11 @@ def run(args) -> int:
     _check_args(args)
     from cartpend import recipes
 
-    recipe = recipes.load(args.algo, args.task, _overrides(args))
+    recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation)
     if args.show_recipe:
         import yaml
 
-        print(yaml.safe_dump({f"{args.algo}/{args.task}": recipe.record}, sort_keys=False), end="")
+        print(yaml.safe_dump({f"{args.algo}/{args.task}/{args.actuation}": recipe.record}, sort_keys=False), end="")
         return 0
     from cartpend.training import TrainSpec, train
 

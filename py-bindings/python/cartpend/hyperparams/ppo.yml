@@ -4,6 +4,8 @@
 #   normalize               VecNormalize on observations and rewards (saved with the model)
 #   env_kwargs              environment keywords for training (observation option, episode length, ...)
 #   eval                    the evaluation callback: every_steps, starts, seconds (keeps the best model)
+#   by_actuation            values for one drive (current or voltage) that replace the task's own
+#                           when training on it, nested mappings merged key by key
 # "lin_X" as a learning rate is a linear decay from X to 0 (as rl-zoo3).
 # Override any key with `--set key=value` (dotted for nested: --set env_kwargs.history_length=8).
 # format: 1
