@@ -10,19 +10,9 @@ use common::*;
 use env_core::{Actuation, EffectId};
 use sysid::experiment::Experiment;
 use sysid::replay::ReplayMode;
-use sysid::select::Options;
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::workflow::Diagnosis;
 
 const SECONDS: f64 = 20.0;
-
-fn diagnose_truth(truth: &RigParams, off: &[EffectId], seed: u64) -> Diagnosis {
-    let log = balance_log(truth, SECONDS, &default_taps(SECONDS), seed);
-    assert!(log.theta_rad.iter().all(|t| t.abs() < 0.3), "the reference rig fell");
-    let d = diagnose(log, &nominal(Actuation::Current, off), None, &Options::default());
-    assert!(matches!(d.experiment.mode, ReplayMode::Shooting { .. }), "a balancing log is replayed as k-step predictions");
-    print(&d);
-    d
-}
 
 /// The gap of a clean balancing log with the full nominal model: the floor
 /// a correct model reaches, the same for every test here.
@@ -50,7 +40,7 @@ fn assert_found(d: &Diagnosis, id: EffectId, truth: f64, floor: f64) {
 #[test]
 fn clean_balancing_logs_name_nothing() {
     for seed in 1..=3 {
-        let d = diagnose_truth(&RigParams::thesis(), &[], seed);
+        let d = diagnose_balancing(&RigParams::thesis(), &[], SECONDS, seed);
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
         let noise = d.experiment.floors()[1];
         let theta = d.gap_before.channel("theta_rad").unwrap().rms;
@@ -61,28 +51,28 @@ fn clean_balancing_logs_name_nothing() {
 #[test]
 fn angle_offset() {
     let truth = RigParams { angle_offset_rad: 0.02, ..RigParams::thesis() };
-    let d = diagnose_truth(&truth, &[EffectId::AngleOffset], 1);
+    let d = diagnose_balancing(&truth, &[EffectId::AngleOffset], SECONDS, 1);
     assert_found(&d, EffectId::AngleOffset, 0.02, clean_gap());
 }
 
 #[test]
 fn delay() {
     let truth = RigParams { command_delay_samples: 2, ..RigParams::thesis() };
-    let d = diagnose_truth(&truth, &[EffectId::Delay], 1);
+    let d = diagnose_balancing(&truth, &[EffectId::Delay], SECONDS, 1);
     assert_found(&d, EffectId::Delay, 2.0, clean_gap());
 }
 
 #[test]
 fn dead_zone() {
     let truth = RigParams { dead_zone_a: 0.5, ..RigParams::thesis() };
-    let d = diagnose_truth(&truth, &[EffectId::DeadZone], 1);
+    let d = diagnose_balancing(&truth, &[EffectId::DeadZone], SECONDS, 1);
     assert_found(&d, EffectId::DeadZone, 0.5, clean_gap());
 }
 
 #[test]
 fn coulomb() {
     // Coulomb hidden: the nominal model keeps the breakaway (stiction) only.
-    let d = diagnose_truth(&RigParams::thesis(), &[EffectId::Coulomb], 1);
+    let d = diagnose_balancing(&RigParams::thesis(), &[EffectId::Coulomb], SECONDS, 1);
     assert_found(&d, EffectId::Coulomb, 5.29, clean_gap());
 }
 
@@ -93,7 +83,7 @@ fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment
     // (the residual changes by < 0.3 % between 0 and 0.01). The log cannot
     // name it, and the report must say so rather than "none significant".
     let truth = RigParams { pivot_damping_n_m_s_per_rad: 0.005, ..RigParams::thesis() };
-    let d = diagnose_truth(&truth, &[EffectId::PivotDamping, EffectId::Delay], 1);
+    let d = diagnose_balancing(&truth, &[EffectId::PivotDamping, EffectId::Delay], SECONDS, 1);
     let u = d.outcome.unidentifiable.iter().find(|u| u.effect == "pivot_damping").expect("pivot_damping not reported as unidentifiable");
     assert!(u.change.abs() < 0.05 && u.experiment.contains("free swings"), "{u:?}");
     // Delay is missing from this nominal model too, and the true rig has a
@@ -122,7 +112,7 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
     let mut truth = RigParams::thesis();
     truth.coulomb_n *= 1.5;
     truth.breakaway_n *= 1.5;
-    let d = diagnose_truth(&truth, &[], 1);
+    let d = diagnose_balancing(&truth, &[], SECONDS, 1);
     let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
     eprintln!("RESULT friction +50 %: named {:?}, ambiguous {:?}, gap {before:.4} -> {after:.4}", d.outcome.named, d.outcome.ambiguous);
     assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
@@ -141,7 +131,7 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
 /// excess over the clean floor at least halved.
 fn assert_delay_refit(truth_samples: usize) {
     let truth = RigParams { command_delay_samples: truth_samples, ..RigParams::thesis() };
-    let d = diagnose_truth(&truth, &[], 1);
+    let d = diagnose_balancing(&truth, &[], SECONDS, 1);
     let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
     let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
     eprintln!("RESULT delay {truth_samples} against 1: named {:?}, gap {before:.4} -> {after:.4}, floor {floor:.4}", d.outcome.named);

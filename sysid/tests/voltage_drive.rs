@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::refsim::{balance_log, default_taps, mix_log, RigParams};
+use common::refsim::{mix_log, RigParams};
 use common::*;
 use env_core::{Actuation, EffectId};
 use sysid::select::Options;
@@ -47,22 +47,12 @@ fn voltage_dead_zone_hidden_is_named() {
     assert_single(&d, EffectId::DeadZone, 0.87);
 }
 
-/// A 20 s balancing log of the voltage drive under the report's voltage
-/// controller, with taps, diagnosed against the voltage profile.
-fn diagnose_balancing(truth: &RigParams, off: &[EffectId], seed: u64) -> Diagnosis {
-    let log = balance_log(truth, 20.0, &default_taps(20.0), seed);
-    assert!(log.theta_rad.iter().all(|t| t.abs() < 0.3), "the reference rig fell");
-    let d = diagnose(log, &nominal(Actuation::Voltage, off), None, &Options::default());
-    print(&d);
-    d
-}
-
 #[test]
 fn voltage_drive_balancing_logs_clean_and_with_the_delay_hidden() {
-    let clean = diagnose_balancing(&RigParams::thesis_voltage(), &[], 1);
+    let clean = diagnose_balancing(&RigParams::thesis_voltage(), &[], 20.0, 1);
     assert!(clean.outcome.named.is_empty(), "clean: named {:?}", clean.outcome.named);
     let floor = clean.gap_before.total();
-    let d = diagnose_balancing(&RigParams::thesis_voltage(), &[EffectId::Delay], 1);
+    let d = diagnose_balancing(&RigParams::thesis_voltage(), &[EffectId::Delay], 20.0, 1);
     let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
     assert_eq!(names, vec!["delay"], "named {names:?}");
     assert_eq!(d.outcome.named[0].params["command_delay_samples"], 1.0);

@@ -5,6 +5,7 @@
 
 use env_core::{Actuation, EffectId, Profile};
 use sysid::candidates::main_key;
+use sysid::replay::ReplayMode;
 use sysid::select::Options;
 use sysid::synth::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 use sysid::workflow::{diagnose, Diagnosis};
@@ -25,6 +26,20 @@ pub fn run(nominal: &Profile, hidden: &[&str], spec: &SynthSpec) -> Diagnosis {
     let truth = truth_profile(nominal, &hidden).unwrap();
     let log = synthesize(&truth, spec).unwrap();
     let d = diagnose(log, nominal, None, &Options::default());
+    print(&d);
+    d
+}
+
+/// A `seconds`-long balancing log of the reference engine under the
+/// report's controller for its drive, with taps, diagnosed against the
+/// nominal profile of that drive with `off` switched off. One place for the
+/// current and the voltage drive: only the truth's drive differs.
+pub fn diagnose_balancing(truth: &refsim::RigParams, off: &[EffectId], seconds: f64, seed: u64) -> Diagnosis {
+    let log = refsim::balance_log(truth, seconds, &refsim::default_taps(seconds), seed);
+    assert!(log.theta_rad.iter().all(|t| t.abs() < 0.3), "the reference rig fell");
+    let actuation = if truth.voltage_drive { Actuation::Voltage } else { Actuation::Current };
+    let d = diagnose(log, &nominal(actuation, off), None, &Options::default());
+    assert!(matches!(d.experiment.mode, ReplayMode::Shooting { .. }), "a balancing log is replayed as k-step predictions");
     print(&d);
     d
 }
