@@ -32,6 +32,12 @@ balance:
     every_steps: 25000
     starts: 10
     seconds: 30.0
+  by_actuation:
+    voltage:
+      # at lin_7.3e-4 the voltage drive's selection evaluations swung 11/11 -> 1/11 -> 7/11 over the
+      # last 50 k steps (final 11/21); at lin_3e-4 they held 10-11/11 from 175 k steps on (seed 0,
+      # final 16/21; seed 1 final 12/21): better, and still short of the 95 % target
+      learning_rate: lin_3.0e-4
 
 swingup:
   n_envs: 8
