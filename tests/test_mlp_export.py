@@ -37,13 +37,14 @@ def _perturb(model, seed: int, scale: float) -> None:
 def make_bundle(tmp_path, algo: str, *, vecnormalize: bool, env_id="cartpend/Balance-v0", task="balance",
                 actuation="current", net_arch=(16, 16), seed=0, env_kwargs=None, model_kwargs=None, **algo_kwargs):
     """A model bundle as `cartpend train` writes it (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl), untrained."""
+    import sb3_contrib
     import stable_baselines3 as sb3
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     kwargs = {"actuation": actuation, **(env_kwargs or {})}
     env = gym.make(env_id, **kwargs)
-    cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
-    extra = {**({"buffer_size": 100} if algo == "sac" else {}), **(model_kwargs or {})}
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "tqc": sb3_contrib.TQC}[algo]
+    extra = {**({"buffer_size": 100} if algo in ("sac", "tqc") else {}), **(model_kwargs or {})}
     model = cls("MlpPolicy", env, policy_kwargs={"net_arch": list(net_arch), **algo_kwargs}, device="cpu", seed=seed, **extra)
     _perturb(model, seed, 0.3)
     path = tmp_path / f"{algo}.zip"
@@ -86,7 +87,7 @@ def sb3_actions(model, path, obs: np.ndarray) -> np.ndarray:
     return np.asarray(a, dtype=np.float64).reshape(-1)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "tqc"])
 @pytest.mark.parametrize("vecnormalize", [False, True], ids=["raw", "vecnormalize"])
 def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
     path, model, meta = make_bundle(tmp_path, algo, vecnormalize=vecnormalize, seed=3)
@@ -95,7 +96,7 @@ def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
     d = json.loads(out.read_text())
     assert d["format"] == FORMAT and d["version"] == 1
     assert (d["normalization"] is not None) == vecnormalize
-    assert d["action"]["squash"] == ("tanh" if algo == "sac" else "none")
+    assert d["action"]["squash"] == ("none" if algo == "ppo" else "tanh")
     assert d["command"] == {"units": "normalized", "scale": 12.0}
     obs = random_obs(model.observation_space, N_OBS)
     want = sb3_actions(model, path, obs)
@@ -110,17 +111,18 @@ def test_exported_policy_matches_sb3_predict(tmp_path, algo, vecnormalize):
     assert np.std(want) > 0.1
 
 
-def test_gsde_sac_exports_with_its_clamped_mean_and_matches_sb3_predict(tmp_path):
-    """SAC with gSDE (the default SAC recipe, sac.yml): the mean passes SB3's
+@pytest.mark.parametrize("algo", ["sac", "tqc"])
+def test_gsde_sac_exports_with_its_clamped_mean_and_matches_sb3_predict(tmp_path, algo):
+    """SAC and TQC with gSDE (the default recipes, sac.yml and tqc.yml): the mean passes SB3's
     Hardtanh(+-clip_mean) before the tanh; the file says so and the Rust MLP applies it."""
-    path, model, meta = make_bundle(tmp_path, "sac", vecnormalize=True, seed=4, clip_mean=2.0,
+    path, model, meta = make_bundle(tmp_path, algo, vecnormalize=True, seed=4, clip_mean=2.0,
                                     model_kwargs={"use_sde": True})
     assert model.policy.actor.use_sde
     d = json.loads(export_policy(path).read_text())
     assert d["action"]["clip_mean"] == 2.0
     obs = random_obs(model.observation_space, N_OBS)
     want = sb3_actions(model, path, obs)
-    got = _core.MlpPolicy(str(path.with_name("sac.policy.json"))).actions(obs)
+    got = _core.MlpPolicy(str(path.with_name(f"{algo}.policy.json"))).actions(obs)
     assert np.max(np.abs(got - want)) <= TOL
     # the clamp is reached for a third of these (a file without it would differ there), and
     # a third are well inside it

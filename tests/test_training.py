@@ -19,7 +19,9 @@ from cartpend.cli import main as cli_main
 def test_every_shipped_recipe_loads_for_every_task_it_names():
     import yaml
 
-    for algo in ("ppo", "sac"):
+    algos = sorted(p.stem for p in recipes.HERE.glob("*.yml") if p.stem != "randomize")
+    assert {"ppo", "sac", "tqc"} <= set(algos), algos
+    for algo in algos:
         tasks = yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text())
         for task, actuation in itertools.product(tasks, recipes.ACTUATIONS):
             r = recipes.load(algo, task, actuation=actuation)
