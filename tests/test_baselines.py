@@ -190,6 +190,36 @@ def test_the_tracking_lqi_is_a_controller_for_either_drive_but_not_in_the_balanc
         RustPolicy("lqi-track-current", actuation="voltage")
 
 
+def test_the_energy_swingup_swings_up_in_the_protocol_and_is_swingups_peer():
+    """SwingUp's designed controller (issue 10's swing-up peer) through the Python protocol: it
+    reads SwingUp's [x, x_dot, cos, sin, theta_dot], swings up well inside 10 s and balances; a
+    learned SwingUp policy's evaluation puts it in the same runs; the voltage drive has none."""
+    from cartpend import evaluate as ev
+
+    p = ev.Protocol.for_task("swingup", starts=4, seconds=12.0, seed=3)
+    row, runs = ev.evaluate_actor(ev._LqrActor("swingup-energy-current", "current", None), p)
+    assert row.successes == row.runs == 4, [(r.figures["time_upright_s"], r.terminated) for r in runs]
+    assert all(2.0 < r.figures["time_upright_s"] < 8.0 for r in runs)
+    assert row.rms_theta_rad < 0.1 and row.max_abs_x_after_10s_m < 0.25
+    assert ev._task_of("swingup-energy-current") == "swingup" and ev.is_controller_name("swingup-energy-current")
+    assert ev.peer_name("swingup", "current") == "swingup-energy-current"
+    assert ev.peer_name("swingup", "voltage") is None and ev.peer_name("balance", "voltage") == "lqr-voltage-filtered"
+    assert "swingup-energy-current" not in cartpend.baselines.controller_names("current", track=True)
+    with pytest.raises(ValueError, match="not for voltage drive"):
+        RustPolicy("swingup-energy-current", actuation="voltage")
+    with pytest.raises(ValueError, match="reads SwingUp's 5 entries, got 4"):
+        RustPolicy("swingup-energy-current").predict(np.zeros(4))
+
+
+def test_a_learned_swingup_policy_is_evaluated_beside_the_energy_swingup():
+    from cartpend import evaluate as ev
+    from cartpend import policy as policy_mod
+
+    shipped = next(p for p in policy_mod.pretrained_paths() if policy_mod.read_meta(p)["task"] == "swingup")
+    rows = ev.evaluate(shipped, ev.Protocol.for_task("swingup", starts=2, seconds=6.0))
+    assert [r.controller for r in rows][1:] == ["swingup-energy-current"] and all(r.runs == 2 for r in rows)
+
+
 def test_a_swingup_run_is_judged_on_the_wrapped_angle_from_the_catch_on():
     """A pendulum swung a full turn and balanced at theta = 2 pi is upright: its rms theta is that
     of the balancing phase (wrapped), not of the unwrapped angle or of the swing."""

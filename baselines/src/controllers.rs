@@ -193,53 +193,93 @@ impl Controller for IntegralLqr {
     }
 }
 
-/// Energy-based swing-up (Astrom-Furuta) that hands over to a balancing
-/// controller near upright.
+/// Energy-based swing-up that hands over to a balancing controller near upright.
 ///
 /// The pendulum's energy about the pivot, E = J theta_dot^2 / 2 + m g l cos theta,
-/// is m g l upright. Its rate is dE/dt = -m l cos(theta) theta_dot x_ddot, so
-/// accelerating the cart along -sign(theta_dot cos theta) pumps energy in.
-/// A PD term on the cart keeps it near the centre.
+/// is m g l upright. Its rate is dE/dt = -m l cos(theta) theta_dot x_ddot: a cart
+/// that accelerates along -sign(theta_dot cos theta) pumps energy in (Astrom-Furuta).
+/// Commanding that acceleration directly drives the cart into the +-0.5 m soft limit
+/// on this rig (its 5.3 N Coulomb friction makes any open force law drift), so the
+/// pump is a *position* reference instead: the cart follows
+/// x_ref = k ((E0 - E)/E0 + bias) theta_dot cos theta, clamped to +-`max_excursion_m`,
+/// through a stiff PD servo with the rail's friction fed forward. At the pendulum's
+/// frequency a position in phase with theta_dot cos theta is an acceleration against
+/// it, which is the pump; the clamp bounds the cart by construction, and past E0 the
+/// sign turns and the same law brakes. A pendulum at rest has theta_dot = 0, so a
+/// small fixed offset (`start_nudge_m`) starts the swing while E is near the bottom.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnergySwingUp {
     pub balance: StateFeedback,
-    /// Force per joule of energy error, N/J.
-    pub gain_n_per_j: f64,
-    /// Cart centring gains, N/m and N s/m.
-    pub centre_n_per_m: f64,
-    pub centre_n_s_per_m: f64,
-    /// Largest swing-up force, N.
-    pub max_force_n: f64,
-    /// Hand over to `balance` when |theta| is below this, rad.
+    /// Reference excursion per unit of (energy error fraction x theta_dot cos theta), m s/rad.
+    pub pump_m_s_per_rad: f64,
+    /// Added to the energy error fraction, so that the pump keeps a little authority at E0.
+    pub energy_bias: f64,
+    /// Largest reference excursion, m (inside the 0.5 m soft limit).
+    pub max_excursion_m: f64,
+    /// Reference offset while the energy is within 3 % of hanging, m.
+    pub start_nudge_m: f64,
+    /// Cart servo: acceleration per metre and per m/s of error, 1/s^2 and 1/s.
+    pub servo_per_s2: f64,
+    pub servo_per_s: f64,
+    /// Moving mass M + m (kg) and the rail friction fed forward (N, N s/m).
+    pub moving_mass_kg: f64,
+    pub coulomb_n: f64,
+    pub viscous_n_s_per_m: f64,
+    /// Hand over to `balance` when |theta| is below this, rad, ...
     pub catch_rad: f64,
-    /// ... and its energy is within this fraction of the upright energy.
+    /// ... and the energy is within this fraction of the upright energy.
     pub catch_energy_fraction: f64,
     /// Pendulum constants: m g l (N m) and J = I_p + m l^2 (kg m^2).
     pub mgl_n_m: f64,
     pub pivot_inertia_kg_m2: f64,
+    /// Force to command during the swing (the balance phase uses `balance.map`).
     pub map: ForceMap,
     pub balancing: bool,
+    pub label: String,
 }
 
 impl EnergySwingUp {
-    /// For the report's pendulum, handing over to `balance` (its force map is reused).
-    pub fn for_profile(p: &env_core::Profile, balance: StateFeedback) -> Self {
-        let m = p.rig_constants().pendulum_mass_kg;
-        let l = p.rig_constants().pendulum_length_m / 2.0;
-        let map = balance.map;
+    /// Below this speed (m/s) the friction feed-forward takes the servo's sign, not the
+    /// measured speed's (the encoder's speed is quantized to about 0.065 m/s).
+    const STILL_M_S: f64 = 0.02;
+
+    /// For `p`'s cart and pendulum, handing over to `balance`. The gains came from a
+    /// random search on report-rig's SwingUp task (24 of 24 protocol starts, seeds 0-1).
+    pub fn for_profile(p: &env_core::Profile, balance: StateFeedback, map: ForceMap) -> Self {
+        use env_core::effects::kinds::{Coulomb, Viscous};
+        use env_core::EffectId;
+        let rc = p.rig_constants();
+        let (m, l) = (rc.pendulum_mass_kg, rc.pendulum_length_m / 2.0);
         EnergySwingUp {
-            balance,
-            gain_n_per_j: 60.0,
-            centre_n_per_m: 10.0,
-            centre_n_s_per_m: 5.0,
-            max_force_n: 3.0,
+            pump_m_s_per_rad: 0.4,
+            energy_bias: 0.04,
+            max_excursion_m: 0.4,
+            start_nudge_m: 0.19,
+            servo_per_s2: 130.0,
+            servo_per_s: 20.0,
+            moving_mass_kg: rc.cart_mass_kg + m,
+            coulomb_n: if p.is_on(EffectId::Coulomb) { p.values::<Coulomb>().coulomb_n } else { 0.0 },
+            viscous_n_s_per_m: if p.is_on(EffectId::Viscous) { p.values::<Viscous>().rail_viscous_n_s_per_m } else { 0.0 },
             catch_rad: 0.4,
-            catch_energy_fraction: 0.2,
-            mgl_n_m: m * p.rig_constants().gravity_m_s2 * l,
+            catch_energy_fraction: 0.4,
+            mgl_n_m: m * rc.gravity_m_s2 * l,
             pivot_inertia_kg_m2: m * l * l / 3.0 + m * l * l,
             map,
             balancing: false,
+            label: format!("swingup+{}", balance.name()),
+            balance,
         }
+    }
+
+    /// The swing phase's force, N: the pump's reference, the servo, the friction feed-forward.
+    fn swing_force_n(&self, obs: &[f64; 4], th: f64, energy: f64) -> f64 {
+        let (x, x_dot, th_dot) = (obs[0], obs[1], obs[3]);
+        let error = (self.mgl_n_m - energy) / self.mgl_n_m + self.energy_bias;
+        let nudge = if energy < -0.97 * self.mgl_n_m { self.start_nudge_m } else { 0.0 };
+        let x_ref = (self.pump_m_s_per_rad * error * th_dot * th.cos() + nudge).clamp(-self.max_excursion_m, self.max_excursion_m);
+        let accel = self.servo_per_s2 * (x_ref - x) - self.servo_per_s * x_dot;
+        let moving = if x_dot.abs() > Self::STILL_M_S { x_dot } else { accel };
+        self.moving_mass_kg * accel + self.coulomb_n * moving.signum() + self.viscous_n_s_per_m * x_dot
     }
 }
 
@@ -255,13 +295,9 @@ impl Controller for EnergySwingUp {
             self.balancing = false;
         }
         if self.balancing {
-            let wrapped = [obs[0], obs[1], th, obs[3]];
-            return self.balance.command(&wrapped);
+            return self.balance.command(&[obs[0], obs[1], th, obs[3]]);
         }
-        let pump = self.gain_n_per_j * (energy - self.mgl_n_m) * (obs[3] * th.cos()).signum();
-        let centre = -self.centre_n_per_m * obs[0] - self.centre_n_s_per_m * obs[1];
-        let f = (pump + centre).clamp(-self.max_force_n, self.max_force_n);
-        self.map.apply(f)
+        self.map.apply(self.swing_force_n(obs, th, energy))
     }
 
     fn reset(&mut self) {
@@ -270,6 +306,6 @@ impl Controller for EnergySwingUp {
     }
 
     fn name(&self) -> String {
-        format!("swingup+{}", self.balance.name())
+        self.label.clone()
     }
 }

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use env_core::{Actuation, ConfigError, EffectId, Profile, Scenario};
 
-use crate::controllers::{Controller, ForceMap, IntegralLqr, ReportCase};
+use crate::controllers::{Controller, EnergySwingUp, ForceMap, IntegralLqr, ReportCase, StateFeedback};
 use crate::metrics::{figures, Figures};
 use crate::reference::Reference;
 use crate::rollout::{self, Trajectory};
@@ -76,6 +76,29 @@ pub fn track_controller_name(actuation: Actuation) -> &'static str {
     }
 }
 
+/// SwingUp's designed controller, the peer a learned SwingUp policy is compared
+/// with: the energy pump of [`EnergySwingUp`] handing over to the report's filtered
+/// current LQR. Current drive only (the voltage drive would need the back-EMF in its
+/// force map, which is not built).
+pub fn swingup_controller_name(actuation: Actuation) -> Option<&'static str> {
+    match actuation {
+        Actuation::Voltage => None,
+        _ => Some(SWINGUP_CURRENT),
+    }
+}
+
+const SWINGUP_CURRENT: &str = "swingup-energy-current";
+
+/// The swing-up for the current drive: the swing's force through the ideal map
+/// (the rail's friction is in its feed-forward), the catch by the filtered gains
+/// through the dead-zone compensated map (its 2.51 A offset breaks the cart free; the
+/// dead-zone weights of Table 7 leave the cart too loose to stop a fast catch).
+fn swingup_current(profile: &Profile) -> EnergySwingUp {
+    let case = ReportCase::CurrentFiltered;
+    let balance = StateFeedback { k: case.table7_gain(), map: ForceMap::REPORT_DEAD_ZONE, label: case.name().into() };
+    EnergySwingUp { label: SWINGUP_CURRENT.into(), ..EnergySwingUp::for_profile(profile, balance, ForceMap::REPORT_IDEAL) }
+}
+
 /// Track's default reference, as the baselines' reference type.
 fn track_reference() -> Reference {
     let r = env_core::TaskKind::Track.defaults().reference.expect("Track has a reference");
@@ -107,10 +130,11 @@ pub fn make_controller(name: &str, profile: &Profile) -> Result<Box<dyn Controll
         "lqr-integral-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_VOLTAGE, centre),
         "lqi-track-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_TRACK, track_reference()),
         "lqi-track-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_TRACK, track_reference()),
+        SWINGUP_CURRENT => Ok(Box::new(swingup_current(profile))),
         _ => Err(ConfigError::new(
             "controller",
             format!(
-                "unknown controller {name:?}; allowed: {}, {}, {}, {}",
+                "unknown controller {name:?}; allowed: {}, {}, {}, {}, {SWINGUP_CURRENT}",
                 controller_names(Actuation::Current).join(", "),
                 controller_names(Actuation::Voltage).join(", "),
                 track_controller_name(Actuation::Current),

@@ -1,6 +1,6 @@
 //! Beyond the report: integral action and swing-up.
 
-use baselines::controllers::{EnergySwingUp, ForceMap, IntegralLqr, ReportCase};
+use baselines::controllers::{ForceMap, IntegralLqr, ReportCase};
 use baselines::reference::Reference;
 use baselines::{metrics, rollout};
 use env_core::{Actuation, InitialState, Profile, Scenario};
@@ -39,26 +39,45 @@ fn integral_lqr_removes_the_offset_plain_lqr_leaves() {
 }
 
 #[test]
-fn energy_swing_up_catches_and_balances_within_the_soft_limit() {
-    // 12 starts (4 noise seeds x 3 angles near hanging); on report-rig's
-    // friction the pump is slow (about 20 s) and a catch can fail, so the
-    // claim is: at least 10 of 12 end balanced without touching the soft limit.
+fn energy_swing_up_swings_up_within_10_s_and_balances_inside_the_soft_limit() {
+    // SwingUp's protocol in Rust: 12 starts around hanging (the corners and centre of
+    // a +-0.05 box in x and theta, at rest and moving, each with its own noise seed),
+    // 15 s each. Success: upright (|theta| < 0.5 rad) within 10 s, never out again,
+    // and the cart inside the 0.5 m soft limit throughout. The bar is 10 of 12.
+    use std::f64::consts::PI;
     let p = Profile::report_rig();
-    let mut ok = 0;
-    for seed in 0..4 {
-        for th0 in [-0.1, 0.05, 0.2] {
-            let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, std::f64::consts::PI + th0, 0.0]), kicks: vec![] };
-            let mut c = EnergySwingUp::for_profile(&p, ReportCase::CurrentDeadZone.controller());
-            let tr = rollout::run(&p, &sc, &mut c, 40.0, seed).unwrap();
-            let inside = tr.state.iter().all(|s| s[0].abs() < 0.5);
-            let tail = &tr.state[tr.state.len() - 1000..];
-            let balanced = tail.iter().all(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.2);
-            if inside && balanced {
-                ok += 1;
-            }
+    let mut starts = vec![];
+    for (x0, v0) in [(0.0, 0.0), (0.05, -0.05), (-0.05, 0.05)] {
+        for (th0, w0) in [(0.0, 0.0), (0.05, 0.0), (-0.05, 0.05), (0.02, -0.05)] {
+            starts.push([x0, v0, PI + th0, w0]);
         }
     }
-    assert!(ok >= 10, "swing-up succeeded {ok}/12");
+    let mut report = vec![];
+    for (seed, s0) in starts.iter().enumerate() {
+        let sc = Scenario { initial: InitialState::fixed(*s0), kicks: vec![] };
+        let mut c = baselines::sweep::make_controller("swingup-energy-current", &p).unwrap();
+        let tr = rollout::run(&p, &sc, c.as_mut(), 15.0, seed as u64).unwrap();
+        let inside = tr.state.iter().all(|s| s[0].abs() < 0.5);
+        let up = tr.state.iter().position(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.5);
+        let stays = up.is_some_and(|k| tr.state[k..].iter().all(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.5));
+        let up_s = up.map(|k| tr.t_s[k]);
+        report.push((inside && stays && up_s.is_some_and(|t| t <= 10.0), up_s, inside));
+    }
+    let ok = report.iter().filter(|r| r.0).count();
+    assert!(ok >= 10, "swing-up succeeded {ok}/12: (success, up at s, inside) {report:?}");
+    // the pump is no slow creep: the median start is up within 8 s
+    let mut ups: Vec<f64> = report.iter().filter_map(|r| r.1).collect();
+    ups.sort_by(f64::total_cmp);
+    assert!(ups.len() >= 10 && ups[ups.len() / 2] < 8.0, "{ups:?}");
+}
+
+#[test]
+fn energy_swing_up_is_named_for_the_current_drive_only() {
+    use baselines::sweep::swingup_controller_name;
+    assert_eq!(swingup_controller_name(Actuation::Current), Some("swingup-energy-current"));
+    assert_eq!(swingup_controller_name(Actuation::Voltage), None);
+    let c = baselines::sweep::make_controller("swingup-energy-current", &Profile::report_rig()).unwrap();
+    assert_eq!(c.name(), "swingup-energy-current");
 }
 
 /// rms of x - x_ref over a run, m.

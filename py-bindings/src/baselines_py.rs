@@ -53,6 +53,13 @@ fn track_controller_name(actuation_mode: &str) -> PyResult<&'static str> {
     Ok(sweep::track_controller_name(actuation(actuation_mode)?))
 }
 
+/// SwingUp's designed controller for one actuation mode (energy pump, then LQR), or
+/// None where none is built (the voltage drive).
+#[pyfunction]
+fn swingup_controller_name(actuation_mode: &str) -> PyResult<Option<&'static str>> {
+    Ok(sweep::swingup_controller_name(actuation(actuation_mode)?))
+}
+
 /// Names of the benchmark's model variants of a profile (full, no-EFFECT,
 /// ideal, report-identified); with `actuation_mode`, without the ablations
 /// that change nothing in that mode (`sweep::is_noop`).
@@ -231,6 +238,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lqr_design, m)?)?;
     m.add_function(wrap_pyfunction!(controller_names, m)?)?;
     m.add_function(wrap_pyfunction!(track_controller_name, m)?)?;
+    m.add_function(wrap_pyfunction!(swingup_controller_name, m)?)?;
     m.add_function(wrap_pyfunction!(variant_names, m)?)?;
     m.add_function(wrap_pyfunction!(variant_profile, m)?)?;
     m.add_function(wrap_pyfunction!(run_job, m)?)?;

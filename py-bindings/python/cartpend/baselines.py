@@ -23,11 +23,21 @@ def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float =
     return json.loads(_core.lqr_design(actuation, [float(v) for v in q], float(r), toml))
 
 
-def controller_names(actuation: str, *, track: bool = False) -> list[str]:
+def controller_names(actuation: str, *, track: bool = False, swingup: bool = False) -> list[str]:
     """Rust controllers available for `actuation` ("current" or "voltage"); with
-    `track=True` also the integral LQR that follows Track's default reference."""
+    `track=True` also the integral LQR that follows Track's default reference, with
+    `swingup=True` also SwingUp's energy swing-up (current drive only)."""
     names = list(_core.controller_names(actuation))
-    return names + [_core.track_controller_name(actuation)] if track else names
+    if track:
+        names.append(_core.track_controller_name(actuation))
+    if swingup and _core.swingup_controller_name(actuation) is not None:
+        names.append(_core.swingup_controller_name(actuation))
+    return names
+
+
+def is_swingup_controller(name: str) -> bool:
+    """True for SwingUp's designed controller, which reads SwingUp's observation."""
+    return name in {_core.swingup_controller_name(a) for a in ("current", "voltage")} - {None}
 
 
 def _profile_toml(profile) -> str | None:
@@ -50,12 +60,15 @@ class RustPolicy:
     def __init__(self, name: str, *, actuation: str = "current", profile: Any = None, action_units: str = "normalized"):
         if action_units not in ("normalized", "physical"):
             raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
-        if name not in controller_names(actuation, track=True):
-            allowed = ", ".join(controller_names(actuation, track=True))
+        if name not in controller_names(actuation, track=True, swingup=True):
+            allowed = ", ".join(controller_names(actuation, track=True, swingup=True))
             raise ValueError(f"controller: {name!r} is not for {actuation} drive; allowed: {allowed}")
         self.name = name
         self.actuation = actuation
         self.action_units = action_units
+        #: SwingUp's observation is [x, x_dot, cos theta, sin theta, theta_dot]; its controller
+        #: takes [x, x_dot, theta, theta_dot], theta from the two.
+        self._swingup = is_swingup_controller(name)
         from cartpend._config import load_profile
 
         prof = load_profile(profile if profile is not None else "report-rig")
@@ -81,6 +94,10 @@ class RustPolicy:
             for i, start in enumerate(np.atleast_1d(episode_start)):
                 if start:
                     self._controllers[i].reset()
+        if self._swingup:
+            if obs2.shape[1] != 5:
+                raise ValueError(f"observation: {self.name} reads SwingUp's 5 entries, got {obs2.shape[1]}")
+            obs2 = np.column_stack([obs2[:, 0], obs2[:, 1], np.arctan2(obs2[:, 3], obs2[:, 2]), obs2[:, 4]])
         u = np.array([c.command(o[:4].tolist()) for c, o in zip(self._controllers, obs2)], dtype=np.float64)
         if self.action_units == "normalized":
             u = np.clip(u / self.amplifier_limit, -1.0, 1.0)

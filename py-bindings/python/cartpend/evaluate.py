@@ -41,8 +41,16 @@ from cartpend import _core
 LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
 #: Track's baseline: the integral LQR (LQI) following the task's default reference.
 LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
-#: The designed controller each task's learned policy is compared with, in the same runs (SwingUp: none).
-PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION}
+#: SwingUp's baseline: the energy swing-up handing over to the filtered LQR (current drive only).
+SWINGUP_BY_ACTUATION = {"current": "swingup-energy-current"}
+#: The designed controller each task's learned policy is compared with, in the same runs.
+PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}
+
+
+def peer_name(task: str, actuation: str) -> str | None:
+    """The designed controller a learned policy of `task` on `actuation` is compared with, or
+    None where none is built (SwingUp on the voltage drive)."""
+    return PEER_BY_TASK.get(task, {}).get(actuation)
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
 SWINGUP_UPRIGHT_RAD = 0.5
 SWINGUP_WITHIN_S = 10.0
@@ -156,7 +164,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 
 
 class _LqrActor:
-    """The report's LQR with the batch `predict` the runner calls."""
+    """A designed controller (the report's LQR, Track's LQI, SwingUp's energy swing-up) with the
+    batch `predict` the runner calls."""
 
     def __init__(self, name: str, actuation: str, profile):
         from cartpend.baselines import RustPolicy
@@ -322,7 +331,7 @@ def evaluate_actor(actor, protocol: Protocol, profile=None, extra_kwargs: dict |
 def is_controller_name(target: Any) -> bool:
     """True for the name of a designed controller ("lqr", "lqr-current-deadzone", "lqi-..."), which
     is built here, not loaded from a file: one rule for `evaluate` and `cartpend eval`."""
-    return isinstance(target, (str, Path)) and str(target).startswith(("lqr", "lqi"))
+    return isinstance(target, (str, Path)) and str(target).startswith(("lqr", "lqi", "swingup-energy"))
 
 
 def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr: bool = True,
@@ -345,8 +354,9 @@ def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr
         actor, act = policy, policy.env_kwargs()["actuation"]
     protocol = protocol or Protocol.for_task(_task_of(policy))
     rows = [evaluate_actor(actor, protocol, profile)[0]]
-    if lqr and protocol.task in PEER_BY_TASK and not isinstance(actor, _LqrActor):
-        rows.append(evaluate_actor(_LqrActor(PEER_BY_TASK[protocol.task][act], act, profile), protocol, profile)[0])
+    peer = peer_name(protocol.task, act)
+    if lqr and peer is not None and not isinstance(actor, _LqrActor):
+        rows.append(evaluate_actor(_LqrActor(peer, act, profile), protocol, profile)[0])
     return rows
 
 
@@ -355,6 +365,8 @@ def _task_of(policy) -> str:
 
     if isinstance(policy, str) and policy.startswith("lqi-track"):
         return "track"
+    if isinstance(policy, str) and policy.startswith("swingup-energy"):
+        return "swingup"
     env_id = (getattr(policy, "meta", None) or {}).get("env_id")
     return next((task for task, i in TASK_IDS.items() if i == env_id), "balance")
 

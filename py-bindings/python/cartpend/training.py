@@ -245,9 +245,9 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) ->
         policy_mod.meta_path(path).write_text(json.dumps(meta, indent=2, default=float))
         if label == "best":
             paths.append(path)
-    peer = ev.PEER_BY_TASK.get(spec.recipe.task)
+    peer = ev.peer_name(spec.recipe.task, spec.actuation)
     if peer is not None:
-        lqr = ev._LqrActor(peer[spec.actuation], spec.actuation, spec.profile)
+        lqr = ev._LqrActor(peer, spec.actuation, spec.profile)
         rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=spec.profile)[0]
     report = ev.markdown(list(rows.values()), protocol)
     report += f"\ntraining: {spec.recipe.n_timesteps} steps in {wall:.0f} s wall time\n"
