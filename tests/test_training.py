@@ -273,6 +273,26 @@ def test_short_training_run_lengthens_episodes_and_writes_the_bundle(tmp_path):
     assert last > 1.5 * first, (first, last)
 
 
+def test_a_tqc_recipe_trains_and_writes_a_bundle_that_loads_as_tqc(tmp_path):
+    """The wiring only: tqc.yml's keys reach sb3-contrib's TQC (its quantile critics, gSDE) and the
+    bundle loads back as TQC, exportable like SAC. 1500 steps learn nothing, and are not asked to."""
+    from sb3_contrib import TQC
+
+    from cartpend.recipes import load
+    from cartpend.training import TrainSpec, train
+
+    recipe = load("tqc", "balance", [("n_timesteps", 1500), ("learning_starts", 500), ("batch_size", 64),
+                                     ("eval.every_steps", 1000), ("eval.starts", 1), ("eval.seconds", 1.0)],
+                  actuation="voltage")
+    spec = TrainSpec(recipe=recipe, actuation="voltage", out=tmp_path / "t.zip", progress=False, final_starts=1,
+                     final_seconds=1.0)
+    train(spec)
+    pol = policy_mod.load(tmp_path / "t.zip")
+    assert pol.meta["algo"] == "tqc" and isinstance(pol.model, TQC)
+    assert pol.model.top_quantiles_to_drop_per_net == 2 and pol.model.policy.critic.n_quantiles == 25
+    assert pol.model.use_sde and pol.actuation == "voltage"
+
+
 def test_cli_eval_prints_the_policy_and_the_lqr(tmp_path, capsys):
     model, vn = _tiny_ppo(normalize=True)
     path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo", "actuation": "current"}, vn)
