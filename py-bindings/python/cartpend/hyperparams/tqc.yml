@@ -5,9 +5,12 @@
 # format: 1
 
 balance:
-  # SAC's balance recipe (sac.yml) with TQC's distributional critics: the quantile
-  # critics with the top quantiles dropped curb the over-estimation that lets SAC
-  # drift into its high-gain, near bang-bang voltage command
+  # SAC's balance recipe (sac.yml, its voltage learning rate) with TQC's distributional
+  # critics, tried against SAC's near bang-bang voltage command (the top quantiles dropped
+  # curb over-estimation). NOT a working recipe: on the voltage drive (seed 0) it balanced
+  # 0/11 in every selection evaluation to 200 k steps, where SAC's balanced 10-11/11 from
+  # 175 k, and it ran at 75 steps/s beside one other job (SAC about 160 alone); stopped there.
+  # Kept so that `--algo tqc` starts from SAC's values; docs/baselines.md has the row.
   n_envs: 4
   n_timesteps: 300000
   normalize: true
