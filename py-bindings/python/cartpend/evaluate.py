@@ -22,7 +22,8 @@ be compared:
   Figures of runs that fell are not averaged in; a row where every run
   fell shows them as missing, never as 0.
 
-`evaluate(...)` runs a policy and, in the same runs, the report's LQR.
+`evaluate(...)` runs a policy and, in the same runs, the task's designed controller
+(Balance: the report's LQR; Track: the LQI; SwingUp: the energy swing-up).
 """
 
 from __future__ import annotations
@@ -45,15 +46,15 @@ LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltag
 SWINGUP_BY_ACTUATION = {"current": "swingup-energy-current"}
 #: The designed controller each task's learned policy is compared with, in the same runs.
 PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}
+#: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
+SWINGUP_UPRIGHT_RAD = 0.5
+SWINGUP_WITHIN_S = 10.0
 
 
 def peer_name(task: str, actuation: str) -> str | None:
     """The designed controller a learned policy of `task` on `actuation` is compared with, or
     None where none is built (SwingUp on the voltage drive)."""
     return PEER_BY_TASK.get(task, {}).get(actuation)
-#: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
-SWINGUP_UPRIGHT_RAD = 0.5
-SWINGUP_WITHIN_S = 10.0
 
 
 @dataclass(frozen=True)
