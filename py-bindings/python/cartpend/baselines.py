@@ -37,7 +37,9 @@ def controller_names(actuation: str, *, track: bool = False, swingup: bool = Fal
 
 def is_swingup_controller(name: str) -> bool:
     """True for SwingUp's designed controller, which reads SwingUp's observation."""
-    return name in {_core.swingup_controller_name(a) for a in ("current", "voltage")} - {None}
+    from cartpend.evaluate import SWINGUP_BY_ACTUATION
+
+    return name in SWINGUP_BY_ACTUATION.values()
 
 
 def _profile_toml(profile) -> str | None:

@@ -42,8 +42,9 @@ from cartpend import _core
 LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
 #: Track's baseline: the integral LQR (LQI) following the task's default reference.
 LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
-#: SwingUp's baseline: the energy swing-up handing over to the filtered LQR (current drive only).
-SWINGUP_BY_ACTUATION = {"current": "swingup-energy-current"}
+#: SwingUp's baseline: the energy swing-up handing over to the filtered LQR, where the Rust
+#: registry builds one (the current drive only).
+SWINGUP_BY_ACTUATION = {a: n for a in ("current", "voltage") if (n := _core.swingup_controller_name(a)) is not None}
 #: The designed controller each task's learned policy is compared with, in the same runs.
 PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
