@@ -181,7 +181,7 @@ def test_step_one_only_for_a_batch_of_one_and_trig_layout():
     with pytest.raises(ValueError, match="only for a batch of one"):
         batch(2).step_one(np.zeros(1))
     b = batch(1, task="swingup", observation="state")
-    obs, reward, term, trunc, cause = b.step_one(np.zeros(1))
+    obs, reward, term, trunc, info = b.step_one(np.zeros(1))
     th = b.state(0)[2]
-    assert obs.shape == (5,) and b.steps(0) == 1 and cause is None and 0 <= reward <= 1
+    assert obs.shape == (5,) and b.steps(0) == 1 and info == {} and 0 <= reward <= 1
     assert obs[2] == pytest.approx(np.cos(th), abs=1e-6) and obs[3] == pytest.approx(np.sin(th), abs=1e-6)

@@ -11,7 +11,7 @@ use numpy::{
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyFloat, PyInt, PyList, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyTuple};
 
 use crate::errors::to_py;
 use crate::profile_py::{type_name, PyProfile};
@@ -26,6 +26,8 @@ pub(crate) struct PyBatch {
     inner: TaskBatch,
     /// Actions as sent, action units, one per environment (scratch).
     actions: Vec<f64>,
+    /// One observation row (scratch for `step_one`).
+    row: Vec<f32>,
     action_desc: String,
 }
 
@@ -56,17 +58,14 @@ impl PyBatch {
     /// checked for type and shape; the spec checks the values).
     fn read_actions(&mut self, action: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.n();
-        if let Ok(a) = action.cast::<PyArrayDyn<f64>>() {
-            let ro = a.readonly();
-            self.check_shape(ro.shape())?;
-            self.actions.iter_mut().zip(ro.as_array().iter()).for_each(|(d, v)| *d = *v);
-            return Ok(());
-        }
+        // float32 first: it is what `action_space.sample()` and SB3 send.
         if let Ok(a) = action.cast::<PyArrayDyn<f32>>() {
-            let ro = a.readonly();
-            self.check_shape(ro.shape())?;
-            self.actions.iter_mut().zip(ro.as_array().iter()).for_each(|(d, v)| *d = *v as f64);
-            return Ok(());
+            self.check_shape(a.shape())?;
+            return self.copy_actions(a, |v| v as f64);
+        }
+        if let Ok(a) = action.cast::<PyArrayDyn<f64>>() {
+            self.check_shape(a.shape())?;
+            return self.copy_actions(a, |v| v);
         }
         if let Ok(a) = action.cast::<PyUntypedArray>() {
             let kind = a.dtype().kind();
@@ -105,6 +104,21 @@ impl PyBatch {
             return self.read_actions(&arr);
         }
         Err(PyTypeError::new_err(format!("action: {} is not allowed; {}", type_name(action), self.action_desc)))
+    }
+
+    /// Copies a checked action array into `self.actions`. A contiguous array
+    /// is copied with `to_vec` (no borrow-table entry: that lookup was a
+    /// tenth of a single env's step); a strided one is read through a
+    /// readonly borrow.
+    fn copy_actions<T: numpy::Element + Copy>(&mut self, a: &Bound<'_, PyArrayDyn<T>>, to_f64: fn(T) -> f64) -> PyResult<()> {
+        match a.to_vec() {
+            Ok(v) => self.actions.iter_mut().zip(v).for_each(|(d, x)| *d = to_f64(x)),
+            Err(_) => {
+                let ro = a.try_readonly().map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
+                self.actions.iter_mut().zip(ro.as_array().iter()).for_each(|(d, x)| *d = to_f64(*x));
+            }
+        }
+        Ok(())
     }
 
     fn check_shape(&self, shape: &[usize]) -> PyResult<()> {
@@ -169,7 +183,8 @@ impl PyBatch {
         let mode = parse_autoreset(autoreset)?;
         let action_desc = spec.inner.action.describe(spec.profile.actuation.unit());
         let inner = TaskBatch::new(spec.profile.clone(), spec.inner.clone(), num_envs, seed, mode).map_err(to_py)?;
-        Ok(PyBatch { inner, actions: vec![0.0; num_envs], action_desc })
+        let row = vec![0f32; inner.width()];
+        Ok(PyBatch { inner, actions: vec![0.0; num_envs], row, action_desc })
     }
 
     #[getter]
@@ -207,23 +222,34 @@ impl PyBatch {
         PyProfile { inner: self.inner.batch().profile().clone() }
     }
 
-    /// Steps a batch of one: `(obs, reward, terminated, truncated, cause)`,
-    /// `obs` a new float32 row, `cause` None or "angle" / "soft_limit" / "time_limit".
+    /// Steps a batch of one: gymnasium's `(obs, reward, terminated,
+    /// truncated, info)`, `obs` a new float32 row, `info` `{}` or
+    /// `{"termination": "angle" | "soft_limit" | "time_limit"}` at an
+    /// episode's end. The single env returns it as it is (one call a step).
     #[allow(clippy::type_complexity)]
     fn step_one<'py>(
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Option<&'static str>)> {
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
         if self.n() != 1 {
             return Err(PyValueError::new_err("step_one: only for a batch of one environment"));
         }
         self.read_actions(action)?;
-        let mut row = vec![0f32; self.inner.width()];
+        let mut row = std::mem::take(&mut self.row);
         let (mut r, mut te, mut tr, mut c) = ([0.0], [false], [false], [0u8]);
         let out = StepOut { obs: &mut row, reward: &mut r, terminated: &mut te, truncated: &mut tr, cause: &mut c, final_obs: None };
-        self.run(py, out)?;
-        Ok((PyArray1::from_vec(py, row), r[0], te[0], tr[0], cause_name(c[0])))
+        let stepped = self.run(py, out);
+        // from_slice: numpy's own buffer and one copy, cheaper than handing
+        // over a Vec (which needs a base object per array).
+        let obs = PyArray1::from_slice(py, &row);
+        self.row = row;
+        stepped?;
+        let info = PyDict::new(py);
+        if let Some(cause) = cause_name(c[0]) {
+            info.set_item("termination", cause)?;
+        }
+        Ok((obs, r[0], te[0], tr[0], info))
     }
 
     /// Steps every environment and writes observation rows, rewards,

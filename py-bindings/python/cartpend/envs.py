@@ -175,10 +175,12 @@ class CartPendEnv(gym.Env):
         return self._batch.observation(0), {}
 
     def step(self, action):
-        obs, reward, terminated, truncated, cause = self._step_one(action)
+        # (obs, reward, terminated, truncated, info), info naming the cause
+        # at an episode's end: built in one call into Rust.
+        out = self._step_one(action)
         if self.render_mode == "human":
             self.render()
-        return obs, reward, terminated, truncated, ({"termination": cause} if cause is not None else {})
+        return out
 
     def render(self):
         b = self._batch
