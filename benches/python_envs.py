@@ -17,8 +17,9 @@ Each figure is environment steps per second (a vector step of N envs counts
 N), episodes reset as they end (the vector envs autoreset). Every figure is
 measured `--rounds` times, the rounds interleaved across all candidates so
 that a burst of load on a shared machine hits ours and the peers alike; the
-best round is reported. Ratios are ours / peer. Targets: vector N=4096 >= 3x
-EnvPool's CartPole; single >= 1.5x gymnasium's CartPole-v1.
+best round is reported. Ratios are ours / peer. Targets (issue 14): single
+>= 5x gymnasium's CartPole-v1; vector N=4096 >= 5x EnvPool's CartPole and
+>= 5 M steps/s; vector N=64 >= 2 M steps/s.
 
 Our environments truncate by themselves (no TimeLimit wrapper); the
 `+ TimeLimit` line gives ours the exact wrapper stack of CartPole-v1.
@@ -156,7 +157,7 @@ def main() -> None:
     print("\n# ratios (ours / peer)")
     r = res["balance_make"] / res["cartpole_make"]
     res["ratio_single_vs_cartpole"] = r
-    print(f"single: Balance-v0 / CartPole-v1 (gymnasium.make)        {r:6.2f}x   target >= 1.5x  {'ok' if r >= 1.5 else 'MISSED'}")
+    print(f"single: Balance-v0 / CartPole-v1 (gymnasium.make)        {r:6.2f}x   target >= 5x  {'ok' if r >= 5 else 'MISSED'}")
     r = res["balance_make_timelimit"] / res["cartpole_make"]
     res["ratio_single_timelimit_vs_cartpole"] = r
     print(f"single: same, both with TimeLimit (identical wrappers)   {r:6.2f}x")
@@ -167,8 +168,13 @@ def main() -> None:
         if have_envpool:
             r = res[f"balance_vec_{n}"] / res[f"envpool_{n}"]
             res[f"ratio_vec_{n}_vs_envpool"] = r
-            target = f"  target >= 3x  {'ok' if r >= 3 else 'MISSED'}" if n == 4096 else ""
+            target = f"  target >= 5x  {'ok' if r >= 5 else 'MISSED'}" if n == 4096 else ""
             print(f"N={n:<5} Balance-v0 / EnvPool CartPole-v1 (2 threads)   {r:6.2f}x{target}")
+    for n, want in ((64, 2e6), (4096, 5e6)):
+        if n in args.sizes:
+            got = res[f"balance_vec_{n}"]
+            print(f"N={n:<5} Balance-v0 {got / 1e6:5.2f} M steps/s                  target >= {want / 1e6:g} M  "
+                  f"{'ok' if got >= want else 'MISSED'}")
     res["rounds"] = rounds
     if args.json:
         with open(args.json, "w") as f:
