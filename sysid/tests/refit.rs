@@ -8,26 +8,13 @@ mod common;
 use common::refsim::{mix_log, RigParams};
 use env_core::{EffectId, Profile};
 use sysid::select::Options;
+use common::assert_refit;
 use sysid::workflow::{diagnose, Diagnosis};
 
 fn diagnose_engine(p: &RigParams, nominal: &Profile, seed: u64) -> Diagnosis {
     let d = diagnose(mix_log(p, 30.0, seed), nominal, None, &Options::default());
     common::print(&d);
     d
-}
-
-/// Exactly `id` named, as a refit, its main parameter within 15 % of
-/// `truth` (exactly, for whole numbers), not on a bound, the gap halved.
-fn assert_refit(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
-    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
-    assert_eq!(names, vec![id.name()], "named {names:?}");
-    let e = &d.outcome.named[0];
-    assert!(e.refit.is_some(), "{e:?} not marked as a refit");
-    assert!(e.at_bound.is_none(), "{e:?} at its bound");
-    let v = e.params[key];
-    eprintln!("RESULT {}: {} ; fitted {v:.4}, truth {truth}, gap {:.5} -> {:.5}", id.name(), e.refit.as_deref().unwrap(), d.gap_before.total(), d.gap_after.total());
-    assert!((v - truth).abs() <= 0.15 * truth.abs() + 1e-9, "{key} fitted {v}, truth {truth}");
-    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
 }
 
 fn friction_scaled(k: f64) -> RigParams {

@@ -60,3 +60,55 @@ fn voltage_drive_balancing_logs_clean_and_with_the_delay_hidden() {
     eprintln!("RESULT voltage balancing, delay hidden: gap {before:.4} -> {after:.4}, clean {floor:.4}");
     assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the clean {floor}");
 }
+
+// Wrong values of effects that are on, on the voltage drive (issue 12, item
+// 2, there for the current drive in refit.rs): each is corrected as a refit.
+
+#[test]
+fn voltage_drive_rail_friction_50_percent_high_is_refitted() {
+    let mut truth = RigParams::thesis_voltage();
+    truth.coulomb_n *= 1.5;
+    truth.breakaway_n *= 1.5;
+    let d = diagnose_truth(&truth, &[], 41);
+    assert_refit(&d, EffectId::Coulomb, "coulomb_n", truth.coulomb_n);
+}
+
+#[test]
+fn voltage_dead_zone_50_percent_high_is_refitted() {
+    let mut truth = RigParams::thesis_voltage();
+    truth.dead_zone_v = 0.87 * 1.5;
+    let d = diagnose_truth(&truth, &[], 42);
+    assert_refit(&d, EffectId::DeadZone, "dead_zone_voltage_v", truth.dead_zone_v);
+}
+
+#[test]
+fn voltage_drive_delay_one_sample_long_is_refitted() {
+    let truth = RigParams { command_delay_samples: 2, ..RigParams::thesis_voltage() };
+    let d = diagnose_truth(&truth, &[], 43);
+    assert_refit(&d, EffectId::Delay, "command_delay_samples", 2.0);
+}
+
+/// A back-EMF constant 30 % high, on the reference engine: on one voltage
+/// drive, back-EMF and rail viscous friction are the same force
+/// (k_e k_T / (r^2 R) x_dot), so the diagnosis either refits `back_emf` to
+/// its value or names one of the pair and reports it ambiguous with the
+/// experiment that separates them. A silent `viscous` is the failure.
+#[test]
+fn voltage_drive_back_emf_30_percent_high_is_refitted_or_reported_ambiguous_with_viscous() {
+    let mut truth = RigParams::thesis_voltage();
+    truth.back_emf_v_s_per_rad *= 1.3;
+    let d = diagnose_truth(&truth, &[], 44);
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    eprintln!("RESULT back-EMF x1.3: named {:?}, ambiguous {:?}", d.outcome.named, d.outcome.ambiguous);
+    assert_eq!(names.len(), 1, "named {names:?}");
+    let pair = d.outcome.ambiguous.iter().find(|a| a.effects.iter().any(|e| e == "viscous") && a.effects.iter().any(|e| e == "back_emf"));
+    match (names[0], pair) {
+        ("back_emf", _) => {
+            let k = d.outcome.named[0].params["back_emf_v_s_per_rad"];
+            assert!((k - truth.back_emf_v_s_per_rad).abs() <= 0.15 * truth.back_emf_v_s_per_rad, "k_e fitted {k}, truth {}", truth.back_emf_v_s_per_rad);
+        }
+        ("viscous", Some(p)) => assert!(p.experiment.contains("current drive"), "{p:?}"),
+        (other, p) => panic!("{other} named, the viscous / back-EMF ambiguity {p:?}"),
+    }
+    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
+}

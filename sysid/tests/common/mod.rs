@@ -76,3 +76,17 @@ pub fn open_loop(actuation: Actuation) -> SynthSpec {
     SynthSpec::open_loop(Excitation::Mix, 30.0, actuation)
 }
 pub mod refsim;
+
+/// Exactly `id` named, as a refit, its main parameter within 15 % of
+/// `truth` (exactly, for whole numbers), not on a bound, the gap halved.
+pub fn assert_refit(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    assert_eq!(names, vec![id.name()], "named {names:?}");
+    let e = &d.outcome.named[0];
+    assert!(e.refit.is_some(), "{e:?} not marked as a refit");
+    assert!(e.at_bound.is_none(), "{e:?} at its bound");
+    let v = e.params[key];
+    eprintln!("RESULT {}: {} ; fitted {v:.4}, truth {truth}, gap {:.5} -> {:.5}", id.name(), e.refit.as_deref().unwrap(), d.gap_before.total(), d.gap_after.total());
+    assert!((v - truth).abs() <= 0.15 * truth.abs() + 1e-9, "{key} fitted {v}, truth {truth}");
+    assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
+}
