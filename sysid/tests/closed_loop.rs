@@ -127,19 +127,27 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
     }
 }
 
-/// Exactly the delay named, as a refit to `truth` samples, and the gap's
-/// excess over the clean floor at least halved.
+/// Exactly `id` named, as a refit, `key` within 15 % of `truth` (exactly,
+/// for whole numbers), not on a bound, and the gap's excess over the clean
+/// floor at least halved (the closed-loop form of `common::assert_refit`,
+/// whose rule, the gap halved, a balancing log's floor does not allow).
+fn assert_refit_over_floor(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
+    eprintln!("RESULT {} refit to {truth}: named {:?}, gap {before:.4} -> {after:.4}, floor {floor:.4}", id.name(), d.outcome.named);
+    assert_eq!(names, vec![id.name()], "named {names:?}");
+    let e = &d.outcome.named[0];
+    assert!(e.refit.is_some() && e.at_bound.is_none(), "{e:?}");
+    let v = e.params[key];
+    assert!((v - truth).abs() <= 0.15 * truth.abs() + 1e-9, "{key} fitted {v}, truth {truth}");
+    assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
+}
+
+/// The delay refitted from 1 sample (the model's) to `truth_samples`.
 fn assert_delay_refit(truth_samples: usize) {
     let truth = RigParams { command_delay_samples: truth_samples, ..RigParams::thesis() };
     let d = diagnose_balancing(&truth, &[], SECONDS, 1);
-    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
-    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
-    eprintln!("RESULT delay {truth_samples} against 1: named {:?}, gap {before:.4} -> {after:.4}, floor {floor:.4}", d.outcome.named);
-    assert_eq!(names, vec!["delay"], "named {names:?}");
-    let e = &d.outcome.named[0];
-    assert!(e.refit.is_some() && e.at_bound.is_none(), "{e:?}");
-    assert_eq!(e.params["command_delay_samples"], truth_samples as f64, "{e:?}");
-    assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
+    assert_refit_over_floor(&d, EffectId::Delay, "command_delay_samples", truth_samples as f64);
 }
 
 // Issue 12: a wrong value of an effect that is on is corrected as a refit,
@@ -161,4 +169,40 @@ fn delay_one_sample_long_is_refitted_from_a_balancing_log() {
 #[ignore = "the 1 -> 0 delay refit gains 2.91 %, under the 3 % closed-loop threshold: see the doc comment"]
 fn delay_one_sample_short_is_refitted_from_a_balancing_log() {
     assert_delay_refit(0);
+}
+
+/// report-rig with a 1 A current dead zone: the nominal of the dead-zone refits.
+fn dead_zone_nominal() -> env_core::Profile {
+    let mut n = nominal(Actuation::Current, &[]);
+    n.set("effects.dead_zone.dead_zone_current_a", 1.0).unwrap();
+    n
+}
+
+/// A dead zone 50 % larger than the model's, in a balancing log: the cart
+/// slides only while pushed, so a larger dead zone and more Coulomb friction
+/// fit about as well (Coulomb's single fit was the better one, 0.597 against
+/// 0.542 held-out gain). Either the dead zone is refitted, or the one named
+/// is reported ambiguous with it and the coast-down that separates them.
+#[test]
+fn dead_zone_50_percent_high_is_refitted_or_its_look_alike_reported_from_a_balancing_log() {
+    let truth = RigParams { dead_zone_a: 1.5, ..RigParams::thesis() };
+    let d = diagnose_balancing_against(&truth, &dead_zone_nominal(), SECONDS, 1);
+    eprintln!("RESULT dead zone +50 %: named {:?}, ambiguous {:?}", d.outcome.named, d.outcome.ambiguous);
+    let first = &d.outcome.named[0];
+    if first.name == "dead_zone" {
+        return assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 1.5);
+    }
+    let pair = d.outcome.ambiguous.iter().find(|a| a.effects.contains(&"dead_zone".to_string()) && a.effects.contains(&first.name));
+    let pair = pair.unwrap_or_else(|| panic!("{} named, dead_zone neither named nor reported ambiguous: {:?}", first.name, d.outcome.ambiguous));
+    assert!(pair.experiment.contains("coast-down"), "{pair:?}");
+    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
+    assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
+}
+
+/// A dead zone 50 % smaller than the model's, refitted from a balancing log.
+#[test]
+fn dead_zone_50_percent_low_is_refitted_from_a_balancing_log() {
+    let truth = RigParams { dead_zone_a: 0.5, ..RigParams::thesis() };
+    let d = diagnose_balancing_against(&truth, &dead_zone_nominal(), SECONDS, 1);
+    assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 0.5);
 }

@@ -35,10 +35,16 @@ pub fn run(nominal: &Profile, hidden: &[&str], spec: &SynthSpec) -> Diagnosis {
 /// nominal profile of that drive with `off` switched off. One place for the
 /// current and the voltage drive: only the truth's drive differs.
 pub fn diagnose_balancing(truth: &refsim::RigParams, off: &[EffectId], seconds: f64, seed: u64) -> Diagnosis {
+    let actuation = if truth.voltage_drive { Actuation::Voltage } else { Actuation::Current };
+    diagnose_balancing_against(truth, &nominal(actuation, off), seconds, seed)
+}
+
+/// [`diagnose_balancing`] against any nominal profile (a wrong value of an
+/// effect that is on, for the refit tests).
+pub fn diagnose_balancing_against(truth: &refsim::RigParams, nominal: &Profile, seconds: f64, seed: u64) -> Diagnosis {
     let log = refsim::balance_log(truth, seconds, &refsim::default_taps(seconds), seed);
     assert!(log.theta_rad.iter().all(|t| t.abs() < 0.3), "the reference rig fell");
-    let actuation = if truth.voltage_drive { Actuation::Voltage } else { Actuation::Current };
-    let d = diagnose(log, &nominal(actuation, off), None, &Options::default());
+    let d = diagnose(log, nominal, None, &Options::default());
     assert!(matches!(d.experiment.mode, ReplayMode::Shooting { .. }), "a balancing log is replayed as k-step predictions");
     print(&d);
     d
