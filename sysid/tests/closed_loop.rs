@@ -159,12 +159,18 @@ fn delay_one_sample_long_is_refitted_from_a_balancing_log() {
 }
 
 /// Known failure, left visible: the refit 1 -> 0 samples is fitted right
-/// (0 samples, held-out gain 2.91 %, BIC +451) but falls just under the
-/// 3 % a closed-loop candidate must gain to be named, and the gap's excess
-/// over the clean floor is small (0.0281 against 0.0263). Lowering that
-/// threshold needs a clean-seed scan first (wrong candidates gain < 0.5 %
-/// on the 3 clean seeds tested; amp_lag gained 2.99 % as the stand-in of
-/// the long delay before the delay was named).
+/// (0 samples, held-out gain 2.91 %) but falls under the 3 % a closed-loop
+/// candidate must gain to be named. Lowering the threshold is not enough:
+/// - the clean-seed scan allows it (20 more clean 20 s logs, seeds 4-23:
+///   the best wrong candidate gained at most 0.51 %);
+/// - at 2 % the refit to 0 is named, but the gap's excess over the clean
+///   floor only falls 0.0281 -> 0.0274 (floor 0.0263), not by half;
+/// - and at 2 % the delay one sample long turns into `amp_lag`: the
+///   stand-in gains 2.03 % beside the delay's 6.0 %, so the look-alike rule
+///   runs, finds the two gaps within 1.5x of each other (both near the
+///   noise floor) and breaks the tie for the missing effect over the refit.
+///   Deciding closed-loop pairs on the excess over the floor, or on the
+///   held-out gains, would have to come first.
 #[test]
 #[ignore = "the 1 -> 0 delay refit gains 2.91 %, under the 3 % closed-loop threshold: see the doc comment"]
 fn delay_one_sample_short_is_refitted_from_a_balancing_log() {
