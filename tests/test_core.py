@@ -185,3 +185,26 @@ def test_step_one_only_for_a_batch_of_one_and_trig_layout():
     th = b.state(0)[2]
     assert obs.shape == (5,) and b.steps(0) == 1 and info == {} and 0 <= reward <= 1
     assert obs[2] == pytest.approx(np.cos(th), abs=1e-6) and obs[3] == pytest.approx(np.sin(th), abs=1e-6)
+
+
+def test_actions_read_alike_from_contiguous_strided_float32_and_float64_arrays():
+    """Contiguous action arrays are copied; a strided one goes through a
+    readonly borrow: both paths, and both dtypes, step the envs alike."""
+    n = 4
+    a = np.array([0.375, -0.25, 0.125, 0.5])  # exact in float32 too
+    strided = np.zeros((n, 3), np.float32)
+    strided[:, 1] = a
+    rows = []
+    for action in (a, a.astype(np.float32), strided[:, 1], a.reshape(n, 1)):
+        b = batch(n)
+        obs, rew, term, trunc, cause = buffers(n)
+        for _ in range(5):
+            b.step(action, obs, rew, term, trunc, cause)
+        rows.append((obs.copy(), [b.applied(i) for i in range(n)]))
+    assert not strided[:, 1].flags["C_CONTIGUOUS"]
+    for obs, applied in rows[1:]:
+        assert np.array_equal(obs, rows[0][0]) and applied == rows[0][1]
+    assert len(set(rows[0][1])) == n  # each env got its own action
+    one = batch(1)
+    o1, r1, *_ = one.step_one(np.zeros((1, 3), np.float32)[:, 1])
+    assert o1.shape == (4,) and np.isfinite(r1)
