@@ -187,3 +187,14 @@ fn a_viscous_pivot_is_named_pivot_damping_on_the_designed_free_swing() {
         0.003,
     );
 }
+
+/// The same free swing on a rig whose pivot has a dry torque of 2 mN m (off
+/// in the nominal; the engine's is a hard sign, env-core's a tanh): named
+/// dry, not viscous, since the swing shrinks by a fixed angle per period.
+#[test]
+fn a_dry_pivot_is_named_pivot_coulomb_on_the_designed_free_swing() {
+    let mut truth = RigParams::thesis();
+    truth.pivot_coulomb_n_m = 0.002;
+    let d = diagnose_designed(&truth, [EffectId::PivotDamping, EffectId::PivotCoulomb], &Profile::report_rig(), 36);
+    assert_named(&d, EffectId::PivotCoulomb, "pivot_coulomb_n_m", 0.002);
+}

@@ -34,6 +34,9 @@ pub struct RigParams {
     pub coulomb_n: f64,
     pub breakaway_n: f64,
     pub pivot_damping_n_m_s_per_rad: f64,
+    /// Dry friction torque of the pivot bearing, N m: a hard sign of the
+    /// angular velocity (env-core smooths its own with tanh).
+    pub pivot_coulomb_n_m: f64,
     pub dead_zone_a: f64,
     pub max_current_a: f64,
     pub command_delay_samples: usize,
@@ -75,6 +78,7 @@ impl RigParams {
             coulomb_n: 5.29,
             breakaway_n: 5.715,
             pivot_damping_n_m_s_per_rad: 0.0,
+            pivot_coulomb_n_m: 0.0,
             dead_zone_a: 0.0,
             max_current_a: 12.0,
             command_delay_samples: 1,
@@ -150,6 +154,12 @@ struct Body {
     stuck: bool,
 }
 
+/// The pivot's friction torque, N m: viscous plus dry (zero at rest).
+fn pivot_friction_n_m(p: &RigParams, w_rad_s: f64) -> f64 {
+    let dry = if w_rad_s == 0.0 { 0.0 } else { p.pivot_coulomb_n_m * w_rad_s.signum() };
+    p.pivot_damping_n_m_s_per_rad * w_rad_s + dry
+}
+
 /// Accelerations of cart and pendulum for a drive force and a rail
 /// friction force (both on the cart), from the 2x2 mass matrix.
 fn accelerations(p: &RigParams, b: &Body, drive_n: f64, friction_n: f64) -> (f64, f64) {
@@ -159,7 +169,7 @@ fn accelerations(p: &RigParams, b: &Body, drive_n: f64, friction_n: f64) -> (f64
     let a11 = p.cart_inertia_kg() + m;
     let a12 = m * l * c;
     let r1 = drive_n - friction_n - p.viscous_n_s_per_m() * b.v_m_s + m * l * s * b.w_rad_s * b.w_rad_s;
-    let r2 = m * p.gravity_m_s2 * l * s - p.pivot_damping_n_m_s_per_rad * b.w_rad_s;
+    let r2 = m * p.gravity_m_s2 * l * s - pivot_friction_n_m(p, b.w_rad_s);
     let det = a11 * j_pivot - a12 * a12;
     ((r1 * j_pivot - a12 * r2) / det, (a11 * r2 - a12 * r1) / det)
 }
@@ -169,7 +179,7 @@ fn holding_force_n(p: &RigParams, b: &Body, drive_n: f64) -> f64 {
     let (m, l) = (p.pendulum_mass_kg, p.com_m);
     let j_pivot = m * l * l / 3.0 + m * l * l;
     let (s, c) = b.th_rad.sin_cos();
-    let w_dot = (m * p.gravity_m_s2 * l * s - p.pivot_damping_n_m_s_per_rad * b.w_rad_s) / j_pivot;
+    let w_dot = (m * p.gravity_m_s2 * l * s - pivot_friction_n_m(p, b.w_rad_s)) / j_pivot;
     drive_n - m * l * c * w_dot + m * l * s * b.w_rad_s * b.w_rad_s
 }
 
