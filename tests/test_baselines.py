@@ -193,17 +193,19 @@ def test_the_tracking_lqi_is_a_controller_for_either_drive_but_not_in_the_balanc
 def test_the_energy_swingup_swings_up_in_the_protocol_and_is_swingups_peer():
     """SwingUp's designed controller (issue 10's swing-up peer) through the Python protocol: it
     reads SwingUp's [x, x_dot, cos, sin, theta_dot], swings up well inside 10 s and balances; a
-    learned SwingUp policy's evaluation puts it in the same runs; the voltage drive has none."""
+    learned SwingUp policy's evaluation puts it in the same runs; so does the voltage drive's."""
     from cartpend import evaluate as ev
 
     p = ev.Protocol.for_task("swingup", starts=4, seconds=12.0, seed=3)
-    row, runs = ev.evaluate_actor(ev._LqrActor("swingup-energy-current", "current", None), p)
-    assert row.successes == row.runs == 4, [(r.figures["time_upright_s"], r.terminated) for r in runs]
-    assert all(2.0 < r.figures["time_upright_s"] < 8.0 for r in runs)
-    assert row.rms_theta_rad < 0.1 and row.max_abs_x_after_10s_m < 0.25
-    assert ev._task_of("swingup-energy-current") == "swingup" and ev.is_controller_name("swingup-energy-current")
-    assert ev.peer_name("swingup", "current") == "swingup-energy-current"
-    assert ev.peer_name("swingup", "voltage") is None and ev.peer_name("balance", "voltage") == "lqr-voltage-filtered"
+    for drive in ("current", "voltage"):
+        name = f"swingup-energy-{drive}"
+        row, runs = ev.evaluate_actor(ev._LqrActor(name, drive, None), p)
+        assert row.successes == row.runs == 4, (drive, [(r.figures["time_upright_s"], r.terminated) for r in runs])
+        assert all(2.0 < r.figures["time_upright_s"] < 8.0 for r in runs), drive
+        assert row.rms_theta_rad < 0.1 and row.max_abs_x_after_10s_m < 0.25, (drive, row)
+        assert ev._task_of(name) == "swingup" and ev.is_controller_name(name)
+        assert ev.peer_name("swingup", drive) == name
+    assert ev.peer_name("balance", "voltage") == "lqr-voltage-filtered"
     assert "swingup-energy-current" not in cartpend.baselines.controller_names("current", track=True)
     with pytest.raises(ValueError, match="not for voltage drive"):
         RustPolicy("swingup-energy-current", actuation="voltage")

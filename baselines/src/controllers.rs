@@ -22,6 +22,10 @@ pub enum ForceMap {
     DeadZoneCompensated { slope_a_per_n: f64, offset_a: f64, threshold_n: f64 },
     /// The gain is already in the command's unit (voltage designs, force input).
     Direct,
+    /// Voltage drive, back-EMF aside (the caller adds k_e x_dot / r): the
+    /// armature voltage that drives the current of F, V = (R r / k_T) F, plus
+    /// the amplifier's dead zone in the force's direction.
+    Voltage { volts_per_newton: f64, dead_zone_v: f64 },
 }
 
 impl ForceMap {
@@ -44,6 +48,13 @@ impl ForceMap {
                 }
             }
             ForceMap::Direct => force_n,
+            ForceMap::Voltage { volts_per_newton, dead_zone_v } => {
+                if force_n == 0.0 {
+                    0.0
+                } else {
+                    volts_per_newton * force_n + dead_zone_v * force_n.signum()
+                }
+            }
         }
     }
 }
@@ -234,6 +245,13 @@ pub struct EnergySwingUp {
     pub pivot_inertia_kg_m2: f64,
     /// Force to command during the swing (the balance phase uses `balance.map`).
     pub map: ForceMap,
+    /// Command per m/s of cart speed added to every command, in the command's
+    /// unit: the voltage drive's back-EMF k_e / r, so that both phases drive
+    /// a force as on the current drive (0 there: its current loop removes it).
+    pub emf_per_m_s: f64,
+    /// Largest swing force, N: the pump's gains were found on the current
+    /// drive, whose 12 A limit holds the swing to 27 N.
+    pub max_swing_force_n: f64,
     pub balancing: bool,
     pub label: String,
 }
@@ -265,6 +283,8 @@ impl EnergySwingUp {
             mgl_n_m: m * rc.gravity_m_s2 * l,
             pivot_inertia_kg_m2: m * l * l / 3.0 + m * l * l,
             map,
+            emf_per_m_s: 0.0,
+            max_swing_force_n: f64::INFINITY,
             balancing: false,
             label: format!("swingup+{}", balance.name()),
             balance,
@@ -294,10 +314,12 @@ impl Controller for EnergySwingUp {
         } else if th.abs() > 2.0 * self.catch_rad {
             self.balancing = false;
         }
+        let emf = self.emf_per_m_s * obs[1];
         if self.balancing {
-            return self.balance.command(&[obs[0], obs[1], th, obs[3]]);
+            return self.balance.command(&[obs[0], obs[1], th, obs[3]]) + emf;
         }
-        self.map.apply(self.swing_force_n(obs, th, energy))
+        let force_n = self.swing_force_n(obs, th, energy).clamp(-self.max_swing_force_n, self.max_swing_force_n);
+        self.map.apply(force_n) + emf
     }
 
     fn reset(&mut self) {

@@ -78,16 +78,48 @@ pub fn track_controller_name(actuation: Actuation) -> &'static str {
 
 /// SwingUp's designed controller, the peer a learned SwingUp policy is compared
 /// with: the energy pump of [`EnergySwingUp`] handing over to the report's filtered
-/// current LQR. Current drive only (the voltage drive would need the back-EMF in its
-/// force map, which is not built).
+/// current LQR, on the voltage drive through the armature's voltage with the
+/// back-EMF added.
 pub fn swingup_controller_name(actuation: Actuation) -> Option<&'static str> {
     match actuation {
-        Actuation::Voltage => None,
+        Actuation::Voltage => Some(SWINGUP_VOLTAGE),
         _ => Some(SWINGUP_CURRENT),
     }
 }
 
 const SWINGUP_CURRENT: &str = "swingup-energy-current";
+const SWINGUP_VOLTAGE: &str = "swingup-energy-voltage";
+
+/// The swing-up for the voltage drive: the same pump, servo and catch as the
+/// current drive's, every force through the armature's Ohm's law with the
+/// back-EMF of the measured cart speed added (the profile's R, k_T, r and k_e)
+/// and the amplifier's dead zone. The swing's force is held to the current
+/// drive's 12 A (27 N): with the 36 V amplifier's 74 N the same pump sent 10
+/// of 12 protocol starts over the top, uncaught.
+fn swingup_voltage(profile: &Profile) -> EnergySwingUp {
+    use env_core::effects::kinds::{BackEmf, DeadZone};
+    use env_core::EffectId;
+    let rc = profile.rig_constants();
+    let r = rc.pulley_radius_m;
+    let k_e = if profile.is_on(EffectId::BackEmf) { profile.values::<BackEmf>().back_emf_v_s_per_rad } else { 0.0 };
+    let dead_zone_v = if profile.is_on(EffectId::DeadZone) { profile.values::<DeadZone>().dead_zone_voltage_v } else { 0.0 };
+    let map = ForceMap::Voltage { volts_per_newton: rc.armature_resistance_ohm * r / rc.torque_constant_n_m_per_a, dead_zone_v };
+    // The catch drives a force as the current drive's does: the report's
+    // filtered current gains as forces (A / k_F) through the same map, the
+    // back-EMF added to every command (`emf_per_m_s`).
+    let case = ReportCase::CurrentFiltered;
+    let k_f = match ForceMap::REPORT_IDEAL {
+        ForceMap::Ideal { amps_per_newton } => amps_per_newton,
+        _ => unreachable!("REPORT_IDEAL is the ideal map"),
+    };
+    let balance = StateFeedback { k: case.table7_gain().map(|g| g / k_f), map, label: "lqr-current-filtered-as-force".into() };
+    EnergySwingUp {
+        label: SWINGUP_VOLTAGE.into(),
+        emf_per_m_s: k_e / r,
+        max_swing_force_n: 12.0 / k_f,
+        ..EnergySwingUp::for_profile(profile, balance, map)
+    }
+}
 
 /// The swing-up for the current drive: the swing's force through the ideal map
 /// (the rail's friction is in its feed-forward), the catch by the filtered gains
@@ -131,10 +163,11 @@ pub fn make_controller(name: &str, profile: &Profile) -> Result<Box<dyn Controll
         "lqi-track-current" => integral_to(Actuation::Current, ForceMap::REPORT_DEAD_ZONE, Q_TRACK, track_reference()),
         "lqi-track-voltage" => integral_to(Actuation::Voltage, ForceMap::Direct, Q_TRACK, track_reference()),
         SWINGUP_CURRENT => Ok(Box::new(swingup_current(profile))),
+        SWINGUP_VOLTAGE => Ok(Box::new(swingup_voltage(profile))),
         _ => Err(ConfigError::new(
             "controller",
             format!(
-                "unknown controller {name:?}; allowed: {}, {}, {}, {}, {SWINGUP_CURRENT}",
+                "unknown controller {name:?}; allowed: {}, {}, {}, {}, {SWINGUP_CURRENT}, {SWINGUP_VOLTAGE}",
                 controller_names(Actuation::Current).join(", "),
                 controller_names(Actuation::Voltage).join(", "),
                 track_controller_name(Actuation::Current),

@@ -38,14 +38,12 @@ fn integral_lqr_removes_the_offset_plain_lqr_leaves() {
     assert!(fi.steady_x_m.abs() < fp.steady_x_m.abs() || !fp.success, "integral {} vs plain {}", fi.steady_x_m, fp.steady_x_m);
 }
 
-#[test]
-fn energy_swing_up_swings_up_within_10_s_and_balances_inside_the_soft_limit() {
-    // SwingUp's protocol in Rust: 12 starts around hanging (the corners and centre of
-    // a +-0.05 box in x and theta, at rest and moving, each with its own noise seed),
-    // 15 s each. Success: upright (|theta| < 0.5 rad) within 10 s, never out again,
-    // and the cart inside the 0.5 m soft limit throughout. The bar is 10 of 12.
+/// SwingUp's protocol in Rust for the swing-up named `name` on `p`: 12 starts
+/// around hanging (the corners and centre of a +-0.05 box in x and theta, at
+/// rest and moving, each with its own noise seed), 15 s each. Per start:
+/// (upright within 10 s and never out again and inside the soft limit, up at s).
+fn swing_up_protocol(name: &str, p: &Profile) -> Vec<(bool, Option<f64>)> {
     use std::f64::consts::PI;
-    let p = Profile::report_rig();
     let mut starts = vec![];
     for (x0, v0) in [(0.0, 0.0), (0.05, -0.05), (-0.05, 0.05)] {
         for (th0, w0) in [(0.0, 0.0), (0.05, 0.0), (-0.05, 0.05), (0.02, -0.05)] {
@@ -55,29 +53,48 @@ fn energy_swing_up_swings_up_within_10_s_and_balances_inside_the_soft_limit() {
     let mut report = vec![];
     for (seed, s0) in starts.iter().enumerate() {
         let sc = Scenario { initial: InitialState::fixed(*s0), kicks: vec![] };
-        let mut c = baselines::sweep::make_controller("swingup-energy-current", &p).unwrap();
-        let tr = rollout::run(&p, &sc, c.as_mut(), 15.0, seed as u64).unwrap();
+        let mut c = baselines::sweep::make_controller(name, p).unwrap();
+        let tr = rollout::run(p, &sc, c.as_mut(), 15.0, seed as u64).unwrap();
         let inside = tr.state.iter().all(|s| s[0].abs() < 0.5);
         let up = tr.state.iter().position(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.5);
         let stays = up.is_some_and(|k| tr.state[k..].iter().all(|s| env_core::sensors::wrap_angle(s[2]).abs() < 0.5));
         let up_s = up.map(|k| tr.t_s[k]);
-        report.push((inside && stays && up_s.is_some_and(|t| t <= 10.0), up_s, inside));
+        report.push((inside && stays && up_s.is_some_and(|t| t <= 10.0), up_s));
     }
+    eprintln!("RESULT {name}: {report:?}");
+    report
+}
+
+/// The bar: 10 of 12 up within 10 s and held inside the soft limit,
+/// and no slow creep (the median start up within 8 s).
+fn assert_swings_up(report: &[(bool, Option<f64>)]) {
     let ok = report.iter().filter(|r| r.0).count();
-    assert!(ok >= 10, "swing-up succeeded {ok}/12: (success, up at s, inside) {report:?}");
-    // the pump is no slow creep: the median start is up within 8 s
+    assert!(ok >= 10, "swing-up succeeded {ok}/12: (success, up at s) {report:?}");
     let mut ups: Vec<f64> = report.iter().filter_map(|r| r.1).collect();
     ups.sort_by(f64::total_cmp);
     assert!(ups.len() >= 10 && ups[ups.len() / 2] < 8.0, "{ups:?}");
 }
 
 #[test]
-fn energy_swing_up_is_named_for_the_current_drive_only() {
+fn energy_swing_up_swings_up_within_10_s_and_balances_inside_the_soft_limit() {
+    assert_swings_up(&swing_up_protocol("swingup-energy-current", &Profile::report_rig()));
+}
+
+#[test]
+fn energy_swing_up_on_the_voltage_drive_swings_up_within_10_s() {
+    let mut p = Profile::report_rig();
+    p.actuation = Actuation::Voltage;
+    assert_swings_up(&swing_up_protocol("swingup-energy-voltage", &p));
+}
+
+#[test]
+fn energy_swing_up_is_named_for_each_drive() {
     use baselines::sweep::swingup_controller_name;
     assert_eq!(swingup_controller_name(Actuation::Current), Some("swingup-energy-current"));
-    assert_eq!(swingup_controller_name(Actuation::Voltage), None);
-    let c = baselines::sweep::make_controller("swingup-energy-current", &Profile::report_rig()).unwrap();
-    assert_eq!(c.name(), "swingup-energy-current");
+    assert_eq!(swingup_controller_name(Actuation::Voltage), Some("swingup-energy-voltage"));
+    for name in ["swingup-energy-current", "swingup-energy-voltage"] {
+        assert_eq!(baselines::sweep::make_controller(name, &Profile::report_rig()).unwrap().name(), name);
+    }
 }
 
 /// rms of x - x_ref over a run, m.

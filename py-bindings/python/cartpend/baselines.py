@@ -26,7 +26,7 @@ def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float =
 def controller_names(actuation: str, *, track: bool = False, swingup: bool = False) -> list[str]:
     """Rust controllers available for `actuation` ("current" or "voltage"); with
     `track=True` also the integral LQR that follows Track's default reference, with
-    `swingup=True` also SwingUp's energy swing-up (current drive only)."""
+    `swingup=True` also SwingUp's energy swing-up for the drive."""
     names = list(_core.controller_names(actuation))
     if track:
         names.append(_core.track_controller_name(actuation))

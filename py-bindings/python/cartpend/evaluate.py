@@ -43,7 +43,7 @@ LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-f
 #: Track's baseline: the integral LQR (LQI) following the task's default reference.
 LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
 #: SwingUp's baseline: the energy swing-up handing over to the filtered LQR, where the Rust
-#: registry builds one (the current drive only).
+#: registry builds one (both drives).
 SWINGUP_BY_ACTUATION = {a: n for a in ("current", "voltage") if (n := _core.swingup_controller_name(a)) is not None}
 #: The designed controller each task's learned policy is compared with, in the same runs.
 PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}

@@ -13,14 +13,14 @@ DESCRIPTION = (
     "0.2 rad start, kicks, 30 s on the full default profile; success k/n with its 95 % Wilson interval, "
     "rms theta, max |x| after 10 s and rms command over the runs that balanced (Track: also rms x - x_ref). "
     "The task's designed controller (Balance: the drive's report LQR; Track: the tracking LQI, "
-    "lqi-track-current / lqi-track-voltage; SwingUp: the energy swing-up, swingup-energy-current, current drive only) runs in the same runs (same starts, kicks and noise seeds) "
+    "lqi-track-current / lqi-track-voltage; SwingUp: the energy swing-up, swingup-energy-current / swingup-energy-voltage) runs in the same runs (same starts, kicks and noise seeds) "
     "unless --no-lqr. POLICY is a MODEL.zip written by `cartpend train` (or any SB3 zip), or a controller "
     "name (lqr, lqr-current-deadzone, lqi-track-current, swingup-energy-current, ...)."
 )
 
 
 def add_arguments(p) -> None:
-    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / a controller name (cartpend bench lists them; lqi-track-current, lqi-track-voltage, swingup-energy-current)")
+    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / a controller name (cartpend bench lists them; lqi-track-current, lqi-track-voltage, swingup-energy-current, swingup-energy-voltage with --actuation voltage)")
     p.add_argument("--task", choices=["balance", "track", "swingup"], default=None, help="task (default: the model's, or balance)")
     p.add_argument("--actuation", choices=["current", "voltage"], default=None, help="drive, for an LQR name (default: current)")
     p.add_argument("--profile", default=None, help="rig profile: built-in name or TOML path (default: report-rig)")
