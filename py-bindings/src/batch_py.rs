@@ -107,9 +107,9 @@ impl PyBatch {
     }
 
     /// Copies a checked action array into `self.actions`. A contiguous array
-    /// is copied with `to_vec` (no borrow-table entry: that lookup was a
-    /// tenth of a single env's step); a strided one is read through a
-    /// readonly borrow.
+    /// is copied with `to_vec`, which takes no entry in numpy's borrow table
+    /// (a readonly borrow registers and releases one on every call); a
+    /// strided one is read through a readonly borrow.
     fn copy_actions<T: numpy::Element + Copy>(&mut self, a: &Bound<'_, PyArrayDyn<T>>, to_f64: fn(T) -> f64) -> PyResult<()> {
         match a.to_vec() {
             Ok(v) => self.actions.iter_mut().zip(v).for_each(|(d, x)| *d = to_f64(x)),
