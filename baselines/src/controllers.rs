@@ -29,8 +29,10 @@ pub enum ForceMap {
 }
 
 impl ForceMap {
+    /// The report's k_F, A/N (eq. 17: r_m / k_T).
+    pub const REPORT_AMPS_PER_NEWTON: f64 = 0.4392;
     /// The report's k_F = 0.4392 A/N.
-    pub const REPORT_IDEAL: ForceMap = ForceMap::Ideal { amps_per_newton: 0.4392 };
+    pub const REPORT_IDEAL: ForceMap = ForceMap::Ideal { amps_per_newton: Self::REPORT_AMPS_PER_NEWTON };
     /// The report's Appendix Ie map.
     pub const REPORT_DEAD_ZONE: ForceMap =
         ForceMap::DeadZoneCompensated { slope_a_per_n: 0.482, offset_a: 2.51, threshold_n: 1.0 };

@@ -108,10 +108,7 @@ fn swingup_voltage(profile: &Profile) -> EnergySwingUp {
     // filtered current gains as forces (A / k_F) through the same map, the
     // back-EMF added to every command (`emf_per_m_s`).
     let case = ReportCase::CurrentFiltered;
-    let k_f = match ForceMap::REPORT_IDEAL {
-        ForceMap::Ideal { amps_per_newton } => amps_per_newton,
-        _ => unreachable!("REPORT_IDEAL is the ideal map"),
-    };
+    let k_f = ForceMap::REPORT_AMPS_PER_NEWTON;
     let balance = StateFeedback { k: case.table7_gain().map(|g| g / k_f), map, label: "lqr-current-filtered-as-force".into() };
     EnergySwingUp {
         label: SWINGUP_VOLTAGE.into(),
