@@ -212,6 +212,45 @@ def test_randomize_draws_per_reset():
     assert len(finals) == 3
 
 
+FRICTION_PATHS = ["effects.viscous.rail_viscous_n_s_per_m", "effects.coulomb.coulomb_n", "effects.stiction.breakaway_n"]
+
+
+def _cart_after(env, seed, steps=60):
+    env.reset(seed=seed)
+    for _ in range(steps):
+        obs, *_ = env.step(np.full(1, 0.5, np.float32))
+    return float(obs[0])
+
+
+def test_a_scale_group_draws_one_factor_per_reset():
+    kw = dict(kicks=[], initial_state="report", observation="state")
+    group = {"scale": {"rail_friction": {"factor": (0.7, 1.6), "paths": FRICTION_PATHS}}}
+    env = gym.make("cartpend/Balance-v0", randomize=group, **kw)
+    assert env.unwrapped.profile.randomize_scales() == [("rail_friction", 0.7, 1.6, FRICTION_PATHS)]
+    assert len({_cart_after(env, seed) for seed in range(3)}) == 3
+    # A factor pinned to 1 draws the profile's own values: the run is the plain one.
+    pinned = gym.make("cartpend/Balance-v0", randomize={"scale": {"rail_friction": {"factor": (1.0, 1.0), "paths": FRICTION_PATHS}}}, **kw)
+    plain = gym.make("cartpend/Balance-v0", **kw)
+    assert _cart_after(pinned, 5) == _cart_after(plain, 5)
+
+
+def test_the_default_randomization_scales_the_rail_friction_together():
+    from cartpend.benchmark import variant_toml
+    from cartpend.recipes import randomize_ranges
+
+    group = randomize_ranges()["scale"]["rail_friction"]
+    assert group["paths"] == FRICTION_PATHS
+    base = cartpend.Profile.builtin("report-rig")
+    factors = []
+    for k in range(5):
+        drawn = cartpend.Profile.from_toml(variant_toml(f"random-{k}", None))
+        f = [drawn.get(p) / base.get(p) for p in FRICTION_PATHS]
+        assert max(f) - min(f) < 1e-12, f"random-{k}: friction levels drawn apart: {f}"
+        assert group["factor"][0] <= f[0] <= group["factor"][1]
+        factors.append(f[0])
+    assert len(set(factors)) == 5
+
+
 def test_kicks_change_the_trajectory():
     a = gym.make("cartpend/Balance-v0", kicks=[], initial_state="report", observation="state")
     b = gym.make("cartpend/Balance-v0", kicks=[(0.05, 1.0)], initial_state="report", observation="state")

@@ -114,7 +114,7 @@ impl Batch {
     /// randomized draw the profile rejects can fail.
     fn reset_valid(&mut self, i: usize, seed: Option<u64>) -> Result<(), ConfigError> {
         let mut s = self.state(i);
-        let obs = if self.profile.randomize.is_empty() {
+        let obs = if !self.profile.is_randomized() {
             reset_env_with_model(&mut self.slots[i], &mut s, self.nominal, &self.scenario, seed)
         } else {
             reset_env(&mut self.slots[i], &mut s, &self.profile, &self.scenario, seed)?

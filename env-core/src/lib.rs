@@ -42,7 +42,7 @@ pub use effects::{effect_names, EffectId, CATALOG};
 pub use error::{ConfigError, Error, StepError};
 pub use model::Model;
 pub use observation::{Layout, ObsKind, Observer};
-pub use profile::{Actuation, Profile};
+pub use profile::{Actuation, Profile, ScaleGroup};
 pub use scenario::{InitialState, Kick, Scenario};
 pub use task::{ActionSpec, Cause, ObservationSpec, Reference, TaskKind, TaskSpec, Termination};
 pub use task_batch::{Autoreset, StepOut, TaskBatch};

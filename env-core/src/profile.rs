@@ -67,6 +67,26 @@ pub struct RandomRange {
     pub high: f64,
 }
 
+/// One factor, drawn at each episode's reset, that multiplies several
+/// parameters together.
+///
+/// Why: some quantities vary jointly on a real rig (the rail's friction
+/// levels all rise with belt tension and fall with fresh lubricant), and
+/// their order must survive the draw (breakaway >= Coulomb), which
+/// independent ranges cannot keep once they are wide.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScaleGroup {
+    /// Range of the factor, drawn uniformly (dimensionless, > 0).
+    pub low: f64,
+    pub high: f64,
+    /// Dotted parameter paths the factor multiplies (their profile values).
+    pub paths: Vec<String>,
+}
+
+/// Largest factor a scale group may draw: a rig 10x off its profile is not
+/// a variation of it.
+pub const MAX_SCALE_FACTOR: f64 = 10.0;
+
 /// A complete rig description.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
@@ -79,6 +99,9 @@ pub struct Profile {
     pub effects: Vec<EffectSetting>,
     /// Domain randomization: dotted parameter path -> range.
     pub randomize: BTreeMap<String, RandomRange>,
+    /// Domain randomization: group name -> one factor on several parameters
+    /// (`[randomize.scale.NAME]`), drawn after the ranges.
+    pub randomize_scales: BTreeMap<String, ScaleGroup>,
 }
 
 /// The report's rig, consistent with its experiment (the default).
@@ -102,6 +125,7 @@ impl Profile {
                 .map(|e| EffectSetting { on: false, values: e.params.iter().map(|p| p.default).collect() })
                 .collect(),
             randomize: BTreeMap::new(),
+            randomize_scales: BTreeMap::new(),
         }
     }
 
@@ -202,6 +226,10 @@ impl Profile {
 
     fn read_randomize(&mut self, t: &toml::Table) -> Result<(), ConfigError> {
         for (path, value) in t {
+            if path == "scale" {
+                self.read_scales(expect_table("randomize.scale", value)?)?;
+                continue;
+            }
             let field = format!("randomize.{path}");
             let arr = value
                 .as_array()
@@ -214,10 +242,89 @@ impl Profile {
         Ok(())
     }
 
+    /// Reads `[randomize.scale.NAME]` tables: `factor = [low, high]`, `paths = [...]`.
+    fn read_scales(&mut self, t: &toml::Table) -> Result<(), ConfigError> {
+        for (name, value) in t {
+            let field = format!("randomize.scale.{name}");
+            let g = expect_table(&field, value)?;
+            if let Some(k) = g.keys().find(|k| *k != "factor" && *k != "paths") {
+                return Err(ConfigError::new(format!("{field}.{k}"), "unknown key; allowed: factor, paths"));
+            }
+            let ffield = format!("{field}.factor");
+            let arr = g
+                .get("factor")
+                .and_then(|v| v.as_array())
+                .filter(|a| a.len() == 2)
+                .ok_or_else(|| ConfigError::new(&ffield, "must be a [low, high] pair"))?;
+            let (low, high) = (expect_num(&ffield, &arr[0])?, expect_num(&ffield, &arr[1])?);
+            let pfield = format!("{field}.paths");
+            let paths = g
+                .get("paths")
+                .and_then(|v| v.as_array())
+                .ok_or_else(|| ConfigError::new(&pfield, "must be a list of dotted parameter paths"))?
+                .iter()
+                .map(|v| v.as_str().map(str::to_string).ok_or_else(|| ConfigError::new(&pfield, "must be a list of strings")))
+                .collect::<Result<Vec<_>, _>>()?;
+            self.set_randomize_scale(name, low, high, &paths)?;
+        }
+        Ok(())
+    }
+
+    /// Adds a scale group: one factor in [low, high], drawn at each reset,
+    /// multiplies the profile values of every parameter in `paths`.
+    ///
+    /// Each path must be a real-valued parameter that no range and no other
+    /// group randomizes already, and both ends of the factor must keep it in
+    /// its spec's range.
+    pub fn set_randomize_scale(&mut self, name: &str, low: f64, high: f64, paths: &[String]) -> Result<(), ConfigError> {
+        let field = format!("randomize.scale.{name}");
+        if name.is_empty() || name.contains('.') {
+            return Err(ConfigError::new("randomize.scale", format!("group name must be non-empty and without dots, got {name:?}")));
+        }
+        let ffield = format!("{field}.factor");
+        for v in [low, high] {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_SCALE_FACTOR) {
+                return Err(ConfigError::new(&ffield, format!("must be in (0, {MAX_SCALE_FACTOR}], got {v}")));
+            }
+        }
+        if low > high {
+            return Err(ConfigError::new(&ffield, format!("low {low} must not exceed high {high}")));
+        }
+        if paths.is_empty() {
+            return Err(ConfigError::new(format!("{field}.paths"), "must name at least one parameter"));
+        }
+        for path in paths {
+            let pfield = format!("{field}.paths[{path:?}]");
+            let spec = self.spec_of(path).map_err(|e| ConfigError::new(&pfield, e.message))?;
+            if spec.integer {
+                return Err(ConfigError::new(&pfield, "is a whole count; a factor cannot scale it"));
+            }
+            if self.randomize.contains_key(path) {
+                return Err(ConfigError::new(&pfield, "already has its own [randomize] range"));
+            }
+            if let Some((other, _)) = self.randomize_scales.iter().find(|(n, g)| n.as_str() != name && g.paths.contains(path)) {
+                return Err(ConfigError::new(&pfield, format!("already scaled by group {other:?}")));
+            }
+            let base = self.get(path)?;
+            spec.check(&format!("{pfield} x {low}"), base * low)?;
+            spec.check(&format!("{pfield} x {high}"), base * high)?;
+        }
+        self.randomize_scales.insert(name.to_string(), ScaleGroup { low, high, paths: paths.to_vec() });
+        Ok(())
+    }
+
+    /// Whether any parameter is drawn at reset (ranges or scale groups).
+    pub fn is_randomized(&self) -> bool {
+        !self.randomize.is_empty() || !self.randomize_scales.is_empty()
+    }
+
     /// Adds a domain-randomization range for the parameter at `path`.
     pub fn set_randomize(&mut self, path: &str, low: f64, high: f64) -> Result<(), ConfigError> {
         let field = format!("randomize.{path}");
         let spec = self.spec_of(path).map_err(|e| ConfigError::new(&field, e.message))?;
+        if let Some((group, _)) = self.randomize_scales.iter().find(|(_, g)| g.paths.iter().any(|p| p == path)) {
+            return Err(ConfigError::new(&field, format!("already scaled by group {group:?} (randomize.scale)")));
+        }
         spec.check(&format!("{field}[0]"), low)?;
         spec.check(&format!("{field}[1]"), high)?;
         if low > high {
@@ -351,6 +458,9 @@ impl Profile {
             for (k, r) in &self.randomize {
                 out.push_str(&format!("{k:?} = [{}, {}]\n", fmt_num(r.low), fmt_num(r.high)));
             }
+        }
+        for (name, g) in &self.randomize_scales {
+            out.push_str(&format!("\n[randomize.scale.{name}]\nfactor = [{}, {}]\npaths = {:?}\n", fmt_num(g.low), fmt_num(g.high), g.paths));
         }
         out
     }

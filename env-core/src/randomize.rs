@@ -8,9 +8,11 @@ use crate::model::Model;
 use crate::profile::Profile;
 
 /// Draws every randomized parameter (in key order, so a seed always gives the
-/// same draw) and compiles the resulting model.
+/// same draw), then every scale group's factor (in name order, after the
+/// ranges, so profiles without groups draw as before), and compiles the
+/// resulting model.
 pub fn sample_model(base: &Profile, rng: &mut Xoshiro256PlusPlus) -> Result<Model, ConfigError> {
-    if base.randomize.is_empty() {
+    if !base.is_randomized() {
         return Model::from_profile(base);
     }
     let mut p = base.clone();
@@ -20,6 +22,13 @@ pub fn sample_model(base: &Profile, rng: &mut Xoshiro256PlusPlus) -> Result<Mode
             v = v.round();
         }
         p.set(path, v)?;
+    }
+    for g in base.randomize_scales.values() {
+        let f = if g.high > g.low { rng.random_range(g.low..g.high) } else { g.low };
+        for path in &g.paths {
+            let v = base.get(path)?;
+            p.set(path, v * f)?;
+        }
     }
     Model::from_profile(&p)
 }

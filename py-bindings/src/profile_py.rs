@@ -177,6 +177,17 @@ impl PyProfile {
         self.inner.randomize.iter().map(|(k, r)| (k.clone(), r.low, r.high)).collect()
     }
 
+    /// One factor drawn uniformly from [low, high] at each reset multiplies
+    /// the values of every parameter in `paths` (`[randomize.scale.NAME]`).
+    fn set_randomize_scale(&mut self, name: &str, low: f64, high: f64, paths: Vec<String>) -> PyResult<()> {
+        self.inner.set_randomize_scale(name, low, high, &paths).map_err(to_py)
+    }
+
+    /// The scale groups as `[(name, low, high, paths)]`.
+    fn randomize_scales(&self) -> Vec<(String, f64, f64, Vec<String>)> {
+        self.inner.randomize_scales.iter().map(|(k, g)| (k.clone(), g.low, g.high, g.paths.clone())).collect()
+    }
+
     /// Names of the effects that are on, in catalog order.
     fn effects_on(&self) -> Vec<&'static str> {
         self.inner.effects_on()

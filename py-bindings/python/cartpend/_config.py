@@ -21,7 +21,7 @@ COMMON_KWARGS = {
     "profile": "built-in name, path to a TOML file, dict shaped like one (or {'base': NAME, ...overrides}), or cartpend.Profile",
     "effects": "dict of catalog effect name -> bool, e.g. {'coulomb': False}",
     "params": "dict of dotted parameter path -> value, e.g. {'rig.cart_mass_kg': 1.4}",
-    "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset",
+    "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset; key 'scale': {name: {'factor': (low, high), 'paths': [...]}}, one factor on several parameters",
     "observation": '"measured" (sensors, default), "state" (true state), "history" (last readings and commands) or "estimate" (Kalman filter)',
     "history_length": 'readings and commands kept by observation="history": an int in [1, 1000] (default 4)',
     "action_units": '"normalized" ([-1, 1], default) or "physical" (A or V)',
@@ -166,14 +166,38 @@ def _overlay(d: Mapping) -> "_core.Profile":
 
 
 def _set_randomize(profile, field: str, ranges: Any) -> None:
-    """Sets `{path: (low, high)}` domain-randomization ranges on `profile`;
-    errors name `field[path]`."""
+    """Sets `{path: (low, high)}` domain-randomization ranges on `profile`,
+    and scale groups under the key `"scale"`: `{name: {"factor": (low, high),
+    "paths": [path, ...]}}` (one factor per reset on every path, as
+    `[randomize.scale.NAME]` in a profile); errors name `field[path]`."""
     for path, rng in _check_mapping(field, ranges).items():
+        if path == "scale":
+            _set_scales(profile, f"{field}['scale']", rng)
+            continue
         try:
             low, high = rng
         except (TypeError, ValueError):
             raise TypeError(f"{field}[{path!r}]: must be a (low, high) pair, got {rng!r}") from None
         profile.set_randomize(path, _number(f"{field}[{path!r}][0]", low), _number(f"{field}[{path!r}][1]", high))
+
+
+def _set_scales(profile, field: str, groups: Any) -> None:
+    for name, g in _check_mapping(field, groups).items():
+        gfield = f"{field}[{name!r}]"
+        g = _check_mapping(gfield, g)
+        unknown = sorted(set(g) - {"factor", "paths"})
+        if unknown:
+            raise ValueError(f"{gfield}[{unknown[0]!r}]: unknown key; allowed: 'factor', 'paths'")
+        try:
+            low, high = g["factor"]
+        except (KeyError, TypeError, ValueError):
+            raise TypeError(f"{gfield}['factor']: must be a (low, high) pair, got {g.get('factor')!r}") from None
+        paths = g.get("paths")
+        if not isinstance(paths, (list, tuple)) or not all(isinstance(p, str) for p in paths):
+            raise TypeError(f"{gfield}['paths']: must be a list of dotted parameter paths, got {paths!r}")
+        profile.set_randomize_scale(
+            str(name), _number(f"{gfield}['factor'][0]", low), _number(f"{gfield}['factor'][1]", high), list(paths)
+        )
 
 
 def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:

@@ -32,7 +32,7 @@ FIGURES = [
 BALANCED_ONLY = {"settling_time_s", "steady_x_m", "steady_theta_rad", "max_abs_x_after_10s_m"}
 #: The report's initial condition, eq. 49.
 REPORT_START = [0.0, 0.0, 0.2, 0.0]
-#: Variants `random-K`: the base profile with every range of hyperparams/randomize.yml drawn anew.
+#: Variants `random-K`: the base profile with every range and scale group of hyperparams/randomize.yml drawn anew.
 RANDOM_PREFIX = "random-"
 #: Seed of those draws; training draws come from the envs' own generators, so these are held out.
 HELD_OUT_SEED = 70_000
@@ -58,8 +58,15 @@ def variant_toml(variant: str, profile_toml: str | None) -> str:
     k = int(variant[len(RANDOM_PREFIX):])
     prof = load_profile(_core.Profile.from_toml(profile_toml) if profile_toml else None)
     rng = np.random.default_rng(HELD_OUT_SEED + k)
-    for path, (lo, hi) in randomize_ranges().items():
+    ranges = randomize_ranges()
+    scales = ranges.pop("scale", {})
+    for path, (lo, hi) in ranges.items():
         prof.set(path, float(rng.uniform(lo, hi)))
+    # After the ranges, in name order, as the envs draw them.
+    for _name, g in sorted(scales.items()):
+        f = float(rng.uniform(*g["factor"]))
+        for path in g["paths"]:
+            prof.set(path, prof.get(path) * f)
     prof.validate()
     return prof.to_toml()
 

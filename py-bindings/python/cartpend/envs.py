@@ -29,7 +29,7 @@ _COMMON_ARGS = """
     | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile, a dict shaped like one (unlisted effects off), `{"base": "report-rig", "rig": {...}, "effects": {...}}` (overrides on a base), or a `cartpend.Profile` |
     | `effects` | `None` | switches by catalog name, e.g. `{"coulomb": False, "sensor_noise": False}` (`cartpend effects` lists them) |
     | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
-    | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset |
+    | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset; `"scale": {name: {"factor": (low, high), "paths": [...]}}` draws one factor per reset for several parameters together |
     | `observation` | `"measured"` | `"measured"` (encoder, ADC, noise, filtered derivative), `"state"` (true state), `"history"` (the last readings and commands) or `"estimate"` (Kalman filter); see Observation options |
     | `history_length` | 4 | readings and commands kept by `observation="history"`, an int in [1, 1000] (ignored by the other options) |
     | `action_units` | `"normalized"` | `"normalized"` ([-1, 1] x amplifier range) or `"physical"` (A or V) |

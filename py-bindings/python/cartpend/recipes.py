@@ -202,6 +202,14 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
 
 
 def randomize_ranges() -> dict:
-    """The default domain-randomization ranges (hyperparams/randomize.yml)."""
+    """The default domain randomization (hyperparams/randomize.yml), as the
+    envs' `randomize` keyword takes it: `{path: (low, high)}`, and the scale
+    groups under `"scale"`: `{name: {"factor": (low, high), "paths": [...]}}`."""
     d = yaml.safe_load((HERE / "randomize.yml").read_text()) or {}
-    return {k: tuple(v) for k, v in (d.get("ranges") or {}).items()}
+    out: dict = {k: tuple(v) for k, v in (d.get("ranges") or {}).items()}
+    scales = {
+        name: {"factor": tuple(g["factor"]), "paths": list(g["paths"])} for name, g in (d.get("scales") or {}).items()
+    }
+    if scales:
+        out["scale"] = scales
+    return out

@@ -71,12 +71,15 @@ def train_env_kwargs(spec: TrainSpec) -> dict:
     kw = dict(spec.recipe.env_kwargs)
     kw["actuation"] = spec.actuation
     prof = load_profile(spec.profile)
-    if spec.randomize and not prof.randomize():
+    if spec.randomize and not (prof.randomize() or prof.randomize_scales()):
         kw["randomize"] = randomize_ranges()
     elif not spec.randomize:
+        # Without --randomize the profile's own draws are pinned to its values.
         for path, _lo, _hi in prof.randomize():
             v = prof.get(path)
             prof.set_randomize(path, v, v)
+        for name, _lo, _hi, paths in prof.randomize_scales():
+            prof.set_randomize_scale(name, 1.0, 1.0, paths)
     kw["profile"] = prof
     return kw
 

@@ -1,16 +1,25 @@
 # Domain-randomization ranges `cartpend train --randomize` uses when the
 # training profile has no [randomize] table of its own; `cartpend bench
 # --robustness` draws held-out profiles from them (seeds training never used).
-# Each is {dotted parameter path: [low, high]}, drawn uniformly at every reset.
-# Around report-rig: masses +-10 %, rail friction +-30 % (Coulomb below the
-# breakaway force in every draw), a second of command delay is not drawn (it
-# is a whole-sample count).
-# format: 1
+# `ranges`: {dotted parameter path: [low, high]}, each drawn uniformly at every
+# reset. `scales`: {group: {factor: [low, high], paths: [...]}}, one factor drawn
+# at every reset multiplies every path's profile value (a profile's
+# [randomize.scale.GROUP]).
+# Around report-rig: masses +-10 %, the angle noise, and the rail's friction
+# -30 % to +60 % as one factor on viscous, Coulomb and breakaway (they rise and
+# fall together on a real rail, and one factor keeps breakaway above Coulomb;
+# drawn apart, ranges this wide would not). Command delay is not drawn (it is a
+# whole-sample count).
+# format: 2
 
 ranges:
   rig.cart_mass_kg: [1.17, 1.43]
   rig.pendulum_mass_kg: [0.25, 0.30]
-  effects.viscous.rail_viscous_n_s_per_m: [3.6, 6.7]
-  effects.coulomb.coulomb_n: [3.7, 5.3]
-  effects.stiction.breakaway_n: [5.72, 7.4]
   effects.sensor_noise.noise_theta_rad: [0.0003, 0.001]
+scales:
+  rail_friction:
+    factor: [0.7, 1.6]
+    paths:
+      - effects.viscous.rail_viscous_n_s_per_m
+      - effects.coulomb.coulomb_n
+      - effects.stiction.breakaway_n
