@@ -23,7 +23,7 @@ SHORT_STARTS = 5
 
 def test_policies_are_shipped_for_both_drives_and_every_task():
     metas = [policy_mod.read_meta(p) for p in SHIPPED]
-    for task in ("balance", "track"):
+    for task in ("balance", "track", "swingup"):
         assert {m["actuation"] for m in metas if m["task"] == task} == {"current", "voltage"}, [p.name for p in SHIPPED]
     assert {m["task"] for m in metas} == {"balance", "track", "swingup"}, [p.name for p in SHIPPED]
 
