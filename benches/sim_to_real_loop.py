@@ -1,11 +1,15 @@
 """Sim-to-real, end to end, on the virtual rig (issue 12, item 7).
 
-    .venv/bin/python benches/sim_to_real_loop.py [--seconds 30] [--out out/sim2real]
-        [--set effects.angle_offset.angle_offset_rad=0.02 --on angle_offset]
+    .venv/bin/python benches/sim_to_real_loop.py [--case angle-offset] [--seed 0] [--clock sim]
+        [--seconds 30] [--out out/sim2real] [--set PATH=VALUE --on EFFECT]
 
-1. `cartpend virtual-rig` serves a rig whose profile differs from the nominal
-   report-rig (default: a 0.02 rad angle offset, the potentiometer's zero off
-   true vertical, which the nominal model does not have);
+1. a virtual rig serves a rig whose profile differs from the nominal
+   report-rig: one of `CASES` (default: a 0.02 rad angle offset, the
+   potentiometer's zero off true vertical, which the nominal model does not
+   have), or the `--set` / `--on` changes given. By default it is `sim://`
+   (the virtual rig inside the deploy process, on the simulated clock:
+   deterministic for a seed whatever the machine's load); `--clock real`
+   serves `cartpend virtual-rig` over loopback UDP in real time instead;
 2. `cartpend deploy` runs the report's LQR (lqr-current-deadzone) on it and
    logs the run; `cartpend log export` writes it as CSV;
 3. `cartpend sysid fit` diagnoses the log against report-rig and writes
@@ -17,8 +21,7 @@
 Prints the before / after table against what the virtual rig measured (from
 its log: the measured x and theta, the command sent; the predictions are
 taken from the simulated readings in the same way), with each prediction's
-error, and writes it to DIR/table.md. Runs in real time (the rig is served at
-200 Hz), so it is a script, not a test.
+error, and writes it to DIR/table.md and DIR/table.json.
 """
 
 from __future__ import annotations
@@ -35,6 +38,15 @@ import numpy as np
 
 BIN = Path(sys.executable).parent
 CONTROLLER = "lqr-current-deadzone"
+#: name -> (virtual-rig --set changes, --on effects): rigs that differ from report-rig in one way
+CASES = {
+    "angle-offset": (["effects.angle_offset.angle_offset_rad=0.02"], ["angle_offset"]),
+    # breakaway first: a profile checks breakaway >= Coulomb at every single change
+    "friction+50%": (["effects.stiction.breakaway_n=8.57", "effects.coulomb.coulomb_n=7.935",
+                      "effects.viscous.rail_viscous_n_s_per_m=7.70"], []),
+    "delay+1": (["effects.delay.command_delay_samples=2"], []),
+    "dead-zone-50%": (["effects.dead_zone.dead_zone_a=0.5"], []),
+}
 FIGURES = (("rms_theta_rad", "rms theta, rad"), ("max_abs_x_after_10s_m", "max |x| after 10 s, m"), ("rms_command", "rms command, A"))
 
 
@@ -78,28 +90,37 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=30.0, help="run length, s")
     ap.add_argument("--out", type=Path, default=Path("out/sim2real"))
-    ap.add_argument("--port", type=int, default=9137)
-    ap.add_argument("--set", action="append", default=None, help="virtual rig profile change, PATH=VALUE (repeatable)")
-    ap.add_argument("--on", action="append", default=None, help="effect switched on in the virtual rig (repeatable)")
+    ap.add_argument("--port", type=int, default=9137, help="UDP port of the real-clock rig")
+    ap.add_argument("--case", choices=sorted(CASES), default="angle-offset", help="how the virtual rig differs from report-rig")
+    ap.add_argument("--seed", type=int, default=0, help="the virtual rig's noise seed (sim clock)")
+    ap.add_argument("--clock", choices=["sim", "real"], default="sim",
+                    help="sim:// on the simulated clock (default), or cartpend virtual-rig over UDP in real time")
+    ap.add_argument("--set", action="append", default=None, help="virtual rig profile change, PATH=VALUE (repeatable; replaces --case)")
+    ap.add_argument("--on", action="append", default=None, help="effect switched on in the virtual rig (repeatable; with --set)")
     args = ap.parse_args()
-    sets = args.set or ["effects.angle_offset.angle_offset_rad=0.02"]
-    ons = args.on if args.on is not None else ["angle_offset"]
+    sets, ons = (args.set, args.on or []) if args.set or args.on else CASES[args.case]
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
 
-    rig_cmd = [str(BIN / "cartpend"), "virtual-rig", "--udp", f"127.0.0.1:{args.port}", "--episodes", "1", "--idle-timeout", "30"]
-    for s in sets:
-        rig_cmd += ["--set", s]
-    for e in ons:
-        rig_cmd += ["--on", e]
-    print("$", " ".join(rig_cmd), flush=True)
-    rig = subprocess.Popen(rig_cmd)
-    time.sleep(1.0)
-    try:
-        run(str(BIN / "cartpend"), "deploy", "--policy", CONTROLLER, "--rig", f"udp://127.0.0.1:{args.port}",
-            "--seconds", f"{args.seconds:g}", "--log", str(out / "run.log"), "--status-every", "0")
-    finally:
-        rig.wait(timeout=60)
+    deploy = [str(BIN / "cartpend"), "deploy", "--policy", CONTROLLER, "--seconds", f"{args.seconds:g}",
+              "--log", str(out / "run.log"), "--status-every", "0"]
+    if args.clock == "sim":
+        url = "sim://?" + "&".join([f"set={p}:{v}" for p, _, v in (s.partition("=") for s in sets)] + [f"on={e}" for e in ons]
+                                   + [f"seed={args.seed}"])
+        run(*deploy, "--rig", url)
+    else:
+        rig_cmd = [str(BIN / "cartpend"), "virtual-rig", "--udp", f"127.0.0.1:{args.port}", "--episodes", "1", "--idle-timeout", "30"]
+        for s in sets:
+            rig_cmd += ["--set", s]
+        for e in ons:
+            rig_cmd += ["--on", e]
+        print("$", " ".join(rig_cmd), flush=True)
+        rig = subprocess.Popen(rig_cmd)
+        time.sleep(1.0)
+        try:
+            run(*deploy, "--rig", f"udp://127.0.0.1:{args.port}")
+        finally:
+            rig.wait(timeout=60)
     run(str(BIN / "cartpend"), "log", "export", str(out / "run.log"), "--csv", str(out / "run.csv"))
     run(str(BIN / "cartpend"), "sysid", "fit", "--data", str(out / "run.csv"), "--model", "report-rig", "--out", str(out / "sysid"), "--quiet")
 
@@ -108,7 +129,9 @@ def main() -> None:
     after = predicted(str(out / "sysid" / "profile.toml"), rig_fig["seconds"], out / "bench-after")
     named = json.loads((out / "sysid" / "summary.json").read_text()).get("named_effects")
 
-    lines = [f"Virtual rig: report-rig with {', '.join(sets)}; {CONTROLLER}, {rig_fig['seconds']:.1f} s from 0.2 rad.",
+    changes = ", ".join(sets + [f"{e} on" for e in ons])
+    lines = [f"Virtual rig ({args.clock} clock, seed {args.seed}): report-rig with {changes}; {CONTROLLER}, "
+             f"{rig_fig['seconds']:.1f} s from 0.2 rad.",
              f"sysid named: {named}", "",
              "| figure | virtual rig | predicted, report-rig | error | predicted, identified | error |", "|---|---|---|---|---|---|"]
     for k, label in FIGURES:
@@ -118,6 +141,8 @@ def main() -> None:
     table = "\n".join(lines)
     print("\n" + table)
     (out / "table.md").write_text(table + "\n")
+    (out / "table.json").write_text(json.dumps({"changes": sets, "on": ons, "clock": args.clock, "seed": args.seed,
+                                                "named": named, "rig": rig_fig, "before": before, "after": after}, indent=2))
 
 
 if __name__ == "__main__":
