@@ -106,6 +106,8 @@ def test_unknown_kwarg():
          ValueError, "own \\[randomize\\] range"),
         ({"randomize": {"scale": {"f": {"factor": (0.7, 1.5), "paths": ["effects.delay.command_delay_samples"]}}}},
          ValueError, "whole count"),
+        ({"observer_profile": "no-such-profile"}, ValueError, "observer_profile: 'no-such-profile' is neither a built-in profile"),
+        ({"observer_profile": 3}, TypeError, "observer_profile: must be a built-in name"),
         ({"actuation": "force"}, ValueError, "actuation: must be one of 'current', 'voltage'"),
         ({"observation": "pixels"}, ValueError, 'observation: must be "measured" or "state"'),
         ({"action_units": "amps"}, ValueError, 'action_units: must be "normalized" or "physical"'),

@@ -86,3 +86,25 @@ def test_a_policy_of_the_other_drive_is_refused_by_the_rust_loop_policy(tmp_path
     volt = next(p for p in SHIPPED if policy_mod.read_meta(p)["actuation"] == "voltage")
     with pytest.raises(ValueError, match="trained for the voltage drive"):
         _core.MlpPolicy(str(export_policy(volt, tmp_path / "v.json")), "report-rig")
+
+
+def test_on_another_rig_a_policy_is_evaluated_with_its_deployed_observer(monkeypatch):
+    """`evaluate(..., profile=RIG)` simulates RIG, but the policy's observer is built on its training
+    profile, as `cartpend deploy` builds it (tests/test_rig_observations.py shows the two agree)."""
+    import gymnasium
+
+    seen, real = [], gymnasium.make
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(gymnasium, "make", spy)
+    path = next(p for p in SHIPPED if policy_mod.read_meta(p)["task"] == "balance")
+    pol = policy_mod.load(path)
+    rig = {"base": "report-rig", "effects": {"coulomb": {"coulomb_n": 4.0}}}
+    ev.evaluate(pol, ev.Protocol.for_task("balance", starts=1, seconds=0.5), profile=rig, lqr=False)
+    assert seen and all(kw["observer_profile"] == pol.training_profile() for kw in seen)
+    from cartpend._config import load_profile
+
+    assert all(load_profile(kw["profile"]) == load_profile(rig) for kw in seen)

@@ -113,3 +113,45 @@ def test_rig_env_refuses_the_true_state(tmp_path):
     env = cartpend.RigEnv("udp://127.0.0.1:9", "swingup", log_dir=str(tmp_path), observation="history", history_length=2)
     assert env.observation_space == gym.make("cartpend/SwingUp-v0", observation="history", history_length=2).observation_space
     env.close()
+
+
+FRICTION_50 = {"stiction": {"breakaway_n": 8.57}, "coulomb": {"coulomb_n": 7.935}, "viscous": {"rail_viscous_n_s_per_m": 7.70}}
+
+
+def test_on_a_rig_unlike_the_profile_the_simulated_estimate_needs_the_deployed_observers_profile(tmp_path):
+    """A rig with 50 % more rail friction than report-rig, run through RigEnv on report-rig (the
+    deployed observer knows only the nominal profile). The simulated env of that rig predicts the
+    rig's estimate rows only with `observer_profile="report-rig"`; by default its estimator knows
+    the rig's true friction, which no deployed observer does."""
+    lqr = RustPolicy("lqr-current-deadzone")
+    sets = "&".join(f"set=effects.{e}.{k}:{v}" for e, kv in FRICTION_50.items() for k, v in kv.items())
+    url = f"sim://?initial={','.join(map(str, INITIAL))}&assist=0.5&seed={SEED}&{sets}"
+    env = cartpend.RigEnv(url, "balance", log_dir=str(tmp_path), startup="none", episode_length_s=1.0,
+                          observation="estimate", **TOLERANT)
+    obs, info = env.reset()
+    rows, readings, actions, late = [obs], [info["reading"]], [], False
+    while True:
+        a = lqr.predict(np.array(readings[-1], np.float32))[0]
+        obs, _, term, trunc, info = env.step(a)
+        rows.append(obs), readings.append(info["reading"]), actions.append(a)
+        late |= info["late"]
+        if term or trunc:
+            break
+    cfg = env._cfg
+    env.close()
+    assert not late and len(actions) > 50
+    rig_profile = {"base": "report-rig", "effects": FRICTION_50}
+
+    def sim_rows(**kw):
+        sim = gym.make("cartpend/Balance-v0", observation="estimate", profile=rig_profile,
+                       initial_state=(INITIAL, INITIAL), kicks=[], **kw).unwrapped
+        out = [sim.reset(seed=SEED)[0]]
+        for t, a in enumerate(actions):
+            out.append(sim.step(_as_the_rig_applies(a, cfg))[0])
+            assert np.array_equal(sim.reading, np.array(readings[t + 1])), t  # the same rig, reading for reading
+        return np.array(out)
+
+    deployed = np.max(np.abs(sim_rows(observer_profile="report-rig") - np.array(rows)))
+    knowing = np.max(np.abs(sim_rows() - np.array(rows)))
+    assert deployed < 1e-4, deployed
+    assert knowing > 100 * max(deployed, 1e-6), (knowing, deployed)

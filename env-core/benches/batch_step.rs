@@ -51,7 +51,7 @@ fn bench_task_batch(c: &mut Criterion) {
     let spec = TaskSpec {
         kind: TaskKind::Balance,
         action: ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap(),
-        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None },
+        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None, observer_profile: None },
         termination: Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 },
         scenario: Scenario { initial: d.initial, kicks: d.kicks },
         reference: None,

@@ -140,7 +140,21 @@ impl Batch {
         command_limit: f64,
         reading_bounds: Option<&[f64]>,
     ) -> Result<(), ConfigError> {
-        let mut proto = Observer::new(kind, layout, &self.nominal, command_limit)?;
+        self.set_observer_on(&self.nominal.clone(), kind, layout, command_limit, reading_bounds)
+    }
+
+    /// [`Batch::set_observer`] with the observer's model given: the model a
+    /// deployed policy's observer runs on, which need not be the simulated
+    /// rig's (see [`crate::ObservationSpec::observer_profile`]).
+    pub fn set_observer_on(
+        &mut self,
+        model: &Model,
+        kind: ObsKind,
+        layout: Layout,
+        command_limit: f64,
+        reading_bounds: Option<&[f64]>,
+    ) -> Result<(), ConfigError> {
+        let mut proto = Observer::new(kind, layout, model, command_limit)?;
         if let Some(b) = reading_bounds {
             proto = proto.with_reading_bounds(b)?;
         }
@@ -150,6 +164,11 @@ impl Batch {
             self.slots[i].observer = Some(o);
         }
         Ok(())
+    }
+
+    /// The model compiled from the batch's profile without its random draws.
+    pub fn nominal(&self) -> &Model {
+        &self.nominal
     }
 
     /// The observer of environment `i`, if the batch keeps them.

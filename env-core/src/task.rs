@@ -9,7 +9,9 @@
 //! that a policy meets the same contract in simulation and on the rig.
 
 use crate::error::{ConfigError, StepError};
+use crate::model::Model;
 use crate::observation::{Layout, ObsKind};
+use crate::profile::Profile;
 use crate::scenario::{InitialState, Kick, Scenario};
 
 /// The three tasks of the benchmark.
@@ -263,6 +265,25 @@ pub struct ObservationSpec {
     pub command_limit: f64,
     /// Replaces the default +- bounds of one reading's entries.
     pub reading_bounds: Option<Vec<f64>>,
+    /// The profile the observer's model is compiled from (the estimate's
+    /// physics and noise figures): the one a deployed policy's observer is
+    /// built on. `None`: the env's own profile.
+    ///
+    /// Why: an env that simulates a rig other than the policy's nominal one
+    /// (a robustness variant, a transfer rig) would otherwise hand the
+    /// policy an estimator that knows that rig, which no deployed observer
+    /// does, and predict a transfer better than the rig gives.
+    pub observer_profile: Option<Profile>,
+}
+
+impl ObservationSpec {
+    /// The model the observer runs on: `observer_profile`'s, else `own`.
+    pub fn observer_model(&self, own: &Model) -> Result<Model, ConfigError> {
+        match &self.observer_profile {
+            Some(p) => Model::from_profile(p),
+            None => Ok(*own),
+        }
+    }
 }
 
 /// The whole contract of one env (see the module doc).

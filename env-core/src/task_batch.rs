@@ -65,7 +65,8 @@ impl TaskBatch {
         spec.validate()?;
         let mut batch = Batch::new(profile, spec.scenario.clone(), n, seed)?;
         let o = &spec.observation;
-        batch.set_observer(o.kind, o.layout, o.command_limit, o.reading_bounds.as_deref())?;
+        let model = o.observer_model(batch.nominal())?;
+        batch.set_observer_on(&model, o.kind, o.layout, o.command_limit, o.reading_bounds.as_deref())?;
         let observer_width = batch.observer(0).map_or(0, |o| o.width());
         Ok(TaskBatch { batch, spec, autoreset, commands: vec![0.0; n], pending: vec![false; n], active: vec![true; n], observer_width })
     }

@@ -13,7 +13,7 @@ fn spec(kind: TaskKind, profile: &Profile, max_steps: u64) -> TaskSpec {
     TaskSpec {
         kind,
         action: ActionSpec::new(-1.0, 1.0, limit, profile.is_on(EffectId::Saturation)).unwrap(),
-        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: limit, reading_bounds: None },
+        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: limit, reading_bounds: None, observer_profile: None },
         termination: Termination {
             max_angle_rad: d.max_angle_rad.unwrap_or(f64::INFINITY),
             x_limit_m: profile.get("effects.soft_limit.soft_limit_m").unwrap(),
@@ -261,4 +261,42 @@ fn task_batch_is_bit_identical_on_one_and_two_threads() {
         })
     };
     assert_eq!(run(1), run(2));
+}
+
+/// The observer can run on another profile than the simulated rig's (the one
+/// a deployed policy's observer is built on): the physics stays the rig's,
+/// only the estimate changes, and naming the rig's own profile changes nothing.
+#[test]
+fn an_observer_profile_changes_the_estimate_and_not_the_physics() {
+    let nominal = Profile::report_rig();
+    let mut rig = nominal.clone();
+    rig.set("effects.stiction.breakaway_n", 8.57).unwrap();
+    rig.set("effects.coulomb.coulomb_n", 7.935).unwrap();
+    rig.set("effects.viscous.rail_viscous_n_s_per_m", 7.70).unwrap();
+    let with = |observer_profile: Option<Profile>| {
+        let mut s = spec(TaskKind::Balance, &rig, 400);
+        s.observation.kind = ObsKind::Estimate;
+        s.observation.observer_profile = observer_profile;
+        let mut tb = TaskBatch::new(rig.clone(), s, 1, 3, Autoreset::Off).unwrap();
+        let w = tb.width();
+        let mut bufs = Bufs::new(1, w);
+        let mut rows = Vec::new();
+        let mut states = Vec::new();
+        for k in 0..300 {
+            // A command that makes the cart stick and slip: friction levels matter.
+            let a = if (k / 40) % 2 == 0 { 0.35 } else { -0.35 };
+            tb.step(&[a], bufs.out(false)).unwrap();
+            rows.extend_from_slice(&bufs.obs);
+            states.push(tb.batch().state(0).to_array());
+        }
+        (rows, states)
+    };
+    let (own_rows, own_states) = with(None);
+    let (same_rows, same_states) = with(Some(rig.clone()));
+    let (nom_rows, nom_states) = with(Some(nominal.clone()));
+    assert_eq!(own_rows, same_rows, "the rig's own profile as observer profile is the default");
+    assert_eq!(own_states, same_states);
+    assert_eq!(own_states, nom_states, "the observer must not change the physics");
+    let diff = own_rows.iter().zip(&nom_rows).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(diff > 1e-3, "an estimator on other friction levels estimates otherwise (largest difference {diff})");
 }

@@ -23,9 +23,11 @@ pub(crate) struct PyTaskSpec {
 }
 
 impl PyTaskSpec {
-    /// The observer the spec's observation option gives on the profile's nominal model.
+    /// The observer the spec's observation option gives on the profile's
+    /// nominal model (or the observer profile's, where the spec has one).
     fn make_observer(&self) -> PyResult<Observer> {
-        let model = Model::from_profile(&self.profile).map_err(to_py)?;
+        let own = Model::from_profile(&self.profile).map_err(to_py)?;
+        let model = self.inner.observation.observer_model(&own).map_err(to_py)?;
         let o = &self.inner.observation;
         let mut obs = Observer::new(o.kind, o.layout, &model, o.command_limit).map_err(to_py)?;
         if let Some(b) = &o.reading_bounds {
@@ -42,12 +44,14 @@ impl PyTaskSpec {
     /// `action_scale` to give the command (A or V), clipped to the box while
     /// the profile's `saturation` is on. `command_limit` (A or V) normalizes
     /// the reward's effort term and a history's commands. The soft limit and
-    /// the control period are the profile's.
+    /// the control period are the profile's. `observer_profile`: the profile
+    /// the observer's model comes from (the one the deployed policy's observer
+    /// is built on), default `profile`.
     #[new]
     #[pyo3(signature = (task, profile, *, action_low, action_high, action_scale, command_limit,
                         observation = "measured", history_length = 4, obs_bound = None,
                         max_angle_rad = None, max_steps, initial_low, initial_high, kicks,
-                        reference_amplitude_m = None, reference_period_s = None))]
+                        reference_amplitude_m = None, reference_period_s = None, observer_profile = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         task: &str,
@@ -66,6 +70,7 @@ impl PyTaskSpec {
         kicks: Vec<(f64, f64)>,
         reference_amplitude_m: Option<f64>,
         reference_period_s: Option<f64>,
+        observer_profile: Option<PyProfile>,
     ) -> PyResult<Self> {
         let kind = TaskKind::parse(task).map_err(to_py)?;
         let defaults = kind.defaults();
@@ -83,6 +88,7 @@ impl PyTaskSpec {
                 layout: defaults.layout,
                 command_limit,
                 reading_bounds: obs_bound,
+                observer_profile: observer_profile.map(|p| p.inner),
             },
             termination: Termination {
                 max_angle_rad: max_angle_rad.or(defaults.max_angle_rad).unwrap_or(f64::INFINITY),

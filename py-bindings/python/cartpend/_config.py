@@ -22,6 +22,7 @@ COMMON_KWARGS = {
     "effects": "dict of catalog effect name -> bool, e.g. {'coulomb': False}",
     "params": "dict of dotted parameter path -> value, e.g. {'rig.cart_mass_kg': 1.4}",
     "randomize": "dict of dotted parameter path -> (low, high), drawn at every reset; key 'scale': {name: {'factor': (low, high), 'paths': [...]}}, one factor on several parameters",
+    "observer_profile": "profile the observer's model comes from (as 'profile'; the one a deployed policy's observer is built on), default: the env's profile",
     "observation": '"measured" (sensors, default), "state" (true state), "history" (last readings and commands) or "estimate" (Kalman filter)',
     "history_length": 'readings and commands kept by observation="history": an int in [1, 1000] (default 4)',
     "action_units": '"normalized" ([-1, 1], default) or "physical" (A or V)',
@@ -77,6 +78,8 @@ class EnvConfig:
     render_mode: str | None
     extra: dict
     history_length: int = DEFAULT_HISTORY_LENGTH
+    #: the observer's model's profile (None: `profile`), in the env's drive
+    observer_profile: Any = None
 
 
 def _check_mapping(name: str, value: Any) -> Mapping:
@@ -198,6 +201,19 @@ def _set_scales(profile, field: str, groups: Any) -> None:
         profile.set_randomize_scale(
             str(name), _number(f"{gfield}['factor'][0]", low), _number(f"{gfield}['factor'][1]", high), list(paths)
         )
+
+
+def _observer_profile(value: Any, actuation: str) -> "_core.Profile | None":
+    """The observer's profile, in the env's drive (the deployed rig's amplifier runs in the policy's mode)."""
+    if value is None:
+        return None
+    try:
+        p = load_profile(value)
+    except (TypeError, ValueError) as e:
+        msg = str(e)
+        raise type(e)("observer_profile: " + (msg[len("profile: "):] if msg.startswith("profile: ") else msg)) from None
+    p.actuation = actuation
+    return p
 
 
 def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:
@@ -331,6 +347,7 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
     kicks = _kicks(kwargs["kicks"] if "kicks" in kwargs else defaults.kicks)
 
     extra = {k: kwargs[k] for k in defaults.extra_kwargs if k in kwargs}
+    observer_profile = _observer_profile(kwargs.get("observer_profile"), actuation)
 
     return EnvConfig(
         profile=profile,
@@ -352,6 +369,7 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         rail_half_length_m=profile.get("rig.rail_half_length_m"),
         max_angle_rad=max_angle,
         render_mode=render_mode,
+        observer_profile=observer_profile,
         extra=extra,
         history_length=history_length,
     )

@@ -64,6 +64,7 @@ class TaskSpec:
         kicks: list[tuple[float, float]],
         reference_amplitude_m: float | None = None,
         reference_period_s: float | None = None,
+        observer_profile: Profile | None = None,
     ) -> None: ...
     @property
     def task(self) -> str: ...

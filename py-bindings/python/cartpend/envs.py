@@ -31,6 +31,7 @@ _COMMON_ARGS = """
     | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
     | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset; `"scale": {name: {"factor": (low, high), "paths": [...]}}` draws one factor per reset for several parameters together |
     | `observation` | `"measured"` | `"measured"` (encoder, ADC, noise, filtered derivative), `"state"` (true state), `"history"` (the last readings and commands) or `"estimate"` (Kalman filter); see Observation options |
+    | `observer_profile` | `None` (the env's `profile`) | the profile the observer's model comes from (as `profile`, in the env's drive): the one a deployed policy's observer is built on. Set it to the training profile when the env simulates another rig (a robustness variant, a transfer rig), so that `"estimate"` does not know that rig's values, which no deployed observer does |
     | `history_length` | 4 | readings and commands kept by `observation="history"`, an int in [1, 1000] (ignored by the other options) |
     | `action_units` | `"normalized"` | `"normalized"` ([-1, 1] x amplifier range) or `"physical"` (A or V) |
     | `episode_length_s` | per task | truncation time, s; `max_episode_steps` (periods) overrides it |

@@ -194,6 +194,10 @@ class _PolicyActor:
     def env_kwargs(self) -> dict:
         return self.policy.env_kwargs()
 
+    def observer_profile(self):
+        """Its deployed observer's profile: the training one (see `run_episodes`)."""
+        return self.policy.training_profile()
+
     def start(self, n: int) -> None:
         pass
 
@@ -251,6 +255,11 @@ def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | N
     kw.update(extra_kwargs or {})
     if profile is not None:
         kw["profile"] = profile
+        # On a rig other than the one it learned on, a policy's observer is still the one it is
+        # deployed with, built on its training profile: an estimator that knew the rig under test
+        # would predict a better transfer than the rig gives.
+        if hasattr(actor, "observer_profile"):
+            kw.setdefault("observer_profile", actor.observer_profile())
     envs = [
         gym.make(_env_id(protocol.task), initial_state=(list(s), list(s)), kicks=list(protocol.kicks),
                  episode_length_s=protocol.seconds, **kw).unwrapped

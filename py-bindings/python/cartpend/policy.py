@@ -176,6 +176,16 @@ class Policy:
     def env_id(self) -> str:
         return self.meta["env_id"]
 
+    def training_profile(self):
+        """The profile it was trained on (MODEL.json's `profile`: a built-in name or TOML text), in its
+        drive: what its observer is built on when it is deployed, whatever rig it runs on."""
+        from cartpend import _core
+
+        rec = self.meta.get("profile") or "report-rig"
+        p = _core.Profile.builtin(rec) if rec in _core.Profile.builtin_names() else _core.Profile.from_toml(rec)
+        p.actuation = self.actuation
+        return p
+
     def env_kwargs(self) -> dict:
         """The keywords that make an environment show this policy what it was trained on."""
         kw = {k: v for k, v in self.meta["env_kwargs"].items() if k in CONTRACT_KWARGS}

@@ -54,6 +54,7 @@ def make_spec(task: str, cfg: EnvConfig, obs_bound: list | None = None) -> "_cor
         initial_low=list(cfg.initial_low),
         initial_high=list(cfg.initial_high),
         kicks=list(cfg.kicks),
+        observer_profile=cfg.observer_profile,
         **ref,
     )
 
