@@ -45,7 +45,8 @@ CASES = {
     "friction+50%": (["effects.stiction.breakaway_n=8.57", "effects.coulomb.coulomb_n=7.935",
                       "effects.viscous.rail_viscous_n_s_per_m=7.70"], []),
     "delay+1": (["effects.delay.command_delay_samples=2"], []),
-    "dead-zone-50%": (["effects.dead_zone.dead_zone_a=0.5"], []),
+    # report-rig has no dead zone in current mode: a 0.5 A one the LQR does not compensate
+    "dead-zone-0.5a": (["effects.dead_zone.dead_zone_current_a=0.5"], []),
 }
 FIGURES = (("rms_theta_rad", "rms theta, rad"), ("max_abs_x_after_10s_m", "max |x| after 10 s, m"), ("rms_command", "rms command, A"))
 
