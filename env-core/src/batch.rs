@@ -140,7 +140,8 @@ impl Batch {
         command_limit: f64,
         reading_bounds: Option<&[f64]>,
     ) -> Result<(), ConfigError> {
-        self.set_observer_on(&self.nominal.clone(), kind, layout, command_limit, reading_bounds)
+        let nominal = self.nominal;
+        self.set_observer_on(&nominal, kind, layout, command_limit, reading_bounds)
     }
 
     /// [`Batch::set_observer`] with the observer's model given: the model a
