@@ -168,14 +168,14 @@ def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
     from cartpend.evaluate import _PolicyActor, lockstep
 
     pol = _load_policy(path)
+    observer_profile = pol.training_profile()  # the variant is the simulated rig; the observer is the deployed one
     envs, profiles = [], []
     for job in jobs_:
         prof = _core.Profile.from_toml(variant_toml(job.variant, spec.profile_toml))
         kwargs = pol.env_kwargs()
         start = start_state(job.seed)
-        # the variant is the simulated rig; the observer is the deployed one, on the training profile
         kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds,
-                      initial_state=(start, start), kicks=[], observer_profile=pol.training_profile())
+                      initial_state=(start, start), kicks=[], observer_profile=observer_profile)
         envs.append(gym.make(pol.env_id, **kwargs).unwrapped)
         profiles.append(prof)
     out = []
