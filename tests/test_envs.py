@@ -79,6 +79,35 @@ def test_normalized_action_scales_to_amplifier_range():
     assert phys.applied_command == pytest.approx(6.0)
 
 
+def test_command_range_narrows_the_box_and_nothing_else():
+    """command_range=18 V: a full action commands 18 V, and action a gives exactly the run
+    (readings, reward, termination) of the full-range env's action a x 18 / 36."""
+    kw = dict(actuation="voltage", kicks=[], max_episode_steps=200)
+    narrow = gym.make("cartpend/Balance-v0", command_range=18.0, **kw).unwrapped
+    full = gym.make("cartpend/Balance-v0", **kw).unwrapped
+    assert np.all(narrow.action_space.high == 1.0)
+    assert gym.make("cartpend/Balance-v0", command_range=18.0, action_units="physical", **kw).action_space.high[0] == 18.0
+    on, _ = narrow.reset(seed=3)
+    of, _ = full.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = rng.uniform(-1.3, 1.3)  # beyond the box too: clipped to +-18 V, not +-36 V
+        rn = narrow.step(np.array([a], np.float32))
+        rf = full.step(np.array([np.clip(a, -1, 1) * 0.5], np.float32))
+        np.testing.assert_array_equal(rn[0], rf[0])
+        assert rn[1:4] == rf[1:4]
+        if rn[2] or rn[3]:
+            break
+    assert abs(narrow.applied_command) <= 18.0 + 1e-12
+    # a full action after the one-period delay: 18 V less the voltage dead zone the amplifier takes
+    narrow.reset(seed=3)
+    full.reset(seed=3)
+    for _ in range(2):
+        narrow.step(np.array([1.0], np.float32))
+        full.step(np.array([0.5], np.float32))
+    assert narrow.applied_command == full.applied_command != 0.0
+
+
 def test_cards():
     for cls in (BalanceEnv, TrackEnv, SwingUpEnv):
         doc = cls.__doc__

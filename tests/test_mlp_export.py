@@ -18,6 +18,7 @@ import cartpend
 from cartpend import _core
 from cartpend.cli import main as cli_main
 from cartpend import policy as bundle
+from cartpend._config import load_profile
 from cartpend.export import FORMAT, PythonPolicy, export_policy, wrap_angle
 from conftest import serve_virtual_rig
 
@@ -332,3 +333,34 @@ def cli_main_raising(argv):
 
     args = build_parser().parse_args(argv)
     return args._run(args)
+
+
+def test_a_narrowed_command_range_is_the_exported_command_scale(tmp_path):
+    """A voltage SAC bundle trained with command_range=18: the file scales actions by 18 V,
+    the Rust loop commands what the env would (clip(action) x 18 V, never beyond), and an env
+    at the full range is refused by name."""
+    path, model, meta = make_bundle(tmp_path, "sac", vecnormalize=True, actuation="voltage",
+                                    env_kwargs={"observation": "estimate", "command_range": 18.0}, seed=6)
+    d = json.loads(export_policy(path, tmp_path / "narrow.json").read_text())
+    assert d["command"] == {"units": "normalized", "scale": 18.0}
+    rig = load_profile("report-rig")
+    rig.actuation = "voltage"  # the rig's amplifier runs in the policy's mode
+    (tmp_path / "volt.toml").write_text(rig.to_toml())
+    p = _core.MlpPolicy(str(tmp_path / "narrow.json"), str(tmp_path / "volt.toml"))
+    pol = bundle.load(path)
+    env = gym.make("cartpend/Balance-v0", **meta["env_kwargs"], kicks=[(0.2, 0.5)]).unwrapped
+    o, _ = env.reset(seed=1)
+    p.reset()
+    commands = []
+    for _ in range(100):
+        u = p.act(list(env.reading))
+        np.testing.assert_allclose(p.last_observation(), o, rtol=0, atol=1e-6)
+        assert u == pytest.approx(float(np.clip(pol.predict(o)[0], -1, 1)) * 18.0, abs=TOL * 36.0)
+        commands.append(u)
+        o, _r, term, trunc, _ = env.step(np.array([u / 18.0], np.float32))
+        if term or trunc:
+            break
+    assert max(map(abs, commands)) <= 18.0 and np.std(commands) > 1.0
+    full = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate")
+    with pytest.raises(ValueError, match="trained with command_range=18.0, the env has command_range=36.0"):
+        pol.check_env(full.observation_space, full.action_space, command_range=full.unwrapped._cfg.command_range)

@@ -26,6 +26,7 @@ COMMON_KWARGS = {
     "observation": '"measured" (sensors, default), "state" (true state), "history" (last readings and commands) or "estimate" (Kalman filter)',
     "history_length": 'readings and commands kept by observation="history": an int in [1, 1000] (default 4)',
     "action_units": '"normalized" ([-1, 1], default) or "physical" (A or V)',
+    "command_range": "the command (A or V) a full action (+-1 normalized) gives: (0, the amplifier range], default the amplifier range",
     "episode_length_s": "episode length in seconds (truncation)",
     "max_episode_steps": "episode length in control periods (overrides episode_length_s)",
     "kicks": "sequence of (time_s, delta_theta_dot_rad_s) taps on the pendulum",
@@ -80,6 +81,8 @@ class EnvConfig:
     history_length: int = DEFAULT_HISTORY_LENGTH
     #: the observer's model's profile (None: `profile`), in the env's drive
     observer_profile: Any = None
+    #: the command a full action gives (A or V; the amplifier range unless narrowed)
+    command_range: float | None = None
 
 
 def _check_mapping(name: str, value: Any) -> Mapping:
@@ -265,6 +268,18 @@ def _kicks(value: Any) -> list:
     return out
 
 
+def _command_range(value: Any, limit: float, unit: str) -> float:
+    """The policy's command range: a narrower box than the amplifier's, for learners whose
+    exploration noise is a fraction of the box (SAC on the voltage drive: +-36 V against the
+    LQR's 4 V rms). The amplifier, the reward and the observer keep the amplifier range."""
+    if value is None:
+        return limit
+    r = _number("command_range", value)
+    if not 0 < r <= limit:
+        raise ValueError(f"command_range: must be in (0, {limit}] {unit} (the amplifier range), got {r}")
+    return r
+
+
 def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConfig:
     """Checks every keyword and builds the configuration (TypeError on unknown ones)."""
     allowed = dict(COMMON_KWARGS)
@@ -306,11 +321,12 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
     else:
         limit, unit = profile.get("effects.saturation.max_voltage_v"), "V"
 
+    command_range = _command_range(kwargs.get("command_range"), limit, unit)
     action_units = kwargs.get("action_units", "normalized")
     if action_units == "normalized":
-        low, high, scale = -1.0, 1.0, limit
+        low, high, scale = -1.0, 1.0, command_range
     elif action_units == "physical":
-        low, high, scale = -limit, limit, 1.0
+        low, high, scale = -command_range, command_range, 1.0
     else:
         raise ValueError(f'action_units: must be "normalized" or "physical", got {action_units!r}')
 
@@ -358,6 +374,7 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         action_low=low,
         action_high=high,
         action_scale=scale,
+        command_range=command_range,
         observation=observation,
         layout=defaults.layout,
         initial_low=initial_low,

@@ -34,6 +34,7 @@ _COMMON_ARGS = """
     | `observer_profile` | `None` (the env's `profile`) | the profile the observer's model comes from (as `profile`, in the env's drive): the one a deployed policy's observer is built on. Set it to the training profile when the env simulates another rig (a robustness variant, a transfer rig), so that `"estimate"` does not know that rig's values, which no deployed observer does |
     | `history_length` | 4 | readings and commands kept by `observation="history"`, an int in [1, 1000] (ignored by the other options) |
     | `action_units` | `"normalized"` | `"normalized"` ([-1, 1] x amplifier range) or `"physical"` (A or V) |
+    | `command_range` | the amplifier range | the command a full action gives, A or V in (0, amplifier range]: a narrower box for the policy (normalized actions are scaled by it, physical ones clipped to it); the amplifier, the reward's command term and the observer keep the amplifier range |
     | `episode_length_s` | per task | truncation time, s; `max_episode_steps` (periods) overrides it |
     | `kicks` | per task | `[(time_s, delta_theta_dot_rad_s), ...]`: taps on the pendulum |
     | `initial_state` | per task | `"report"` (theta = 0.2 rad, at rest) or `(low, high)`, each `[x, x_dot, theta, theta_dot]` |
@@ -55,6 +56,10 @@ _ACTION = """
     range, +-12 A (current mode) or +-36 V (voltage mode), i.e. the profile's
     `effects.saturation.max_current_a` / `max_voltage_v`. With
     `action_units="physical"`, `Box(-12, 12)` in A or `Box(-36, 36)` in V.
+    `command_range` narrows the policy's box below the amplifier's: a full
+    action then commands +-`command_range` (A or V). The reward's command
+    term and the observer still normalize by the amplifier range, so the
+    reward of a command does not depend on it.
     Actions outside the box are clipped (the amplifier saturates); with the
     `saturation` effect off the box is the nominal range and an action
     beyond it is applied as sent (an ablation). NaN or infinite actions, wrong
@@ -128,6 +133,8 @@ _VERSIONS = """
       With quantized sensors in closed loop, any rounding change grows at the
       upright pendulum's open-loop rate to the sensors' resolution within
       seconds: runs are statistically, not bitwise, those of before.
+    * v0, later: `command_range`, a policy's box narrower than the
+      amplifier's. Unset, every env is as before, bit for bit.
     * v0, Track: the observation ends with the reference's rate dx_ref/dt
       after x_ref (one entry more), so that it is Markov; the reward's
       tracking error scale is 0.05 m (was 0.25 m, under which PPO balanced

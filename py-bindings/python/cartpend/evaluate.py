@@ -202,7 +202,9 @@ class _PolicyActor:
         pass
 
     def check(self, env) -> None:
-        self.policy.check_env(env.observation_space, env.action_space, where=f"{type(env).__name__}")
+        cfg = getattr(env.unwrapped, "_cfg", None)
+        self.policy.check_env(env.observation_space, env.action_space, where=f"{type(env).__name__}",
+                              command_range=getattr(cfg, "command_range", None))
 
     def predict(self, obs: np.ndarray) -> np.ndarray:
         return self.policy.predict(obs)

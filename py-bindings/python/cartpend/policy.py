@@ -18,6 +18,7 @@ below to say otherwise).
 from __future__ import annotations
 
 import json
+import math
 import pickle
 import zipfile
 from dataclasses import dataclass, field
@@ -46,7 +47,7 @@ ALGOS = ("ppo", "sac", "tqc")
 TASK_IDS = {"balance": "cartpend/Balance-v0", "track": "cartpend/Track-v0", "swingup": "cartpend/SwingUp-v0"}
 #: Environment keywords that decide what the network sees and commands (Track's reference is
 #: part of its observation: a policy evaluated or exported on another reference is another task).
-CONTRACT_KWARGS = ("observation", "history_length", "action_units", "reference_amplitude_m", "reference_period_s")
+CONTRACT_KWARGS = ("observation", "history_length", "action_units", "command_range", "reference_amplitude_m", "reference_period_s")
 
 
 def algo_class(algo: str):
@@ -199,8 +200,9 @@ class Policy:
         action, _ = self.model.predict(obs, deterministic=True)
         return action
 
-    def check_env(self, observation_space, action_space, where: str = "env") -> None:
-        """A clear error when an environment does not give what the policy was trained on."""
+    def check_env(self, observation_space, action_space, where: str = "env", command_range: float | None = None) -> None:
+        """A clear error when an environment does not give what the policy was trained on
+        (`command_range`: the env's, A or V, checked when given)."""
         mine = self.model.observation_space.shape
         if tuple(observation_space.shape) != tuple(mine):
             raise ValueError(
@@ -212,6 +214,12 @@ class Policy:
             raise ValueError(
                 f"policy {self.path.name}: trained with actions up to {self.model.action_space.high}, "
                 f"the {where} takes up to {action_space.high} (action_units or actuation differ)"
+            )
+        mine = self.meta["env_kwargs"].get("command_range")
+        if command_range is not None and mine is not None and not math.isclose(float(mine), command_range):
+            raise ValueError(
+                f"policy {self.path.name}: trained with command_range={mine}, "
+                f"the {where} has command_range={command_range}"
             )
 
 

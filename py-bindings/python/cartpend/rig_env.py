@@ -128,7 +128,7 @@ class RigEnv(gym.Env):
     | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal) |
     | `verbose` | True | print start-up stages |
     | `on_stage` | None | called with each start-up stage's name |
-    | `actuation`, `profile`, `params`, `action_units`, `observation`, `history_length`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits, and the estimator's model |
+    | `actuation`, `profile`, `params`, `action_units`, `command_range`, `observation`, `history_length`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits, and the estimator's model |
 
     The simulation keywords (`effects`, `randomize`, `kicks`,
     `initial_state`, `observation="state"`) raise `TypeError`.
