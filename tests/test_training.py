@@ -105,6 +105,49 @@ def test_a_recipe_loaded_for_one_drive_cannot_train_the_other():
         TrainSpec(recipe=recipes.load("ppo", "balance"), actuation="voltage")
 
 
+RANDOMIZED = BY_DRIVE + """  randomized:
+    n_timesteps: 2000
+    env_kwargs: {observation: history, history_length: 8}
+"""
+
+
+def test_the_shipped_randomized_recipe_observes_a_history():
+    r = recipes.load("ppo", "balance", randomized=True)  # the shipped file: a history for randomized training
+    assert r.randomized and r.env_kwargs["observation"] == "history" and r.env_kwargs["history_length"] == 8
+    assert recipes.load("ppo", "balance").env_kwargs["observation"] == "estimate"
+
+
+def test_randomized_values_merge_after_by_actuation(tmp_path, monkeypatch):
+    _recipe_file(tmp_path, monkeypatch, RANDOMIZED)
+    volt = recipes.load("ppo", "balance", actuation="voltage", randomized=True)
+    assert volt.n_timesteps == 2000 and volt.algo_kwargs["gamma"] == 0.995
+    assert volt.env_kwargs == {"observation": "history", "history_length": 8, "episode_length_s": 10.0}
+    assert "randomized" not in volt.record
+    plain = recipes.load("ppo", "balance", actuation="voltage")
+    assert plain.n_timesteps == 1000 and plain.env_kwargs == {"observation": "estimate", "episode_length_s": 10.0}
+    assert "randomized" not in plain.record
+    # --set applies after both
+    assert recipes.load("ppo", "balance", [("n_timesteps", 5)], randomized=True).n_timesteps == 5
+
+
+@pytest.mark.parametrize("text, match", [
+    ("balance:\n  randomized: [1]\n", "randomized must be a mapping"),
+    ("balance:\n  randomized: {by_actuation: {voltage: {gamma: 0.9}}}\n", "randomized.by_actuation: not allowed"),
+    ("balance:\n  randomized: {bogus: 1}\n", "unknown hyperparameter 'bogus'"),
+])
+def test_bad_randomized_entries_are_named(tmp_path, monkeypatch, text, match):
+    _recipe_file(tmp_path, monkeypatch, text)
+    with pytest.raises(ValueError, match=match):
+        recipes.load("ppo", "balance", randomized=True)
+
+
+def test_a_recipe_loaded_without_randomized_values_cannot_train_randomized():
+    from cartpend.training import TrainSpec
+
+    with pytest.raises(ValueError, match="recipe was loaded with randomized=False, the training has randomize=True"):
+        TrainSpec(recipe=recipes.load("ppo", "balance"), randomize=True)
+
+
 def test_unknown_algo_or_task_recipe_is_refused():
     with pytest.raises(ValueError, match="no recipes for 'a2c'"):
         recipes.load("a2c", "balance")

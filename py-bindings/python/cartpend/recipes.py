@@ -12,8 +12,15 @@ A task's recipe may hold a `by_actuation` mapping: values for one drive
 drive, merged key by key into nested mappings (`env_kwargs`, `eval`,
 `policy_kwargs`). The two drives are different control problems (the
 voltage drive's command sets a speed against the back-EMF, the current
-drive's a force), and one set of values need not suit both. `--set`
-overrides apply after it.
+drive's a force), and one set of values need not suit both.
+
+A task's recipe may also hold a `randomized` mapping: values that replace
+the task's own when training with `--randomize` (after `by_actuation`, by
+the same merge). Domain randomization changes what a good observation is:
+the `estimate` observer runs on the nominal model, so on a drawn rig it is
+wrong in a way the policy cannot see, while a history of readings and
+commands lets the policy infer the rig it is on. `--set` overrides apply
+after both.
 """
 
 from __future__ import annotations
@@ -53,6 +60,8 @@ class Recipe:
     record: dict = field(default_factory=dict)
     #: the drive whose `by_actuation` values were merged in
     actuation: str = "current"
+    #: whether the `randomized` values were merged in (for `--randomize`)
+    randomized: bool = False
 
 
 def _file(algo: str) -> Path:
@@ -95,6 +104,16 @@ def for_actuation(algo: str, task: str, d: dict, actuation: str) -> dict:
     if not isinstance(extra, dict):
         raise ValueError(f"{algo}.yml/{task}: by_actuation.{actuation} must be a mapping, got {extra!r}")
     return _merge(d, extra)
+
+
+def for_randomize(algo: str, task: str, d: dict, randomized: bool) -> dict:
+    """The recipe `d` with its `randomized` values merged in when `randomized` (and the mapping removed)."""
+    extra = d.pop("randomized", None) or {}
+    if not isinstance(extra, dict):
+        raise ValueError(f"{algo}.yml/{task}: randomized must be a mapping of values, got {extra!r}")
+    if "by_actuation" in extra:
+        raise ValueError(f"{algo}.yml/{task}: randomized.by_actuation: not allowed; put the drive's values under by_actuation")
+    return _merge(d, extra) if randomized else d
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -157,9 +176,11 @@ def _check_number(name: str, v: Any) -> None:
         raise ValueError(f"{name}: must be finite, got {v}")
 
 
-def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation: str = "current") -> Recipe:
-    """The recipe of `algo` for `task` on the `actuation` drive, with `overrides` applied, checked."""
-    d = for_actuation(algo, task, raw(algo, task), actuation)
+def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation: str = "current",
+         randomized: bool = False) -> Recipe:
+    """The recipe of `algo` for `task` on the `actuation` drive (with its `randomized` values for a
+    randomized training), with `overrides` applied, checked."""
+    d = for_randomize(algo, task, for_actuation(algo, task, raw(algo, task), actuation), randomized)
     for key, value in overrides:
         _apply(d, key, value)
     allowed = _allowed_algo_keys(algo)
@@ -198,6 +219,7 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
         algo_kwargs=algo_kwargs,
         record=record,
         actuation=actuation,
+        randomized=randomized,
     )
 
 

@@ -50,6 +50,9 @@ class TrainSpec:
         if self.recipe.actuation != self.actuation:
             raise ValueError(f"actuation: the recipe was loaded for the {self.recipe.actuation} drive, "
                              f"the training is on {self.actuation}; load it with actuation={self.actuation!r}")
+        if self.recipe.randomized != self.randomize:
+            raise ValueError(f"randomize: the recipe was loaded with randomized={self.recipe.randomized}, the training "
+                             f"has randomize={self.randomize}; load it with randomized={self.randomize}")
 
 
 @dataclass

@@ -29,7 +29,7 @@ def add_arguments(p) -> None:
     p.add_argument("--task", choices=TASKS, default="balance", help="task (default: balance)")
     p.add_argument("--actuation", choices=["current", "voltage"], default="current", help="drive mode (default: current)")
     p.add_argument("--profile", default=None, help="rig profile to train on: built-in name or TOML path, e.g. one written by `cartpend sysid` (default: report-rig)")
-    p.add_argument("--randomize", action="store_true", help="domain randomization: the profile's [randomize] ranges, or hyperparams/randomize.yml when it has none")
+    p.add_argument("--randomize", action="store_true", help="domain randomization: the profile's [randomize] ranges, or hyperparams/randomize.yml when it has none; the recipe's `randomized` values apply")
     p.add_argument("--observation", choices=OBSERVATIONS, default=None, help="observation option (default: the recipe's)")
     p.add_argument("--history-length", type=int, default=None, help="readings and commands in a history observation (default: the recipe's)")
     p.add_argument("--steps", type=int, default=None, help="training env-steps (default: the recipe's n_timesteps)")
@@ -81,7 +81,7 @@ def run(args) -> int:
     _check_args(args)
     from cartpend import recipes
 
-    recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation)
+    recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation, randomized=args.randomize)
     if args.show_recipe:
         import yaml
 

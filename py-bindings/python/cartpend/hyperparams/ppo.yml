@@ -6,6 +6,7 @@
 #   eval                    the evaluation callback: every_steps, starts, seconds (keeps the best model)
 #   by_actuation            values for one drive (current or voltage) that replace the task's own
 #                           when training on it, nested mappings merged key by key
+#   randomized              values that replace the task's own with --randomize (merged the same way)
 # "lin_X" as a learning rate is a linear decay from X to 0 (as rl-zoo3).
 # Override any key with `--set key=value` (dotted for nested: --set env_kwargs.history_length=8).
 # format: 1
@@ -41,6 +42,15 @@ balance:
     every_steps: 100000
     starts: 10
     seconds: 30.0
+  randomized:
+    # with --randomize: the last 8 readings and commands, not the estimate. The estimate's
+    # observer runs on the nominal model (as a deployed one does), so on a drawn rig it is
+    # wrong where the policy cannot see it: trained so, PPO fell on the +50 % friction rig. From
+    # a history it infers the rig, and holds it (docs/baselines.md, the transfer check)
+    n_timesteps: 2000000
+    env_kwargs:
+      observation: history
+      history_length: 8
 
 track:
   n_envs: 16

@@ -1,6 +1,6 @@
 # TQC recipes (sb3-contrib) for the cartpend tasks, read by `cartpend train --algo tqc`.
 # Keys: those of sb3_contrib.TQC (policy_kwargs as a mapping), plus n_envs,
-# n_timesteps, normalize, env_kwargs, eval and by_actuation as in ppo.yml.
+# n_timesteps, normalize, env_kwargs, eval, by_actuation and randomized as in ppo.yml.
 # Override any key with `--set key=value`.
 # format: 1
 
