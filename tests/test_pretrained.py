@@ -108,3 +108,29 @@ def test_on_another_rig_a_policy_is_evaluated_with_its_deployed_observer(monkeyp
     from cartpend._config import load_profile
 
     assert all(load_profile(kw["profile"]) == load_profile(rig) for kw in seen)
+
+
+RANDOMIZED = [p for p in SHIPPED if policy_mod.read_meta(p)["hyperparams"].get("randomize")]
+
+
+def test_a_randomized_balance_policy_is_shipped():
+    assert [policy_mod.read_meta(p)["task"] for p in RANDOMIZED] == ["balance"], [p.name for p in SHIPPED]
+
+
+@pytest.mark.parametrize("path", RANDOMIZED, ids=[p.stem for p in RANDOMIZED])
+def test_the_randomized_policy_holds_the_rig_with_half_again_the_rail_friction(path):
+    """docs/baselines.md, the transfer check: on the +50 % rail friction rig (inside the training
+    draws, never the rig itself) the randomized policy balances the protocol's first starts, kicks
+    included, but at most one (its full protocol there: 19/21), where the shipped nominal policy
+    loses all but at most one (its full protocol there: 0/21)."""
+    from cartpend._config import load_profile
+
+    rig = load_profile("report-rig")
+    for p in ("effects.stiction.breakaway_n", "effects.coulomb.coulomb_n", "effects.viscous.rail_viscous_n_s_per_m"):
+        rig.set(p, 1.5 * rig.get(p))
+    protocol = ev.Protocol(starts=SHORT_STARTS)
+    rand = ev.evaluate(path, protocol, profile=rig, lqr=False)[0]
+    assert rand.successes >= rand.runs - 1, rand
+    nominal = next(p for p in SHIPPED if p.stem == "ppo-balance-current")
+    fell = ev.evaluate(nominal, protocol, profile=rig, lqr=False)[0]
+    assert fell.successes <= 1, fell

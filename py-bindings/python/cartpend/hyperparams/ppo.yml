@@ -46,7 +46,8 @@ balance:
     # with --randomize: the last 8 readings and commands, not the estimate. The estimate's
     # observer runs on the nominal model (as a deployed one does), so on a drawn rig it is
     # wrong where the policy cannot see it: trained so, PPO fell on the +50 % friction rig. From
-    # a history it infers the rig, and holds it (docs/baselines.md, the transfer check)
+    # a history it infers the rig, and holds it (docs/baselines.md, the transfer check).
+    # Learns every selection start by 600 k steps and keeps them all to 2 M (3.3x)
     n_timesteps: 2000000
     env_kwargs:
       observation: history

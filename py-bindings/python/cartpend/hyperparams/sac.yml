@@ -38,6 +38,12 @@ balance:
       # last 50 k steps (final 11/21); at lin_3e-4 they held 10-11/11 from 175 k steps on (seed 0,
       # final 16/21; seed 1 final 12/21): better, and still short of the 95 % target
       learning_rate: lin_3.0e-4
+      # on the estimate, every SAC recipe tried learned a near bang-bang command (25 V rms, 6x
+      # the LQR's) and lost 4-9 of 21 runs to it; on the last 8 readings and commands it balances
+      # 11/11 in every selection evaluation from 75 k steps and the final model 21/21 at 8.6 V rms
+      env_kwargs:
+        observation: history
+        history_length: 8
 
 swingup:
   n_envs: 8
