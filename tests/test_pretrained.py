@@ -121,7 +121,7 @@ def test_a_randomized_balance_policy_is_shipped():
 def test_the_randomized_policy_holds_the_rig_with_half_again_the_rail_friction(path):
     """docs/baselines.md, the transfer check: on the +50 % rail friction rig (inside the training
     draws, never the rig itself) the randomized policy balances the protocol's first starts, kicks
-    included, but at most one (its full protocol there: 19/21), where the shipped nominal policy
+    included, but at most one (its full protocol there: 21/21), where the shipped nominal policy
     loses all but at most one (its full protocol there: 0/21)."""
     from cartpend._config import load_profile
 
