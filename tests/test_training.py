@@ -358,3 +358,41 @@ def test_cli_eval_prints_the_policy_and_the_lqr(tmp_path, capsys):
 def test_cli_bad_values_are_named(argv, match, capsys):
     assert cli_main(argv) == 2
     assert match in capsys.readouterr().err
+
+
+def test_a_profile_with_its_own_draws_trains_on_them_and_is_evaluated_on_its_rig(tmp_path, monkeypatch):
+    """`--randomize --profile X.toml` trains on X's [randomize] draws, but the selection and final
+    evaluations (and the LQR beside them) run on X's own values: the published figures are the
+    protocol on a rig, not on a spread of rigs."""
+    from cartpend import evaluate as ev
+    from cartpend._config import load_profile
+    from cartpend.recipes import load
+    from cartpend.training import TrainSpec, pinned_profile, train, train_env_kwargs
+
+    prof = load_profile("report-rig")
+    prof.set_randomize("rig.cart_mass_kg", 1.0, 1.6)
+    prof.set_randomize_scale("rail_friction", 0.5, 1.5, ["effects.coulomb.coulomb_n", "effects.stiction.breakaway_n"])
+    path = tmp_path / "rand.toml"
+    path.write_text(prof.to_toml())
+    pinned = pinned_profile(str(path))
+    assert pinned.randomize() == [("rig.cart_mass_kg", prof.get("rig.cart_mass_kg"), prof.get("rig.cart_mass_kg"))]
+    assert [g[1:3] for g in pinned.randomize_scales()] == [(1.0, 1.0)]
+
+    recipe = load("ppo", "balance", [("n_timesteps", 512), ("n_envs", 1), ("n_steps", 512), ("batch_size", 64),
+                                     ("eval.every_steps", 512), ("eval.starts", 1), ("eval.seconds", 1.0)],
+                  randomized=True)
+    spec = TrainSpec(recipe=recipe, profile=str(path), randomize=True, out=tmp_path / "p.zip", progress=False,
+                     final_starts=1, final_seconds=1.0)
+    assert train_env_kwargs(spec)["profile"].randomize()[0][1:] == (1.0, 1.6)  # training draws
+    seen = []
+    real = ev.evaluate_actor
+
+    def spy(actor, protocol, profile=None, extra_kwargs=None):
+        seen.append(profile)
+        return real(actor, protocol, profile=profile, extra_kwargs=extra_kwargs)
+
+    monkeypatch.setattr(ev, "evaluate_actor", spy)
+    train(spec)
+    assert len(seen) >= 4  # the selection run, final, best, the LQR
+    for p in seen:
+        assert all(lo == hi for _path, lo, hi in p.randomize()) and all(lo == hi == 1.0 for _n, lo, hi, _p in p.randomize_scales())

@@ -67,6 +67,20 @@ class TrainResult:
     episode_lengths: list = field(default_factory=list)
 
 
+def pinned_profile(profile):
+    """`profile` (a name, path or Profile) loaded with its own `[randomize]` draws pinned to its
+    values: the rig it describes, without the spread around it."""
+    from cartpend._config import load_profile
+
+    prof = load_profile(profile)
+    for path, _lo, _hi in prof.randomize():
+        v = prof.get(path)
+        prof.set_randomize(path, v, v)
+    for name, _lo, _hi, paths in prof.randomize_scales():
+        prof.set_randomize_scale(name, 1.0, 1.0, paths)
+    return prof
+
+
 def train_env_kwargs(spec: TrainSpec) -> dict:
     """The environment keywords training uses (randomization included)."""
     from cartpend._config import load_profile
@@ -78,11 +92,7 @@ def train_env_kwargs(spec: TrainSpec) -> dict:
         kw["randomize"] = randomize_ranges()
     elif not spec.randomize:
         # Without --randomize the profile's own draws are pinned to its values.
-        for path, _lo, _hi in prof.randomize():
-            v = prof.get(path)
-            prof.set_randomize(path, v, v)
-        for name, _lo, _hi, paths in prof.randomize_scales():
-            prof.set_randomize_scale(name, 1.0, 1.0, paths)
+        prof = pinned_profile(prof)
     kw["profile"] = prof
     return kw
 
@@ -145,6 +155,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
     recipe = spec.recipe
     protocol = ev.Protocol.for_task(recipe.task, starts=int(recipe.eval["starts"]),
                                     seconds=float(recipe.eval["seconds"]), seed=SELECTION_SEED)
+    rig = pinned_profile(spec.profile)  # selection on the rig the final figures are measured on
 
     class ProtocolEval(BaseCallback):
         """Every `every_steps`: the protocol on the current model; the best is saved (and a bar shows it)."""
@@ -180,7 +191,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
 
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
-            row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=spec.profile)
+            row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
             self.history.append({"steps": int(self.model.num_timesteps), **row.to_dict()})
             score = _score(row)
             tag = ""
@@ -238,13 +249,16 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) ->
     if spec.final_seconds is not None:
         overrides["seconds"] = spec.final_seconds
     protocol = ev.Protocol.for_task(spec.recipe.task, **overrides)
+    # The protocol runs on the training profile's own rig: a profile's [randomize] draws train,
+    # they are not what the published figures (and the LQR beside them) are measured on.
+    rig = pinned_profile(spec.profile)
     rows, paths = {}, [out, policy_mod.meta_path(out)]
     for label, path in (("final", out), ("best", best)):
         if path is None:
             continue
         pol = policy_mod.load(path)
         pol.name = f"{path.stem} ({label})"
-        row, _ = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=spec.profile)
+        row, _ = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
         rows[label] = row
         meta = json.loads(policy_mod.meta_path(path).read_text())
         meta.setdefault("metrics", {})["protocol"] = {"protocol": _protocol_dict(protocol), **row.to_dict()}
@@ -253,8 +267,8 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) ->
             paths.append(path)
     peer = ev.peer_name(spec.recipe.task, spec.actuation)
     if peer is not None:
-        lqr = ev._LqrActor(peer, spec.actuation, spec.profile)
-        rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=spec.profile)[0]
+        lqr = ev._LqrActor(peer, spec.actuation, rig)
+        rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=rig)[0]
     report = ev.markdown(list(rows.values()), protocol)
     report += f"\ntraining: {spec.recipe.n_timesteps} steps in {wall:.0f} s wall time\n"
     return TrainResult(out, best, rows, report, paths, wall)
