@@ -36,11 +36,13 @@ balance:
     voltage:
       # at lin_7.3e-4 the voltage drive's selection evaluations swung 11/11 -> 1/11 -> 7/11 over the
       # last 50 k steps (final 11/21); at lin_3e-4 they held 10-11/11 from 175 k steps on (seed 0,
-      # final 16/21; seed 1 final 12/21): better, and still short of the 95 % target
-      learning_rate: lin_3.0e-4
-      # on the estimate, every SAC recipe tried learned a near bang-bang command (25 V rms, 6x
-      # the LQR's) and lost 4-9 of 21 runs to it; on the last 8 readings and commands it balances
-      # 11/11 in every selection evaluation from 75 k steps and the final model 21/21 at 8.6 V rms
+      # final 16/21; seed 1 final 12/21): better, and still short of the 95 % target.
+      # On the estimate every SAC recipe tried learned a near bang-bang command (25 V rms, 6x the
+      # LQR's) and lost 4-9 of 21 runs to it. On the last 8 readings and commands at lin_3e-4:
+      # seed 0 final 21/21 at 8.6 V rms, seed 1 swung after 125 k steps and ended 15/21; at
+      # lin_1.5e-4 both end 21/21 near the LQR's voltage (3.8 / 4.0 V rms), holding 11/11 in
+      # every selection evaluation from 100 k (seed 0) and 175 k (seed 1) steps
+      learning_rate: lin_1.5e-4
       env_kwargs:
         observation: history
         history_length: 8
