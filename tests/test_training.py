@@ -23,8 +23,8 @@ def test_every_shipped_recipe_loads_for_every_task_it_names():
     assert {"ppo", "sac", "tqc"} <= set(algos), algos
     for algo in algos:
         tasks = yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text())
-        for task, actuation in itertools.product(tasks, recipes.ACTUATIONS):
-            r = recipes.load(algo, task, actuation=actuation)
+        for task, actuation, randomized in itertools.product(tasks, recipes.ACTUATIONS, (False, True)):
+            r = recipes.load(algo, task, actuation=actuation, randomized=randomized)
             assert r.n_envs >= 1 and r.n_timesteps >= 1 and r.eval["every_steps"] >= 1
 
 
