@@ -17,6 +17,7 @@ import torch
 import cartpend
 from cartpend import _core
 from cartpend.cli import main as cli_main
+from cartpend import evaluate as ev
 from cartpend import policy as bundle
 from cartpend._config import load_profile
 from cartpend.export import FORMAT, PythonPolicy, export_policy, wrap_angle
@@ -364,3 +365,10 @@ def test_a_narrowed_command_range_is_the_exported_command_scale(tmp_path):
     full = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate")
     with pytest.raises(ValueError, match="trained with command_range=18.0, the env has command_range=36.0"):
         pol.check_env(full.observation_space, full.action_space, command_range=full.unwrapped._cfg.command_range)
+    # and the other way round: a policy trained at the amplifier's range, given a narrowed env
+    (tmp_path / "wide").mkdir()
+    wide, _, _ = make_bundle(tmp_path / "wide", "sac", vecnormalize=False, actuation="voltage",
+                             env_kwargs={"observation": "estimate"}, seed=6)
+    narrow = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate", command_range=18.0)
+    with pytest.raises(ValueError, match="trained with command_range=36.0, the BalanceEnv has command_range=18.0"):
+        ev._PolicyActor(bundle.load(wide)).check(narrow)

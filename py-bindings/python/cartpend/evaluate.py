@@ -203,8 +203,9 @@ class _PolicyActor:
 
     def check(self, env) -> None:
         cfg = getattr(env.unwrapped, "_cfg", None)
-        self.policy.check_env(env.observation_space, env.action_space, where=f"{type(env).__name__}",
-                              command_range=getattr(cfg, "command_range", None))
+        self.policy.check_env(env.observation_space, env.action_space, where=type(env.unwrapped).__name__,
+                              command_range=getattr(cfg, "command_range", None),
+                              amplifier_range=getattr(cfg, "command_limit", None))
 
     def predict(self, obs: np.ndarray) -> np.ndarray:
         return self.policy.predict(obs)

@@ -200,9 +200,11 @@ class Policy:
         action, _ = self.model.predict(obs, deterministic=True)
         return action
 
-    def check_env(self, observation_space, action_space, where: str = "env", command_range: float | None = None) -> None:
+    def check_env(self, observation_space, action_space, where: str = "env", command_range: float | None = None,
+                  amplifier_range: float | None = None) -> None:
         """A clear error when an environment does not give what the policy was trained on
-        (`command_range`: the env's, A or V, checked when given)."""
+        (`command_range`: the env's, A or V, checked when given; a policy trained without one
+        was trained at `amplifier_range`, the env's amplifier range)."""
         mine = self.model.observation_space.shape
         if tuple(observation_space.shape) != tuple(mine):
             raise ValueError(
@@ -215,7 +217,7 @@ class Policy:
                 f"policy {self.path.name}: trained with actions up to {self.model.action_space.high}, "
                 f"the {where} takes up to {action_space.high} (action_units or actuation differ)"
             )
-        mine = self.meta["env_kwargs"].get("command_range")
+        mine = self.meta["env_kwargs"].get("command_range", amplifier_range)
         if command_range is not None and mine is not None and not math.isclose(float(mine), command_range):
             raise ValueError(
                 f"policy {self.path.name}: trained with command_range={mine}, "
