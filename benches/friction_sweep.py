@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     actuation = drives.pop()
     protocol = ev.Protocol(starts=args.starts)
     names = [p.name for p in policies] + [ev.LQR_BY_ACTUATION[actuation]]
-    table: dict[str, dict[str, dict]] = {}
+    table: dict[str, dict] = {}  # factor -> controller name -> Row
     for f in args.factors:
         rig = rig_with_friction(f, actuation)
         rows = {}
@@ -77,22 +77,19 @@ def main(argv=None) -> int:
             rows[pol.name] = got[0]
             if len(got) > 1:
                 rows[names[-1]] = got[1]
-        table[f"{f:g}"] = {n: rows[n].to_dict() for n in names}
+        table[f"{f:g}"] = rows
         print(f"friction x {f:g}: " + "; ".join(f"{n} {_cell(rows[n])}" for n in names), flush=True)
 
     head = "| rail friction x | " + " | ".join(names) + " |\n|---|" + "---|" * len(names) + "\n"
-    body = "".join(
-        f"| {f} | " + " | ".join(_cell(ev.Row(**{k: v for k, v in r.items() if k != "success_rate"}))
-                                 for r in (table[f][n] for n in names)) + " |\n"
-        for f in table
-    )
+    body = "".join(f"| {f} | " + " | ".join(_cell(rows[n]) for n in names) + " |\n" for f, rows in table.items())
     md = (f"Balance protocol ({args.starts} random starts + the report's, kicks, 30 s, seed 0) on {actuation}-drive "
           f"report-rig with its rail friction scaled; cells: success, rms theta rad of the runs that balanced.\n\n"
           + head + body)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "friction_sweep.md").write_text(md)
-    (out / "friction_sweep.json").write_text(json.dumps({"protocol": protocol.__dict__, "actuation": actuation, "rows": table},
+    rows_json = {f: {n: r.to_dict() for n, r in rows.items()} for f, rows in table.items()}
+    (out / "friction_sweep.json").write_text(json.dumps({"protocol": protocol.__dict__, "actuation": actuation, "rows": rows_json},
                                                         indent=1, default=list))
     print("\n" + md + f"\nwrote {out / 'friction_sweep.md'}, {out / 'friction_sweep.json'}")
     return 0
