@@ -7,7 +7,8 @@
 
 use rayon::prelude::*;
 
-use crate::dynamics::State;
+use crate::dynamics::{set_sin_cos_memory, State};
+use crate::lanes::{self, LANES};
 use crate::error::{ConfigError, Error, StepError};
 use crate::model::Model;
 use crate::observation::{Layout, ObsKind, Observer};
@@ -48,6 +49,10 @@ pub struct Batch {
     pub theta_dot_rad_s: Vec<f64>,
     obs: Vec<Observation>,
     slots: Vec<EnvSlot>,
+    /// Whether steps group envs on the four-lane path ([`crate::lanes`]);
+    /// off, every env takes the scalar path (the reference the lanes are
+    /// tested against, and the benchmark's peer).
+    lanes: bool,
 }
 
 /// The most environments one batch holds (each keeps its model, observer and buffers).
@@ -75,6 +80,7 @@ impl Batch {
             theta_dot_rad_s: vec![0.0; n],
             obs: vec![[0.0; 4]; n],
             slots: (0..n).map(|i| EnvSlot::new(model, seed.wrapping_add(i as u64))).collect(),
+            lanes: true,
         };
         b.reset_all(Some(seed))?;
         Ok(b)
@@ -167,6 +173,12 @@ impl Batch {
         Ok(())
     }
 
+    /// Switches the four-lane path on (the default) or off. Results are
+    /// the same bits either way; off is the scalar reference path.
+    pub fn set_lanes(&mut self, on: bool) {
+        self.lanes = on;
+    }
+
     /// The model compiled from the batch's profile without its random draws.
     pub fn nominal(&self) -> &Model {
         &self.nominal
@@ -207,19 +219,8 @@ impl Batch {
         }
         let scenario = &self.scenario;
         let size = chunk_size(n);
-        let work = |(chunk, (((((x, xd), th), thd), obs), (slots, u))): (usize, Lanes<'_>)| {
-            for j in 0..slots.len() {
-                if !is_active(chunk * size + j) {
-                    continue;
-                }
-                let mut s = State { x_m: x[j], x_dot_m_s: xd[j], theta_rad: th[j], theta_dot_rad_s: thd[j] };
-                obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
-                if let Some(o) = &mut slots[j].observer {
-                    o.update(&if o.kind().reads_true_state() { s.to_array() } else { obs[j] }, u[j]);
-                }
-                (x[j], xd[j], th[j], thd[j]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
-            }
-        };
+        let grouped = self.lanes;
+        let work = |(chunk, lanes): (usize, Lanes<'_>)| step_chunk(lanes, |j| is_active(chunk * size + j), scenario, grouped);
         if n <= size {
             let lanes = (&mut self.x_m[..], &mut self.x_dot_m_s[..]);
             let lanes = (((lanes, &mut self.theta_rad[..]), &mut self.theta_dot_rad_s[..]), &mut self.obs[..]);
@@ -301,5 +302,89 @@ impl Batch {
         self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
         self.refresh_state_observer(i);
         Ok(())
+    }
+}
+
+/// Steps the active envs of one chunk: those whose model the four-lane
+/// path covers in groups of four ([`crate::lanes`]), the rest (and a last
+/// group short of four, and every env unless `grouped`) one by one. Each env draws only from its own
+/// stream and starts its period from a forgotten sine and cosine, so the
+/// grouping never changes a result.
+fn step_chunk(lanes: Lanes<'_>, is_active: impl Fn(usize) -> bool, scenario: &Scenario, grouped: bool) {
+    let (((((x, xd), th), thd), obs), (slots, u)) = lanes;
+    let mut group = [0usize; LANES];
+    let mut filled = 0;
+    for j in 0..slots.len() {
+        if !is_active(j) {
+            continue;
+        }
+        if !grouped || !lanes::covers(&slots[j].model) {
+            step_one(j, (x, xd, th, thd), obs, slots, u, scenario);
+            continue;
+        }
+        group[filled] = j;
+        filled += 1;
+        if filled == LANES {
+            step_group(group, (x, xd, th, thd), obs, slots, u, scenario);
+            filled = 0;
+        }
+    }
+    for &j in &group[..filled] {
+        step_one(j, (x, xd, th, thd), obs, slots, u, scenario);
+    }
+}
+
+/// A chunk's four state arrays.
+type StateLanes<'a, 'b> = (&'b mut [f64], &'b mut [f64], &'b mut [f64], &'b mut [f64]);
+
+fn load(s: &StateLanes<'_, '_>, j: usize) -> State {
+    State { x_m: s.0[j], x_dot_m_s: s.1[j], theta_rad: s.2[j], theta_dot_rad_s: s.3[j] }
+}
+
+fn store(s: &mut StateLanes<'_, '_>, j: usize, v: State) {
+    (s.0[j], s.1[j], s.2[j], s.3[j]) = (v.x_m, v.x_dot_m_s, v.theta_rad, v.theta_dot_rad_s);
+}
+
+/// Env `j` of a chunk through [`step_env`], then its observer.
+fn step_one(j: usize, mut states: StateLanes<'_, '_>, obs: &mut [Observation], slots: &mut [EnvSlot], u: &[f64], scenario: &Scenario) {
+    let mut s = load(&states, j);
+    obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
+    observe(&mut slots[j], &s, &obs[j], u[j]);
+    store(&mut states, j, s);
+}
+
+/// Envs `group` of a chunk (distinct, in range) through [`lanes::step_four`], then their observers.
+fn step_group(
+    group: [usize; LANES],
+    mut states: StateLanes<'_, '_>,
+    obs: &mut [Observation],
+    slots: &mut [EnvSlot],
+    u: &[f64],
+    scenario: &Scenario,
+) {
+    let Ok(four) = slots.get_disjoint_mut(group) else {
+        // unreachable: the chunk's loop hands over distinct indices in range
+        for j in group {
+            step_one(j, (&mut *states.0, &mut *states.1, &mut *states.2, &mut *states.3), obs, slots, u, scenario);
+        }
+        return;
+    };
+    let mut s = group.map(|j| load(&states, j));
+    let [s0, s1, s2, s3] = &mut s;
+    let (readings, memory) = lanes::step_four(four, [s0, s1, s2, s3], group.map(|j| u[j]), scenario);
+    for (l, &j) in group.iter().enumerate() {
+        obs[j] = readings[l];
+        store(&mut states, j, s[l]);
+        // what a lone env's observer would find on the thread
+        set_sin_cos_memory(memory[l]);
+        observe(&mut slots[j], &s[l], &obs[j], u[j]);
+    }
+}
+
+/// Feeds an env's observer (if it keeps one) the new reading, or the true
+/// state for a true-state observer, and the command sent.
+fn observe(slot: &mut EnvSlot, s: &State, reading: &Observation, command: f64) {
+    if let Some(o) = &mut slot.observer {
+        o.update(&if o.kind().reads_true_state() { s.to_array() } else { *reading }, command);
     }
 }

@@ -52,7 +52,7 @@ pub struct Body {
     pub pivot_coulomb_speed_rad_s: f64,
     /// 1 / pivot_inertia_kg_m2 (0 without a pendulum): a multiplication in
     /// the stuck cart's substep where a division took a third of its time.
-    inv_pivot_inertia_per_kg_m2: f64,
+    pub(crate) inv_pivot_inertia_per_kg_m2: f64,
 }
 
 impl Body {
@@ -257,29 +257,61 @@ pub fn forget_sin_cos() {
 /// library everywhere, which the tests use as the reference.
 #[inline]
 pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
-    if d.abs() > 0.05 || reference_path() {
+    if d.abs() > LONG_SERIES_RAD || reference_path() {
         return theta.sin_cos();
     }
-    const S3: f64 = 1.0 / 6.0;
-    const S5: f64 = 1.0 / 120.0;
-    const S7: f64 = 1.0 / 5040.0;
-    const S9: f64 = 1.0 / 362_880.0;
-    const C4: f64 = 1.0 / 24.0;
-    const C6: f64 = 1.0 / 720.0;
-    const C8: f64 = 1.0 / 40_320.0;
-    const C10: f64 = 1.0 / 3_628_800.0;
-    let d2 = d * d;
     // A substep's stage angles are usually within a few mrad of its start:
     // there the series stop at d^5 and d^6 (the next terms are below 1e-21).
-    let (sd, cd) = if d.abs() < 0.003 {
-        (d - d * d2 * (S3 - d2 * S5), 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6)))
-    } else {
-        (
-            d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9))),
-            1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10)))),
-        )
-    };
+    let (sd, cd) = if d.abs() < SHORT_SERIES_RAD { short_series(d) } else { long_series(d) };
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+}
+
+/// Below this angle step the rotation's short series are exact to rounding.
+pub(crate) const SHORT_SERIES_RAD: f64 = 0.003;
+/// Beyond this angle step the rotation takes the library's sine and cosine.
+pub(crate) const LONG_SERIES_RAD: f64 = 0.05;
+
+/// `(sin d, cos d)` by their Taylor series to d^5 and d^6, for |d| below
+/// [`SHORT_SERIES_RAD`]. The four-lane rotation (`crate::lanes`) writes
+/// the same Horner forms lane-wise with these coefficients; the two must
+/// agree bit for bit.
+#[inline(always)]
+pub(crate) fn short_series(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    (d - d * d2 * (S3 - d2 * S5), 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6)))
+}
+
+/// `(sin d, cos d)` by their Taylor series to d^9 and d^10, for |d| up to [`LONG_SERIES_RAD`].
+#[inline(always)]
+pub(crate) fn long_series(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    (
+        d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9))),
+        1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10)))),
+    )
+}
+
+pub(crate) const S3: f64 = 1.0 / 6.0;
+pub(crate) const S5: f64 = 1.0 / 120.0;
+pub(crate) const S7: f64 = 1.0 / 5040.0;
+pub(crate) const S9: f64 = 1.0 / 362_880.0;
+pub(crate) const C4: f64 = 1.0 / 24.0;
+pub(crate) const C6: f64 = 1.0 / 720.0;
+pub(crate) const C8: f64 = 1.0 / 40_320.0;
+pub(crate) const C10: f64 = 1.0 / 3_628_800.0;
+
+/// This thread's remembered `(angle, sin, cos)` ([`sin_cos_memo`]): the
+/// four-lane path (`crate::lanes`) hands a lane's memory to the scalar path
+/// and back, so that a lane sees what a lone env would.
+#[inline]
+pub(crate) fn sin_cos_memory() -> (f64, f64, f64) {
+    LAST_SIN_COS.with(|m| m.get())
+}
+
+/// Sets this thread's remembered `(angle, sin, cos)` (see [`sin_cos_memory`]).
+#[inline]
+pub(crate) fn set_sin_cos_memory(memory: (f64, f64, f64)) {
+    LAST_SIN_COS.with(|m| m.set(memory));
 }
 
 thread_local! {

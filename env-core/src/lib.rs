@@ -10,6 +10,7 @@
 //! - [`sensors`]: encoder, potentiometer, ADC, filtered derivative;
 //! - [`model`]: a profile compiled into coefficients, and one substep;
 //! - [`sim`], [`batch`]: one control period of one rig, and N rigs in parallel;
+//! - [`lanes`]: four rigs' periods at once in vector arithmetic, bit for bit the scalar path;
 //! - [`scenario`], [`randomize`]: initial states, kicks, domain randomization;
 //! - [`linear`]: Jacobians, the report's linear models, ZOH discretization;
 //! - [`observation`], [`estimator`]: what a policy sees (reading, true state,
@@ -24,6 +25,7 @@ pub mod effects;
 pub mod error;
 pub mod estimator;
 pub mod friction;
+pub mod lanes;
 pub mod linear;
 pub mod model;
 pub mod observation;

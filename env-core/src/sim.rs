@@ -105,7 +105,7 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
 /// substep is split at the crossing (located on x, as the rail end is), so
 /// the cut converges at second order in the substep.
 #[inline]
-fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
+pub(crate) fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
     let on = |dt: f64| if enabled { m.amp.lag_mean(amp, target, dt) } else { 0.0 };
     let next = m.substep(s, on(h), h);
     if m.motor_enabled(next.x_m) == enabled || !m.soft_limit_m.is_finite() {
@@ -128,14 +128,8 @@ fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bo
 #[inline]
 pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> Observation {
     crate::dynamics::forget_sin_cos();
+    let target = begin_period(slot, state, command, scenario);
     let m = &slot.model;
-    for kick in &scenario.kicks {
-        if (kick.time_s / m.period_s).round() as u64 == slot.steps {
-            state.theta_dot_rad_s += kick.delta_theta_dot_rad_s;
-        }
-    }
-    let held = slot.command_line.push(command, m.amp.command_delay_samples);
-    let target = m.amp.shape(held);
     let h = m.substep_s();
     let mut s = *state;
     let mut amp = slot.amp_state;
@@ -143,6 +137,30 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
         s = drive_substep(m, s, amp, target, h, m.motor_enabled(s.x_m));
         amp = m.amp.lag(amp, target, h);
     }
+    end_period(slot, state, s, amp)
+}
+
+/// The period's start, before any substep: the kicks due now, then the
+/// command through its delay line and the amplifier's static shape.
+/// Returns the amplifier's target for the period, command units.
+#[inline]
+pub(crate) fn begin_period(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> f64 {
+    let m = &slot.model;
+    for kick in &scenario.kicks {
+        if (kick.time_s / m.period_s).round() as u64 == slot.steps {
+            state.theta_dot_rad_s += kick.delta_theta_dot_rad_s;
+        }
+    }
+    let held = slot.command_line.push(command, m.amp.command_delay_samples);
+    m.amp.shape(held)
+}
+
+/// The period's end, after its substeps reached `s` with amplifier output
+/// `amp`: the state stored, the output that reached the motor, the clock,
+/// and the reading taken (through the measurement delay).
+#[inline]
+pub(crate) fn end_period(slot: &mut EnvSlot, state: &mut State, s: State, amp: f64) -> Observation {
+    let m = &slot.model;
     // What reaches the motor at the period's end: the switch's state there,
     // also when the cart crossed it inside the last substep.
     let out = if m.motor_enabled(s.x_m) { amp } else { 0.0 };

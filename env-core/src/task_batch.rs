@@ -88,6 +88,11 @@ impl TaskBatch {
         &self.batch
     }
 
+    /// The four-lane path on or off ([`Batch::set_lanes`]): the same bits either way.
+    pub fn set_lanes(&mut self, on: bool) {
+        self.batch.set_lanes(on);
+    }
+
     /// Entries of one observation row: the observer's, then the task's.
     pub fn width(&self) -> usize {
         self.observer_width + self.spec.extra_width()
