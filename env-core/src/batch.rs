@@ -370,8 +370,8 @@ fn step_group(
         return;
     };
     let mut s = group.map(|j| load(&states, j));
-    let [s0, s1, s2, s3] = &mut s;
-    let (readings, memory) = lanes::step_four(four, [s0, s1, s2, s3], group.map(|j| u[j]), scenario);
+    let refs: [&mut State; LANES] = s.each_mut();
+    let (readings, memory) = lanes::step_four(four, refs, group.map(|j| u[j]), scenario);
     for (l, &j) in group.iter().enumerate() {
         obs[j] = readings[l];
         store(&mut states, j, s[l]);

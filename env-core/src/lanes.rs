@@ -172,14 +172,17 @@ fn holding(c: &Coefficients, sn: &F4, cs: &F4, thd: &F4, drive: &F4) -> F4 {
 /// lane whose step is beyond the series.
 #[inline(always)]
 fn sin_cos_near(s0: &F4, c0: &F4, d: &F4, theta: &F4) -> (F4, F4) {
-    // `short_series` and `long_series` of `crate::dynamics`, lane-wise
+    // `short_series` and `long_series` of `crate::dynamics`, lane-wise; the
+    // long ones only when a lane needs them (a fast swing)
     let d2 = v(|l| d[l] * d[l]);
-    let short = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * S5));
-    let short_c = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * C6)));
-    let long = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * (S5 - d2[l] * (S7 - d2[l] * S9))));
-    let long_c = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * (C6 - d2[l] * (C8 - d2[l] * C10)))));
-    let sd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { short[l] } else { long[l] });
-    let cd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { short_c[l] } else { long_c[l] });
+    let mut sd = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * S5));
+    let mut cd = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * C6)));
+    if !d.iter().all(|d| d.abs() < SHORT_SERIES_RAD) {
+        let long = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * (S5 - d2[l] * (S7 - d2[l] * S9))));
+        let long_c = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * (C6 - d2[l] * (C8 - d2[l] * C10)))));
+        sd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { sd[l] } else { long[l] });
+        cd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { cd[l] } else { long_c[l] });
+    }
     let mut s = v(|l| s0[l] * cd[l] + c0[l] * sd[l]);
     let mut c = v(|l| c0[l] * cd[l] - s0[l] * sd[l]);
     for l in 0..LANES {
@@ -324,13 +327,13 @@ fn substeps(models: [&Model; LANES], z: &mut States, targets: &F4) -> [Memory; L
         // (the stick test of `Model::slide_or_stick`).
         let at_rest = flags(|l| dry[l] && z.xd[l] == 0.0);
         let drive = v(|l| c.gain[l] * u[l] - c.motor_damping[l] * 0.0);
-        let hold0 = holding(&c, &s0, &c0, &z.thd, &drive);
+        let hold0 = if at_rest.contains(&true) { holding(&c, &s0, &c0, &z.thd, &drive) } else { [0.0; LANES] };
         let stuck = flags(|l| at_rest[l] && hold0[l].abs() <= c.breakaway[l]);
         // Smooth from the start: between the ends, and sliding or held.
         let candidate = flags(|l| z.x[l].abs() < models[l].rail_half_length_m && (!at_rest[l] || stuck[l]));
         let motion = Motion { u, sign: v(|l| if dry[l] { z.xd[l].signum() } else { 0.0 }), stuck };
         let (next, se, ce) = rk4(&c, &motion, z, &s0, &c0, h);
-        let hold1 = holding(&c, &se, &ce, &next.thd, &drive);
+        let hold1 = if stuck.contains(&true) { holding(&c, &se, &ce, &next.thd, &drive) } else { [0.0; LANES] };
         for l in 0..LANES {
             let m = &models[l];
             let smooth = candidate[l]
