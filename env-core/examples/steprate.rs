@@ -1,26 +1,53 @@
-//! Step-rate probe: env-steps/s of the default profile on N envs, the
-//! four-lane path against the scalar path in the same run, interleaved
+//! Step-rate probe: env-steps/s of the Balance task on the default profile,
+//! the four-lane path against the scalar path in the same run, interleaved
 //! (`cargo run --release -p env-core --example steprate -- N STEPS ROUNDS`).
-use env_core::{Batch, Profile, Scenario};
+//! Actions are uniform in [-1, 1], a new draw every step, as in
+//! `benches/python_envs.py`: falls, resets and stick-slip throughout.
+use env_core::observation::ObsKind;
+use env_core::{ActionSpec, Autoreset, ObservationSpec, Profile, Scenario, StepOut, TaskBatch, TaskKind, TaskSpec, Termination};
+use rand::{RngExt, SeedableRng};
 
-fn rate(b: &mut Batch, u: &[f64], steps: usize) -> f64 {
-    let t = std::time::Instant::now();
-    for _ in 0..steps {
-        b.step(u).unwrap();
+fn spec() -> TaskSpec {
+    let d = TaskKind::Balance.defaults();
+    TaskSpec {
+        kind: TaskKind::Balance,
+        action: ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap(),
+        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None, observer_profile: None },
+        termination: Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 },
+        scenario: Scenario { initial: d.initial, kicks: d.kicks },
+        reference: None,
+        reward_command_limit: 12.0,
+        period_s: 0.005,
     }
-    (u.len() * steps) as f64 / t.elapsed().as_secs_f64()
+}
+
+fn rate(n: usize, steps: usize, lanes: bool, actions: &[Vec<f64>]) -> f64 {
+    let mut tb = TaskBatch::new(Profile::report_rig(), spec(), n, 0, Autoreset::NextStep).unwrap();
+    tb.set_lanes(lanes);
+    let w = tb.width();
+    let (mut obs, mut reward, mut te, mut tr, mut cause) = (vec![0f32; n * w], vec![0.0; n], vec![false; n], vec![false; n], vec![0u8; n]);
+    let t = std::time::Instant::now();
+    for k in 0..steps {
+        let out = StepOut { obs: &mut obs, reward: &mut reward, terminated: &mut te, truncated: &mut tr, cause: &mut cause, final_obs: None };
+        tb.step(&actions[k % actions.len()], out).unwrap();
+    }
+    (n * steps) as f64 / t.elapsed().as_secs_f64()
 }
 
 fn main() {
     let arg = |i: usize, d: usize| std::env::args().nth(i).map(|s| s.parse().unwrap()).unwrap_or(d);
     let (n, steps, rounds) = (arg(1, 4096), arg(2, 200), arg(3, 3));
-    let u: Vec<f64> = (0..n).map(|i| ((i % 13) as f64 - 6.0) * 0.8).collect();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(0);
+    let actions: Vec<Vec<f64>> = (0..8).map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()).collect();
     let mut best = [0.0f64; 2];
     for _ in 0..rounds {
+        // STEPRATE_ONLY=lanes or =scalar runs one path (for callgrind)
+        let only = std::env::var("STEPRATE_ONLY").ok();
         for (k, lanes) in [true, false].into_iter().enumerate() {
-            let mut b = Batch::new(Profile::report_rig(), Scenario::default(), n, 0).unwrap();
-            b.set_lanes(lanes);
-            best[k] = best[k].max(rate(&mut b, &u, steps));
+            if only.as_deref().is_some_and(|o| (o == "lanes") != lanes) {
+                continue;
+            }
+            best[k] = best[k].max(rate(n, steps, lanes, &actions));
         }
     }
     println!("N={n}: lanes {:.2} M/s, scalar {:.2} M/s, ratio {:.2}x (best of {rounds})", best[0] / 1e6, best[1] / 1e6, best[0] / best[1]);

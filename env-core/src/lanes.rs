@@ -27,7 +27,7 @@ use crate::dynamics::{
     reference_path, set_sin_cos_memory, sin_cos_memory, State, C10, C4, C6, C8, LONG_SERIES_RAD, S3, S5, S7, S9,
     SHORT_SERIES_RAD,
 };
-use crate::model::{Model, MAX_SWITCHES_PER_SUBSTEP};
+use crate::model::Model;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
 use crate::sim::{begin_period, drive_substep, end_period, step_env, EnvSlot};
@@ -193,16 +193,15 @@ fn sin_cos_near(s0: &F4, c0: &F4, d: &F4, theta: &F4) -> (F4, F4) {
     (s, c)
 }
 
-/// One RK4 step of each lane over its own `h` ([`crate::dynamics::rk4`]), from the
+/// One RK4 step of each lane over `h` ([`crate::dynamics::rk4`]), from the
 /// start's sine and cosine `(s0, c0)`; returns the end states and the end
 /// angles' sine and cosine, rotated from the start's. (Helpers, not
 /// closures: a closure is compiled without the caller's AVX2.)
 #[inline(always)]
-fn rk4(c: &Coefficients, m: &Motion, s: &States, s0: &F4, c0: &F4, h: &F4) -> (States, F4, F4) {
+fn rk4(c: &Coefficients, m: &Motion, s: &States, s0: &F4, c0: &F4, h: f64) -> (States, F4, F4) {
     let k1 = deriv(c, m, s, s0, c0);
-    let half = v(|l| 0.5 * h[l]);
-    let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, &half));
-    let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, &half));
+    let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
+    let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
     let k4 = stage(c, m, s, s0, c0, &advance(s, &k3, h));
     let mut k = [[0.0; LANES]; 4];
     for i in 0..4 {
@@ -229,12 +228,12 @@ fn stage(c: &Coefficients, m: &Motion, s: &States, s0: &F4, c0: &F4, z: &States)
 
 /// `s + a k`, lane-wise.
 #[inline(always)]
-fn advance(s: &States, k: &[F4; 4], a: &F4) -> States {
+fn advance(s: &States, k: &[F4; 4], a: f64) -> States {
     States {
-        x: v(|l| s.x[l] + a[l] * k[0][l]),
-        xd: v(|l| s.xd[l] + a[l] * k[1][l]),
-        th: v(|l| s.th[l] + a[l] * k[2][l]),
-        thd: v(|l| s.thd[l] + a[l] * k[3][l]),
+        x: v(|l| s.x[l] + a * k[0][l]),
+        xd: v(|l| s.xd[l] + a * k[1][l]),
+        th: v(|l| s.th[l] + a * k[2][l]),
+        thd: v(|l| s.thd[l] + a * k[3][l]),
     }
 }
 
@@ -315,120 +314,50 @@ fn substeps(models: [&Model; LANES], z: &mut States, targets: &F4) -> [Memory; L
     let c = Coefficients::gather(models);
     let h = models[0].substep_s();
     let dry = flags(|l| models[l].friction.has_dry());
-    let rail = v(|l| models[l].rail_half_length_m);
     let mut memory = [FORGOTTEN; LANES];
     for _ in 0..models[0].substeps {
         let enabled = flags(|l| models[l].motor_enabled(z.x[l]));
         let u = v(|l| if enabled[l] { targets[l] } else { 0.0 });
-        let (start, start_memory) = (*z, memory);
-        // Lanes at a rail end take the scalar substep (`Model::substep`).
-        let mut scalar = flags(|l| z.x[l].abs() >= rail[l]);
-        let mut left = [h; LANES];
-        let drive = v(|l| c.gain[l] * u[l] - c.motor_damping[l] * 0.0);
-        // `Model::substep_on_rail`: each pass ends the substep or stops at a stick-slip event
-        for pass in 0..MAX_SWITCHES_PER_SUBSTEP {
-            let live = flags(|l| !scalar[l] && left[l] > 1e-9 * h);
-            if !live.contains(&true) {
-                break;
-            }
-            let may_cut = pass + 1 < MAX_SWITCHES_PER_SUBSTEP;
-            slide_or_stick(&c, &dry, &u, &drive, z, &mut memory, &mut left, &live, may_cut);
-        }
+        let mut s0 = [0.0; LANES];
+        let mut c0 = [0.0; LANES];
         for l in 0..LANES {
-            let m = models[l];
-            // the rail's end reached, or the soft-limit switch crossed, inside the substep
-            scalar[l] |= z.x[l].abs() > rail[l] || (m.motor_enabled(z.x[l]) != enabled[l] && m.soft_limit_m.is_finite());
-            if scalar[l] {
-                set_sin_cos_memory(start_memory[l]);
-                z.set_lane(l, drive_substep(m, start.lane(l), targets[l], targets[l], h, enabled[l]));
+            (s0[l], c0[l]) = recall(&mut memory[l], z.th[l]);
+        }
+        // A cart at rest on dry friction stays stuck while friction holds it
+        // (the stick test of `Model::slide_or_stick`).
+        let at_rest = flags(|l| dry[l] && z.xd[l] == 0.0);
+        let drive = v(|l| c.gain[l] * u[l] - c.motor_damping[l] * 0.0);
+        let hold0 = if at_rest.contains(&true) { holding(&c, &s0, &c0, &z.thd, &drive) } else { [0.0; LANES] };
+        let stuck = flags(|l| at_rest[l] && hold0[l].abs() <= c.breakaway[l]);
+        // Smooth from the start: between the ends, and sliding or held.
+        let candidate = flags(|l| z.x[l].abs() < models[l].rail_half_length_m && (!at_rest[l] || stuck[l]));
+        let motion = Motion { u, sign: v(|l| if dry[l] { z.xd[l].signum() } else { 0.0 }), stuck };
+        let (next, se, ce) = rk4(&c, &motion, z, &s0, &c0, h);
+        let hold1 = if stuck.contains(&true) { holding(&c, &se, &ce, &next.thd, &drive) } else { [0.0; LANES] };
+        for l in 0..LANES {
+            let m = &models[l];
+            let smooth = candidate[l]
+                && if stuck[l] {
+                    // still held at the end (else breakaway is located inside the substep)
+                    let (g0, g1) = (hold0[l].abs() - c.breakaway[l], hold1[l].abs() - c.breakaway[l]);
+                    g1 <= 0.0 || g0 >= 0.0
+                } else {
+                    !(dry[l] && next.xd[l] * motion.sign[l] < 0.0)
+                        && next.x[l].abs() <= m.rail_half_length_m
+                        && (m.motor_enabled(next.x[l]) == enabled[l] || !m.soft_limit_m.is_finite())
+                };
+            if smooth {
+                let (x, xd) = if stuck[l] { (z.x[l], 0.0) } else { (next.x[l], next.xd[l]) };
+                z.set_lane(l, State { x_m: x, x_dot_m_s: xd, theta_rad: next.th[l], theta_dot_rad_s: next.thd[l] });
+                memory[l] = (next.th[l], se[l], ce[l]);
+            } else {
+                set_sin_cos_memory(memory[l]);
+                z.set_lane(l, drive_substep(m, z.lane(l), targets[l], targets[l], h, enabled[l]));
                 memory[l] = sin_cos_memory();
             }
         }
     }
     memory
-}
-
-/// One pass of [`crate::model::Model::slide_or_stick`] in the `live`
-/// lanes: the stick test, one step over the time `left`, and where the
-/// cart reverses or breaks away inside it, a second step to that event
-/// (the time used comes off `left`).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn slide_or_stick(
-    c: &Coefficients,
-    dry: &[bool; LANES],
-    u: &F4,
-    drive: &F4,
-    z: &mut States,
-    memory: &mut [Memory; LANES],
-    left: &mut F4,
-    live: &[bool; LANES],
-    may_cut: bool,
-) {
-    let mut s0 = [0.0; LANES];
-    let mut c0 = [1.0; LANES];
-    for l in (0..LANES).filter(|&l| live[l]) {
-        (s0[l], c0[l]) = recall(&mut memory[l], z.th[l]);
-    }
-    let at_rest = flags(|l| dry[l] && z.xd[l] == 0.0);
-    let hold0 = if at_rest.contains(&true) { holding(c, &s0, &c0, &z.thd, drive) } else { [0.0; LANES] };
-    let stuck = flags(|l| at_rest[l] && hold0[l].abs() <= c.breakaway[l]);
-    // sliding on, or breaking away from rest (`RailFriction::breaks_away`)
-    let sign = v(|l| match (dry[l], at_rest[l]) {
-        (false, _) => 0.0,
-        (true, false) => z.xd[l].signum(),
-        (true, true) => -hold0[l].signum(),
-    });
-    let motion = Motion { u: *u, sign, stuck };
-    let (next, se, ce) = rk4(c, &motion, z, &s0, &c0, left);
-    let hold1 = if stuck.contains(&true) && may_cut { holding(c, &se, &ce, &next.thd, drive) } else { [0.0; LANES] };
-    // where a lane's event lies inside the step, and whether it has one
-    let mut tau = *left;
-    let mut cut = [false; LANES];
-    for l in 0..LANES {
-        if !live[l] {
-            continue;
-        }
-        memory[l] = (next.th[l], se[l], ce[l]);
-        if stuck[l] {
-            // `Model::stay_stuck`: breakaway as the swinging pendulum raises the holding force
-            let (g0, g1) = (hold0[l].abs() - c.breakaway[l], hold1[l].abs() - c.breakaway[l]);
-            cut[l] = may_cut && !(g1 <= 0.0 || g0 >= 0.0);
-            if cut[l] {
-                tau[l] = left[l] * (-g0) / (g1 - g0);
-            }
-        } else if dry[l] && next.xd[l] * sign[l] < 0.0 && may_cut {
-            let v0 = z.xd[l];
-            cut[l] = true;
-            tau[l] = if v0 == 0.0 { left[l] } else { left[l] * v0 / (v0 - next.xd[l]) };
-        }
-    }
-    let mut end = next;
-    if cut.contains(&true) {
-        // (the other lanes' results are dropped: their memory must not move)
-        let mut s0 = [0.0; LANES];
-        let mut c0 = [1.0; LANES];
-        for l in (0..LANES).filter(|&l| cut[l]) {
-            (s0[l], c0[l]) = recall(&mut memory[l], z.th[l]);
-        }
-        let (at_event, se, ce) = rk4(c, &motion, z, &s0, &c0, &tau);
-        for l in (0..LANES).filter(|&l| cut[l]) {
-            memory[l] = (at_event.th[l], se[l], ce[l]);
-            end.set_lane(l, at_event.lane(l));
-        }
-    }
-    for l in (0..LANES).filter(|&l| live[l]) {
-        let mut s = end.lane(l);
-        if stuck[l] {
-            s.x_m = z.x[l];
-            s.x_dot_m_s = 0.0;
-        } else if dry[l] && (cut[l] || next.xd[l] * sign[l] < 0.0) {
-            // at rest at the reversal (found, or on the last pass, assumed at the step's end)
-            s.x_dot_m_s = 0.0;
-        }
-        z.set_lane(l, s);
-        left[l] -= if cut[l] { tau[l] } else { left[l] };
-    }
 }
 
 /// [`crate::dynamics::sin_cos_memo`] on a lane's own memory.

@@ -10,7 +10,7 @@ use crate::profile::{Actuation, Profile};
 use crate::sensors::Sensors;
 
 /// Friction switches (stick, slip, reversal) resolved exactly within one substep.
-pub(crate) const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
+const MAX_SWITCHES_PER_SUBSTEP: usize = 6;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Model {
