@@ -1,5 +1,6 @@
 //! Env-steps per second of the batch with every effect of the default
 //! profile on, at N = 1, 64, 1024 and 4096 (criterion prints elements/s),
+//! with the four-lane path and, as its peer in the same run, without it,
 //! and the cost of a reset with and without randomization.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -9,9 +10,16 @@ use env_core::{
 };
 
 fn bench_batch(c: &mut Criterion) {
-    let mut group = c.benchmark_group("batch_step_report_rig");
+    bench_batch_path(c, "batch_step_report_rig", true);
+    // the peer in the same run: every env on the scalar path (`Batch::set_lanes(false)`)
+    bench_batch_path(c, "batch_step_report_rig_scalar", false);
+}
+
+fn bench_batch_path(c: &mut Criterion, name: &str, lanes: bool) {
+    let mut group = c.benchmark_group(name);
     for n in [1usize, 64, 1024, 4096] {
         let mut batch = Batch::new(Profile::report_rig(), Scenario::default(), n, 0).unwrap();
+        batch.set_lanes(lanes);
         // A bounded, varying command so friction and dead zone are exercised.
         let commands: Vec<f64> = (0..n).map(|i| ((i % 13) as f64 - 6.0) * 0.8).collect();
         group.throughput(Throughput::Elements(n as u64));

@@ -255,8 +255,10 @@ impl PyBatch {
     /// Steps every environment and writes observation rows, rewards,
     /// terminated / truncated flags and cause codes (0 running, 1 angle, 2
     /// soft limit, 3 time limit) into the given arrays; with same-step
-    /// autoreset, the finished envs' last rows into `final_obs`. On an error
-    /// no array is written.
+    /// autoreset, the finished envs' last rows into `final_obs`. Returns how
+    /// many envs finished (terminated or truncated), so the caller builds
+    /// its end-of-episode infos only when there are any. On an error no
+    /// array is written.
     #[pyo3(signature = (action, obs, reward, terminated, truncated, cause, final_obs = None))]
     #[allow(clippy::too_many_arguments)]
     fn step(
@@ -269,7 +271,7 @@ impl PyBatch {
         mut truncated: PyReadwriteArray1<'_, bool>,
         mut cause: PyReadwriteArray1<'_, u8>,
         mut final_obs: Option<PyReadwriteArray2<'_, f32>>,
-    ) -> PyResult<()> {
+    ) -> PyResult<usize> {
         self.read_actions(action)?;
         let n = self.n();
         self.check_rows("obs", &obs)?;
@@ -288,7 +290,9 @@ impl PyBatch {
                 None => None,
             },
         };
-        self.run(py, out)
+        self.run(py, out)?;
+        let (te, tr) = (terminated.as_slice().map_err(bad)?, truncated.as_slice().map_err(bad)?);
+        Ok(te.iter().zip(tr).filter(|(a, b)| **a || **b).count())
     }
 
     /// Writes every env's current observation row into `obs` (after a reset).

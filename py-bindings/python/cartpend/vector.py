@@ -143,11 +143,15 @@ class CartPendVectorEnv(VectorEnv):
 
     def step(self, actions):
         terminated, truncated = self._terminated, self._truncated
-        self._batch.step(actions, self._obs, self._rewards, terminated, truncated, self._cause, self._final_obs)
-        done = terminated | truncated
+        finished = self._batch.step(actions, self._obs, self._rewards, terminated, truncated, self._cause, self._final_obs)
         infos: dict = {}
-        if done.any():
-            infos = {"termination": _CAUSE_NAMES[self._cause], "_termination": done}
+        if finished:
+            done = terminated | truncated
+            # an object array is None where np.empty leaves it; names only where an episode ended
+            termination = np.empty(self.num_envs, dtype=object)
+            ended = np.flatnonzero(done)
+            termination[ended] = _CAUSE_NAMES[self._cause[ended]]
+            infos = {"termination": termination, "_termination": done}
             if self._final_obs is not None:
                 final = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
