@@ -142,6 +142,10 @@ _VERSIONS = """
       unchanged.
     * v0, SwingUp: the reward has a spin factor 1 - 0.5 min((theta_dot / 5
       rad/s)^2, 1) (PPO learned to spin the pendulum round without it).
+    * v0, vector speed: vector envs step their rigs four at a time in vector
+      arithmetic (`env-core/src/lanes.rs`), the scalar operations in the same
+      order: every result is unchanged, bit for bit (checked against the
+      scalar path in every branch of a substep, `env-core/tests/lanes.rs`).
 """
 
 
