@@ -3,16 +3,17 @@
 //!
 //! Most substeps of a batch are the same arithmetic in every env: a sliding
 //! cart between the rail's ends, the motor switch unchanged, one RK4 step.
-//! Four envs run that step in one set of vector instructions (256-bit AVX
-//! where the CPU has AVX2, detected at run time; two 128-bit halves
-//! elsewhere). The vector code performs the scalar code's operations in the
-//! same order, with no fused multiply-add and no reassociation, so every
-//! lane's result is bit for bit what [`crate::sim::step_env`] gives a lone
-//! env: the batch tests compare them exactly.
+//! Four envs run that step in one set of 256-bit AVX instructions
+//! ([`crate::simd4`]) where the CPU has AVX2, detected at run time; without
+//! it (or off x86-64) the four envs take the scalar path one by one. The
+//! vector code performs the scalar code's operations in the same order,
+//! with no fused multiply-add and no reassociation, so every lane's result
+//! is bit for bit what [`crate::sim::step_env`] gives a lone env: the
+//! tests compare them exactly.
 //!
 //! A lane whose substep is not smooth (the cart stuck or reversing inside
 //! it, at or reaching a rail end, crossing the soft-limit switch) is redone
-//! from the substep's start by the scalar [`drive_substep`], with the
+//! from the substep's start by the scalar [`crate::sim::drive_substep`], with the
 //! thread's remembered sine and cosine set to the lane's own. A model this
 //! path does not cover ([`covers`]: amplifier lag, Stribeck friction, the
 //! pivot's dry friction, no pendulum, the reference arithmetic) runs the
@@ -23,38 +24,20 @@
 //! line for line; a change to one must be made to the other, and the
 //! bit-for-bit tests (`env-core/tests/lanes.rs`) fail until it is.
 
-use crate::dynamics::{
-    reference_path, set_sin_cos_memory, sin_cos_memory, State, C10, C4, C6, C8, LONG_SERIES_RAD, S3, S5, S7, S9,
-    SHORT_SERIES_RAD,
-};
+use crate::dynamics::{reference_path, set_sin_cos_memory, sin_cos_memory, State};
 use crate::model::Model;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
-use crate::sim::{begin_period, drive_substep, end_period, step_env, EnvSlot};
+use crate::sim::{step_env, EnvSlot};
 
 /// Envs per group.
 pub const LANES: usize = 4;
 
-type F4 = [f64; LANES];
-
 /// A thread's remembered `(angle, sin, cos)`, kept per lane (see
 /// [`crate::dynamics::sin_cos_memo`]); `NAN` angle: nothing remembered.
-type Memory = (f64, f64, f64);
+pub type Memory = (f64, f64, f64);
 
 const FORGOTTEN: Memory = (f64::NAN, 0.0, 0.0);
-
-/// Lane-wise `f(0), ..., f(3)`: written per lane, compiled to vector
-/// instructions (the closures inline into straight-line code).
-#[inline(always)]
-fn v(f: impl Fn(usize) -> f64) -> F4 {
-    [f(0), f(1), f(2), f(3)]
-}
-
-/// Lane-wise flags, as [`v`].
-#[inline(always)]
-fn flags(f: impl Fn(usize) -> bool) -> [bool; LANES] {
-    [f(0), f(1), f(2), f(3)]
-}
 
 /// Whether a model's periods can run on this path: the effects whose
 /// arithmetic it does not carry are off, and the thread is not on the
@@ -68,306 +51,345 @@ pub fn covers(m: &Model) -> bool {
         && !reference_path()
 }
 
-/// The four lanes' coefficients of one substep, gathered once per period.
-struct Coefficients {
-    gain: F4,
-    motor_damping: F4,
-    coulomb: F4,
-    viscous: F4,
-    ml: F4,
-    mgl: F4,
-    mass_x: F4,
-    pivot_inertia: F4,
-    pivot_damping: F4,
-    inv_pivot_inertia: F4,
-    breakaway: F4,
-}
-
-impl Coefficients {
-    fn gather(models: [&Model; LANES]) -> Self {
-        let g = |f: fn(&Model) -> f64| v(|l| f(models[l]));
-        Coefficients {
-            gain: g(|m| m.drive.gain_n_per_unit),
-            motor_damping: g(|m| m.drive.damping_n_s_per_m),
-            // dry_n without Stribeck (`covers`)
-            coulomb: g(|m| m.friction.coulomb_n),
-            viscous: g(|m| m.friction.viscous_n_s_per_m),
-            ml: g(|m| m.body.ml_kg_m),
-            mgl: g(|m| m.body.mgl_n_m),
-            mass_x: g(|m| m.body.mass_x_kg),
-            pivot_inertia: g(|m| m.body.pivot_inertia_kg_m2),
-            pivot_damping: g(|m| m.body.pivot_damping_n_m_s),
-            inv_pivot_inertia: g(|m| m.body.inv_pivot_inertia_per_kg_m2),
-            breakaway: g(|m| m.friction.breakaway_n),
-        }
-    }
-}
-
-/// The four lanes' rigid-body states.
-#[derive(Clone, Copy)]
-struct States {
-    x: F4,
-    xd: F4,
-    th: F4,
-    thd: F4,
-}
-
-impl States {
-    fn lane(&self, l: usize) -> State {
-        State { x_m: self.x[l], x_dot_m_s: self.xd[l], theta_rad: self.th[l], theta_dot_rad_s: self.thd[l] }
-    }
-
-    fn set_lane(&mut self, l: usize, s: State) {
-        (self.x[l], self.xd[l], self.th[l], self.thd[l]) = (s.x_m, s.x_dot_m_s, s.theta_rad, s.theta_dot_rad_s);
-    }
-}
-
-/// How a lane's cart moves over a substep: sliding (in direction `sign`,
-/// 0 without dry friction) or held by static friction (`stuck`).
-struct Motion {
-    u: F4,
-    sign: F4,
-    stuck: [bool; LANES],
-}
-
-/// `(x'', theta'')` of each lane: while sliding, the motor's force and the
-/// rail's friction ([`crate::model::Model::slide_or_stick`]'s closure)
-/// through [`crate::dynamics::Body::accelerations_sc`]; while stuck, the
-/// pendulum on a fixed cart ([`crate::model::Model::stuck_substep`]).
-#[inline(always)]
-fn accelerations(c: &Coefficients, m: &Motion, z: &States, sn: &F4, cs: &F4) -> (F4, F4) {
-    let force = v(|l| (c.gain[l] * m.u[l] - c.motor_damping[l] * z.xd[l]) + (-m.sign[l] * c.coulomb[l] - c.viscous[l] * z.xd[l]));
-    let r_x = v(|l| force[l] + c.ml[l] * z.thd[l] * z.thd[l] * sn[l]);
-    let r_t = pivot_torque(c, sn, &z.thd);
-    let a12 = v(|l| c.ml[l] * cs[l]);
-    let det = v(|l| c.mass_x[l] * c.pivot_inertia[l] - a12[l] * a12[l]);
-    let num_x = v(|l| r_x[l] * c.pivot_inertia[l] - a12[l] * r_t[l]);
-    let num_t = v(|l| c.mass_x[l] * r_t[l] - a12[l] * r_x[l]);
-    let inv_det = v(|l| 1.0 / det[l]);
-    let fixed = v(|l| r_t[l] * c.inv_pivot_inertia[l]);
-    (
-        v(|l| if m.stuck[l] { 0.0 } else { num_x[l] * inv_det[l] }),
-        v(|l| if m.stuck[l] { fixed[l] } else { num_t[l] * inv_det[l] }),
-    )
-}
-
-/// Gravity's torque less the pivot's viscous friction, N m (the pivot's
-/// dry torque is 0 here, see [`covers`]: the scalar code adds its 0.0 too).
-#[inline(always)]
-fn pivot_torque(c: &Coefficients, sn: &F4, thd: &F4) -> F4 {
-    v(|l| c.mgl[l] * sn[l] - (c.pivot_damping[l] * thd[l] + 0.0))
-}
-
-/// The rail friction that holds each lane's cart at rest under motor
-/// force `drive` ([`crate::dynamics::Body::holding_friction_n`]).
-#[inline(always)]
-fn holding(c: &Coefficients, sn: &F4, cs: &F4, thd: &F4, drive: &F4) -> F4 {
-    let torque = pivot_torque(c, sn, thd);
-    let thdd = v(|l| torque[l] * c.inv_pivot_inertia[l]);
-    v(|l| -(drive[l] + c.ml[l] * thd[l] * thd[l] * sn[l] - c.ml[l] * cs[l] * thdd[l]))
-}
-
-/// [`crate::dynamics::sin_cos_near`] in each lane: both series, each lane
-/// taking the one the scalar code takes, and the library's values for a
-/// lane whose step is beyond the series.
-#[inline(always)]
-fn sin_cos_near(s0: &F4, c0: &F4, d: &F4, theta: &F4) -> (F4, F4) {
-    // `short_series` and `long_series` of `crate::dynamics`, lane-wise; the
-    // long ones only when a lane needs them (a fast swing)
-    let d2 = v(|l| d[l] * d[l]);
-    let mut sd = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * S5));
-    let mut cd = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * C6)));
-    if !d.iter().all(|d| d.abs() < SHORT_SERIES_RAD) {
-        let long = v(|l| d[l] - d[l] * d2[l] * (S3 - d2[l] * (S5 - d2[l] * (S7 - d2[l] * S9))));
-        let long_c = v(|l| 1.0 - d2[l] * (0.5 - d2[l] * (C4 - d2[l] * (C6 - d2[l] * (C8 - d2[l] * C10)))));
-        sd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { sd[l] } else { long[l] });
-        cd = v(|l| if d[l].abs() < SHORT_SERIES_RAD { cd[l] } else { long_c[l] });
-    }
-    let mut s = v(|l| s0[l] * cd[l] + c0[l] * sd[l]);
-    let mut c = v(|l| c0[l] * cd[l] - s0[l] * sd[l]);
-    for l in 0..LANES {
-        if d[l].abs() > LONG_SERIES_RAD {
-            (s[l], c[l]) = theta[l].sin_cos();
-        }
-    }
-    (s, c)
-}
-
-/// One RK4 step of each lane over `h` ([`crate::dynamics::rk4`]), from the
-/// start's sine and cosine `(s0, c0)`; returns the end states and the end
-/// angles' sine and cosine, rotated from the start's. (Helpers, not
-/// closures: a closure is compiled without the caller's AVX2.)
-#[inline(always)]
-fn rk4(c: &Coefficients, m: &Motion, s: &States, s0: &F4, c0: &F4, h: f64) -> (States, F4, F4) {
-    let k1 = deriv(c, m, s, s0, c0);
-    let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
-    let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
-    let k4 = stage(c, m, s, s0, c0, &advance(s, &k3, h));
-    let mut k = [[0.0; LANES]; 4];
-    for i in 0..4 {
-        k[i] = v(|l| (k1[i][l] + 2.0 * k2[i][l] + 2.0 * k3[i][l] + k4[i][l]) * (1.0 / 6.0));
-    }
-    let end = advance(s, &k, h);
-    let (se, ce) = sin_cos_near(s0, c0, &v(|l| end.th[l] - s.th[l]), &end.th);
-    (end, se, ce)
-}
-
-/// The state derivative `[x', x'', theta', theta'']` of each lane at `z`.
-#[inline(always)]
-fn deriv(c: &Coefficients, m: &Motion, z: &States, sn: &F4, cs: &F4) -> [F4; 4] {
-    let (xdd, thdd) = accelerations(c, m, z, sn, cs);
-    [z.xd, xdd, z.thd, thdd]
-}
-
-/// A stage's derivative at `z`, its trigonometry rotated from the step's start `s`.
-#[inline(always)]
-fn stage(c: &Coefficients, m: &Motion, s: &States, s0: &F4, c0: &F4, z: &States) -> [F4; 4] {
-    let (sn, cs) = sin_cos_near(s0, c0, &v(|l| z.th[l] - s.th[l]), &z.th);
-    deriv(c, m, z, &sn, &cs)
-}
-
-/// `s + a k`, lane-wise.
-#[inline(always)]
-fn advance(s: &States, k: &[F4; 4], a: f64) -> States {
-    States {
-        x: v(|l| s.x[l] + a * k[0][l]),
-        xd: v(|l| s.xd[l] + a * k[1][l]),
-        th: v(|l| s.th[l] + a * k[2][l]),
-        thd: v(|l| s.thd[l] + a * k[3][l]),
-    }
-}
-
 /// Advances four envs by one control period each, as [`crate::sim::step_env`]
 /// does one; every lane's model must pass [`covers`] (lanes whose
-/// period or substep count differ run one by one). Returns each env's
-/// reading and the remembered sine and cosine it leaves, which the caller
-/// sets before anything else of that env runs on the thread (its observer).
+/// period or substep count differ run one by one, as do all four on a CPU
+/// without AVX2). Returns each env's reading and the remembered sine and
+/// cosine it leaves, which the caller sets before anything else of that
+/// env runs on the thread (its observer).
 pub fn step_four(
     slots: [&mut EnvSlot; LANES],
     states: [&mut State; LANES],
-    commands: F4,
-    scenario: &Scenario,
-) -> ([Observation; LANES], [Memory; LANES]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { step_four_avx2(slots, states, commands, scenario) };
-    }
-    step_four_any(slots, states, commands, scenario)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn step_four_avx2(
-    slots: [&mut EnvSlot; LANES],
-    states: [&mut State; LANES],
-    commands: F4,
-    scenario: &Scenario,
-) -> ([Observation; LANES], [Memory; LANES]) {
-    step_four_any(slots, states, commands, scenario)
-}
-
-/// [`step_four`] compiled for whatever the caller's target is.
-#[inline(always)]
-fn step_four_any(
-    slots: [&mut EnvSlot; LANES],
-    states: [&mut State; LANES],
-    commands: F4,
+    commands: [f64; LANES],
     scenario: &Scenario,
 ) -> ([Observation; LANES], [Memory; LANES]) {
     let (period_s, count) = (slots[0].model.period_s, slots[0].model.substeps);
-    if slots.iter().any(|s| s.model.period_s != period_s || s.model.substeps != count) {
-        // lanes in step need one substep length (never the case without a randomized period)
-        let mut readings = [[0.0; 4]; LANES];
-        let mut memory = [FORGOTTEN; LANES];
-        for (l, (slot, state)) in slots.into_iter().zip(states).enumerate() {
-            readings[l] = step_env(slot, state, commands[l], scenario);
-            memory[l] = sin_cos_memory();
-        }
-        return (readings, memory);
+    let in_step = slots.iter().all(|s| s.model.period_s == period_s && s.model.substeps == count);
+    #[cfg(target_arch = "x86_64")]
+    if in_step && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { vector::step_four_avx2(slots, states, commands, scenario) };
     }
-    let mut targets = [0.0; LANES];
-    for l in 0..LANES {
-        targets[l] = begin_period(slots[l], states[l], commands[l], scenario);
-    }
-    let models = [&slots[0].model, &slots[1].model, &slots[2].model, &slots[3].model];
-    let mut z = States {
-        x: v(|l| states[l].x_m),
-        xd: v(|l| states[l].x_dot_m_s),
-        th: v(|l| states[l].theta_rad),
-        thd: v(|l| states[l].theta_dot_rad_s),
-    };
-    let memory = substeps(models, &mut z, &targets);
+    let _ = in_step;
     let mut readings = [[0.0; 4]; LANES];
-    for l in 0..LANES {
-        // without amplifier lag (`covers`) the output is the target once a substep ran
-        readings[l] = end_period(slots[l], states[l], z.lane(l), targets[l]);
+    let mut memory = [FORGOTTEN; LANES];
+    for (l, (slot, state)) in slots.into_iter().zip(states).enumerate() {
+        readings[l] = step_env(slot, state, commands[l], scenario);
+        memory[l] = sin_cos_memory();
     }
     (readings, memory)
 }
 
-/// The period's substeps of four lanes, from a forgotten memory (each
-/// period starts from the library's sine and cosine); returns each lane's
-/// memory at the end.
-#[inline(always)]
-fn substeps(models: [&Model; LANES], z: &mut States, targets: &F4) -> [Memory; LANES] {
-    let c = Coefficients::gather(models);
-    let h = models[0].substep_s();
-    let dry = flags(|l| models[l].friction.has_dry());
-    let mut memory = [FORGOTTEN; LANES];
-    for _ in 0..models[0].substeps {
-        let enabled = flags(|l| models[l].motor_enabled(z.x[l]));
-        let u = v(|l| if enabled[l] { targets[l] } else { 0.0 });
-        let mut s0 = [0.0; LANES];
-        let mut c0 = [0.0; LANES];
-        for l in 0..LANES {
-            (s0[l], c0[l]) = recall(&mut memory[l], z.th[l]);
-        }
-        // A cart at rest on dry friction stays stuck while friction holds it
-        // (the stick test of `Model::slide_or_stick`).
-        let at_rest = flags(|l| dry[l] && z.xd[l] == 0.0);
-        let drive = v(|l| c.gain[l] * u[l] - c.motor_damping[l] * 0.0);
-        let hold0 = if at_rest.contains(&true) { holding(&c, &s0, &c0, &z.thd, &drive) } else { [0.0; LANES] };
-        let stuck = flags(|l| at_rest[l] && hold0[l].abs() <= c.breakaway[l]);
-        // Smooth from the start: between the ends, and sliding or held.
-        let candidate = flags(|l| z.x[l].abs() < models[l].rail_half_length_m && (!at_rest[l] || stuck[l]));
-        let motion = Motion { u, sign: v(|l| if dry[l] { z.xd[l].signum() } else { 0.0 }), stuck };
-        let (next, se, ce) = rk4(&c, &motion, z, &s0, &c0, h);
-        let hold1 = if stuck.contains(&true) { holding(&c, &se, &ce, &next.thd, &drive) } else { [0.0; LANES] };
-        for l in 0..LANES {
-            let m = &models[l];
-            let smooth = candidate[l]
-                && if stuck[l] {
-                    // still held at the end (else breakaway is located inside the substep)
-                    let (g0, g1) = (hold0[l].abs() - c.breakaway[l], hold1[l].abs() - c.breakaway[l]);
-                    g1 <= 0.0 || g0 >= 0.0
-                } else {
-                    !(dry[l] && next.xd[l] * motion.sign[l] < 0.0)
-                        && next.x[l].abs() <= m.rail_half_length_m
-                        && (m.motor_enabled(next.x[l]) == enabled[l] || !m.soft_limit_m.is_finite())
-                };
-            if smooth {
-                let (x, xd) = if stuck[l] { (z.x[l], 0.0) } else { (next.x[l], next.xd[l]) };
-                z.set_lane(l, State { x_m: x, x_dot_m_s: xd, theta_rad: next.th[l], theta_dot_rad_s: next.thd[l] });
-                memory[l] = (next.th[l], se[l], ce[l]);
-            } else {
-                set_sin_cos_memory(memory[l]);
-                z.set_lane(l, drive_substep(m, z.lane(l), targets[l], targets[l], h, enabled[l]));
-                memory[l] = sin_cos_memory();
+#[cfg(target_arch = "x86_64")]
+mod vector {
+    //! The vector substep. [`accelerations`] and [`rk4`] mirror
+    //! `Body::accelerations_sc` and `dynamics::rk4` line for line.
+
+    use super::*;
+    use crate::dynamics::{C10, C4, C6, C8, LONG_SERIES_RAD, S3, S5, S7, S9, SHORT_SERIES_RAD};
+    use crate::sim::{begin_period, drive_substep, end_period};
+    use crate::simd4::{F4, M4};
+
+    /// The four lanes' coefficients of one substep, gathered once per period.
+    struct Coefficients {
+        gain: F4,
+        motor_damping: F4,
+        coulomb: F4,
+        viscous: F4,
+        ml: F4,
+        mgl: F4,
+        mass_x: F4,
+        pivot_inertia: F4,
+        pivot_damping: F4,
+        inv_pivot_inertia: F4,
+        breakaway: F4,
+    }
+
+    impl Coefficients {
+        #[inline(always)]
+        fn gather(m: [&Model; LANES]) -> Self {
+            let g = |f: fn(&Model) -> f64| F4::from_array([f(m[0]), f(m[1]), f(m[2]), f(m[3])]);
+            Coefficients {
+                gain: g(|m| m.drive.gain_n_per_unit),
+                motor_damping: g(|m| m.drive.damping_n_s_per_m),
+                // dry_n without Stribeck (`covers`)
+                coulomb: g(|m| m.friction.coulomb_n),
+                viscous: g(|m| m.friction.viscous_n_s_per_m),
+                ml: g(|m| m.body.ml_kg_m),
+                mgl: g(|m| m.body.mgl_n_m),
+                mass_x: g(|m| m.body.mass_x_kg),
+                pivot_inertia: g(|m| m.body.pivot_inertia_kg_m2),
+                pivot_damping: g(|m| m.body.pivot_damping_n_m_s),
+                inv_pivot_inertia: g(|m| m.body.inv_pivot_inertia_per_kg_m2),
+                breakaway: g(|m| m.friction.breakaway_n),
             }
         }
     }
-    memory
-}
 
-/// [`crate::dynamics::sin_cos_memo`] on a lane's own memory.
-#[inline(always)]
-fn recall(memory: &mut Memory, theta: f64) -> (f64, f64) {
-    if memory.0 == theta {
-        return (memory.1, memory.2);
+    /// The four lanes' rigid-body states.
+    #[derive(Clone, Copy)]
+    struct States {
+        x: F4,
+        xd: F4,
+        th: F4,
+        thd: F4,
     }
-    let (s, c) = theta.sin_cos();
-    *memory = (theta, s, c);
-    (s, c)
-}
 
+    impl States {
+        #[inline(always)]
+        fn lanes(&self) -> [State; LANES] {
+            let (x, xd, th, thd) = (self.x.to_array(), self.xd.to_array(), self.th.to_array(), self.thd.to_array());
+            std::array::from_fn(|l| State { x_m: x[l], x_dot_m_s: xd[l], theta_rad: th[l], theta_dot_rad_s: thd[l] })
+        }
+
+        #[inline(always)]
+        fn from_lanes(s: &[State; LANES]) -> States {
+            let g = |f: fn(&State) -> f64| F4::from_array([f(&s[0]), f(&s[1]), f(&s[2]), f(&s[3])]);
+            States { x: g(|s| s.x_m), xd: g(|s| s.x_dot_m_s), th: g(|s| s.theta_rad), thd: g(|s| s.theta_dot_rad_s) }
+        }
+
+        /// `if flag { a } else { b }` in each lane.
+        #[inline(always)]
+        fn select(m: M4, a: &States, b: &States) -> States {
+            States { x: m.select(a.x, b.x), xd: m.select(a.xd, b.xd), th: m.select(a.th, b.th), thd: m.select(a.thd, b.thd) }
+        }
+    }
+
+    /// How a lane's cart moves over a substep: sliding (in direction
+    /// `sign`, 0 without dry friction) or held by static friction (`stuck`).
+    struct Motion {
+        u: F4,
+        sign: F4,
+        stuck: M4,
+    }
+
+    /// Each lane's remembered angle, sine and cosine.
+    #[derive(Clone, Copy)]
+    struct Memories {
+        th: F4,
+        s: F4,
+        c: F4,
+    }
+
+    impl Memories {
+        #[inline(always)]
+        fn lane(&self, l: usize) -> Memory {
+            (self.th.to_array()[l], self.s.to_array()[l], self.c.to_array()[l])
+        }
+
+        /// `crate::dynamics::sin_cos_memo` in each lane: the remembered
+        /// values where the angle matches, else the library's (remembered).
+        #[inline(always)]
+        fn recall(&mut self, theta: F4) -> (F4, F4) {
+            let hit = self.th.eq(theta);
+            if hit.bits() != 0b1111 {
+                let (t, mut s, mut c) = (theta.to_array(), self.s.to_array(), self.c.to_array());
+                for l in (0..LANES).filter(|&l| !hit.test(l)) {
+                    (s[l], c[l]) = t[l].sin_cos();
+                }
+                *self = Memories { th: theta, s: F4::from_array(s), c: F4::from_array(c) };
+            }
+            (self.s, self.c)
+        }
+    }
+
+    /// `(x'', theta'')` of each lane: while sliding, the motor's force and
+    /// the rail's friction (`Model::slide_or_stick`'s closure) through
+    /// `Body::accelerations_sc`; while stuck, the pendulum on a fixed cart
+    /// (`Model::stuck_substep`).
+    #[inline(always)]
+    fn accelerations(c: &Coefficients, m: &Motion, z: &States, sn: F4, cs: F4) -> (F4, F4) {
+        let force = (c.gain * m.u - c.motor_damping * z.xd) + (-m.sign * c.coulomb - c.viscous * z.xd);
+        let r_x = force + c.ml * z.thd * z.thd * sn;
+        let r_t = pivot_torque(c, sn, z.thd);
+        let a12 = c.ml * cs;
+        let det = c.mass_x * c.pivot_inertia - a12 * a12;
+        let num_x = r_x * c.pivot_inertia - a12 * r_t;
+        let num_t = c.mass_x * r_t - a12 * r_x;
+        let inv_det = 1.0 / det;
+        let fixed = r_t * c.inv_pivot_inertia;
+        (m.stuck.select(F4::splat(0.0), num_x * inv_det), m.stuck.select(fixed, num_t * inv_det))
+    }
+
+    /// Gravity's torque less the pivot's viscous friction, N m (the pivot's
+    /// dry torque is 0 here, see [`covers`]: the scalar code adds its 0.0 too).
+    #[inline(always)]
+    fn pivot_torque(c: &Coefficients, sn: F4, thd: F4) -> F4 {
+        c.mgl * sn - (c.pivot_damping * thd + 0.0)
+    }
+
+    /// The rail friction that holds each lane's cart at rest under motor
+    /// force `drive` (`Body::holding_friction_n`).
+    #[inline(always)]
+    fn holding(c: &Coefficients, sn: F4, cs: F4, thd: F4, drive: F4) -> F4 {
+        let thdd = pivot_torque(c, sn, thd) * c.inv_pivot_inertia;
+        -(drive + c.ml * thd * thd * sn - c.ml * cs * thdd)
+    }
+
+    /// `dynamics::sin_cos_near` in each lane: the short series, the long
+    /// ones only where a lane needs them, the library's values for a lane
+    /// whose step is beyond both.
+    #[inline(always)]
+    fn sin_cos_near(s0: F4, c0: F4, d: F4, theta: F4) -> (F4, F4) {
+        // `short_series` and `long_series` of `crate::dynamics`, lane-wise
+        let d2 = d * d;
+        let mut sd = d - d * d2 * (S3 - d2 * S5);
+        let mut cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6));
+        let short = d.abs().lt(F4::splat(SHORT_SERIES_RAD));
+        if short.bits() != 0b1111 {
+            let long = d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9)));
+            let long_c = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10))));
+            sd = short.select(sd, long);
+            cd = short.select(cd, long_c);
+        }
+        let (s, c) = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+        let far = F4::splat(LONG_SERIES_RAD).lt(d.abs());
+        if !far.any() {
+            return (s, c);
+        }
+        let (t, mut s, mut c) = (theta.to_array(), s.to_array(), c.to_array());
+        for l in (0..LANES).filter(|&l| far.test(l)) {
+            (s[l], c[l]) = t[l].sin_cos();
+        }
+        (F4::from_array(s), F4::from_array(c))
+    }
+
+    /// One RK4 step of each lane over `h` (`dynamics::rk4`), from the
+    /// start's sine and cosine; returns the end states and the end angles'
+    /// sine and cosine, rotated from the start's.
+    #[inline(always)]
+    fn rk4(c: &Coefficients, m: &Motion, s: &States, s0: F4, c0: F4, h: f64) -> (States, F4, F4) {
+        let k1 = deriv(c, m, s, s0, c0);
+        let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
+        let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
+        let k4 = stage(c, m, s, s0, c0, &advance(s, &k3, h));
+        let k: [F4; 4] = std::array::from_fn(|i| (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (1.0 / 6.0));
+        let end = advance(s, &k, h);
+        let (se, ce) = sin_cos_near(s0, c0, end.th - s.th, end.th);
+        (end, se, ce)
+    }
+
+    /// The state derivative `[x', x'', theta', theta'']` of each lane at `z`.
+    #[inline(always)]
+    fn deriv(c: &Coefficients, m: &Motion, z: &States, sn: F4, cs: F4) -> [F4; 4] {
+        let (xdd, thdd) = accelerations(c, m, z, sn, cs);
+        [z.xd, xdd, z.thd, thdd]
+    }
+
+    /// A stage's derivative at `z`, its trigonometry rotated from the step's start `s`.
+    #[inline(always)]
+    fn stage(c: &Coefficients, m: &Motion, s: &States, s0: F4, c0: F4, z: &States) -> [F4; 4] {
+        let (sn, cs) = sin_cos_near(s0, c0, z.th - s.th, z.th);
+        deriv(c, m, z, sn, cs)
+    }
+
+    /// `s + a k`.
+    #[inline(always)]
+    fn advance(s: &States, k: &[F4; 4], a: f64) -> States {
+        States { x: s.x + a * k[0], xd: s.xd + a * k[1], th: s.th + a * k[2], thd: s.thd + a * k[3] }
+    }
+
+    /// `a == b` of two flag sets.
+    #[inline(always)]
+    fn same(a: M4, b: M4) -> M4 {
+        a.and(b).or(a.not().and(b.not()))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn step_four_avx2(
+        slots: [&mut EnvSlot; LANES],
+        states: [&mut State; LANES],
+        commands: [f64; LANES],
+        scenario: &Scenario,
+    ) -> ([Observation; LANES], [Memory; LANES]) {
+        let mut targets = [0.0; LANES];
+        for l in 0..LANES {
+            targets[l] = begin_period(slots[l], states[l], commands[l], scenario);
+        }
+        let models = [&slots[0].model, &slots[1].model, &slots[2].model, &slots[3].model];
+        let start = [*states[0], *states[1], *states[2], *states[3]];
+        let (end, memory) = substeps(models, States::from_lanes(&start), targets);
+        let end = end.lanes();
+        let mut readings = [[0.0; 4]; LANES];
+        for l in 0..LANES {
+            // without amplifier lag (`covers`) the output is the target once a substep ran
+            readings[l] = end_period(slots[l], states[l], end[l], targets[l]);
+        }
+        (readings, memory)
+    }
+
+    /// The period's substeps of four lanes from `z`, starting from a
+    /// forgotten memory (each period starts from the library's sine and
+    /// cosine); returns the end states and each lane's memory.
+    #[inline(always)]
+    fn substeps(models: [&Model; LANES], mut z: States, targets: [f64; LANES]) -> (States, [Memory; LANES]) {
+        let c = Coefficients::gather(models);
+        let g = |f: fn(&Model) -> f64| F4::from_array([f(models[0]), f(models[1]), f(models[2]), f(models[3])]);
+        let (rail, soft) = (g(|m| m.rail_half_length_m), g(|m| m.soft_limit_m));
+        let soft_switch = M4::from_bools(models.map(|m| m.soft_limit_m.is_finite()));
+        let dry = F4::splat(0.0).lt(c.breakaway);
+        let target = F4::from_array(targets);
+        let h = models[0].substep_s();
+        let mut memory = Memories { th: F4::splat(f64::NAN), s: F4::splat(0.0), c: F4::splat(0.0) };
+        for _ in 0..models[0].substeps {
+            let enabled = z.x.abs().lt(soft);
+            let u = enabled.select(target, F4::splat(0.0));
+            let (s0, c0) = memory.recall(z.th);
+            // A cart at rest on dry friction stays stuck while friction
+            // holds it (the stick test of `Model::slide_or_stick`).
+            let at_rest = dry.and(z.xd.eq(F4::splat(0.0)));
+            let drive = c.gain * u - c.motor_damping * 0.0;
+            let hold0 = if at_rest.any() { holding(&c, s0, c0, z.thd, drive) } else { F4::splat(0.0) };
+            let stuck = at_rest.and(hold0.abs().le(c.breakaway));
+            // Smooth from the start: between the ends, sliding or held, and a number.
+            let candidate = z.x.abs().lt(rail).and(at_rest.not().or(stuck)).and(z.xd.eq(z.xd));
+            // `f64::signum` where there is dry friction, else 0
+            let sign = dry.select(z.xd.signum(), F4::splat(0.0));
+            let motion = Motion { u, sign, stuck };
+            let (next, se, ce) = rk4(&c, &motion, &z, s0, c0, h);
+            let held = if stuck.any() {
+                // still held at the end (else breakaway is located inside the substep)
+                let hold1 = holding(&c, se, ce, next.thd, drive);
+                let (g0, g1) = (hold0.abs() - c.breakaway, hold1.abs() - c.breakaway);
+                g1.le(F4::splat(0.0)).or(F4::splat(0.0).le(g0))
+            } else {
+                M4::none()
+            };
+            let slid = dry.and((next.xd * sign).lt(F4::splat(0.0))).not()
+                .and(next.x.abs().le(rail))
+                .and(same(next.x.abs().lt(soft), enabled).or(soft_switch.not()));
+            let smooth = candidate.and(stuck.and(held).or(stuck.not().and(slid)));
+            let moved = States { x: stuck.select(z.x, next.x), xd: stuck.select(F4::splat(0.0), next.xd), th: next.th, thd: next.thd };
+            let before = (z, memory);
+            z = States::select(smooth, &moved, &z);
+            memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
+            if smooth.bits() != 0b1111 {
+                (z, memory) = scalar_lanes(models, smooth, before, (z, memory), &targets, h, enabled);
+            }
+        }
+        let memories = std::array::from_fn(|l| memory.lane(l));
+        (z, memories)
+    }
+
+    /// The lanes not `smooth` redone from `before` by the scalar substep,
+    /// each with its own remembered sine and cosine; the others as `after`.
+    #[inline(never)]
+    fn scalar_lanes(
+        models: [&Model; LANES],
+        smooth: M4,
+        before: (States, Memories),
+        after: (States, Memories),
+        targets: &[f64; LANES],
+        h: f64,
+        enabled: M4,
+    ) -> (States, Memories) {
+        let (mut z, start) = (after.0.lanes(), before.0.lanes());
+        let (mut th, mut s, mut c) = (after.1.th.to_array(), after.1.s.to_array(), after.1.c.to_array());
+        for l in (0..LANES).filter(|&l| !smooth.test(l)) {
+            set_sin_cos_memory(before.1.lane(l));
+            z[l] = drive_substep(models[l], start[l], targets[l], targets[l], h, enabled.test(l));
+            (th[l], s[l], c[l]) = sin_cos_memory();
+        }
+        (States::from_lanes(&z), Memories { th: F4::from_array(th), s: F4::from_array(s), c: F4::from_array(c) })
+    }
+}

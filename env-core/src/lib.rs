@@ -34,6 +34,8 @@ pub mod profile;
 pub mod randomize;
 pub mod scenario;
 pub mod sensors;
+#[cfg(target_arch = "x86_64")]
+mod simd4;
 pub mod sim;
 pub mod task;
 pub mod task_batch;
