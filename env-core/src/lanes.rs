@@ -108,7 +108,9 @@ mod vector {
     impl Coefficients {
         #[inline(always)]
         fn gather(m: [&Model; LANES]) -> Self {
-            let g = |f: fn(&Model) -> f64| F4::from_array([f(m[0]), f(m[1]), f(m[2]), f(m[3])]);
+            // (closures build arrays only: a closure is compiled without AVX, so intrinsics stay outside)
+            let a = |f: fn(&Model) -> f64| [f(m[0]), f(m[1]), f(m[2]), f(m[3])];
+            let g = |f| F4::from_array(a(f));
             Coefficients {
                 gain: g(|m| m.drive.gain_n_per_unit),
                 motor_damping: g(|m| m.drive.damping_n_s_per_m),
@@ -144,8 +146,13 @@ mod vector {
 
         #[inline(always)]
         fn from_lanes(s: &[State; LANES]) -> States {
-            let g = |f: fn(&State) -> f64| F4::from_array([f(&s[0]), f(&s[1]), f(&s[2]), f(&s[3])]);
-            States { x: g(|s| s.x_m), xd: g(|s| s.x_dot_m_s), th: g(|s| s.theta_rad), thd: g(|s| s.theta_dot_rad_s) }
+            let a = |f: fn(&State) -> f64| [f(&s[0]), f(&s[1]), f(&s[2]), f(&s[3])];
+            States {
+                x: F4::from_array(a(|s| s.x_m)),
+                xd: F4::from_array(a(|s| s.x_dot_m_s)),
+                th: F4::from_array(a(|s| s.theta_rad)),
+                thd: F4::from_array(a(|s| s.theta_dot_rad_s)),
+            }
         }
 
         /// `if flag { a } else { b }` in each lane.
@@ -172,11 +179,6 @@ mod vector {
     }
 
     impl Memories {
-        #[inline(always)]
-        fn lane(&self, l: usize) -> Memory {
-            (self.th.to_array()[l], self.s.to_array()[l], self.c.to_array()[l])
-        }
-
         /// `crate::dynamics::sin_cos_memo` in each lane: the remembered
         /// values where the angle matches, else the library's (remembered).
         #[inline(always)]
@@ -184,7 +186,8 @@ mod vector {
             let hit = self.th.eq(theta);
             if hit.bits() != 0b1111 {
                 let (t, mut s, mut c) = (theta.to_array(), self.s.to_array(), self.c.to_array());
-                for l in (0..LANES).filter(|&l| !hit.test(l)) {
+                let bits = hit.bits();
+                for l in (0..LANES).filter(|&l| bits & (1 << l) == 0) {
                     (s[l], c[l]) = t[l].sin_cos();
                 }
                 *self = Memories { th: theta, s: F4::from_array(s), c: F4::from_array(c) };
@@ -248,7 +251,8 @@ mod vector {
             return (s, c);
         }
         let (t, mut s, mut c) = (theta.to_array(), s.to_array(), c.to_array());
-        for l in (0..LANES).filter(|&l| far.test(l)) {
+        let bits = far.bits();
+        for l in (0..LANES).filter(|&l| bits & (1 << l) != 0) {
             (s[l], c[l]) = t[l].sin_cos();
         }
         (F4::from_array(s), F4::from_array(c))
@@ -324,8 +328,8 @@ mod vector {
     #[inline(always)]
     fn substeps(models: [&Model; LANES], mut z: States, targets: [f64; LANES]) -> (States, [Memory; LANES]) {
         let c = Coefficients::gather(models);
-        let g = |f: fn(&Model) -> f64| F4::from_array([f(models[0]), f(models[1]), f(models[2]), f(models[3])]);
-        let (rail, soft) = (g(|m| m.rail_half_length_m), g(|m| m.soft_limit_m));
+        let a = |f: fn(&Model) -> f64| [f(models[0]), f(models[1]), f(models[2]), f(models[3])];
+        let (rail, soft) = (F4::from_array(a(|m| m.rail_half_length_m)), F4::from_array(a(|m| m.soft_limit_m)));
         let soft_switch = M4::from_bools(models.map(|m| m.soft_limit_m.is_finite()));
         let dry = F4::splat(0.0).lt(c.breakaway);
         let target = F4::from_array(targets);
@@ -364,16 +368,17 @@ mod vector {
             z = States::select(smooth, &moved, &z);
             memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
             if smooth.bits() != 0b1111 {
-                (z, memory) = scalar_lanes(models, smooth, before, (z, memory), &targets, h, enabled);
+                // SAFETY: `substeps` runs inside `step_four_avx2` only, on a CPU with AVX2
+                (z, memory) = unsafe { scalar_lanes(models, smooth, before, (z, memory), &targets, h, enabled) };
             }
         }
-        let memories = std::array::from_fn(|l| memory.lane(l));
-        (z, memories)
+        let (th, s, c) = (memory.th.to_array(), memory.s.to_array(), memory.c.to_array());
+        (z, [0, 1, 2, 3].map(|l| (th[l], s[l], c[l])))
     }
 
     /// The lanes not `smooth` redone from `before` by the scalar substep,
     /// each with its own remembered sine and cosine; the others as `after`.
-    #[inline(never)]
+    #[target_feature(enable = "avx2")]
     fn scalar_lanes(
         models: [&Model; LANES],
         smooth: M4,
@@ -385,9 +390,11 @@ mod vector {
     ) -> (States, Memories) {
         let (mut z, start) = (after.0.lanes(), before.0.lanes());
         let (mut th, mut s, mut c) = (after.1.th.to_array(), after.1.s.to_array(), after.1.c.to_array());
-        for l in (0..LANES).filter(|&l| !smooth.test(l)) {
-            set_sin_cos_memory(before.1.lane(l));
-            z[l] = drive_substep(models[l], start[l], targets[l], targets[l], h, enabled.test(l));
+        let (th0, s0, c0) = (before.1.th.to_array(), before.1.s.to_array(), before.1.c.to_array());
+        let bits = smooth.bits();
+        for l in (0..LANES).filter(|&l| bits & (1 << l) == 0) {
+            set_sin_cos_memory((th0[l], s0[l], c0[l]));
+            z[l] = drive_substep(models[l], start[l], targets[l], targets[l], h, enabled.bits() & (1 << l) != 0);
             (th[l], s[l], c[l]) = sin_cos_memory();
         }
         (States::from_lanes(&z), Memories { th: F4::from_array(th), s: F4::from_array(s), c: F4::from_array(c) })

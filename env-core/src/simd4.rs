@@ -88,7 +88,9 @@ impl M4 {
         unsafe { M4(_mm256_setr_pd(f(b[0]), f(b[1]), f(b[2]), f(b[3]))) }
     }
 
-    /// Lane `l`'s flag is bit `l`.
+    /// Lane `l`'s flag is bit `l`. (Test lanes on these bits rather than
+    /// in a closure: a closure is compiled without AVX and would call the
+    /// intrinsic instead of inlining it.)
     #[inline(always)]
     pub fn bits(self) -> u32 {
         unsafe { _mm256_movemask_pd(self.0) as u32 }
@@ -97,11 +99,6 @@ impl M4 {
     #[inline(always)]
     pub fn any(self) -> bool {
         self.bits() != 0
-    }
-
-    #[inline(always)]
-    pub fn test(self, l: usize) -> bool {
-        self.bits() & (1 << l) != 0
     }
 
     #[inline(always)]

@@ -21,7 +21,7 @@ fn command(l: usize, k: usize, reading: &[f64; 4]) -> f64 {
     match l {
         0 => report_lqr(reading),
         1 => {
-            if (k / 140) % 2 == 0 {
+            if (k / 140).is_multiple_of(2) {
                 2.4
             } else {
                 -2.4
@@ -115,7 +115,10 @@ fn four_lanes_equal_lone_envs_on_the_voltage_drive_and_without_dry_friction() {
 
 /// A randomized batch of 13 envs (three groups of four and one env alone)
 /// with an observer, stepped with the lanes on and off.
-fn batch_run(kind: ObsKind, lanes: bool) -> (Vec<[f64; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>) {
+/// Every period's states, readings and observer outputs, env after env.
+type Run = (Vec<[f64; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>);
+
+fn batch_run(kind: ObsKind, lanes: bool) -> Run {
     let mut p = Profile::report_rig();
     p.set_randomize("rig.cart_mass_kg", 1.0, 1.6).unwrap();
     p.set_randomize("effects.coulomb.coulomb_n", 3.0, 5.7).unwrap();
