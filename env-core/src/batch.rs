@@ -346,6 +346,7 @@ fn store(s: &mut StateLanes<'_, '_>, j: usize, v: State) {
 }
 
 /// Env `j` of a chunk through [`step_env`], then its observer.
+#[inline(always)]
 fn step_one(j: usize, mut states: StateLanes<'_, '_>, obs: &mut [Observation], slots: &mut [EnvSlot], u: &[f64], scenario: &Scenario) {
     let mut s = load(&states, j);
     obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
@@ -354,6 +355,8 @@ fn step_one(j: usize, mut states: StateLanes<'_, '_>, obs: &mut [Observation], s
 }
 
 /// Envs `group` of a chunk (distinct, in range) through [`lanes::step_four`], then their observers.
+/// Out of line, so that inlining [`step_one`] leaves the chunk's loop as lean as before.
+#[inline(never)]
 fn step_group(
     group: [usize; LANES],
     mut states: StateLanes<'_, '_>,

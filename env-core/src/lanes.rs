@@ -80,6 +80,15 @@ pub fn step_four(
     (readings, memory)
 }
 
+/// One lane's substep on the scalar path, kept out of line: the fallback
+/// is the rare case, and inlined into the vector step it only made that
+/// step's code longer (more instructions under callgrind).
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
+    crate::sim::drive_substep(m, s, amp, target, h, enabled)
+}
+
 #[cfg(target_arch = "x86_64")]
 mod vector {
     //! The vector substep. [`accelerations`] and [`rk4`] mirror
@@ -87,7 +96,7 @@ mod vector {
 
     use super::*;
     use crate::dynamics::{C10, C4, C6, C8, LONG_SERIES_RAD, S3, S5, S7, S9, SHORT_SERIES_RAD};
-    use crate::sim::{begin_period, drive_substep, end_period};
+    use crate::sim::{begin_period, end_period};
     use crate::simd4::{F4, M4};
 
     /// The four lanes' coefficients of one substep, gathered once per period.
@@ -394,7 +403,7 @@ mod vector {
         let bits = smooth.bits();
         for l in (0..LANES).filter(|&l| bits & (1 << l) == 0) {
             set_sin_cos_memory((th0[l], s0[l], c0[l]));
-            z[l] = drive_substep(models[l], start[l], targets[l], targets[l], h, enabled.bits() & (1 << l) != 0);
+            z[l] = fallback_substep(models[l], start[l], targets[l], targets[l], h, enabled.bits() & (1 << l) != 0);
             (th[l], s[l], c[l]) = sin_cos_memory();
         }
         (States::from_lanes(&z), Memories { th: F4::from_array(th), s: F4::from_array(s), c: F4::from_array(c) })

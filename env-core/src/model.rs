@@ -76,6 +76,7 @@ impl Model {
     /// cart is put at rest there, and the rest of the step starts again from
     /// the stick test. This keeps stick-slip accurate to the substep's order
     /// instead of losing a fraction of a substep at every reversal.
+    #[inline(always)]
     pub fn substep(&self, s: State, u: f64, h_s: f64) -> State {
         let end = self.rail_half_length_m;
         if s.x_m.abs() >= end {

@@ -75,7 +75,7 @@ impl Sensors {
 
     /// Potentiometer reading of the angle, wrapped to (-pi, pi] as the
     /// potentiometer's 20 V span covers one turn.
-    #[inline]
+    #[inline(always)]
     pub fn read_angle(&self, theta_rad: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
         let th = wrap_angle(theta_rad + self.angle_offset_rad + gaussian(self.noise_theta_rad, rng));
         let mut volts = (th / self.pot_rad_per_v).clamp(-self.adc_range_v, self.adc_range_v);
@@ -93,7 +93,7 @@ impl Sensors {
     }
 
     /// Takes one periodic reading.
-    #[inline]
+    #[inline(always)]
     pub fn measure(&self, mem: &mut SensorMemory, s: &State, rng: &mut Xoshiro256PlusPlus) -> Observation {
         let x = self.read_position(s.x_m, rng);
         let th = self.read_angle(s.theta_rad, rng);

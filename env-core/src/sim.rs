@@ -104,7 +104,12 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
 /// Where the cart crosses the soft-limit switch inside the substep, the
 /// substep is split at the crossing (located on x, as the rail end is), so
 /// the cut converges at second order in the substep.
-#[inline]
+///
+/// This and the period's two halves are `inline(always)`: with a second
+/// caller (`crate::lanes`) the compiler stopped inlining them and the
+/// substep into [`step_env`], and one env's step took 8 % more
+/// instructions under callgrind (3,800 -> 4,110 a step).
+#[inline(always)]
 pub(crate) fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
     let on = |dt: f64| if enabled { m.amp.lag_mean(amp, target, dt) } else { 0.0 };
     let next = m.substep(s, on(h), h);
@@ -143,7 +148,7 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
 /// The period's start, before any substep: the kicks due now, then the
 /// command through its delay line and the amplifier's static shape.
 /// Returns the amplifier's target for the period, command units.
-#[inline]
+#[inline(always)]
 pub(crate) fn begin_period(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> f64 {
     let m = &slot.model;
     for kick in &scenario.kicks {
@@ -158,7 +163,7 @@ pub(crate) fn begin_period(slot: &mut EnvSlot, state: &mut State, command: f64, 
 /// The period's end, after its substeps reached `s` with amplifier output
 /// `amp`: the state stored, the output that reached the motor, the clock,
 /// and the reading taken (through the measurement delay).
-#[inline]
+#[inline(always)]
 pub(crate) fn end_period(slot: &mut EnvSlot, state: &mut State, s: State, amp: f64) -> Observation {
     let m = &slot.model;
     // What reaches the motor at the period's end: the switch's state there,
