@@ -150,13 +150,17 @@ fn state_from_measured(model: &Model, m: MeasuredStart) -> State {
     State { x_m: m[0], x_dot_m_s: m[1], theta_rad: wrap_angle(m[2] - model.sensors.angle_offset_rad), theta_dot_rad_s: m[3] }
 }
 
-/// Simulates samples `start..end` of the log from the state at `start`
-/// (`s0`, or the local estimate from the measurements), writing predicted
-/// measurements into `x`, `theta` (indexed from `start`).
-fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<MeasuredStart>, x: &mut [f64], theta: &mut [f64]) {
-    let scenario = Scenario { initial: env_core::InitialState::fixed([0.0; 4]), kicks: vec![] };
+/// The scenario of a replayed segment: no kicks, the start set by hand.
+fn segment_scenario() -> Scenario {
+    Scenario { initial: env_core::InitialState::fixed([0.0; 4]), kicks: vec![] }
+}
+
+/// The env of a segment of the log at sample `start`, before its first
+/// step: the commands already in flight, the amplifier's output, the
+/// sensors' memory, and the state `s0` (or the local estimate from the
+/// measurements).
+fn segment_env(model: &Model, log: &Log, start: usize, s0: Option<MeasuredStart>) -> (EnvSlot, State) {
     let mut slot = EnvSlot::new(*model, 0);
-    // The commands already in flight when the segment starts.
     let mut line = DelayLine::filled(0.0);
     let delay = model.amp.command_delay_samples;
     for k in start.saturating_sub(9)..start {
@@ -167,17 +171,48 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<Me
         let in_flight = log.u[(start - 1).saturating_sub(delay)];
         slot.amp_state = model.amp.shape(in_flight);
     }
-    let mut s = s0.map_or_else(|| estimate_state(model, log, start), |m| state_from_measured(model, m));
+    let s = s0.map_or_else(|| estimate_state(model, log, start), |m| state_from_measured(model, m));
     let th0 = log.theta_rad[start];
     slot.sensor_memory = SensorMemory { prev_x_m: log.x_m[start], prev_theta_rad: th0, theta_dot_filtered: s.theta_dot_rad_s };
     slot.measurement_line = DelayLine::filled([log.x_m[start], s.x_dot_m_s, th0, s.theta_dot_rad_s]);
+    (slot, s)
+}
+
+/// Simulates samples `start..end` of the log from the state at `start`
+/// (`s0`, or the local estimate from the measurements), writing predicted
+/// measurements into `x`, `theta` (indexed from `start`).
+fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<MeasuredStart>, x: &mut [f64], theta: &mut [f64]) {
+    let scenario = segment_scenario();
+    let (mut slot, mut s) = segment_env(model, log, start, s0);
     x[0] = log.x_m[start];
-    theta[0] = th0;
+    theta[0] = log.theta_rad[start];
     for i in start..end - 1 {
         let obs = step_env(&mut slot, &mut s, log.u[i], &scenario);
         x[i + 1 - start] = obs[0];
         theta[i + 1 - start] = obs[2];
     }
+}
+
+/// [`segment`] from four starts at once: the same bits, in the four lanes
+/// of [`env_core::lanes::step_four`] where they cover `model` (one by one
+/// where not). Why: a Gauss-Newton step's Jacobian is up to four runs of
+/// one model over one segment, and those runs are most of a diagnosis.
+pub fn segments4(model: &Model, log: &Log, start: usize, end: usize, s0: [MeasuredStart; 4]) -> [(Vec<f64>, Vec<f64>); 4] {
+    if !env_core::lanes::covers(model) {
+        return s0.map(|m| segment(model, log, start, end, m));
+    }
+    let scenario = segment_scenario();
+    let mut envs = s0.map(|m| segment_env(model, log, start, Some(m)));
+    let mut out = [0; 4].map(|_| (vec![log.x_m[start]; end - start], vec![log.theta_rad[start]; end - start]));
+    for i in start..end - 1 {
+        let [a, b, c, d] = &mut envs;
+        let (slots, states) = ([&mut a.0, &mut b.0, &mut c.0, &mut d.0], [&mut a.1, &mut b.1, &mut c.1, &mut d.1]);
+        let (readings, _) = env_core::lanes::step_four(slots, states, [log.u[i]; 4], &scenario);
+        for (o, r) in out.iter_mut().zip(readings) {
+            (o.0[i + 1 - start], o.1[i + 1 - start]) = (r[0], r[2]);
+        }
+    }
+    out
 }
 
 /// Predicted measurements (x, theta) of samples `start..end` from the start `s0`.
@@ -325,12 +360,15 @@ pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Me
     let free: &[usize] = if cart_rests { &[2, 3] } else { &[2, 3, 0, 1] };
     // Small enough that a stuck cart stays stuck (1 mm/s is below breakaway).
     let steps = [1e-4, 1e-3, 1e-4, 1e-3];
-    let run = |m: MeasuredStart| {
-        let (x, th) = segment(model, log, start, end, m);
-        let r: Vec<f64> = (1..end - start)
+    let residuals = |x: &[f64], th: &[f64]| -> Vec<f64> {
+        (1..end - start)
             .map(|k| (x[k] - log.x_m[start + k]) / sigmas[0])
             .chain((1..end - start).map(|k| wrap_angle(th[k] - log.theta_rad[start + k]) / sigmas[1]))
-            .collect();
+            .collect()
+    };
+    let run = |m: MeasuredStart| {
+        let (x, th) = segment(model, log, start, end, m);
+        let r = residuals(&x, &th);
         (RefinedSegment { start: m, x_m: x, theta_rad: th }, r)
     };
     let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
@@ -340,13 +378,17 @@ pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Me
         // A fresh Jacobian every step: a chord method (one Jacobian for all
         // steps, one run per step) halved the time but stopped short, and
         // biased the fits towards the nominal model (Coulomb 5.29 N as 4.0).
+        // The columns' runs side by side (a cart at rest leaves two lanes idle).
+        let nudged = [0, 1, 2, 3].map(|c| {
+            let mut mj = m;
+            mj[free[c % free.len()]] += steps[free[c % free.len()]];
+            mj
+        });
+        let runs = segments4(model, log, start, end, nudged);
         let cols: Vec<Vec<f64>> = free
             .iter()
-            .map(|&j| {
-                let mut mj = m;
-                mj[j] += steps[j];
-                run(mj).1.iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect()
-            })
+            .zip(&runs)
+            .map(|(&j, (x, th))| residuals(x, th).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect())
             .collect();
         let Some(delta) = gauss_newton_step(&cols, &r0) else { break };
         // Halve a step that does not lower the cost (stick-slip makes the

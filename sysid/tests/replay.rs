@@ -6,7 +6,7 @@ mod common;
 use common::refsim::{mix_log, RigParams};
 use env_core::{Actuation, Profile};
 use sysid::experiment::gap;
-use sysid::replay::{rest_starts, ReplayMode, TimeSeries, REST_HALF_WIDTH};
+use sysid::replay::{local_start, replay_model, rest_starts, segment, segments4, ReplayMode, TimeSeries, REST_HALF_WIDTH};
 use sysid::synth::{synthesize, truth_profile, Excitation, SynthSpec};
 
 #[test]
@@ -61,3 +61,39 @@ fn hanging_rest_on_the_seam_reads_as_one_angle_near_pi() {
     assert_eq!(s[1], 0.0, "cart at rest");
 }
 
+
+/// The four-lane runs of a segment (what each Gauss-Newton step's Jacobian
+/// uses) are the one-by-one runs, bit for bit: on a balancing log with taps
+/// (a moving cart that reverses and sticks) and on an open-loop mix (rest,
+/// breakaway, coasting), with a model the lanes cover and with one they do
+/// not (amplifier lag on).
+#[test]
+fn four_starts_at_once_run_as_four_segments_bit_for_bit() {
+    let truth = RigParams::thesis();
+    let logs = [common::refsim::balance_log(&truth, 6.0, &common::refsim::default_taps(6.0), 1), mix_log(&truth, 6.0, 2)];
+    let covered = Profile::report_rig();
+    let mut lagged = covered.clone();
+    lagged.set_on(env_core::EffectId::AmpLag, true);
+    for (name, profile) in [("covered", &covered), ("amp lag", &lagged)] {
+        let model = replay_model(profile).unwrap();
+        assert_eq!(env_core::lanes::covers(&model), name == "covered");
+        for log in &logs {
+            for start in (0..log.len() - 40).step_by(97) {
+                let m = local_start(&model, log, start);
+                let nudge = |j: usize, d: f64| {
+                    let mut v = m;
+                    v[j] += d;
+                    v
+                };
+                let starts = [nudge(2, 1e-4), nudge(3, 1e-3), nudge(0, 1e-4), nudge(1, 0.05)];
+                let four = segments4(&model, log, start, start + 40, starts);
+                for (k, s0) in starts.iter().enumerate() {
+                    let (x, th) = segment(&model, log, start, start + 40, *s0);
+                    let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&four[k].0), bits(&x), "{name}: x of lane {k} at sample {start}");
+                    assert_eq!(bits(&four[k].1), bits(&th), "{name}: theta of lane {k} at sample {start}");
+                }
+            }
+        }
+    }
+}
