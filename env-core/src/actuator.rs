@@ -57,22 +57,61 @@ impl Amplifier {
     /// substep early: first order).
     #[inline]
     pub fn lag_mean(&self, state: f64, target: f64, h_s: f64) -> f64 {
-        if self.time_constant_s <= 0.0 {
-            target
-        } else {
-            let x = h_s / self.time_constant_s;
-            target + (state - target) * (-(-x).exp_m1() / x)
-        }
+        self.lag_over(h_s).mean(state, target)
     }
 
     /// Advances the lagged output `state` towards `target` over `h_s` seconds
     /// (exact for a first-order lag under a held target).
     #[inline]
     pub fn lag(&self, state: f64, target: f64, h_s: f64) -> f64 {
+        self.lag_over(h_s).end(state, target)
+    }
+
+    /// The lag's two factors over `h_s` seconds. They depend on `h_s` and
+    /// the time constant only, so a period takes them once for its
+    /// substeps: per substep, `expm1` and `exp` were 17 % of a diagnosis's
+    /// time with amplifier lag on.
+    #[inline]
+    pub fn lag_over(&self, h_s: f64) -> Lag {
         if self.time_constant_s <= 0.0 {
-            target
+            return Lag { on: false, mean_factor: 0.0, end_factor: 0.0 };
+        }
+        let x = h_s / self.time_constant_s;
+        Lag { on: true, mean_factor: -(-x).exp_m1() / x, end_factor: (-h_s / self.time_constant_s).exp() }
+    }
+}
+
+/// A first-order lag over one interval ([`Amplifier::lag_over`]): the
+/// output's mean over it and its value at the end, from the output at the
+/// start towards a held target. Without lag both are the target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lag {
+    /// Whether the amplifier lags at all (`amp_lag` on).
+    pub on: bool,
+    /// `(1 - exp(-h/tau)) / (h/tau)`: the mean's share of the start's distance to the target.
+    pub mean_factor: f64,
+    /// `exp(-h/tau)`: the end's share of it.
+    pub end_factor: f64,
+}
+
+impl Lag {
+    /// The output's mean over the interval.
+    #[inline]
+    pub fn mean(&self, state: f64, target: f64) -> f64 {
+        if self.on {
+            target + (state - target) * self.mean_factor
         } else {
-            target + (state - target) * (-h_s / self.time_constant_s).exp()
+            target
+        }
+    }
+
+    /// The output at the interval's end.
+    #[inline]
+    pub fn end(&self, state: f64, target: f64) -> f64 {
+        if self.on {
+            target + (state - target) * self.end_factor
+        } else {
+            target
         }
     }
 }

@@ -15,9 +15,10 @@
 //! it, at or reaching a rail end, crossing the soft-limit switch) is redone
 //! from the substep's start by the scalar [`crate::sim::drive_substep`], with the
 //! thread's remembered sine and cosine set to the lane's own. A model this
-//! path does not cover ([`covers`]: amplifier lag, Stribeck friction, the
-//! pivot's dry friction, no pendulum, the reference arithmetic) runs the
-//! scalar period.
+//! path does not cover ([`covers`]: no pendulum, the reference arithmetic)
+//! runs the scalar period. The terms with a library function in them (the
+//! pivot's dry torque, the Stribeck curve) are taken lane by lane with the
+//! scalar code's own calls.
 //!
 //! The arithmetic of [`accelerations`] and [`rk4`] mirrors
 //! [`crate::dynamics::Body::accelerations_sc`] and [`crate::dynamics::rk4`]
@@ -25,6 +26,7 @@
 //! bit-for-bit tests (`env-core/tests/lanes.rs`) fail until it is.
 
 use crate::dynamics::{reference_path, set_sin_cos_memory, sin_cos_memory, State};
+use crate::friction::RailFriction;
 use crate::model::Model;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
@@ -43,10 +45,7 @@ const FORGOTTEN: Memory = (f64::NAN, 0.0, 0.0);
 /// arithmetic it does not carry are off, and the thread is not on the
 /// reference path. Each condition is the scalar code's own branch.
 pub fn covers(m: &Model) -> bool {
-    m.amp.time_constant_s <= 0.0
-        && m.friction.stribeck_velocity_m_s <= 0.0
-        && m.body.pivot_coulomb_n_m <= 0.0
-        && m.body.pivot_inertia_kg_m2 > 0.0
+    m.body.pivot_inertia_kg_m2 > 0.0
         && m.substeps >= 1
         && !reference_path()
 }
@@ -86,7 +85,7 @@ pub fn step_four(
 #[cfg(target_arch = "x86_64")]
 #[inline(never)]
 fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
-    crate::sim::drive_substep(m, s, amp, target, h, enabled)
+    crate::sim::drive_substep(m, s, amp, target, (h, &m.amp.lag_over(h)), enabled)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -112,6 +111,14 @@ mod vector {
         pivot_damping: F4,
         inv_pivot_inertia: F4,
         breakaway: F4,
+        /// Per lane, for the terms with a library function in them, taken
+        /// lane by lane (the same calls as the scalar code's): the pivot's
+        /// dry torque (`tanh`) and the rail's Stribeck curve (`exp`).
+        pivot_coulomb: [f64; LANES],
+        pivot_coulomb_speed: [f64; LANES],
+        any_pivot_coulomb: bool,
+        frictions: [RailFriction; LANES],
+        any_stribeck: bool,
     }
 
     impl Coefficients {
@@ -123,7 +130,7 @@ mod vector {
             Coefficients {
                 gain: g(|m| m.drive.gain_n_per_unit),
                 motor_damping: g(|m| m.drive.damping_n_s_per_m),
-                // dry_n without Stribeck (`covers`)
+                // `dry_n` where no lane has Stribeck (see `rail_dry`)
                 coulomb: g(|m| m.friction.coulomb_n),
                 viscous: g(|m| m.friction.viscous_n_s_per_m),
                 ml: g(|m| m.body.ml_kg_m),
@@ -133,6 +140,11 @@ mod vector {
                 pivot_damping: g(|m| m.body.pivot_damping_n_m_s),
                 inv_pivot_inertia: g(|m| m.body.inv_pivot_inertia_per_kg_m2),
                 breakaway: g(|m| m.friction.breakaway_n),
+                pivot_coulomb: a(|m| m.body.pivot_coulomb_n_m),
+                pivot_coulomb_speed: a(|m| m.body.pivot_coulomb_speed_rad_s),
+                any_pivot_coulomb: m.iter().any(|m| m.body.pivot_coulomb_n_m > 0.0),
+                frictions: m.map(|m| m.friction),
+                any_stribeck: m.iter().any(|m| m.friction.stribeck_velocity_m_s > 0.0),
             }
         }
     }
@@ -211,7 +223,7 @@ mod vector {
     /// (`Model::stuck_substep`).
     #[inline(always)]
     fn accelerations(c: &Coefficients, m: &Motion, z: &States, sn: F4, cs: F4) -> (F4, F4) {
-        let force = (c.gain * m.u - c.motor_damping * z.xd) + (-m.sign * c.coulomb - c.viscous * z.xd);
+        let force = (c.gain * m.u - c.motor_damping * z.xd) + (-m.sign * rail_dry(c, z.xd) - c.viscous * z.xd);
         let r_x = force + c.ml * z.thd * z.thd * sn;
         let r_t = pivot_torque(c, sn, z.thd);
         let a12 = c.ml * cs;
@@ -223,11 +235,32 @@ mod vector {
         (m.stuck.select(F4::splat(0.0), num_x * inv_det), m.stuck.select(fixed, num_t * inv_det))
     }
 
-    /// Gravity's torque less the pivot's viscous friction, N m (the pivot's
-    /// dry torque is 0 here, see [`covers`]: the scalar code adds its 0.0 too).
+    /// Gravity's torque less the pivot's friction, N m (`Body::pivot_friction_n_m`).
     #[inline(always)]
     fn pivot_torque(c: &Coefficients, sn: F4, thd: F4) -> F4 {
-        c.mgl * sn - (c.pivot_damping * thd + 0.0)
+        c.mgl * sn - (c.pivot_damping * thd + pivot_dry(c, thd))
+    }
+
+    /// The pivot's dry torque in each lane, 0 where it is off (the scalar
+    /// code adds its 0.0 too).
+    #[inline(always)]
+    fn pivot_dry(c: &Coefficients, thd: F4) -> F4 {
+        if !c.any_pivot_coulomb {
+            return F4::splat(0.0);
+        }
+        let (w, k, v) = (thd.to_array(), c.pivot_coulomb, c.pivot_coulomb_speed);
+        F4::from_array([0, 1, 2, 3].map(|l| if k[l] > 0.0 { k[l] * (w[l] / v[l]).tanh() } else { 0.0 }))
+    }
+
+    /// The rail's dry friction level while sliding at `xd` in each lane
+    /// (`RailFriction::dry_n`): Coulomb's, or the Stribeck curve's.
+    #[inline(always)]
+    fn rail_dry(c: &Coefficients, xd: F4) -> F4 {
+        if !c.any_stribeck {
+            return c.coulomb;
+        }
+        let v = xd.to_array();
+        F4::from_array([0, 1, 2, 3].map(|l| c.frictions[l].dry_n(v[l].abs())))
     }
 
     /// The rail friction that holds each lane's cart at rest under motor
@@ -321,21 +354,22 @@ mod vector {
         }
         let models = [&slots[0].model, &slots[1].model, &slots[2].model, &slots[3].model];
         let start = [*states[0], *states[1], *states[2], *states[3]];
-        let (end, memory) = substeps(models, States::from_lanes(&start), targets);
+        let amps = [slots[0].amp_state, slots[1].amp_state, slots[2].amp_state, slots[3].amp_state];
+        let (end, memory, amps) = substeps(models, States::from_lanes(&start), targets, amps);
         let end = end.lanes();
         let mut readings = [[0.0; 4]; LANES];
         for l in 0..LANES {
-            // without amplifier lag (`covers`) the output is the target once a substep ran
-            readings[l] = end_period(slots[l], states[l], end[l], targets[l]);
+            readings[l] = end_period(slots[l], states[l], end[l], amps[l]);
         }
         (readings, memory)
     }
 
-    /// The period's substeps of four lanes from `z`, starting from a
-    /// forgotten memory (each period starts from the library's sine and
-    /// cosine); returns the end states and each lane's memory.
+    /// The period's substeps of four lanes from `z` and amplifier outputs
+    /// `amps`, starting from a forgotten memory (each period starts from the
+    /// library's sine and cosine); returns the end states, each lane's
+    /// memory and the amplifier outputs at the end.
     #[inline(always)]
-    fn substeps(models: [&Model; LANES], mut z: States, targets: [f64; LANES]) -> (States, [Memory; LANES]) {
+    fn substeps(models: [&Model; LANES], mut z: States, targets: [f64; LANES], amps: [f64; LANES]) -> (States, [Memory; LANES], [f64; LANES]) {
         let c = Coefficients::gather(models);
         let a = |f: fn(&Model) -> f64| [f(models[0]), f(models[1]), f(models[2]), f(models[3])];
         let (rail, soft) = (F4::from_array(a(|m| m.rail_half_length_m)), F4::from_array(a(|m| m.soft_limit_m)));
@@ -343,10 +377,16 @@ mod vector {
         let dry = F4::splat(0.0).lt(c.breakaway);
         let target = F4::from_array(targets);
         let h = models[0].substep_s();
+        // the amplifier's lag over a substep, as `step_env` takes it once a period
+        let lags = models.map(|m| m.amp.lag_over(h));
+        let lagged = M4::from_bools(lags.map(|g| g.on));
+        let (mean_factor, end_factor) = (F4::from_array(lags.map(|g| g.mean_factor)), F4::from_array(lags.map(|g| g.end_factor)));
+        let mut amp = F4::from_array(amps);
         let mut memory = Memories { th: F4::splat(f64::NAN), s: F4::splat(0.0), c: F4::splat(0.0) };
         for _ in 0..models[0].substeps {
             let enabled = z.x.abs().lt(soft);
-            let u = enabled.select(target, F4::splat(0.0));
+            let mean = lagged.select(target + (amp - target) * mean_factor, target);
+            let u = enabled.select(mean, F4::splat(0.0));
             let (s0, c0) = memory.recall(z.th);
             // A cart at rest on dry friction stays stuck while friction
             // holds it (the stick test of `Model::slide_or_stick`).
@@ -378,11 +418,12 @@ mod vector {
             memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
             if smooth.bits() != 0b1111 {
                 // SAFETY: `substeps` runs inside `step_four_avx2` only, on a CPU with AVX2
-                (z, memory) = unsafe { scalar_lanes(models, smooth, before, (z, memory), &targets, h, enabled) };
+                (z, memory) = unsafe { scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), h, enabled) };
             }
+            amp = lagged.select(target + (amp - target) * end_factor, target);
         }
         let (th, s, c) = (memory.th.to_array(), memory.s.to_array(), memory.c.to_array());
-        (z, [0, 1, 2, 3].map(|l| (th[l], s[l], c[l])))
+        (z, [0, 1, 2, 3].map(|l| (th[l], s[l], c[l])), amp.to_array())
     }
 
     /// The lanes not `smooth` redone from `before` by the scalar substep,
@@ -393,7 +434,7 @@ mod vector {
         smooth: M4,
         before: (States, Memories),
         after: (States, Memories),
-        targets: &[f64; LANES],
+        (amps, targets): (&[f64; LANES], &[f64; LANES]),
         h: f64,
         enabled: M4,
     ) -> (States, Memories) {
@@ -403,7 +444,7 @@ mod vector {
         let bits = smooth.bits();
         for l in (0..LANES).filter(|&l| bits & (1 << l) == 0) {
             set_sin_cos_memory((th0[l], s0[l], c0[l]));
-            z[l] = fallback_substep(models[l], start[l], targets[l], targets[l], h, enabled.bits() & (1 << l) != 0);
+            z[l] = fallback_substep(models[l], start[l], amps[l], targets[l], h, enabled.bits() & (1 << l) != 0);
             (th[l], s[l], c[l]) = sin_cos_memory();
         }
         (States::from_lanes(&z), Memories { th: F4::from_array(th), s: F4::from_array(s), c: F4::from_array(c) })

@@ -6,7 +6,7 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::actuator::DelayLine;
+use crate::actuator::{DelayLine, Lag};
 use crate::dynamics::State;
 use crate::error::ConfigError;
 use crate::model::Model;
@@ -99,8 +99,8 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
     obs
 }
 
-/// One substep with the amplifier's output (its mean over the substep,
-/// [`crate::actuator::Amplifier::lag_mean`]) on the motor while `enabled`.
+/// One substep of `h` seconds with the amplifier's output (its mean over the
+/// substep, `lag` being the amplifier's lag over `h`) on the motor while `enabled`.
 /// Where the cart crosses the soft-limit switch inside the substep, the
 /// substep is split at the crossing (located on x, as the rail end is), so
 /// the cut converges at second order in the substep.
@@ -110,9 +110,9 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
 /// substep into [`step_env`], and one env's step took 8 % more
 /// instructions under callgrind (3,800 -> 4,110 a step).
 #[inline(always)]
-pub(crate) fn drive_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
+pub(crate) fn drive_substep(m: &Model, s: State, amp: f64, target: f64, (h, lag): (f64, &Lag), enabled: bool) -> State {
     let on = |dt: f64| if enabled { m.amp.lag_mean(amp, target, dt) } else { 0.0 };
-    let next = m.substep(s, on(h), h);
+    let next = m.substep(s, if enabled { lag.mean(amp, target) } else { 0.0 }, h);
     if m.motor_enabled(next.x_m) == enabled || !m.soft_limit_m.is_finite() {
         return next;
     }
@@ -138,9 +138,10 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
     let h = m.substep_s();
     let mut s = *state;
     let mut amp = slot.amp_state;
+    let lag = m.amp.lag_over(h);
     for _ in 0..m.substeps {
-        s = drive_substep(m, s, amp, target, h, m.motor_enabled(s.x_m));
-        amp = m.amp.lag(amp, target, h);
+        s = drive_substep(m, s, amp, target, (h, &lag), m.motor_enabled(s.x_m));
+        amp = lag.end(amp, target);
     }
     end_period(slot, state, s, amp)
 }

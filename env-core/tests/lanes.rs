@@ -113,6 +113,22 @@ fn four_lanes_equal_lone_envs_on_the_voltage_drive_and_without_dry_friction() {
     }
 }
 
+/// With the amplifier's lag on, the lanes carry its output across substeps
+/// and periods (and into the scalar fallback, where the soft-limit switch
+/// splits a substep) bit for bit: at the catalog's 1 ms, about a substep,
+/// and at 20 ms, four periods.
+#[test]
+fn four_lanes_equal_lone_envs_with_the_amplifier_lag_on() {
+    for tau_s in [1e-3, 0.02] {
+        let mut lag = Profile::report_rig();
+        lag.set_on(EffectId::AmpLag, true);
+        lag.set("effects.amp_lag.amp_time_constant_s", tau_s).unwrap();
+        let seen = compare_four(&lag, 11);
+        assert!(seen.stuck > 100 && seen.moving > 100, "lag {tau_s} s: {seen:?}");
+        assert!(seen.past_soft_limit > 10 && seen.at_rail_end > 10, "lag {tau_s} s: {seen:?}");
+    }
+}
+
 /// A randomized batch of 13 envs (three groups of four and one env alone)
 /// with an observer, stepped with the lanes on and off.
 /// Every period's states, readings and observer outputs, env after env.
@@ -122,6 +138,13 @@ fn batch_run(kind: ObsKind, lanes: bool) -> Run {
     let mut p = Profile::report_rig();
     p.set_randomize("rig.cart_mass_kg", 1.0, 1.6).unwrap();
     p.set_randomize("effects.coulomb.coulomb_n", 3.0, 5.7).unwrap();
+    // every effect with per-lane terms on, at values that differ per env
+    for e in [EffectId::AmpLag, EffectId::Stribeck, EffectId::PivotCoulomb] {
+        p.set_on(e, true);
+    }
+    p.set_randomize("effects.amp_lag.amp_time_constant_s", 5e-4, 0.01).unwrap();
+    p.set_randomize("effects.stribeck.stribeck_velocity_m_s", 0.005, 0.05).unwrap();
+    p.set_randomize("effects.pivot_coulomb.pivot_coulomb_n_m", 0.0, 0.002).unwrap();
     let sc = Scenario {
         initial: InitialState { low: [-0.1, -0.2, -0.3, -0.5], high: [0.1, 0.2, 0.3, 0.5] },
         kicks: vec![Kick { time_s: 1.0, delta_theta_dot_rad_s: 1.5 }],
@@ -157,18 +180,34 @@ fn a_batch_is_the_same_bits_with_the_lanes_on_and_off() {
     }
 }
 
+/// The effects whose terms call a library function (the pivot's dry
+/// torque through `tanh`, the Stribeck curve through `exp`) run in the
+/// lanes, lane by lane for those terms, bit for bit (lanes whose values
+/// differ: `a_batch_is_the_same_bits_with_the_lanes_on_and_off`).
 #[test]
-fn models_the_lanes_do_not_cover_take_the_scalar_path() {
-    let mut lag = Profile::report_rig();
-    lag.set_on(EffectId::AmpLag, true);
-    let mut stribeck = Profile::report_rig();
-    stribeck.set_on(EffectId::Stribeck, true);
+fn four_lanes_equal_lone_envs_with_pivot_dry_friction_and_stribeck_on() {
     let mut pivot = Profile::report_rig();
     pivot.set_on(EffectId::PivotCoulomb, true);
-    for p in [&lag, &stribeck, &pivot] {
-        assert!(!covers(&Model::from_profile(p).unwrap()), "{:?} should not be covered", p.name);
+    let mut stribeck = Profile::report_rig();
+    stribeck.set_on(EffectId::Stribeck, true);
+    let mut all = stribeck.clone();
+    all.set_on(EffectId::PivotCoulomb, true);
+    all.set_on(EffectId::AmpLag, true);
+    for p in [pivot, stribeck, all] {
+        let seen = compare_four(&p, 5);
+        assert!(seen.stuck > 100 && seen.moving > 100, "{}: {seen:?}", p.name);
     }
-    assert!(covers(&Model::from_profile(&Profile::report_rig()).unwrap()));
+}
+
+#[test]
+fn only_the_reference_arithmetic_keeps_a_model_off_the_lanes() {
+    let mut every = Profile::report_rig();
+    for e in [EffectId::AmpLag, EffectId::Stribeck, EffectId::PivotCoulomb] {
+        every.set_on(e, true);
+    }
+    for p in [&Profile::report_rig(), &every] {
+        assert!(covers(&Model::from_profile(p).unwrap()), "{:?} should be covered", p.name);
+    }
     let on_reference = env_core::dynamics::with_reference_path(|| covers(&Model::from_profile(&Profile::report_rig()).unwrap()));
     assert!(!on_reference, "the reference path must stay scalar");
 }
