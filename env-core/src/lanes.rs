@@ -26,7 +26,6 @@
 //! bit-for-bit tests (`env-core/tests/lanes.rs`) fail until it is.
 
 use crate::dynamics::{reference_path, set_sin_cos_memory, sin_cos_memory, State};
-use crate::friction::RailFriction;
 use crate::model::Model;
 use crate::scenario::Scenario;
 use crate::sensors::Observation;
@@ -88,6 +87,28 @@ fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled:
     crate::sim::drive_substep(m, s, amp, target, (h, &m.amp.lag_over(h)), enabled)
 }
 
+/// The pivot's dry torque of each lane at `theta_dot` (`Body::pivot_friction_n_m`'s
+/// dry part), out of line so that the vector step stays as lean without it.
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+fn pivot_dry_by_lane(models: &[&Model; LANES], theta_dot: [f64; LANES]) -> [f64; LANES] {
+    std::array::from_fn(|l| {
+        let b = &models[l].body;
+        if b.pivot_coulomb_n_m > 0.0 {
+            b.pivot_coulomb_n_m * (theta_dot[l] / b.pivot_coulomb_speed_rad_s).tanh()
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The rail's dry friction level of each lane sliding at `x_dot` (`RailFriction::dry_n`), out of line.
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+fn rail_dry_by_lane(models: &[&Model; LANES], x_dot: [f64; LANES]) -> [f64; LANES] {
+    std::array::from_fn(|l| models[l].friction.dry_n(x_dot[l].abs()))
+}
+
 #[cfg(target_arch = "x86_64")]
 mod vector {
     //! The vector substep. [`accelerations`] and [`rk4`] mirror
@@ -99,7 +120,7 @@ mod vector {
     use crate::simd4::{F4, M4};
 
     /// The four lanes' coefficients of one substep, gathered once per period.
-    struct Coefficients {
+    struct Coefficients<'m, const FULL: bool> {
         gain: F4,
         motor_damping: F4,
         coulomb: F4,
@@ -111,19 +132,18 @@ mod vector {
         pivot_damping: F4,
         inv_pivot_inertia: F4,
         breakaway: F4,
-        /// Per lane, for the terms with a library function in them, taken
-        /// lane by lane (the same calls as the scalar code's): the pivot's
-        /// dry torque (`tanh`) and the rail's Stribeck curve (`exp`).
-        pivot_coulomb: [f64; LANES],
-        pivot_coulomb_speed: [f64; LANES],
+        /// The lanes' models, for the terms with a library function in
+        /// them, taken lane by lane with the scalar code's own calls where
+        /// any lane has them: the pivot's dry torque (`tanh`) and the
+        /// rail's Stribeck curve (`exp`).
+        models: [&'m Model; LANES],
         any_pivot_coulomb: bool,
-        frictions: [RailFriction; LANES],
         any_stribeck: bool,
     }
 
-    impl Coefficients {
+    impl<'m, const FULL: bool> Coefficients<'m, FULL> {
         #[inline(always)]
-        fn gather(m: [&Model; LANES]) -> Self {
+        fn gather(m: [&'m Model; LANES]) -> Self {
             // (closures build arrays only: a closure is compiled without AVX, so intrinsics stay outside)
             let a = |f: fn(&Model) -> f64| [f(m[0]), f(m[1]), f(m[2]), f(m[3])];
             let g = |f| F4::from_array(a(f));
@@ -140,10 +160,8 @@ mod vector {
                 pivot_damping: g(|m| m.body.pivot_damping_n_m_s),
                 inv_pivot_inertia: g(|m| m.body.inv_pivot_inertia_per_kg_m2),
                 breakaway: g(|m| m.friction.breakaway_n),
-                pivot_coulomb: a(|m| m.body.pivot_coulomb_n_m),
-                pivot_coulomb_speed: a(|m| m.body.pivot_coulomb_speed_rad_s),
+                models: m,
                 any_pivot_coulomb: m.iter().any(|m| m.body.pivot_coulomb_n_m > 0.0),
-                frictions: m.map(|m| m.friction),
                 any_stribeck: m.iter().any(|m| m.friction.stribeck_velocity_m_s > 0.0),
             }
         }
@@ -222,7 +240,7 @@ mod vector {
     /// `Body::accelerations_sc`; while stuck, the pendulum on a fixed cart
     /// (`Model::stuck_substep`).
     #[inline(always)]
-    fn accelerations(c: &Coefficients, m: &Motion, z: &States, sn: F4, cs: F4) -> (F4, F4) {
+    fn accelerations<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, z: &States, sn: F4, cs: F4) -> (F4, F4) {
         let force = (c.gain * m.u - c.motor_damping * z.xd) + (-m.sign * rail_dry(c, z.xd) - c.viscous * z.xd);
         let r_x = force + c.ml * z.thd * z.thd * sn;
         let r_t = pivot_torque(c, sn, z.thd);
@@ -237,36 +255,34 @@ mod vector {
 
     /// Gravity's torque less the pivot's friction, N m (`Body::pivot_friction_n_m`).
     #[inline(always)]
-    fn pivot_torque(c: &Coefficients, sn: F4, thd: F4) -> F4 {
+    fn pivot_torque<const FULL: bool>(c: &Coefficients<'_, FULL>, sn: F4, thd: F4) -> F4 {
         c.mgl * sn - (c.pivot_damping * thd + pivot_dry(c, thd))
     }
 
     /// The pivot's dry torque in each lane, 0 where it is off (the scalar
     /// code adds its 0.0 too).
     #[inline(always)]
-    fn pivot_dry(c: &Coefficients, thd: F4) -> F4 {
-        if !c.any_pivot_coulomb {
+    fn pivot_dry<const FULL: bool>(c: &Coefficients<'_, FULL>, thd: F4) -> F4 {
+        if !FULL || !c.any_pivot_coulomb {
             return F4::splat(0.0);
         }
-        let (w, k, v) = (thd.to_array(), c.pivot_coulomb, c.pivot_coulomb_speed);
-        F4::from_array([0, 1, 2, 3].map(|l| if k[l] > 0.0 { k[l] * (w[l] / v[l]).tanh() } else { 0.0 }))
+        F4::from_array(pivot_dry_by_lane(&c.models, thd.to_array()))
     }
 
     /// The rail's dry friction level while sliding at `xd` in each lane
     /// (`RailFriction::dry_n`): Coulomb's, or the Stribeck curve's.
     #[inline(always)]
-    fn rail_dry(c: &Coefficients, xd: F4) -> F4 {
-        if !c.any_stribeck {
+    fn rail_dry<const FULL: bool>(c: &Coefficients<'_, FULL>, xd: F4) -> F4 {
+        if !FULL || !c.any_stribeck {
             return c.coulomb;
         }
-        let v = xd.to_array();
-        F4::from_array([0, 1, 2, 3].map(|l| c.frictions[l].dry_n(v[l].abs())))
+        F4::from_array(rail_dry_by_lane(&c.models, xd.to_array()))
     }
 
     /// The rail friction that holds each lane's cart at rest under motor
     /// force `drive` (`Body::holding_friction_n`).
     #[inline(always)]
-    fn holding(c: &Coefficients, sn: F4, cs: F4, thd: F4, drive: F4) -> F4 {
+    fn holding<const FULL: bool>(c: &Coefficients<'_, FULL>, sn: F4, cs: F4, thd: F4, drive: F4) -> F4 {
         let thdd = pivot_torque(c, sn, thd) * c.inv_pivot_inertia;
         -(drive + c.ml * thd * thd * sn - c.ml * cs * thdd)
     }
@@ -304,7 +320,7 @@ mod vector {
     /// start's sine and cosine; returns the end states and the end angles'
     /// sine and cosine, rotated from the start's.
     #[inline(always)]
-    fn rk4(c: &Coefficients, m: &Motion, s: &States, s0: F4, c0: F4, h: f64) -> (States, F4, F4) {
+    fn rk4<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, h: f64) -> (States, F4, F4) {
         let k1 = deriv(c, m, s, s0, c0);
         let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
         let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
@@ -317,14 +333,14 @@ mod vector {
 
     /// The state derivative `[x', x'', theta', theta'']` of each lane at `z`.
     #[inline(always)]
-    fn deriv(c: &Coefficients, m: &Motion, z: &States, sn: F4, cs: F4) -> [F4; 4] {
+    fn deriv<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, z: &States, sn: F4, cs: F4) -> [F4; 4] {
         let (xdd, thdd) = accelerations(c, m, z, sn, cs);
         [z.xd, xdd, z.thd, thdd]
     }
 
     /// A stage's derivative at `z`, its trigonometry rotated from the step's start `s`.
     #[inline(always)]
-    fn stage(c: &Coefficients, m: &Motion, s: &States, s0: F4, c0: F4, z: &States) -> [F4; 4] {
+    fn stage<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, z: &States) -> [F4; 4] {
         let (sn, cs) = sin_cos_near(s0, c0, z.th - s.th, z.th);
         deriv(c, m, z, sn, cs)
     }
@@ -355,7 +371,10 @@ mod vector {
         let models = [&slots[0].model, &slots[1].model, &slots[2].model, &slots[3].model];
         let start = [*states[0], *states[1], *states[2], *states[3]];
         let amps = [slots[0].amp_state, slots[1].amp_state, slots[2].amp_state, slots[3].amp_state];
-        let (end, memory, amps) = substeps(models, States::from_lanes(&start), targets, amps);
+        // the effects with per-lane terms compiled in only where a lane has one
+        let full = models.iter().any(|m| m.amp.time_constant_s > 0.0 || m.friction.stribeck_velocity_m_s > 0.0 || m.body.pivot_coulomb_n_m > 0.0);
+        let z = States::from_lanes(&start);
+        let (end, memory, amps) = if full { substeps::<true>(models, z, targets, amps) } else { substeps::<false>(models, z, targets, amps) };
         let end = end.lanes();
         let mut readings = [[0.0; 4]; LANES];
         for l in 0..LANES {
@@ -369,8 +388,13 @@ mod vector {
     /// library's sine and cosine); returns the end states, each lane's
     /// memory and the amplifier outputs at the end.
     #[inline(always)]
-    fn substeps(models: [&Model; LANES], mut z: States, targets: [f64; LANES], amps: [f64; LANES]) -> (States, [Memory; LANES], [f64; LANES]) {
-        let c = Coefficients::gather(models);
+    fn substeps<const FULL: bool>(
+        models: [&Model; LANES],
+        mut z: States,
+        targets: [f64; LANES],
+        amps: [f64; LANES],
+    ) -> (States, [Memory; LANES], [f64; LANES]) {
+        let c = Coefficients::<FULL>::gather(models);
         let a = |f: fn(&Model) -> f64| [f(models[0]), f(models[1]), f(models[2]), f(models[3])];
         let (rail, soft) = (F4::from_array(a(|m| m.rail_half_length_m)), F4::from_array(a(|m| m.soft_limit_m)));
         let soft_switch = M4::from_bools(models.map(|m| m.soft_limit_m.is_finite()));
@@ -378,14 +402,14 @@ mod vector {
         let target = F4::from_array(targets);
         let h = models[0].substep_s();
         // the amplifier's lag over a substep, as `step_env` takes it once a period
-        let lags = models.map(|m| m.amp.lag_over(h));
+        let lags = if FULL { models.map(|m| m.amp.lag_over(h)) } else { [crate::actuator::Lag { on: false, mean_factor: 0.0, end_factor: 0.0 }; LANES] };
         let lagged = M4::from_bools(lags.map(|g| g.on));
         let (mean_factor, end_factor) = (F4::from_array(lags.map(|g| g.mean_factor)), F4::from_array(lags.map(|g| g.end_factor)));
         let mut amp = F4::from_array(amps);
         let mut memory = Memories { th: F4::splat(f64::NAN), s: F4::splat(0.0), c: F4::splat(0.0) };
         for _ in 0..models[0].substeps {
             let enabled = z.x.abs().lt(soft);
-            let mean = lagged.select(target + (amp - target) * mean_factor, target);
+            let mean = if FULL { lagged.select(target + (amp - target) * mean_factor, target) } else { target };
             let u = enabled.select(mean, F4::splat(0.0));
             let (s0, c0) = memory.recall(z.th);
             // A cart at rest on dry friction stays stuck while friction
@@ -417,10 +441,9 @@ mod vector {
             z = States::select(smooth, &moved, &z);
             memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
             if smooth.bits() != 0b1111 {
-                // SAFETY: `substeps` runs inside `step_four_avx2` only, on a CPU with AVX2
-                (z, memory) = unsafe { scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), h, enabled) };
+                (z, memory) = scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), h, enabled);
             }
-            amp = lagged.select(target + (amp - target) * end_factor, target);
+            amp = if FULL { lagged.select(target + (amp - target) * end_factor, target) } else { target };
         }
         let (th, s, c) = (memory.th.to_array(), memory.s.to_array(), memory.c.to_array());
         (z, [0, 1, 2, 3].map(|l| (th[l], s[l], c[l])), amp.to_array())
@@ -428,7 +451,9 @@ mod vector {
 
     /// The lanes not `smooth` redone from `before` by the scalar substep,
     /// each with its own remembered sine and cosine; the others as `after`.
-    #[target_feature(enable = "avx2")]
+    /// Inlined into `substeps` (AVX2 code): out of line, its arguments
+    /// passed through memory cost 3 % of a batch step under callgrind.
+    #[inline(always)]
     fn scalar_lanes(
         models: [&Model; LANES],
         smooth: M4,

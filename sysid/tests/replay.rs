@@ -61,38 +61,53 @@ fn hanging_rest_on_the_seam_reads_as_one_angle_near_pi() {
     assert_eq!(s[1], 0.0, "cart at rest");
 }
 
-
 /// The four-lane runs of a segment (what each Gauss-Newton step's Jacobian
 /// uses) are the one-by-one runs, bit for bit: on a balancing log with taps
 /// (a moving cart that reverses and sticks) and on an open-loop mix (rest,
-/// breakaway, coasting), with a model the lanes cover and with one they do
-/// not (amplifier lag on).
+/// breakaway, coasting), with the nominal model, with every effect whose
+/// terms the lanes take lane by lane on (amplifier lag, Stribeck, the
+/// pivot's dry friction), and on the reference arithmetic, which the lanes
+/// leave to the scalar path.
 #[test]
 fn four_starts_at_once_run_as_four_segments_bit_for_bit() {
     let truth = RigParams::thesis();
     let logs = [common::refsim::balance_log(&truth, 6.0, &common::refsim::default_taps(6.0), 1), mix_log(&truth, 6.0, 2)];
-    let covered = Profile::report_rig();
-    let mut lagged = covered.clone();
-    lagged.set_on(env_core::EffectId::AmpLag, true);
-    for (name, profile) in [("covered", &covered), ("amp lag", &lagged)] {
+    let nominal = Profile::report_rig();
+    let mut every = nominal.clone();
+    for e in [env_core::EffectId::AmpLag, env_core::EffectId::Stribeck, env_core::EffectId::PivotCoulomb] {
+        every.set_on(e, true);
+    }
+    for (name, profile, reference) in [("nominal", &nominal, false), ("every effect", &every, false), ("reference", &nominal, true)] {
         let model = replay_model(profile).unwrap();
-        assert_eq!(env_core::lanes::covers(&model), name == "covered");
-        for log in &logs {
-            for start in (0..log.len() - 40).step_by(97) {
-                let m = local_start(&model, log, start);
-                let nudge = |j: usize, d: f64| {
-                    let mut v = m;
-                    v[j] += d;
-                    v
-                };
-                let starts = [nudge(2, 1e-4), nudge(3, 1e-3), nudge(0, 1e-4), nudge(1, 0.05)];
-                let four = segments4(&model, log, start, start + 40, starts);
-                for (k, s0) in starts.iter().enumerate() {
-                    let (x, th) = segment(&model, log, start, start + 40, *s0);
-                    let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(bits(&four[k].0), bits(&x), "{name}: x of lane {k} at sample {start}");
-                    assert_eq!(bits(&four[k].1), bits(&th), "{name}: theta of lane {k} at sample {start}");
-                }
+        let compare = || {
+            assert_eq!(env_core::lanes::covers(&model), !reference, "{name}");
+            compare_segments(name, &model, &logs);
+        };
+        if reference {
+            env_core::dynamics::with_reference_path(compare);
+        } else {
+            compare();
+        }
+    }
+}
+
+/// [`segments4`] against four [`segment`] runs from nudged starts, every 97th sample of each log.
+fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Log]) {
+    for log in logs {
+        for start in (0..log.len() - 40).step_by(97) {
+            let m = local_start(model, log, start);
+            let nudge = |j: usize, d: f64| {
+                let mut v = m;
+                v[j] += d;
+                v
+            };
+            let starts = [nudge(2, 1e-4), nudge(3, 1e-3), nudge(0, 1e-4), nudge(1, 0.05)];
+            let four = segments4(model, log, start, start + 40, starts);
+            for (k, s0) in starts.iter().enumerate() {
+                let (x, th) = segment(model, log, start, start + 40, *s0);
+                let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&four[k].0), bits(&x), "{name}: x of lane {k} at sample {start}");
+                assert_eq!(bits(&four[k].1), bits(&th), "{name}: theta of lane {k} at sample {start}");
             }
         }
     }
