@@ -3,11 +3,10 @@
 //! with the four-lane path and, as its peer in the same run, without it,
 //! and the cost of a reset with and without randomization.
 
+mod common;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use env_core::observation::ObsKind;
-use env_core::{
-    ActionSpec, Autoreset, Batch, ObservationSpec, Profile, Scenario, StepOut, TaskBatch, TaskKind, TaskSpec, Termination,
-};
+use env_core::{Autoreset, Batch, Profile, Scenario, StepOut, TaskBatch};
 
 fn bench_batch(c: &mut Criterion) {
     bench_batch_path(c, "batch_step_report_rig", true);
@@ -55,17 +54,7 @@ fn bench_reset(c: &mut Criterion) {
 /// vector env's step costs in Rust, against the bare physics above.
 fn bench_task_batch(c: &mut Criterion) {
     let p = Profile::report_rig();
-    let d = TaskKind::Balance.defaults();
-    let spec = TaskSpec {
-        kind: TaskKind::Balance,
-        action: ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap(),
-        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None, observer_profile: None },
-        termination: Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 },
-        scenario: Scenario { initial: d.initial, kicks: d.kicks },
-        reference: None,
-        reward_command_limit: 12.0,
-        period_s: 0.005,
-    };
+    let spec = common::balance_spec();
     let mut group = c.benchmark_group("task_batch_step_balance");
     for n in [1usize, 64, 1024, 4096] {
         let mut tb = TaskBatch::new(p.clone(), spec.clone(), n, 0, Autoreset::NextStep).unwrap();

@@ -3,26 +3,15 @@
 //! (`cargo run --release -p env-core --example steprate -- N STEPS ROUNDS`).
 //! Actions are uniform in [-1, 1], a new draw every step, as in
 //! `benches/python_envs.py`: falls, resets and stick-slip throughout.
-use env_core::observation::ObsKind;
-use env_core::{ActionSpec, Autoreset, ObservationSpec, Profile, Scenario, StepOut, TaskBatch, TaskKind, TaskSpec, Termination};
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::balance_spec;
+use env_core::{Autoreset, Profile, StepOut, TaskBatch};
 use rand::{RngExt, SeedableRng};
 
-fn spec() -> TaskSpec {
-    let d = TaskKind::Balance.defaults();
-    TaskSpec {
-        kind: TaskKind::Balance,
-        action: ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap(),
-        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: 12.0, reading_bounds: None, observer_profile: None },
-        termination: Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 },
-        scenario: Scenario { initial: d.initial, kicks: d.kicks },
-        reference: None,
-        reward_command_limit: 12.0,
-        period_s: 0.005,
-    }
-}
-
 fn rate(n: usize, steps: usize, lanes: bool, actions: &[Vec<f64>]) -> f64 {
-    let mut tb = TaskBatch::new(Profile::report_rig(), spec(), n, 0, Autoreset::NextStep).unwrap();
+    let mut tb = TaskBatch::new(Profile::report_rig(), balance_spec(), n, 0, Autoreset::NextStep).unwrap();
     tb.set_lanes(lanes);
     let w = tb.width();
     let (mut obs, mut reward, mut te, mut tr, mut cause) = (vec![0f32; n * w], vec![0.0; n], vec![false; n], vec![false; n], vec![0u8; n]);

@@ -74,7 +74,7 @@ impl Amplifier {
     #[inline]
     pub fn lag_over(&self, h_s: f64) -> Lag {
         if self.time_constant_s <= 0.0 {
-            return Lag { on: false, mean_factor: 0.0, end_factor: 0.0 };
+            return Lag::NONE;
         }
         let x = h_s / self.time_constant_s;
         Lag { on: true, mean_factor: -(-x).exp_m1() / x, end_factor: (-h_s / self.time_constant_s).exp() }
@@ -95,6 +95,9 @@ pub struct Lag {
 }
 
 impl Lag {
+    /// No lag: the output is the target.
+    pub const NONE: Lag = Lag { on: false, mean_factor: 0.0, end_factor: 0.0 };
+
     /// The output's mean over the interval.
     #[inline]
     pub fn mean(&self, state: f64, target: f64) -> f64 {

@@ -25,6 +25,8 @@
 //! line for line; a change to one must be made to the other, and the
 //! bit-for-bit tests (`env-core/tests/lanes.rs`) fail until it is.
 
+#[cfg(target_arch = "x86_64")]
+use crate::actuator::Lag;
 use crate::dynamics::{reference_path, set_sin_cos_memory, sin_cos_memory, State};
 use crate::model::Model;
 use crate::scenario::Scenario;
@@ -83,8 +85,8 @@ pub fn step_four(
 /// step's code longer (more instructions under callgrind).
 #[cfg(target_arch = "x86_64")]
 #[inline(never)]
-fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: f64, enabled: bool) -> State {
-    crate::sim::drive_substep(m, s, amp, target, (h, &m.amp.lag_over(h)), enabled)
+fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: (f64, &Lag), enabled: bool) -> State {
+    crate::sim::drive_substep(m, s, amp, target, h, enabled)
 }
 
 /// The pivot's dry torque of each lane at `theta_dot` (`Body::pivot_friction_n_m`'s
@@ -402,7 +404,7 @@ mod vector {
         let target = F4::from_array(targets);
         let h = models[0].substep_s();
         // the amplifier's lag over a substep, as `step_env` takes it once a period
-        let lags = if FULL { models.map(|m| m.amp.lag_over(h)) } else { [crate::actuator::Lag { on: false, mean_factor: 0.0, end_factor: 0.0 }; LANES] };
+        let lags = if FULL { models.map(|m| m.amp.lag_over(h)) } else { [Lag::NONE; LANES] };
         let lagged = M4::from_bools(lags.map(|g| g.on));
         let (mean_factor, end_factor) = (F4::from_array(lags.map(|g| g.mean_factor)), F4::from_array(lags.map(|g| g.end_factor)));
         let mut amp = F4::from_array(amps);
@@ -441,7 +443,7 @@ mod vector {
             z = States::select(smooth, &moved, &z);
             memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
             if smooth.bits() != 0b1111 {
-                (z, memory) = scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), h, enabled);
+                (z, memory) = scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), (h, &lags), enabled);
             }
             amp = if FULL { lagged.select(target + (amp - target) * end_factor, target) } else { target };
         }
@@ -460,7 +462,7 @@ mod vector {
         before: (States, Memories),
         after: (States, Memories),
         (amps, targets): (&[f64; LANES], &[f64; LANES]),
-        h: f64,
+        (h, lags): (f64, &[Lag; LANES]),
         enabled: M4,
     ) -> (States, Memories) {
         let (mut z, start) = (after.0.lanes(), before.0.lanes());
@@ -469,7 +471,7 @@ mod vector {
         let bits = smooth.bits();
         for l in (0..LANES).filter(|&l| bits & (1 << l) == 0) {
             set_sin_cos_memory((th0[l], s0[l], c0[l]));
-            z[l] = fallback_substep(models[l], start[l], amps[l], targets[l], h, enabled.bits() & (1 << l) != 0);
+            z[l] = fallback_substep(models[l], start[l], amps[l], targets[l], (h, &lags[l]), enabled.bits() & (1 << l) != 0);
             (th[l], s[l], c[l]) = sin_cos_memory();
         }
         (States::from_lanes(&z), Memories { th: F4::from_array(th), s: F4::from_array(s), c: F4::from_array(c) })
