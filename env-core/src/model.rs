@@ -123,12 +123,20 @@ impl Model {
 
     /// One substep between the rail's ends (stick-slip events located).
     fn substep_on_rail(&self, s: State, u: f64, h_s: f64) -> State {
-        let mut s = s;
-        let mut left = h_s;
+        if h_s <= 1e-9 * h_s {
+            return s;
+        }
+        // Most substeps end in their first pass: they return before the
+        // loop (its bookkeeping was 1 % of a step's instructions).
+        let (mut s, used) = self.slide_or_stick(s, u, h_s, MAX_SWITCHES_PER_SUBSTEP > 1);
+        if used == h_s {
+            return s;
+        }
+        let mut left = h_s - used;
         // Each pass either finishes the step or ends at a velocity zero or a
         // breakaway. A cart switches at most a few times per substep, so after
         // a few cut passes the last one takes all the time that is left.
-        for pass in 0..MAX_SWITCHES_PER_SUBSTEP {
+        for pass in 1..MAX_SWITCHES_PER_SUBSTEP {
             if left <= 1e-9 * h_s {
                 break;
             }
