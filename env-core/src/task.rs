@@ -8,10 +8,11 @@
 //! the Python envs, `RigEnv` and the rig host read this one definition, so
 //! that a policy meets the same contract in simulation and on the rig.
 
+use crate::effects::EffectId;
 use crate::error::{ConfigError, StepError};
 use crate::model::Model;
 use crate::observation::{Layout, ObsKind};
-use crate::profile::Profile;
+use crate::profile::{Actuation, Profile};
 use crate::scenario::{InitialState, Kick, Scenario};
 
 /// The three tasks of the benchmark.
@@ -303,6 +304,54 @@ pub struct TaskSpec {
 }
 
 impl TaskSpec {
+    /// The contract an env of `kind` has on `profile` when no keyword
+    /// changes it, as `cartpend.make` builds it: actions in [-1, 1] scaled
+    /// to the amplifier's range (clipped while `saturation` is on), the
+    /// measured observation with commands in a history divided by that
+    /// range, the task's episode length, angle limit, starts and kicks, and
+    /// the profile's soft limit and control period.
+    ///
+    /// Why here: Rust users (benches, the tests, tools built on env-core)
+    /// get the env's default contract in one call instead of writing the
+    /// spec out, where a copy drifts from the envs' defaults.
+    pub fn default_on(kind: TaskKind, profile: &Profile) -> Result<TaskSpec, ConfigError> {
+        let range_path = match profile.actuation {
+            Actuation::Current => "effects.saturation.max_current_a",
+            Actuation::Voltage => "effects.saturation.max_voltage_v",
+            Actuation::Force => {
+                return Err(ConfigError::new(
+                    "actuation",
+                    "the envs drive the amplifier, so it must be \"current\" or \"voltage\", got \"force\"",
+                ))
+            }
+        };
+        let range = profile.get(range_path)?;
+        let period_s = profile.get("rig.control_period_s")?;
+        let d = kind.defaults();
+        let spec = TaskSpec {
+            kind,
+            action: ActionSpec::new(-1.0, 1.0, range, profile.is_on(EffectId::Saturation))?,
+            observation: ObservationSpec {
+                kind: ObsKind::Measured,
+                layout: d.layout,
+                command_limit: range,
+                reading_bounds: None,
+                observer_profile: None,
+            },
+            termination: Termination {
+                max_angle_rad: d.max_angle_rad.unwrap_or(f64::INFINITY),
+                x_limit_m: profile.get("effects.soft_limit.soft_limit_m")?,
+                max_steps: (d.episode_length_s / period_s).round().max(1.0) as u64,
+            },
+            scenario: Scenario { initial: d.initial, kicks: d.kicks },
+            reference: d.reference,
+            reward_command_limit: range,
+            period_s,
+        };
+        spec.validate()?;
+        Ok(spec)
+    }
+
     /// Checks the values that the constructors of the parts do not.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.scenario.validate()?;

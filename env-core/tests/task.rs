@@ -3,27 +3,54 @@
 
 use env_core::observation::{Layout, ObsKind};
 use env_core::{
-    ActionSpec, Autoreset, Batch, Cause, EffectId, InitialState, Kick, ObservationSpec, Profile, Reference, Scenario,
-    StepError, StepOut, TaskBatch, TaskKind, TaskSpec, Termination,
+    ActionSpec, Autoreset, Batch, Cause, EffectId, InitialState, Kick, Profile, Reference, StepError, StepOut, TaskBatch,
+    TaskKind, TaskSpec, Termination,
 };
 
+/// The task's default contract on `profile` with `max_steps` for its episode.
 fn spec(kind: TaskKind, profile: &Profile, max_steps: u64) -> TaskSpec {
-    let d = kind.defaults();
-    let limit = profile.get("effects.saturation.max_current_a").unwrap();
-    TaskSpec {
-        kind,
-        action: ActionSpec::new(-1.0, 1.0, limit, profile.is_on(EffectId::Saturation)).unwrap(),
-        observation: ObservationSpec { kind: ObsKind::Measured, layout: d.layout, command_limit: limit, reading_bounds: None, observer_profile: None },
-        termination: Termination {
-            max_angle_rad: d.max_angle_rad.unwrap_or(f64::INFINITY),
-            x_limit_m: profile.get("effects.soft_limit.soft_limit_m").unwrap(),
-            max_steps,
-        },
-        scenario: Scenario { initial: d.initial, kicks: d.kicks },
-        reference: d.reference,
-        reward_command_limit: limit,
-        period_s: profile.get("rig.control_period_s").unwrap(),
-    }
+    let mut s = TaskSpec::default_on(kind, profile).unwrap();
+    s.termination.max_steps = max_steps;
+    s
+}
+
+/// `TaskSpec::default_on` is the env card's contract: the report's numbers
+/// (12 A or 36 V amplifier range, 0.5 m soft limit, 200 Hz) and each task's
+/// defaults, clipping only while the amplifier saturates, and a clear error
+/// for a profile the envs cannot drive.
+#[test]
+fn default_on_is_the_cards_contract_on_the_profile() {
+    let p = Profile::report_rig();
+    let b = TaskSpec::default_on(TaskKind::Balance, &p).unwrap();
+    assert_eq!(b.action, ActionSpec { low: -1.0, high: 1.0, scale: 12.0, clip: true });
+    assert_eq!((b.observation.kind, b.observation.layout, b.observation.command_limit), (ObsKind::Measured, Layout::Raw, 12.0));
+    assert_eq!(b.termination, Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 });
+    assert_eq!(b.scenario.kicks.len(), 2);
+    assert_eq!((b.reference, b.reward_command_limit, b.period_s), (None, 12.0, 0.005));
+    let t = TaskSpec::default_on(TaskKind::Track, &p).unwrap();
+    assert_eq!((t.termination.max_steps, t.reference), (4000, Some(Reference { amplitude_m: 0.2, period_s: 8.0 })));
+    let w = TaskSpec::default_on(TaskKind::SwingUp, &p).unwrap();
+    assert_eq!((w.termination.max_angle_rad, w.observation.layout), (f64::INFINITY, Layout::Trig));
+    assert!(w.scenario.initial.low[2] > 3.0, "SwingUp starts hanging");
+
+    let mut v = Profile::report_rig();
+    v.actuation = env_core::Actuation::Voltage;
+    v.set_on(EffectId::Saturation, false);
+    let vb = TaskSpec::default_on(TaskKind::Balance, &v).unwrap();
+    assert_eq!((vb.action.scale, vb.action.clip, vb.reward_command_limit), (36.0, false, 36.0));
+
+    let mut short = Profile::report_rig();
+    short.set("effects.soft_limit.soft_limit_m", 0.3).unwrap();
+    assert_eq!(TaskSpec::default_on(TaskKind::Balance, &short).unwrap().termination.x_limit_m, 0.3);
+    // Track's 0.2 m sine must stay inside the soft limit
+    short.set("effects.soft_limit.soft_limit_m", 0.15).unwrap();
+    assert_eq!(TaskSpec::default_on(TaskKind::Track, &short).unwrap_err().field, "reference_amplitude_m");
+
+    let mut f = Profile::report_rig();
+    f.actuation = env_core::Actuation::Force;
+    let e = TaskSpec::default_on(TaskKind::Balance, &f).unwrap_err();
+    assert_eq!(e.field, "actuation");
+    assert!(e.to_string().contains("\"current\" or \"voltage\""), "{e}");
 }
 
 /// Output buffers of `n` envs with rows of `w`.
