@@ -110,6 +110,29 @@ impl Body {
         (num_x * inv_det, num_t * inv_det)
     }
 
+    /// Whether [`Body::accelerations_plain`] gives this body's
+    /// accelerations: a pendulum on the cart, no dry torque at the pivot.
+    #[inline]
+    pub(crate) fn is_plain(&self) -> bool {
+        self.pivot_inertia_kg_m2 > 0.0 && !(self.pivot_coulomb_n_m > 0.0)
+    }
+
+    /// [`Body::accelerations_sc`] off the reference path for a body that
+    /// [`Body::is_plain`], the same operations in the same order without
+    /// the per-call checks of effects the body has not got (three branches
+    /// a stage, 20 stages a control period).
+    #[inline(always)]
+    pub(crate) fn accelerations_plain(&self, s: f64, c: f64, theta_dot: f64, force_n: f64) -> (f64, f64) {
+        let r_x = force_n + self.ml_kg_m * theta_dot * theta_dot * s;
+        // `+ 0.0`: the pivot's absent dry torque, kept so a zero's sign is the general path's
+        let r_t = self.mgl_n_m * s - (self.pivot_damping_n_m_s * theta_dot + 0.0);
+        let a12 = self.ml_kg_m * c;
+        let det = self.mass_x_kg * self.pivot_inertia_kg_m2 - a12 * a12;
+        let (num_x, num_t) = (r_x * self.pivot_inertia_kg_m2 - a12 * r_t, self.mass_x_kg * r_t - a12 * r_x);
+        let inv_det = 1.0 / det;
+        (num_x * inv_det, num_t * inv_det)
+    }
+
     /// Angular acceleration of the pendulum while the cart is held still,
     /// given sin of the angle.
     #[inline]
@@ -175,6 +198,18 @@ impl Body {
 /// step become one, which is most of the cost of a step.
 #[inline]
 pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> State {
+    if reference_path() {
+        rk4_on::<true>(s, h, f)
+    } else {
+        rk4_on::<false>(s, h, f)
+    }
+}
+
+/// [`rk4`] on the reference path (`REFERENCE`) or the fast one, decided by
+/// the caller: the thread's flag is read once a step instead of at every
+/// stage's rotation (five reads a step before).
+#[inline]
+pub(crate) fn rk4_on<const REFERENCE: bool>(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> State {
     let (s0, c0) = sin_cos_memo(s.theta_rad);
     let deriv = |z: &State, (sn, cs): (f64, f64)| {
         let (xdd, thdd) = f(z, sn, cs);
@@ -188,13 +223,13 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
     };
     let k1 = deriv(&s, (s0, c0));
     let z2 = add(&s, &k1, 0.5 * h);
-    let k2 = deriv(&z2, sin_cos_near(s0, c0, z2.theta_rad - s.theta_rad, z2.theta_rad));
+    let k2 = deriv(&z2, sin_cos_near_on::<REFERENCE>(s0, c0, z2.theta_rad - s.theta_rad, z2.theta_rad));
     let z3 = add(&s, &k2, 0.5 * h);
-    let k3 = deriv(&z3, sin_cos_near(s0, c0, z3.theta_rad - s.theta_rad, z3.theta_rad));
+    let k3 = deriv(&z3, sin_cos_near_on::<REFERENCE>(s0, c0, z3.theta_rad - s.theta_rad, z3.theta_rad));
     let z4 = add(&s, &k3, h);
-    let k4 = deriv(&z4, sin_cos_near(s0, c0, z4.theta_rad - s.theta_rad, z4.theta_rad));
+    let k4 = deriv(&z4, sin_cos_near_on::<REFERENCE>(s0, c0, z4.theta_rad - s.theta_rad, z4.theta_rad));
     let mut k = [0.0; 4];
-    if reference_path() {
+    if REFERENCE {
         for i in 0..4 {
             k[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
         }
@@ -207,7 +242,7 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
     // The next substep starts here: rotate its trigonometry from this
     // step's start too, instead of a library call (the period's first
     // substep starts from the library's values, see `forget_sin_cos`).
-    let (se, ce) = sin_cos_near(s0, c0, end.theta_rad - s.theta_rad, end.theta_rad);
+    let (se, ce) = sin_cos_near_on::<REFERENCE>(s0, c0, end.theta_rad - s.theta_rad, end.theta_rad);
     LAST_SIN_COS.with(|m| m.set((end.theta_rad, se, ce)));
     end
 }
@@ -257,7 +292,16 @@ pub fn forget_sin_cos() {
 /// library everywhere, which the tests use as the reference.
 #[inline]
 pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
-    if d.abs() > LONG_SERIES_RAD || reference_path() {
+    if reference_path() {
+        return theta.sin_cos();
+    }
+    sin_cos_near_on::<false>(s0, c0, d, theta)
+}
+
+/// [`sin_cos_near`] with the reference path decided by the caller.
+#[inline(always)]
+fn sin_cos_near_on<const REFERENCE: bool>(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
+    if d.abs() > LONG_SERIES_RAD || REFERENCE {
         return theta.sin_cos();
     }
     // A substep's stage angles are usually within a few mrad of its start:

@@ -59,6 +59,20 @@ impl RailFriction {
         -sign * self.dry_n(x_dot_m_s.abs()) - self.viscous_n_s_per_m * x_dot_m_s
     }
 
+    /// Whether the dry friction is flat (no Stribeck fall), so that
+    /// [`RailFriction::sliding_flat_n`] gives the sliding friction.
+    #[inline]
+    pub(crate) fn is_flat(&self) -> bool {
+        !(self.stribeck_velocity_m_s > 0.0)
+    }
+
+    /// [`RailFriction::sliding_n`] where [`RailFriction::is_flat`]: the same
+    /// operations without the Stribeck test.
+    #[inline(always)]
+    pub(crate) fn sliding_flat_n(&self, sign: f64, x_dot_m_s: f64) -> f64 {
+        -sign * self.coulomb_n - self.viscous_n_s_per_m * x_dot_m_s
+    }
+
     /// For a cart at rest that would need `hold_n` of friction to stay at
     /// rest: `None` if friction holds it, else the direction it slides.
     #[inline]

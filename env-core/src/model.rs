@@ -2,7 +2,7 @@
 //! uses, and the physics of one integration substep.
 
 use crate::actuator::{Amplifier, Drive};
-use crate::dynamics::{rk4, Body, State};
+use crate::dynamics::{reference_path, rk4, rk4_on, Body, State};
 use crate::effects::kinds::*;
 use crate::error::ConfigError;
 use crate::friction::RailFriction;
@@ -167,7 +167,18 @@ impl Model {
             let force = self.drive.force_n(u, z.x_dot_m_s) + self.friction.sliding_n(sign, z.x_dot_m_s);
             self.body.accelerations_sc(sn, cs, z.theta_dot_rad_s, force)
         };
-        let next = rk4(s, h_s, f);
+        // The default profile's rig (a pendulum, no pivot dry torque, no
+        // Stribeck fall) off the reference path takes the same arithmetic
+        // without its per-stage checks: 7 % of one env's instructions.
+        let next = if self.body.is_plain() && self.friction.is_flat() && !reference_path() {
+            let plain = |z: &State, sn: f64, cs: f64| {
+                let force = self.drive.force_n(u, z.x_dot_m_s) + self.friction.sliding_flat_n(sign, z.x_dot_m_s);
+                self.body.accelerations_plain(sn, cs, z.theta_dot_rad_s, force)
+            };
+            rk4_on::<false>(s, h_s, plain)
+        } else {
+            rk4(s, h_s, f)
+        };
         if !(dry && next.x_dot_m_s * sign < 0.0) {
             return (next, h_s);
         }
@@ -207,5 +218,43 @@ impl Model {
         next.x_m = s.x_m;
         next.x_dot_m_s = 0.0;
         next
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Model;
+    use crate::effects::EffectId;
+    use crate::profile::Profile;
+
+    /// The plain derivative (`Body::accelerations_plain` with
+    /// `RailFriction::sliding_flat_n`) is the general one bit for bit, with
+    /// and without pivot damping, across angles, speeds, commands and both
+    /// sliding directions; and rigs that have the skipped effects are not plain.
+    #[test]
+    fn the_plain_derivative_is_the_general_one_bit_for_bit() {
+        let mut damped = Profile::report_rig();
+        damped.set_on(EffectId::PivotDamping, true);
+        for p in [Profile::report_rig(), damped] {
+            let m = Model::from_profile(&p).unwrap();
+            assert!(m.body.is_plain() && m.friction.is_flat());
+            for k in 0..4000 {
+                let theta = -3.5 + 7.0 * ((k * 37 % 4000) as f64 / 4000.0);
+                let (thd, xd, u) = (((k % 17) as f64 - 8.0) * 0.7, ((k % 11) as f64 - 5.0) * 0.13, ((k % 7) as f64 - 3.0) * 4.1);
+                let sign = [-1.0, 0.0, 1.0][k % 3];
+                let (sn, cs) = theta.sin_cos();
+                let general = m.drive.force_n(u, xd) + m.friction.sliding_n(sign, xd);
+                let flat = m.drive.force_n(u, xd) + m.friction.sliding_flat_n(sign, xd);
+                assert_eq!(general.to_bits(), flat.to_bits());
+                let (a, b) = (m.body.accelerations_sc(sn, cs, thd, general), m.body.accelerations_plain(sn, cs, thd, flat));
+                assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()), "theta {theta} thd {thd} xd {xd} u {u}");
+            }
+        }
+        let mut dry_pivot = Profile::report_rig();
+        dry_pivot.set_on(EffectId::PivotCoulomb, true);
+        assert!(!Model::from_profile(&dry_pivot).unwrap().body.is_plain());
+        let mut stribeck = Profile::report_rig();
+        stribeck.set_on(EffectId::Stribeck, true);
+        assert!(!Model::from_profile(&stribeck).unwrap().friction.is_flat());
     }
 }
