@@ -133,6 +133,13 @@ impl Body {
         (num_x * inv_det, num_t * inv_det)
     }
 
+    /// [`Body::pendulum_on_fixed_cart_s`] off the reference path for a body
+    /// that [`Body::is_plain`]: the same operations without its checks.
+    #[inline(always)]
+    pub(crate) fn pendulum_on_fixed_cart_plain(&self, s: f64, theta_dot: f64) -> f64 {
+        (self.mgl_n_m * s - (self.pivot_damping_n_m_s * theta_dot + 0.0)) * self.inv_pivot_inertia_per_kg_m2
+    }
+
     /// Angular acceleration of the pendulum while the cart is held still,
     /// given sin of the angle.
     #[inline]

@@ -214,7 +214,12 @@ impl Model {
     /// The cart is held by static friction: only the pendulum moves, the cart
     /// position and velocity stay exactly as they are.
     fn stuck_substep(&self, s: State, h_s: f64) -> State {
-        let mut next = rk4(s, h_s, |z, sn, _| (0.0, self.body.pendulum_on_fixed_cart_s(sn, z.theta_dot_rad_s)));
+        // As in `slide_or_stick`: the default rig skips the checks of effects it has not got.
+        let mut next = if self.body.is_plain() && !reference_path() {
+            rk4_on::<false>(s, h_s, |z, sn, _| (0.0, self.body.pendulum_on_fixed_cart_plain(sn, z.theta_dot_rad_s)))
+        } else {
+            rk4(s, h_s, |z, sn, _| (0.0, self.body.pendulum_on_fixed_cart_s(sn, z.theta_dot_rad_s)))
+        };
         next.x_m = s.x_m;
         next.x_dot_m_s = 0.0;
         next
@@ -227,8 +232,9 @@ mod tests {
     use crate::effects::EffectId;
     use crate::profile::Profile;
 
-    /// The plain derivative (`Body::accelerations_plain` with
-    /// `RailFriction::sliding_flat_n`) is the general one bit for bit, with
+    /// The plain derivatives (`Body::accelerations_plain` with
+    /// `RailFriction::sliding_flat_n`, and the stuck cart's
+    /// `Body::pendulum_on_fixed_cart_plain`) are the general ones bit for bit, with
     /// and without pivot damping, across angles, speeds, commands and both
     /// sliding directions; and rigs that have the skipped effects are not plain.
     #[test]
@@ -248,6 +254,8 @@ mod tests {
                 assert_eq!(general.to_bits(), flat.to_bits());
                 let (a, b) = (m.body.accelerations_sc(sn, cs, thd, general), m.body.accelerations_plain(sn, cs, thd, flat));
                 assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()), "theta {theta} thd {thd} xd {xd} u {u}");
+                let (held, held_plain) = (m.body.pendulum_on_fixed_cart_s(sn, thd), m.body.pendulum_on_fixed_cart_plain(sn, thd));
+                assert_eq!(held.to_bits(), held_plain.to_bits(), "stuck cart: theta {theta} thd {thd}");
             }
         }
         let mut dry_pivot = Profile::report_rig();
