@@ -127,7 +127,7 @@ impl Model {
             return s;
         }
         // Most substeps end in their first pass: they return before the
-        // loop (its bookkeeping was 1 % of a step's instructions).
+        // loop (its bookkeeping was 4 % of one env's instructions).
         let (mut s, used) = self.slide_or_stick(s, u, h_s, MAX_SWITCHES_PER_SUBSTEP > 1);
         if used == h_s {
             return s;
@@ -169,7 +169,7 @@ impl Model {
         };
         // The default profile's rig (a pendulum, no pivot dry torque, no
         // Stribeck fall) off the reference path takes the same arithmetic
-        // without its per-stage checks: 7 % of one env's instructions.
+        // without its per-stage checks: 10 % of one env's instructions.
         let next = if self.body.is_plain() && self.friction.is_flat() && !reference_path() {
             let plain = |z: &State, sn: f64, cs: f64| {
                 let force = self.drive.force_n(u, z.x_dot_m_s) + self.friction.sliding_flat_n(sign, z.x_dot_m_s);
