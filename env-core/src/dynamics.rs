@@ -110,11 +110,18 @@ impl Body {
         (num_x * inv_det, num_t * inv_det)
     }
 
+    /// Whether the pivot bearing has its dry torque (`pivot_coulomb`); the
+    /// one test of it, which the plain and the four-lane paths branch on too.
+    #[inline]
+    pub fn has_dry_pivot(&self) -> bool {
+        self.pivot_coulomb_n_m > 0.0
+    }
+
     /// Whether [`Body::accelerations_plain`] gives this body's
     /// accelerations: a pendulum on the cart, no dry torque at the pivot.
     #[inline]
     pub(crate) fn is_plain(&self) -> bool {
-        self.pivot_inertia_kg_m2 > 0.0 && !(self.pivot_coulomb_n_m > 0.0)
+        self.pivot_inertia_kg_m2 > 0.0 && !self.has_dry_pivot()
     }
 
     /// [`Body::accelerations_sc`] off the reference path for a body that
@@ -161,7 +168,7 @@ impl Body {
     /// model of a ball bearing's friction at the speeds a pendulum swings.
     #[inline]
     pub fn pivot_friction_n_m(&self, theta_dot: f64) -> f64 {
-        let dry = if self.pivot_coulomb_n_m > 0.0 {
+        let dry = if self.has_dry_pivot() {
             self.pivot_coulomb_n_m * (theta_dot / self.pivot_coulomb_speed_rad_s).tanh()
         } else {
             0.0

@@ -42,10 +42,18 @@ impl RailFriction {
         self.breakaway_n > 0.0
     }
 
+    /// Whether the dry friction falls from breakaway to Coulomb with speed
+    /// (the Stribeck curve); the one test of it, which the plain and the
+    /// four-lane paths branch on too.
+    #[inline]
+    pub fn has_stribeck(&self) -> bool {
+        self.stribeck_velocity_m_s > 0.0
+    }
+
     /// Magnitude of the dry friction while sliding at speed `speed_m_s >= 0`.
     #[inline]
     pub fn dry_n(&self, speed_m_s: f64) -> f64 {
-        if self.stribeck_velocity_m_s > 0.0 {
+        if self.has_stribeck() {
             let r = speed_m_s / self.stribeck_velocity_m_s;
             self.coulomb_n + (self.breakaway_n - self.coulomb_n) * (-r * r).exp()
         } else {
@@ -59,15 +67,8 @@ impl RailFriction {
         -sign * self.dry_n(x_dot_m_s.abs()) - self.viscous_n_s_per_m * x_dot_m_s
     }
 
-    /// Whether the dry friction is flat (no Stribeck fall), so that
-    /// [`RailFriction::sliding_flat_n`] gives the sliding friction.
-    #[inline]
-    pub(crate) fn is_flat(&self) -> bool {
-        !(self.stribeck_velocity_m_s > 0.0)
-    }
-
-    /// [`RailFriction::sliding_n`] where [`RailFriction::is_flat`]: the same
-    /// operations without the Stribeck test.
+    /// [`RailFriction::sliding_n`] without [`RailFriction::has_stribeck`]:
+    /// the same operations without the test.
     #[inline(always)]
     pub(crate) fn sliding_flat_n(&self, sign: f64, x_dot_m_s: f64) -> f64 {
         -sign * self.coulomb_n - self.viscous_n_s_per_m * x_dot_m_s

@@ -96,7 +96,7 @@ fn fallback_substep(m: &Model, s: State, amp: f64, target: f64, h: (f64, &Lag), 
 fn pivot_dry_by_lane(models: &[&Model; LANES], theta_dot: [f64; LANES]) -> [f64; LANES] {
     std::array::from_fn(|l| {
         let b = &models[l].body;
-        if b.pivot_coulomb_n_m > 0.0 {
+        if b.has_dry_pivot() {
             b.pivot_coulomb_n_m * (theta_dot[l] / b.pivot_coulomb_speed_rad_s).tanh()
         } else {
             0.0
@@ -163,8 +163,8 @@ mod vector {
                 inv_pivot_inertia: g(|m| m.body.inv_pivot_inertia_per_kg_m2),
                 breakaway: g(|m| m.friction.breakaway_n),
                 models: m,
-                any_pivot_coulomb: m.iter().any(|m| m.body.pivot_coulomb_n_m > 0.0),
-                any_stribeck: m.iter().any(|m| m.friction.stribeck_velocity_m_s > 0.0),
+                any_pivot_coulomb: m.iter().any(|m| m.body.has_dry_pivot()),
+                any_stribeck: m.iter().any(|m| m.friction.has_stribeck()),
             }
         }
     }
@@ -374,7 +374,7 @@ mod vector {
         let start = [*states[0], *states[1], *states[2], *states[3]];
         let amps = [slots[0].amp_state, slots[1].amp_state, slots[2].amp_state, slots[3].amp_state];
         // the effects with per-lane terms compiled in only where a lane has one
-        let full = models.iter().any(|m| m.amp.time_constant_s > 0.0 || m.friction.stribeck_velocity_m_s > 0.0 || m.body.pivot_coulomb_n_m > 0.0);
+        let full = models.iter().any(|m| m.amp.time_constant_s > 0.0 || m.friction.has_stribeck() || m.body.has_dry_pivot());
         let z = States::from_lanes(&start);
         let (end, memory, amps) = if full { substeps::<true>(models, z, targets, amps) } else { substeps::<false>(models, z, targets, amps) };
         let end = end.lanes();

@@ -170,7 +170,7 @@ impl Model {
         // The default profile's rig (a pendulum, no pivot dry torque, no
         // Stribeck fall) off the reference path takes the same arithmetic
         // without its per-stage checks: 10 % of one env's instructions.
-        let next = if self.body.is_plain() && self.friction.is_flat() && !reference_path() {
+        let next = if self.body.is_plain() && !self.friction.has_stribeck() && !reference_path() {
             let plain = |z: &State, sn: f64, cs: f64| {
                 let force = self.drive.force_n(u, z.x_dot_m_s) + self.friction.sliding_flat_n(sign, z.x_dot_m_s);
                 self.body.accelerations_plain(sn, cs, z.theta_dot_rad_s, force)
@@ -243,7 +243,7 @@ mod tests {
         damped.set_on(EffectId::PivotDamping, true);
         for p in [Profile::report_rig(), damped] {
             let m = Model::from_profile(&p).unwrap();
-            assert!(m.body.is_plain() && m.friction.is_flat());
+            assert!(m.body.is_plain() && !m.friction.has_stribeck());
             for k in 0..4000 {
                 let theta = -3.5 + 7.0 * ((k * 37 % 4000) as f64 / 4000.0);
                 let (thd, xd, u) = (((k % 17) as f64 - 8.0) * 0.7, ((k % 11) as f64 - 5.0) * 0.13, ((k % 7) as f64 - 3.0) * 4.1);
@@ -263,6 +263,6 @@ mod tests {
         assert!(!Model::from_profile(&dry_pivot).unwrap().body.is_plain());
         let mut stribeck = Profile::report_rig();
         stribeck.set_on(EffectId::Stribeck, true);
-        assert!(!Model::from_profile(&stribeck).unwrap().friction.is_flat());
+        assert!(Model::from_profile(&stribeck).unwrap().friction.has_stribeck());
     }
 }
