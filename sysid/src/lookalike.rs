@@ -57,13 +57,24 @@ fn partner(id: EffectId) -> impl Iterator<Item = (EffectId, &'static str)> {
 /// something neither does alone: both are needed.
 pub const SEPARATES_RATIO: f64 = 0.7;
 /// Singles whose gaps are within this factor of each other fit about as
-/// well: the log does not tell them apart.
+/// well: the log does not tell them apart, unless their held-out gains do
+/// (see [`GAIN_SHARE`]).
 pub const SAME_FIT_RATIO: f64 = 1.5;
+/// Singles whose held-out gains differ by this share of the larger one are
+/// told apart by it. Why: near the noise floor (balancing logs) every gap
+/// is mostly noise, so two gaps fall within [`SAME_FIT_RATIO`] of each other
+/// whatever the data say: a delay one sample long gained 7.3 % held out and
+/// its stand-in `amp_lag` 4.2 %, with gaps 0.0263 and 0.0264 over a floor
+/// of 0.0262. The held-out gains are cross-validated, so a stand-in that
+/// only fits the fitting fold gains less there.
+pub const GAIN_SHARE: f64 = 1.0 / 3.0;
 
-/// One fitted candidate: its candidate and its fitted value.
+/// One fitted candidate: its candidate, its fitted value and its held-out
+/// gain (RMS reduction, fraction).
 pub struct Fitted<'a> {
     pub c: &'a Candidate,
     pub value: f64,
+    pub gain: f64,
 }
 
 /// What [`decide`] found for a best candidate and its look-alike.
@@ -103,6 +114,17 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
         // One suffices, and the data say which.
         let (first, other) = if gap_b < gap_a { (nb, na) } else { (na, nb) };
         return Some(Decision { b_first: gap_b < gap_a, why: format!("look-alikes: {first} named, not {other} ({gaps})"), a_joint: None });
+    }
+    if (a.gain - b.gain).abs() >= GAIN_SHARE * a.gain.max(b.gain) {
+        // The gaps are alike, the held-out gains are not: one suffices.
+        let b_first = b.gain > a.gain;
+        let (first, other) = if b_first { (nb, na) } else { (na, nb) };
+        let why = format!(
+            "look-alikes: {first} named, not {other} (held-out gains {:.1} % and {:.1} %; {gaps})",
+            100.0 * a.gain.max(b.gain),
+            100.0 * a.gain.min(b.gain)
+        );
+        return Some(Decision { b_first, why, a_joint: None });
     }
     // Tie-break: a missing effect before a refit of a value the profile
     // took from a measurement (the report's eq. 47 friction).

@@ -132,11 +132,20 @@ pub fn estimate_state(model: &Model, log: &Log, i: usize) -> State {
     State { x_m: x, x_dot_m_s: xd, theta_rad: wrap_angle(th - model.sensors.angle_offset_rad), theta_dot_rad_s: thd }
 }
 
-/// A compiled model with its sensor noise removed: a replay predicts the
-/// expected measurement, it does not draw noise.
+/// A compiled model with its sensor noise and its quantization removed: a
+/// replay predicts the expected measurement. It draws no noise, and it does
+/// not round to encoder counts or ADC steps either: a moving cart's rounding
+/// error is spread evenly over a count, so the expected reading is the
+/// unrounded one (and the x residual's floor, a count over sqrt 12, is that
+/// spread). Why: a rounded prediction is a staircase in the start state, so
+/// a segment's finite-difference Jacobian saw mostly zeros and its
+/// Gauss-Newton fit crept along for all its steps (7 of 8 on average, most
+/// of a balancing diagnosis's time; 2 now).
 pub fn replay_model(profile: &Profile) -> Option<Model> {
     let mut p = profile.clone();
     p.set_on(EffectId::SensorNoise, false);
+    p.set_on(EffectId::EncoderQuantization, false);
+    p.set_on(EffectId::AdcQuantization, false);
     Model::from_profile(&p).ok()
 }
 
@@ -336,7 +345,54 @@ pub fn fit_start(model: &Model, log: &Log, samples: usize) -> MeasuredStart {
 pub fn refine_start(model: &Model, log: &Log, start: MeasuredStart, samples: usize) -> MeasuredStart {
     let k = samples.min(log.len());
     let sigmas = [model.sensors.encoder_m_per_count.max(1e-6), noise_sigma(&log.theta_rad[..k], true).max(1e-4)];
-    refine_segment(model, log, 0, k, start, 2, sigmas).start
+    refine_segment(model, log, 0, k, start, 2, sigmas, None).start
+}
+
+/// What the measurements around a segment's start say about its state: the
+/// local fit ([`local_start`]) and a width per component (x m, x_dot m/s,
+/// theta rad, theta_dot rad/s). It enters a segment's fit as a prior, one
+/// residual per free component.
+///
+/// Why: without it a start is free to leave the measured state, and the
+/// fit of a model that lacks an effect moved it by centimetres to absorb
+/// the effect (a cart started 12 mm from its encoder reading); the next
+/// model refined from there got stuck on the far side of a stick-slip
+/// event, so the true model's gap came out 3x its floor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Anchor {
+    pub at: MeasuredStart,
+    pub width: [f64; 4],
+}
+
+/// Standard errors of the local fit that an anchor's width allows: wide
+/// enough for the local quadratic's bias where the cart's acceleration
+/// changes (about a start's whole fitted correction on clean logs), narrow
+/// enough to keep a start within a count or so of its measurement.
+pub const ANCHOR_STANDARD_ERRORS: f64 = 4.0;
+
+impl Anchor {
+    /// The anchor of sample `i`, for readings with noise `sigmas` (x m,
+    /// theta rad) every `period_s`: the widths are
+    /// [`ANCHOR_STANDARD_ERRORS`] standard errors of the value and slope of
+    /// a least-squares quadratic over 2 w + 1 samples, w =
+    /// [`STATE_FIT_HALF_WIDTH`] (its value's error is 0.42 sigma; its
+    /// slope's sigma / (period sqrt(sum tau^2))).
+    pub fn at_sample(model: &Model, log: &Log, i: usize, sigmas: [f64; 2], period_s: f64) -> Anchor {
+        let w = STATE_FIT_HALF_WIDTH as f64;
+        let sum_tau2 = w * (w + 1.0) * (2.0 * w + 1.0) / 3.0;
+        let (n, sum_tau4) = (2.0 * w + 1.0, (1..=STATE_FIT_HALF_WIDTH).map(|t| 2.0 * (t as f64).powi(4)).sum::<f64>());
+        let value = (sum_tau4 / (n * sum_tau4 - sum_tau2 * sum_tau2)).sqrt();
+        let slope = 1.0 / (period_s * sum_tau2.sqrt());
+        let k = ANCHOR_STANDARD_ERRORS;
+        let width = [k * value * sigmas[0], k * slope * sigmas[0], k * value * sigmas[1], k * slope * sigmas[1]];
+        Anchor { at: local_start(model, log, i), width }
+    }
+
+    /// The prior's residual of component `j` of start `m`.
+    fn residual(&self, m: &MeasuredStart, j: usize) -> f64 {
+        let d = m[j] - self.at[j];
+        (if j == 2 { wrap_angle(d) } else { d }) / self.width[j]
+    }
 }
 
 /// A segment's start refined for a model, and that model's prediction from it.
@@ -350,25 +406,37 @@ pub struct RefinedSegment {
 
 /// Refines the start of samples `start..end` for `model` by up to `iters`
 /// Gauss-Newton steps on the residuals of x and theta, each over its
-/// `sigmas` (m, rad), from `s0`. A step is kept only if it lowers the cost.
+/// `sigmas` (m, rad), and those of the `anchor` if given, from `s0`. A step
+/// is kept only if it lowers the cost.
 /// A cart whose encoder does not move at the segment's start keeps its
 /// measured position and zero velocity: stick-slip models need exactly
 /// zero for a stuck cart, and only the angle is free.
-pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: MeasuredStart, iters: usize, sigmas: [f64; 2]) -> RefinedSegment {
+#[allow(clippy::too_many_arguments)]
+pub fn refine_segment(
+    model: &Model,
+    log: &Log,
+    start: usize,
+    end: usize,
+    s0: MeasuredStart,
+    iters: usize,
+    sigmas: [f64; 2],
+    anchor: Option<&Anchor>,
+) -> RefinedSegment {
     let rest_end = (start + REST_HALF_WIDTH + 1).min(end);
     let cart_rests = s0[1] == 0.0 && log.x_m[start..rest_end].iter().all(|v| *v == log.x_m[start]);
     let free: &[usize] = if cart_rests { &[2, 3] } else { &[2, 3, 0, 1] };
     // Small enough that a stuck cart stays stuck (1 mm/s is below breakaway).
     let steps = [1e-4, 1e-3, 1e-4, 1e-3];
-    let residuals = |x: &[f64], th: &[f64]| -> Vec<f64> {
+    let residuals = |m: &MeasuredStart, x: &[f64], th: &[f64]| -> Vec<f64> {
         (1..end - start)
             .map(|k| (x[k] - log.x_m[start + k]) / sigmas[0])
             .chain((1..end - start).map(|k| wrap_angle(th[k] - log.theta_rad[start + k]) / sigmas[1]))
+            .chain(anchor.iter().flat_map(|a| free.iter().map(|&j| a.residual(m, j))))
             .collect()
     };
     let run = |m: MeasuredStart| {
         let (x, th) = segment(model, log, start, end, m);
-        let r = residuals(&x, &th);
+        let r = residuals(&m, &x, &th);
         (RefinedSegment { start: m, x_m: x, theta_rad: th }, r)
     };
     let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
@@ -388,9 +456,11 @@ pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Me
         let cols: Vec<Vec<f64>> = free
             .iter()
             .zip(&runs)
-            .map(|(&j, (x, th))| residuals(x, th).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect())
+            .zip(&nudged)
+            .map(|((&j, (x, th)), mj)| residuals(mj, x, th).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect())
             .collect();
         let Some(delta) = gauss_newton_step(&cols, &r0) else { break };
+        let linear = linear_cost(&cols, &r0, &delta);
         // Halve a step that does not lower the cost (stick-slip makes the
         // cost only piecewise smooth), at most twice.
         let mut improved = false;
@@ -404,8 +474,13 @@ pub fn refine_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Me
             let (before, after) = (cost(&r0), cost(&r));
             if after < before {
                 (best, r0) = (cand, r);
-                // Converged once a step gains less than 0.1 %.
-                improved = after < (1.0 - 1e-3) * before;
+                // Converged once a step gains less than 0.1 %, or once a
+                // full step lands where the linearization said to within
+                // 0.1 %: the next step, from a Jacobian that barely
+                // changed, would gain less than that (the usual last step,
+                // saved: a Jacobian and a run of four).
+                let as_predicted = scale == 1.0 && (after - linear).abs() < 1e-3 * before;
+                improved = after < (1.0 - 1e-3) * before && !as_predicted;
                 break;
             }
         }
@@ -423,6 +498,12 @@ fn gauss_newton_step(cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
     let jt = j.transpose();
     let step = (&jt * &j).cholesky()?.solve(&(jt * nalgebra::DVector::from_column_slice(r)));
     Some(step.iter().copied().collect())
+}
+
+/// The cost `|r - J delta|^2` that the linearization (Jacobian columns
+/// `cols`) predicts after the Gauss-Newton step `delta`.
+fn linear_cost(cols: &[Vec<f64>], r: &[f64], delta: &[f64]) -> f64 {
+    (0..r.len()).map(|i| r[i] - cols.iter().zip(delta).map(|(c, d)| c[i] * d).sum::<f64>()).map(|e| e * e).sum()
 }
 
 /// The first `k` rows of a log (for short fits).
@@ -489,27 +570,30 @@ pub struct TimeSeries {
     pub start0: Option<MeasuredStart>,
     /// Samples the start state is fitted over.
     pub start_samples: usize,
-    /// A shooting replay's segments, their starts fitted with the nominal model.
+    /// A shooting replay's segments, with their starts' anchors.
     pub segments: Option<Segments>,
 }
 
 /// The segments of a shooting replay (k-step-ahead predictions of a closed
-/// loop), with each start fitted once by the nominal model.
+/// loop), with each start's [`Anchor`] in the measurements.
 ///
 /// Why: the start of a segment taken from the local fit carries a velocity
 /// error of a few mrad/s, and the upright pendulum grows it about 2.4x over
 /// 0.2 s: the true model's gap was ~9x the angle noise (0.33 normalized).
-/// Fitting each start (4 nuisance parameters against 78 readings) brings
-/// the true model to the noise floor. Each model then refines the nominal
-/// starts by up to [`SEGMENT_REFINE_ITERATIONS`] Gauss-Newton steps: a start
-/// fitted by the nominal model alone would absorb part of the effect
-/// (Coulomb friction sticks a cart the nominal model keeps sliding).
+/// Fitting each start (4 nuisance parameters against 78 readings and the
+/// anchor) brings the true model to the noise floor. Every model fits the
+/// starts itself, from the anchors, by up to [`SEGMENT_REFINE_ITERATIONS`]
+/// Gauss-Newton steps (about 2 on the rig's logs): starts fitted by the
+/// nominal model absorb part of a missing effect (Coulomb friction sticks
+/// a cart the nominal model keeps sliding), and starting other models from
+/// them left the true model's gap at 3x its floor. The nominal fit only
+/// finds the disturbed segments.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segments {
     /// First sample of each segment (the last one ends at the log's end).
     pub starts: Vec<usize>,
-    /// The nominal model's fitted start of each segment.
-    pub seeds: Vec<MeasuredStart>,
+    /// What the measurements say about each segment's start.
+    pub anchors: Vec<Anchor>,
     /// Segments left out of every comparison: a tap or another disturbance
     /// no model predicts (see [`DISTURBED_FACTOR`]).
     pub disturbed: Vec<bool>,
@@ -522,12 +606,10 @@ fn segment_ends(starts: &[usize], n: usize) -> Vec<usize> {
     starts.iter().skip(1).copied().chain(std::iter::once(n)).collect()
 }
 
-/// Gauss-Newton steps fitting each segment's start with the nominal model.
-pub const SEGMENT_SEED_ITERATIONS: usize = 3;
-/// Gauss-Newton steps (at most) refining those starts for each candidate
-/// model. Fewer left the fitted values biased towards the nominal model
-/// (an angle offset of 0.02 rad fitted as 0.016 with one or three steps,
-/// a delay of 2 samples as 1); the loop stops once a step gains < 0.1 %.
+/// Gauss-Newton steps (at most) fitting each segment's start for a model;
+/// the loop stops once a step gains < 0.1 %. With rounded predictions the
+/// fits crept and a cap of 3 biased the fitted values (an angle offset of
+/// 0.02 rad as 0.016); unrounded, a fit from its anchor converges in 1-3.
 pub const SEGMENT_REFINE_ITERATIONS: usize = 8;
 /// A segment whose nominal angle residual (fitted start) exceeds this many
 /// times the median segment's is disturbed: a tap on the pendulum changes
@@ -541,10 +623,13 @@ impl Segments {
         let n = log.len();
         let starts: Vec<usize> = (0..n).step_by(horizon.max(2)).filter(|s| n - s >= 2).collect();
         let ends = segment_ends(&starts, n);
+        let period_s = log.period_s();
+        let anchors: Vec<Anchor> = starts.par_iter().map(|&s| Anchor::at_sample(model, log, s, sigmas, period_s)).collect();
         let fitted: Vec<RefinedSegment> = starts
             .par_iter()
             .zip(&ends)
-            .map(|(&s, &e)| refine_segment(model, log, s, e, local_start(model, log, s), SEGMENT_SEED_ITERATIONS, sigmas))
+            .zip(&anchors)
+            .map(|((&s, &e), a)| refine_segment(model, log, s, e, a.at, SEGMENT_REFINE_ITERATIONS, sigmas, Some(a)))
             .collect();
         let theta_rms: Vec<f64> = fitted
             .iter()
@@ -558,10 +643,10 @@ impl Segments {
         sorted.sort_by(|a, b| a.total_cmp(b));
         let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
         let disturbed = theta_rms.iter().map(|r| !(r.is_finite()) || *r > DISTURBED_FACTOR * median.max(sigmas[1])).collect();
-        Segments { seeds: fitted.iter().map(|f| f.start).collect(), starts, disturbed, sigmas }
+        Segments { anchors, starts, disturbed, sigmas }
     }
 
-    /// `model`'s prediction, each segment from its seed refined for `model`.
+    /// `model`'s prediction, each segment's start fitted for `model` from its anchor.
     fn predict(&self, model: &Model, log: &Log) -> Prediction {
         let n = log.len();
         let ends = segment_ends(&self.starts, n);
@@ -569,8 +654,8 @@ impl Segments {
             .starts
             .par_iter()
             .zip(&ends)
-            .zip(&self.seeds)
-            .map(|((&s, &e), &seed)| refine_segment(model, log, s, e, seed, SEGMENT_REFINE_ITERATIONS, self.sigmas))
+            .zip(&self.anchors)
+            .map(|((&s, &e), a)| refine_segment(model, log, s, e, a.at, SEGMENT_REFINE_ITERATIONS, self.sigmas, Some(a)))
             .collect();
         let mut p = Prediction { x_m: vec![0.0; n], theta_rad: vec![0.0; n], restart: vec![false; n] };
         for ((&s, &e), (piece, &bad)) in self.starts.iter().zip(&ends).zip(pieces.iter().zip(&self.disturbed)) {

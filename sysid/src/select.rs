@@ -162,6 +162,10 @@ fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
     cost_over(exp, p, Samples::All)
 }
 
+/// Fraction of `min_gain` a candidate's grid search must reach before
+/// Brent's method polishes its value.
+pub const POLISH_GAIN_FRACTION: f64 = 0.5;
+
 /// One candidate's fit: the value fitted on all samples, and its held-out
 /// cost by two-fold cross-validation (fit on one fold, score on the other,
 /// both ways) where the experiment splits, else its cost on all samples.
@@ -182,7 +186,15 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
         s
     };
     let cost = |v: f64, which: Samples| -> f64 { which.cost_of(scored(v).as_ref()) };
-    let m_all = minimize_segments(&|v| cost(v, Samples::All), &segments, c.scale, true);
+    // Brent's polish only where the grids found half the gain that names
+    // an effect: a candidate below that is reported, not named, and its
+    // grid value is as good a report (the grids' costs are cached, so the
+    // polish reruns none of them).
+    let all = |v| cost(v, Samples::All);
+    let mut m_all = minimize_segments(&all, &segments, c.scale, false);
+    if rms_gain(base.0, m_all.cost, base.1) >= POLISH_GAIN_FRACTION * min_gain {
+        m_all = minimize_segments(&all, &segments, c.scale, true);
+    }
     if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
         return (m_all.value, m_all.cost, cache.lock().unwrap().len());
     }
@@ -307,7 +319,8 @@ fn try_order(
     // A value on its search bound is more likely a stand-in for another
     // effect than the effect itself: interior fits go first (stable sort).
     order.sort_by_key(|r| r.at_bound.is_some());
-    let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1 });
+    let gain_of = |name: &str| results.iter().find(|r| r.name == name).map_or(0.0, |r| r.gain);
+    let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1, gain: gain_of(name) });
     let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None, None) };
     for k in 1..order.len() {
         let Some(b) = fitted(&order[k].name) else { continue };

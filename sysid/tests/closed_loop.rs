@@ -158,21 +158,17 @@ fn delay_one_sample_long_is_refitted_from_a_balancing_log() {
     assert_delay_refit(2);
 }
 
-/// Known failure, left visible: the refit 1 -> 0 samples is fitted right
-/// (0 samples, held-out gain 2.91 %) but falls under the 3 % a closed-loop
-/// candidate must gain to be named. Lowering the threshold is not enough:
-/// - the clean-seed scan allows it (20 more clean 20 s logs, seeds 4-23:
-///   the best wrong candidate gained at most 0.51 %);
-/// - at 2 % the refit to 0 is named, but the gap's excess over the clean
-///   floor only falls 0.0281 -> 0.0274 (floor 0.0263), not by half;
-/// - and at 2 % the delay one sample long turns into `amp_lag`: the
-///   stand-in gains 2.03 % beside the delay's 6.0 %, so the look-alike rule
-///   runs, finds the two gaps within 1.5x of each other (both near the
-///   noise floor) and breaks the tie for the missing effect over the refit.
-///   Deciding closed-loop pairs on the excess over the floor, or on the
-///   held-out gains, would have to come first.
+/// Known failure, left visible: the refit 1 -> 0 samples is named, and
+/// right (0 samples, held-out gain 3.6 % since the replay predicts unrounded
+/// readings from anchored starts; 2.91 % before, under the 3 % threshold),
+/// but the gap's excess over the clean floor only falls 0.0280 -> 0.0273
+/// (floor 0.0262), not by half. The floor is the gap of the clean log, whose
+/// rig has the delay of 1 sample: a different closed-loop trajectory from
+/// this log's, so part of the remaining excess may be this log's own floor.
+/// (At 2 % before, the delay one sample long turned into `amp_lag`; the
+/// look-alike rule now also weighs the held-out gains, `GAIN_SHARE`.)
 #[test]
-#[ignore = "the 1 -> 0 delay refit gains 2.91 %, under the 3 % closed-loop threshold: see the doc comment"]
+#[ignore = "the 1 -> 0 delay refit is named right, but the gap's excess over the clean floor falls 39 %, not half: see the doc comment"]
 fn delay_one_sample_short_is_refitted_from_a_balancing_log() {
     assert_delay_refit(0);
 }
