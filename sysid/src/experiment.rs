@@ -31,6 +31,13 @@ pub trait Experiment: Sync {
     /// Per channel, the RMS residual below which a prediction error carries
     /// no information: the measurement's own noise and resolution.
     fn floors(&self) -> Vec<f64>;
+    /// Whether every cost valley over a parameter is wider than a coarse
+    /// grid cell, so that a coarse grid that finds little gain anywhere
+    /// has its answer. Not for a long free run with stick-slip, whose
+    /// valleys can be 0.1 % of a range wide.
+    fn wide_valleys(&self) -> bool {
+        false
+    }
     /// The smallest held-out RMS reduction that names an effect, unless the
     /// user sets one (see [`crate::select`]).
     fn default_min_gain(&self) -> f64 {

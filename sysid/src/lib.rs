@@ -21,6 +21,7 @@ pub mod experiment;
 pub mod lookalike;
 pub mod optimize;
 pub mod plots;
+pub mod refine;
 pub mod regions;
 pub mod report;
 pub mod replay;

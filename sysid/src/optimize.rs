@@ -65,15 +65,26 @@ impl<F: Fn(f64) -> f64> CostFunction for UnitCost<'_, F> {
     }
 }
 
+/// How far a 1-D search goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// The coarse grid over the whole range only (a screen).
+    Coarse,
+    /// The coarse grid and the fine grid about its best point (enough
+    /// where only the cost at the minimum matters, as in cross-validation).
+    Grids,
+    /// Both grids, then Brent's method inside the best cell.
+    Polished,
+}
+
 /// Minimizes `f` over `range`: every value for integers, else parallel
 /// coarse and fine grids and Brent's method inside the best cell.
 pub fn minimize_1d<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1) -> Minimum {
-    minimize_1d_with(f, range, true)
+    minimize_1d_with(f, range, Depth::Polished)
 }
 
-/// Like [`minimize_1d`]; without `polish` it stops after the grids (enough
-/// where only the cost at the minimum matters, as in cross-validation).
-pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: bool) -> Minimum {
+/// Like [`minimize_1d`], stopping at `depth` (integers: every value at any depth).
+pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, depth: Depth) -> Minimum {
     if range.scale == Scale::Integer {
         let values: Vec<f64> = (range.low as i64..=range.high as i64).map(|v| v as f64).collect();
         let costs: Vec<f64> = values.par_iter().map(|v| f(*v)).collect();
@@ -85,7 +96,10 @@ pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: 
     let grid = |lo: f64, hi: f64| -> Vec<f64> { (0..GRID_POINTS).map(|k| lo + (hi - lo) * k as f64 / (GRID_POINTS - 1) as f64).collect() };
     let mut zs = grid(0.0, 1.0);
     let mut costs: Vec<f64> = zs.par_iter().map(|z| f(range.from_unit(*z))).collect();
-    let (i, _) = argmin_of(&costs);
+    let (i, coarse_cost) = argmin_of(&costs);
+    if depth == Depth::Coarse {
+        return Minimum { value: range.from_unit(zs[i]), cost: coarse_cost, evaluations: GRID_POINTS };
+    }
     let fine = grid(zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
     let fine_costs: Vec<f64> = fine.par_iter().map(|z| f(range.from_unit(*z))).collect();
     zs = fine;
@@ -93,7 +107,7 @@ pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: 
     let (i, grid_cost) = argmin_of(&costs);
     let (a, b) = (zs[i.saturating_sub(1)], zs[(i + 1).min(GRID_POINTS - 1)]);
     let mut best = Minimum { value: range.from_unit(zs[i]), cost: grid_cost, evaluations: 2 * GRID_POINTS };
-    if !polish {
+    if depth != Depth::Polished {
         return best;
     }
     let solver = BrentOpt::new(a, b).set_tolerance(1e-4, 1e-5);
@@ -115,10 +129,10 @@ pub fn minimize_1d_with<F: Fn(f64) -> f64 + Sync>(f: &F, range: Range1, polish: 
 /// [`minimize_1d_with`] over each of `segments` (consecutive sub-ranges of
 /// one range, same scale) on its own, the lowest kept: where the cost
 /// changes its shape at a known value, a grid across it wastes its points.
-pub fn minimize_segments<F: Fn(f64) -> f64 + Sync>(f: &F, segments: &[(f64, f64)], scale: Scale, polish: bool) -> Minimum {
+pub fn minimize_segments<F: Fn(f64) -> f64 + Sync>(f: &F, segments: &[(f64, f64)], scale: Scale, depth: Depth) -> Minimum {
     let mut best = Minimum { value: f64::NAN, cost: f64::INFINITY, evaluations: 0 };
     for &(low, high) in segments {
-        let m = minimize_1d_with(f, Range1 { low, high, scale }, polish);
+        let m = minimize_1d_with(f, Range1 { low, high, scale }, depth);
         let evaluations = best.evaluations + m.evaluations;
         if m.cost < best.cost || best.value.is_nan() {
             best = m;
@@ -198,11 +212,26 @@ mod tests {
         let segs = [(0.0, 5.0), (5.0, 30.0)];
         for truth in [3.3, 21.7] {
             let f = |v: f64| (v - truth).powi(2);
-            let m = minimize_segments(&f, &segs, Scale::Linear, true);
+            let m = minimize_segments(&f, &segs, Scale::Linear, Depth::Polished);
             assert!((m.value - truth).abs() < 1e-3, "truth {truth}: {m:?}");
             let one = minimize_1d(&f, Range1 { low: 0.0, high: 5.0, scale: Scale::Linear }).evaluations;
             assert!(m.evaluations > one, "{m:?}");
         }
+    }
+
+    /// Each depth goes on from the last: the coarse grid alone, then the
+    /// fine grid about its best point, then Brent; each finds the minimum
+    /// closer, with more evaluations.
+    #[test]
+    fn each_depth_refines_the_last() {
+        let f = |v: f64| (v - 1.2).powi(2);
+        let r = Range1 { low: 0.0, high: 10.0, scale: Scale::Linear };
+        let [coarse, grids, polished] = [Depth::Coarse, Depth::Grids, Depth::Polished].map(|d| minimize_1d_with(&f, r, d));
+        assert_eq!((coarse.evaluations, grids.evaluations), (GRID_POINTS, 2 * GRID_POINTS));
+        assert!(polished.evaluations > grids.evaluations, "{polished:?}");
+        assert!((coarse.value - 1.25).abs() < 1e-12, "{coarse:?}");
+        let errors = [coarse, grids, polished].map(|m| (m.value - 1.2).abs());
+        assert!(errors[1] < errors[0] && errors[2] < errors[1] && errors[2] < 1e-4, "{errors:?}");
     }
 
     /// A valley narrower than a grid cell of the whole range is found in
@@ -212,7 +241,7 @@ mod tests {
         // A broad bowl about 20 and a deeper, 0.05-wide notch at 5.29.
         let f = |v: f64| 1.0 + 0.001 * (v - 20.0).powi(2) - 2.0 * (-((v - 5.29) / 0.05).powi(2)).exp();
         let whole = minimize_1d(&f, Range1 { low: 0.0, high: 30.0, scale: Scale::Linear });
-        let split = minimize_segments(&f, &[(0.0, 5.715), (5.715, 30.0)], Scale::Linear, true);
+        let split = minimize_segments(&f, &[(0.0, 5.715), (5.715, 30.0)], Scale::Linear, Depth::Polished);
         assert!((split.value - 5.29).abs() < 0.01 && split.cost < 0.0, "{split:?}");
         assert!(whole.cost > split.cost, "whole {whole:?} against split {split:?}");
     }

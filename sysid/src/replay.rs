@@ -16,6 +16,8 @@ use rayon::prelude::*;
 
 use crate::data::Log;
 use crate::experiment::{noise_sigma, Experiment};
+pub use crate::refine::{refine_segment, Anchor, RefinedSegment, SegmentJob, ANCHOR_STANDARD_ERRORS};
+use crate::refine::refine_group;
 
 /// How a log is replayed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -207,18 +209,26 @@ fn run_segment(model: &Model, log: &Log, start: usize, end: usize, s0: Option<Me
 /// where not). Why: a Gauss-Newton step's Jacobian is up to four runs of
 /// one model over one segment, and those runs are most of a diagnosis.
 pub fn segments4(model: &Model, log: &Log, start: usize, end: usize, s0: [MeasuredStart; 4]) -> [(Vec<f64>, Vec<f64>); 4] {
+    segments_in_lanes(model, log, s0.map(|m| (start, m)), end - start)
+}
+
+/// Four runs of `len` samples, each from its own (first sample, start
+/// state), in lanes where they cover `model` (one by one where not): the
+/// same bits as [`segment`] for each. Why: the base and line-search runs of
+/// four segments' fits go side by side ([`crate::refine::refine_group`]).
+pub fn segments_in_lanes(model: &Model, log: &Log, runs: [(usize, MeasuredStart); 4], len: usize) -> [(Vec<f64>, Vec<f64>); 4] {
     if !env_core::lanes::covers(model) {
-        return s0.map(|m| segment(model, log, start, end, m));
+        return runs.map(|(start, m)| segment(model, log, start, start + len, m));
     }
     let scenario = segment_scenario();
-    let mut envs = s0.map(|m| segment_env(model, log, start, Some(m)));
-    let mut out = [0; 4].map(|_| (vec![log.x_m[start]; end - start], vec![log.theta_rad[start]; end - start]));
-    for i in start..end - 1 {
+    let mut envs = runs.map(|(start, m)| segment_env(model, log, start, Some(m)));
+    let mut out = runs.map(|(start, _)| (vec![log.x_m[start]; len], vec![log.theta_rad[start]; len]));
+    for k in 0..len - 1 {
         let [a, b, c, d] = &mut envs;
         let (slots, states) = ([&mut a.0, &mut b.0, &mut c.0, &mut d.0], [&mut a.1, &mut b.1, &mut c.1, &mut d.1]);
-        let (readings, _) = env_core::lanes::step_four(slots, states, [log.u[i]; 4], &scenario);
+        let (readings, _) = env_core::lanes::step_four(slots, states, runs.map(|(start, _)| log.u[start + k]), &scenario);
         for (o, r) in out.iter_mut().zip(readings) {
-            (o.0[i + 1 - start], o.1[i + 1 - start]) = (r[0], r[2]);
+            (o.0[k + 1], o.1[k + 1]) = (r[0], r[2]);
         }
     }
     out
@@ -348,164 +358,6 @@ pub fn refine_start(model: &Model, log: &Log, start: MeasuredStart, samples: usi
     refine_segment(model, log, 0, k, start, 2, sigmas, None).start
 }
 
-/// What the measurements around a segment's start say about its state: the
-/// local fit ([`local_start`]) and a width per component (x m, x_dot m/s,
-/// theta rad, theta_dot rad/s). It enters a segment's fit as a prior, one
-/// residual per free component.
-///
-/// Why: without it a start is free to leave the measured state, and the
-/// fit of a model that lacks an effect moved it by centimetres to absorb
-/// the effect (a cart started 12 mm from its encoder reading); the next
-/// model refined from there got stuck on the far side of a stick-slip
-/// event, so the true model's gap came out 3x its floor.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Anchor {
-    pub at: MeasuredStart,
-    pub width: [f64; 4],
-}
-
-/// Standard errors of the local fit that an anchor's width allows: wide
-/// enough for the local quadratic's bias where the cart's acceleration
-/// changes (about a start's whole fitted correction on clean logs), narrow
-/// enough to keep a start within a count or so of its measurement.
-pub const ANCHOR_STANDARD_ERRORS: f64 = 4.0;
-
-impl Anchor {
-    /// The anchor of sample `i`, for readings with noise `sigmas` (x m,
-    /// theta rad) every `period_s`: the widths are
-    /// [`ANCHOR_STANDARD_ERRORS`] standard errors of the value and slope of
-    /// a least-squares quadratic over 2 w + 1 samples, w =
-    /// [`STATE_FIT_HALF_WIDTH`] (its value's error is 0.42 sigma; its
-    /// slope's sigma / (period sqrt(sum tau^2))).
-    pub fn at_sample(model: &Model, log: &Log, i: usize, sigmas: [f64; 2], period_s: f64) -> Anchor {
-        let w = STATE_FIT_HALF_WIDTH as f64;
-        let sum_tau2 = w * (w + 1.0) * (2.0 * w + 1.0) / 3.0;
-        let (n, sum_tau4) = (2.0 * w + 1.0, (1..=STATE_FIT_HALF_WIDTH).map(|t| 2.0 * (t as f64).powi(4)).sum::<f64>());
-        let value = (sum_tau4 / (n * sum_tau4 - sum_tau2 * sum_tau2)).sqrt();
-        let slope = 1.0 / (period_s * sum_tau2.sqrt());
-        let k = ANCHOR_STANDARD_ERRORS;
-        let width = [k * value * sigmas[0], k * slope * sigmas[0], k * value * sigmas[1], k * slope * sigmas[1]];
-        Anchor { at: local_start(model, log, i), width }
-    }
-
-    /// The prior's residual of component `j` of start `m`.
-    fn residual(&self, m: &MeasuredStart, j: usize) -> f64 {
-        let d = m[j] - self.at[j];
-        (if j == 2 { wrap_angle(d) } else { d }) / self.width[j]
-    }
-}
-
-/// A segment's start refined for a model, and that model's prediction from it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RefinedSegment {
-    pub start: MeasuredStart,
-    /// Predicted x and theta for the segment's samples.
-    pub x_m: Vec<f64>,
-    pub theta_rad: Vec<f64>,
-}
-
-/// Refines the start of samples `start..end` for `model` by up to `iters`
-/// Gauss-Newton steps on the residuals of x and theta, each over its
-/// `sigmas` (m, rad), and those of the `anchor` if given, from `s0`. A step
-/// is kept only if it lowers the cost.
-/// A cart whose encoder does not move at the segment's start keeps its
-/// measured position and zero velocity: stick-slip models need exactly
-/// zero for a stuck cart, and only the angle is free.
-#[allow(clippy::too_many_arguments)]
-pub fn refine_segment(
-    model: &Model,
-    log: &Log,
-    start: usize,
-    end: usize,
-    s0: MeasuredStart,
-    iters: usize,
-    sigmas: [f64; 2],
-    anchor: Option<&Anchor>,
-) -> RefinedSegment {
-    let rest_end = (start + REST_HALF_WIDTH + 1).min(end);
-    let cart_rests = s0[1] == 0.0 && log.x_m[start..rest_end].iter().all(|v| *v == log.x_m[start]);
-    let free: &[usize] = if cart_rests { &[2, 3] } else { &[2, 3, 0, 1] };
-    // Small enough that a stuck cart stays stuck (1 mm/s is below breakaway).
-    let steps = [1e-4, 1e-3, 1e-4, 1e-3];
-    let residuals = |m: &MeasuredStart, x: &[f64], th: &[f64]| -> Vec<f64> {
-        (1..end - start)
-            .map(|k| (x[k] - log.x_m[start + k]) / sigmas[0])
-            .chain((1..end - start).map(|k| wrap_angle(th[k] - log.theta_rad[start + k]) / sigmas[1]))
-            .chain(anchor.iter().flat_map(|a| free.iter().map(|&j| a.residual(m, j))))
-            .collect()
-    };
-    let run = |m: MeasuredStart| {
-        let (x, th) = segment(model, log, start, end, m);
-        let r = residuals(&m, &x, &th);
-        (RefinedSegment { start: m, x_m: x, theta_rad: th }, r)
-    };
-    let cost = |r: &[f64]| r.iter().map(|e| e * e).sum::<f64>();
-    let (mut best, mut r0) = run(s0);
-    for _ in 0..iters {
-        let m = best.start;
-        // A fresh Jacobian every step: a chord method (one Jacobian for all
-        // steps, one run per step) halved the time but stopped short, and
-        // biased the fits towards the nominal model (Coulomb 5.29 N as 4.0).
-        // The columns' runs side by side (a cart at rest leaves two lanes idle).
-        let nudged = [0, 1, 2, 3].map(|c| {
-            let mut mj = m;
-            mj[free[c % free.len()]] += steps[free[c % free.len()]];
-            mj
-        });
-        let runs = segments4(model, log, start, end, nudged);
-        let cols: Vec<Vec<f64>> = free
-            .iter()
-            .zip(&runs)
-            .zip(&nudged)
-            .map(|((&j, (x, th)), mj)| residuals(mj, x, th).iter().zip(&r0).map(|(a, b)| (a - b) / steps[j]).collect())
-            .collect();
-        let Some(delta) = gauss_newton_step(&cols, &r0) else { break };
-        let linear = linear_cost(&cols, &r0, &delta);
-        // Halve a step that does not lower the cost (stick-slip makes the
-        // cost only piecewise smooth), at most twice.
-        let mut improved = false;
-        for scale in [1.0, 0.5, 0.25] {
-            let mut next = m;
-            for (&j, d) in free.iter().zip(&delta) {
-                next[j] -= scale * d;
-            }
-            next[2] = wrap_angle(next[2]);
-            let (cand, r) = run(next);
-            let (before, after) = (cost(&r0), cost(&r));
-            if after < before {
-                (best, r0) = (cand, r);
-                // Converged once a step gains less than 0.1 %, or once a
-                // full step lands where the linearization said to within
-                // 0.1 %: the next step, from a Jacobian that barely
-                // changed, would gain less than that (the usual last step,
-                // saved: a Jacobian and a run of four).
-                let as_predicted = scale == 1.0 && (after - linear).abs() < 1e-3 * before;
-                improved = after < (1.0 - 1e-3) * before && !as_predicted;
-                break;
-            }
-        }
-        if !improved {
-            break;
-        }
-    }
-    best
-}
-
-/// The Gauss-Newton step `(J'J)^-1 J'r` for Jacobian columns `cols`
-/// (at most 4 unknowns), `None` if the columns are dependent.
-fn gauss_newton_step(cols: &[Vec<f64>], r: &[f64]) -> Option<Vec<f64>> {
-    let j = nalgebra::DMatrix::from_fn(r.len(), cols.len(), |i, c| cols[c][i]);
-    let jt = j.transpose();
-    let step = (&jt * &j).cholesky()?.solve(&(jt * nalgebra::DVector::from_column_slice(r)));
-    Some(step.iter().copied().collect())
-}
-
-/// The cost `|r - J delta|^2` that the linearization (Jacobian columns
-/// `cols`) predicts after the Gauss-Newton step `delta`.
-fn linear_cost(cols: &[Vec<f64>], r: &[f64], delta: &[f64]) -> f64 {
-    (0..r.len()).map(|i| r[i] - cols.iter().zip(delta).map(|(c, d)| c[i] * d).sum::<f64>()).map(|e| e * e).sum()
-}
-
 /// The first `k` rows of a log (for short fits).
 fn log_head(log: &Log, k: usize) -> Log {
     let cut = |v: &Vec<f64>| v[..k].to_vec();
@@ -617,6 +469,14 @@ pub const SEGMENT_REFINE_ITERATIONS: usize = 8;
 /// model's tapped segments measured 6-14x the median, the others 0.7-2x).
 pub const DISTURBED_FACTOR: f64 = 4.0;
 
+/// Every segment's start fitted for `model` from its anchor, four
+/// segments to a group ([`refine_group`]), the groups in parallel.
+fn fit_segments(model: &Model, log: &Log, starts: &[usize], ends: &[usize], anchors: &[Anchor], sigmas: [f64; 2]) -> Vec<RefinedSegment> {
+    let jobs: Vec<SegmentJob> =
+        starts.iter().zip(ends).zip(anchors).map(|((&start, &end), a)| SegmentJob { start, end, s0: a.at, anchor: Some(*a) }).collect();
+    jobs.par_chunks(4).flat_map_iter(|group| refine_group(model, log, group, SEGMENT_REFINE_ITERATIONS, sigmas)).collect()
+}
+
 impl Segments {
     /// Fits every segment's start with the nominal `model` and marks the disturbed ones.
     fn fit(model: &Model, log: &Log, horizon: usize, sigmas: [f64; 2]) -> Segments {
@@ -625,12 +485,7 @@ impl Segments {
         let ends = segment_ends(&starts, n);
         let period_s = log.period_s();
         let anchors: Vec<Anchor> = starts.par_iter().map(|&s| Anchor::at_sample(model, log, s, sigmas, period_s)).collect();
-        let fitted: Vec<RefinedSegment> = starts
-            .par_iter()
-            .zip(&ends)
-            .zip(&anchors)
-            .map(|((&s, &e), a)| refine_segment(model, log, s, e, a.at, SEGMENT_REFINE_ITERATIONS, sigmas, Some(a)))
-            .collect();
+        let fitted = fit_segments(model, log, &starts, &ends, &anchors, sigmas);
         let theta_rms: Vec<f64> = fitted
             .iter()
             .zip(&starts)
@@ -650,13 +505,7 @@ impl Segments {
     fn predict(&self, model: &Model, log: &Log) -> Prediction {
         let n = log.len();
         let ends = segment_ends(&self.starts, n);
-        let pieces: Vec<RefinedSegment> = self
-            .starts
-            .par_iter()
-            .zip(&ends)
-            .zip(&self.anchors)
-            .map(|((&s, &e), a)| refine_segment(model, log, s, e, a.at, SEGMENT_REFINE_ITERATIONS, self.sigmas, Some(a)))
-            .collect();
+        let pieces = fit_segments(model, log, &self.starts, &ends, &self.anchors, self.sigmas);
         let mut p = Prediction { x_m: vec![0.0; n], theta_rad: vec![0.0; n], restart: vec![false; n] };
         for ((&s, &e), (piece, &bad)) in self.starts.iter().zip(&ends).zip(pieces.iter().zip(&self.disturbed)) {
             p.x_m[s..e].copy_from_slice(&piece.x_m);
@@ -814,6 +663,13 @@ impl Experiment for TimeSeries {
 
     fn floors(&self) -> Vec<f64> {
         self.floors.clone()
+    }
+
+    /// For k-step-ahead predictions: each 0.2 s segment starts from its
+    /// own fitted state, so a parameter bends hundreds of short predictions
+    /// a little each, and no single stick-slip event decides the cost.
+    fn wide_valleys(&self) -> bool {
+        matches!(self.mode, ReplayMode::Shooting { .. })
     }
 
     fn why_not_identifiable(&self, id: EffectId, profile: &Profile) -> Option<String> {

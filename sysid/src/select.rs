@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::candidates::{candidate, refit_candidate, Candidate, Scale};
 use crate::experiment::{gap, score, Experiment, Score};
 use crate::lookalike::{decide, Ambiguity, Fitted};
-use crate::optimize::{minimize_joint, minimize_segments, Range1};
+use crate::optimize::{minimize_joint, minimize_segments, Depth, Minimum, Range1};
 
 /// A rig constant freed in the joint refit (a calibration, not an effect):
 /// e.g. the torque constant when fitting a force map.
@@ -165,6 +165,12 @@ fn fit_cost(exp: &dyn Experiment, p: Option<Profile>) -> f64 {
 /// Fraction of `min_gain` a candidate's grid search must reach before
 /// Brent's method polishes its value.
 pub const POLISH_GAIN_FRACTION: f64 = 0.5;
+/// Fraction of `min_gain` a candidate's coarse grid must reach before the
+/// fine grid, where the experiment's valleys are wide
+/// ([`Experiment::wide_valleys`]): the best wrong candidates of clean
+/// balancing logs gain about 0.5 % at their minimum, a hidden effect 4 %
+/// or more.
+pub const SCREEN_GAIN_FRACTION: f64 = 0.25;
 
 /// One candidate's fit: the value fitted on all samples, and its held-out
 /// cost by two-fold cross-validation (fit on one fold, score on the other,
@@ -186,20 +192,25 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
         s
     };
     let cost = |v: f64, which: Samples| -> f64 { which.cost_of(scored(v).as_ref()) };
-    // Brent's polish only where the grids found half the gain that names
-    // an effect: a candidate below that is reported, not named, and its
-    // grid value is as good a report (the grids' costs are cached, so the
-    // polish reruns none of them).
+    // Each search goes deeper only where the last found enough of the gain
+    // that names an effect: a candidate below that is reported, not named,
+    // and the shallower value is as good a report (the costs are cached, so
+    // a deeper search reruns none of them). The coarse grid is a screen only
+    // where the experiment's costs have no valleys narrower than its cells.
     let all = |v| cost(v, Samples::All);
-    let mut m_all = minimize_segments(&all, &segments, c.scale, false);
-    if rms_gain(base.0, m_all.cost, base.1) >= POLISH_GAIN_FRACTION * min_gain {
-        m_all = minimize_segments(&all, &segments, c.scale, true);
+    let enough = |m: &Minimum, share: f64| rms_gain(base.0, m.cost, base.1) >= share * min_gain;
+    let mut m_all = minimize_segments(&all, &segments, c.scale, Depth::Coarse);
+    if !exp.wide_valleys() || enough(&m_all, SCREEN_GAIN_FRACTION) {
+        m_all = minimize_segments(&all, &segments, c.scale, Depth::Grids);
+        if enough(&m_all, POLISH_GAIN_FRACTION) {
+            m_all = minimize_segments(&all, &segments, c.scale, Depth::Polished);
+        }
     }
     if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
         return (m_all.value, m_all.cost, cache.lock().unwrap().len());
     }
-    let m_fit = minimize_segments(&|v| cost(v, Samples::Fit), &segments, c.scale, false);
-    let m_test = minimize_segments(&|v| cost(v, Samples::Test), &segments, c.scale, false);
+    let m_fit = minimize_segments(&|v| cost(v, Samples::Fit), &segments, c.scale, Depth::Grids);
+    let m_test = minimize_segments(&|v| cost(v, Samples::Test), &segments, c.scale, Depth::Grids);
     let held_out = cost(m_fit.value, Samples::Test) + cost(m_test.value, Samples::Fit);
     let evaluations = cache.lock().unwrap().len();
     (m_all.value, held_out, evaluations)

@@ -112,3 +112,48 @@ fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Lo
         }
     }
 }
+
+/// Segments fitted four at a time in lockstep (their base and line-search
+/// runs side by side in the lanes) are the one-by-one fits, bit for bit:
+/// the fitted starts and predictions, on a balancing log with taps, with
+/// the nominal model and with one that lacks Coulomb friction (its fits
+/// take more steps and halve some), groups of four, of three, and with a
+/// shorter last segment (which runs by itself).
+#[test]
+fn segments_fitted_four_at_a_time_are_the_one_by_one_fits_bit_for_bit() {
+    use sysid::refine::refine_group;
+    use sysid::replay::{refine_segment, Anchor, SegmentJob};
+    let log = common::refsim::balance_log(&RigParams::thesis(), 6.0, &common::refsim::default_taps(6.0), 1);
+    let nominal = Profile::report_rig();
+    let mut no_coulomb = nominal.clone();
+    no_coulomb.set_on(env_core::EffectId::Coulomb, false);
+    let sigmas = [0.000327 / 12f64.sqrt(), 0.0005];
+    let mut bounds: Vec<(usize, usize)> = (0..log.len() - 80).step_by(40).map(|s| (s, s + 40)).collect();
+    bounds.push((log.len() - 80, log.len() - 5));
+    for (name, profile) in [("nominal", &nominal), ("without coulomb", &no_coulomb)] {
+        let model = replay_model(profile).unwrap();
+        let jobs: Vec<SegmentJob> = bounds
+            .iter()
+            .map(|&(start, end)| {
+                let a = Anchor::at_sample(&model, &log, start, sigmas, log.period_s());
+                SegmentJob { start, end, s0: a.at, anchor: Some(a) }
+            })
+            .collect();
+        let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
+        for size in [4, 3] {
+            let grouped: Vec<_> = jobs.chunks(size).flat_map(|g| refine_group(&model, &log, g, 8, sigmas)).collect();
+            assert_eq!(grouped.len(), jobs.len());
+            let mut moved = 0;
+            for (job, g) in jobs.iter().zip(&grouped) {
+                let one = refine_segment(&model, &log, job.start, job.end, job.s0, 8, sigmas, job.anchor.as_ref());
+                let at = format!("{name}, groups of {size}, segment at {}", job.start);
+                assert_eq!(bits(&g.start), bits(&one.start), "{at}: start");
+                assert_eq!(bits(&g.x_m), bits(&one.x_m), "{at}: x");
+                assert_eq!(bits(&g.theta_rad), bits(&one.theta_rad), "{at}: theta");
+                moved += usize::from(g.start != job.s0);
+            }
+            // The fits did something: most starts left their anchors.
+            assert!(moved * 2 > jobs.len(), "{name}: only {moved} of {} starts moved", jobs.len());
+        }
+    }
+}
