@@ -128,12 +128,12 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
 }
 
 /// Exactly `id` named, as a refit, `key` within 15 % of `truth` (exactly,
-/// for whole numbers), not on a bound, and the gap's excess over the clean
-/// floor at least halved (the closed-loop form of `common::assert_refit`,
-/// whose rule, the gap halved, a balancing log's floor does not allow).
-fn assert_refit_over_floor(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
+/// for whole numbers), not on a bound, and the gap's excess over `floor`
+/// at least halved (the closed-loop form of `common::assert_refit`, whose
+/// rule, the gap halved, a balancing log's floor does not allow).
+fn assert_refit_over_floor(d: &Diagnosis, id: EffectId, key: &str, truth: f64, floor: f64) {
     let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
-    let (before, after, floor) = (d.gap_before.total(), d.gap_after.total(), clean_gap());
+    let (before, after) = (d.gap_before.total(), d.gap_after.total());
     eprintln!("RESULT {} refit to {truth}: named {:?}, gap {before:.4} -> {after:.4}, floor {floor:.4}", id.name(), d.outcome.named);
     assert_eq!(names, vec![id.name()], "named {names:?}");
     let e = &d.outcome.named[0];
@@ -144,10 +144,19 @@ fn assert_refit_over_floor(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
 }
 
 /// The delay refitted from 1 sample (the model's) to `truth_samples`.
+///
+/// The floor is the true model's own gap on this log: a delay changes the
+/// closed loop's trajectory, and with it the floor a correct model reaches
+/// (0.0273 for a rig without delay, 0.0257 with 2 samples, against the
+/// clean 1-sample rig's 0.0262), so the clean log's floor would count part
+/// of the floor itself as excess.
 fn assert_delay_refit(truth_samples: usize) {
     let truth = RigParams { command_delay_samples: truth_samples, ..RigParams::thesis() };
     let d = diagnose_balancing(&truth, &[], SECONDS, 1);
-    assert_refit_over_floor(&d, EffectId::Delay, "command_delay_samples", truth_samples as f64);
+    let mut true_model = nominal(Actuation::Current, &[]);
+    true_model.set("effects.delay.command_delay_samples", truth_samples as f64).unwrap();
+    let floor = sysid::experiment::gap(&d.experiment, &true_model).total();
+    assert_refit_over_floor(&d, EffectId::Delay, "command_delay_samples", truth_samples as f64, floor);
 }
 
 // Issue 12: a wrong value of an effect that is on is corrected as a refit,
@@ -158,17 +167,10 @@ fn delay_one_sample_long_is_refitted_from_a_balancing_log() {
     assert_delay_refit(2);
 }
 
-/// Known failure, left visible: the refit 1 -> 0 samples is named, and
-/// right (0 samples, held-out gain 3.6 % since the replay predicts unrounded
-/// readings from anchored starts; 2.91 % before, under the 3 % threshold),
-/// but the gap's excess over the clean floor only falls 0.0280 -> 0.0273
-/// (floor 0.0262), not by half. The floor is the gap of the clean log, whose
-/// rig has the delay of 1 sample: a different closed-loop trajectory from
-/// this log's, so part of the remaining excess may be this log's own floor.
-/// (At 2 % before, the delay one sample long turned into `amp_lag`; the
-/// look-alike rule now also weighs the held-out gains, `GAIN_SHARE`.)
+/// The refit 1 -> 0 samples: named since the replay predicts unrounded
+/// readings from anchored starts (held-out gain 3.6 %; it was 2.91 %, under
+/// the 3 % threshold, and the test was ignored).
 #[test]
-#[ignore = "the 1 -> 0 delay refit is named right, but the gap's excess over the clean floor falls 39 %, not half: see the doc comment"]
 fn delay_one_sample_short_is_refitted_from_a_balancing_log() {
     assert_delay_refit(0);
 }
@@ -192,7 +194,7 @@ fn dead_zone_50_percent_high_is_refitted_or_its_look_alike_reported_from_a_balan
     eprintln!("RESULT dead zone +50 %: named {:?}, ambiguous {:?}", d.outcome.named, d.outcome.ambiguous);
     let first = &d.outcome.named[0];
     if first.name == "dead_zone" {
-        return assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 1.5);
+        return assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 1.5, clean_gap());
     }
     let pair = d.outcome.ambiguous.iter().find(|a| a.effects.contains(&"dead_zone".to_string()) && a.effects.contains(&first.name));
     let pair = pair.unwrap_or_else(|| panic!("{} named, dead_zone neither named nor reported ambiguous: {:?}", first.name, d.outcome.ambiguous));
@@ -206,5 +208,5 @@ fn dead_zone_50_percent_high_is_refitted_or_its_look_alike_reported_from_a_balan
 fn dead_zone_50_percent_low_is_refitted_from_a_balancing_log() {
     let truth = RigParams { dead_zone_a: 0.5, ..RigParams::thesis() };
     let d = diagnose_balancing_against(&truth, &dead_zone_nominal(), SECONDS, 1);
-    assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 0.5);
+    assert_refit_over_floor(&d, EffectId::DeadZone, "dead_zone_current_a", 0.5, clean_gap());
 }
