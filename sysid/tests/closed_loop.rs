@@ -37,15 +37,25 @@ fn assert_found(d: &Diagnosis, id: EffectId, truth: f64, floor: f64) {
     assert!(after - floor <= 0.5 * (before - floor), "gap {before} -> {after} against the floor {floor}");
 }
 
+/// Issue 12: no false positive over 20 noise seeds of clean balancing logs
+/// (the closed-loop form of `refit.rs`'s 20 clean open-loop logs), and the
+/// true model's angle gap at the noise on each.
 #[test]
 fn clean_balancing_logs_name_nothing() {
-    for seed in 1..=3 {
+    let mut best_wrong = (0.0f64, String::new());
+    for seed in 1..=20 {
         let d = diagnose_balancing(&RigParams::thesis(), &[], SECONDS, seed);
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
         let noise = d.experiment.floors()[1];
         let theta = d.gap_before.channel("theta_rad").unwrap().rms;
         assert!(theta < 1.5 * noise, "seed {seed}: the true model's angle gap {theta:.2e} is not at the noise {noise:.2e}");
+        for c in d.outcome.rounds.iter().flat_map(|r| &r.candidates) {
+            if c.gain > best_wrong.0 {
+                best_wrong = (c.gain, format!("{} = {:.5} (seed {seed})", c.name, c.value));
+            }
+        }
     }
+    eprintln!("RESULT clean: best wrong candidate's held-out gain {:.2} %: {}", 100.0 * best_wrong.0, best_wrong.1);
 }
 
 #[test]
