@@ -16,8 +16,7 @@ use rayon::prelude::*;
 
 use crate::data::Log;
 use crate::experiment::{noise_sigma, Experiment};
-pub use crate::refine::{refine_segment, Anchor, RefinedSegment, SegmentJob, ANCHOR_STANDARD_ERRORS};
-use crate::refine::refine_group;
+use crate::refine::{refine_group, refine_segment, Anchor, RefinedSegment, SegmentJob};
 
 /// How a log is replayed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -121,8 +121,7 @@ fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Lo
 /// shorter last segment (which runs by itself).
 #[test]
 fn segments_fitted_four_at_a_time_are_the_one_by_one_fits_bit_for_bit() {
-    use sysid::refine::refine_group;
-    use sysid::replay::{refine_segment, Anchor, SegmentJob};
+    use sysid::refine::{refine_group, refine_segment, Anchor, SegmentJob};
     let log = common::refsim::balance_log(&RigParams::thesis(), 6.0, &common::refsim::default_taps(6.0), 1);
     let nominal = Profile::report_rig();
     let mut no_coulomb = nominal.clone();
