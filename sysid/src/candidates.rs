@@ -12,6 +12,8 @@
 use env_core::effects::kinds;
 use env_core::{Actuation, EffectId, Profile};
 
+use crate::optimize::Minimum;
+
 /// How the search range is sampled by the coarse grid (whole numbers: every value is tried).
 pub use env_core::effects::SearchScale as Scale;
 
@@ -63,17 +65,42 @@ impl Candidate {
     }
 
     /// Whether `v` sits on the search range's ends (within 1 % of its
-    /// width; integer ranges exactly), other than at a natural zero:
-    /// the true value may lie beyond, and the report must say so.
+    /// width on the scale it is searched on; integer ranges exactly), other
+    /// than at a natural zero: the true value may lie beyond, and the report
+    /// must say so. [`Candidate::near_end`] widens this where the data
+    /// cannot tell `v` from the end.
     pub fn at_bound(&self, v: f64) -> Option<&'static str> {
-        let tol = if self.scale == Scale::Integer { 0.0 } else { 0.01 * (self.high - self.low) };
-        if v >= self.high - tol {
-            Some("high")
-        } else if v <= self.low + tol && self.low > 0.0 {
-            Some("low")
+        let tol = if self.scale == Scale::Integer { 0.0 } else { 0.01 };
+        self.end_within(v, tol).map(|(side, _)| side)
+    }
+
+    /// The end of the range within the coarse grid's outer cell of `v`
+    /// (side and value), other than a natural zero; `None` for whole
+    /// numbers, which are tried one by one. A fit there may be pushing
+    /// against the range: [`crate::select`] compares its cost with the end's.
+    pub fn near_end(&self, v: f64) -> Option<(&'static str, f64)> {
+        if self.scale == Scale::Integer {
+            return None;
+        }
+        self.end_within(v, 1.0 / (crate::optimize::GRID_POINTS - 1) as f64)
+    }
+
+    /// The end within `share` of the range of `v`, in the search's unit
+    /// coordinate (a log range's ends are measured in decades).
+    fn end_within(&self, v: f64, share: f64) -> Option<(&'static str, f64)> {
+        let z = self.range().to_unit(v);
+        if z >= 1.0 - share {
+            Some(("high", self.high))
+        } else if z <= share && self.low > 0.0 {
+            Some(("low", self.low))
         } else {
             None
         }
+    }
+
+    /// The whole search range.
+    pub fn range(&self) -> crate::optimize::Range1 {
+        crate::optimize::Range1 { low: self.low, high: self.high, scale: self.scale }
     }
 
     /// `profile` with this candidate's parameter at `value` (and the tied
@@ -195,4 +222,57 @@ pub fn refit_candidate(id: EffectId, profile: &Profile, max_abs_command: f64) ->
     let spec = profile.spec_of(&format!("effects.{}.{key}", id.name())).ok()?;
     let (low, high) = (low.max(spec.min), high.min(spec.max));
     (high > low).then_some(Candidate { id, key, low, high, scale: base.scale, refit_from: Some(now), tied, lifts: None, split_at: None })
+}
+
+/// Cost rise over which a fitted value is told from its range's end: the
+/// 95 % point of chi-squared with one degree of freedom (the cost is
+/// minus twice the log-likelihood), so an end within this of the minimum
+/// lies inside the value's 95 % profile-likelihood interval.
+pub const BOUND_COST: f64 = 3.84;
+
+/// Whether the fit `m` of `c` sits on its search bound: within 1 % of the
+/// range ([`Candidate::at_bound`]), or in the grid's outer cell with the
+/// end's cost within [`BOUND_COST`] of the minimum. Why: a value the data
+/// cannot tell from the end is on the bound in every sense that matters
+/// (the truth may lie beyond), wherever the optimizer stopped. An amplifier
+/// lag fitted at 0.154 ms on its 0.1-100 ms log range is flagged so; a
+/// pivot's dry friction at 0.0198 of 0.02 N m is not, its end costing more.
+pub fn bound_of(c: &Candidate, m: Minimum, cost: &dyn Fn(f64) -> f64) -> Option<&'static str> {
+    c.at_bound(m.value).or_else(|| {
+        let (side, end) = c.near_end(m.value)?;
+        (cost(end) - m.cost < BOUND_COST).then_some(side)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cand(low: f64, high: f64, scale: Scale) -> Candidate {
+        Candidate { id: EffectId::AmpLag, key: "amp_time_constant_s", low, high, scale, refit_from: None, tied: None, lifts: None, split_at: None }
+    }
+
+    #[test]
+    fn a_bound_is_measured_on_the_search_scale_and_widened_where_the_end_fits_as_well() {
+        let log = cand(1e-4, 0.1, Scale::Log);
+        // 0.2 ms is 10 % of the log range from its low end (linearly, 0.1 %).
+        assert_eq!(log.at_bound(2e-4), None);
+        assert_eq!(log.at_bound(1.05e-4), Some("low"));
+        assert_eq!(log.near_end(1.5e-4), Some(("low", 1e-4)));
+        assert_eq!(log.near_end(2e-4), None);
+        let lin = cand(0.0, 0.02, Scale::Linear);
+        assert_eq!(lin.at_bound(0.0197), None);
+        assert_eq!(lin.at_bound(0.0199), Some("high"));
+        assert_eq!(lin.near_end(0.0197), Some(("high", 0.02)));
+        // A natural zero is no bound.
+        assert_eq!(lin.near_end(0.0001), None);
+        assert_eq!(cand(0.0, 5.0, Scale::Integer).near_end(4.0), None);
+        // In the outer cell, flagged when the end's cost is within BOUND_COST of the minimum.
+        let m = Minimum { value: 0.0197, cost: 100.0, evaluations: 0 };
+        assert_eq!(bound_of(&lin, m, &|_| 100.0 + 0.5 * BOUND_COST), Some("high"));
+        assert_eq!(bound_of(&lin, m, &|_| 100.0 + 2.0 * BOUND_COST), None);
+        // Away from the ends the cost is not consulted.
+        let mid = Minimum { value: 0.01, cost: 100.0, evaluations: 0 };
+        assert_eq!(bound_of(&lin, mid, &|_| panic!("evaluated")), None);
+    }
 }

@@ -53,6 +53,11 @@ fn partner(id: EffectId) -> impl Iterator<Item = (EffectId, &'static str)> {
     })
 }
 
+/// Whether `a` and `b` are a look-alike pair.
+pub fn are_look_alikes(a: EffectId, b: EffectId) -> bool {
+    partner(a).any(|(id, _)| id == b)
+}
+
 /// A pair whose gap is below this share of the better single's explains
 /// something neither does alone: both are needed.
 pub const SEPARATES_RATIO: f64 = 0.7;

@@ -270,7 +270,7 @@ fn tail(s: &Summary) -> String {
             let from = c.refit_from.map_or(String::new(), |f| format!("{f:.6}"));
             let _ = writeln!(md, "| {} | {} | {:.6} | {from} | {:.1} % | {:.1} | {} | {} |", c.name, c.param, c.value, 100.0 * c.gain, c.bic_delta, if c.significant { "*" } else { "" }, c.at_bound.as_deref().unwrap_or(""));
         }
-        if let Some(why) = &r.look_alikes {
+        for why in r.look_alikes.iter().chain(&r.contest) {
             let _ = writeln!(md, "\n{why}.");
         }
         for (name, why) in &r.rejected {

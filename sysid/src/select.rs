@@ -21,7 +21,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::candidates::{candidate, refit_candidate, Candidate, Scale};
+use crate::candidates::{bound_of, candidate, refit_candidate, Candidate, Scale};
+use crate::contest::{contenders, contest_note, try_named, State, Trial};
 use crate::experiment::{gap, score, Experiment, Score};
 use crate::lookalike::{decide, Ambiguity, Fitted};
 use crate::optimize::{minimize_joint, minimize_segments, Depth, Minimum, Range1};
@@ -99,6 +100,9 @@ pub struct Round {
     /// How a look-alike pair was decided in this round, if one was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub look_alikes: Option<String>,
+    /// How contenders with gains alike were decided ([`crate::contest`]), if there were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contest: Option<String>,
 }
 
 /// Everything the loop found.
@@ -180,7 +184,7 @@ pub const SCREEN_GAIN_FRACTION: f64 = 0.25;
 /// grid; and a candidate whose in-sample gain is already below `min_gain`
 /// (a held-out gain is smaller still) skips the cross-validation and is
 /// reported with its in-sample cost.
-fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool, base: (f64, usize), min_gain: f64) -> (f64, f64, usize) {
+fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: bool, base: (f64, usize), min_gain: f64) -> Fit {
     let segments = c.segments();
     let cache: Mutex<HashMap<u64, Option<Score>>> = Mutex::new(HashMap::new());
     let scored = |v: f64| -> Option<Score> {
@@ -206,14 +210,30 @@ fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, split: 
             m_all = minimize_segments(&all, &segments, c.scale, Depth::Polished);
         }
     }
+    if let Some(now) = c.refit_from.filter(|_| m_all.cost > base.0) {
+        // No grid point beats the value the profile has (a grid can straddle
+        // a stick-slip valley): the refit finds nothing, rather than a worse value.
+        m_all = Minimum { value: now, cost: base.0, evaluations: m_all.evaluations };
+    }
+    let at_bound = bound_of(c, m_all, &all);
+    let evaluations = || cache.lock().unwrap().len();
     if !split || rms_gain(base.0, m_all.cost, base.1) < min_gain {
-        return (m_all.value, m_all.cost, cache.lock().unwrap().len());
+        return Fit { value: m_all.value, held_out: m_all.cost, evaluations: evaluations(), at_bound };
     }
     let m_fit = minimize_segments(&|v| cost(v, Samples::Fit), &segments, c.scale, Depth::Grids);
     let m_test = minimize_segments(&|v| cost(v, Samples::Test), &segments, c.scale, Depth::Grids);
     let held_out = cost(m_fit.value, Samples::Test) + cost(m_test.value, Samples::Fit);
-    let evaluations = cache.lock().unwrap().len();
-    (m_all.value, held_out, evaluations)
+    Fit { value: m_all.value, held_out, evaluations: evaluations(), at_bound }
+}
+
+/// A candidate's fit (see [`fit_candidate`]).
+#[derive(Debug, Clone, Copy)]
+struct Fit {
+    value: f64,
+    /// Held-out cost (all samples' where the experiment does not split).
+    held_out: f64,
+    evaluations: usize,
+    at_bound: Option<&'static str>,
 }
 
 /// Runs the loop from `nominal`.
@@ -244,31 +264,31 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         let bar = progress_bar(opts.progress, cands.len() as u64, rounds.len() + 1);
         let split = current.split;
         let (base, samples) = (current.all().cost(), current.all().samples());
-        let fits: Vec<(Candidate, f64, f64, usize)> = cands
+        let fits: Vec<(Candidate, Fit)> = cands
             .par_iter()
             .map(|c| {
-                let (v, held_out, evals) = fit_candidate(exp, &profile, c, split, (base, samples), min_gain);
-                bar.set_message(format!("{} = {v:.4}", c.id.name()));
+                let fit = fit_candidate(exp, &profile, c, split, (base, samples), min_gain);
+                bar.set_message(format!("{} = {:.4}", c.id.name(), fit.value));
                 bar.inc(1);
-                (c.clone(), v, held_out, evals)
+                (c.clone(), fit)
             })
             .collect();
         bar.finish_and_clear();
         let mut results: Vec<CandidateResult> = fits
             .iter()
-            .map(|(c, v, held_out, evals)| {
-                let gain = rms_gain(base, *held_out, samples);
-                let bic = bic_delta(base, *held_out, samples, 1);
+            .map(|(c, fit)| {
+                let gain = rms_gain(base, fit.held_out, samples);
+                let bic = bic_delta(base, fit.held_out, samples, 1);
                 CandidateResult {
                     name: c.id.name().into(),
                     param: c.key.into(),
-                    value: *v,
+                    value: fit.value,
                     gain,
                     bic_delta: bic,
                     significant: gain >= min_gain && bic > 0.0,
-                    evaluations: *evals,
+                    evaluations: fit.evaluations,
                     refit_from: c.refit_from,
-                    at_bound: c.at_bound(*v).map(String::from),
+                    at_bound: fit.at_bound.map(String::from),
                 }
             })
             .collect();
@@ -276,33 +296,34 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         results.sort_by(|a, b| b.gain.total_cmp(&a.gain));
         let gap_now = gap(exp, &profile).total();
         let mut rejected = Vec::new();
-        let mut chosen = None;
         let (order, look_alikes, joint) = try_order(exp, &profile, &fits, &results, &mut ambiguous);
-        for best in order.iter() {
-            let (c, mut v, _, _) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
-            if let Some((_, jv)) = joint.as_ref().filter(|(name, _)| *name == best.name) {
-                v = *jv;
+        let value_of = |best: &CandidateResult| -> (Candidate, f64) {
+            let (c, fit) = fits.iter().find(|f| f.0.id.name() == best.name).unwrap().clone();
+            let joint_value = joint.as_ref().filter(|(name, _)| *name == best.name).map(|(_, v)| *v);
+            (c, joint_value.unwrap_or(fit.value))
+        };
+        let state = State { profile: &profile, named: &named, calibrated: &calibrated };
+        let lead = contenders(&order, look_alikes.is_some(), !named.is_empty() || !opts.calibrate.is_empty());
+        let mut tried: Vec<(CandidateResult, Trial)> = Vec::new();
+        for (k, best) in order.iter().enumerate() {
+            if k >= lead && !tried.is_empty() {
+                break;
             }
-            let Some(mut trial) = c.apply(&profile, v) else { continue };
-            let mut trial_named = named.clone();
-            note_named(&mut trial_named, &c, v);
-            let mut trial_cal = calibrated.clone();
-            let refit_evals = if trial_named.len() >= 2 || !opts.calibrate.is_empty() {
-                refit(exp, &mut trial, &trial_named, opts, &mut trial_cal)
-            } else {
-                0
-            };
-            evaluations += refit_evals;
-            let gap_trial = gap(exp, &trial).total();
-            if !(gap_trial <= gap_now) {
-                rejected.push((best.name.clone(), format!("gap {gap_now:.5} -> {gap_trial:.5}: worse")));
+            let (c, v) = value_of(best);
+            let Some(trial) = try_named(exp, &state, opts, &c, v) else { continue };
+            evaluations += trial.evaluations;
+            if !(trial.gap <= gap_now) {
+                rejected.push((best.name.clone(), format!("gap {gap_now:.5} -> {:.5}: worse", trial.gap)));
                 continue;
             }
-            (profile, named, calibrated) = (trial, trial_named, trial_cal);
-            chosen = Some((best.clone(), c));
-            break;
+            tried.push((best.clone(), trial));
         }
-        rounds.push(Round { candidates: results, chosen: chosen.as_ref().map(|b| b.0.name.clone()), rejected, look_alikes });
+        let contest = (tried.len() >= 2).then(|| contest_note(&tried));
+        let chosen = tried.into_iter().min_by(|a, b| a.1.gap.total_cmp(&b.1.gap)).map(|(best, t)| {
+            (profile, named, calibrated) = (t.profile, t.named, t.calibrated);
+            (best, t.c)
+        });
+        rounds.push(Round { candidates: results, chosen: chosen.as_ref().map(|b| b.0.name.clone()), rejected, look_alikes, contest });
         let Some((best, c)) = chosen else { break };
         current = score(exp, &profile);
         if opts.progress {
@@ -310,7 +331,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         }
     }
     let unidentifiable = crate::sensitivity::unidentifiable(exp, &profile, &round_candidates(exp, &profile, max_abs_command), min_gain);
-    let named = named.iter().map(|(c, _)| named_effect(c, &profile)).collect();
+    let named = named.iter().map(|(c, _)| named_effect(exp, c, &profile)).collect();
     Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable }
 }
 
@@ -322,7 +343,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
 fn try_order(
     exp: &dyn Experiment,
     profile: &Profile,
-    fits: &[(Candidate, f64, f64, usize)],
+    fits: &[(Candidate, Fit)],
     results: &[CandidateResult],
     ambiguous: &mut Vec<Ambiguity>,
 ) -> (Vec<CandidateResult>, Option<String>, Option<(String, f64)>) {
@@ -331,7 +352,7 @@ fn try_order(
     // effect than the effect itself: interior fits go first (stable sort).
     order.sort_by_key(|r| r.at_bound.is_some());
     let gain_of = |name: &str| results.iter().find(|r| r.name == name).map_or(0.0, |r| r.gain);
-    let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1, gain: gain_of(name) });
+    let fitted = |name: &str| fits.iter().find(|f| f.0.id.name() == name).map(|f| Fitted { c: &f.0, value: f.1.value, gain: gain_of(name) });
     let Some(a) = order.first().and_then(|r| fitted(&r.name)) else { return (order, None, None) };
     for k in 1..order.len() {
         let Some(b) = fitted(&order[k].name) else { continue };
@@ -358,7 +379,7 @@ fn round_candidates(exp: &dyn Experiment, profile: &Profile, max_abs_command: f6
 
 /// Records a named candidate; a refit of an effect named earlier in this
 /// run replaces that entry (keeping the first value it was refitted from).
-fn note_named(named: &mut Vec<(Candidate, f64)>, c: &Candidate, v: f64) {
+pub(crate) fn note_named(named: &mut Vec<(Candidate, f64)>, c: &Candidate, v: f64) {
     if let Some(k) = named.iter().position(|(n, _)| n.id == c.id) {
         let from = named[k].0.refit_from;
         named[k] = (Candidate { refit_from: from, ..c.clone() }, v);
@@ -367,8 +388,9 @@ fn note_named(named: &mut Vec<(Candidate, f64)>, c: &Candidate, v: f64) {
     }
 }
 
-/// The summary entry of a named effect, with its refit and bound notes.
-fn named_effect(c: &Candidate, profile: &Profile) -> NamedEffect {
+/// The summary entry of a named effect, with its refit and bound notes (the
+/// bound judged as in its round, [`bound_of`], at its final value).
+fn named_effect(exp: &dyn Experiment, c: &Candidate, profile: &Profile) -> NamedEffect {
     let v = profile.value(c.id, c.key);
     let unit = c.id.spec().params.iter().find(|p| p.key == c.key).map_or("", |p| p.unit);
     let refit = c.refit_from.map(|from| {
@@ -379,14 +401,24 @@ fn named_effect(c: &Candidate, profile: &Profile) -> NamedEffect {
         name: c.id.name().into(),
         params: c.id.spec().params.iter().map(|s| (s.key.to_string(), profile.value(c.id, s.key))).collect(),
         refit,
-        at_bound: c.at_bound(v).map(String::from),
+        at_bound: final_bound(exp, c, profile, v).map(String::from),
     }
+}
+
+/// [`bound_of`] for a named effect at `v` in the final `profile`: the two
+/// costs are simulated only where `v` is near an end.
+fn final_bound(exp: &dyn Experiment, c: &Candidate, profile: &Profile, v: f64) -> Option<&'static str> {
+    if c.near_end(v).is_none() {
+        return c.at_bound(v);
+    }
+    let here = Minimum { value: v, cost: fit_cost(exp, Some(profile.clone())), evaluations: 1 };
+    bound_of(c, here, &|end| fit_cost(exp, c.apply(profile, end)))
 }
 
 /// Refits the named effects' continuous parameters and the calibrations
 /// together (Nelder-Mead), starting from their current values. Returns the
 /// number of cost evaluations (an upper bound).
-fn refit(
+pub(crate) fn refit(
     exp: &dyn Experiment,
     profile: &mut Profile,
     named: &[(Candidate, f64)],

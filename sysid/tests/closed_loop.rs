@@ -137,6 +137,49 @@ fn rail_friction_fifty_percent_high_is_refitted_or_its_look_alike_reported() {
     }
 }
 
+/// Every rail friction level 50 % high (Coulomb, breakaway and viscous, as
+/// a wetter or dirtier rail would be), seeds 1 and 2. The drive force goes
+/// first (a Coulomb refit or its look-alike dead zone, reported ambiguous);
+/// then three candidates gain alike, fitted alone with the first held at its
+/// value: the viscous refit (6.3 % held out on seed 2), a delay refit 1 -> 0
+/// (6.5 %) and a pivot dry friction at its bound (9.8 %). Added with the first
+/// refitted jointly, the viscous refit leaves 0.0116 and the others 0.0163
+/// and 0.0144 (`select::CONTENDER_SHARE`): the viscous refit must be named,
+/// within 15 %, and nothing else. On seed 2 the delay was named before.
+#[test]
+fn every_rail_friction_level_fifty_percent_high_is_refitted_not_stood_in_for() {
+    let mut truth = RigParams::thesis();
+    truth.coulomb_n *= 1.5;
+    truth.breakaway_n *= 1.5;
+    truth.rail_viscous_n_s_per_m *= 1.5;
+    let mut true_model = nominal(Actuation::Current, &[]);
+    true_model.set("effects.stiction.breakaway_n", truth.breakaway_n).unwrap();
+    true_model.set("effects.coulomb.coulomb_n", truth.coulomb_n).unwrap();
+    true_model.set("effects.viscous.rail_viscous_n_s_per_m", truth.rail_viscous_n_s_per_m).unwrap();
+    for seed in [1, 2] {
+        let d = diagnose_balancing(&truth, &[], SECONDS, seed);
+        let floor = sysid::experiment::gap(&d.experiment, &true_model).total();
+        let (before, after) = (d.gap_before.total(), d.gap_after.total());
+        let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+        eprintln!("RESULT friction levels +50 %, seed {seed}: named {:?}, gap {before:.4} -> {after:.4}, true model {floor:.4}", d.outcome.named);
+        assert_eq!(names.len(), 2, "seed {seed}: named {names:?}");
+        let drive = &d.outcome.named[0];
+        match drive.name.as_str() {
+            "coulomb" => assert!((drive.params["coulomb_n"] - truth.coulomb_n).abs() <= 0.15 * truth.coulomb_n, "{drive:?}"),
+            other => assert!(
+                d.outcome.ambiguous.iter().any(|a| a.effects.contains(&"coulomb".to_string()) && a.effects.contains(&other.to_string())),
+                "seed {seed}: {other} named for the drive force, not reported ambiguous with coulomb: {:?}",
+                d.outcome.ambiguous
+            ),
+        }
+        let viscous = &d.outcome.named[1];
+        assert_eq!(viscous.name, "viscous", "seed {seed}: named {names:?}");
+        let v = viscous.params["rail_viscous_n_s_per_m"];
+        assert!(viscous.refit.is_some() && (v - truth.rail_viscous_n_s_per_m).abs() <= 0.15 * truth.rail_viscous_n_s_per_m, "seed {seed}: {viscous:?}");
+        assert!(after <= 1.1 * floor, "seed {seed}: gap {before} -> {after}, the true model's {floor}");
+    }
+}
+
 /// Exactly `id` named, as a refit, `key` within 15 % of `truth` (exactly,
 /// for whole numbers), not on a bound, and the gap's excess over `floor`
 /// at least halved (the closed-loop form of `common::assert_refit`, whose
