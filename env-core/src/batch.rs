@@ -35,6 +35,10 @@ const MAX_CHUNK: usize = 256;
 /// 256, where 64-env tasks cost scheduling). The split never changes
 /// results: each env draws only from its own stream.
 fn chunk_size(n: usize) -> usize {
+    if n <= MIN_CHUNK {
+        // one chunk whatever the thread count: no look-up of the pool per step
+        return MIN_CHUNK;
+    }
     n.div_ceil(rayon::current_num_threads().max(1)).clamp(MIN_CHUNK, MAX_CHUNK)
 }
 

@@ -67,7 +67,7 @@ impl Sensors {
     pub fn read_position(&self, x_m: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
         let x = x_m + gaussian(self.noise_x_m, rng);
         if self.encoder_m_per_count > 0.0 {
-            (x / self.encoder_m_per_count).round() * self.encoder_m_per_count
+            round_half_away(x / self.encoder_m_per_count) * self.encoder_m_per_count
         } else {
             x
         }
@@ -80,7 +80,7 @@ impl Sensors {
         let th = wrap_angle(theta_rad + self.angle_offset_rad + gaussian(self.noise_theta_rad, rng));
         let mut volts = (th / self.pot_rad_per_v).clamp(-self.adc_range_v, self.adc_range_v);
         if self.adc_lsb_v > 0.0 {
-            volts = (volts / self.adc_lsb_v).round() * self.adc_lsb_v;
+            volts = round_half_away(volts / self.adc_lsb_v) * self.adc_lsb_v;
         }
         volts * self.pot_rad_per_v
     }
@@ -167,4 +167,50 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
     if w == -PI { PI } else { w }
+}
+
+/// `v.round()` (half away from zero), bit for bit, without the library
+/// call: the baseline x86-64 target has no rounding instruction, so
+/// `f64::round` is a software routine, two calls a period for the
+/// quantized sensors. Truncates through an integer (exact below 2^52,
+/// where every larger value is whole already) and keeps the sign of a zero.
+#[inline(always)]
+pub(crate) fn round_half_away(v: f64) -> f64 {
+    const WHOLE_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
+    if !(v.abs() < WHOLE_FROM) {
+        return v; // whole, infinite or NaN
+    }
+    let t = ((v as i64) as f64).copysign(v);
+    let r = v - t;
+    if r >= 0.5 {
+        t + 1.0
+    } else if r <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round_half_away;
+
+    #[test]
+    fn round_half_away_is_the_library_round_bit_for_bit() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994, 0.3, -0.3, 0.7, -0.7];
+        values.extend([4_503_599_627_370_495.5, -4_503_599_627_370_495.5, 4_503_599_627_370_496.0, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE]);
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for _ in 0..200_000 {
+            // xorshift over bit patterns, scaled to the sensors' counts and beyond
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let unit = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            values.push(unit * [1.0, 10.0, 7e4, 1e9, 1e17][(x % 5) as usize]);
+        }
+        for v in values {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v:e}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+    }
 }
