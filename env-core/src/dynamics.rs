@@ -225,7 +225,6 @@ pub fn rk4(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> Stat
 #[inline]
 pub(crate) fn rk4_on<const REFERENCE: bool>(s: State, h: f64, f: impl Fn(&State, f64, f64) -> (f64, f64)) -> State {
     let (s0, c0) = sin_cos_memo(s.theta_rad);
-    let rotor = Rotor::new(s0, c0);
     let deriv = |z: &State, (sn, cs): (f64, f64)| {
         let (xdd, thdd) = f(z, sn, cs);
         [z.x_dot_m_s, xdd, z.theta_dot_rad_s, thdd]
@@ -238,11 +237,11 @@ pub(crate) fn rk4_on<const REFERENCE: bool>(s: State, h: f64, f: impl Fn(&State,
     };
     let k1 = deriv(&s, (s0, c0));
     let z2 = add(&s, &k1, 0.5 * h);
-    let k2 = deriv(&z2, rotor.at::<REFERENCE>(z2.theta_rad - s.theta_rad, z2.theta_rad));
+    let k2 = deriv(&z2, sin_cos_near_on::<REFERENCE>(s0, c0, z2.theta_rad - s.theta_rad, z2.theta_rad));
     let z3 = add(&s, &k2, 0.5 * h);
-    let k3 = deriv(&z3, rotor.at::<REFERENCE>(z3.theta_rad - s.theta_rad, z3.theta_rad));
+    let k3 = deriv(&z3, sin_cos_near_on::<REFERENCE>(s0, c0, z3.theta_rad - s.theta_rad, z3.theta_rad));
     let z4 = add(&s, &k3, h);
-    let k4 = deriv(&z4, rotor.at::<REFERENCE>(z4.theta_rad - s.theta_rad, z4.theta_rad));
+    let k4 = deriv(&z4, sin_cos_near_on::<REFERENCE>(s0, c0, z4.theta_rad - s.theta_rad, z4.theta_rad));
     let mut k = [0.0; 4];
     if REFERENCE {
         for i in 0..4 {
@@ -257,7 +256,7 @@ pub(crate) fn rk4_on<const REFERENCE: bool>(s: State, h: f64, f: impl Fn(&State,
     // The next substep starts here: rotate its trigonometry from this
     // step's start too, instead of a library call (the period's first
     // substep starts from the library's values, see `forget_sin_cos`).
-    let (se, ce) = rotor.at::<REFERENCE>(end.theta_rad - s.theta_rad, end.theta_rad);
+    let (se, ce) = sin_cos_near_on::<REFERENCE>(s0, c0, end.theta_rad - s.theta_rad, end.theta_rad);
     LAST_SIN_COS.with(|m| m.set((end.theta_rad, se, ce)));
     end
 }
@@ -296,18 +295,15 @@ pub fn forget_sin_cos() {
 }
 
 /// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by
-/// their Taylor polynomials about `theta0` in the small `d` (exact to
+/// the angle-addition formulas with Taylor series of the small `d` (exact to
 /// rounding for |d| <= 0.05 rad: the first dropped terms are below 1e-20).
 /// Larger `d` falls back to the library on `theta`.
 ///
-/// The polynomials' coefficients are the start's sine and cosine times
-/// constants, and the polynomials are evaluated in Estrin's scheme: a
-/// rotation's dependent chain is five operations deep instead of nine (the
-/// angle-addition form `s0 cos d + c0 sin d` over Horner series of `sin d`
-/// and `cos d`, before), and the stuck cart's pendulum, whose stages wait
-/// on nothing else, steps faster for it. The values differ from the
-/// library's in the last bit or two; [`reference_path`] switches a thread
-/// back to the library everywhere, which the tests use as the reference.
+/// The series are in Horner form with precomputed coefficients: no
+/// division, which took most of the rotation's time (nine dependent
+/// divisions a call before). The values differ from the library's in the
+/// last bit or two; [`reference_path`] switches a thread back to the
+/// library everywhere, which the tests use as the reference.
 #[inline]
 pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
     if reference_path() {
@@ -319,78 +315,39 @@ pub fn sin_cos_near(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
 /// [`sin_cos_near`] with the reference path decided by the caller.
 #[inline(always)]
 fn sin_cos_near_on<const REFERENCE: bool>(s0: f64, c0: f64, d: f64, theta: f64) -> (f64, f64) {
-    Rotor::new(s0, c0).at::<REFERENCE>(d, theta)
-}
-
-/// The Taylor coefficients of sin and cos about a step's start angle
-/// ([`sin_cos_near`]): taken once for the step's four rotations.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Rotor {
-    sin: [f64; 11],
-    cos: [f64; 11],
-}
-
-impl Rotor {
-    /// sin's derivatives at theta0 cycle s0, c0, -s0, -c0; cos's c0, -s0, -c0, s0.
-    #[inline(always)]
-    pub(crate) fn new(s0: f64, c0: f64) -> Self {
-        Rotor { sin: taylor_coefficients(s0, c0), cos: taylor_coefficients(c0, -s0) }
+    if d.abs() > LONG_SERIES_RAD || REFERENCE {
+        return theta.sin_cos();
     }
-
-    /// `(sin, cos)` of `theta = theta0 + d` ([`sin_cos_near`]).
-    #[inline(always)]
-    pub(crate) fn at<const REFERENCE: bool>(&self, d: f64, theta: f64) -> (f64, f64) {
-        if d.abs() > LONG_SERIES_RAD || REFERENCE {
-            return theta.sin_cos();
-        }
-        // A substep's stage angles are usually within a few mrad of its start:
-        // there the polynomials stop at d^6 (the next terms are below 1e-21).
-        if d.abs() < SHORT_SERIES_RAD {
-            (short_taylor(&self.sin, d), short_taylor(&self.cos, d))
-        } else {
-            (long_taylor(&self.sin, d), long_taylor(&self.cos, d))
-        }
-    }
+    // A substep's stage angles are usually within a few mrad of its start:
+    // there the series stop at d^5 and d^6 (the next terms are below 1e-21).
+    let (sd, cd) = if d.abs() < SHORT_SERIES_RAD { short_series(d) } else { long_series(d) };
+    (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
 }
 
-/// Below this angle step the rotation's short polynomials are exact to rounding.
+/// Below this angle step the rotation's short series are exact to rounding.
 pub(crate) const SHORT_SERIES_RAD: f64 = 0.003;
 /// Beyond this angle step the rotation takes the library's sine and cosine.
 pub(crate) const LONG_SERIES_RAD: f64 = 0.05;
 
-/// `f(theta0 + d)` to d^6 from its Taylor coefficients `a` about `theta0`
-/// ([`taylor_coefficients`]), for |d| below [`SHORT_SERIES_RAD`], in
-/// Estrin's scheme. The four-lane rotation (`crate::lanes`) writes the
-/// same operations lane-wise; the two must agree bit for bit.
+/// `(sin d, cos d)` by their Taylor series to d^5 and d^6, for |d| below
+/// [`SHORT_SERIES_RAD`]. The four-lane rotation (`crate::lanes`) writes
+/// the same Horner forms lane-wise with these coefficients; the two must
+/// agree bit for bit.
 #[inline(always)]
-pub(crate) fn short_taylor(a: &[f64; 11], d: f64) -> f64 {
+pub(crate) fn short_series(d: f64) -> (f64, f64) {
     let d2 = d * d;
-    let d4 = d2 * d2;
-    ((a[0] + a[1] * d) + d2 * (a[2] + a[3] * d)) + d4 * ((a[4] + a[5] * d) + d2 * a[6])
+    (d - d * d2 * (S3 - d2 * S5), 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6)))
 }
 
-/// [`short_taylor`] to d^10, for |d| up to [`LONG_SERIES_RAD`].
+/// `(sin d, cos d)` by their Taylor series to d^9 and d^10, for |d| up to [`LONG_SERIES_RAD`].
 #[inline(always)]
-pub(crate) fn long_taylor(a: &[f64; 11], d: f64) -> f64 {
+pub(crate) fn long_series(d: f64) -> (f64, f64) {
     let d2 = d * d;
-    let d4 = d2 * d2;
-    let d8 = d4 * d4;
-    let low = (a[0] + a[1] * d) + d2 * (a[2] + a[3] * d);
-    let mid = (a[4] + a[5] * d) + d2 * (a[6] + a[7] * d);
-    (low + d4 * mid) + d8 * ((a[8] + a[9] * d) + d2 * a[10])
+    (
+        d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9))),
+        1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10)))),
+    )
 }
-
-/// The Taylor coefficients `f^(k)(theta0) / k!` for k = 0..=10 of a
-/// function whose derivatives at `theta0` cycle `p, q, -p, -q` (sin:
-/// `p = s0, q = c0`; cos: `p = c0, q = -s0`).
-#[inline(always)]
-fn taylor_coefficients(p: f64, q: f64) -> [f64; 11] {
-    std::array::from_fn(|k| if k % 2 == 0 { p * TAYLOR[k] } else { q * TAYLOR[k] })
-}
-
-/// `(-1)^(k/2) / k!` for k = 0..=10 (integer division): the signed
-/// reciprocal factorials of the cycling derivatives.
-pub(crate) const TAYLOR: [f64; 11] = [1.0, 1.0, -0.5, -S3, C4, S5, -C6, -S7, C8, S9, -C10];
 
 pub(crate) const S3: f64 = 1.0 / 6.0;
 pub(crate) const S5: f64 = 1.0 / 120.0;

@@ -117,7 +117,7 @@ mod vector {
     //! `Body::accelerations_sc` and `dynamics::rk4` line for line.
 
     use super::*;
-    use crate::dynamics::{LONG_SERIES_RAD, SHORT_SERIES_RAD, TAYLOR};
+    use crate::dynamics::{C10, C4, C6, C8, LONG_SERIES_RAD, S3, S5, S7, S9, SHORT_SERIES_RAD};
     use crate::sim::{begin_period, end_period};
     use crate::simd4::{F4, M4};
 
@@ -289,18 +289,23 @@ mod vector {
         -(drive + c.ml * thd * thd * sn - c.ml * cs * thdd)
     }
 
-    /// `dynamics::sin_cos_near` in each lane: the short polynomials, the
-    /// long ones only where a lane needs them, the library's values for a
-    /// lane whose step is beyond both.
+    /// `dynamics::sin_cos_near` in each lane: the short series, the long
+    /// ones only where a lane needs them, the library's values for a lane
+    /// whose step is beyond both.
     #[inline(always)]
-    fn sin_cos_near(r: &Rotor4, d: F4, theta: F4) -> (F4, F4) {
-        let mut s = short_taylor(&r.sin, d);
-        let mut c = short_taylor(&r.cos, d);
+    fn sin_cos_near(s0: F4, c0: F4, d: F4, theta: F4) -> (F4, F4) {
+        // `short_series` and `long_series` of `crate::dynamics`, lane-wise
+        let d2 = d * d;
+        let mut sd = d - d * d2 * (S3 - d2 * S5);
+        let mut cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6));
         let short = d.abs().lt(F4::splat(SHORT_SERIES_RAD));
         if short.bits() != 0b1111 {
-            s = short.select(s, long_taylor(&r.sin, d));
-            c = short.select(c, long_taylor(&r.cos, d));
+            let long = d - d * d2 * (S3 - d2 * (S5 - d2 * (S7 - d2 * S9)));
+            let long_c = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * (C6 - d2 * (C8 - d2 * C10))));
+            sd = short.select(sd, long);
+            cd = short.select(cd, long_c);
         }
+        let (s, c) = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
         let far = F4::splat(LONG_SERIES_RAD).lt(d.abs());
         if !far.any() {
             return (s, c);
@@ -313,57 +318,18 @@ mod vector {
         (F4::from_array(s), F4::from_array(c))
     }
 
-    /// `dynamics::Rotor` lane-wise: the step's Taylor coefficients of sin and cos.
-    struct Rotor4 {
-        sin: [F4; 11],
-        cos: [F4; 11],
-    }
-
-    impl Rotor4 {
-        #[inline(always)]
-        fn new(s0: F4, c0: F4) -> Self {
-            Rotor4 { sin: taylor_coefficients(s0, c0), cos: taylor_coefficients(c0, -s0) }
-        }
-    }
-
-    /// `dynamics::short_taylor` lane-wise, the same operations in the same order.
-    #[inline(always)]
-    fn short_taylor(a: &[F4; 11], d: F4) -> F4 {
-        let d2 = d * d;
-        let d4 = d2 * d2;
-        ((a[0] + a[1] * d) + d2 * (a[2] + a[3] * d)) + d4 * ((a[4] + a[5] * d) + d2 * a[6])
-    }
-
-    /// `dynamics::long_taylor` lane-wise.
-    #[inline(always)]
-    fn long_taylor(a: &[F4; 11], d: F4) -> F4 {
-        let d2 = d * d;
-        let d4 = d2 * d2;
-        let d8 = d4 * d4;
-        let low = (a[0] + a[1] * d) + d2 * (a[2] + a[3] * d);
-        let mid = (a[4] + a[5] * d) + d2 * (a[6] + a[7] * d);
-        (low + d4 * mid) + d8 * ((a[8] + a[9] * d) + d2 * a[10])
-    }
-
-    /// `dynamics::taylor_coefficients` lane-wise.
-    #[inline(always)]
-    fn taylor_coefficients(p: F4, q: F4) -> [F4; 11] {
-        std::array::from_fn(|k| if k % 2 == 0 { p * TAYLOR[k] } else { q * TAYLOR[k] })
-    }
-
     /// One RK4 step of each lane over `h` (`dynamics::rk4`), from the
     /// start's sine and cosine; returns the end states and the end angles'
     /// sine and cosine, rotated from the start's.
     #[inline(always)]
     fn rk4<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, h: f64) -> (States, F4, F4) {
-        let r = Rotor4::new(s0, c0);
         let k1 = deriv(c, m, s, s0, c0);
-        let k2 = stage(c, m, s, &r, &advance(s, &k1, 0.5 * h));
-        let k3 = stage(c, m, s, &r, &advance(s, &k2, 0.5 * h));
-        let k4 = stage(c, m, s, &r, &advance(s, &k3, h));
+        let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
+        let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
+        let k4 = stage(c, m, s, s0, c0, &advance(s, &k3, h));
         let k: [F4; 4] = std::array::from_fn(|i| (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (1.0 / 6.0));
         let end = advance(s, &k, h);
-        let (se, ce) = sin_cos_near(&r, end.th - s.th, end.th);
+        let (se, ce) = sin_cos_near(s0, c0, end.th - s.th, end.th);
         (end, se, ce)
     }
 
@@ -376,8 +342,8 @@ mod vector {
 
     /// A stage's derivative at `z`, its trigonometry rotated from the step's start `s`.
     #[inline(always)]
-    fn stage<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, r: &Rotor4, z: &States) -> [F4; 4] {
-        let (sn, cs) = sin_cos_near(r, z.th - s.th, z.th);
+    fn stage<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, z: &States) -> [F4; 4] {
+        let (sn, cs) = sin_cos_near(s0, c0, z.th - s.th, z.th);
         deriv(c, m, z, sn, cs)
     }
 

@@ -172,23 +172,18 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// `v.round()` (half away from zero), bit for bit, without the library
 /// call: the baseline x86-64 target has no rounding instruction, so
 /// `f64::round` is a software routine, two calls a period for the
-/// quantized sensors. Truncates through an integer (exact below 2^52,
-/// where every larger value is whole already) and keeps the sign of a zero.
+/// quantized sensors. Adds the largest double below one half (towards `v`'s
+/// sign) and truncates through an integer, exact below 2^52, where every
+/// larger value is whole already; keeps the sign of a zero. No branch on the
+/// fraction: the sensor noise makes it unpredictable.
 #[inline(always)]
 pub(crate) fn round_half_away(v: f64) -> f64 {
     const WHOLE_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
+    const BELOW_HALF: f64 = 0.499_999_999_999_999_94;
     if !(v.abs() < WHOLE_FROM) {
         return v; // whole, infinite or NaN
     }
-    let t = ((v as i64) as f64).copysign(v);
-    let r = v - t;
-    if r >= 0.5 {
-        t + 1.0
-    } else if r <= -0.5 {
-        t - 1.0
-    } else {
-        t
-    }
+    (((v + BELOW_HALF.copysign(v)) as i64) as f64).copysign(v)
 }
 
 #[cfg(test)]

@@ -146,15 +146,6 @@ _VERSIONS = """
       arithmetic (`env-core/src/lanes.rs`), the scalar operations in the same
       order: every result is unchanged, bit for bit (checked against the
       scalar path in every branch of a substep, `env-core/tests/lanes.rs`).
-    * v0, single-env speed: the stage rotations evaluate the Taylor
-      polynomials of sin and cos about the substep's start in Estrin's scheme
-      (they were the angle-addition formulas over Horner series of the step),
-      which shortens each rotation's dependent chain: values differ from
-      before in the last bits, checked against the reference path as above
-      (`env-core/tests/fast_path.rs`: a rotation within 1e-15 of the library,
-      10 s of closed loop within 1e-9). The four-lane path does the same
-      operations, bit for bit. The quantized sensors round without a library
-      call, bit for bit as before.
 """
 
 
