@@ -77,7 +77,7 @@ impl Candidate {
     /// The end of the range within the coarse grid's outer cell of `v`
     /// (side and value), other than a natural zero; `None` for whole
     /// numbers, which are tried one by one. A fit there may be pushing
-    /// against the range: [`crate::select`] compares its cost with the end's.
+    /// against the range: [`bound_of`] compares its cost with the end's.
     pub fn near_end(&self, v: f64) -> Option<(&'static str, f64)> {
         if self.scale == Scale::Integer {
             return None;

@@ -33,8 +33,7 @@ pub fn contenders(order: &[CandidateResult], look_alike_decided: bool, refitted:
     if !refitted {
         return 1;
     }
-    let id = |name: &str| EffectId::ALL.iter().copied().find(|i| i.name() == name);
-    let partners = |r: &CandidateResult| match (id(&first.name), id(&r.name)) {
+    let partners = |r: &CandidateResult| match (EffectId::from_name(&first.name), EffectId::from_name(&r.name)) {
         (Some(a), Some(b)) => crate::lookalike::are_look_alikes(a, b),
         _ => false,
     };
@@ -76,12 +75,11 @@ pub fn try_named(exp: &dyn Experiment, s: &State, opts: &Options, c: &Candidate,
 }
 
 /// The round's note on its contenders: gains alike, decided by the gap
-/// after the joint refit.
-pub fn contest_note(tried: &[(CandidateResult, Trial)]) -> String {
+/// after the joint refit (`chosen`, the one named).
+pub fn contest_note(tried: &[(CandidateResult, Trial)], chosen: &str) -> String {
     let each: Vec<String> =
         tried.iter().map(|(r, t)| format!("{} (held-out gain {:.1} %) leaves {:.4}", r.name, 100.0 * r.gain, t.gap)).collect();
-    let best = tried.iter().min_by(|a, b| a.1.gap.total_cmp(&b.1.gap)).map_or("", |(r, _)| r.name.as_str());
-    format!("contenders with gains alike, each added with the named effects refitted: {}; {best} named", each.join(", "))
+    format!("contenders with gains alike, each added with the named effects refitted: {}; {chosen} named", each.join(", "))
 }
 
 #[cfg(test)]

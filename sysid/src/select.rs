@@ -304,6 +304,8 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         };
         let state = State { profile: &profile, named: &named, calibrated: &calibrated };
         let lead = contenders(&order, look_alikes.is_some(), !named.is_empty() || !opts.calibrate.is_empty());
+        // Every contender is tried; past them, the first candidate that does
+        // not make the gap worse (if no contender did) ends the search.
         let mut tried: Vec<(CandidateResult, Trial)> = Vec::new();
         for (k, best) in order.iter().enumerate() {
             if k >= lead && !tried.is_empty() {
@@ -318,8 +320,9 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
             }
             tried.push((best.clone(), trial));
         }
-        let contest = (tried.len() >= 2).then(|| contest_note(&tried));
-        let chosen = tried.into_iter().min_by(|a, b| a.1.gap.total_cmp(&b.1.gap)).map(|(best, t)| {
+        let lowest = (0..tried.len()).min_by(|&a, &b| tried[a].1.gap.total_cmp(&tried[b].1.gap));
+        let contest = lowest.filter(|_| tried.len() >= 2).map(|k| contest_note(&tried, &tried[k].0.name));
+        let chosen = lowest.map(|k| tried.swap_remove(k)).map(|(best, t)| {
             (profile, named, calibrated) = (t.profile, t.named, t.calibrated);
             (best, t.c)
         });
