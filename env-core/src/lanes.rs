@@ -2,7 +2,9 @@
 //! vector arithmetic, every other case on the scalar path.
 //!
 //! Most substeps of a batch are the same arithmetic in every env: a sliding
-//! cart between the rail's ends, the motor switch unchanged, one RK4 step.
+//! or held cart between the rail's ends, the motor switch unchanged, one
+//! RK4 step; or, where a sliding cart stops inside the substep, the step
+//! cut at the stop and the rest of it held or sliding on (two more).
 //! Four envs run that step in one set of 256-bit AVX instructions
 //! ([`crate::simd4`]) where the CPU has AVX2, detected at run time; without
 //! it (or off x86-64) the four envs take the scalar path one by one. The
@@ -11,8 +13,9 @@
 //! is bit for bit what [`crate::sim::step_env`] gives a lone env: the
 //! tests compare them exactly.
 //!
-//! A lane whose substep is not smooth (the cart stuck or reversing inside
-//! it, at or reaching a rail end, crossing the soft-limit switch) is redone
+//! A lane whose substep is not smooth (the cart breaking away while held,
+//! or stopping twice, inside it; at or reaching a rail end; crossing the
+//! soft-limit switch) is redone
 //! from the substep's start by the scalar [`crate::sim::drive_substep`], with the
 //! thread's remembered sine and cosine set to the lane's own. A model this
 //! path does not cover ([`covers`]: no pendulum, the reference arithmetic)
@@ -220,6 +223,12 @@ mod vector {
     }
 
     impl Memories {
+        /// `if flag { a } else { b }` in each lane.
+        #[inline(always)]
+        fn select(m: M4, a: &Memories, b: &Memories) -> Memories {
+            Memories { th: m.select(a.th, b.th), s: m.select(a.s, b.s), c: m.select(a.c, b.c) }
+        }
+
         /// `crate::dynamics::sin_cos_memo` in each lane: the remembered
         /// values where the angle matches, else the library's (remembered).
         #[inline(always)]
@@ -318,19 +327,77 @@ mod vector {
         (F4::from_array(s), F4::from_array(c))
     }
 
-    /// One RK4 step of each lane over `h` (`dynamics::rk4`), from the
+    /// One RK4 step of each lane over its `h` (`dynamics::rk4`), from the
     /// start's sine and cosine; returns the end states and the end angles'
     /// sine and cosine, rotated from the start's.
     #[inline(always)]
-    fn rk4<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, h: f64) -> (States, F4, F4) {
+    fn rk4<const FULL: bool>(c: &Coefficients<'_, FULL>, m: &Motion, s: &States, s0: F4, c0: F4, h: F4) -> (States, F4, F4) {
         let k1 = deriv(c, m, s, s0, c0);
         let k2 = stage(c, m, s, s0, c0, &advance(s, &k1, 0.5 * h));
         let k3 = stage(c, m, s, s0, c0, &advance(s, &k2, 0.5 * h));
         let k4 = stage(c, m, s, s0, c0, &advance(s, &k3, h));
-        let k: [F4; 4] = std::array::from_fn(|i| (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (1.0 / 6.0));
+        // (a function, not `array::from_fn`: its closure is compiled without AVX)
+        let k = [rk4_mean(&k1, &k2, &k3, &k4, 0), rk4_mean(&k1, &k2, &k3, &k4, 1), rk4_mean(&k1, &k2, &k3, &k4, 2), rk4_mean(&k1, &k2, &k3, &k4, 3)];
         let end = advance(s, &k, h);
         let (se, ce) = sin_cos_near(s0, c0, end.th - s.th, end.th);
         (end, se, ce)
+    }
+
+    /// A substep whose sliding cart reached a velocity zero inside it, for
+    /// each lane, as the scalar substep takes it (`Model::slide_or_stick`'s
+    /// cut, then `Model::substep_on_rail`'s second pass): the step redone to
+    /// the zero, the cart at rest there, and the time left either held by
+    /// friction or sliding the way the net force breaks it away. `first` is
+    /// the first pass's end; `cut` the lanes that stopped.
+    ///
+    /// Returns the end, the memory it leaves, and where that is the scalar
+    /// substep's own result: not where the second pass would cut again (a
+    /// breakaway while held, another zero), which the caller leaves to the
+    /// scalar path. Under random commands one lane-substep in 18 stops
+    /// inside; redone on the scalar path, those took 19 % of a batch step.
+    #[inline(always)]
+    fn cut_at_rest<const FULL: bool>(
+        c: &Coefficients<'_, FULL>,
+        m: &Motion,
+        z: &States,
+        (first, se, ce): (&States, F4, F4),
+        (h, cut): (f64, M4),
+        drive: F4,
+    ) -> (States, Memories, M4) {
+        let zero = F4::splat(0.0);
+        let h = F4::splat(h);
+        // The thread remembers the first pass's end angle; the redo from
+        // the start looks its own up: the library's values, unless the
+        // angle did not move. (Only for the lanes that cut: the others'
+        // results are not used, and the library call is what costs.)
+        let mut memory = Memories { th: cut.select(first.th, z.th), s: se, c: ce };
+        let v0 = z.xd;
+        let tau = v0.eq(zero).select(h, h * v0 / (v0 - first.xd));
+        let (s0, c0) = memory.recall(z.th);
+        let (mut rest, s1, c1) = rk4(c, m, z, s0, c0, tau);
+        rest.xd = zero;
+        let left = h - tau;
+        // (the scalar loop's end: no second pass over what is left of `h`)
+        let done = left.le(F4::splat(1e-9) * h);
+        let hold = holding(c, s1, c1, rest.thd, drive);
+        let held = hold.abs().le(c.breakaway);
+        let second = Motion { u: m.u, sign: -hold.signum(), stuck: held };
+        let (next, s2, c2) = rk4(c, &second, &rest, s1, c1, left);
+        let moved = States { x: held.select(rest.x, next.x), xd: held.select(zero, next.xd), th: next.th, thd: next.thd };
+        // held to the end (`Model::stay_stuck`), or sliding on without another zero
+        let (g0, g1) = (hold.abs() - c.breakaway, holding(c, s2, c2, next.thd, drive).abs() - c.breakaway);
+        let stays = g1.le(zero).or(zero.le(g0));
+        let slides = (next.xd * second.sign).lt(zero).not();
+        let fits = done.or(hold.eq(hold).and(held.and(stays).or(held.not().and(slides))));
+        let rested = Memories { th: rest.th, s: s1, c: c1 };
+        let end = States::select(done, &rest, &moved);
+        (end, Memories::select(done, &rested, &Memories { th: next.th, s: s2, c: c2 }), fits)
+    }
+
+    /// Component `i` of RK4's weighted mean of the stage derivatives.
+    #[inline(always)]
+    fn rk4_mean(k1: &[F4; 4], k2: &[F4; 4], k3: &[F4; 4], k4: &[F4; 4], i: usize) -> F4 {
+        (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (1.0 / 6.0)
     }
 
     /// The state derivative `[x', x'', theta', theta'']` of each lane at `z`.
@@ -349,8 +416,28 @@ mod vector {
 
     /// `s + a k`.
     #[inline(always)]
-    fn advance(s: &States, k: &[F4; 4], a: f64) -> States {
+    fn advance(s: &States, k: &[F4; 4], a: F4) -> States {
         States { x: s.x + a * k[0], xd: s.xd + a * k[1], th: s.th + a * k[2], thd: s.thd + a * k[3] }
+    }
+
+    /// Where a substep's end lies for the scalar substep's last checks.
+    struct Bounds {
+        rail: F4,
+        soft: F4,
+        /// Whether each lane has a soft-limit switch.
+        soft_switch: M4,
+        /// Whether the switch let the motor run at the substep's start.
+        enabled: M4,
+    }
+
+    impl Bounds {
+        /// Whether the end `e` is the substep's end: inside the rail's
+        /// ends (`Model::substep`), the motor switch as at the start
+        /// (`sim::drive_substep`).
+        #[inline(always)]
+        fn inside(&self, e: &States) -> M4 {
+            e.x.abs().le(self.rail).and(same(e.x.abs().lt(self.soft), self.enabled).or(self.soft_switch.not()))
+        }
     }
 
     /// `a == b` of two flag sets.
@@ -420,12 +507,14 @@ mod vector {
             let drive = c.gain * u - c.motor_damping * 0.0;
             let hold0 = if at_rest.any() { holding(&c, s0, c0, z.thd, drive) } else { F4::splat(0.0) };
             let stuck = at_rest.and(hold0.abs().le(c.breakaway));
-            // Smooth from the start: between the ends, sliding or held, and a number.
-            let candidate = z.x.abs().lt(rail).and(at_rest.not().or(stuck)).and(z.xd.eq(z.xd));
-            // `f64::signum` where there is dry friction, else 0
-            let sign = dry.select(z.xd.signum(), F4::splat(0.0));
+            // Smooth from the start: between the ends, and numbers.
+            let candidate = z.x.abs().lt(rail).and(z.xd.eq(z.xd)).and(hold0.eq(hold0));
+            // `f64::signum` where there is dry friction, else 0; a cart
+            // breaking away from rest slides along the net force
+            // (`RailFriction::breaks_away`)
+            let sign = at_rest.and(stuck.not()).select(-hold0.signum(), dry.select(z.xd.signum(), F4::splat(0.0)));
             let motion = Motion { u, sign, stuck };
-            let (next, se, ce) = rk4(&c, &motion, &z, s0, c0, h);
+            let (next, se, ce) = rk4(&c, &motion, &z, s0, c0, F4::splat(h));
             let held = if stuck.any() {
                 // still held at the end (else breakaway is located inside the substep)
                 let hold1 = holding(&c, se, ce, next.thd, drive);
@@ -434,14 +523,23 @@ mod vector {
             } else {
                 M4::none()
             };
-            let slid = dry.and((next.xd * sign).lt(F4::splat(0.0))).not()
-                .and(next.x.abs().le(rail))
-                .and(same(next.x.abs().lt(soft), enabled).or(soft_switch.not()));
-            let smooth = candidate.and(stuck.and(held).or(stuck.not().and(slid)));
+            // (a function, not a closure: a closure is compiled without AVX)
+            let bounds = Bounds { rail, soft, soft_switch, enabled };
+            let crossed = dry.and((next.xd * sign).lt(F4::splat(0.0)));
+            let smooth = candidate.and(stuck.and(held).or(stuck.not().and(crossed.not()).and(bounds.inside(&next))));
             let moved = States { x: stuck.select(z.x, next.x), xd: stuck.select(F4::splat(0.0), next.xd), th: next.th, thd: next.thd };
             let before = (z, memory);
-            z = States::select(smooth, &moved, &z);
-            memory = Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) };
+            let mut after = (States::select(smooth, &moved, &z), Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) });
+            let cut = candidate.and(stuck.not()).and(crossed);
+            let smooth = if cut.any() {
+                let (end, end_memory, fits) = cut_at_rest(&c, &motion, &z, (&next, se, ce), (h, cut), drive);
+                let cut_smooth = cut.and(fits).and(bounds.inside(&end));
+                after = (States::select(cut_smooth, &end, &after.0), Memories::select(cut_smooth, &end_memory, &after.1));
+                smooth.or(cut_smooth)
+            } else {
+                smooth
+            };
+            (z, memory) = after;
             if smooth.bits() != 0b1111 {
                 (z, memory) = scalar_lanes(models, smooth, before, (z, memory), (&amp.to_array(), &targets), (h, &lags), enabled);
             }

@@ -57,6 +57,11 @@ impl Seen {
 /// `profile`; every period's states, readings and applied commands compared
 /// bit for bit.
 fn compare_four(profile: &Profile, seed: u64) -> Seen {
+    compare_four_under(profile, seed, command)
+}
+
+/// [`compare_four`] under `command(lane, period, reading)`.
+fn compare_four_under(profile: &Profile, seed: u64, mut command: impl FnMut(usize, usize, &[f64; 4]) -> f64) -> Seen {
     let model = Model::from_profile(profile).unwrap();
     assert!(covers(&model), "the lanes do not cover {}", profile.name);
     let starts = [[0.02, 0.0, 0.1, 0.0], [0.0, 0.0, 2.0, 0.0], [0.3, 3.0, 0.3, 0.0], [0.1, 0.0, 3.0, 0.0]];
@@ -96,6 +101,54 @@ fn four_lanes_equal_four_lone_envs_bit_for_bit_in_every_branch() {
         assert!(seen.past_soft_limit > 10, "seed {seed}: never past the soft limit: {seen:?}");
         assert!(seen.at_rail_end > 10, "seed {seed}: never at a rail end: {seen:?}");
         assert!(seen.fast_swing > 0, "seed {seed}: no stage step beyond the series: {seen:?}");
+    }
+}
+
+/// Commands drawn afresh every period over the rig's +-12 A, as a policy
+/// exploring from scratch sends them: the cart reverses inside a substep
+/// every few periods, then stays held for the rest of it, breaks away again
+/// inside it, or reverses twice, which the lanes take in vector arithmetic
+/// where they can and on the scalar path where they cannot.
+#[test]
+fn four_lanes_equal_lone_envs_under_random_commands() {
+    use rand::{RngExt, SeedableRng};
+    for seed in [1, 2] {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let seen = compare_four_under(&Profile::report_rig(), seed, |_, _, _| rng.random_range(-12.0..12.0));
+        assert!(seen.stuck > 100 && seen.moving > 1000, "seed {seed}: {seen:?}");
+    }
+}
+
+/// Single periods from states drawn near the stick-slip switches: a cart
+/// creeping at a few mm/s (it stops inside the first substeps) under a
+/// pendulum swinging up to 30 rad/s, whose reaction can break the cart away
+/// again or make it reverse twice within one substep: the lanes' second
+/// pass after a stop (held, breaking away, or left to the scalar path when
+/// it would cut again) against lone envs, bit for bit.
+#[test]
+fn four_lanes_equal_lone_envs_from_starts_at_the_stick_slip_switches() {
+    use rand::{RngExt, SeedableRng};
+    let model = Model::from_profile(&Profile::report_rig()).unwrap();
+    let scenario = Scenario { initial: InitialState::fixed([0.0; 4]), kicks: vec![] };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+    for group in 0..20_000u64 {
+        let draw = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+            let xd = rng.random_range(-0.01..0.01) * if rng.random_bool(0.1) { 0.0 } else { 1.0 };
+            State::from_array([rng.random_range(-0.3..0.3), xd, rng.random_range(-3.2..3.2), rng.random_range(-30.0..30.0)])
+        };
+        let starts: [State; 4] = std::array::from_fn(|_| draw(&mut rng));
+        let u: [f64; 4] = std::array::from_fn(|_| rng.random_range(-12.0..12.0));
+        let mut lanes: Vec<EnvSlot> = (0..4).map(|l| EnvSlot::new(model, group * 4 + l)).collect();
+        let mut alone = lanes.clone();
+        let (mut z, mut w) = (starts, starts);
+        let [a, b, c, d] = &mut lanes[..] else { unreachable!() };
+        let [za, zb, zc, zd] = &mut z;
+        let (out, _) = step_four([a, b, c, d], [za, zb, zc, zd], u, &scenario);
+        for l in 0..4 {
+            let expected = step_env(&mut alone[l], &mut w[l], u[l], &scenario);
+            assert_eq!(out[l], expected, "group {group} lane {l} from {:?} under {} A: reading", starts[l], u[l]);
+            assert_eq!(z[l], w[l], "group {group} lane {l} from {:?} under {} A: state", starts[l], u[l]);
+        }
     }
 }
 
