@@ -312,8 +312,8 @@ impl Batch {
 /// Steps the active envs of one chunk: those whose model the four-lane
 /// path covers in groups of four ([`crate::lanes`]), the rest (and a last
 /// group short of four, and every env unless `grouped`) one by one. Each env draws only from its own
-/// stream and starts its period from a forgotten sine and cosine, so the
-/// grouping never changes a result.
+/// stream and starts its period from its own remembered sine and cosine
+/// (`EnvSlot::trig_memory`), so the grouping never changes a result.
 fn step_chunk(lanes: Lanes<'_>, is_active: impl Fn(usize) -> bool, scenario: &Scenario, grouped: bool) {
     let (((((x, xd), th), thd), obs), (slots, u)) = lanes;
     let mut group = [0usize; LANES];

@@ -254,8 +254,8 @@ pub(crate) fn rk4_on<const REFERENCE: bool>(s: State, h: f64, f: impl Fn(&State,
     }
     let end = add(&s, &k, h);
     // The next substep starts here: rotate its trigonometry from this
-    // step's start too, instead of a library call (the period's first
-    // substep starts from the library's values, see `forget_sin_cos`).
+    // step's start too, instead of a library call (and the next period's
+    // first substep, from the env's `EnvSlot::trig_memory`).
     let (se, ce) = sin_cos_near_on::<REFERENCE>(s0, c0, end.theta_rad - s.theta_rad, end.theta_rad);
     LAST_SIN_COS.with(|m| m.set((end.theta_rad, se, ce)));
     end
@@ -284,15 +284,6 @@ pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
     })
 }
 
-/// Forgets the remembered angle, so the next [`sin_cos_memo`] calls the
-/// library. Each control period starts with it ([`crate::sim::step_env`]):
-/// the rotations never chain across periods, and a period's values depend
-/// only on its own env, never on which env the thread stepped before (env i
-/// of a batch equals a lone env, whatever the thread count).
-#[inline]
-pub fn forget_sin_cos() {
-    LAST_SIN_COS.with(|m| m.set((f64::NAN, 0.0, 0.0)));
-}
 
 /// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by
 /// the angle-addition formulas with Taylor series of the small `d` (exact to

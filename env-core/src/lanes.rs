@@ -43,7 +43,6 @@ pub const LANES: usize = 4;
 /// [`crate::dynamics::sin_cos_memo`]); `NAN` angle: nothing remembered.
 pub type Memory = (f64, f64, f64);
 
-const FORGOTTEN: Memory = (f64::NAN, 0.0, 0.0);
 
 /// Whether a model's periods can run on this path: the effects whose
 /// arithmetic it does not carry are off, and the thread is not on the
@@ -75,7 +74,7 @@ pub fn step_four(
     }
     let _ = in_step;
     let mut readings = [[0.0; 4]; LANES];
-    let mut memory = [FORGOTTEN; LANES];
+    let mut memory = [crate::sim::FORGOTTEN; LANES];
     for (l, (slot, state)) in slots.into_iter().zip(states).enumerate() {
         readings[l] = step_env(slot, state, commands[l], scenario);
         memory[l] = sin_cos_memory();
@@ -460,26 +459,29 @@ mod vector {
         let models = [&slots[0].model, &slots[1].model, &slots[2].model, &slots[3].model];
         let start = [*states[0], *states[1], *states[2], *states[3]];
         let amps = [slots[0].amp_state, slots[1].amp_state, slots[2].amp_state, slots[3].amp_state];
+        let trig = [slots[0].trig_memory, slots[1].trig_memory, slots[2].trig_memory, slots[3].trig_memory];
         // the effects with per-lane terms compiled in only where a lane has one
         let full = models.iter().any(|m| m.amp.time_constant_s > 0.0 || m.friction.has_stribeck() || m.body.has_dry_pivot());
         let z = States::from_lanes(&start);
-        let (end, memory, amps) = if full { substeps::<true>(models, z, targets, amps) } else { substeps::<false>(models, z, targets, amps) };
+        let (end, memory, amps) = if full { substeps::<true>(models, z, trig, targets, amps) } else { substeps::<false>(models, z, trig, targets, amps) };
         let end = end.lanes();
         let mut readings = [[0.0; 4]; LANES];
         for l in 0..LANES {
+            slots[l].trig_memory = memory[l];
             readings[l] = end_period(slots[l], states[l], end[l], amps[l]);
         }
         (readings, memory)
     }
 
     /// The period's substeps of four lanes from `z` and amplifier outputs
-    /// `amps`, starting from a forgotten memory (each period starts from the
-    /// library's sine and cosine); returns the end states, each lane's
-    /// memory and the amplifier outputs at the end.
+    /// `amps`, starting from each env's memory (`EnvSlot::trig_memory`);
+    /// returns the end states, each lane's memory and the amplifier outputs
+    /// at the end.
     #[inline(always)]
     fn substeps<const FULL: bool>(
         models: [&Model; LANES],
         mut z: States,
+        trig: [Memory; LANES],
         targets: [f64; LANES],
         amps: [f64; LANES],
     ) -> (States, [Memory; LANES], [f64; LANES]) {
@@ -495,7 +497,7 @@ mod vector {
         let lagged = M4::from_bools(lags.map(|g| g.on));
         let (mean_factor, end_factor) = (F4::from_array(lags.map(|g| g.mean_factor)), F4::from_array(lags.map(|g| g.end_factor)));
         let mut amp = F4::from_array(amps);
-        let mut memory = Memories { th: F4::splat(f64::NAN), s: F4::splat(0.0), c: F4::splat(0.0) };
+        let mut memory = Memories { th: F4::from_array(trig.map(|m| m.0)), s: F4::from_array(trig.map(|m| m.1)), c: F4::from_array(trig.map(|m| m.2)) };
         for _ in 0..models[0].substeps {
             let enabled = z.x.abs().lt(soft);
             let mean = if FULL { lagged.select(target + (amp - target) * mean_factor, target) } else { target };

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::actuator::{DelayLine, Lag};
-use crate::dynamics::State;
+use crate::dynamics::{set_sin_cos_memory, sin_cos_memory, State};
 use crate::error::ConfigError;
 use crate::model::Model;
 use crate::observation::Observer;
@@ -15,6 +15,9 @@ use crate::profile::Profile;
 use crate::randomize::sample_model;
 use crate::scenario::Scenario;
 use crate::sensors::{Observation, SensorMemory};
+
+/// Nothing remembered: the next `sin_cos_memo` calls the library.
+pub(crate) const FORGOTTEN: (f64, f64, f64) = (f64::NAN, 0.0, 0.0);
 
 /// Everything about one environment except its rigid-body state.
 #[derive(Debug, Clone)]
@@ -36,6 +39,13 @@ pub struct EnvSlot {
     /// What the policy sees, when the batch keeps an observer
     /// ([`crate::Batch::set_observer`]); the physics never reads it.
     pub observer: Option<Observer>,
+    /// The `(angle, sin, cos)` this env's last period ended on
+    /// ([`crate::dynamics::sin_cos_memo`]), where its next period starts
+    /// ([`step_env`]): the angle is the state's, so the period's first
+    /// substep rotates from it instead of calling the library. Kept per
+    /// env, not per thread, so an env's values never depend on which env
+    /// its thread stepped before; `NAN` angle after a reset.
+    pub trig_memory: (f64, f64, f64),
 }
 
 impl EnvSlot {
@@ -50,6 +60,7 @@ impl EnvSlot {
             measurement_line: DelayLine::filled([0.0; 4]),
             sensor_memory: SensorMemory::default(),
             observer: None,
+            trig_memory: FORGOTTEN,
         }
     }
 
@@ -94,6 +105,7 @@ fn start_episode(slot: &mut EnvSlot, state: &mut State, model: Model, scenario: 
     slot.amp_state = 0.0;
     slot.applied = 0.0;
     slot.command_line = DelayLine::filled(0.0);
+    slot.trig_memory = FORGOTTEN;
     let obs = slot.model.sensors.prime(&mut slot.sensor_memory, state, &mut slot.rng);
     slot.measurement_line = DelayLine::filled(obs);
     obs
@@ -132,7 +144,7 @@ pub(crate) fn drive_substep(m: &Model, s: State, amp: f64, target: f64, (h, lag)
 /// observation taken at its end.
 #[inline]
 pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &Scenario) -> Observation {
-    crate::dynamics::forget_sin_cos();
+    set_sin_cos_memory(slot.trig_memory);
     let target = begin_period(slot, state, command, scenario);
     let m = &slot.model;
     let h = m.substep_s();
@@ -143,6 +155,7 @@ pub fn step_env(slot: &mut EnvSlot, state: &mut State, command: f64, scenario: &
         s = drive_substep(m, s, amp, target, (h, &lag), m.motor_enabled(s.x_m));
         amp = lag.end(amp, target);
     }
+    slot.trig_memory = sin_cos_memory();
     end_period(slot, state, s, amp)
 }
 

@@ -109,3 +109,29 @@ fn driven_swing_with_every_effect_matches_the_reference_path_to_1e_9() {
         assert_eq!(fast_read, slow_read, "seed {seed}: a quantized reading changed");
     }
 }
+
+/// Each env's periods start from the sine and cosine its last period ended
+/// on (`EnvSlot::trig_memory`), so the rotations chain over a whole
+/// episode: 200 000 periods (a million substeps, 17 minutes of rig time)
+/// of a pendulum swung round and round over a cart driven to and fro. The
+/// remembered values stay within a few ulps of the library's for the
+/// remembered angle, and a reset forgets them.
+#[test]
+fn chained_rotations_stay_on_the_library_over_a_long_episode() {
+    let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 2.5, 3.0]), kicks: vec![] };
+    let mut b = Batch::new(Profile::report_rig(), sc, 1, 0).unwrap();
+    let (mut worst, mut chained): (f64, usize) = (0.0, 0);
+    for k in 0..200_000 {
+        // a period starts from the memory where it holds the state's angle
+        chained += usize::from(b.slot(0).trig_memory.0 == b.state(0).theta_rad);
+        b.step(&[if (k / 300) % 2 == 0 { 3.0 } else { -3.0 }]).unwrap();
+        let (theta, s, c) = b.slot(0).trig_memory;
+        assert_eq!(theta, b.state(0).theta_rad, "the memory is the state's angle");
+        let (ls, lc) = theta.sin_cos();
+        worst = worst.max((s - ls).abs()).max((c - lc).abs());
+    }
+    assert!(worst < 1e-13, "chained rotations drifted {worst:e} from the library");
+    assert_eq!(chained, 200_000 - 1, "every period but the first starts from the last one's end");
+    b.reset_env(0, None).unwrap();
+    assert!(b.slot(0).trig_memory.0.is_nan(), "a reset keeps the last episode's memory");
+}

@@ -146,6 +146,13 @@ _VERSIONS = """
       arithmetic (`env-core/src/lanes.rs`), the scalar operations in the same
       order: every result is unchanged, bit for bit (checked against the
       scalar path in every branch of a substep, `env-core/tests/lanes.rs`).
+    * v0, speed: each env's control period starts from the sine and cosine
+      its last period ended on, rotated like every substep's (it called the
+      library at each period's start): values differ from before in the
+      last bits. Checked against the reference path to 1e-9 as above; over
+      200 000 periods the remembered values stay within 1e-13 of the
+      library's (`env-core/tests/fast_path.rs`). A reset starts from the
+      library again, and vector envs still equal lone envs bit for bit.
 """
 
 
