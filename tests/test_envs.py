@@ -302,6 +302,34 @@ def test_seeding_is_deterministic(env_id):
     assert not np.array_equal(o1, o3)
 
 
+def test_the_fast_step_is_the_class_step(env_id):
+    """Without a window the instance's `step` is the Rust call (one frame
+    less); it must give exactly what the class's `step` gives."""
+    fast, slow = gym.make(env_id).unwrapped, gym.make(env_id).unwrapped
+    assert fast.step is not type(fast).step and "step" in vars(fast)
+    fast.reset(seed=5)
+    slow.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        f, s = fast.step(a), type(slow).step(slow, a)
+        assert np.array_equal(f[0], s[0]) and f[1:] == s[1:]
+        if f[2] or f[3]:
+            fast.reset()
+            slow.reset()
+
+
+def test_a_subclass_step_is_not_shadowed_by_the_fast_step():
+    class Logged(BalanceEnv):
+        def step(self, action):
+            return super().step(action)
+
+    env = Logged()
+    assert "step" not in vars(env), "the subclass's step was shadowed"
+    env.reset(seed=0)
+    assert env.step(np.zeros(1, np.float32))[0].shape == env.observation_space.shape
+
+
 def test_unseeded_envs_differ():
     o1, _ = gym.make("cartpend/Balance-v0").reset()
     o2, _ = gym.make("cartpend/Balance-v0").reset()

@@ -174,6 +174,12 @@ class CartPendEnv(gym.Env):
         self._seeded = False
         self._view = EnvView(cfg, self.metadata["render_fps"])
         self._step_one = self._batch.step_one
+        if self.render_mode != "human" and type(self).step is CartPendEnv.step:
+            # Without a window to draw, `step` is the Rust call itself: a
+            # Python frame less per step, a tenth of a single env's step
+            # time through gymnasium's wrappers. What it does is `step`'s
+            # first line below.
+            self.step = self._step_one
 
     # -- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
