@@ -378,12 +378,12 @@ fn step_group(
     };
     let mut s = group.map(|j| load(&states, j));
     let refs: [&mut State; LANES] = s.each_mut();
-    let (readings, memory) = lanes::step_four(four, refs, group.map(|j| u[j]), scenario);
+    let readings = lanes::step_four(four, refs, group.map(|j| u[j]), scenario);
     for (l, &j) in group.iter().enumerate() {
         obs[j] = readings[l];
         store(&mut states, j, s[l]);
         // what a lone env's observer would find on the thread
-        set_sin_cos_memory(memory[l]);
+        set_sin_cos_memory(slots[j].trig_memory);
         observe(&mut slots[j], &s[l], &obs[j], u[j]);
     }
 }

@@ -284,7 +284,6 @@ pub fn sin_cos_memo(theta: f64) -> (f64, f64) {
     })
 }
 
-
 /// sin and cos of `theta = theta0 + d`, from `(sin theta0, cos theta0)`, by
 /// the angle-addition formulas with Taylor series of the small `d` (exact to
 /// rounding for |d| <= 0.05 rad: the first dropped terms are below 1e-20).

@@ -56,15 +56,15 @@ pub fn covers(m: &Model) -> bool {
 /// Advances four envs by one control period each, as [`crate::sim::step_env`]
 /// does one; every lane's model must pass [`covers`] (lanes whose
 /// period or substep count differ run one by one, as do all four on a CPU
-/// without AVX2). Returns each env's reading and the remembered sine and
-/// cosine it leaves, which the caller sets before anything else of that
-/// env runs on the thread (its observer).
+/// without AVX2). Returns each env's reading; the remembered sine and
+/// cosine each leaves is its `EnvSlot::trig_memory`, which the caller sets
+/// on the thread before anything else of that env runs there (its observer).
 pub fn step_four(
     slots: [&mut EnvSlot; LANES],
     states: [&mut State; LANES],
     commands: [f64; LANES],
     scenario: &Scenario,
-) -> ([Observation; LANES], [Memory; LANES]) {
+) -> [Observation; LANES] {
     let (period_s, count) = (slots[0].model.period_s, slots[0].model.substeps);
     let in_step = slots.iter().all(|s| s.model.period_s == period_s && s.model.substeps == count);
     #[cfg(target_arch = "x86_64")]
@@ -74,12 +74,10 @@ pub fn step_four(
     }
     let _ = in_step;
     let mut readings = [[0.0; 4]; LANES];
-    let mut memory = [crate::sim::FORGOTTEN; LANES];
     for (l, (slot, state)) in slots.into_iter().zip(states).enumerate() {
         readings[l] = step_env(slot, state, commands[l], scenario);
-        memory[l] = sin_cos_memory();
     }
-    (readings, memory)
+    readings
 }
 
 /// One lane's substep on the scalar path, kept out of line: the fallback
@@ -451,7 +449,7 @@ mod vector {
         states: [&mut State; LANES],
         commands: [f64; LANES],
         scenario: &Scenario,
-    ) -> ([Observation; LANES], [Memory; LANES]) {
+    ) -> [Observation; LANES] {
         let mut targets = [0.0; LANES];
         for l in 0..LANES {
             targets[l] = begin_period(slots[l], states[l], commands[l], scenario);
@@ -470,7 +468,7 @@ mod vector {
             slots[l].trig_memory = memory[l];
             readings[l] = end_period(slots[l], states[l], end[l], amps[l]);
         }
-        (readings, memory)
+        readings
     }
 
     /// The period's substeps of four lanes from `z` and amplifier outputs
@@ -531,7 +529,7 @@ mod vector {
             let smooth = candidate.and(stuck.and(held).or(stuck.not().and(crossed.not()).and(bounds.inside(&next))));
             let moved = States { x: stuck.select(z.x, next.x), xd: stuck.select(F4::splat(0.0), next.xd), th: next.th, thd: next.thd };
             let before = (z, memory);
-            let mut after = (States::select(smooth, &moved, &z), Memories { th: smooth.select(next.th, memory.th), s: smooth.select(se, memory.s), c: smooth.select(ce, memory.c) });
+            let mut after = (States::select(smooth, &moved, &z), Memories::select(smooth, &Memories { th: next.th, s: se, c: ce }, &memory));
             let cut = candidate.and(stuck.not()).and(crossed);
             let smooth = if cut.any() {
                 let (end, end_memory, fits) = cut_at_rest(&c, &motion, &z, (&next, se, ce), (h, cut), drive);

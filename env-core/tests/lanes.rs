@@ -79,7 +79,7 @@ fn compare_four_under(profile: &Profile, seed: u64, mut command: impl FnMut(usiz
         let u: [f64; 4] = std::array::from_fn(|l| command(l, k, &readings[l]));
         let [a, b, c, d] = &mut lanes[..] else { unreachable!() };
         let [za, zb, zc, zd] = &mut z[..] else { unreachable!() };
-        let (out, _) = step_four([a, b, c, d], [za, zb, zc, zd], u, &scenario);
+        let out = step_four([a, b, c, d], [za, zb, zc, zd], u, &scenario);
         for l in 0..4 {
             let expected = step_env(&mut alone[l], &mut w[l], u[l], &scenario);
             assert_eq!(out[l], expected, "lane {l}, period {k}: reading");
@@ -143,7 +143,7 @@ fn four_lanes_equal_lone_envs_from_starts_at_the_stick_slip_switches() {
         let (mut z, mut w) = (starts, starts);
         let [a, b, c, d] = &mut lanes[..] else { unreachable!() };
         let [za, zb, zc, zd] = &mut z;
-        let (out, _) = step_four([a, b, c, d], [za, zb, zc, zd], u, &scenario);
+        let out = step_four([a, b, c, d], [za, zb, zc, zd], u, &scenario);
         for l in 0..4 {
             let expected = step_env(&mut alone[l], &mut w[l], u[l], &scenario);
             assert_eq!(out[l], expected, "group {group} lane {l} from {:?} under {} A: reading", starts[l], u[l]);

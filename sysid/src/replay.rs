@@ -225,7 +225,7 @@ pub fn segments_in_lanes(model: &Model, log: &Log, runs: [(usize, MeasuredStart)
     for k in 0..len - 1 {
         let [a, b, c, d] = &mut envs;
         let (slots, states) = ([&mut a.0, &mut b.0, &mut c.0, &mut d.0], [&mut a.1, &mut b.1, &mut c.1, &mut d.1]);
-        let (readings, _) = env_core::lanes::step_four(slots, states, runs.map(|(start, _)| log.u[start + k]), &scenario);
+        let readings = env_core::lanes::step_four(slots, states, runs.map(|(start, _)| log.u[start + k]), &scenario);
         for (o, r) in out.iter_mut().zip(readings) {
             (o.0[k + 1], o.1[k + 1]) = (r[0], r[2]);
         }
