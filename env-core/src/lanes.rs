@@ -43,7 +43,6 @@ pub const LANES: usize = 4;
 /// [`crate::dynamics::sin_cos_memo`]); `NAN` angle: nothing remembered.
 pub type Memory = (f64, f64, f64);
 
-
 /// Whether a model's periods can run on this path: the effects whose
 /// arithmetic it does not carry are off, and the thread is not on the
 /// reference path. Each condition is the scalar code's own branch.
