@@ -207,9 +207,10 @@ fn header(s: &Summary, nominal: &str) -> String {
         let _ = writeln!(md, "\n**Ambiguous: `{}` or `{}`** (named: `{}`). {}. To separate them, log {} (`cartpend sysid design --for {},{}` describes and simulates it).", a.effects[0], a.effects[1], a.named, a.why, a.experiment, a.effects[0], a.effects[1]);
     }
     if !s.cannot_identify.is_empty() {
-        md.push_str("\n## What this log cannot identify\n\nAdded at its typical size, each of these changes the RMS residual by less than the naming threshold: the log carries too little of its signal to tell it from its absence. Nothing named does not mean it is absent.\n\n| effect | typical size tried | residual change | log this to identify it |\n|---|---|---:|---|\n");
+        md.push_str("\n## What this log cannot identify\n\nAdded at its typical size, each of these changes the RMS residual by less than the naming threshold: the log carries too little of its signal to tell it from its absence. Nothing named does not mean it is absent. *Shows from*: the smallest size, in steps of 4x up the search range, that would change the residual by the threshold.\n\n| effect | typical size tried | residual change | shows from | log this to identify it |\n|---|---|---:|---|---|\n");
         for u in &s.cannot_identify {
-            let _ = writeln!(md, "| {} | {} = {} {} | {:+.2} % | {} |", u.effect, u.param, u.typical, u.unit, 100.0 * u.change, u.experiment);
+            let from = u.shows_from.map_or(format!("no size up to {} {} (the search range's top)", u.search_high, u.unit), |v| format!("about {v:.4} {}", u.unit));
+            let _ = writeln!(md, "| {} | {} = {} {} | {:+.2} % | {from} | {} |", u.effect, u.param, u.typical, u.unit, 100.0 * u.change, u.experiment);
         }
     }
     if !s.calibrated.is_empty() {

@@ -9,8 +9,16 @@
 //! search range) changes the RMS residual by at least the naming threshold,
 //! in either direction. Below that, the report says the log cannot identify
 //! the effect, and names the experiment that would.
+//!
+//! It also says from what size on the log would show the effect (the
+//! first value of a ladder up the search range whose change reaches the
+//! threshold): a balancing log with taps shows pivot damping of no size in
+//! its search range, one that tracks a cart sine shows it from a few
+//! hundredths of N m s/rad. Whether the log is too quiet, or the effect
+//! too small, is the user's next decision.
 
 use env_core::EffectId;
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::candidates::Candidate;
@@ -26,6 +34,12 @@ pub struct Unidentifiable {
     pub unit: String,
     /// RMS change of the residual that value makes, fraction (either sign).
     pub change: f64,
+    /// The smallest size on the ladder [`SHOWS_FROM_STEP`] up the search
+    /// range whose change reaches the threshold: about where this log
+    /// begins to show the effect. `None`: nowhere in the search range.
+    pub shows_from: Option<f64>,
+    /// The search range's top (the ladder's last value).
+    pub search_high: f64,
     /// The experiment whose log would identify it.
     pub experiment: String,
 }
@@ -35,7 +49,7 @@ pub struct Unidentifiable {
 pub fn identifying_experiment(id: EffectId) -> &'static str {
     use EffectId::*;
     match id {
-        PivotDamping | PivotCoulomb => "free swings of the hanging pendulum from about 0.3 rad with the cart at rest (the swing's decay is the pivot's friction alone)",
+        PivotDamping | PivotCoulomb => "free swings of the hanging pendulum from about 0.3 rad with the cart at rest (the swing's decay is the pivot's friction alone); in closed loop, balancing while the cart tracks a sine of about 0.15 m every 1.5 s (the pendulum's swing rate, which the torque grows with, is then ~6x that of taps alone)",
         AngleOffset => "a few seconds with the pendulum hanging at rest (its reading against pi is the offset)",
         Viscous | Coulomb | Stiction | Stribeck => "open-loop ramps and steps with the pendulum hanging (`cartpend sysid synth --excitation mix` shows the pattern): steady speeds separate the viscous and dry parts, starts from rest show the breakaway",
         DeadZone => "small commands and slow ramps from rest, open loop (`--excitation mix` ends with them)",
@@ -47,30 +61,78 @@ pub fn identifying_experiment(id: EffectId) -> &'static str {
     }
 }
 
+/// Factor between the ladder's sizes in [`Unidentifiable::shows_from`]:
+/// about where a log begins to show an effect, to within this factor, for
+/// a few replays per effect.
+pub const SHOWS_FROM_STEP: f64 = 4.0;
+
 /// The effects among `candidates` (missing ones only, not refits) whose
-/// typical size changes the residual of `exp` by less than `min_gain`.
-/// One replay per effect.
+/// typical size changes the residual of `exp` by less than `min_gain`,
+/// with the size from which it would not. One replay per effect, and a
+/// few more per effect reported.
 pub fn unidentifiable(exp: &dyn Experiment, profile: &env_core::Profile, candidates: &[Candidate], min_gain: f64) -> Vec<Unidentifiable> {
     let base = score(exp, profile).all();
     let (base_cost, samples) = (base.cost(), base.samples());
+    // The RMS change of `c` at `v`, the same as the naming rule's gain, either sign.
+    let change_at = |c: &Candidate, v: f64| -> Option<f64> {
+        let cost = score(exp, &c.apply(profile, v)?).all().cost();
+        cost.is_finite().then(|| crate::select::rms_gain(base_cost, cost, samples))
+    };
     candidates
-        .iter()
+        .par_iter()
         .filter(|c| c.refit_from.is_none())
         .filter_map(|c| {
             let spec = c.id.spec().params.iter().find(|p| p.key == c.key)?;
             let typical = spec.default.clamp(c.low, c.high);
-            let trial = c.apply(profile, typical)?;
-            let cost = score(exp, &trial).all().cost();
-            // The same RMS change as the naming rule's gain, either sign.
-            let change = crate::select::rms_gain(base_cost, cost, samples);
-            (cost.is_finite() && change.abs() < min_gain).then(|| Unidentifiable {
+            let change = change_at(c, typical)?;
+            (change.abs() < min_gain).then(|| Unidentifiable {
                 effect: c.id.name().to_string(),
                 param: c.key.to_string(),
                 typical,
                 unit: spec.unit.to_string(),
                 change,
+                shows_from: ladder(c, typical).into_iter().find(|&v| change_at(c, v).is_some_and(|g| g.abs() >= min_gain)),
+                search_high: c.high,
                 experiment: identifying_experiment(c.id).to_string(),
             })
         })
         .collect()
+}
+
+/// Sizes above `typical` up the search range of `c`, [`SHOWS_FROM_STEP`]
+/// apart, ending on its top (whole numbers rounded, for a delay in samples).
+fn ladder(c: &Candidate, typical: f64) -> Vec<f64> {
+    if typical >= c.high {
+        return vec![];
+    }
+    let first = if typical > 0.0 { typical * SHOWS_FROM_STEP } else { c.high / SHOWS_FROM_STEP.powi(3) };
+    let mut sizes: Vec<f64> = std::iter::successors(Some(first), |v| Some(v * SHOWS_FROM_STEP)).take_while(|v| *v < c.high).collect();
+    sizes.push(c.high);
+    if c.scale == crate::candidates::Scale::Integer {
+        sizes.iter_mut().for_each(|v| *v = v.round());
+        sizes.dedup();
+    }
+    sizes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::candidates::Scale;
+
+    fn cand(high: f64, scale: Scale) -> Candidate {
+        Candidate { id: EffectId::PivotDamping, key: "pivot_damping_n_m_s_per_rad", low: 0.0, high, scale, refit_from: None, tied: None, lifts: None, split_at: None }
+    }
+
+    #[test]
+    fn the_ladder_climbs_in_steps_of_four_to_the_search_ranges_top() {
+        let close = |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        let l = ladder(&cand(0.05, Scale::Linear), 5e-4);
+        assert!(close(&l, &[0.002, 0.008, 0.032, 0.05]), "{l:?}");
+        // No typical size: from the top down three steps.
+        let l = ladder(&cand(0.64, Scale::Linear), 0.0);
+        assert!(close(&l, &[0.01, 0.04, 0.16, 0.64]), "{l:?}");
+        assert_eq!(ladder(&cand(8.0, Scale::Integer), 1.0), vec![4.0, 8.0]);
+        assert!(ladder(&cand(0.05, Scale::Linear), 0.05).is_empty());
+    }
 }

@@ -89,13 +89,21 @@ fn coulomb() {
 #[test]
 fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment() {
     // 0.005 N m s/rad, ten times the catalog's value: balancing keeps the
-    // pendulum so slow that its torque moves the angle far below the noise
-    // (the residual changes by < 0.3 % between 0 and 0.01). The log cannot
-    // name it, and the report must say so rather than "none significant".
+    // pendulum so slow (theta_dot ~0.08 rad/s rms) that its torque moves
+    // the angle far below the noise. Scanned on this log's kind with the
+    // rest of the model true, the held-out gain at the true value is 0.0 %
+    // in 3 seeds, and it reaches 0.7 % only at 0.08, 160x the catalog's
+    // value; the naming threshold is 3 %. The log cannot name it, and the
+    // report must say so rather than "none significant", with the size
+    // from which the log would show it: none in the search range, and at
+    // least 4x the truth here. Balancing while the cart tracks a sine does
+    // name it (`closed_loop_tracking.rs`).
     let truth = RigParams { pivot_damping_n_m_s_per_rad: 0.005, ..RigParams::thesis() };
     let d = diagnose_balancing(&truth, &[EffectId::PivotDamping, EffectId::Delay], SECONDS, 1);
     let u = d.outcome.unidentifiable.iter().find(|u| u.effect == "pivot_damping").expect("pivot_damping not reported as unidentifiable");
-    assert!(u.change.abs() < 0.05 && u.experiment.contains("free swings"), "{u:?}");
+    eprintln!("RESULT pivot damping, taps only: change {:.4} %, shows from {:?} (search range's top {})", 100.0 * u.change, u.shows_from, u.search_high);
+    assert!(u.change.abs() < 0.05 && u.experiment.contains("free swings") && u.experiment.contains("tracks a sine"), "{u:?}");
+    assert!(u.shows_from.is_none_or(|v| v >= 4.0 * 0.005), "{u:?}");
     // Delay is missing from this nominal model too, and the true rig has a
     // one-sample delay: the log is sensitive to it, so it is named, not
     // reported as unidentifiable.
@@ -105,7 +113,7 @@ fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment
     std::fs::create_dir_all(&dir).unwrap();
     sysid::report::write_time_series(&dir, &d, "refsim", "report-rig", 0.0).unwrap();
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    assert!(md.contains("## What this log cannot identify") && md.contains("| pivot_damping |"), "{md}");
+    assert!(md.contains("## What this log cannot identify") && md.contains("| pivot_damping |") && md.contains("shows from"), "{md}");
     let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert!(json.contains("\"cannot_identify\""), "{json}");
     std::fs::remove_dir_all(&dir).ok();

@@ -360,6 +360,30 @@ fn report_lqr_v(obs: &[f64; 4]) -> f64 {
 /// Balances the reference rig with the report's controller for its drive for `seconds`,
 /// from theta0 = 0.05 rad, with `taps`. Returns the log as the rig writes it.
 pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log {
+    balance_log_tracking(p, seconds, taps, None, seed)
+}
+
+/// A cart reference for a balancing run: x_ref(t) = amplitude sin(2 pi t / period).
+#[derive(Debug, Clone, Copy)]
+pub struct SineReference {
+    pub amplitude_m: f64,
+    pub period_s: f64,
+}
+
+impl SineReference {
+    /// x_ref (m) and its rate (m/s) at `t_s`.
+    fn at(&self, t_s: f64) -> (f64, f64) {
+        let w = 2.0 * PI / self.period_s;
+        (self.amplitude_m * (w * t_s).sin(), self.amplitude_m * w * (w * t_s).cos())
+    }
+}
+
+/// [`balance_log`] with the controller tracking `reference` (its x and
+/// x_dot errors fed back in place of x and x_dot). Why: tracking a cart
+/// sine makes the balanced pendulum swing (theta_dot ~0.5 rad/s rms for
+/// 0.15 m every 1.5 s, against ~0.08 with taps alone), and torques that
+/// grow with the swing rate (pivot damping) show only then.
+pub fn balance_log_tracking(p: &RigParams, seconds: f64, taps: &[Tap], reference: Option<SineReference>, seed: u64) -> Log {
     let b = Body { x_m: 0.0, v_m_s: 0.0, th_rad: 0.05, w_rad_s: 0.0, stuck: true };
     let n = (seconds / p.period_s).round() as usize;
     let tap = |t: f64, body: &mut Body| {
@@ -368,5 +392,14 @@ pub fn balance_log(p: &RigParams, seconds: f64, taps: &[Tap], seed: u64) -> Log 
         }
     };
     let voltage = p.voltage_drive;
-    run(p, b, n, seed, tap, |_, obs| if voltage { report_lqr_v(obs) } else { report_lqr_a(obs) })
+    let period_s = p.period_s;
+    run(p, b, n, seed, tap, |k, obs| {
+        let (x_ref, v_ref) = reference.map_or((0.0, 0.0), |r| r.at(k as f64 * period_s));
+        let error = [obs[0] - x_ref, obs[1] - v_ref, obs[2], obs[3]];
+        if voltage {
+            report_lqr_v(&error)
+        } else {
+            report_lqr_a(&error)
+        }
+    })
 }
