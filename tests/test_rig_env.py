@@ -281,6 +281,9 @@ def test_virtual_rig_assist_is_checked():
         (["--seconds", "nan"], "seconds: must be a finite number"),
         (["--angle-range", "nan"], "--angle-range: must be a finite number"),
         (["--sensor-timeout-periods", "0"], "sensor_timeout_periods: must be in"),
+        (["--track-sine", "nan,1.5"], "--track-sine amplitude: must be a finite number in (0, 0.3] m"),
+        (["--track-sine", "0.15,0.2"], "--track-sine period: must be a finite number in [1,"),
+        (["--track-sine", "0.15,1.5", "--policy", "model.zip"], "--track-sine: is for lqr"),
     ],
 )
 def test_cartpend_deploy_refuses_bad_bounds(args, match, tmp_path, capfd):

@@ -124,6 +124,13 @@ struct DeployArgs {
     /// Stop when |theta| passes this (rad; default: the policy's range).
     #[arg(long)]
     angle_range: Option<f64>,
+    /// Balance about a cart set-point moving as AMPLITUDE_M sin(2 pi t /
+    /// PERIOD_S) (amplitude up to 0.3 m, period from 1 s), e.g. 0.15,1.5:
+    /// the pendulum then swings fast enough for `cartpend sysid` to see
+    /// pivot damping in the log. For `lqr` and the Table 7 cases (an
+    /// exported Track policy has its own reference).
+    #[arg(long, value_name = "AMPLITUDE_M,PERIOD_S")]
+    track_sine: Option<String>,
     /// Live status interval, s (0: quiet).
     #[arg(long, default_value_t = 0.5)]
     status_every: f64,
@@ -231,12 +238,26 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
     Ok(())
 }
 
+/// `policy` tracking the sine of `--track-sine AMPLITUDE_M,PERIOD_S`.
+fn tracking(policy: Box<dyn rig::policy::Policy>, spec: &str) -> Result<Box<dyn rig::policy::Policy>> {
+    let field = "--track-sine";
+    let parse = |s: &str| s.trim().parse::<f64>().map_err(|e| Error::config(field, format!("expected AMPLITUDE_M,PERIOD_S (e.g. 0.15,1.5): `{s}`: {e}")));
+    let (amplitude, period) = spec.split_once(',').ok_or_else(|| Error::config(field, format!("expected AMPLITUDE_M,PERIOD_S (e.g. 0.15,1.5), got `{spec}`")))?;
+    Ok(Box::new(rig::policy::Tracking::new(policy, field, parse(amplitude)?, parse(period)?)?))
+}
+
 fn deploy_cmd(a: DeployArgs) -> Result<bool> {
+    if a.track_sine.is_some() && a.policy.ends_with(".json") {
+        return Err(Error::config("--track-sine", "is for lqr and the Table 7 cases; an exported policy tracks its own reference"));
+    }
     let mut policy: Box<dyn rig::policy::Policy> = if a.policy.ends_with(".json") {
         Box::new(rig::mlp_policy::MlpPolicy::for_rig(std::path::Path::new(&a.policy), &a.profile)?)
     } else {
         rig::policy::by_name(&a.policy)?
     };
+    if let Some(spec) = &a.track_sine {
+        policy = tracking(policy, spec)?;
+    }
     if let Some(r) = a.angle_range {
         rig::check::above("--angle-range", r, 0.0, std::f64::consts::PI, "rad")?;
         policy = Box::new(rig::policy::WithRange { inner: policy, range_rad: r });

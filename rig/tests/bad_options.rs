@@ -32,6 +32,12 @@ fn deploy_options_name_the_field_and_range() {
     assert!(dep(&["--seconds", "nan"]).contains("seconds: must be a finite number in (0,"));
     assert!(dep(&["--seconds", "inf"]).contains("seconds: must be"));
     assert!(dep(&["--sensor-timeout-periods", "0"]).contains("sensor_timeout_periods: must be in [1,"));
+    assert!(dep(&["--track-sine", "nan,1.5"]).contains("--track-sine amplitude: must be a finite number in (0, 0.3] m"));
+    assert!(dep(&["--track-sine", "0.15,inf"]).contains("--track-sine period: must be a finite number in [1,"));
+    assert!(dep(&["--track-sine", "0.15,0.5"]).contains("--track-sine period: must be"));
+    assert!(dep(&["--track-sine", "0.15"]).contains("--track-sine: expected AMPLITUDE_M,PERIOD_S"));
+    assert!(dep(&["--track-sine", "0.15,x"]).contains("--track-sine: expected AMPLITUDE_M,PERIOD_S"));
+    assert!(dep(&["--track-sine", "0.15,1.5", "--policy", "p.json"]).contains("--track-sine: is for lqr"));
 }
 
 #[test]

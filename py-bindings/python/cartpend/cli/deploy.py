@@ -30,6 +30,10 @@ def add_arguments(p) -> None:
     p.add_argument("--log", default="run.log", help="log file (default: run.log)")
     p.add_argument("--profile", default="report-rig", help="profile the raw scales and limits come from (default: report-rig)")
     p.add_argument("--angle-range", type=float, default=0.5, help="stop when |theta| passes this, rad (default: 0.5)")
+    p.add_argument("--track-sine", metavar="AMPLITUDE_M,PERIOD_S",
+                   help="lqr and Table 7 cases: balance about a cart set-point moving as AMPLITUDE_M sin(2 pi t / PERIOD_S), "
+                        "ramped in over the first period (e.g. 0.15,1.5: the pendulum swings fast enough for "
+                        "`cartpend sysid` to see pivot damping)")
     p.add_argument("--status-every", type=float, default=0.5, help="live status interval, s; 0 = quiet (default: 0.5)")
     p.add_argument("--startup", action="store_true", help="run the start-up sequence first")
     p.add_argument("--homing", choices=("switches", "configured"), default="switches",
@@ -81,7 +85,8 @@ def _rig_argv(args, policy: str) -> list[str]:
             "--profile", args.profile, "--angle-range", str(args.angle_range), "--status-every", str(args.status_every),
             "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses),
             "--homing", args.homing, f"--encoder-zero={args.encoder_zero}"]
-    return argv + (["--startup"] if args.startup else [])
+    argv += ["--startup"] if args.startup else []
+    return argv + ([f"--track-sine={args.track_sine}"] if args.track_sine else [])
 
 
 def _exported(path: str, tmp: str) -> str:
@@ -99,6 +104,8 @@ def _exported(path: str, tmp: str) -> str:
 def run(args) -> int:
     if args.python_policy and not args.policy.endswith(".zip"):
         raise ValueError(f"--python-policy: only for a MODEL.zip, got --policy {args.policy}")
+    if args.track_sine and args.policy.endswith(".zip"):
+        raise ValueError("--track-sine: is for lqr and the Table 7 cases; a trained model tracks its own task's reference")
     if not args.policy.endswith(".zip"):
         return forward("cartpend-rig", _rig_argv(args, args.policy))
     if not args.python_policy:
