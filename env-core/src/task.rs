@@ -156,6 +156,13 @@ impl ActionSpec {
     }
 }
 
+/// Largest amplitude of a sine the report's LQR balances about
+/// (`deploy --track-sine`, `sysid synth --track-sine`), m: inside the
+/// report rig's +-0.5 m soft limits with room for the cart's lag behind it.
+pub const TRACK_SINE_MAX_AMPLITUDE_M: f64 = 0.3;
+/// Shortest period of such a sine, s: a faster one topples the report's LQR.
+pub const TRACK_SINE_MIN_PERIOD_S: f64 = 1.0;
+
 /// Track's reference x_ref(t) = amplitude sin(2 pi t / period).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
@@ -186,6 +193,19 @@ impl Reference {
     pub fn rate_m_s(&self, t_s: f64) -> f64 {
         let w = 2.0 * std::f64::consts::PI / self.period_s;
         self.amplitude_m * w * (w * t_s).cos()
+    }
+
+    /// The set-point x_ref (m) and its rate (m/s) at `t_s` for a loop that
+    /// starts balancing at rest (`deploy --track-sine`, `sysid synth
+    /// --track-sine`): the sine times a ramp from 0 to 1 over the first
+    /// period. Why: at full amplitude from t = 0 the set-point's speed jumps
+    /// to 2 pi A / T (0.63 m/s for 0.15 m every 1.5 s), and on the virtual
+    /// rig from its 0.2 rad start that ran the cart into the soft limit
+    /// within 0.7 s.
+    pub fn ramped_in(&self, t_s: f64) -> (f64, f64) {
+        let (ramp, ramp_rate) = if t_s < self.period_s { (t_s.max(0.0) / self.period_s, 1.0 / self.period_s) } else { (1.0, 0.0) };
+        let (x, v) = (self.at(t_s), self.rate_m_s(t_s));
+        (ramp * x, ramp * v + ramp_rate * x)
     }
 
     /// The largest |dx_ref/dt|, m/s.

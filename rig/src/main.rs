@@ -125,7 +125,8 @@ struct DeployArgs {
     #[arg(long)]
     angle_range: Option<f64>,
     /// Balance about a cart set-point moving as AMPLITUDE_M sin(2 pi t /
-    /// PERIOD_S) (amplitude up to 0.3 m, period from 1 s), e.g. 0.15,1.5:
+    /// PERIOD_S), ramped in over the first period (amplitude up to 0.3 m,
+    /// period from 1 s), e.g. 0.15,1.5:
     /// the pendulum then swings fast enough for `cartpend sysid` to see
     /// pivot damping in the log. For `lqr` and the Table 7 cases (an
     /// exported Track policy has its own reference).

@@ -107,10 +107,7 @@ impl Policy for WithRange {
 /// in no log of that kind; tracking a sine of 0.15 m every 1.5 s swings it
 /// at ~0.5 rad/s (`sysid`'s README). The reference is env-core's, the one
 /// the Track task and an exported Track policy use, its amplitude ramped
-/// in over the first period: started at full amplitude, the set-point's
-/// speed jumps from 0 to 2 pi A / T (0.63 m/s for 0.15 m every 1.5 s), and
-/// on the virtual rig from its 0.2 rad start that ran the cart into the
-/// soft limit within 0.7 s.
+/// in over the first period ([`env_core::Reference::ramped_in`]).
 pub struct Tracking {
     pub inner: Box<dyn Policy>,
     pub reference: env_core::Reference,
@@ -118,23 +115,18 @@ pub struct Tracking {
 
 impl Tracking {
     /// The inner policy tracking `amplitude_m sin(2 pi t / period_s)`; each
-    /// number finite and in range, or an error naming `field`. The
-    /// amplitude stays inside the report rig's +-0.5 m soft limits with room
-    /// for the cart's lag, the period above two of the pendulum's upright
-    /// time constants (a faster sine topples the report's LQR).
+    /// number finite and in range ([`env_core::task::TRACK_SINE_MAX_AMPLITUDE_M`],
+    /// [`env_core::task::TRACK_SINE_MIN_PERIOD_S`]), or an error naming `field`.
     pub fn new(inner: Box<dyn Policy>, field: &str, amplitude_m: f64, period_s: f64) -> crate::Result<Tracking> {
-        let amplitude_m = crate::check::above(&format!("{field} amplitude"), amplitude_m, 0.0, MAX_TRACK_AMPLITUDE_M, "m")?;
-        let period_s = crate::check::within(&format!("{field} period"), period_s, MIN_TRACK_PERIOD_S, crate::check::MAX_SECONDS, "s")?;
+        let amplitude_m = crate::check::above(&format!("{field} amplitude"), amplitude_m, 0.0, env_core::task::TRACK_SINE_MAX_AMPLITUDE_M, "m")?;
+        let period_s = crate::check::within(&format!("{field} period"), period_s, env_core::task::TRACK_SINE_MIN_PERIOD_S, crate::check::MAX_SECONDS, "s")?;
         Ok(Tracking { inner, reference: env_core::Reference { amplitude_m, period_s } })
     }
 
-    /// The set-point x_ref (m) and its rate (m/s) at `t_s`: the sine, times
-    /// a ramp from 0 to 1 over the first period.
+    /// The set-point x_ref (m) and its rate (m/s) at `t_s`: the sine ramped
+    /// in over its first period ([`env_core::Reference::ramped_in`]).
     pub fn set_point_at(&self, t_s: f64) -> (f64, f64) {
-        let period_s = self.reference.period_s;
-        let (ramp, ramp_rate) = if t_s < period_s { (t_s.max(0.0) / period_s, 1.0 / period_s) } else { (1.0, 0.0) };
-        let (x, v) = (self.reference.at(t_s), self.reference.rate_m_s(t_s));
-        (ramp * x, ramp * v + ramp_rate * x)
+        self.reference.ramped_in(t_s)
     }
 
     /// The observation the inner policy sees at `t_s`.
@@ -143,11 +135,6 @@ impl Tracking {
         [obs[0] - x_ref, obs[1] - v_ref, obs[2], obs[3]]
     }
 }
-
-/// Largest `--track-sine` amplitude, m.
-pub const MAX_TRACK_AMPLITUDE_M: f64 = 0.3;
-/// Shortest `--track-sine` period, s.
-pub const MIN_TRACK_PERIOD_S: f64 = 1.0;
 
 impl Policy for Tracking {
     /// Without a time, at t = 0 (the loop calls [`Policy::act_at`]).

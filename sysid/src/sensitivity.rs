@@ -49,7 +49,7 @@ pub struct Unidentifiable {
 pub fn identifying_experiment(id: EffectId) -> &'static str {
     use EffectId::*;
     match id {
-        PivotDamping | PivotCoulomb => "free swings of the hanging pendulum from about 0.3 rad with the cart at rest (the swing's decay is the pivot's friction alone); in closed loop, balancing while the cart tracks a sine of about 0.15 m every 1.5 s (`cartpend deploy --track-sine 0.15,1.5`: the pendulum's swing rate, which the torque grows with, is then ~6x that of taps alone)",
+        PivotDamping | PivotCoulomb => "free swings of the hanging pendulum from about 0.3 rad with the cart at rest (the swing's decay is the pivot's friction alone); in closed loop, balancing while the cart tracks a sine of about 0.15 m every 1.5 s (`cartpend deploy --track-sine 0.15,1.5`: the pendulum then swings ~6x faster than with taps alone, and the pivot's friction, viscous or dry, works on that swing)",
         AngleOffset => "a few seconds with the pendulum hanging at rest (its reading against pi is the offset)",
         Viscous | Coulomb | Stiction | Stribeck => "open-loop ramps and steps with the pendulum hanging (`cartpend sysid synth --excitation mix` shows the pattern): steady speeds separate the viscous and dry parts, starts from rest show the breakaway",
         DeadZone => "small commands and slow ramps from rest, open loop (`--excitation mix` ends with them)",

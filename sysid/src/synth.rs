@@ -171,15 +171,20 @@ pub struct SynthSpec {
     /// Initial pendulum angle, rad (pi: hanging, for open-loop runs).
     pub theta0_rad: f64,
     pub seed: u64,
+    /// Balancing only: the controller balances about this cart sine,
+    /// ramped in over its first period ([`env_core::Reference::ramped_in`]),
+    /// as `cartpend deploy --track-sine` does on a rig. Why: the pendulum
+    /// then swings fast enough for pivot damping to show.
+    pub track_sine: Option<env_core::Reference>,
 }
 
 impl SynthSpec {
     pub fn open_loop(excitation: Excitation, seconds: f64, actuation: Actuation) -> SynthSpec {
-        SynthSpec { excitation, seconds, amplitude: default_amplitude(actuation), theta0_rad: std::f64::consts::PI, seed: 1 }
+        SynthSpec { excitation, seconds, amplitude: default_amplitude(actuation), theta0_rad: std::f64::consts::PI, seed: 1, track_sine: None }
     }
 
     pub fn balance(seconds: f64) -> SynthSpec {
-        SynthSpec { excitation: Excitation::Balance, seconds, amplitude: 0.0, theta0_rad: 0.05, seed: 1 }
+        SynthSpec { excitation: Excitation::Balance, seconds, amplitude: 0.0, theta0_rad: 0.05, seed: 1, track_sine: None }
     }
 }
 
@@ -224,7 +229,7 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
     for k in 0..n {
         let obs = batch.observation(0);
         let u = match controller.as_mut() {
-            Some(c) => c.command(&obs),
+            Some(c) => c.command(&set_point_error(obs, spec.track_sine, k as f64 * ts)),
             None => commands[k] - centering * obs[0],
         };
         log.t_s.push(k as f64 * ts);
@@ -236,4 +241,11 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
         batch.step(&[u])?;
     }
     Ok(log)
+}
+
+/// The observation a balancing controller sees: the cart's position and
+/// velocity against the set-point of `track` at `t_s` (none: the centre).
+fn set_point_error(obs: [f64; 4], track: Option<env_core::Reference>, t_s: f64) -> [f64; 4] {
+    let (x_ref, v_ref) = track.map_or((0.0, 0.0), |r| r.ramped_in(t_s));
+    [obs[0] - x_ref, obs[1] - v_ref, obs[2], obs[3]]
 }

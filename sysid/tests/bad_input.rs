@@ -56,6 +56,27 @@ fn synth_refuses_zero_and_nan_seconds() {
 }
 
 #[test]
+fn synth_refuses_a_bad_track_sine_naming_its_part_and_range() {
+    let d = tmp("track");
+    let out = d.join("x.csv");
+    let cases = [
+        ("nan,1.5", "--track-sine amplitude NaN: allowed (0, 0.3]"),
+        ("0.5,1.5", "--track-sine amplitude 0.5: allowed (0, 0.3]"),
+        ("0.15,inf", "--track-sine period inf: allowed [1, 3600]"),
+        ("0.15,0.5", "--track-sine period 0.5: allowed [1, 3600]"),
+        ("0.15", "expected AMPLITUDE_M,PERIOD_S"),
+    ];
+    for (spec, message) in cases {
+        let o = bin().args(["synth", "--excitation", "balance", "--seconds", "2", &format!("--track-sine={spec}"), "--out", out.to_str().unwrap()]).output().unwrap();
+        assert!(!o.status.success() && stderr(&o).contains(message), "{spec}: {}", stderr(&o));
+        assert!(!out.exists(), "--track-sine {spec} wrote a file");
+    }
+    let o = bin().args(["synth", "--excitation", "steps", "--track-sine", "0.15,1.5", "--out", out.to_str().unwrap()]).output().unwrap();
+    assert!(!o.status.success() && stderr(&o).contains("only with --excitation balance"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
 fn fit_refuses_nan_min_gain() {
     let d = tmp("gain");
     let log = clean_log(&d, "3");

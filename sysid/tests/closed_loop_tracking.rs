@@ -13,6 +13,7 @@ use common::*;
 use env_core::{Actuation, EffectId, Profile};
 use sysid::experiment::gap;
 use sysid::select::Options;
+use sysid::synth::{synthesize, truth_profile, Hidden, SynthSpec};
 use sysid::workflow::{diagnose, Diagnosis};
 
 const SECONDS: f64 = 20.0;
@@ -66,4 +67,24 @@ fn clean_tracking_logs_name_nothing_and_say_from_what_size_they_show_pivot_dampi
         let from = u.shows_from.unwrap_or_else(|| panic!("seed {seed}: a tracking log shows no pivot damping in its range: {u:?}"));
         assert!(from < u.search_high, "seed {seed}: {u:?}");
     }
+}
+
+/// The second source: the simulator's own tracking balancing log
+/// (`cartpend sysid synth --excitation balance --track-sine 0.15,1.5`,
+/// the set-point ramped in as `cartpend deploy --track-sine` ramps it),
+/// pivot damping of 0.04 N m s/rad hidden: named within 15 %.
+#[test]
+fn pivot_damping_is_named_from_the_simulators_own_tracking_log() {
+    let nominal = nominal(Actuation::Current, &[]);
+    let truth = truth_profile(&nominal, &[Hidden::parse("pivot_damping=pivot_damping_n_m_s_per_rad=0.04").unwrap()]).unwrap();
+    let spec = SynthSpec { track_sine: Some(env_core::Reference { amplitude_m: 0.15, period_s: 1.5 }), ..SynthSpec::balance(SECONDS) };
+    let log = synthesize(&truth, &spec).unwrap();
+    assert!(log.theta_rad.iter().all(|t| t.abs() < 0.3), "the simulated rig fell");
+    let d = diagnose(log, &nominal, None, &Options::default());
+    print(&d);
+    let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    assert_eq!(names, vec!["pivot_damping"], "named {names:?}");
+    let v = fitted(&d, EffectId::PivotDamping);
+    eprintln!("RESULT synth tracking: pivot_damping fitted {v:.5}, truth 0.04, gap {:.4} -> {:.4}", d.gap_before.total(), d.gap_after.total());
+    assert!((v - 0.04).abs() <= 0.15 * 0.04, "fitted {v}");
 }

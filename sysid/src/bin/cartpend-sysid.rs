@@ -88,6 +88,12 @@ enum Command {
         /// Initial pendulum angle, rad (default: pi, hanging, open loop; 0.05 balancing).
         #[arg(long)]
         theta0: Option<f64>,
+        /// With --excitation balance: balance about a cart set-point moving
+        /// as AMPLITUDE_M sin(2 pi t / PERIOD_S), ramped in over the first
+        /// period (as `cartpend deploy --track-sine`), e.g. 0.15,1.5: the
+        /// pendulum swings fast enough for pivot damping to show.
+        #[arg(long, value_name = "AMPLITUDE_M,PERIOD_S")]
+        track_sine: Option<String>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Output CSV.
@@ -143,6 +149,17 @@ fn check_option(name: &str, v: f64, low: f64, high: f64, low_open: bool) -> Resu
     }
 }
 
+/// `--track-sine AMPLITUDE_M,PERIOD_S`, each part checked against its range.
+fn parse_track_sine(spec: &str) -> Result<env_core::Reference, String> {
+    use env_core::task::{TRACK_SINE_MAX_AMPLITUDE_M, TRACK_SINE_MIN_PERIOD_S};
+    let expected = || format!("--track-sine {spec}: expected AMPLITUDE_M,PERIOD_S (e.g. 0.15,1.5)");
+    let (a, p) = spec.split_once(',').ok_or_else(expected)?;
+    let (amplitude_m, period_s) = (a.trim().parse::<f64>().map_err(|_| expected())?, p.trim().parse::<f64>().map_err(|_| expected())?);
+    check_option("track-sine amplitude", amplitude_m, 0.0, TRACK_SINE_MAX_AMPLITUDE_M, true)?;
+    check_option("track-sine period", period_s, TRACK_SINE_MIN_PERIOD_S, 3600.0, false)?;
+    Ok(env_core::Reference { amplitude_m, period_s })
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Fit { data, model, out, replay, horizon, min_gain, max_effects, repair, time, quiet } => {
@@ -180,7 +197,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Synth { model, hide, excitation, seconds, amplitude, theta0, seed, out, truth_out } => {
+        Command::Synth { model, hide, excitation, seconds, amplitude, theta0, track_sine, seed, out, truth_out } => {
             check_option("seconds", seconds, 0.0, 3600.0, true)?;
             if let Some(a) = amplitude {
                 check_option("amplitude", a, 0.0, 1000.0, false)?;
@@ -205,6 +222,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 spec.theta0_rad = t;
             }
             spec.seed = seed;
+            if let Some(t) = &track_sine {
+                if excitation != Excitation::Balance {
+                    return Err("--track-sine: only with --excitation balance (the set-point is the balancing controller's)".into());
+                }
+                spec.track_sine = Some(parse_track_sine(t)?);
+            }
             let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
             write_csv(&out, &log).map_err(|e| e.to_string())?;
             if let Some(p) = truth_out {
