@@ -102,7 +102,9 @@ pub fn unidentifiable(exp: &dyn Experiment, profile: &env_core::Profile, candida
 /// Sizes above `typical` up the search range of `c`, [`SHOWS_FROM_STEP`]
 /// apart, ending on its top (whole numbers rounded, for a delay in samples).
 fn ladder(c: &Candidate, typical: f64) -> Vec<f64> {
-    if typical >= c.high {
+    // An unbounded range has no top to climb to (and 4x steps would take
+    // ~500 replays to overflow): no ladder.
+    if !c.high.is_finite() || typical >= c.high {
         return vec![];
     }
     let first = if typical > 0.0 { typical * SHOWS_FROM_STEP } else { c.high / SHOWS_FROM_STEP.powi(3) };
@@ -134,5 +136,6 @@ mod tests {
         assert!(close(&l, &[0.01, 0.04, 0.16, 0.64]), "{l:?}");
         assert_eq!(ladder(&cand(8.0, Scale::Integer), 1.0), vec![4.0, 8.0]);
         assert!(ladder(&cand(0.05, Scale::Linear), 0.05).is_empty());
+        assert!(ladder(&cand(f64::INFINITY, Scale::Linear), 1.0).is_empty());
     }
 }

@@ -91,9 +91,9 @@ fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment
     // 0.005 N m s/rad, ten times the catalog's value: balancing keeps the
     // pendulum so slow (theta_dot ~0.08 rad/s rms) that its torque moves
     // the angle far below the noise. Scanned on this log's kind with the
-    // rest of the model true, the held-out gain at the true value is 0.0 %
-    // in 3 seeds, and it reaches 0.7 % only at 0.08, 160x the catalog's
-    // value; the naming threshold is 3 %. The log cannot name it, and the
+    // rest of the model true, the held-out gain at the true value is 0.00 %
+    // (0.01 % in 3 of 4 seeds with taps of 0.6 rad/s), and it reaches 0.7 %
+    // only at 0.08, 160x the catalog's value; the naming threshold is 3 %. The log cannot name it, and the
     // report must say so rather than "none significant", with the size
     // from which the log would show it: none in the search range, and at
     // least 4x the truth here. Balancing while the cart tracks a sine does
