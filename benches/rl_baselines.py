@@ -1,84 +1,81 @@
-"""The learning baselines table: train each default recipe, evaluate it under the protocol beside the LQR.
+"""The learning table of docs/baselines.md: every row trained with several seeds, reported as statistics.
 
-    .venv/bin/python benches/rl_baselines.py [--only balance-current-ppo,...] [--out out/rl-baselines]
+    .venv/bin/python benches/rl_baselines.py                       # every row, 5 seeds (about 1.5 h here)
+    .venv/bin/python benches/rl_baselines.py --rows balance-current-ppo,balance-voltage-ppo
+    .venv/bin/python benches/rl_baselines.py --rows balance-current-ppo --seeds 3 --steps-scale 2
+    .venv/bin/python benches/rl_baselines.py --backend ray --ray-address HEAD:6379
 
-For every row of `MATRIX` this runs the default `cartpend train` command
-(the recipe of cartpend/hyperparams, the seed shown), times it, evaluates
-the *final* model and the best checkpoint under the published protocol
-of its task (Balance: 20 random starts + the report's start, kicks, 30 s,
-full default profile), with the task's designed controller in the same runs
-(Balance: the report's LQR; Track: the tracking LQI), and writes `table.md` and
-`results.json` to --out. docs/baselines.md quotes these tables. It is a
-benchmark, not a test: its figures depend on the machine.
+It is `cartpend sweep` (cartpend.sweep) over the table's rows, plus the
+figures a benchmark owes its reader: env-steps per second of each training,
+wall time per seed, success with its interval, and the machine's load
+average beside them (the figures depend on the machine and on what else runs
+on it). `--steps-scale` trains every row at a multiple of its recipe's steps:
+the stability check (the final model meets its row at 1x, 2x and 4x).
+It writes OUT/results.json, OUT/table.md and OUT/profiles.png.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-#: name -> (task, actuation, algo, extra train arguments)
-MATRIX = {
-    "balance-current-ppo": ("balance", "current", "ppo", []),
-    "balance-voltage-ppo": ("balance", "voltage", "ppo", []),
-    "balance-current-sac": ("balance", "current", "sac", []),
-    "balance-voltage-sac": ("balance", "voltage", "sac", []),
-    "balance-current-ppo-estimate": ("balance", "current", "ppo", ["--observation", "estimate"]),
-    "balance-current-ppo-randomized": ("balance", "current", "ppo", ["--randomize"]),
-    "track-current-ppo": ("track", "current", "ppo", []),
-    "track-voltage-ppo": ("track", "voltage", "ppo", []),
-    "swingup-current-ppo": ("swingup", "current", "ppo", []),
-}
+from cartpend import recipes, sweep
 
 
-def train_command(name: str, out: Path, seed: int) -> list[str]:
-    task, act, algo, extra = MATRIX[name]
-    return ["cartpend", "train", "--task", task, "--actuation", act, "--algo", algo, "--seed", str(seed),
-            "--out", str(out / name / "policy.zip"), "--quiet", *extra]
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} / {five:.2f} / {fifteen:.2f} on {os.cpu_count()} cores"
+
+
+def _steps_override(row: str, scale: float) -> list[str]:
+    r = sweep.ROWS[row]
+    base = recipes.load(r.algo, r.task, actuation=r.actuation, randomized=r.randomize, name=r.recipe).n_timesteps
+    return [f"n_timesteps={int(round(base * scale))}"]
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", default="", help="comma-separated rows of the matrix (default: all): " + ", ".join(MATRIX))
+    p.add_argument("--rows", default="all", help=f"comma-separated rows (default: all): {', '.join(sweep.ROWS)}")
+    p.add_argument("--seeds", type=int, default=5, help="training seeds per row (default: 5)")
+    p.add_argument("--first-seed", type=int, default=0, help="first training seed (default: 0)")
+    p.add_argument("--steps-scale", type=float, default=1.0, help="train at this multiple of each recipe's steps (default: 1)")
+    p.add_argument("--backend", choices=sweep.BACKENDS, default="local")
+    p.add_argument("--ray-address", default=None)
+    p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="out/rl-baselines", help="output folder (default: out/rl-baselines)")
-    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     args = p.parse_args(argv)
-    names = [n for n in args.only.split(",") if n] or list(MATRIX)
-    bad = [n for n in names if n not in MATRIX]
-    if bad:
-        p.error(f"--only: unknown row {bad[0]!r}; rows: {', '.join(MATRIX)}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    bindir = Path(sys.executable).parent
+    rows = list(sweep.ROWS) if args.rows == "all" else [r for r in args.rows.split(",") if r]
+    if not (args.steps_scale > 0 and args.steps_scale <= 100):
+        p.error(f"--steps-scale: must be in (0, 100], got {args.steps_scale}")
+    print(f"start: {_load()}", flush=True)
+    t0 = time.time()
     results = {}
-    for name in names:
-        cmd = train_command(name, out, args.seed)
-        print("$ " + " ".join(shlex.quote(c) for c in cmd), flush=True)
-        t0 = time.time()
-        run = subprocess.run([str(bindir / cmd[0]), *cmd[1:]], capture_output=True, text=True)
-        wall = time.time() - t0
-        (out / name).mkdir(parents=True, exist_ok=True)
-        (out / name / "train.log").write_text(run.stdout + run.stderr)
-        if run.returncode != 0:
-            print(run.stderr[-2000:], file=sys.stderr)
-            results[name] = {"command": " ".join(cmd), "error": run.stderr[-500:]}
-            continue
-        print(run.stdout, flush=True)
-        rows = {}
-        for label, path in (("final", out / name / "policy.zip"), ("best", out / name / "policy.best.zip")):
-            if path.exists():
-                meta = json.loads(path.with_suffix(".json").read_text())
-                rows[label] = meta["metrics"]["protocol"]
-        results[name] = {"command": " ".join(cmd), "wall_time_s": round(wall, 1), "rows": rows, "report": run.stdout}
-        (out / "results.json").write_text(json.dumps(results, indent=2))
-    (out / "table.md").write_text("\n".join(f"### {n}\n\n`{r['command']}`\n\n{r.get('report', r.get('error'))}"
-                                            for n, r in results.items()))
-    print(f"wrote {out / 'table.md'} and {out / 'results.json'}")
+    for row in rows:  # one sweep a row, so that a row's steps can be scaled from its own recipe
+        if row not in sweep.ROWS:
+            p.error(f"--rows: unknown row {row!r}; rows: {', '.join(sweep.ROWS)}")
+        overrides = _steps_override(row, args.steps_scale) if args.steps_scale != 1.0 else []
+        spec = sweep.SweepSpec(rows=[row], seeds=args.seeds, first_seed=args.first_seed, out=Path(args.out) / row,
+                               backend=args.backend, ray_address=args.ray_address, workers=args.workers,
+                               overrides=overrides)
+        res = sweep.run(spec)
+        r = res["rows"][row]
+        results[row] = {**r, "command": res["command"]}
+        sps = [s["steps_per_s"] for s in r["per_seed"] if s.get("steps_per_s")]
+        print(f"{row}: {r['successes']}/{r['runs']} success [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}], "
+              f"wall per seed {', '.join(f'{w:.0f}' for w in r['wall_s'])} s, "
+              f"env-steps/s {', '.join(f'{v:.0f}' for v in sps)}; {_load()}", flush=True)
+    out = Path(args.out)
+    merged = {"command": "python benches/rl_baselines.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:])),
+              "provenance": res["provenance"], "rows": results}
+    (out / "table.md").write_text(sweep.sweep_report.markdown(merged))
+    sweep.sweep_report.plot_profiles(merged, out / "profiles.png")
+    (out / "results.json").write_text(sweep.json.dumps(merged, indent=2, default=float))
+    print((out / "table.md").read_text())
+    print(f"done in {time.time() - t0:.0f} s; end: {_load()}; wrote {out / 'table.md'}, {out / 'profiles.png'}")
     return 0
 
 

@@ -22,9 +22,11 @@ def test_every_shipped_recipe_loads_for_every_task_it_names():
     algos = sorted(p.stem for p in recipes.HERE.glob("*.yml") if p.stem != "randomize")
     assert {"ppo", "sac", "tqc"} <= set(algos), algos
     for algo in algos:
-        tasks = yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text())
-        for task, actuation, randomized in itertools.product(tasks, recipes.ACTUATIONS, (False, True)):
-            r = recipes.load(algo, task, actuation=actuation, randomized=randomized)
+        keys = yaml.safe_load((recipes.HERE / f"{algo}.yml").read_text())
+        # TASK (the default recipe) or TASK@NAME (a named one)
+        entries = [(k.partition("@")[0], k.partition("@")[2] or "default") for k in keys]
+        for (task, name), actuation, randomized in itertools.product(entries, recipes.ACTUATIONS, (False, True)):
+            r = recipes.load(algo, task, actuation=actuation, randomized=randomized, name=name)
             assert r.n_envs >= 1 and r.n_timesteps >= 1 and r.eval["every_steps"] >= 1
 
 
@@ -298,9 +300,10 @@ def test_short_training_run_lengthens_episodes_and_writes_the_bundle(tmp_path):
     from cartpend.recipes import load
     from cartpend.training import TrainSpec, train
 
+    # the classic recipe (16 envs x 512 steps, 10 epochs), on which the figures above were measured
     recipe = load("ppo", "balance", [("n_timesteps", 100_000), ("n_envs", 8), ("n_steps", 256),
                                      ("batch_size", 256), ("learning_rate", 3e-4), ("eval.every_steps", 50_000),
-                                     ("eval.starts", 2), ("eval.seconds", 5.0)])
+                                     ("eval.starts", 2), ("eval.seconds", 5.0)], name="classic")
     spec = TrainSpec(recipe=recipe, out=tmp_path / "p.zip", progress=False, final_starts=2, final_seconds=5.0)
     result = train(spec)
     meta = json.loads((tmp_path / "p.json").read_text())

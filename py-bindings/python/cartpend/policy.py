@@ -42,6 +42,7 @@ META_KEYS = {
     "hyperparams": "the hyperparameters it was trained with",
     "metrics": "evaluation figures (cartpend.evaluate) of this model",
     "wall_time_s": "training wall time, s",
+    "provenance": "what made it: library versions, git commit, thread counts (cartpend.provenance)",
 }
 ALGOS = ("ppo", "sac", "tqc")
 TASK_IDS = {"balance": "cartpend/Balance-v0", "track": "cartpend/Track-v0", "swingup": "cartpend/SwingUp-v0"}

@@ -21,6 +21,16 @@ the `estimate` observer runs on the nominal model, so on a drawn rig it is
 wrong in a way the policy cannot see, while a history of readings and
 commands lets the policy infer the rig it is on. `--set` overrides apply
 after both.
+
+A task may have named recipes besides its default: the key `TASK@NAME`
+holds a whole recipe of its own (`cartpend train --recipe NAME`). PPO's
+default recipes are the fast ones (a thousand envs, short rollouts, a
+KL-adaptive rate: a Balance policy in about a minute); `@classic` keeps the
+16-env recipes they replaced.
+
+A learning rate is a number, `lin_X` (a linear decay from X to 0, as
+rl-zoo3's) or, for PPO, a mapping `{adaptive: X, desired_kl: K}`: a rate
+that follows the KL of each update (`cartpend.adaptive_rate`).
 """
 
 from __future__ import annotations
@@ -33,6 +43,8 @@ from typing import Any
 
 import yaml
 
+from cartpend.adaptive_rate import AdaptiveRate
+
 HERE = Path(__file__).parent / "hyperparams"
 #: Keys `cartpend train` consumes itself (the rest go to the algorithm).
 OWN_KEYS = {
@@ -44,6 +56,8 @@ OWN_KEYS = {
 }
 EVAL_KEYS = ("every_steps", "starts", "seconds")
 ACTUATIONS = ("current", "voltage")
+#: The recipe a task gets when no `--recipe` is named.
+DEFAULT_RECIPE = "default"
 
 
 @dataclass
@@ -62,6 +76,8 @@ class Recipe:
     actuation: str = "current"
     #: whether the `randomized` values were merged in (for `--randomize`)
     randomized: bool = False
+    #: the recipe's name (`cartpend train --recipe`): "default", or NAME of a `TASK@NAME` entry
+    name: str = DEFAULT_RECIPE
 
 
 def _file(algo: str) -> Path:
@@ -72,11 +88,26 @@ def _file(algo: str) -> Path:
     return path
 
 
-def raw(algo: str, task: str) -> dict:
+def _key(task: str, name: str) -> str:
+    return task if name == DEFAULT_RECIPE else f"{task}@{name}"
+
+
+def names(algo: str, task: str) -> list[str]:
+    """The recipe names `algo` has for `task` ("default" first where it has one)."""
     table = yaml.safe_load(_file(algo).read_text()) or {}
-    if task not in table:
-        raise ValueError(f"task: {algo}.yml has no recipe for {task!r}; it has {', '.join(sorted(table))}")
-    return copy.deepcopy(table[task])
+    found = [DEFAULT_RECIPE] if task in table else []
+    return found + sorted(k.split("@", 1)[1] for k in table if k.startswith(task + "@"))
+
+
+def raw(algo: str, task: str, name: str = DEFAULT_RECIPE) -> dict:
+    table = yaml.safe_load(_file(algo).read_text()) or {}
+    tasks = sorted({k.split("@", 1)[0] for k in table})
+    if task not in tasks:
+        raise ValueError(f"task: {algo}.yml has no recipe for {task!r}; it has {', '.join(tasks)}")
+    if _key(task, name) not in table:
+        raise ValueError(f"recipe: {algo}.yml has no recipe {name!r} for {task}; "
+                         f"it has: {', '.join(names(algo, task))}")
+    return copy.deepcopy(table[_key(task, name)])
 
 
 def _merge(base: dict, extra: dict) -> dict:
@@ -160,7 +191,12 @@ def linear_schedule(start: float):
     return rate
 
 
-def _schedule(name: str, v: Any):
+def _schedule(name: str, v: Any, algo: str):
+    if isinstance(v, dict) and name == "learning_rate":
+        if algo != "ppo":
+            raise ValueError(f"learning_rate: an adaptive rate follows the KL of PPO's updates; {algo} "
+                             "takes a number or 'lin_X'")
+        return AdaptiveRate.from_recipe(v, name)
     if isinstance(v, str) and v.startswith("lin_"):
         try:
             return linear_schedule(float(v[4:]))
@@ -177,10 +213,10 @@ def _check_number(name: str, v: Any) -> None:
 
 
 def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation: str = "current",
-         randomized: bool = False) -> Recipe:
-    """The recipe of `algo` for `task` on the `actuation` drive (with its `randomized` values for a
-    randomized training), with `overrides` applied, checked."""
-    d = for_randomize(algo, task, for_actuation(algo, task, raw(algo, task), actuation), randomized)
+         randomized: bool = False, name: str = DEFAULT_RECIPE) -> Recipe:
+    """The recipe `name` of `algo` for `task` on the `actuation` drive (with its `randomized` values for
+    a randomized training), with `overrides` applied, checked."""
+    d = for_randomize(algo, task, for_actuation(algo, task, raw(algo, task, name), actuation), randomized)
     for key, value in overrides:
         _apply(d, key, value)
     allowed = _allowed_algo_keys(algo)
@@ -201,7 +237,7 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
     _positive_int("eval.starts", ev["starts"])
     for k, v in d.items():
         _check_number(k, v)
-    algo_kwargs = {k: _schedule(k, v) for k, v in d.items() if k not in OWN_KEYS}
+    algo_kwargs = {k: _schedule(k, v, algo) for k, v in d.items() if k not in OWN_KEYS}
     env_kwargs = dict(d.get("env_kwargs", {}) or {})
     if env_kwargs.get("observation", "measured") != "history":
         # a history length means nothing to the other observation options
@@ -220,6 +256,7 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
         record=record,
         actuation=actuation,
         randomized=randomized,
+        name=name,
     )
 
 

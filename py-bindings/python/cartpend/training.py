@@ -13,18 +13,33 @@ does, in order:
 4. saves the final bundle (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl);
 5. evaluates the final and the best model under the full protocol, beside
    the report's LQR in the same runs, and records the figures in MODEL.json.
+
+MODEL.json also records what made the model (`cartpend.provenance`: the
+library versions, the git commit, the thread counts) and where the wall
+time went (`metrics.time_s`: the env's steps, the rest of the rollout, the
+updates, the selection evaluations). Training is deterministic for a seed
+on one machine with the same versions and thread counts.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+from tqdm import tqdm
+
 from cartpend import evaluate as ev
 from cartpend import policy as policy_mod
+from cartpend import provenance
+from cartpend.adaptive_rate import AdaptiveRate, AdaptRate
 from cartpend.recipes import Recipe, randomize_ranges
 
 #: Seed of the protocol the callback selects the best model on (the published figures use seed 0).
@@ -39,7 +54,8 @@ class TrainSpec:
     randomize: bool = False
     seed: int = 0
     out: Path = Path("out/policy.zip")
-    threads: int = 1
+    #: torch threads for the updates (default: every core)
+    threads: int = field(default_factory=lambda: os.cpu_count() or 1)
     progress: bool = True
     final_starts: int = 20
     final_seconds: float | None = None
@@ -65,6 +81,8 @@ class TrainResult:
     wall_time_s: float = 0.0
     #: training episode lengths (steps), in the order they ended
     episode_lengths: list = field(default_factory=list)
+    #: where the training's wall time went, s (see `Stopwatch`)
+    time_s: dict = field(default_factory=dict)
 
 
 def pinned_profile(profile):
@@ -97,15 +115,71 @@ def train_env_kwargs(spec: TrainSpec) -> dict:
     return kw
 
 
-def _make_venv(spec: TrainSpec):
+class Stopwatch:
+    """Where a training's wall time goes, s: `env` (the Rust batch's steps and resets), `policy`
+    (the policy's forward passes while collecting), `rollout` (the whole collection, both of those
+    and SB3's buffers, normalization and callbacks included), `update` (the gradient steps) and
+    `evaluation` (the selection evaluations, which run inside the rollout)."""
+
+    KEYS = ("env", "policy", "rollout", "update", "evaluation")
+
+    def __init__(self):
+        self.time_s = dict.fromkeys(self.KEYS, 0.0)
+        self.collecting = False
+
+    def add(self, key: str, seconds: float) -> None:
+        self.time_s[key] += seconds
+
+    def breakdown(self, wall_s: float) -> dict:
+        """The figures rounded, with the rest of the rollout (SB3's own work) and the wall time."""
+        t = dict(self.time_s)
+        t["rollout_other"] = t["rollout"] - t["env"] - t["policy"] - t["evaluation"]
+        t["wall"] = wall_s
+        return {k: round(v, 2) for k, v in t.items()}
+
+    def watch_policy(self, module) -> None:
+        """Times `module`'s forward passes made while collecting (not in updates, not in evaluations)."""
+        start = []
+
+        def before(_m, _inp):
+            if self.collecting:
+                start.append(time.perf_counter())
+
+        def after(_m, _inp, _out):
+            if start:
+                self.add("policy", time.perf_counter() - start.pop())
+
+        module.register_forward_pre_hook(before)
+        module.register_forward_hook(after)
+
+
+def _timed_vec_env(venv, watch: Stopwatch):
+    """`venv` with its steps and resets timed into `watch.time_s["env"]`."""
+
+    class TimedVecEnv(VecEnvWrapper):
+        def reset(self):
+            t = time.perf_counter()
+            obs = self.venv.reset()
+            watch.add("env", time.perf_counter() - t)
+            return obs
+
+        def step_wait(self):
+            t = time.perf_counter()
+            out = self.venv.step_wait()
+            watch.add("env", time.perf_counter() - t)
+            return out
+
+    return TimedVecEnv(venv)
+
+
+def _make_venv(spec: TrainSpec, watch: Stopwatch):
     from cartpend.sb3 import make_vec_env
 
     venv = make_vec_env(policy_mod.TASK_IDS[spec.recipe.task], n_envs=spec.recipe.n_envs, seed=spec.seed,
                         **train_env_kwargs(spec))
+    venv = _timed_vec_env(venv, watch)
     if not spec.recipe.normalize:
         return venv, None
-    from stable_baselines3.common.vec_env import VecNormalize
-
     gamma = float(spec.recipe.algo_kwargs.get("gamma", 0.99))
     vn = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=gamma)
     return vn, vn
@@ -133,7 +207,8 @@ def _meta(spec: TrainSpec, steps: int) -> dict:
         "steps": steps,
         "seed": spec.seed,
         "command": spec.command,
-        "hyperparams": {**spec.recipe.record, "randomize": spec.randomize},
+        "hyperparams": {**spec.recipe.record, "randomize": spec.randomize, "recipe": spec.recipe.name},
+        "provenance": provenance.record(),
     }
 
 
@@ -149,9 +224,7 @@ def _score(row: ev.Row) -> tuple:
     return (row.success_rate, -(figure if figure is not None else math.inf), row.mean_time_upright_s)
 
 
-def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
-    from stable_baselines3.common.callbacks import BaseCallback
-
+def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
     recipe = spec.recipe
     protocol = ev.Protocol.for_task(recipe.task, starts=int(recipe.eval["starts"]),
                                     seconds=float(recipe.eval["seconds"]), seed=SELECTION_SEED)
@@ -171,8 +244,6 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
             self.episode_lengths: list[int] = []
 
         def _on_training_start(self) -> None:
-            from tqdm import tqdm
-
             self.bar = tqdm(total=recipe.n_timesteps, unit="step", unit_scale=True, desc=f"{recipe.algo} {recipe.task}",
                             disable=not spec.progress, file=sys.stderr, dynamic_ncols=True,
                             # a redirected log gets a line every 30 s, not a carriage-return stream
@@ -186,13 +257,19 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
                 self.bar.update(self.model.num_timesteps - self.bar.n)
             if self.model.num_timesteps >= self.next_at:
                 self.next_at += int(recipe.eval["every_steps"])
+                t0, watch.collecting = time.perf_counter(), False
                 self._evaluate()
+                watch.collecting = True
+                watch.add("evaluation", time.perf_counter() - t0)
             return True
 
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
             row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
-            self.history.append({"steps": int(self.model.num_timesteps), **row.to_dict()})
+            record = {"steps": int(self.model.num_timesteps), **row.to_dict()}
+            if isinstance(self.model.learning_rate, AdaptiveRate):
+                record["learning_rate"] = self.model.learning_rate.rate
+            self.history.append(record)
             score = _score(row)
             tag = ""
             if self.best is None or score > self.best:
@@ -215,29 +292,72 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path):
     return ProtocolEval()
 
 
-def train(spec: TrainSpec) -> TrainResult:
-    import torch
+class _Phases(BaseCallback):
+    """Splits a training's wall time into collecting and updating (`Stopwatch`): SB3 calls
+    `on_rollout_start` / `on_rollout_end` around each collection, and updates between them."""
 
-    torch.set_num_threads(spec.threads)
-    recipe = spec.recipe
-    venv, vecnorm = _make_venv(spec)
-    algo = policy_mod.algo_class(recipe.algo)
-    kwargs = dict(recipe.algo_kwargs)
+    def __init__(self, watch: Stopwatch):
+        super().__init__()
+        self.watch = watch
+        self._mark = None
+        self._updating = False
+
+    def _switch(self, key: str) -> None:
+        now = time.perf_counter()
+        if self._mark is not None:
+            self.watch.add(key, now - self._mark)
+        self._mark = now
+
+    def _on_rollout_start(self) -> None:
+        if self._updating:
+            self._switch("update")
+        self._mark, self._updating, self.watch.collecting = time.perf_counter(), False, True
+
+    def _on_rollout_end(self) -> None:
+        self._switch("rollout")
+        self._updating, self.watch.collecting = True, False
+
+    def _on_training_end(self) -> None:
+        if self._updating:
+            self._switch("update")
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def _model(spec: TrainSpec, venv):
+    """The algorithm on `venv`, with the recipe's keywords (an adaptive rate as a fresh copy: it is
+    set during training, and the recipe stays as it was written)."""
+    kwargs = dict(spec.recipe.algo_kwargs)
     policy_name = kwargs.pop("policy", "MlpPolicy")
-    model = algo(policy_name, venv, seed=spec.seed, device="cpu", verbose=0, **kwargs)
+    if isinstance(kwargs.get("learning_rate"), AdaptiveRate):
+        kwargs["learning_rate"] = copy.copy(kwargs["learning_rate"])
+    algo = policy_mod.algo_class(spec.recipe.algo)
+    return algo(policy_name, venv, seed=spec.seed, device="cpu", verbose=0, **kwargs)
+
+
+def train(spec: TrainSpec) -> TrainResult:
+    torch.set_num_threads(spec.threads)
+    watch = Stopwatch()
+    venv, vecnorm = _make_venv(spec, watch)
+    model = _model(spec, venv)
+    watch.watch_policy(model.policy.actor if hasattr(model.policy, "actor") else model.policy)
     out = spec.out if spec.out.suffix == ".zip" else spec.out.with_suffix(".zip")
     best_path = out.with_name(out.stem + ".best.zip")
-    cb = _callbacks(spec, vecnorm, best_path)
+    cb = _callbacks(spec, vecnorm, best_path, watch)
+    extra = [AdaptRate(model.learning_rate)] if isinstance(model.learning_rate, AdaptiveRate) else []
     t0 = time.time()
-    model.learn(total_timesteps=recipe.n_timesteps, callback=cb, progress_bar=False)
+    model.learn(total_timesteps=spec.recipe.n_timesteps, callback=[_Phases(watch), *extra, cb], progress_bar=False)
     wall = time.time() - t0
     meta = _meta(spec, int(model.num_timesteps))
     meta["wall_time_s"] = round(wall, 1)
-    meta["metrics"] = {"eval_history": cb.history}
+    meta["metrics"] = {"eval_history": cb.history, "time_s": watch.breakdown(wall),
+                       "steps_per_s": round(model.num_timesteps / wall, 1)}
     policy_mod.save(model, out, meta, vecnorm)
     venv.close()
     result = _final_report(spec, out, best_path if best_path.exists() else None, wall)
     result.episode_lengths = cb.episode_lengths
+    result.time_s = watch.breakdown(wall)
     return result
 
 

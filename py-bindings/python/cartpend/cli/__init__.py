@@ -17,7 +17,7 @@ import importlib
 import sys
 
 #: Modules of `cartpend.cli`, one per subcommand, in `--help` order.
-SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "eval", "export", "sysid", "virtual-rig", "deploy", "log"]
+SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "sweep", "eval", "export", "sysid", "virtual-rig", "deploy", "log"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shlex
 import sys
 import time
@@ -27,6 +28,9 @@ OBSERVATIONS = ("measured", "state", "history", "estimate")
 def add_arguments(p) -> None:
     p.add_argument("--algo", choices=["ppo", "sac", "tqc"], default="ppo", help="algorithm (default: ppo)")
     p.add_argument("--task", choices=TASKS, default="balance", help="task (default: balance)")
+    p.add_argument("--recipe", default="default", help="the task's recipe by name: default (PPO: the fast, "
+                   "many-env recipe), or another the recipe file names, e.g. classic (PPO: the 16-env recipe "
+                   "before 2026-12-24); an unknown name lists the task's recipes")
     p.add_argument("--actuation", choices=["current", "voltage"], default="current", help="drive mode (default: current)")
     p.add_argument("--profile", default=None, help="rig profile to train on: built-in name or TOML path, e.g. one written by `cartpend sysid` (default: report-rig)")
     p.add_argument("--randomize", action="store_true", help="domain randomization: the profile's [randomize] ranges, or hyperparams/randomize.yml when it has none; the recipe's `randomized` values apply")
@@ -40,7 +44,9 @@ def add_arguments(p) -> None:
     p.add_argument("--eval-starts", type=int, default=20, help="random starts of the final evaluation (default: 20)")
     p.add_argument("--eval-seeds", type=int, dest="eval_starts", help=argparse.SUPPRESS)  # the old name of --eval-starts
     p.add_argument("--eval-seconds", type=float, default=None, help="length of each final evaluation run, s (default: the task's protocol)")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, fastest for small MLPs on a small host)")
+    p.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                   help=f"torch threads for the updates (default: every core, here {os.cpu_count()}); recorded in "
+                        "MODEL.json, since a model is reproduced bit for bit only at the same count")
     p.add_argument("--show-recipe", action="store_true", help="print the recipe (with overrides) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -81,11 +87,13 @@ def run(args) -> int:
     _check_args(args)
     from cartpend import recipes
 
-    recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation, randomized=args.randomize)
+    recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation, randomized=args.randomize,
+                          name=args.recipe)
     if args.show_recipe:
         import yaml
 
-        print(yaml.safe_dump({f"{args.algo}/{args.task}/{args.actuation}": recipe.record}, sort_keys=False), end="")
+        key = f"{args.algo}/{args.task}" + ("" if args.recipe == "default" else f"@{args.recipe}") + f"/{args.actuation}"
+        print(yaml.safe_dump({key: recipe.record}, sort_keys=False), end="")
         return 0
     from cartpend.training import TrainSpec, train
 
@@ -105,5 +113,10 @@ def run(args) -> int:
     t0 = time.time()
     result = train(spec)
     print(result.report, end="")
+    t = result.time_s
+    if t:
+        print(f"time: env {t['env']:.1f} s, policy forward {t['policy']:.1f} s, rest of the rollout "
+              f"{t['rollout_other']:.1f} s, updates {t['update']:.1f} s, selection evaluations {t['evaluation']:.1f} s "
+              f"(wall {t['wall']:.1f} s)")
     print(f"\nsaved {', '.join(str(p) for p in result.paths)} ({time.time() - t0:.0f} s)")
     return 0

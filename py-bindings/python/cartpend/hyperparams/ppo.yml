@@ -7,11 +7,109 @@
 #   by_actuation            values for one drive (current or voltage) that replace the task's own
 #                           when training on it, nested mappings merged key by key
 #   randomized              values that replace the task's own with --randomize (merged the same way)
-# "lin_X" as a learning rate is a linear decay from X to 0 (as rl-zoo3).
+# "lin_X" as a learning rate is a linear decay from X to 0 (as rl-zoo3); a mapping
+#   {adaptive: X, desired_kl: K, max_rate: M} is a rate that starts at X and follows the KL of each
+#   update (cartpend/adaptive_rate.py): it does not stretch with n_timesteps.
+# TASK is the task's default recipe; TASK@NAME a named one (`cartpend train --recipe NAME`).
 # Override any key with `--set key=value` (dotted for nested: --set env_kwargs.history_length=8).
 # format: 1
 
+
+# The default recipes: many envs, short rollouts, a few epochs of large minibatches, and a
+# learning rate that follows the updates' KL (legged_gym's way: "learning to walk in minutes").
+# Two things made them learn (docs/baselines.md, "The fast recipes"):
+# - episodes short enough that every env resets several times in a training: 1024 envs on
+#   30 s episodes never reset in 3 M steps, so the starts were seen only while the policy was
+#   still random, and the final model fell from them within 3 s (0/21);
+# - a rate capped at 1e-3: at 1e-2 (legged_gym's cap) nothing balanced by 1 M steps.
 balance:
+  n_envs: 256
+  n_timesteps: 2000000
+  normalize: true
+  env_kwargs:
+    observation: estimate
+    # short episodes, many resets (see above); the protocol's 30 s runs are held all the same,
+    # since the value bootstraps over the time-limit and the observation has no clock
+    episode_length_s: 10.0
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
+  policy: MlpPolicy
+  n_steps: 64                 # 16 k env-steps a rollout
+  batch_size: 4096            # 4 minibatches
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  eval:
+    every_steps: 500000
+    starts: 10
+    seconds: 30.0
+  randomized:
+    # with --randomize: the last 8 readings and commands, not the estimate (see balance@classic)
+    n_timesteps: 3000000
+    env_kwargs:
+      observation: history
+      history_length: 8
+
+track:
+  n_envs: 256
+  n_timesteps: 6000000
+  normalize: true
+  env_kwargs:
+    observation: estimate
+    # two periods of the 8 s reference
+    episode_length_s: 16.0
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
+  policy: MlpPolicy
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 5
+  # a long horizon (2.5 s): the cart must start moving before the reference does
+  gamma: 0.998
+  gae_lambda: 0.98
+  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  eval:
+    every_steps: 1000000
+    starts: 10
+    seconds: 30.0
+
+swingup:
+  n_envs: 256
+  n_timesteps: 8000000
+  normalize: true
+  env_kwargs:
+    observation: estimate
+    episode_length_s: 10.0
+  policy: MlpPolicy
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  clip_range: 0.2
+  max_grad_norm: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+  eval:
+    every_steps: 1000000
+    starts: 12
+    seconds: 15.0
+
+# The recipes before 2026-12-24 (`--recipe classic`): 16 envs x 512 steps, 10 epochs, a linear decay.
+
+balance@classic:
   n_envs: 16
   # learns to balance every protocol start by about 500 k steps; trained to 2.4x that, stable
   n_timesteps: 1200000
@@ -53,7 +151,7 @@ balance:
       observation: history
       history_length: 8
 
-track:
+track@classic:
   n_envs: 16
   # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
   n_timesteps: 3000000
@@ -83,7 +181,7 @@ track:
     starts: 10
     seconds: 30.0
 
-swingup:
+swingup@classic:
   n_envs: 16
   # learns the catch by about 1.8 M steps and keeps it from 3.2 M on (docs/baselines.md)
   n_timesteps: 5000000

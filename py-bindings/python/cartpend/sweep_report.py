@@ -1,0 +1,110 @@
+"""A seed sweep's results (`cartpend.sweep`) as the learning table and as performance profiles.
+
+The table gives per row what a reader needs to trust it: success over
+seeds x starts with its Wilson interval, the IQM of the per-seed success
+rate and of the task's figure with rliable's bootstrap intervals over
+seeds, the worst seed, the designed controller in the same runs, and the
+training cost (wall time per seed, env-steps per second). The profiles plot
+(rliable's `create_performance_profile`) shows, per row, the fraction of
+seeds whose success rate is at least tau: one curve, where a table would
+need one column per threshold.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+#: What the figure column means, per task.
+FIGURE = {"balance": "rms theta rad", "track": "rms x - x_ref m", "swingup": "rms theta rad (after the catch)"}
+
+
+def _fmt(v, spec: str = ".4f") -> str:
+    return "fell" if v is None else ("n/a" if isinstance(v, float) and math.isnan(v) else format(v, spec))
+
+
+def _iqm(cell: dict, spec: str) -> str:
+    if cell["iqm"] is None:
+        return "fell"
+    lo, hi = cell["ci95"]
+    return f"{format(cell['iqm'], spec)} [{format(lo, spec)}, {format(hi, spec)}]"
+
+
+def _peer(row: dict, figure_key: str) -> str:
+    p = row.get("peer")
+    if not p:
+        return "none built"
+    return f"{p['controller']}: {p['successes']}/{p['runs']}, {_fmt(p.get(figure_key))}"
+
+
+def _row_line(r: dict) -> str:
+    figure_key = "track_rms_m" if r["task"] == "track" else "rms_theta_rad"
+    w = r["worst_seed"]
+    worst = "-" if w is None else f"seed {w['seed']}: {w['successes']}/{w['runs']}, {_fmt(w['figure'])}"
+    walls = r["wall_s"]
+    wall = f"{np.mean(walls):.0f} ({min(walls):.0f}-{max(walls):.0f})" if walls else "-"
+    sps = [s["steps_per_s"] for s in r["per_seed"] if s.get("steps_per_s")]
+    rate = f"{np.mean(sps) / 1000:.0f} k" if sps else "-"
+    failed = f" ({len(r['failed_seeds'])} failed)" if r["failed_seeds"] else ""
+    name = r["row"] + (" (randomized)" if r["randomize"] and "randomized" not in r["row"] else "")
+    return (f"| {name} | {len(r['seeds'])}{failed} | {r['successes']}/{r['runs']} | [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}] "
+            f"| {_iqm(r['success_iqm'], '.2f')} | {_iqm(r['figure_iqm'], '.4f')} | {worst} | {_peer(r, figure_key)} "
+            f"| {wall} | {rate} |")
+
+
+def markdown(results: dict) -> str:
+    """The learning table, one line per row, with the command and commit that reproduce it."""
+    prov = results.get("provenance", {})
+    commit = prov.get("commit") or "unknown"
+    lines = [
+        f"command: `{results['command']}`",
+        f"code: cartpend {prov.get('cartpend')} at commit {commit}{' (uncommitted changes)' if prov.get('dirty') else ''}; "
+        f"versions {', '.join(f'{k} {v}' for k, v in (prov.get('versions') or {}).items() if v)}",
+        "",
+        "Per row: the final model of each training seed under its task's protocol (protocol seed 0). "
+        "Figure: Balance rms theta rad, Track rms x - x_ref m, SwingUp rms theta after the catch; "
+        "IQM over seeds with rliable's stratified bootstrap 95 % interval.",
+        "",
+        "| row | seeds | success (seeds x starts) | 95 % CI | success IQM [95 % CI] | figure IQM [95 % CI] "
+        "| worst seed | designed controller, same runs | wall time per seed s (range) | env-steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [_row_line(r) for r in results["rows"].values()]
+    return "\n".join(lines) + "\n"
+
+
+def plot_profiles(results: dict, path: Path) -> Path | None:
+    """Performance profiles of the per-seed success rate, one curve per row (rliable), to `path`
+    (None when matplotlib is not installed: the table stands alone)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from rliable import library as rly
+        from rliable import plot_utils
+    except ImportError:
+        return None
+    scores = {name: np.array([[s["successes"] / s["runs"]] for s in r["per_seed"]])
+              for name, r in results["rows"].items() if r["per_seed"]}
+    if not scores:
+        return None
+    taus = np.linspace(0.0, 1.0, 41)
+    profiles, cis = rly.create_performance_profile(scores, taus, reps=500)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=120)
+    colors = dict(zip(scores, plt.get_cmap("tab10").colors))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis, colors=colors,
+                                         xlabel=r"success rate over the protocol's starts $\tau$",
+                                         ylabel=r"fraction of seeds with success $\geq \tau$", ax=ax)
+    ax.legend([plt.Line2D([0], [0], color=colors[n], lw=2) for n in scores], list(scores), fontsize=8,
+              loc="lower left")
+    ax.set_title(f"Performance profiles over training seeds ({max(len(v) for v in scores.values())} seeds a row)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

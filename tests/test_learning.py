@@ -1,0 +1,209 @@
+"""Issue 33: the fast recipes' pieces, reproducible training, and rows as statistics over seeds.
+
+The recipes' targets (a Balance policy in a minute, >= 95 % protocol success,
+stable at 1x/2x/4x steps, five seeds a row) are measured by
+benches/rl_baselines.py, not here: a test must not depend on how fast the
+machine is. Here: the adaptive rate's rule, recipe names, that a training is
+bit for bit the same for a seed (and not for another), what MODEL.json
+records, the time breakdown's structure, and the seed sweep on local Ray.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+
+from cartpend import recipes, sweep, sweep_report
+from cartpend.adaptive_rate import AdaptiveRate
+from cartpend.training import Stopwatch, TrainSpec, train
+
+
+# -- the adaptive learning rate
+def test_the_adaptive_rate_follows_the_kl_within_its_bounds():
+    r = AdaptiveRate(rate=1e-3, desired_kl=0.01, factor=1.5, min_rate=1e-4, max_rate=2e-3)
+    r.update(0.05)  # over twice the desired KL: down
+    assert r.rate == pytest.approx(1e-3 / 1.5)
+    r.update(0.01)  # within [K/2, 2K]: held
+    assert r.rate == pytest.approx(1e-3 / 1.5)
+    for _ in range(10):
+        r.update(0.001)  # under half: up, to the cap
+    assert r.rate == 2e-3
+    for _ in range(50):
+        r.update(1.0)
+    assert r.rate == 1e-4
+    r.update(float("nan"))
+    r.update(None)
+    assert r.rate == 1e-4 and r(0.3) == 1e-4  # SB3 calls it as a schedule
+
+
+@pytest.mark.parametrize("spec, match", [
+    ({"adaptive": 1e-3, "desired": 0.01}, r"learning_rate\.desired: unknown key"),
+    ({"adaptive": float("nan")}, r"learning_rate\.adaptive \(starting rate\): must be a number"),
+    ({"adaptive": 1e-3, "desired_kl": -1}, r"learning_rate\.desired_kl"),
+    ({"adaptive": 1e-3, "max_rate": float("inf")}, r"learning_rate\.max_rate"),
+    ({"desired_kl": 0.01}, "needs 'adaptive: STARTING_RATE'"),
+    ({"adaptive": 0.5, "max_rate": 0.1}, r"must lie in \[min_rate, max_rate\]"),
+])
+def test_bad_adaptive_rates_are_named(spec, match):
+    with pytest.raises(ValueError, match=match):
+        recipes.load("ppo", "balance", [("learning_rate", spec)])
+
+
+def test_an_adaptive_rate_is_for_ppo_only():
+    with pytest.raises(ValueError, match="adaptive rate follows the KL of PPO's updates; sac"):
+        recipes.load("sac", "balance", [("learning_rate", {"adaptive": 1e-3})])
+
+
+# -- recipe names
+def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
+    for task in ("balance", "track", "swingup"):
+        fast = recipes.load("ppo", task)
+        classic = recipes.load("ppo", task, name="classic")
+        assert fast.name == "default" and classic.name == "classic"
+        assert fast.n_envs >= 16 * classic.n_envs, task
+        assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate)
+        assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    assert recipes.names("ppo", "balance") == ["default", "classic"]
+
+
+def test_an_unknown_recipe_name_lists_the_tasks_recipes(capsys):
+    from cartpend.cli import main as cli_main
+
+    with pytest.raises(ValueError, match=r"no recipe 'fastest' for balance; it has: default, classic"):
+        recipes.load("ppo", "balance", name="fastest")
+    assert cli_main(["train", "--recipe", "fastest"]) == 2
+    assert "recipe: ppo.yml has no recipe 'fastest'" in capsys.readouterr().err
+
+
+# -- reproducible training
+def _tiny(seed: int, out, threads: int = 2):
+    recipe = recipes.load("ppo", "balance", [("n_timesteps", 4096), ("n_envs", 64), ("n_steps", 16),
+                                             ("batch_size", 256), ("n_epochs", 2), ("eval.every_steps", 2048),
+                                             ("eval.starts", 1), ("eval.seconds", 1.0)])
+    return train(TrainSpec(recipe=recipe, seed=seed, out=out, threads=threads, progress=False, final_starts=1,
+                           final_seconds=1.0))
+
+
+def _params(path):
+    return PPO.load(str(path), device="cpu").policy.state_dict()
+
+
+def test_the_same_seed_trains_the_same_model_bit_for_bit(tmp_path):
+    _tiny(3, tmp_path / "a" / "p.zip")
+    _tiny(3, tmp_path / "b" / "p.zip")
+    _tiny(4, tmp_path / "c" / "p.zip")
+    a, b, c = (_params(tmp_path / d / "p.zip") for d in "abc")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    assert any(not torch.equal(a[k], c[k]) for k in a)  # another seed: another model
+    ma, mb = (json.loads((tmp_path / d / "p.json").read_text()) for d in "ab")
+    assert ma["metrics"]["eval_history"] == mb["metrics"]["eval_history"]
+    # the adaptive rate moved during training and is recorded with each evaluation
+    rates = [h["learning_rate"] for h in ma["metrics"]["eval_history"]]
+    assert len(rates) == 2 and all(0 < r <= 1e-3 for r in rates)
+
+
+def test_model_json_records_versions_commit_threads_and_where_the_time_went(tmp_path):
+    result = _tiny(0, tmp_path / "p.zip", threads=1)
+    meta = json.loads((tmp_path / "p.json").read_text())
+    prov = meta["provenance"]
+    assert prov["versions"]["torch"] == torch.__version__.split("+")[0] or prov["versions"]["torch"] == torch.__version__
+    assert prov["versions"]["stable_baselines3"] and prov["versions"]["gymnasium"] and prov["cartpend"]
+    assert prov["commit"] is None or re.fullmatch(r"[0-9a-f]{40}", prov["commit"])
+    assert prov["threads"]["torch_intra_op"] == 1
+    assert meta["hyperparams"]["recipe"] == "default"
+    t = meta["metrics"]["time_s"]
+    assert set(Stopwatch.KEYS) | {"rollout_other", "wall"} <= set(t)
+    assert all(t[k] >= 0 for k in Stopwatch.KEYS)
+    # the parts nest: env, forward passes and evaluations are inside the rollout, and rollout and
+    # updates inside the wall time (rounding to 0.01 s aside)
+    assert t["env"] + t["policy"] + t["evaluation"] <= t["rollout"] + 0.03
+    assert t["rollout"] + t["update"] <= t["wall"] + 0.02
+    assert t["env"] > 0 and t["update"] > 0 and t["evaluation"] > 0
+    assert result.time_s == t and meta["metrics"]["steps_per_s"] > 0
+
+
+# -- rows as statistics
+def test_the_interval_over_seeds_is_rliables_iqm_with_a_bootstrap_interval():
+    values = [1.0, 0.9, 0.95, 0.2, 1.0, 1.0, 0.85, 0.9]
+    cell = sweep.interval_over_seeds(values)
+    x = np.sort(values)
+    assert cell["iqm"] == pytest.approx(np.mean(x[2:6]))  # the middle half of 8
+    lo, hi = cell["ci95"]
+    assert lo <= cell["iqm"] <= hi and hi - lo > 0 and cell["n"] == 8
+    # seeds that balanced no run have no figure: left out and counted
+    assert sweep.interval_over_seeds([None, 0.02, 0.03, float("nan")])["n"] == 2
+    assert sweep.interval_over_seeds([None])["iqm"] is None
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("seeds", 0, r"seeds: the number of training seeds must be an int in \[1, 1000\], got 0"),
+    ("rows", ["balance-current-dqn"], "rows: unknown row 'balance-current-dqn'"),
+    ("backend", "slurm", "backend: must be one of local, ray"),
+])
+def test_bad_sweeps_are_named(field, value, match, tmp_path):
+    spec = sweep.SweepSpec(rows=["balance-current-ppo"], out=tmp_path)
+    setattr(spec, field, value)
+    with pytest.raises(ValueError, match=match):
+        sweep.run(spec)
+
+
+def test_a_ray_address_that_does_not_answer_is_a_clear_error(capsys):
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ValueError, match=rf"ray_address: nothing answers at 127.0.0.1:{port}"):
+        sweep.check_ray_address(f"127.0.0.1:{port}", timeout_s=2.0)
+    with pytest.raises(ValueError, match="expected HOST:PORT"):
+        sweep.check_ray_address("not-an-address")
+    from cartpend.cli import main as cli_main
+
+    assert cli_main(["sweep", "--backend", "ray", "--ray-address", f"127.0.0.1:{port}", "--seeds", "1"]) == 2
+    assert "nothing answers" in capsys.readouterr().err
+    assert cli_main(["sweep", "--seeds", "0"]) == 2
+    assert "seeds: the number of training seeds" in capsys.readouterr().err
+
+
+TINY = ["n_timesteps=2048", "n_envs=32", "n_steps=16", "batch_size=128", "n_epochs=1", "eval.every_steps=2048",
+        "eval.starts=1", "eval.seconds=0.5"]
+
+
+def test_a_seed_sweep_on_a_local_ray_with_two_workers_gathers_one_table(tmp_path):
+    """Three seeds of a tiny recipe as Ray tasks on two local workers: every bundle comes back into
+    the sweep folder, and the table, results and profiles are written from them."""
+    spec = sweep.SweepSpec(rows=["balance-current-ppo"], seeds=3, out=tmp_path / "sw", backend="ray", workers=2,
+                           overrides=TINY, train_extra=["--eval-starts", "2", "--eval-seconds", "1.0"],
+                           progress=False)
+    results = sweep.run(spec)
+    row = results["rows"]["balance-current-ppo"]
+    assert row["failed_seeds"] == [], row["errors"]
+    assert row["seeds"] == [0, 1, 2]
+    assert row["runs"] == 3 * 3  # 2 random starts + the report's, per seed
+    for seed in range(3):
+        meta = json.loads((tmp_path / "sw" / "balance-current-ppo" / f"seed-{seed}" / "policy.json").read_text())
+        assert meta["seed"] == seed and meta["provenance"]["threads"]["torch_intra_op"] == 1
+        assert f"--seed {seed}" in meta["command"] and str(tmp_path / "sw") in meta["command"]
+    assert row["peer"]["controller"] == "lqr-current-deadzone"
+    table = (tmp_path / "sw" / "table.md").read_text()
+    assert "| balance-current-ppo | 3 |" in table and "--backend ray" in table
+    assert (tmp_path / "sw" / "profiles.png").stat().st_size > 10_000, (tmp_path / "sw" / "profiles.png").stat()
+    assert json.loads((tmp_path / "sw" / "results.json").read_text())["rows"]["balance-current-ppo"]["seeds"] == [0, 1, 2]
+
+
+def test_the_table_marks_rows_where_every_seed_fell():
+    r = {"row": "x", "task": "balance", "randomize": False, "seeds": [0], "failed_seeds": [], "successes": 0,
+         "runs": 21, "ci95": [0.0, 0.15], "success_iqm": {"iqm": 0.0, "ci95": [0.0, 0.0]},
+         "figure_iqm": {"iqm": None, "ci95": None}, "worst_seed": {"seed": 0, "successes": 0, "runs": 21, "figure": None},
+         "peer": None, "per_seed": [], "wall_s": [10.0]}
+    line = sweep_report._row_line(r)
+    assert "| fell |" in line and "seed 0: 0/21, fell" in line and "none built" in line
