@@ -207,3 +207,49 @@ def test_the_table_marks_rows_where_every_seed_fell():
          "peer": None, "per_seed": [], "wall_s": [10.0]}
     line = sweep_report._row_line(r)
     assert "| fell |" in line and "seed 0: 0/21, fell" in line and "none built" in line
+
+
+# -- envs out of lockstep
+def test_reset_mask_resets_only_the_envs_it_names():
+    import gymnasium as gym
+
+    import cartpend  # noqa: F401  (registers the envs)
+
+    v = gym.make_vec("cartpend/SwingUp-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    v.reset(seed=5)
+    for _ in range(40):
+        obs, *_ = v.step(np.full((3, 1), 0.3, dtype=np.float32))
+    before = obs.copy()
+    obs, _ = v.reset(options={"reset_mask": np.array([False, True, False])})
+    b = v.unwrapped._batch
+    assert [b.time_s(i) for i in range(3)] == [pytest.approx(0.2), 0.0, pytest.approx(0.2)]
+    assert np.array_equal(obs[[0, 2]], before[[0, 2]]) and not np.array_equal(obs[1], before[1])
+    with pytest.raises(ValueError, match=r"options.reset_mask: must be a bool array of num_envs \(3\)"):
+        v.reset(options={"reset_mask": np.array([1, 0, 1])})
+    with pytest.raises(ValueError, match="seed: not with options.reset_mask"):
+        v.reset(seed=1, options={"reset_mask": np.ones(3, dtype=bool)})
+    with pytest.raises(ValueError, match="only 'reset_mask' is supported"):
+        v.reset(options={"mask": 1})
+
+
+def test_staggered_starts_spread_the_first_episodes_over_the_episode_length():
+    """SwingUp from hanging with no command never terminates: without staggering every env would
+    reach the time limit at the same step. With it, env i's first episode ends at its drawn step
+    (a truncation, with the terminal observation), and every later one a full episode after."""
+    from cartpend.sb3 import make_vec_env
+    from cartpend.training import StaggeredStarts
+
+    n, length = 16, 40
+    v = StaggeredStarts(make_vec_env("cartpend/SwingUp-v0", n_envs=n, seed=0, max_episode_steps=length), seed=3)
+    v.reset()
+    cuts = v._cut.copy()
+    ends = {i: [] for i in range(n)}
+    for t in range(1, 2 * length + 1):
+        _obs, _r, dones, infos = v.step(np.zeros((n, 1), dtype=np.float32))
+        for i in np.flatnonzero(dones):
+            assert infos[i]["TimeLimit.truncated"] and infos[i]["terminal_observation"].shape == (v.observation_space.shape[0],)
+            ends[i].append(t)
+    assert len(set(cuts.tolist())) >= 8 and cuts.min() >= 1 and cuts.max() <= length  # spread out
+    for i in range(n):
+        assert ends[i][0] == cuts[i], (i, ends[i], cuts[i])
+        assert all(b - a == length for a, b in zip(ends[i], ends[i][1:])), ends[i]

@@ -53,6 +53,7 @@ OWN_KEYS = {
     "normalize": "VecNormalize on observations and rewards",
     "env_kwargs": "environment keywords for training",
     "eval": "evaluation callback: every_steps, starts, seconds",
+    "stagger_starts": "end each env's first episode at a random step, so the envs' episodes do not run in lockstep",
 }
 EVAL_KEYS = ("every_steps", "starts", "seconds")
 ACTUATIONS = ("current", "voltage")
@@ -78,6 +79,8 @@ class Recipe:
     randomized: bool = False
     #: the recipe's name (`cartpend train --recipe`): "default", or NAME of a `TASK@NAME` entry
     name: str = DEFAULT_RECIPE
+    #: end each env's first episode at a random step (`cartpend.training.StaggeredStarts`)
+    stagger_starts: bool = False
 
 
 def _file(algo: str) -> Path:
@@ -182,6 +185,12 @@ def _positive_int(name: str, v: Any) -> int:
     return v
 
 
+def _flag(name: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ValueError(f"{name}: must be true or false, got {v!r}")
+    return v
+
+
 def linear_schedule(start: float):
     """Learning rate decaying linearly from `start` to 0 over training (SB3 passes progress 1 -> 0)."""
 
@@ -257,6 +266,7 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
         actuation=actuation,
         randomized=randomized,
         name=name,
+        stagger_starts=_flag("stagger_starts", d.get("stagger_starts", False)),
     )
 
 

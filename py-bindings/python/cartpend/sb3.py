@@ -84,6 +84,20 @@ class CartPendVecEnv(VecEnv):
             self._ep_length[dones] = 0
         return obs, rewards.astype(np.float32), dones, out
 
+    @property
+    def episode_steps(self) -> int:
+        """The task's episode length in control periods (its time limit)."""
+        return int(self.venv.task.spec.max_steps)
+
+    def reset_where(self, mask: np.ndarray) -> np.ndarray:
+        """Resets the envs where the bool array `mask` is True (each continuing its own stream) and
+        returns every env's observation; a learner uses it to spread the envs' episodes."""
+        mask = np.asarray(mask, dtype=bool)
+        obs, _ = self.venv.reset(options={"reset_mask": mask})
+        self._ep_return[mask] = 0.0
+        self._ep_length[mask] = 0
+        return obs
+
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
         """Seeds the next reset: environment i gets seed + i."""
         self._seed = seed

@@ -31,6 +31,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
@@ -172,11 +173,53 @@ def _timed_vec_env(venv, watch: Stopwatch):
     return TimedVecEnv(venv)
 
 
+class StaggeredStarts(VecEnvWrapper):
+    """Ends each env's first episode at a step drawn uniformly from the episode's length, as if it
+    had been truncated there, so that the envs' episodes are spread over it from then on.
+
+    Why: envs reset together run in lockstep. Every rollout of `n_steps` is
+    then one slice of the episode, the same kick, the same phase of Track's
+    reference, the same part of a swing-up, and the next update sees another
+    one; a time limit keeps them in step for good, since they all reach it
+    together. (legged_gym starts its envs at random points of the episode for
+    the same reason.) Wraps a `cartpend.sb3.CartPendVecEnv` directly; the cuts
+    are drawn from `seed`, so a training stays reproducible."""
+
+    def __init__(self, venv, seed: int):
+        super().__init__(venv)
+        self._rng = np.random.default_rng(seed)
+        self._cut = np.zeros(self.num_envs, dtype=np.int64)
+        self._age = np.zeros(self.num_envs, dtype=np.int64)
+        self._first = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._cut = self._rng.integers(1, self.venv.episode_steps + 1, self.num_envs)
+        self._age[:] = 0
+        self._first[:] = True
+        return obs
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._age += 1
+        self._first &= ~dones
+        cut = self._first & (self._age >= self._cut)
+        if cut.any():
+            for i in np.flatnonzero(cut):
+                infos[i] = {**infos[i], "terminal_observation": obs[i].copy(), "TimeLimit.truncated": True}
+            obs[cut] = self.venv.reset_where(cut)[cut]
+            dones = dones | cut
+            self._first[cut] = False
+        return obs, rewards, dones, infos
+
+
 def _make_venv(spec: TrainSpec, watch: Stopwatch):
     from cartpend.sb3 import make_vec_env
 
     venv = make_vec_env(policy_mod.TASK_IDS[spec.recipe.task], n_envs=spec.recipe.n_envs, seed=spec.seed,
                         **train_env_kwargs(spec))
+    if spec.recipe.stagger_starts:
+        venv = StaggeredStarts(venv, spec.seed)
     venv = _timed_vec_env(venv, watch)
     if not spec.recipe.normalize:
         return venv, None
@@ -266,9 +309,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
             row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
-            record = {"steps": int(self.model.num_timesteps), **row.to_dict()}
-            if isinstance(self.model.learning_rate, AdaptiveRate):
-                record["learning_rate"] = self.model.learning_rate.rate
+            record = {"steps": int(self.model.num_timesteps), **row.to_dict(), **_learner_state(self.model)}
             self.history.append(record)
             score = _score(row)
             tag = ""
@@ -290,6 +331,21 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
                 self.bar.close()
 
     return ProtocolEval()
+
+
+def _learner_state(model) -> dict:
+    """What the learner looks like at an evaluation: the rate in force, the last update's KL, and
+    PPO's action noise (a policy whose noise has collapsed no longer explores)."""
+    out = {}
+    if isinstance(model.learning_rate, AdaptiveRate):
+        out["learning_rate"] = model.learning_rate.rate
+    kl = model.logger.name_to_value.get("train/approx_kl")
+    if kl is not None:
+        out["approx_kl"] = float(kl)
+    log_std = getattr(model.policy, "log_std", None)
+    if log_std is not None:
+        out["action_std"] = float(torch.exp(log_std).mean())
+    return out
 
 
 class _Phases(BaseCallback):

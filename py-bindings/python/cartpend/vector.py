@@ -110,8 +110,10 @@ class CartPendVectorEnv(VectorEnv):
 
     # -- gymnasium API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Resets every env, or with `options={"reset_mask": mask}` (gymnasium's) only those where the
+        bool array `mask` is True, each continuing its own stream (no seed then)."""
         if options:
-            raise ValueError(f"options: none are supported, got {sorted(options)}")
+            return self._reset_masked(seed, options)
         b, n = self._batch, self.num_envs
         if seed is None:
             if not self._seeded:
@@ -139,6 +141,23 @@ class CartPendVectorEnv(VectorEnv):
                 b.reset_env(i, None if s is None else int(s))
         self._seeded = True
         b.observe(self._obs)
+        return self._obs.copy(), {}
+
+    def _reset_masked(self, seed, options: dict):
+        unknown = sorted(set(options) - {"reset_mask"})
+        if unknown:
+            raise ValueError(f"options: only 'reset_mask' is supported, got {unknown}")
+        mask = np.asarray(options["reset_mask"])
+        if mask.dtype != bool or mask.shape != (self.num_envs,):
+            raise ValueError(f"options.reset_mask: must be a bool array of num_envs ({self.num_envs}) entries, "
+                             f"got {mask.dtype} of shape {mask.shape}")
+        if seed is not None:
+            raise ValueError("seed: not with options.reset_mask (the envs it resets continue their own streams)")
+        if not self._seeded:
+            raise ValueError("options.reset_mask: reset every env once first")
+        for i in np.flatnonzero(mask):
+            self._batch.reset_env(int(i), None)
+        self._batch.observe(self._obs)
         return self._obs.copy(), {}
 
     def step(self, actions):

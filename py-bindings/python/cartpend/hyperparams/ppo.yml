@@ -24,6 +24,8 @@
 # - a rate capped at 1e-3: at 1e-2 (legged_gym's cap) nothing balanced by 1 M steps.
 balance:
   n_envs: 256
+  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+  stagger_starts: true
   n_timesteps: 2000000
   normalize: true
   env_kwargs:
@@ -58,6 +60,8 @@ balance:
 
 track:
   n_envs: 256
+  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+  stagger_starts: true
   n_timesteps: 6000000
   normalize: true
   env_kwargs:
@@ -86,6 +90,8 @@ track:
 
 swingup:
   n_envs: 256
+  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+  stagger_starts: true
   n_timesteps: 8000000
   normalize: true
   env_kwargs:
