@@ -253,3 +253,11 @@ def test_staggered_starts_spread_the_first_episodes_over_the_episode_length():
     for i in range(n):
         assert ends[i][0] == cuts[i], (i, ends[i], cuts[i])
         assert all(b - a == length for a, b in zip(ends[i], ends[i][1:])), ends[i]
+
+
+def test_a_number_without_a_dot_is_read_as_a_number():
+    """YAML 1.1 reads `3e-4` as text, which SB3 then refused with an AssertionError."""
+    assert recipes.parse_override("learning_rate=3e-4") == ("learning_rate", 3e-4)
+    assert recipes.parse_override("learning_rate=lin_3e-4") == ("learning_rate", "lin_3e-4")
+    r = recipes.load("sac", "balance", [recipes.parse_override("learning_rate=3e-4")])
+    assert r.algo_kwargs["learning_rate"] == 3e-4

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -150,15 +151,22 @@ def for_randomize(algo: str, task: str, d: dict, randomized: bool) -> dict:
     return _merge(d, extra) if randomized else d
 
 
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """`key=value` (value read as YAML: numbers, lists, true/false, strings)."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ValueError(f"--set: expected key=value, got {text!r}")
     try:
-        return key.strip(), yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
     except yaml.YAMLError as e:
         raise ValueError(f"--set {key}: cannot read value {value!r} ({e})") from None
+    # YAML 1.1 reads 3e-4 (no dot) as text; a number written so is meant as a number
+    if isinstance(parsed, str) and _NUMBER.fullmatch(parsed.strip()):
+        parsed = float(parsed)
+    return key.strip(), parsed
 
 
 def _apply(d: dict, key: str, value: Any) -> None:
