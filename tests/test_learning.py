@@ -65,14 +65,19 @@ def test_an_adaptive_rate_is_for_ppo_only():
 
 # -- recipe names
 def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
-    for task in ("balance", "track", "swingup"):
-        fast = recipes.load("ppo", task)
-        classic = recipes.load("ppo", task, name="classic")
-        assert fast.name == "default" and classic.name == "classic"
-        assert fast.n_envs >= 16 * classic.n_envs, task
-        assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate)
-        assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    """Balance's default is the fast recipe; Track and SwingUp keep the classic one as their default
+    (their fast recipes do not meet their rows yet, docs/baselines.md) and have it as @fast."""
+    fast = recipes.load("ppo", "balance")
+    classic = recipes.load("ppo", "balance", name="classic")
+    assert fast.name == "default" and classic.name == "classic"
+    assert fast.n_envs >= 16 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
+    assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate)
+    assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    for task in ("track", "swingup"):
+        assert recipes.load("ppo", task).record == recipes.load("ppo", task, name="classic").record
+        assert recipes.load("ppo", task, name="fast").n_envs == 256
     assert recipes.names("ppo", "balance") == ["default", "classic"]
+    assert recipes.names("ppo", "track") == ["default", "classic", "fast"]
 
 
 def test_an_unknown_recipe_name_lists_the_tasks_recipes(capsys):

@@ -344,7 +344,7 @@ def _learner_state(model) -> dict:
         out["approx_kl"] = float(kl)
     log_std = getattr(model.policy, "log_std", None)
     if log_std is not None:
-        out["action_std"] = float(torch.exp(log_std).mean())
+        out["action_std"] = float(torch.exp(log_std.detach()).mean())
     return out
 
 

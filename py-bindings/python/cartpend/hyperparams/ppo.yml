@@ -17,29 +17,36 @@
 
 # The default recipes: many envs, short rollouts, a few epochs of large minibatches, and a
 # learning rate that follows the updates' KL (legged_gym's way: "learning to walk in minutes").
-# Two things made them learn (docs/baselines.md, "The fast recipes"):
+# What made them learn and hold (docs/baselines.md, "The fast recipes: what it took"):
 # - episodes short enough that every env resets several times in a training: 1024 envs on
 #   30 s episodes never reset in 3 M steps, so the starts were seen only while the policy was
 #   still random, and the final model fell from them within 3 s (0/21);
-# - a rate capped at 1e-3: at 1e-2 (legged_gym's cap) nothing balanced by 1 M steps.
+# - envs out of lockstep (stagger_starts): reset together, every rollout is one slice of the
+#   episode (the same kick, the same phase of the reference);
+# - a rate capped at 1e-3: at 1e-2 (legged_gym's cap) nothing balanced by 1 M steps;
+# - a horizon long enough to see the cart drift into the soft limit (Balance: gamma 0.995).
 balance:
   n_envs: 256
   # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
   stagger_starts: true
-  n_timesteps: 2000000
+  # every protocol start by about 1.5-2 M steps in most seeds; the slowest seen needed over 2 M
+  n_timesteps: 3000000
   normalize: true
   env_kwargs:
     observation: estimate
-    # short episodes, many resets (see above); the protocol's 30 s runs are held all the same,
-    # since the value bootstraps over the time-limit and the observation has no clock
-    episode_length_s: 10.0
+    # shorter than the protocol's 30 s, so every env resets several times; the 30 s runs are
+    # held all the same, since the value bootstraps over the time limit and the observation
+    # has no clock
+    episode_length_s: 20.0
     initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
   policy: MlpPolicy
   n_steps: 64                 # 16 k env-steps a rollout
   batch_size: 4096            # 4 minibatches
   n_epochs: 5
-  gamma: 0.99
-  gae_lambda: 0.95
+  # a 1 s horizon (gamma 0.995, lambda 0.98): at 0.99 / 0.95 the policy lost the cart's slow drift
+  # into the soft limit, which takes 5-10 s, in 2 of 4 seeds by 4 M steps (docs/baselines.md)
+  gamma: 0.995
+  gae_lambda: 0.98
   learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
   clip_range: 0.2
   ent_coef: 0.0
@@ -57,61 +64,6 @@ balance:
     env_kwargs:
       observation: history
       history_length: 8
-
-track:
-  n_envs: 256
-  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
-  stagger_starts: true
-  n_timesteps: 6000000
-  normalize: true
-  env_kwargs:
-    observation: estimate
-    # two periods of the 8 s reference
-    episode_length_s: 16.0
-    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
-  policy: MlpPolicy
-  n_steps: 64
-  batch_size: 4096
-  n_epochs: 5
-  # a long horizon (2.5 s): the cart must start moving before the reference does
-  gamma: 0.998
-  gae_lambda: 0.98
-  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
-  clip_range: 0.2
-  ent_coef: 0.0
-  max_grad_norm: 1.0
-  policy_kwargs:
-    net_arch: [64, 64]
-    log_std_init: -1.0
-  eval:
-    every_steps: 1000000
-    starts: 10
-    seconds: 30.0
-
-swingup:
-  n_envs: 256
-  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
-  stagger_starts: true
-  n_timesteps: 8000000
-  normalize: true
-  env_kwargs:
-    observation: estimate
-    episode_length_s: 10.0
-  policy: MlpPolicy
-  n_steps: 64
-  batch_size: 4096
-  n_epochs: 5
-  gamma: 0.995
-  gae_lambda: 0.95
-  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
-  clip_range: 0.2
-  max_grad_norm: 1.0
-  policy_kwargs:
-    net_arch: [64, 64]
-  eval:
-    every_steps: 1000000
-    starts: 12
-    seconds: 15.0
 
 # The recipes before 2026-12-24 (`--recipe classic`): 16 envs x 512 steps, 10 epochs, a linear decay.
 
@@ -157,7 +109,7 @@ balance@classic:
       observation: history
       history_length: 8
 
-track@classic:
+track: &track_classic
   n_envs: 16
   # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
   n_timesteps: 3000000
@@ -187,7 +139,7 @@ track@classic:
     starts: 10
     seconds: 30.0
 
-swingup@classic:
+swingup: &swingup_classic
   n_envs: 16
   # learns the catch by about 1.8 M steps and keeps it from 3.2 M on (docs/baselines.md)
   n_timesteps: 5000000
@@ -211,5 +163,69 @@ swingup@classic:
     net_arch: [64, 64]
   eval:
     every_steps: 200000
+    starts: 12
+    seconds: 15.0
+
+# the same recipes under the name every task has
+track@classic: *track_classic
+swingup@classic: *swingup_classic
+
+# Track and SwingUp keep the classic recipes as their defaults: the fast ones below do not meet
+# their rows yet (docs/baselines.md, "The fast recipes: what it took"). Track@fast (seed 0, 6 M
+# steps): 21/21 balanced, but rms x - x_ref 0.19 m against the LQI's 0.030; the classic recipe
+# on 64 envs x 128 steps (batch 1024) reached 0.047 m in 3 M. SwingUp@fast: 0/20 in 8 M steps
+# (the classic one on 64 envs: 0/20 in 5 M).
+track@fast:
+  n_envs: 256
+  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+  stagger_starts: true
+  n_timesteps: 6000000
+  normalize: true
+  env_kwargs:
+    observation: estimate
+    # two periods of the 8 s reference
+    episode_length_s: 16.0
+    initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
+  policy: MlpPolicy
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 5
+  # a long horizon (2.5 s): the cart must start moving before the reference does
+  gamma: 0.998
+  gae_lambda: 0.98
+  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  eval:
+    every_steps: 1000000
+    starts: 10
+    seconds: 30.0
+
+swingup@fast:
+  n_envs: 256
+  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+  stagger_starts: true
+  n_timesteps: 8000000
+  normalize: true
+  env_kwargs:
+    observation: estimate
+    episode_length_s: 10.0
+  policy: MlpPolicy
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  clip_range: 0.2
+  max_grad_norm: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+  eval:
+    every_steps: 1000000
     starts: 12
     seconds: 15.0
