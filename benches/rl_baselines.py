@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -51,31 +50,26 @@ def main(argv=None) -> int:
     rows = list(sweep.ROWS) if args.rows == "all" else [r for r in args.rows.split(",") if r]
     if not (args.steps_scale > 0 and args.steps_scale <= 100):
         p.error(f"--steps-scale: must be in (0, 100], got {args.steps_scale}")
-    print(f"start: {_load()}", flush=True)
+    bad = [r for r in rows if r not in sweep.ROWS]
+    if bad:
+        p.error(f"--rows: unknown row {bad[0]!r}; rows: {', '.join(sweep.ROWS)}")
+    start_load = _load()
+    print(f"start: {start_load}", flush=True)
     t0 = time.time()
-    results = {}
-    for row in rows:  # one sweep a row, so that a row's steps can be scaled from its own recipe
-        if row not in sweep.ROWS:
-            p.error(f"--rows: unknown row {row!r}; rows: {', '.join(sweep.ROWS)}")
-        overrides = _steps_override(row, args.steps_scale) if args.steps_scale != 1.0 else []
-        spec = sweep.SweepSpec(rows=[row], seeds=args.seeds, first_seed=args.first_seed, out=Path(args.out) / row,
-                               backend=args.backend, ray_address=args.ray_address, workers=args.workers,
-                               overrides=overrides)
-        res = sweep.run(spec)
-        r = res["rows"][row]
-        results[row] = {**r, "command": res["command"]}
+    scaled = {r: _steps_override(r, args.steps_scale) for r in rows} if args.steps_scale != 1.0 else {}
+    spec = sweep.SweepSpec(rows=rows, seeds=args.seeds, first_seed=args.first_seed, out=Path(args.out),
+                           backend=args.backend, ray_address=args.ray_address, workers=args.workers,
+                           row_overrides=scaled,
+                           command="python benches/rl_baselines.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+    res = sweep.run(spec)
+    for row, r in res["rows"].items():
         sps = [s["steps_per_s"] for s in r["per_seed"] if s.get("steps_per_s")]
         print(f"{row}: {r['successes']}/{r['runs']} success [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}], "
               f"wall per seed {', '.join(f'{w:.0f}' for w in r['wall_s'])} s, "
-              f"env-steps/s {', '.join(f'{v:.0f}' for v in sps)}; {_load()}", flush=True)
-    out = Path(args.out)
-    merged = {"command": "python benches/rl_baselines.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:])),
-              "provenance": res["provenance"], "rows": results}
-    (out / "table.md").write_text(sweep.sweep_report.markdown(merged))
-    sweep.sweep_report.plot_profiles(merged, out / "profiles.png")
-    (out / "results.json").write_text(sweep.json.dumps(merged, indent=2, default=float))
-    print((out / "table.md").read_text())
-    print(f"done in {time.time() - t0:.0f} s; end: {_load()}; wrote {out / 'table.md'}, {out / 'profiles.png'}")
+              f"env-steps/s {', '.join(f'{v:.0f}' for v in sps)}", flush=True)
+    print((Path(args.out) / "table.md").read_text())
+    print(f"done in {time.time() - t0:.0f} s; start {start_load}; end: {_load()}; wrote {args.out}/table.md, "
+          f"{args.out}/profiles.png, {args.out}/results.json")
     return 0
 
 

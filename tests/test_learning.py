@@ -266,3 +266,20 @@ def test_a_number_without_a_dot_is_read_as_a_number():
     assert recipes.parse_override("learning_rate=lin_3e-4") == ("learning_rate", "lin_3e-4")
     r = recipes.load("sac", "balance", [recipes.parse_override("learning_rate=3e-4")])
     assert r.algo_kwargs["learning_rate"] == 3e-4
+
+
+def test_each_training_of_a_sweep_is_one_cartpend_train_command_with_its_rows_overrides(tmp_path):
+    spec = sweep.SweepSpec(rows=["balance-current-ppo", "balance-voltage-sac"], seeds=2, first_seed=3, out=tmp_path,
+                           overrides=["eval.starts=2"], row_overrides={"balance-voltage-sac": ["n_timesteps=600000"]})
+    spec.check()
+    jobs = spec.jobs()
+    assert [(j.row, j.seed) for j in jobs] == [("balance-current-ppo", 3), ("balance-current-ppo", 4),
+                                               ("balance-voltage-sac", 3), ("balance-voltage-sac", 4)]
+    argv = sweep.train_argv(spec, jobs[2], tmp_path / "p.zip", threads=2)
+    assert argv[:9] == ["train", "--task", "balance", "--actuation", "voltage", "--algo", "sac", "--seed", "3"]
+    assert argv[argv.index("--threads") + 1] == "2"
+    assert [argv[i + 1] for i, a in enumerate(argv) if a == "--set"] == ["eval.starts=2", "n_timesteps=600000"]
+    assert "--set" in sweep.train_argv(spec, jobs[0], tmp_path / "p.zip", 1)
+    assert "n_timesteps=600000" not in sweep.train_argv(spec, jobs[0], tmp_path / "p.zip", 1)
+    with pytest.raises(ValueError, match="row_overrides: 'track-current-ppo' is not one of the sweep's rows"):
+        sweep.SweepSpec(rows=["balance-current-ppo"], row_overrides={"track-current-ppo": []}).check()

@@ -101,9 +101,13 @@ class SweepSpec:
     workers: int = 2
     #: `--set KEY=VALUE` overrides passed to every training
     overrides: list[str] = field(default_factory=list)
+    #: more overrides for one row's trainings (after `overrides`), e.g. its steps scaled
+    row_overrides: dict[str, list[str]] = field(default_factory=dict)
     #: extra `cartpend train` arguments for every training (e.g. ["--eval-starts", "4"])
     train_extra: list[str] = field(default_factory=list)
     progress: bool = True
+    #: the command that reproduces the sweep, when it is not `cartpend sweep` (e.g. a benchmark script)
+    command: str | None = None
 
     def check(self) -> None:
         bad = [r for r in self.rows if r not in ROWS]
@@ -120,6 +124,9 @@ class SweepSpec:
             raise ValueError(f"workers: must be an int in [1, 1024], got {self.workers!r}")
         if self.ray_address is not None and self.backend != "ray":
             raise ValueError("ray_address: only with backend 'ray'")
+        stray = sorted(set(self.row_overrides) - set(self.rows))
+        if stray:
+            raise ValueError(f"row_overrides: {stray[0]!r} is not one of the sweep's rows ({', '.join(self.rows)})")
 
     def jobs(self) -> list[Job]:
         return [Job(r, s) for r in self.rows for s in range(self.first_seed, self.first_seed + self.seeds)]
@@ -129,7 +136,7 @@ def train_argv(spec: SweepSpec, job: Job, out_zip: Path, threads: int) -> list[s
     """The `cartpend train` arguments of one job (after `cartpend`)."""
     argv = ["train", *ROWS[job.row].train_args(), "--seed", str(job.seed), "--out", str(out_zip), "--quiet",
             "--threads", str(threads)]
-    for o in spec.overrides:
+    for o in [*spec.overrides, *spec.row_overrides.get(job.row, [])]:
         argv += ["--set", o]
     return argv + list(spec.train_extra)
 
@@ -347,7 +354,9 @@ def run(spec: SweepSpec) -> dict:
 
 
 def spec_command(spec: SweepSpec) -> str:
-    """The `cartpend sweep` command that reproduces this sweep."""
+    """The command that reproduces this sweep (`cartpend sweep ...` unless the spec names another)."""
+    if spec.command is not None:
+        return spec.command
     args = ["cartpend", "sweep", "--rows", ",".join(spec.rows), "--seeds", str(spec.seeds)]
     if spec.first_seed:
         args += ["--first-seed", str(spec.first_seed)]
