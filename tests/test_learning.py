@@ -283,3 +283,23 @@ def test_each_training_of_a_sweep_is_one_cartpend_train_command_with_its_rows_ov
     assert "n_timesteps=600000" not in sweep.train_argv(spec, jobs[0], tmp_path / "p.zip", 1)
     with pytest.raises(ValueError, match="row_overrides: 'track-current-ppo' is not one of the sweep's rows"):
         sweep.SweepSpec(rows=["balance-current-ppo"], row_overrides={"track-current-ppo": []}).check()
+
+
+def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations(tmp_path):
+    """Selection runs of 0.05 s cannot fall: every evaluation balances every start, so with
+    stop_after 2 the training ends at its second evaluation, far inside its budget, and the model of
+    that moment is the final one; with stop_after 0 it runs the whole budget."""
+    base = [("n_timesteps", 40_960), ("n_envs", 64), ("n_steps", 16), ("batch_size", 256), ("n_epochs", 1),
+            ("eval.every_steps", 2048), ("eval.starts", 2), ("eval.seconds", 0.05)]
+    for stop_after, out in ((2, "stop"), (0, "full")):
+        recipe = recipes.load("ppo", "balance", [*base, ("eval.stop_after", stop_after)])
+        train(TrainSpec(recipe=recipe, seed=0, out=tmp_path / out / "p.zip", threads=1, progress=False,
+                        final_starts=1, final_seconds=0.5))
+    stop = json.loads((tmp_path / "stop" / "p.json").read_text())
+    full = json.loads((tmp_path / "full" / "p.json").read_text())
+    assert [h["successes"] == h["runs"] for h in stop["metrics"]["eval_history"]] == [True, True]
+    assert stop["steps"] == stop["metrics"]["stopped_early_at"] == 2048 * 2
+    assert full["steps"] == 40_960 and full["metrics"]["stopped_early_at"] is None
+    assert len(full["metrics"]["eval_history"]) == 20
+    with pytest.raises(ValueError, match=r"eval.stop_after: must be an int in \[0, 1000\]"):
+        recipes.load("ppo", "balance", [("eval.stop_after", -1)])

@@ -53,10 +53,11 @@ OWN_KEYS = {
     "n_timesteps": "training env-steps",
     "normalize": "VecNormalize on observations and rewards",
     "env_kwargs": "environment keywords for training",
-    "eval": "evaluation callback: every_steps, starts, seconds",
+    "eval": "evaluation callback: every_steps, starts, seconds, stop_after (stop once that many evaluations "
+            "in a row balanced every start; 0: never)",
     "stagger_starts": "end each env's first episode at a random step, so the envs' episodes do not run in lockstep",
 }
-EVAL_KEYS = ("every_steps", "starts", "seconds")
+EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after")
 ACTUATIONS = ("current", "voltage")
 #: The recipe a task gets when no `--recipe` is named.
 DEFAULT_RECIPE = "default"
@@ -250,8 +251,11 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
     ev.setdefault("every_steps", 100_000)
     ev.setdefault("starts", 10)
     ev.setdefault("seconds", 30.0)
+    ev.setdefault("stop_after", 0)
     _positive_int("eval.every_steps", ev["every_steps"])
     _positive_int("eval.starts", ev["starts"])
+    if isinstance(ev["stop_after"], bool) or not isinstance(ev["stop_after"], int) or not 0 <= ev["stop_after"] <= 1000:
+        raise ValueError(f"eval.stop_after: must be an int in [0, 1000] (0: never stop early), got {ev['stop_after']!r}")
     for k, v in d.items():
         _check_number(k, v)
     algo_kwargs = {k: _schedule(k, v, algo) for k, v in d.items() if k not in OWN_KEYS}

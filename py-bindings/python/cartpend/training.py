@@ -285,6 +285,8 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             self.last = ""
             #: length (steps) of every training episode, in the order they ended
             self.episode_lengths: list[int] = []
+            #: the steps at which early stopping ended the training (None: it ran its budget)
+            self.stopped_at: int | None = None
 
         def _on_training_start(self) -> None:
             self.bar = tqdm(total=recipe.n_timesteps, unit="step", unit_scale=True, desc=f"{recipe.algo} {recipe.task}",
@@ -304,7 +306,28 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
                 self._evaluate()
                 watch.collecting = True
                 watch.add("evaluation", time.perf_counter() - t0)
+                return not self._should_stop()
             return True
+
+        def _should_stop(self) -> bool:
+            """Early stopping: once `stop_after` selection evaluations in a row balanced every start,
+            training ends there and the model of that moment is the final one. Why: the fast
+            recipes' models tighten their control as their action noise shrinks, and past a few
+            million steps some lose the cart's slow drift again; stopping at a model the held-out
+            starts have confirmed several times makes the final model the same at 1x, 2x or 4x
+            the recipe's steps (the budget is then only an upper bound)."""
+            k = int(recipe.eval.get("stop_after", 0))
+            streak = 0
+            for h in reversed(self.history):
+                if h["successes"] != h["runs"]:
+                    break
+                streak += 1
+            if k and streak >= k:
+                self.stopped_at = int(self.model.num_timesteps)
+                print(f"[{self.stopped_at} steps] stopped early: {k} selection evaluations in a row balanced "
+                      "every start", file=sys.stderr, flush=True)
+                return True
+            return False
 
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
@@ -408,16 +431,18 @@ def train(spec: TrainSpec) -> TrainResult:
     meta = _meta(spec, int(model.num_timesteps))
     meta["wall_time_s"] = round(wall, 1)
     meta["metrics"] = {"eval_history": cb.history, "time_s": watch.breakdown(wall),
-                       "steps_per_s": round(model.num_timesteps / wall, 1)}
+                       "steps_per_s": round(model.num_timesteps / wall, 1), "stopped_early_at": cb.stopped_at}
     policy_mod.save(model, out, meta, vecnorm)
     venv.close()
-    result = _final_report(spec, out, best_path if best_path.exists() else None, wall)
+    result = _final_report(spec, out, best_path if best_path.exists() else None, wall, int(model.num_timesteps),
+                           cb.stopped_at)
     result.episode_lengths = cb.episode_lengths
     result.time_s = watch.breakdown(wall)
     return result
 
 
-def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) -> TrainResult:
+def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, steps: int,
+                  stopped_at: int | None) -> TrainResult:
     """The full protocol on the final (and best) model, the task's LQR (Track: LQI) beside them, recorded in MODEL.json."""
     import json
 
@@ -446,7 +471,8 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float) ->
         lqr = ev._LqrActor(peer, spec.actuation, rig)
         rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=rig)[0]
     report = ev.markdown(list(rows.values()), protocol)
-    report += f"\ntraining: {spec.recipe.n_timesteps} steps in {wall:.0f} s wall time\n"
+    early = f" (stopped early; budget {spec.recipe.n_timesteps})" if stopped_at is not None else ""
+    report += f"\ntraining: {steps} steps{early} in {wall:.0f} s wall time\n"
     return TrainResult(out, best, rows, report, paths, wall)
 
 

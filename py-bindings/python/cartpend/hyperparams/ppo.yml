@@ -56,8 +56,14 @@ balance:
     log_std_init: -1.0
   eval:
     every_steps: 500000
-    starts: 10
+    # 20 held-out starts and the report's (protocol seed 1)
+    starts: 20
     seconds: 30.0
+    # early stopping: three evaluations in a row that balance every start end the training, and
+    # that model is the final one. Without it the models tightened their control as their action
+    # noise shrank (0.3 -> 0.04) and some lost the cart's drift again: 55/63 at 6 M steps (2x),
+    # against 102/105 at 3 M (docs/baselines.md, "Stable at any step count")
+    stop_after: 3
   randomized:
     # with --randomize: the last 8 readings and commands, not the estimate (see balance@classic)
     n_timesteps: 3000000
