@@ -1,8 +1,10 @@
 # cartpend: `make demo` runs the main job, `make test` runs every test.
 # Both set up what they need on a fresh machine: the Rust workspace, and a
 # Python virtualenv in .venv with the `cartpend` package (py-bindings/, built
-# by maturin) and its test dependencies from PyPI. Stamp files in .venv keep
-# a second run fast; delete .venv to start over.
+# by maturin) and its dependencies from PyPI: the demo only the core and the
+# [bench] extra (no torch: the shipped policies run from their exported files),
+# the tests every extra. Stamp files in .venv keep a second run fast; delete
+# .venv to start over.
 
 CARGO ?= cargo
 PYTHON ?= python3
@@ -11,10 +13,10 @@ VPY := $(VENV)/bin/python
 VENV_ENV := VIRTUAL_ENV=$(VENV) PATH=$(VENV)/bin:$$PATH
 
 # What the extension is built from: when any of it changes, it is rebuilt.
-EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src rig/src -type f 2>/dev/null) \
-	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml rig/Cargo.toml
+EXT_SOURCES := $(shell find py-bindings/src env-core/src env-core/profiles baselines/src rig/src sysid/src -type f 2>/dev/null) \
+	py-bindings/Cargo.toml py-bindings/pyproject.toml env-core/Cargo.toml baselines/Cargo.toml rig/Cargo.toml sysid/Cargo.toml
 
-.PHONY: demo test test-realtime build bench bench-py bench-all py clean
+.PHONY: demo test test-realtime wheel wheel-check build bench bench-py bench-all py clean
 
 build:
 	$(CARGO) build --release --workspace
@@ -28,32 +30,59 @@ $(VENV)/.stamp-venv:
 
 # The extension, installed editable with its dependencies and test extras
 # (numpy, gymnasium, stable-baselines3, pytest: see py-bindings/pyproject.toml).
+# It installs the demo's too.
+# (An extension built before the abi3 one, `_core.cpython-*.so`, would shadow it: it goes.)
+STALE_EXT := py-bindings/python/cartpend/_core.cpython-*.so
 $(VENV)/.stamp-cartpend: $(VENV)/.stamp-venv $(EXT_SOURCES)
+	rm -f $(STALE_EXT)
 	cd py-bindings && $(VENV_ENV) maturin develop --release --extras test
+	touch $@ $(VENV)/.stamp-demo
+
+# The demo's: the core and the [bench] extra (matplotlib), no torch.
+$(VENV)/.stamp-demo: $(VENV)/.stamp-venv $(EXT_SOURCES)
+	rm -f $(STALE_EXT)
+	cd py-bindings && $(VENV_ENV) maturin develop --release --extras bench
 	touch $@
 
-# The Rust tools the Python `cartpend` forwards to (`cartpend sysid`, the rig
-# commands), installed beside it in the virtualenv.
-RUST_TOOLS := cartpend-sysid cartpend-rig
+# The Rust tools the Python `cartpend` forwards to (the rig commands), installed
+# beside it in the virtualenv (`cartpend-sysid` comes with the extension: a
+# console script of the package that runs the tool inside it).
+RUST_TOOLS := cartpend-rig
 TOOL_SOURCES := $(shell find sysid/src rig/src env-core/src env-core/profiles baselines/src -type f 2>/dev/null) \
 	sysid/Cargo.toml rig/Cargo.toml
 $(VENV)/.stamp-tools: $(VENV)/.stamp-venv $(TOOL_SOURCES)
-	$(CARGO) build --release -p sysid -p rig --bins
+	$(CARGO) build --release -p rig --bins
 	cp $(addprefix target/release/,$(RUST_TOOLS)) $(VENV)/bin/
 	touch $@
 
 py: $(VENV)/.stamp-cartpend $(VENV)/.stamp-tools
 
 # The main job: the report's LQR from 0.2 rad on both shipped profiles, then
-# the default benchmark (LQR variants and the shipped PPO policies x both drives x
-# every ablation x 3 seeds).
-demo: build py
+# the default benchmark (LQR variants and the shipped PPO policies, run from
+# their exported files, x both drives x every ablation x 3 seeds).
+demo: $(VENV)/.stamp-demo
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
 	$(VENV)/bin/cartpend bench --pretrained --out out/demo
 
 test: py
 	$(CARGO) test --release --workspace
 	$(VPY) -m pytest tests/ -q
+
+# The wheel (`maturin build --release`: abi3, CPython 3.10 and later, the
+# extension with the Rust tools inside) in target/wheels/.
+wheel: $(VENV)/.stamp-venv
+	rm -f target/wheels/cartpend-*.whl
+	cd py-bindings && $(VENV_ENV) maturin build --release --quiet
+	@ls -l target/wheels/cartpend-*.whl
+
+# The wheel installed alone into a fresh virtualenv (no torch, no extra), and
+# every command run from there (tests/wheel/smoke.py).
+WHEEL_VENV := $(abspath .venv-wheel)
+wheel-check: wheel
+	rm -rf $(WHEEL_VENV)
+	$(PYTHON) -m venv $(WHEEL_VENV)
+	$(WHEEL_VENV)/bin/python -m pip install --quiet target/wheels/cartpend-*.whl
+	$(WHEEL_VENV)/bin/python tests/wheel/smoke.py
 
 # Tests that run on the real clock and real processes (signals, kill -9,
 # wall-clock kills): they can fail on a machine busy enough to stall for

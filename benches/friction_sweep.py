@@ -59,7 +59,7 @@ def main(argv=None) -> int:
         ap.error(f"--starts: must be >= 1, got {args.starts}")
 
     from cartpend import evaluate as ev
-    from cartpend import policy as policy_mod
+    from cartpend import policies as policy_mod
 
     policies = [policy_mod.load(p) for p in args.policies]
     drives = {p.actuation for p in policies}
@@ -67,7 +67,7 @@ def main(argv=None) -> int:
         ap.error(f"policies: all must be of one drive, got {sorted(drives)}")
     actuation = drives.pop()
     protocol = ev.Protocol(starts=args.starts)
-    names = [p.name for p in policies] + [ev.LQR_BY_ACTUATION[actuation]]
+    names = [p.name for p in policies] + [policy_mod.LQR_BY_ACTUATION[actuation]]
     table: dict[str, dict] = {}  # factor -> controller name -> Row
     for f in args.factors:
         rig = rig_with_friction(f, actuation)

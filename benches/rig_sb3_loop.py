@@ -38,7 +38,7 @@ import cartpend
 from cartpend import _core
 from cartpend.cli._forward import find_tool
 from cartpend.cli.deploy import loop_ready_model
-from cartpend.export import PythonPolicy, export_policy
+from cartpend.policies import PythonPolicy, export_policy
 
 AMP_LIMIT_A = 12.0
 
@@ -67,7 +67,7 @@ def untrained_bundle(tmp: Path) -> str:
     import stable_baselines3 as sb3
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from cartpend import policy as bundle
+    from cartpend import policies as bundle
 
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("cartpend/Balance-v0")]))
     model = sb3.PPO("MlpPolicy", venv, device="cpu", policy_kwargs={"net_arch": [64, 64]})

@@ -90,7 +90,7 @@ def task_of(policy: str) -> str:
     per policy, not once per rig run."""
     if policy == "lqr":
         return "balance"
-    from cartpend.policy import read_meta
+    from cartpend.policies import read_meta
 
     task = read_meta(policy).get("task", "balance")
     if task not in ("balance", "track"):
@@ -105,7 +105,7 @@ def x_ref_of(policy: str):
     import gymnasium as gym
 
     import cartpend  # noqa: F401  (registers the envs)
-    from cartpend.policy import load
+    from cartpend.policies import load
 
     pol = load(policy)
     env = gym.make(pol.env_id, **pol.env_kwargs()).unwrapped

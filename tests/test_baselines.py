@@ -13,7 +13,7 @@ import pytest
 
 import cartpend
 from cartpend import _core, benchmark
-from cartpend.baselines import RustPolicy, lqr_design
+from cartpend.policies import RustPolicy, lqr_design
 from cartpend.cli import main as cli_main
 
 TABLE7 = {
@@ -102,6 +102,51 @@ def test_bench_writes_tables_and_plots_and_figures_match_trajectories(tmp_path):
     assert all(r.row["success"] for r in results if r.row["variant"] == "ideal")
 
 
+def test_a_run_that_fell_has_its_figures_up_to_the_fall_and_the_table_says_fell(tmp_path):
+    """Issue 35: report-identified's LQR run fell at 0.7 s and went on spinning for the rest of the
+    run, so the table showed rms theta 6.8 rad and a 280 A peak on a 12 A amplifier."""
+    spec = benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone"],
+                          variants=["full", "report-identified"], seeds=[0, 1], seconds=5.0)
+    results = benchmark.run(spec, progress=False)
+    fell = [r for r in results if r.row["variant"] == "report-identified"]
+    assert fell and not any(r.row["success"] for r in fell)
+    for r in fell:
+        # cut at the sample it fell at (|theta| reaches 0.8 rad or the cart the 0.5 m soft limit) and not before
+        out = (np.abs(r.states[:, 2]) >= 0.8) | (np.abs(r.states[:, 0]) >= 0.5)
+        assert out[-1] and not out[:-1].any()
+        assert r.t_s[-1] == pytest.approx(r.row["time_upright_s"]) and r.t_s[-1] < 2.0
+        assert r.row["rms_theta_rad"] == pytest.approx(np.sqrt(np.mean(r.states[:, 2] ** 2)), rel=1e-12)
+        assert r.row["rms_theta_rad"] < 0.8
+        assert r.row["peak_command"] == pytest.approx(np.max(np.abs(r.commands)), rel=1e-12)
+    md = benchmark.write_tables(results, tmp_path)["md"].read_text()
+    row = next(line for line in md.splitlines() if "report-identified" in line).split("|")[1:-1]
+    head = next(line for line in md.splitlines() if "rms theta" in line).split("|")[1:-1]
+    cells = dict(zip((h.strip() for h in head), (c.strip() for c in row)))
+    assert cells["success"] == "0.00" and float(cells["upright s"]) < 2.0
+    for col in ("settle s", "rms theta rad", "max abs x m", "max abs x >10s m", "rms cmd", "peak cmd"):
+        assert cells[col] == "fell", (col, cells)
+    full = dict(zip((h.strip() for h in head), (c.strip() for c in next(
+        line for line in md.splitlines() if "| full |" in line).split("|")[1:-1])))
+    assert float(full["rms theta rad"]) < 0.1 and full["max abs x >10s m"] == "n/a"  # 5 s runs
+
+
+def test_the_ablation_figure_is_one_readable_heatmap(tmp_path):
+    """Controllers x variants in one image a screen shows at full size (it was 3278 x 783 px of
+    nine bar-chart panels), each cell coloured by the share of seeds balanced."""
+    import matplotlib.image as mpimg
+
+    spec = benchmark.Spec(controllers=["lqr-current-deadzone", "lqr-voltage-filtered"], seeds=[0], seconds=2.0)
+    results = benchmark.run(spec, progress=False)
+    img = mpimg.imread(benchmark.plot_ablation(results, tmp_path))
+    height, width = img.shape[:2]
+    assert width <= 2000 and height <= 1200, (width, height)
+    variants = {r.row["variant"] for r in results}
+    assert len(variants) >= 15  # every ablation is a column of the one figure
+    # red and green cells both appear: report-identified loses the current-drive LQR, full does not
+    rgb = img[..., :3]
+    assert np.any((rgb[..., 0] > 0.6) & (rgb[..., 1] < 0.3)) and np.any((rgb[..., 1] > 0.5) & (rgb[..., 0] < 0.3))
+
+
 def test_bench_on_a_local_ray_instance_gives_the_local_rows():
     import ray  # noqa: F401  (a test dependency: a missing one fails here)
     spec = benchmark.Spec(actuations=["current"], controllers=["lqr-current-deadzone"], variants=["full", "ideal"], seeds=[0], seconds=5.0)
@@ -142,7 +187,7 @@ def test_the_default_sweep_leaves_out_ablations_that_change_nothing():
 def test_the_balance_benchmark_refuses_a_policy_of_another_task_and_bench_pretrained_takes_balance_ones(tmp_path):
     """A Track or SwingUp policy run from the benchmark's near-upright starts and scored on balance
     figures would be a row that means nothing: it is refused, with the command that evaluates it."""
-    from cartpend.policy import pretrained_paths, read_meta
+    from cartpend.policies import pretrained_paths, read_meta
 
     bare = tmp_path / "swing.zip"
     bare.write_bytes(b"")
@@ -183,8 +228,8 @@ def test_track_is_judged_beside_the_tracking_lqi_in_the_same_runs():
 
 
 def test_the_tracking_lqi_is_a_controller_for_either_drive_but_not_in_the_balance_sweep():
-    assert "lqi-track-voltage" in cartpend.baselines.controller_names("voltage", track=True)
-    assert "lqi-track-current" not in cartpend.baselines.controller_names("current")
+    assert "lqi-track-voltage" in cartpend.policies.controller_names("voltage", track=True)
+    assert "lqi-track-current" not in cartpend.policies.controller_names("current")
     RustPolicy("lqi-track-current")
     with pytest.raises(ValueError, match="not for voltage drive; allowed: .*lqi-track-voltage"):
         RustPolicy("lqi-track-current", actuation="voltage")
@@ -199,14 +244,14 @@ def test_the_energy_swingup_swings_up_in_the_protocol_and_is_swingups_peer():
     p = ev.Protocol.for_task("swingup", starts=4, seconds=12.0, seed=3)
     for drive in ("current", "voltage"):
         name = f"swingup-energy-{drive}"
-        row, runs = ev.evaluate_actor(ev._LqrActor(name, drive, None), p)
+        row, runs = ev.evaluate_actor(cartpend.policies.ControllerActor(name, drive, None), p)
         assert row.successes == row.runs == 4, (drive, [(r.figures["time_upright_s"], r.terminated) for r in runs])
         assert all(2.0 < r.figures["time_upright_s"] < 8.0 for r in runs), drive
         assert row.rms_theta_rad < 0.1 and row.max_abs_x_after_10s_m < 0.25, (drive, row)
-        assert ev._task_of(name) == "swingup" and ev.is_controller_name(name)
-        assert ev.peer_name("swingup", drive) == name
-    assert ev.peer_name("balance", "voltage") == "lqr-voltage-filtered"
-    assert "swingup-energy-current" not in cartpend.baselines.controller_names("current", track=True)
+        assert cartpend.policies.task_of(name) == "swingup" and cartpend.policies.is_controller_name(name)
+        assert cartpend.policies.peer_name("swingup", drive) == name
+    assert cartpend.policies.peer_name("balance", "voltage") == "lqr-voltage-filtered"
+    assert "swingup-energy-current" not in cartpend.policies.controller_names("current", track=True)
     with pytest.raises(ValueError, match="not for voltage drive"):
         RustPolicy("swingup-energy-current", actuation="voltage")
     with pytest.raises(ValueError, match="reads SwingUp's 5 entries, got 4"):
@@ -215,7 +260,7 @@ def test_the_energy_swingup_swings_up_in_the_protocol_and_is_swingups_peer():
 
 def test_a_learned_swingup_policy_is_evaluated_beside_the_energy_swingup():
     from cartpend import evaluate as ev
-    from cartpend import policy as policy_mod
+    from cartpend import policies as policy_mod
 
     shipped = next(p for p in policy_mod.pretrained_paths() if policy_mod.read_meta(p)["task"] == "swingup")
     rows = ev.evaluate(shipped, ev.Protocol.for_task("swingup", starts=2, seconds=6.0))

@@ -18,9 +18,9 @@ import cartpend
 from cartpend import _core
 from cartpend.cli import main as cli_main
 from cartpend import evaluate as ev
-from cartpend import policy as bundle
+from cartpend import policies as bundle
 from cartpend._config import load_profile
-from cartpend.export import FORMAT, PythonPolicy, export_policy, wrap_angle
+from cartpend.policies import FORMAT, PythonPolicy, export_policy, wrap_angle
 from conftest import serve_virtual_rig
 
 N_OBS = 10_000
@@ -371,4 +371,4 @@ def test_a_narrowed_command_range_is_the_exported_command_scale(tmp_path):
                              env_kwargs={"observation": "estimate"}, seed=6)
     narrow = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate", command_range=18.0)
     with pytest.raises(ValueError, match="trained with command_range=36.0, the BalanceEnv has command_range=18.0"):
-        ev._PolicyActor(bundle.load(wide)).check(narrow)
+        cartpend.policies.PolicyActor(bundle.load(wide)).check(narrow)

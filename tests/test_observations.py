@@ -124,7 +124,7 @@ def test_rust_observer_fed_the_readings_gives_the_envs_rows(env_id, observation)
 
 def test_estimate_is_closer_to_the_true_velocities_than_the_reading():
     """The report's LQR on the measured reading, kicks on; the estimate rides along."""
-    from cartpend.baselines import RustPolicy
+    from cartpend.policies import RustPolicy
 
     lqr = RustPolicy("lqr-current-deadzone")
     est = gym.make("cartpend/Balance-v0", observation="estimate", initial_state="report").unwrapped

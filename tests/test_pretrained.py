@@ -14,7 +14,7 @@ import json
 import pytest
 
 from cartpend import evaluate as ev
-from cartpend import policy as policy_mod
+from cartpend import policies as policy_mod
 
 SHIPPED = policy_mod.pretrained_paths()
 #: starts of the short check (plus the report's start): the first of the published protocol's
@@ -28,17 +28,22 @@ def test_policies_are_shipped_for_both_drives_and_every_task():
     assert {m["task"] for m in metas} == {"balance", "track", "swingup"}, [p.name for p in SHIPPED]
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
-def test_shipped_policy_meets_its_recorded_row(path):
+#: Each shipped model, and its exported file (what the rig loop runs, evaluated with no torch).
+BOTH = [(p, kind) for p in SHIPPED for kind in ("zip", "exported")]
+
+
+@pytest.mark.parametrize("path,kind", BOTH, ids=[f"{p.stem}-{k}" for p, k in BOTH])
+def test_shipped_policy_meets_its_recorded_row(path, kind):
     meta = json.loads(path.with_suffix(".json").read_text())
     rec = meta["metrics"]["protocol"]
     assert meta["command"] and meta["seed"] is not None and rec["runs"] >= 20  # the protocol's 20 random starts (+ the report's start but for SwingUp)
     assert path.stat().st_size < 400_000  # small enough to ship
-    pol = policy_mod.load(path)
+    pol = policy_mod.load(path if kind == "zip" else policy_mod.default_out_path(path))
+    assert isinstance(pol, policy_mod.Policy if kind == "zip" else policy_mod.ExportedPolicy)
     proto = dict(rec["protocol"])
     proto["starts"] = SHORT_STARTS
     protocol = ev.Protocol.for_task(**{"task": proto.pop("task"), **proto})
-    row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol)
+    row, _runs = ev.evaluate_actor(policy_mod.PolicyActor(pol), protocol)
     if rec["success_rate"] == 1.0:
         assert row.successes == row.runs, row
     else:
@@ -56,7 +61,7 @@ def test_shipped_policy_exported_to_rust_commands_what_it_commands_in_simulation
     import numpy as np
 
     from cartpend import _core
-    from cartpend.export import export_policy
+    from cartpend.policies import export_policy
 
     from cartpend._config import load_profile
 
@@ -79,9 +84,45 @@ def test_shipped_policy_exported_to_rust_commands_what_it_commands_in_simulation
     assert worst < 1e-3 * scale, worst
 
 
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_each_shipped_model_ships_its_exported_file_as_exported_now(path, tmp_path):
+    """MODEL.policy.json beside each shipped MODEL.zip is its export, every weight and field (a
+    retrained model must be exported again), and as a policy it acts as the model does."""
+    import numpy as np
+
+    from cartpend.policies import export_policy
+
+    shipped = json.loads(policy_mod.default_out_path(path).read_text())
+    fresh = json.loads(export_policy(path, tmp_path / "p.json").read_text())
+    shipped["source"].pop("sb3_version"), fresh["source"].pop("sb3_version")
+    assert shipped == fresh
+    assert shipped["source"]["model"] == path.name  # no path of the machine that exported it
+    exp, pol = policy_mod.load(policy_mod.default_out_path(path)), policy_mod.load(path)
+    assert (exp.name, exp.actuation, exp.env_id, exp.env_kwargs()) == (pol.name, pol.actuation, pol.env_id, pol.env_kwargs())
+    assert exp.training_profile() == pol.training_profile()
+    obs = np.random.default_rng(0).uniform(-1, 1, (64, exp.observation_shape[0])).astype(np.float32)
+    assert np.max(np.abs(exp.predict(obs) - pol.predict(obs))) < 1e-5
+    assert exp.predict(obs[0]).shape == pol.predict(obs[0]).shape == (1,)
+
+
+def test_an_exported_file_is_told_from_a_models_metadata(tmp_path):
+    meta = SHIPPED[0].with_suffix(".json")
+    with pytest.raises(ValueError, match=r"is the metadata of .*\.zip; pass that model or its exported file"):
+        policy_mod.load(meta)
+    bad = tmp_path / "x.json"
+    bad.write_text("{}")
+    with pytest.raises(ValueError, match="format must be 'cartpend-mlp-policy'"):
+        policy_mod.load(bad)
+    bad.write_text("[1,")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        policy_mod.load(bad)
+    with pytest.raises(ValueError, match="no such file"):
+        policy_mod.load(tmp_path / "missing.policy.json")
+
+
 def test_a_policy_of_the_other_drive_is_refused_by_the_rust_loop_policy(tmp_path):
     from cartpend import _core
-    from cartpend.export import export_policy
+    from cartpend.policies import export_policy
 
     volt = next(p for p in SHIPPED if policy_mod.read_meta(p)["actuation"] == "voltage")
     with pytest.raises(ValueError, match="trained for the voltage drive"):

@@ -19,7 +19,7 @@ import pytest
 
 import cartpend
 from cartpend import _core
-from cartpend.baselines import RustPolicy
+from cartpend.policies import RustPolicy
 from cartpend.cli import main as cli_main
 from cartpend.cli._forward import find_tool
 

@@ -26,7 +26,7 @@ import pytest
 
 import cartpend
 from cartpend import _core
-from cartpend.baselines import RustPolicy
+from cartpend.policies import RustPolicy
 
 TOLERANT = dict(max_misses=1000, sensor_timeout_periods=100, verbose=False)
 INITIAL = [0.0, 0.0, 0.05, 0.0]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cartpend import evaluate as ev
-from cartpend import policy as policy_mod
+from cartpend import policies as policy_mod
 from cartpend import recipes
 from cartpend.cli import main as cli_main
 
@@ -198,7 +198,7 @@ def test_protocol_rejects_bad_values(field, value):
 
 def test_lqr_balances_every_protocol_start_and_a_dead_policy_none():
     p = ev.Protocol.for_task("balance", starts=6, seconds=12.0)
-    lqr, runs = ev.evaluate_actor(ev._LqrActor("lqr-current-deadzone", "current", None), p)
+    lqr, runs = ev.evaluate_actor(policy_mod.ControllerActor("lqr-current-deadzone", "current", None), p)
     assert lqr.successes == lqr.runs == 7 and lqr.ci95[0] > 0.5
     assert 0 < lqr.rms_theta_rad < 0.05 and lqr.max_abs_x_after_10s_m < 0.25
     assert all(len(r.t_s) == 2400 for r in runs)

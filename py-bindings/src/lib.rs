@@ -9,7 +9,8 @@
 //! One file per concept: [`profile_py`] (profiles), [`catalog_py`] (the
 //! effect catalog), [`task_py`] (the task spec), [`batch_py`] (stepping),
 //! [`observer_py`] (the observer for callers with their own readings),
-//! [`baselines_py`] (LQR and the benchmark sweep), [`rig_py`] (the rig).
+//! [`baselines_py`] (LQR and the benchmark sweep), [`rig_py`] (the rig),
+//! [`tools_py`] (the Rust command-line tools, for the wheel's console scripts).
 
 use pyo3::prelude::*;
 
@@ -21,6 +22,7 @@ mod observer_py;
 mod profile_py;
 mod rig_py;
 mod task_py;
+mod tools_py;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -35,5 +37,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch_py::cause_names, m)?)?;
     baselines_py::register(m)?;
     rig_py::register(m)?;
+    tools_py::register(m)?;
     Ok(())
 }

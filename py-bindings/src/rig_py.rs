@@ -22,6 +22,7 @@ use rig::policy::{ControllerPolicy, Policy};
 use rig::session::{Event, Session, SessionOptions, StartupMode};
 
 use crate::errors::to_py;
+use crate::profile_py::PyProfile;
 
 /// A rig error raised as `ValueError` (a bad argument, profile or policy
 /// file), with the rig's text.
@@ -81,6 +82,16 @@ impl PyMlpPolicy {
     fn new(path: PathBuf, profile: &str) -> PyResult<Self> {
         // `for_rig` refuses a policy of the other drive: its estimator would run the wrong model
         Ok(PyMlpPolicy { inner: MlpPolicy::for_rig(&path, profile).map_err(to_py)? })
+    }
+
+    /// Loads and checks the policy file at `path` for a rig of `profile` (a
+    /// `Profile`: the estimator's model and the drive, which must be the policy's).
+    #[staticmethod]
+    fn for_profile(path: PathBuf, profile: PyRef<'_, PyProfile>) -> PyResult<Self> {
+        let model = env_core::Model::from_profile(&profile.inner).map_err(to_py)?;
+        let inner = MlpPolicy::from_path(&path, &model).map_err(to_py)?;
+        inner.check_model(&model).map_err(|e| to_py(rig::Error::Policy(format!("policy file {}: {e}", path.display()))))?;
+        Ok(PyMlpPolicy { inner })
     }
 
     /// Starts a run: the next `act` primes the observer with its reading.

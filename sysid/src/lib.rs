@@ -14,6 +14,7 @@
 pub use error::{Error, Result};
 
 pub mod candidates;
+pub mod cli;
 pub mod contest;
 pub mod data;
 pub mod design;

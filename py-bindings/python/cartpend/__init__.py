@@ -17,6 +17,8 @@ The environments' docstrings (`help(cartpend.envs.BalanceEnv)`) are their cards.
 
 from __future__ import annotations
 
+import importlib
+
 import gymnasium as gym
 
 from cartpend import _core
@@ -59,6 +61,17 @@ def effect_names() -> list[str]:
 
 def builtin_profiles() -> list[str]:
     return _core.Profile.builtin_names()
+
+
+#: Submodules `cartpend.NAME` reaches after a bare `import cartpend` (imported on first use:
+#: `sb3` needs stable-baselines3, the `[sb3]` extra).
+_ON_FIRST_USE = ("sb3", "policies", "evaluate", "benchmark")
+
+
+def __getattr__(name: str):
+    if name in _ON_FIRST_USE:
+        return importlib.import_module(f"cartpend.{name}")
+    raise AttributeError(f"module 'cartpend' has no attribute {name!r}")
 
 
 _register()

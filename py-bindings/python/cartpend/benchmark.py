@@ -12,24 +12,33 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 from cartpend import _core
-from cartpend.evaluate import table_cell
+from cartpend._config import load_profile
+from cartpend.evaluate import Protocol, lockstep, table_cell
+from cartpend.policies import PolicyActor, read_meta
+from cartpend.policies import load as load_policy
 
 #: Figures of merit, in table order (keys of `_core.figures`).
 FIGURES = [
     "success", "time_upright_s", "settling_time_s", "overshoot_rad", "steady_x_m", "steady_theta_rad",
     "rms_theta_rad", "peak_command", "rms_command", "max_abs_x_m", "max_abs_x_after_10s_m",
 ]
-#: Figures that mean something only for a run that balanced to the end (averaged over those).
-BALANCED_ONLY = {"settling_time_s", "steady_x_m", "steady_theta_rad", "max_abs_x_after_10s_m"}
+#: Figures a table averages over the runs that balanced to the end only: a row where every run fell
+#: shows "fell" for them. A run that fell has its figures up to the fall (`up_to_the_fall`), but a
+#: mean over runs that balanced and runs that fell would compare a controller with itself falling.
+BALANCED_ONLY = {"settling_time_s", "overshoot_rad", "steady_x_m", "steady_theta_rad", "rms_theta_rad", "peak_command",
+                 "rms_command", "max_abs_x_m", "max_abs_x_after_10s_m"}
 #: The report's initial condition, eq. 49.
 REPORT_START = [0.0, 0.0, 0.2, 0.0]
 #: Variants `random-K`: the base profile with every range and scale group of hyperparams/randomize.yml drawn anew.
@@ -43,8 +52,6 @@ def start_state(seed: int) -> list[float]:
     so seeds differ in more than their sensor noise."""
     if seed == 0:
         return list(REPORT_START)
-    from cartpend.evaluate import Protocol
-
     return [float(v) for v in Protocol.for_task("balance", starts=seed, include_report_start=False).draw_starts()[seed - 1]]
 
 
@@ -52,7 +59,7 @@ def variant_toml(variant: str, profile_toml: str | None) -> str:
     """The profile of a variant: a catalog variant, or a held-out randomized draw."""
     if not variant.startswith(RANDOM_PREFIX):
         return _core.variant_profile(variant, profile_toml)
-    from cartpend._config import load_profile
+    # Inside: cartpend.recipes reads YAML (pyyaml, of the [sb3] extra), and only random-K needs it.
     from cartpend.recipes import randomize_ranges
 
     k = int(variant[len(RANDOM_PREFIX):])
@@ -123,17 +130,24 @@ def jobs(spec: Spec) -> list[Job]:
                 raise ValueError(f"policy {path}: trained for task {meta.get('task')!r}; the benchmark is Balance's "
                                  f"(starts near upright, balance figures): evaluate it with `cartpend eval {path}`")
             if meta["actuation"] == act:
-                out += [Job(f"policy:{Path(path).stem}", act, v, s, path) for v in variants for s in spec.seeds]
+                out += [Job(f"policy:{policy_label(path)}", act, v, s, path) for v in variants for s in spec.seeds]
     bad = [c for c in spec.controllers if not any(c in _core.controller_names(a) for a in spec.actuations)]
     if bad:
         raise ValueError(f"controllers: unknown for the chosen actuation(s): {bad}")
     return out
 
 
-def policy_meta(path: str) -> dict:
-    """What the policy was trained on (MODEL.json, or the defaults for a bare SB3 zip)."""
-    from cartpend.policy import read_meta
+def policy_label(path: str) -> str:
+    """A policy's name in the tables: MODEL of MODEL.zip and of its exported MODEL.policy.json alike."""
+    name = Path(path).name
+    for suffix in (".policy.json", ".json", ".zip"):
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name
 
+
+def policy_meta(path: str) -> dict:
+    """What the policy was trained on (MODEL.json, the defaults for a bare SB3 zip, or an exported file's)."""
     return read_meta(path)
 
 
@@ -146,27 +160,33 @@ def run_rust_job(job: Job, spec: Spec) -> Result:
     )
     row = json.loads(row)
     row["variant"] = job.variant
-    return Result(row, t, s.reshape(-1, 4), u)
+    return up_to_the_fall(Result(row, t, s.reshape(-1, 4), u), job, spec)
+
+
+def up_to_the_fall(r: Result, job: Job, spec: Spec) -> Result:
+    """A run that fell, cut after the sample it fell at, its figures computed on that: the Rust run goes
+    on after the fall (a pendulum spinning at 280 A), the env's episode of a policy ends there."""
+    if r.row["success"]:
+        return r
+    k = int(np.searchsorted(r.t_s, r.row["time_upright_s"])) + 1
+    soft = _core.Profile.from_toml(variant_toml(job.variant, spec.profile_toml)).get("effects.soft_limit.soft_limit_m")
+    t, s, u = r.t_s[:k], r.states[:k], r.commands[:k]
+    r.row.update(json.loads(_core.figures(t, s.reshape(-1), u, soft)))
+    return Result(r.row, t, s, u)
 
 
 _POLICIES: dict[str, Any] = {}
 
 
 def _load_policy(path: str):
-    """The bundle with its normalization statistics (loaded once per benchmark)."""
-    from cartpend import policy as policy_mod
-
+    """The policy (a bundle with its normalization statistics, or an exported file; loaded once per benchmark)."""
     if path not in _POLICIES:
-        _POLICIES[path] = policy_mod.load(path)
+        _POLICIES[path] = load_policy(path)
     return _POLICIES[path]
 
 
 def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
-    """All runs of one saved policy, stepped in lockstep (one batched predict a period)."""
-    import gymnasium as gym
-
-    from cartpend.evaluate import _PolicyActor, lockstep
-
+    """All runs of one saved policy (MODEL.zip or POLICY.json), stepped in lockstep (one batched predict a period)."""
     pol = _load_policy(path)
     observer_profile = pol.training_profile()  # the variant is the simulated rig; the observer is the deployed one
     envs, profiles = [], []
@@ -180,7 +200,7 @@ def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
         profiles.append(prof)
     out = []
     steps = int(round(spec.seconds / profiles[0].get("rig.control_period_s"))) if jobs_ else 0
-    for job, prof, (tt, ss, uu, _term) in zip(jobs_, profiles, lockstep(_PolicyActor(pol), envs, [j.seed for j in jobs_])):
+    for job, prof, (tt, ss, uu, _term) in zip(jobs_, profiles, lockstep(PolicyActor(pol), envs, [j.seed for j in jobs_])):
         fig = json.loads(_core.figures(tt, ss.reshape(-1), uu, prof.get("effects.soft_limit.soft_limit_m")))
         if len(tt) < steps:
             fig["success"] = False
@@ -194,11 +214,11 @@ def run(spec: Spec, *, backend: str = "local", workers: int | None = None, progr
     """Runs every job; Rust jobs in parallel (threads, or Ray tasks), policies in this process."""
     all_jobs = jobs(spec)
     workers = workers or os.cpu_count() or 1
-    from tqdm import tqdm
-
     bar = tqdm(total=len(all_jobs), desc="benchmark", unit="run", disable=not progress)
     rust = [j for j in all_jobs if j.policy_path is None]
     policy = [j for j in all_jobs if j.policy_path is not None]
+    for path in dict.fromkeys(j.policy_path for j in policy):
+        _load_policy(path)  # a policy that cannot load fails before the Rust runs, not after
     results: list[Result] = []
     if backend == "ray":
         results += _run_ray(rust, spec, workers, bar)
@@ -224,7 +244,7 @@ def _ray_task(job: Job, spec: Spec) -> Result:
 
 
 def _run_ray(rust: list[Job], spec: Spec, workers: int, bar) -> list[Result]:
-    import ray
+    import ray  # the optional [ray] extra
 
     started = not ray.is_initialized()
     if started:
@@ -260,6 +280,8 @@ def aggregate(rows: list[dict]) -> list[dict]:
                 agg[f] = float(np.mean([float(r[f]) for r in ok])) if ok else None
             else:
                 agg[f] = float(np.mean([float(r[f]) for r in rs]))
+        if ok and all(float(r["time_upright_s"]) <= 10.0 + 1e-6 for r in ok):
+            agg["max_abs_x_after_10s_m"] = math.nan  # runs of 10 s or less have no "after 10 s"
         out.append(agg)
     return out
 
@@ -279,21 +301,28 @@ def write_tables(results: list[Result], out: Path) -> dict[str, Path]:
     return paths
 
 
+#: What a table's "fell" and "n/a" mean (printed under it by `cartpend bench`).
+TABLE_LEGEND = ("success: the share of seeds balanced to the end; the other figures are means over those seeds, "
+                "\"fell\" where none did; n/a: runs of 10 s or less have no \"after 10 s\"")
+
+
 def markdown_table(agg: list[dict]) -> str:
+    """One row per controller, drive and variant (`aggregate`): "fell" where no seed balanced."""
     head = ["controller", "drive", "variant", "seeds", "success", "upright s", "settle s", "rms theta rad", "max abs x m", "max abs x >10s m", "rms cmd", "peak cmd"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in agg:
         lines.append(
             f"| {a['controller']} | {a['actuation']} | {a['variant']} | {a['seeds']} | {a['success']:.2f} | "
-            f"{a['time_upright_s']:.2f} | {table_cell(a['settling_time_s'], '.2f')} | {a['rms_theta_rad']:.4f} | {a['max_abs_x_m']:.3f} | "
-            f"{table_cell(a['max_abs_x_after_10s_m'], '.3f')} | {a['rms_command']:.2f} | {a['peak_command']:.2f} |"
+            f"{a['time_upright_s']:.2f} | {table_cell(a['settling_time_s'], '.2f')} | {table_cell(a['rms_theta_rad'], '.4f')} | "
+            f"{table_cell(a['max_abs_x_m'], '.3f')} | {table_cell(a['max_abs_x_after_10s_m'], '.3f')} | "
+            f"{table_cell(a['rms_command'], '.2f')} | {table_cell(a['peak_command'], '.2f')} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def plot_responses(results: list[Result], out: Path, variant: str = "full") -> Path:
     """x(t) and theta(t) from 0.2 rad for each controller on one variant (first seed)."""
-    import matplotlib
+    import matplotlib  # the optional [bench] extra
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -325,29 +354,46 @@ def plot_responses(results: list[Result], out: Path, variant: str = "full") -> P
 
 
 def plot_ablation(results: list[Result], out: Path) -> Path:
-    """What removing each effect changes: success rate and RMS angle per controller."""
-    import matplotlib
+    """One heatmap, controllers x variants: colour = the share of seeds that balanced, the number in
+    a cell = rms theta in mrad over those seeds ("fell" where none did; "not run" where the variant
+    changes nothing on that drive)."""
+    import matplotlib  # the optional [bench] extra
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     agg = aggregate([r.row for r in results])
-    ctrls = sorted({(a["controller"], a["actuation"]) for a in agg})
-    variants = [v for v in dict.fromkeys(a["variant"] for a in agg)]
-    fig, axes = plt.subplots(1, len(ctrls), figsize=(3.2 * len(ctrls) + 1, 0.32 * len(variants) + 2), sharey=True, sharex=True, squeeze=False)
-    for ax, (c, act) in zip(axes[0], ctrls):
-        by_v = {a["variant"]: a for a in agg if a["controller"] == c and a["actuation"] == act}
-        vals = [by_v[v]["rms_theta_rad"] if v in by_v else np.nan for v in variants]
-        succ = [by_v[v]["success"] if v in by_v else np.nan for v in variants]
-        colors = ["tab:green" if s >= 0.999 else ("tab:orange" if s > 0 else "tab:red") for s in succ]
-        ax.barh(range(len(variants)), np.minimum(vals, 1.0), color=colors)
-        ax.set_xscale("log")
-        ax.set_title(f"{c}\n({act})", fontsize=8)
-        ax.set_xlabel("rms theta, rad (capped at 1)")
-    axes[0][0].set_yticks(range(len(variants)))
-    axes[0][0].set_yticklabels(variants, fontsize=7)
-    axes[0][0].invert_yaxis()
-    fig.suptitle("ablations: green = all seeds balanced, orange = some, red = none", fontsize=9)
+    rows = sorted({(a["actuation"], a["controller"]) for a in agg})
+    seen = list(dict.fromkeys(a["variant"] for a in agg))
+    # the full rig, each effect removed, then the rest (ideal, report-identified, random-K)
+    variants = [v for v in seen if v == "full"] + [v for v in seen if v.startswith("no-")] + \
+               [v for v in seen if v != "full" and not v.startswith("no-")]
+    cell = {(a["actuation"], a["controller"], a["variant"]): a for a in agg}
+    success = np.full((len(rows), len(variants)), np.nan)
+    for i, (act, c) in enumerate(rows):
+        for j, v in enumerate(variants):
+            if (act, c, v) in cell:
+                success[i, j] = cell[(act, c, v)]["success"]
+    fig, ax = plt.subplots(figsize=(1.2 + 0.62 * len(variants), 1.6 + 0.42 * len(rows)))
+    im = ax.imshow(np.ma.masked_invalid(success), cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    for i, (act, c) in enumerate(rows):
+        for j, v in enumerate(variants):
+            a = cell.get((act, c, v))
+            if a is not None:
+                text = "fell" if a["rms_theta_rad"] is None else f"{1000 * a['rms_theta_rad']:.0f}"
+                dark = not 0.15 < a["success"] < 0.85  # the colour map's ends are dark
+                ax.text(j, i, text, ha="center", va="center", fontsize=8, color="white" if dark else "black")
+            else:
+                ax.text(j, i, "not run", ha="center", va="center", fontsize=6, color="0.5")
+    ax.set_xticks(range(len(variants)), variants, rotation=45, ha="right", fontsize=9)
+    ax.set_yticks(range(len(rows)), [f"{c} ({act})" for act, c in rows], fontsize=9)
+    ax.set_xticks(np.arange(-0.5, len(variants)), minor=True)
+    ax.set_yticks(np.arange(-0.5, len(rows)), minor=True)
+    ax.grid(which="minor", color="white", lw=1.5)
+    ax.tick_params(which="minor", length=0)
+    bar = fig.colorbar(im, ax=ax, fraction=0.025, pad=0.01)
+    bar.set_label("share of seeds balanced", fontsize=9)
+    ax.set_title("ablations: colour = seeds balanced; number = rms theta, mrad, over those (\"fell\": none)", fontsize=10)
     fig.tight_layout()
     path = out / "ablation.png"
     fig.savefig(path, dpi=110)

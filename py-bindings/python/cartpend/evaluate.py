@@ -23,7 +23,8 @@ be compared:
   fell shows them as missing, never as 0.
 
 `evaluate(...)` runs a policy and, in the same runs, the task's designed controller
-(Balance: the report's LQR; Track: the LQI; SwingUp: the energy swing-up).
+(Balance: the report's LQR; Track: the LQI; SwingUp: the energy swing-up). What it
+runs are actors (`cartpend.policies.actors`), learned and designed alike.
 """
 
 from __future__ import annotations
@@ -31,32 +32,22 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Sequence
 
+import gymnasium as gym
 import numpy as np
 
 from cartpend import _core
+from cartpend._config import load_profile
+from cartpend.policies.actors import ControllerActor, PolicyActor, actor_for, env_id, task_of
+from cartpend.policies.controllers import is_controller_name, peer_name
 
-#: The LQR each drive is compared with: the report's best controllers (Table 7).
-LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
-#: Track's baseline: the integral LQR (LQI) following the task's default reference.
-LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
-#: SwingUp's baseline: the energy swing-up handing over to the filtered LQR, where the Rust
-#: registry builds one (both drives).
-SWINGUP_BY_ACTUATION = {a: n for a in ("current", "voltage") if (n := _core.swingup_controller_name(a)) is not None}
-#: The designed controller each task's learned policy is compared with, in the same runs.
-PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}
+#: The actors' old private names, until `cartpend.training` takes the public ones (issue 37).
+_PolicyActor, _LqrActor = PolicyActor, ControllerActor
+
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
 SWINGUP_UPRIGHT_RAD = 0.5
 SWINGUP_WITHIN_S = 10.0
-
-
-def peer_name(task: str, actuation: str) -> str | None:
-    """The designed controller a learned policy of `task` on `actuation` is compared with, or
-    None where none is built (SwingUp on the voltage drive)."""
-    return PEER_BY_TASK.get(task, {}).get(actuation)
-
 
 @dataclass(frozen=True)
 class Protocol:
@@ -114,6 +105,17 @@ class Protocol:
         n = self.starts + (1 if self.include_report_start else 0)
         return [self.seed * 100_003 + i for i in range(n)]
 
+    def to_dict(self) -> dict:
+        """The protocol as JSON-ready data (lists, not tuples), as MODEL.json and `cartpend eval --json` record it."""
+        d = asdict(self)
+        d["box"], d["kicks"] = list(d["box"]), [list(k) for k in d["kicks"]]
+        return d
+
+
+def protocol_dict(p: Protocol) -> dict:
+    """`p.to_dict()`, as a function."""
+    return p.to_dict()
+
 
 @dataclass
 class Run:
@@ -165,58 +167,6 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-class _LqrActor:
-    """A designed controller (the report's LQR, Track's LQI, SwingUp's energy swing-up) with the
-    batch `predict` the runner calls."""
-
-    def __init__(self, name: str, actuation: str, profile):
-        from cartpend.baselines import RustPolicy
-
-        self.name = name
-        self._p = RustPolicy(name, actuation=actuation, profile=profile)
-
-    def env_kwargs(self) -> dict:
-        return {"actuation": self._p.actuation, "observation": "measured"}
-
-    def start(self, n: int) -> None:
-        self._p._ensure(n)
-        self._p.reset()
-
-    def predict(self, obs: np.ndarray) -> np.ndarray:
-        return self._p.predict(obs)[0]
-
-
-class _PolicyActor:
-    def __init__(self, policy):
-        self.policy = policy
-        self.name = f"{policy.meta['algo']}:{policy.name}"
-
-    def env_kwargs(self) -> dict:
-        return self.policy.env_kwargs()
-
-    def observer_profile(self):
-        """Its deployed observer's profile: the training one (see `run_episodes`)."""
-        return self.policy.training_profile()
-
-    def start(self, n: int) -> None:
-        pass
-
-    def check(self, env) -> None:
-        cfg = getattr(env.unwrapped, "_cfg", None)
-        self.policy.check_env(env.observation_space, env.action_space, where=type(env.unwrapped).__name__,
-                              command_range=getattr(cfg, "command_range", None),
-                              amplifier_range=getattr(cfg, "command_limit", None))
-
-    def predict(self, obs: np.ndarray) -> np.ndarray:
-        return self.policy.predict(obs)
-
-
-def _env_id(task: str) -> str:
-    from cartpend.policy import TASK_IDS
-
-    return TASK_IDS[task]
-
-
 def lockstep(actor, envs: Sequence, seeds: Sequence[int]) -> list[tuple]:
     """Runs one episode in each (unwrapped) env, all stepped together: one batched `predict` a period.
 
@@ -224,8 +174,9 @@ def lockstep(actor, envs: Sequence, seeds: Sequence[int]) -> list[tuple]:
     commands are the actions clipped to the box and scaled to A or V.
     """
     obs = np.stack([e.reset(seed=sd)[0] for e, sd in zip(envs, seeds)])
-    if hasattr(actor, "check"):
-        actor.check(envs[0])
+    check = getattr(actor, "check", None)  # an optional hook of the actor protocol
+    if check is not None:
+        check(envs[0])
     actor.start(len(envs))
     traces = [([], [], []) for _ in envs]
     alive = np.ones(len(envs), dtype=bool)
@@ -250,9 +201,7 @@ def lockstep(actor, envs: Sequence, seeds: Sequence[int]) -> list[tuple]:
 
 
 def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | None = None) -> list[Run]:
-    """Every start of the protocol with one actor, in lockstep."""
-    import gymnasium as gym
-
+    """Every start of the protocol with one actor (`cartpend.policies.Actor`), in lockstep."""
     starts, seeds = protocol.draw_starts(), protocol.run_seeds()
     kw = dict(actor.env_kwargs())
     kw.update(extra_kwargs or {})
@@ -261,10 +210,10 @@ def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | N
         # On a rig other than the one it learned on, a policy's observer is still the one it is
         # deployed with, built on its training profile: an estimator that knew the rig under test
         # would predict a better transfer than the rig gives.
-        if hasattr(actor, "observer_profile"):
+        if hasattr(actor, "observer_profile"):  # an optional hook of the actor protocol
             kw.setdefault("observer_profile", actor.observer_profile())
     envs = [
-        gym.make(_env_id(protocol.task), initial_state=(list(s), list(s)), kicks=list(protocol.kicks),
+        gym.make(env_id(protocol.task), initial_state=(list(s), list(s)), kicks=list(protocol.kicks),
                  episode_length_s=protocol.seconds, **kw).unwrapped
         for s in starts
     ]
@@ -326,8 +275,6 @@ def summarize(name: str, actuation: str, observation: str, runs: Sequence[Run]) 
 
 def evaluate_actor(actor, protocol: Protocol, profile=None, extra_kwargs: dict | None = None) -> tuple[Row, list[Run]]:
     """One actor under the protocol: its row and its runs."""
-    from cartpend._config import load_profile
-
     prof = load_profile(profile)
     runs = run_episodes(actor, protocol, prof, extra_kwargs)
     soft = prof.get("effects.soft_limit.soft_limit_m")
@@ -342,47 +289,19 @@ def evaluate_actor(actor, protocol: Protocol, profile=None, extra_kwargs: dict |
     return summarize(actor.name, kw["actuation"], kw.get("observation", "measured"), runs), runs
 
 
-def is_controller_name(target: Any) -> bool:
-    """True for the name of a designed controller ("lqr", "lqr-current-deadzone", "lqi-..."), which
-    is built here, not loaded from a file: one rule for `evaluate` and `cartpend eval`."""
-    return isinstance(target, (str, Path)) and str(target).startswith(("lqr", "lqi", "swingup-energy"))
-
-
 def evaluate(policy: Any, protocol: Protocol | None = None, *, profile=None, lqr: bool = True,
              actuation: str | None = None) -> list[Row]:
-    """Evaluates a policy (a `cartpend.policy.Policy`, a path to MODEL.zip, or an LQR name such as
-    "lqr-current-deadzone") under `protocol` and, with `lqr=True`, the drive's report LQR in the
-    same runs (same starts, kicks and noise seeds). Returns one `Row` each, the policy's first."""
-    from cartpend import policy as policy_mod
-
-    if isinstance(policy, (str, Path)) and not is_controller_name(policy):
-        policy = policy_mod.load(policy)
-    if isinstance(policy, str):
-        act = actuation or ("voltage" if "voltage" in policy else "current")
-        name = LQR_BY_ACTUATION[act] if policy == "lqr" else policy
-        actor = _LqrActor(name, act, profile)
-    elif isinstance(policy, policy_mod.Policy):
-        actor = _PolicyActor(policy)
-        act = policy.actuation
-    else:
-        actor, act = policy, policy.env_kwargs()["actuation"]
-    protocol = protocol or Protocol.for_task(_task_of(policy))
+    """Evaluates a policy (a `cartpend.policies.Policy`, a path to MODEL.zip, an actor, or a controller
+    name such as "lqr-current-deadzone") under `protocol` and, with `lqr=True`, the task's designed
+    controller for the drive in the same runs (same starts, kicks and noise seeds). Returns one `Row`
+    each, the policy's first."""
+    actor, act = actor_for(policy, actuation=actuation, profile=profile)
+    protocol = protocol or Protocol.for_task(task_of(policy if is_controller_name(policy) else actor))
     rows = [evaluate_actor(actor, protocol, profile)[0]]
     peer = peer_name(protocol.task, act)
-    if lqr and peer is not None and not isinstance(actor, _LqrActor):
-        rows.append(evaluate_actor(_LqrActor(peer, act, profile), protocol, profile)[0])
+    if lqr and peer is not None and not isinstance(actor, ControllerActor):
+        rows.append(evaluate_actor(ControllerActor(peer, act, profile), protocol, profile)[0])
     return rows
-
-
-def _task_of(policy) -> str:
-    from cartpend.policy import TASK_IDS
-
-    if isinstance(policy, str) and policy.startswith("lqi-track"):
-        return "track"
-    if isinstance(policy, str) and policy.startswith("swingup-energy"):
-        return "swingup"
-    env_id = (getattr(policy, "meta", None) or {}).get("env_id")
-    return next((task for task, i in TASK_IDS.items() if i == env_id), "balance")
 
 
 def table_cell(v, spec: str) -> str:

@@ -9,7 +9,9 @@ matplotlib window (optional dependency).
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.error import DependencyNotInstalled
 
 WIDTH, HEIGHT = 600, 480
 PX_PER_M = 250.0
@@ -105,8 +107,6 @@ class Renderer:
         try:
             import matplotlib.pyplot as plt
         except ImportError as e:  # pragma: no cover - optional dependency
-            from gymnasium.error import DependencyNotInstalled
-
             raise DependencyNotInstalled(
                 'render_mode="human" needs matplotlib: pip install "cartpend[human]"'
             ) from e
@@ -141,8 +141,6 @@ class EnvView:
 
     def draw(self, render_mode: str | None, x_m: float, theta_rad: float, applied: float, x_ref_m: float | None):
         if render_mode is None:
-            import gymnasium as gym
-
             gym.logger.warn(
                 "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make"
             )

@@ -20,6 +20,7 @@ from typing import Any, Sequence
 import time
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
@@ -39,8 +40,6 @@ class CartPendVecEnv(VecEnv):
     """SB3 `VecEnv` over a `CartPendVectorEnv` in same-step autoreset."""
 
     def __init__(self, venv: CartPendVectorEnv):
-        from gymnasium.vector import AutoresetMode
-
         if venv.autoreset_mode is not AutoresetMode.SAME_STEP:
             raise ValueError("CartPendVecEnv needs a vector env with autoreset_mode='same_step'")
         self.venv = venv

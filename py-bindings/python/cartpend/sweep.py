@@ -43,6 +43,7 @@ from tqdm import tqdm
 
 from cartpend import evaluate as ev
 from cartpend import provenance, sweep_report
+from cartpend.policies import ControllerActor
 
 
 @dataclass(frozen=True)
@@ -305,7 +306,7 @@ def peer_row(task: str, actuation: str) -> dict | None:
     if name is None:
         return None
     protocol = ev.Protocol.for_task(task)
-    row = ev.evaluate_actor(ev._LqrActor(name, actuation, None), protocol)[0]
+    row = ev.evaluate_actor(ControllerActor(name, actuation, None), protocol)[0]
     return row.to_dict()
 
 

@@ -16,6 +16,8 @@ import argparse
 import importlib
 import sys
 
+from cartpend import __version__
+
 #: Modules of `cartpend.cli`, one per subcommand, in `--help` order.
 SUBCOMMANDS = ["effects", "profile", "lqr", "bench", "train", "sweep", "eval", "export", "sysid", "virtual-rig", "deploy", "log"]
 
@@ -25,8 +27,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cartpend",
         description="The cart-pendulum rig of the report, simulated: catalog, profiles and tools.",
     )
-    from cartpend import __version__
-
     parser.add_argument("--version", action="version", version=f"cartpend {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMANDS:

@@ -7,8 +7,10 @@ command hands its arguments over unchanged, so `--help` is the tool's own.
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -30,8 +32,6 @@ def forward(name: str, argv: list[str]) -> int:
     SIGHUP are passed on to it (it stops safely on them, as on Ctrl-C) and
     waited for; if this process is killed outright, the tool gets SIGTERM
     from the kernel (it asks for PR_SET_PDEATHSIG) and stops all the same."""
-    import signal
-
     tool = find_tool(name)
     proc = subprocess.Popen([tool, *argv], env=os.environ.copy())
     passed = (signal.SIGTERM, signal.SIGHUP)
@@ -50,8 +50,6 @@ def forward(name: str, argv: list[str]) -> int:
 def forwarding(tool: str, *prefix: str, empty: tuple[str, ...] = ()):
     """The `add_arguments`, `run` and `run_argv` of a subcommand that hands
     its arguments to `tool prefix...` (with `empty` when it gets none)."""
-    import argparse
-
     def add_arguments(p) -> None:
         p.add_argument("argv", nargs=argparse.REMAINDER, help=f"arguments of {tool} {' '.join(prefix)}")
 

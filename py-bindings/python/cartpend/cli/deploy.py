@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
+from pathlib import Path
 
+import numpy as np
+
+from cartpend import _core
+from cartpend._config import load_profile
 from cartpend.cli._forward import forward
+from cartpend.policies import PythonPolicy, export_policy, load
 
 NAME = "deploy"
 HELP = "run a policy (lqr, a model.zip from `cartpend train`, a policy.json from `cartpend export`) on a rig at 200 Hz; write the log"
@@ -45,7 +52,7 @@ def add_arguments(p) -> None:
 
 
 def loop_ready_model(path: str):
-    """The policy bundle at `path` (`cartpend.policy.load`: model and its
+    """The policy bundle at `path` (`cartpend.policies.load`: model and its
     normalisation), made ready to be called from the 200 Hz loop.
 
     One torch thread: a small MLP gains nothing from intra-op threads, and
@@ -55,10 +62,7 @@ def loop_ready_model(path: str):
     first inference of a torch model is many times slower than the rest:
     it is paid here, before the loop starts, not in its first cycle.
     """
-    import numpy as np
-    import torch
-
-    from cartpend.policy import load
+    import torch  # the optional [sb3] extra: only --python-policy needs it
 
     pol = load(path)
     torch.set_num_threads(1)
@@ -69,9 +73,6 @@ def loop_ready_model(path: str):
 def _python_policy(path: str, profile: str):
     """The SB3 model at `path` as a loop callable, behind its training pipeline
     (bounds, layout, VecNormalize statistics, action scaling)."""
-    from cartpend._config import load_profile
-    from cartpend.export import PythonPolicy
-
     pol = loop_ready_model(path)
     rig_drive = load_profile(profile).actuation
     if rig_drive != pol.actuation:
@@ -91,10 +92,6 @@ def _rig_argv(args, policy: str) -> list[str]:
 
 def _exported(path: str, tmp: str) -> str:
     """The MLP model at `path` exported to a file in `tmp`; a model that is not one says how to run it anyway."""
-    from pathlib import Path
-
-    from cartpend.export import export_policy
-
     try:
         return str(export_policy(path, Path(tmp) / (Path(path).stem + ".policy.json")))
     except ValueError as e:
@@ -109,12 +106,8 @@ def run(args) -> int:
     if not args.policy.endswith(".zip"):
         return forward("cartpend-rig", _rig_argv(args, args.policy))
     if not args.python_policy:
-        import tempfile
-
         with tempfile.TemporaryDirectory(prefix="cartpend-deploy-") as tmp:
             return forward("cartpend-rig", _rig_argv(args, _exported(args.policy, tmp)))
-    from cartpend import _core
-
     rep = _core.deploy_policy(args.rig, args.seconds, args.log, _python_policy(args.policy, args.profile),
                               name=args.policy, range_rad=args.angle_range, profile=args.profile,
                               status_every_s=args.status_every, startup=args.startup,

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+import cartpend
+
 NAME = "effects"
 HELP = "list the catalog of switchable effects, with their parameters, units and ranges"
 DESCRIPTION = (
@@ -25,8 +27,6 @@ def _fmt(v: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import cartpend
-
     catalog = cartpend.effects()
     names = [e["name"] for e in catalog]
     for n in args.names:

@@ -6,6 +6,9 @@ import json
 import math
 from pathlib import Path
 
+from cartpend import evaluate as ev
+from cartpend import policies
+
 NAME = "eval"
 HELP = "evaluate a trained policy or an LQR under the protocol: random starts, kicks, success rate with its 95%% interval"
 DESCRIPTION = (
@@ -14,13 +17,14 @@ DESCRIPTION = (
     "rms theta, max |x| after 10 s and rms command over the runs that balanced (Track: also rms x - x_ref). "
     "The task's designed controller (Balance: the drive's report LQR; Track: the tracking LQI, "
     "lqi-track-current / lqi-track-voltage; SwingUp: the energy swing-up, swingup-energy-current / swingup-energy-voltage) runs in the same runs (same starts, kicks and noise seeds) "
-    "unless --no-lqr. POLICY is a MODEL.zip written by `cartpend train` (or any SB3 zip), or a controller "
-    "name (lqr, lqr-current-deadzone, lqi-track-current, swingup-energy-current, ...)."
+    "unless --no-lqr. POLICY is a MODEL.zip written by `cartpend train` (or any SB3 zip; needs the [sb3] extra), "
+    "its exported POLICY.json (`cartpend export`: run by the Rust MLP, as on the rig; no torch needed), or a "
+    "controller name (lqr, lqr-current-deadzone, lqi-track-current, swingup-energy-current, ...)."
 )
 
 
 def add_arguments(p) -> None:
-    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, or lqr / a controller name (cartpend bench lists them; lqi-track-current, lqi-track-voltage, swingup-energy-current, swingup-energy-voltage with --actuation voltage)")
+    p.add_argument("policy", metavar="POLICY", help="MODEL.zip, POLICY.json, or lqr / a controller name (cartpend bench lists them; lqi-track-current, lqi-track-voltage, swingup-energy-current, swingup-energy-voltage with --actuation voltage)")
     p.add_argument("--task", choices=["balance", "track", "swingup"], default=None, help="task (default: the model's, or balance)")
     p.add_argument("--actuation", choices=["current", "voltage"], default=None, help="drive, for an LQR name (default: current)")
     p.add_argument("--profile", default=None, help="rig profile: built-in name or TOML path (default: report-rig)")
@@ -33,8 +37,6 @@ def add_arguments(p) -> None:
 
 
 def _protocol(args, task: str):
-    from cartpend.evaluate import Protocol
-
     over = {"seed": args.seed}
     if args.starts is not None:
         if args.starts < 1:
@@ -48,26 +50,21 @@ def _protocol(args, task: str):
         raise ValueError(f"--seed: must be >= 0, got {args.seed}")
     if args.no_kicks:
         over["kicks"] = ()
-    return Protocol.for_task(task, **over)
+    return ev.Protocol.for_task(task, **over)
 
 
 def run(args) -> int:
-    from cartpend import evaluate as ev
-    from cartpend import policy as policy_mod
-
     target = args.policy
-    if not ev.is_controller_name(target):
-        target = policy_mod.load(target)
+    if not policies.is_controller_name(target):
+        target = policies.load(target)
         if args.actuation and args.actuation != target.actuation:
             raise ValueError(f"--actuation: the model was trained for {target.actuation} drive, not {args.actuation}")
-    task = args.task or ev._task_of(target)
+    task = args.task or policies.task_of(target)
     protocol = _protocol(args, task)
     rows = ev.evaluate(target, protocol, profile=args.profile, lqr=not args.no_lqr, actuation=args.actuation)
     print(ev.markdown(rows, protocol), end="")
     if args.json:
-        from cartpend.training import _protocol_dict
-
-        Path(args.json).write_text(json.dumps({"protocol": _protocol_dict(protocol), "rows": [r.to_dict() for r in rows]},
+        Path(args.json).write_text(json.dumps({"protocol": protocol.to_dict(), "rows": [r.to_dict() for r in rows]},
                                               indent=2, default=float))
         print(f"wrote {args.json}")
     return 0

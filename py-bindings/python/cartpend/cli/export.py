@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from cartpend.policies import export_policy
+
 NAME = "export"
 HELP = "write a stable-baselines3 MLP policy (PPO or SAC) to a small JSON file the Rust rig loop evaluates"
 DESCRIPTION = (
@@ -20,8 +22,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from cartpend.export import export_policy
-
     out = export_policy(args.model, args.out)
     print(f"wrote {out}")
     return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from cartpend.policies import lqr_design
+
 NAME = "lqr"
 HELP = "design a discrete LQR on the report's ZOH model; print K and eigenvalues"
 DESCRIPTION = (
@@ -37,8 +39,6 @@ def _fmt(eigs: list[dict]) -> str:
 
 
 def run(args) -> int:
-    from cartpend.baselines import lqr_design
-
     d = lqr_design(args.actuation, _floats(args.q), args.r, args.profile)
     if args.json:
         print(json.dumps(d, indent=2))

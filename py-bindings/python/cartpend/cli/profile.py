@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+import cartpend
+
 NAME = "profile"
 HELP = "show, list or check rig profiles"
 DESCRIPTION = "Work with rig profiles: built-in names (report-rig, report-identified) or TOML files."
@@ -35,8 +37,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    import cartpend
-
     p = cartpend.load_profile(args.name)
     if args.effects_on:
         print("\n".join(p.effects_on()))
@@ -46,8 +46,6 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    import cartpend
-
     for name in cartpend.builtin_profiles():
         p = cartpend.Profile.builtin(name)
         print(f"{name:<20} {p.description}")
@@ -55,8 +53,6 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    import cartpend
-
     for path in args.paths:
         try:
             p = cartpend.load_profile(path)

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from cartpend import extras
+
 NAME = "train"
 HELP = "train PPO or SAC on a cartpend task from its recipe; save model, statistics, best checkpoint; compare with LQR"
 DESCRIPTION = (
@@ -69,7 +71,7 @@ def _check_args(args) -> None:
 
 
 def _overrides(args) -> list:
-    from cartpend.recipes import parse_override
+    from cartpend.recipes import parse_override  # inside, as below: recipes and training need the [sb3] extra
 
     out = [parse_override(s) for s in args.set]
     if args.observation is not None:
@@ -85,6 +87,7 @@ def _overrides(args) -> list:
 
 def run(args) -> int:
     _check_args(args)
+    extras.require("sb3", "cartpend train")
     from cartpend import recipes
 
     recipe = recipes.load(args.algo, args.task, _overrides(args), actuation=args.actuation, randomized=args.randomize,

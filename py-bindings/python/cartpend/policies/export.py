@@ -22,6 +22,10 @@ with tanh and rescales [-1, 1] to the box (with gSDE, SB3 first clamps the
 mean to +-clip_mean with a Hardtanh: the file's `clip_mean`). The env then clips the action to
 its box and multiplies it by `scale` (A or V). `format` and `version` come
 first; the Rust loader refuses any other version.
+
+Reading the network needs torch and stable-baselines3, the optional `[sb3]`
+extra: those imports sit inside the functions that read the model, so the
+rest of `cartpend.policies` (and running the exported file) works without them.
 """
 
 from __future__ import annotations
@@ -31,16 +35,15 @@ import math
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
-from cartpend import policy as bundle
+from cartpend import _core
+from cartpend.policies import bundle
 
 FORMAT = "cartpend-mlp-policy"
 VERSION = 1
 
-#: Observation options the Python fallback of `cartpend deploy` can build itself (the Rust
-#: loop runs env-core's observer for every option but "state", which a rig cannot measure).
-PYTHON_OBSERVATIONS = ("measured",)
 #: Algorithms whose MlpPolicy actor is exported (TQC's actor is SAC's).
 EXPORTED_ALGOS = ("ppo", "sac", "tqc")
 
@@ -55,8 +58,6 @@ def default_out_path(model_path: str | Path) -> Path:
 
 def _training_profile(meta: dict):
     """The profile the model was trained on (meta "profile": a built-in name or TOML text), or None (the default)."""
-    from cartpend import _core
-
     prof = meta.get("profile")
     if prof is None or prof in _core.Profile.builtin_names():
         return prof
@@ -64,11 +65,8 @@ def _training_profile(meta: dict):
 
 
 def _env_for(pol: "bundle.Policy"):
-    """The env the model was trained on, rebuilt from its meta: bounds, layout and command scale come from it."""
-    import gymnasium as gym
-
-    import cartpend  # noqa: F401  (registers the envs)
-
+    """The env the model was trained on, rebuilt from its meta: bounds, layout and command scale come from it
+    (the envs are registered: importing `cartpend.policies` imports `cartpend` first)."""
     kwargs = pol.env_kwargs()
     obs_kind = kwargs.get("observation", "measured")
     if obs_kind == "state":
@@ -172,7 +170,7 @@ def _check_finite(value: Any, field: str) -> None:
 
 
 def env_spec(pol: "bundle.Policy") -> dict:
-    """What lies around the network of a loaded bundle (`cartpend.policy.load`): actuation,
+    """What lies around the network of a loaded bundle (`cartpend.policies.load`): actuation,
     observation, normalisation, action box, command scaling and operating range, from the
     env the model was trained on (any SB3 model)."""
     model, meta = pol.model, pol.meta
@@ -223,7 +221,10 @@ def policy_dict(pol: "bundle.Policy", source: dict | None = None) -> dict:
     out = {
         "format": FORMAT,
         "version": VERSION,
-        "source": {"algo": algo, "env_id": meta.get("env_id"), "task": meta.get("task"), **(source or {})},
+        # what `cartpend.policies.ExportedPolicy` rebuilds the training env from (the Rust loader reads none of it)
+        "source": {"algo": algo, "env_id": meta.get("env_id"), "task": meta.get("task"),
+                   "env_kwargs": {k: v for k, v in meta["env_kwargs"].items() if k in bundle.CONTRACT_KWARGS},
+                   "profile": meta.get("profile"), **(source or {})},
         **spec,
         "layers": layers,
         "action": {"squash": squash, "map": amap, "low": low, "high": high,
@@ -236,7 +237,11 @@ def policy_dict(pol: "bundle.Policy", source: dict | None = None) -> dict:
 def export_policy(model_path: str | Path, out_path: str | Path | None = None) -> Path:
     """Writes the policy file of the model bundle `model_path` (MODEL.zip, MODEL.json and its
     VecNormalize statistics if any) to `out_path` (default `MODEL.policy.json`); returns the path."""
-    import stable_baselines3
+    try:
+        import stable_baselines3
+    except ImportError:
+        raise ValueError('export: reading a stable-baselines3 model needs torch and stable-baselines3: '
+                         'pip install "cartpend[sb3]"') from None
 
     model_path = Path(model_path)
     if model_path.suffix != ".zip":
@@ -250,51 +255,7 @@ def export_policy(model_path: str | Path, out_path: str | Path | None = None) ->
     if out.resolve() == model_path.with_suffix(".json").resolve():
         raise ValueError(f"--out: {out} is the model's meta file; choose another name")
     pol = bundle.load(model_path)
-    d = policy_dict(pol, source={"model": str(model_path), "sb3_version": stable_baselines3.__version__})
+    d = policy_dict(pol, source={"model": model_path.name, "sb3_version": stable_baselines3.__version__})
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(d, allow_nan=False))
     return out
-
-
-def wrap_angle(a: float) -> float:
-    """`env_core::sensors::wrap_angle`: to (-pi, pi], pi itself kept."""
-    if -math.pi < a <= math.pi:
-        return a
-    w = (a + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if w == -math.pi else w
-
-
-class PythonPolicy:
-    """An SB3 model behind the same pipeline as the exported file, in numpy:
-    `cartpend deploy --python-policy` calls it with each measured reading, so
-    the model sees what it was trained on (wrapped, clipped, laid out, normalised by
-    its VecNormalize statistics) and its action is scaled as the env does."""
-
-    def __init__(self, pol: "bundle.Policy", spec: dict | None = None):
-        spec = spec or env_spec(pol)
-        o = spec["observation"]
-        if "reference" in o:
-            raise ValueError("--python-policy: Track's reference entries are written by the Rust loop only; "
-                             "deploy the exported policy instead (without --python-policy)")
-        if o["kind"] not in PYTHON_OBSERVATIONS:
-            raise ValueError(f"--python-policy: observation {o['kind']!r} is computed by the Rust loop's observer only; "
-                             f"deploy the exported policy instead (without --python-policy)")
-        self.pol = pol
-        self.trig = o["layout"] == "trig"
-        self.bound = np.asarray(o["bound"], dtype=np.float64)
-        self.low, self.high = (float(v[0]) for v in spec["action_box"])
-        self.scale = spec["command"]["scale"]
-
-    def observation(self, reading) -> np.ndarray:
-        """The env's observation for a reading `[x, x_dot, theta, theta_dot]` (before normalisation)."""
-        r = np.array(reading, dtype=np.float64)
-        if self.trig:
-            v = np.array([r[0], r[1], math.cos(r[2]), math.sin(r[2]), r[3]])
-        else:  # the angle wrapped to -pi..pi, then clipped, as the Rust observer does
-            v = r
-            v[2] = wrap_angle(v[2])
-        return np.clip(v, -self.bound, self.bound).astype(np.float32)
-
-    def __call__(self, reading) -> float:
-        a = self.pol.predict(self.observation(reading))  # normalised inside, as in training
-        return float(np.clip(np.asarray(a).reshape(-1)[0], self.low, self.high)) * self.scale

@@ -1,6 +1,8 @@
-"""The report's controllers as policies, beside trained ones.
+"""The designed controllers as policies, beside trained ones, with their name tables.
 
-`RustPolicy` wraps a controller of the Rust `baselines` crate (the report's
+The tables say which designed controller each task and drive is compared with
+(Balance: the report's best LQR of Table 7; Track: the integral LQR; SwingUp:
+the energy swing-up). `RustPolicy` wraps a controller of the Rust `baselines` crate (the report's
 Table 7 LQR variants, integral LQR) with stable-baselines3's
 `predict(obs) -> (action, state)`, so a benchmark treats an LQR and a
 trained policy alike. The controller itself runs in Rust; only the call
@@ -10,11 +12,45 @@ crosses into Python.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from cartpend import _core
+from cartpend._config import load_profile
+
+#: The LQR each drive is compared with: the report's best controllers (Table 7).
+LQR_BY_ACTUATION = {"current": "lqr-current-deadzone", "voltage": "lqr-voltage-filtered"}
+#: Track's baseline: the integral LQR (LQI) following the task's default reference.
+LQI_BY_ACTUATION = {"current": "lqi-track-current", "voltage": "lqi-track-voltage"}
+#: SwingUp's baseline: the energy swing-up handing over to the filtered LQR, where the Rust
+#: registry builds one (both drives).
+SWINGUP_BY_ACTUATION = {a: n for a in ("current", "voltage") if (n := _core.swingup_controller_name(a)) is not None}
+#: The designed controller each task's learned policy is compared with, in the same runs.
+PEER_BY_TASK = {"balance": LQR_BY_ACTUATION, "track": LQI_BY_ACTUATION, "swingup": SWINGUP_BY_ACTUATION}
+
+
+def peer_name(task: str, actuation: str) -> str | None:
+    """The designed controller a learned policy of `task` on `actuation` is compared with, or
+    None where none is built."""
+    return PEER_BY_TASK.get(task, {}).get(actuation)
+
+
+def is_controller_name(target: Any) -> bool:
+    """True for the name of a designed controller ("lqr", "lqr-current-deadzone", "lqi-..."), which
+    is built here, not loaded from a file: one rule for `evaluate` and `cartpend eval`."""
+    return isinstance(target, (str, Path)) and str(target).startswith(("lqr", "lqi", "swingup-energy"))
+
+
+def controller_task(name: str) -> str:
+    """The task a designed controller is made for: "track" (the LQI), "swingup" (the energy
+    swing-up) or "balance" (every LQR)."""
+    if name.startswith("lqi-track"):
+        return "track"
+    if name.startswith("swingup-energy"):
+        return "swingup"
+    return "balance"
 
 
 def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float = 1.0, profile=None) -> dict:
@@ -37,16 +73,12 @@ def controller_names(actuation: str, *, track: bool = False, swingup: bool = Fal
 
 def is_swingup_controller(name: str) -> bool:
     """True for SwingUp's designed controller, which reads SwingUp's observation."""
-    from cartpend.evaluate import SWINGUP_BY_ACTUATION
-
     return name in SWINGUP_BY_ACTUATION.values()
 
 
 def _profile_toml(profile) -> str | None:
     if profile is None:
         return None
-    from cartpend._config import load_profile
-
     return load_profile(profile).to_toml()
 
 
@@ -71,8 +103,6 @@ class RustPolicy:
         #: SwingUp's observation is [x, x_dot, cos theta, sin theta, theta_dot]; its controller
         #: takes [x, x_dot, theta, theta_dot], theta from the two.
         self._swingup = is_swingup_controller(name)
-        from cartpend._config import load_profile
-
         prof = load_profile(profile if profile is not None else "report-rig")
         limit_key = "max_current_a" if actuation == "current" else "max_voltage_v"
         self.amplifier_limit = prof.get(f"effects.saturation.{limit_key}")
@@ -86,6 +116,12 @@ class RustPolicy:
     def reset(self) -> None:
         for c in self._controllers:
             c.reset()
+
+    def start(self, n: int) -> None:
+        """Starts `n` runs side by side: one controller state each (a batch `predict` takes n
+        observations), every one reset."""
+        self._ensure(n)
+        self.reset()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float64)
