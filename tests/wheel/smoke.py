@@ -15,7 +15,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 BIN = Path(sys.executable).parent
@@ -100,7 +99,8 @@ def virtual_rig(*extra: str) -> tuple[subprocess.Popen, str]:
     port = free_port()
     proc = subprocess.Popen([CARTPEND, "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
                              "--idle-timeout", "30", *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(1.0)
+    first = proc.stdout.readline()  # "virtual rig on udp://...": it listens
+    check(f"udp://127.0.0.1:{port}" in first, "cartpend virtual-rig serves", first)
     return proc, f"udp://127.0.0.1:{port}"
 
 
