@@ -336,6 +336,8 @@ def run(spec: SweepSpec) -> dict:
     spec.out.mkdir(parents=True, exist_ok=True)
     jobs = spec.jobs()
     records = _run_local(spec, jobs) if spec.backend == "local" else _run_ray(spec, jobs)
+    # Ray hands results back as they finish: the table is in seed order whatever the backend
+    records.sort(key=lambda r: (spec.rows.index(r["row"]), r["seed"]))
     rows, peers = {}, {}
     for name in spec.rows:
         mine = [r for r in records if r["row"] == name]
