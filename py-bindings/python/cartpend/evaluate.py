@@ -42,9 +42,6 @@ from cartpend._config import load_profile
 from cartpend.policies.actors import ControllerActor, PolicyActor, actor_for, env_id, task_of
 from cartpend.policies.controllers import is_controller_name, peer_name
 
-#: The actors' old private names, until `cartpend.training` takes the public ones (issue 37).
-_PolicyActor, _LqrActor = PolicyActor, ControllerActor
-
 #: SwingUp counts as up once |theta| is below this, and must stay below the task's balance angle after.
 SWINGUP_UPRIGHT_RAD = 0.5
 SWINGUP_WITHIN_S = 10.0

@@ -45,6 +45,7 @@ from typing import Any
 import yaml
 
 from cartpend.adaptive_rate import AdaptiveRate
+from cartpend.policies import algo_class
 
 HERE = Path(__file__).parent / "hyperparams"
 #: Keys `cartpend train` consumes itself (the rest go to the algorithm).
@@ -182,8 +183,6 @@ def _apply(d: dict, key: str, value: Any) -> None:
 
 
 def _allowed_algo_keys(algo: str) -> set[str]:
-    from cartpend.policy import algo_class
-
     params = inspect.signature(algo_class(algo).__init__).parameters
     return {k for k in params if k not in ("self", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")}
 

@@ -38,9 +38,10 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 from tqdm import tqdm
 
 from cartpend import evaluate as ev
-from cartpend import policy as policy_mod
+from cartpend import policies as policy_mod
 from cartpend import provenance
 from cartpend.adaptive_rate import AdaptiveRate, AdaptRate
+from cartpend.policies import ControllerActor, PolicyActor
 from cartpend.recipes import Recipe, randomize_ranges
 
 #: Seed of the protocol the callback selects the best model on (the published figures use seed 0).
@@ -331,7 +332,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
 
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
-            row, _runs = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
+            row, _runs = ev.evaluate_actor(PolicyActor(pol), protocol, profile=rig)
             record = {"steps": int(self.model.num_timesteps), **row.to_dict(), **_learner_state(self.model)}
             self.history.append(record)
             score = _score(row)
@@ -459,26 +460,18 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, st
             continue
         pol = policy_mod.load(path)
         pol.name = f"{path.stem} ({label})"
-        row, _ = ev.evaluate_actor(ev._PolicyActor(pol), protocol, profile=rig)
+        row, _ = ev.evaluate_actor(PolicyActor(pol), protocol, profile=rig)
         rows[label] = row
         meta = json.loads(policy_mod.meta_path(path).read_text())
-        meta.setdefault("metrics", {})["protocol"] = {"protocol": _protocol_dict(protocol), **row.to_dict()}
+        meta.setdefault("metrics", {})["protocol"] = {"protocol": ev.protocol_dict(protocol), **row.to_dict()}
         policy_mod.meta_path(path).write_text(json.dumps(meta, indent=2, default=float))
         if label == "best":
             paths.append(path)
     peer = ev.peer_name(spec.recipe.task, spec.actuation)
     if peer is not None:
-        lqr = ev._LqrActor(peer, spec.actuation, rig)
+        lqr = ControllerActor(peer, spec.actuation, rig)
         rows["lqr"] = ev.evaluate_actor(lqr, protocol, profile=rig)[0]
     report = ev.markdown(list(rows.values()), protocol)
     early = f" (stopped early; budget {spec.recipe.n_timesteps})" if stopped_at is not None else ""
     report += f"\ntraining: {steps} steps{early} in {wall:.0f} s wall time\n"
     return TrainResult(out, best, rows, report, paths, wall)
-
-
-def _protocol_dict(p: ev.Protocol) -> dict:
-    from dataclasses import asdict
-
-    d = asdict(p)
-    d["box"], d["kicks"] = list(d["box"]), [list(k) for k in d["kicks"]]
-    return d
