@@ -4,9 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use env_core::{EffectId, Profile};
-use sysid::select::Options;
-use sysid::synth::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
-use sysid::workflow::diagnose;
+use sysid::Options;
+use sysid::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use sysid::diagnose;
 
 fn bench(c: &mut Criterion) {
     let mut nominal = Profile::report_rig();

@@ -12,10 +12,8 @@
 use env_core::effects::kinds;
 use env_core::{Actuation, EffectId, Profile};
 
-use crate::optimize::Minimum;
-
-/// How the search range is sampled by the coarse grid (whole numbers: every value is tried).
-pub use env_core::effects::SearchScale as Scale;
+pub use crate::optimize::Scale;
+use crate::optimize::{Minimum, Range1, GRID_POINTS};
 
 /// The parameter fitted for one effect.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,7 +80,7 @@ impl Candidate {
         if self.scale == Scale::Integer {
             return None;
         }
-        self.end_within(v, 1.0 / (crate::optimize::GRID_POINTS - 1) as f64)
+        self.end_within(v, 1.0 / (GRID_POINTS - 1) as f64)
     }
 
     /// The end within `share` of the range of `v`, in the search's unit
@@ -99,8 +97,8 @@ impl Candidate {
     }
 
     /// The whole search range.
-    pub fn range(&self) -> crate::optimize::Range1 {
-        crate::optimize::Range1 { low: self.low, high: self.high, scale: self.scale }
+    pub fn range(&self) -> Range1 {
+        Range1 { low: self.low, high: self.high, scale: self.scale }
     }
 
     /// `profile` with this candidate's parameter at `value` (and the tied

@@ -4,16 +4,16 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use env_core::{EffectId, Profile};
-use crate::data::{check_rate_matches, read_csv, write_csv, Repair, MIN_ROWS};
-use crate::replay::ReplayMode;
-use crate::report::{write_static, write_time_series};
-use crate::select::{identify, Calibration, Options};
-use crate::statics::{BlockedCart, SteadySpeed};
-use crate::design::design;
-use crate::synth::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
-use crate::workflow::{diagnose, DEFAULT_HORIZON_SAMPLES};
+use crate::{check_rate_matches, read_csv, write_csv, Repair, MIN_ROWS};
+use crate::ReplayMode;
+use crate::{write_static, write_time_series};
+use crate::{identify, Calibration, Options};
+use crate::{BlockedCart, SteadySpeed};
+use crate::design;
+use crate::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use crate::{diagnose, DEFAULT_HORIZON_SAMPLES};
 
 #[derive(Parser)]
 #[command(name = "cartpend-sysid", version, about = "Sim-vs-real: find where the model and the measurements disagree, name the missing effect, fit it")]
@@ -35,73 +35,9 @@ enum Replay {
 #[derive(Subcommand)]
 enum Command {
     /// Diagnose a measured log against a profile; write DIR/summary.json, profile.toml, report.md, plots.
-    Fit {
-        /// Measured CSV: t, u, x, theta (optional x_dot, theta_dot), fixed rate.
-        #[arg(long)]
-        data: PathBuf,
-        /// Profile TOML path, or a built-in name (report-rig, report-identified).
-        #[arg(long, default_value = "report-rig")]
-        model: String,
-        /// Output directory.
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, value_enum, default_value = "auto")]
-        replay: Replay,
-        /// Samples per shooting segment.
-        #[arg(long, default_value_t = DEFAULT_HORIZON_SAMPLES)]
-        horizon: usize,
-        /// Smallest held-out RMS reduction to name an effect (default: 0.10 free run, 0.03 shooting).
-        #[arg(long)]
-        min_gain: Option<f64>,
-        /// Name at most this many effects.
-        #[arg(long, default_value_t = 6)]
-        max_effects: usize,
-        /// Repairs to allow, comma-separated: drop-duplicates, interpolate-nan,
-        /// fill-gaps (lost samples of a lossy link: the command held, the rows
-        /// not compared), all.
-        #[arg(long, default_value = "")]
-        repair: String,
-        /// Print the diagnosis time on stdout.
-        #[arg(long)]
-        time: bool,
-        /// No progress on stderr.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Fit(FitArgs),
     /// Make measured-like data from the simulator with effects the profile lacks (noise and quantization on).
-    Synth {
-        /// Nominal profile TOML path or built-in name.
-        #[arg(long, default_value = "report-rig")]
-        model: String,
-        /// Hidden effect, EFFECT or EFFECT=key=value,key=value; repeat for several.
-        #[arg(long)]
-        hide: Vec<String>,
-        #[arg(long, value_enum, default_value = "mix")]
-        excitation: Excitation,
-        /// Length of the log, s.
-        #[arg(long, default_value_t = 30.0)]
-        seconds: f64,
-        /// Open-loop command amplitude (A or V); default 4 A / 6 V.
-        #[arg(long)]
-        amplitude: Option<f64>,
-        /// Initial pendulum angle, rad (default: pi, hanging, open loop; 0.05 balancing).
-        #[arg(long)]
-        theta0: Option<f64>,
-        /// With --excitation balance: balance about a cart set-point moving
-        /// as AMPLITUDE_M sin(2 pi t / PERIOD_S), ramped in over the first
-        /// period (as `cartpend deploy --track-sine`), e.g. 0.15,1.5: the
-        /// pendulum swings fast enough for pivot damping to show.
-        #[arg(long, value_name = "AMPLITUDE_M,PERIOD_S")]
-        track_sine: Option<String>,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Output CSV.
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write the truth profile (nominal + hidden effects) here.
-        #[arg(long)]
-        truth_out: Option<PathBuf>,
-    },
+    Synth(SynthArgs),
     /// Describe the experiment that identifies each effect, or separates a look-alike pair (coulomb,dead_zone: a coast-down); with --out, simulate its log on the model.
     Design {
         /// Effects, comma-separated catalog names, e.g. coulomb,dead_zone.
@@ -125,6 +61,78 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// Diagnose a measured log against a profile; write DIR/summary.json, profile.toml, report.md, plots.
+#[derive(Args)]
+struct FitArgs {
+    /// Measured CSV: t, u, x, theta (optional x_dot, theta_dot), fixed rate.
+    #[arg(long)]
+    data: PathBuf,
+    /// Profile TOML path, or a built-in name (report-rig, report-identified).
+    #[arg(long, default_value = "report-rig")]
+    model: String,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value = "auto")]
+    replay: Replay,
+    /// Samples per shooting segment.
+    #[arg(long, default_value_t = DEFAULT_HORIZON_SAMPLES)]
+    horizon: usize,
+    /// Smallest held-out RMS reduction to name an effect (default: 0.10 free run, 0.03 shooting).
+    #[arg(long)]
+    min_gain: Option<f64>,
+    /// Name at most this many effects.
+    #[arg(long, default_value_t = 6)]
+    max_effects: usize,
+    /// Repairs to allow, comma-separated: drop-duplicates, interpolate-nan,
+    /// fill-gaps (lost samples of a lossy link: the command held, the rows
+    /// not compared), all.
+    #[arg(long, default_value = "")]
+    repair: String,
+    /// Print the diagnosis time on stdout.
+    #[arg(long)]
+    time: bool,
+    /// No progress on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Make measured-like data from the simulator with effects the profile lacks (noise and quantization on).
+#[derive(Args)]
+struct SynthArgs {
+    /// Nominal profile TOML path or built-in name.
+    #[arg(long, default_value = "report-rig")]
+    model: String,
+    /// Hidden effect, EFFECT or EFFECT=key=value,key=value; repeat for several.
+    #[arg(long)]
+    hide: Vec<String>,
+    #[arg(long, value_enum, default_value = "mix")]
+    excitation: Excitation,
+    /// Length of the log, s.
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// Open-loop command amplitude (A or V); default 4 A / 6 V.
+    #[arg(long)]
+    amplitude: Option<f64>,
+    /// Initial pendulum angle, rad (default: pi, hanging, open loop; 0.05 balancing).
+    #[arg(long)]
+    theta0: Option<f64>,
+    /// With --excitation balance: balance about a cart set-point moving
+    /// as AMPLITUDE_M sin(2 pi t / PERIOD_S), ramped in over the first
+    /// period (as `cartpend deploy --track-sine`), e.g. 0.15,1.5: the
+    /// pendulum swings fast enough for pivot damping to show.
+    #[arg(long, value_name = "AMPLITUDE_M,PERIOD_S")]
+    track_sine: Option<String>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output CSV.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the truth profile (nominal + hidden effects) here.
+    #[arg(long)]
+    truth_out: Option<PathBuf>,
 }
 
 fn load_profile(spec: &str) -> Result<Profile, String> {
@@ -161,113 +169,124 @@ fn parse_track_sine(spec: &str) -> Result<env_core::Reference, String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Fit { data, model, out, replay, horizon, min_gain, max_effects, repair, time, quiet } => {
-            if let Some(g) = min_gain {
-                check_option("min-gain", g, 0.0, 1.0, false)?;
-            }
-            if horizon < 2 {
-                return Err(format!("--horizon {horizon}: allowed 2 or more samples"));
-            }
-            let nominal = load_profile(&model)?;
-            let repair = Repair::parse(&repair).map_err(|e| e.to_string())?;
-            let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
-            check_rate_matches(&log, nominal.rig_constants().control_period_s).map_err(|e| format!("{}: {e}", data.display()))?;
-            for r in &log.repairs {
-                eprintln!("repaired: {r}");
-            }
-            for w in &log.warnings {
-                eprintln!("warning: {w}");
-            }
-            let started = Instant::now();
-            let mode = match replay {
-                Replay::Auto => None,
-                Replay::Free => Some(ReplayMode::Free),
-                Replay::Shooting => Some(ReplayMode::Shooting { horizon }),
-            };
-            let opts = Options { min_gain, max_effects, progress: !quiet, ..Options::default() };
-            let mode = mode.or_else(|| Some(ReplayMode::auto(&log, horizon)));
-            let d = diagnose(log, &nominal, mode, &opts);
-            let secs = started.elapsed().as_secs_f64();
-            let s = write_time_series(&out, &d, &data.display().to_string(), &model, secs).map_err(|e| e.to_string())?;
-            let names: Vec<&str> = s.named_effects.iter().map(|e| e.name.as_str()).collect();
-            eprintln!("named: {}; gap {:.4} -> {:.4}; wrote {}", if names.is_empty() { "nothing".into() } else { names.join(", ") }, s.gap_total_before, s.gap_total_after, out.display());
-            if time {
-                println!("diagnosis of {} samples ({:.1} s of log): {secs:.2} s", d.experiment.log.len(), d.experiment.log.duration_s());
-            }
-            Ok(())
-        }
-        Command::Synth { model, hide, excitation, seconds, amplitude, theta0, track_sine, seed, out, truth_out } => {
-            check_option("seconds", seconds, 0.0, 3600.0, true)?;
-            if let Some(a) = amplitude {
-                check_option("amplitude", a, 0.0, 1000.0, false)?;
-            }
-            if let Some(t) = theta0 {
-                check_option("theta0", t, -std::f64::consts::PI, std::f64::consts::PI, false)?;
-            }
-            let nominal = load_profile(&model)?;
-            let rows = (seconds / nominal.rig_constants().control_period_s).round() as usize;
-            if rows < MIN_ROWS {
-                return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
-            }
-            let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>().map_err(|e| e.to_string())?;
-            let truth = truth_profile(&nominal, &hidden).map_err(|e| e.to_string())?;
-            let mut spec = if excitation == Excitation::Balance {
-                SynthSpec::balance(seconds)
-            } else {
-                SynthSpec::open_loop(excitation, seconds, nominal.actuation)
-            };
-            spec.amplitude = amplitude.unwrap_or(default_amplitude(nominal.actuation));
-            if let Some(t) = theta0 {
-                spec.theta0_rad = t;
-            }
-            spec.seed = seed;
-            if let Some(t) = &track_sine {
-                if excitation != Excitation::Balance {
-                    return Err("--track-sine: only with --excitation balance (the set-point is the balancing controller's)".into());
-                }
-                spec.track_sine = Some(parse_track_sine(t)?);
-            }
-            let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
-            write_csv(&out, &log).map_err(|e| e.to_string())?;
-            if let Some(p) = truth_out {
-                std::fs::write(&p, truth.to_toml_string()).map_err(|e| format!("{}: {e}", p.display()))?;
-            }
-            let xmax = log.x_m.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            eprintln!("wrote {} ({} samples, |x| <= {xmax:.3} m)", out.display(), log.len());
-            Ok(())
-        }
+        Command::Fit(args) => run_fit(args),
+        Command::Synth(args) => run_synth(args),
         Command::Design { effects, model, seconds, seed, out } => run_design(&effects, &model, seconds, seed, out.as_deref()),
-        Command::ReportTables { out } => {
-            let t2 = BlockedCart::table2();
-            let nom2 = BlockedCart::nominal();
-            let opts2 = Options {
-                calibrate: vec![Calibration { path: "rig.torque_constant_n_m_per_a".into(), low: 0.03, high: 0.09 }],
-                ..Options::default()
-            };
-            let started = Instant::now();
-            let o2 = identify(&t2, &nom2, 12.0, &opts2);
-            let input2: Vec<f64> = t2.rows.iter().map(|r| r.0).collect();
-            write_static(&out.join("table2"), "Table 2: current (A) vs force with the cart blocked (N)", &t2, &nom2, &o2, &input2, started.elapsed().as_secs_f64())
-                .map_err(|e| e.to_string())?;
-            let dz = o2.profile.values::<env_core::effects::kinds::DeadZone>().dead_zone_current_a;
-            let slope = o2.profile.rig_constants().pulley_radius_m / o2.profile.rig_constants().torque_constant_n_m_per_a;
-            println!("Table 2: I = {slope:.4} F + {dz:.4}   (report: I = 0.482 F + 2.51)");
-            let t5 = SteadySpeed::table5();
-            let nom5 = SteadySpeed::nominal();
-            let started = Instant::now();
-            let o5 = identify(&t5, &nom5, 10.0, &Options::default());
-            let input5: Vec<f64> = t5.rows.iter().map(|r| r.1).collect();
-            write_static(&out.join("table5"), "Table 5: steady speed (m/s) vs voltage (V)", &t5, &nom5, &o5, &input5, started.elapsed().as_secs_f64())
-                .map_err(|e| e.to_string())?;
-            let fc = o5.profile.values::<env_core::effects::kinds::Coulomb>().coulomb_n;
-            let eps = o5.profile.values::<env_core::effects::kinds::Viscous>().rail_viscous_n_s_per_m;
-            println!(
-                "Table 5: mu_c = {:.4} (F_c = {fc:.3} N), eps = {eps:.4} N s/m   (report LS: 0.7318, 4.4595; 2-row solve: 0.7230, 5.1343)",
-                fc / SteadySpeed::normal_force_n(&o5.profile)
-            );
-            Ok(())
-        }
+        Command::ReportTables { out } => run_report_tables(&out),
     }
+}
+
+/// `fit`: diagnose a log, write the outputs.
+fn run_fit(args: FitArgs) -> Result<(), String> {
+    let FitArgs { data, model, out, replay, horizon, min_gain, max_effects, repair, time, quiet } = args;
+    if let Some(g) = min_gain {
+        check_option("min-gain", g, 0.0, 1.0, false)?;
+    }
+    if horizon < 2 {
+        return Err(format!("--horizon {horizon}: allowed 2 or more samples"));
+    }
+    let nominal = load_profile(&model)?;
+    let repair = Repair::parse(&repair).map_err(|e| e.to_string())?;
+    let log = read_csv(&data, repair).map_err(|e| format!("{}: {e}", data.display()))?;
+    check_rate_matches(&log, nominal.rig_constants().control_period_s).map_err(|e| format!("{}: {e}", data.display()))?;
+    for r in &log.repairs {
+        eprintln!("repaired: {r}");
+    }
+    for w in &log.warnings {
+        eprintln!("warning: {w}");
+    }
+    let started = Instant::now();
+    let mode = match replay {
+        Replay::Auto => None,
+        Replay::Free => Some(ReplayMode::Free),
+        Replay::Shooting => Some(ReplayMode::Shooting { horizon }),
+    };
+    let opts = Options { min_gain, max_effects, progress: !quiet, ..Options::default() };
+    let mode = mode.or_else(|| Some(ReplayMode::auto(&log, horizon)));
+    let d = diagnose(log, &nominal, mode, &opts);
+    let secs = started.elapsed().as_secs_f64();
+    let s = write_time_series(&out, &d, &data.display().to_string(), &model, secs).map_err(|e| e.to_string())?;
+    let names: Vec<&str> = s.named_effects.iter().map(|e| e.name.as_str()).collect();
+    eprintln!("named: {}; gap {:.4} -> {:.4}; wrote {}", if names.is_empty() { "nothing".into() } else { names.join(", ") }, s.gap_total_before, s.gap_total_after, out.display());
+    if time {
+        println!("diagnosis of {} samples ({:.1} s of log): {secs:.2} s", d.experiment.log.len(), d.experiment.log.duration_s());
+    }
+    Ok(())
+}
+
+/// `synth`: a measured-like log from the simulator.
+fn run_synth(args: SynthArgs) -> Result<(), String> {
+    let SynthArgs { model, hide, excitation, seconds, amplitude, theta0, track_sine, seed, out, truth_out } = args;
+    check_option("seconds", seconds, 0.0, 3600.0, true)?;
+    if let Some(a) = amplitude {
+        check_option("amplitude", a, 0.0, 1000.0, false)?;
+    }
+    if let Some(t) = theta0 {
+        check_option("theta0", t, -std::f64::consts::PI, std::f64::consts::PI, false)?;
+    }
+    let nominal = load_profile(&model)?;
+    let rows = (seconds / nominal.rig_constants().control_period_s).round() as usize;
+    if rows < MIN_ROWS {
+        return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
+    }
+    let hidden = hide.iter().map(|h| Hidden::parse(h)).collect::<Result<Vec<_>, _>>().map_err(|e| e.to_string())?;
+    let truth = truth_profile(&nominal, &hidden).map_err(|e| e.to_string())?;
+    let mut spec = if excitation == Excitation::Balance {
+        SynthSpec::balance(seconds)
+    } else {
+        SynthSpec::open_loop(excitation, seconds, nominal.actuation)
+    };
+    spec.amplitude = amplitude.unwrap_or(default_amplitude(nominal.actuation));
+    if let Some(t) = theta0 {
+        spec.theta0_rad = t;
+    }
+    spec.seed = seed;
+    if let Some(t) = &track_sine {
+        if excitation != Excitation::Balance {
+            return Err("--track-sine: only with --excitation balance (the set-point is the balancing controller's)".into());
+        }
+        spec.track_sine = Some(parse_track_sine(t)?);
+    }
+    let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
+    write_csv(&out, &log).map_err(|e| e.to_string())?;
+    if let Some(p) = truth_out {
+        std::fs::write(&p, truth.to_toml_string()).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    let xmax = log.x_m.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    eprintln!("wrote {} ({} samples, |x| <= {xmax:.3} m)", out.display(), log.len());
+    Ok(())
+}
+
+/// `report-tables`: the report's Table 2 and Table 5 through the loop.
+fn run_report_tables(out: &Path) -> Result<(), String> {
+    let t2 = BlockedCart::table2();
+    let nom2 = BlockedCart::nominal();
+    let opts2 = Options {
+        calibrate: vec![Calibration { path: "rig.torque_constant_n_m_per_a".into(), low: 0.03, high: 0.09 }],
+        ..Options::default()
+    };
+    let started = Instant::now();
+    let o2 = identify(&t2, &nom2, 12.0, &opts2);
+    let input2: Vec<f64> = t2.rows.iter().map(|r| r.0).collect();
+    write_static(&out.join("table2"), "Table 2: current (A) vs force with the cart blocked (N)", &t2, &nom2, &o2, &input2, started.elapsed().as_secs_f64())
+        .map_err(|e| e.to_string())?;
+    let dz = o2.profile.values::<env_core::effects::kinds::DeadZone>().dead_zone_current_a;
+    let slope = o2.profile.rig_constants().pulley_radius_m / o2.profile.rig_constants().torque_constant_n_m_per_a;
+    println!("Table 2: I = {slope:.4} F + {dz:.4}   (report: I = 0.482 F + 2.51)");
+    let t5 = SteadySpeed::table5();
+    let nom5 = SteadySpeed::nominal();
+    let started = Instant::now();
+    let o5 = identify(&t5, &nom5, 10.0, &Options::default());
+    let input5: Vec<f64> = t5.rows.iter().map(|r| r.1).collect();
+    write_static(&out.join("table5"), "Table 5: steady speed (m/s) vs voltage (V)", &t5, &nom5, &o5, &input5, started.elapsed().as_secs_f64())
+        .map_err(|e| e.to_string())?;
+    let fc = o5.profile.values::<env_core::effects::kinds::Coulomb>().coulomb_n;
+    let eps = o5.profile.values::<env_core::effects::kinds::Viscous>().rail_viscous_n_s_per_m;
+    println!(
+        "Table 5: mu_c = {:.4} (F_c = {fc:.3} N), eps = {eps:.4} N s/m   (report LS: 0.7318, 4.4595; 2-row solve: 0.7230, 5.1343)",
+        fc / SteadySpeed::normal_force_n(&o5.profile)
+    );
+    Ok(())
 }
 
 /// `design`: the experiments for the named effects, printed, and with `out`

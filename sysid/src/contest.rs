@@ -10,7 +10,9 @@ use env_core::{EffectId, Profile};
 
 use crate::candidates::Candidate;
 use crate::experiment::{gap, Experiment};
-use crate::select::{note_named, refit, CandidateResult, Options};
+use crate::fit::{refit, CandidateResult};
+use crate::lookalike::are_look_alikes;
+use crate::options::Options;
 
 /// Held-out gains within this share of the round's best make its
 /// contenders: each is added with the named effects refitted jointly, and
@@ -34,7 +36,7 @@ pub fn contenders(order: &[CandidateResult], look_alike_decided: bool, refitted:
         return 1;
     }
     let partners = |r: &CandidateResult| match (EffectId::from_name(&first.name), EffectId::from_name(&r.name)) {
-        (Some(a), Some(b)) => crate::lookalike::are_look_alikes(a, b),
+        (Some(a), Some(b)) => are_look_alikes(a, b),
         _ => false,
     };
     1 + order[1..]
@@ -44,19 +46,29 @@ pub fn contenders(order: &[CandidateResult], look_alike_decided: bool, refitted:
         .count()
 }
 
-/// The loop's state a trial starts from.
-pub struct State<'a> {
-    pub profile: &'a Profile,
-    pub named: &'a [(Candidate, f64)],
-    pub calibrated: &'a BTreeMap<String, f64>,
-}
-
-/// `c` at `v` added to the state, the named effects (and calibrations)
-/// refitted with it, and the resulting gap.
-pub struct Trial {
+/// The identification's state between rounds, and a trial's: the
+/// profile so far, the effects named in it (each with the value it was
+/// named at), and the calibrated rig constants.
+#[derive(Debug, Clone)]
+pub struct State {
     pub profile: Profile,
     pub named: Vec<(Candidate, f64)>,
     pub calibrated: BTreeMap<String, f64>,
+}
+
+impl State {
+    /// The state before the first round: `nominal`, nothing named, each
+    /// calibration at the profile's value.
+    pub fn start(nominal: &Profile, opts: &Options) -> State {
+        let calibrated = opts.calibrate.iter().map(|c| (c.path.clone(), nominal.get(&c.path).unwrap_or(f64::NAN))).collect();
+        State { profile: nominal.clone(), named: Vec::new(), calibrated }
+    }
+}
+
+/// `c` at `v` added to a state, the named effects (and calibrations)
+/// refitted with it, and the resulting gap.
+pub struct Trial {
+    pub state: State,
     pub c: Candidate,
     pub gap: f64,
     pub evaluations: usize,
@@ -64,14 +76,28 @@ pub struct Trial {
 
 /// The [`Trial`] of `c` at `v`, or `None` if the value breaks a profile rule.
 pub fn try_named(exp: &dyn Experiment, s: &State, opts: &Options, c: &Candidate, v: f64) -> Option<Trial> {
-    let mut profile = c.apply(s.profile, v)?;
+    let mut profile = c.apply(&s.profile, v)?;
     let mut named = s.named.to_vec();
     note_named(&mut named, c, v);
     let mut calibrated = s.calibrated.clone();
-    let evaluations =
-        if named.len() >= 2 || !opts.calibrate.is_empty() { refit(exp, &mut profile, &named, opts, &mut calibrated) } else { 0 };
+    let evaluations = if named.len() >= 2 || !opts.calibrate.is_empty() {
+        refit(exp, &mut profile, &named, &opts.calibrate, &mut calibrated)
+    } else {
+        0
+    };
     let gap = gap(exp, &profile).total();
-    Some(Trial { profile, named, calibrated, c: c.clone(), gap, evaluations })
+    Some(Trial { state: State { profile, named, calibrated }, c: c.clone(), gap, evaluations })
+}
+
+/// Records a named candidate; a refit of an effect named earlier in this
+/// run replaces that entry (keeping the first value it was refitted from).
+fn note_named(named: &mut Vec<(Candidate, f64)>, c: &Candidate, v: f64) {
+    if let Some(k) = named.iter().position(|(n, _)| n.id == c.id) {
+        let from = named[k].0.refit_from;
+        named[k] = (Candidate { refit_from: from, ..c.clone() }, v);
+    } else {
+        named.push((c.clone(), v));
+    }
 }
 
 /// The round's note on its contenders: gains alike, decided by the gap

@@ -10,6 +10,8 @@ use std::path::Path;
 
 use thiserror::Error;
 
+use crate::experiment::noise_sigma;
+
 /// One measured experiment, one entry per sample.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Log {
@@ -83,7 +85,7 @@ pub const MAX_FILLED_PERIODS: usize = 20;
 
 impl Repair {
     /// Parses a comma-separated list: `drop-duplicates`, `interpolate-nan`, `fill-gaps`, `all`.
-    pub fn parse(list: &str) -> Result<Repair, crate::Error> {
+    pub fn parse(list: &str) -> Result<Repair, DataError> {
         let mut r = Repair::default();
         for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             match item {
@@ -91,12 +93,7 @@ impl Repair {
                 "interpolate-nan" => r.interpolate_nan = true,
                 "fill-gaps" => r.fill_gaps = true,
                 "all" => r = Repair { drop_duplicates: true, interpolate_nan: true, fill_gaps: true },
-                _ => {
-                    return Err(crate::Error::option(
-                        "--repair",
-                        format!("unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, fill-gaps, all"),
-                    ))
-                }
+                _ => return Err(DataError::UnknownRepair { item: item.to_string() }),
             }
         }
         Ok(r)
@@ -108,6 +105,8 @@ impl Repair {
 pub enum DataError {
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+    #[error("--repair: unknown repair {item:?}; allowed: drop-duplicates, interpolate-nan, fill-gaps, all")]
+    UnknownRepair { item: String },
     #[error("header: missing required column {0:?} (need t, u, x, theta; optional x_dot, theta_dot)")]
     MissingColumn(&'static str),
     #[error("row {row}: column {column:?}: {message}")]
@@ -425,7 +424,7 @@ fn plausibility_warnings(log: &Log) -> Vec<String> {
             }
         }
     }
-    let noise = crate::experiment::noise_sigma(&log.theta_rad, true);
+    let noise = noise_sigma(&log.theta_rad, true);
     if noise > MAX_THETA_NOISE_RAD {
         w.push(format!(
             "column \"theta\" has {:.1} mrad of sample-to-sample noise, more than {:.0} mrad: is a velocity or another signal under the theta header?",

@@ -10,7 +10,8 @@ use argmin::solver::brent::BrentOpt;
 use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 
-use crate::candidates::Scale;
+/// How a search range is sampled (whole numbers: every value is tried).
+pub use env_core::effects::SearchScale as Scale;
 
 /// Points of the coarse grid over a 1-D range.
 pub const GRID_POINTS: usize = 17;

@@ -8,8 +8,9 @@ use env_core::sensors::wrap_angle;
 use plotters::prelude::*;
 
 use crate::data::Log;
+use crate::error::Error;
 use crate::regions::RegionRow;
-use crate::replay::Prediction;
+use crate::segment::Prediction;
 
 /// plotters' errors are generic over the backend: the drawing code keeps
 /// them boxed, and each public function turns them into [`crate::Error`].
@@ -38,8 +39,8 @@ fn bounds(series: &[&[f64]]) -> (f64, f64) {
 
 /// Measured vs simulated x and theta (theta as the deviation from the
 /// log's rest angle, 0 upright or pi hanging, so the potentiometer seam does not show).
-pub fn replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> crate::Result<()> {
-    draw_replay(path, log, before, after).map_err(crate::Error::output(format!("plot {}", path.display())))
+pub fn replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> crate::error::Result<()> {
+    draw_replay(path, log, before, after).map_err(Error::output(format!("plot {}", path.display())))
 }
 
 fn draw_replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) -> PlotResult {
@@ -78,8 +79,8 @@ fn draw_replay(path: &Path, log: &Log, before: &Prediction, after: &Prediction) 
 }
 
 /// RMS residual per region and channel, before (red) and after (blue).
-pub fn regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> crate::Result<()> {
-    draw_regions(path, rows, channels).map_err(crate::Error::output(format!("plot {}", path.display())))
+pub fn regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> crate::error::Result<()> {
+    draw_regions(path, rows, channels).map_err(Error::output(format!("plot {}", path.display())))
 }
 
 fn draw_regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> PlotResult {
@@ -121,8 +122,8 @@ fn draw_regions(path: &Path, rows: &[RegionRow], channels: &[&str]) -> PlotResul
 }
 
 /// A static table: measured and predicted output against the input.
-pub fn static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> crate::Result<()> {
-    draw_static_fit(path, title, input, measured, before, after).map_err(crate::Error::output(format!("plot {}", path.display())))
+pub fn static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> crate::error::Result<()> {
+    draw_static_fit(path, title, input, measured, before, after).map_err(Error::output(format!("plot {}", path.display())))
 }
 
 fn draw_static_fit(path: &Path, title: &str, input: &[f64], measured: &[f64], before: &[f64], after: &[f64]) -> PlotResult {

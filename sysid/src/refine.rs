@@ -12,7 +12,7 @@ use env_core::sensors::wrap_angle;
 use env_core::Model;
 
 use crate::data::Log;
-use crate::replay::{local_start, segment, segments4, segments_in_lanes, MeasuredStart, REST_HALF_WIDTH, STATE_FIT_HALF_WIDTH};
+use crate::segment::{local_start, predict_segment, segments4, segments_in_lanes, MeasuredStart, REST_HALF_WIDTH, STATE_FIT_HALF_WIDTH};
 
 /// What the measurements around a segment's start say about its state: the
 /// local fit ([`local_start`]) and a width per component (x m, x_dot m/s,
@@ -160,7 +160,7 @@ fn run_all(model: &Model, log: &Log, runs: &[(&SegmentJob, MeasuredStart)]) -> V
     for chunk in runs.chunks(4) {
         let len = chunk[0].0.end - chunk[0].0.start;
         if chunk.len() < 2 || chunk.iter().any(|(j, _)| j.end - j.start != len) {
-            out.extend(chunk.iter().map(|(j, m)| segment(model, log, j.start, j.end, *m)));
+            out.extend(chunk.iter().map(|(j, m)| predict_segment(model, log, j.start, j.end, *m)));
             continue;
         }
         // A short chunk fills its idle lanes with its first run.

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::data::Log;
 use crate::experiment::rms;
-use crate::replay::local_fit;
+use crate::segment::local_fit;
 
 /// Speed below which the cart counts as near rest, m/s (about one encoder
 /// count per 30 ms).

@@ -7,11 +7,15 @@ use std::path::Path;
 use env_core::Profile;
 use serde::Serialize;
 
+use crate::error::{Error, Result};
 use crate::experiment::{gap, ChannelGap, Experiment, Gap};
+use crate::lookalike::Ambiguity;
+use crate::plots;
 use crate::regions::{localize, region_masks, window_masks, RegionRow};
-use crate::replay::replay_model;
-use crate::select::{NamedEffect, Outcome, Round};
-use crate::Error;
+use crate::round::RoundRecord;
+use crate::segment::replay_model;
+use crate::select::{NamedEffect, Outcome};
+use crate::sensitivity::Unidentifiable;
 use crate::workflow::Diagnosis;
 
 /// Seconds per window in the time localization table.
@@ -39,14 +43,14 @@ pub struct Summary {
     pub gap_total_after: f64,
     pub calibrated: BTreeMap<String, f64>,
     pub skipped: Vec<Skipped>,
-    pub rounds: Vec<Round>,
+    pub rounds: Vec<RoundRecord>,
     pub cost_evaluations: usize,
     pub diagnosis_s: f64,
     /// Look-alike pairs this log could not separate, with the experiment that would.
-    pub ambiguous: Vec<crate::lookalike::Ambiguity>,
+    pub ambiguous: Vec<Ambiguity>,
     /// Effects not named that this log cannot identify at typical size,
     /// with the experiment that would.
-    pub cannot_identify: Vec<crate::sensitivity::Unidentifiable>,
+    pub cannot_identify: Vec<Unidentifiable>,
     /// Every change the reader made to the measured data (`--repair`), by row.
     pub repairs: Vec<String>,
     /// Plausibility doubts about the data, by column.
@@ -85,11 +89,11 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, 
 }
 
 /// Writes `text` to `path`, an error naming the file.
-fn write_file(path: &Path, text: impl AsRef<[u8]>) -> crate::Result<()> {
+fn write_file(path: &Path, text: impl AsRef<[u8]>) -> Result<()> {
     std::fs::write(path, text).map_err(Error::output(format!("write {}", path.display())))
 }
 
-fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> crate::Result<()> {
+fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(Error::output(format!("create {}", dir.display())))?;
     let json = serde_json::to_string_pretty(s).map_err(Error::output("summary.json"))?;
     write_file(&dir.join("summary.json"), json + "\n")?;
@@ -97,12 +101,12 @@ fn write_common(dir: &Path, s: &Summary, profile: &Profile) -> crate::Result<()>
 }
 
 /// The replay model of a profile, or an error naming which profile failed.
-fn model_of(p: &Profile, which: &str) -> crate::Result<env_core::Model> {
+fn model_of(p: &Profile, which: &str) -> Result<env_core::Model> {
     replay_model(p).ok_or_else(|| Error::Config(env_core::ConfigError::new("profile", format!("the {which} profile does not compile"))))
 }
 
 /// Writes everything for a diagnosed log; returns the summary.
-pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> crate::Result<Summary> {
+pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> Result<Summary> {
     let exp = &d.experiment;
     let mut s = summary(data, model, &exp.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
     s.repairs = exp.log.repairs.clone();
@@ -115,10 +119,10 @@ pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, sec
     let ma = model_of(&d.outcome.profile, "identified")?;
     let (pb, rb) = exp.residuals_of(&mb);
     let (pa, ra) = exp.residuals_of(&ma);
-    crate::plots::replay(&dir.join("replay.svg"), &exp.log, &pb, &pa)?;
+    plots::replay(&dir.join("replay.svg"), &exp.log, &pb, &pa)?;
     let regions = localize(&region_masks(&exp.log), &rb, &ra);
     let windows = localize(&window_masks(&exp.log, WINDOW_S), &rb, &ra);
-    crate::plots::regions(&dir.join("residual_by_region.svg"), &regions, &["x_m", "theta_rad"])?;
+    plots::regions(&dir.join("residual_by_region.svg"), &regions, &["x_m", "theta_rad"])?;
     let mut md = header(&s, &d.nominal.name);
     md.push_str("\n## Where the gap is\n\nRMS residual per region of the measured state and command (x in mm, theta in mrad), before -> after. ");
     md.push_str("A region whose residual is well above the all-samples row is where the model is wrong.\n\n");
@@ -141,7 +145,7 @@ pub fn write_static(
     o: &Outcome,
     input: &[f64],
     secs: f64,
-) -> crate::Result<Summary> {
+) -> Result<Summary> {
     let (before, after) = (gap(exp, nominal), gap(exp, &o.profile));
     let s = summary(title, &nominal.name, "steady-state predictor", input.len(), &before, &after, o, secs);
     write_common(dir, &s, &o.profile)?;
@@ -151,7 +155,7 @@ pub fn write_static(
         measured.iter().zip(&r).map(|(m, e)| m + e).collect()
     };
     let (pb, pa) = (pred(nominal), pred(&o.profile));
-    crate::plots::static_fit(&dir.join("fit.svg"), title, input, measured, &pb, &pa)?;
+    plots::static_fit(&dir.join("fit.svg"), title, input, measured, &pb, &pa)?;
     let mut md = header(&s, &nominal.name);
     md.push_str(&format!("\n## Rows\n\n| input | measured {0} | model before | model after |\n|---:|---:|---:|---:|\n", exp.channel_names()[0]));
     for i in 0..input.len() {

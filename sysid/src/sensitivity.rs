@@ -21,8 +21,9 @@ use env_core::EffectId;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::candidates::Candidate;
+use crate::candidates::{Candidate, Scale};
 use crate::experiment::{score, Experiment};
+use crate::fit::rms_gain;
 
 /// An effect the log cannot identify at typical size.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -76,7 +77,7 @@ pub fn unidentifiable(exp: &dyn Experiment, profile: &env_core::Profile, candida
     // The RMS change of `c` at `v`, the same as the naming rule's gain, either sign.
     let change_at = |c: &Candidate, v: f64| -> Option<f64> {
         let cost = score(exp, &c.apply(profile, v)?).all().cost();
-        cost.is_finite().then(|| crate::select::rms_gain(base_cost, cost, samples))
+        cost.is_finite().then(|| rms_gain(base_cost, cost, samples))
     };
     candidates
         .par_iter()
@@ -110,7 +111,7 @@ fn ladder(c: &Candidate, typical: f64) -> Vec<f64> {
     let first = if typical > 0.0 { typical * SHOWS_FROM_STEP } else { c.high / SHOWS_FROM_STEP.powi(3) };
     let mut sizes: Vec<f64> = std::iter::successors(Some(first), |v| Some(v * SHOWS_FROM_STEP)).take_while(|v| *v < c.high).collect();
     sizes.push(c.high);
-    if c.scale == crate::candidates::Scale::Integer {
+    if c.scale == Scale::Integer {
         sizes.iter_mut().for_each(|v| *v = v.round());
         sizes.dedup();
     }
@@ -120,7 +121,6 @@ fn ladder(c: &Candidate, typical: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::candidates::Scale;
 
     fn cand(high: f64, scale: Scale) -> Candidate {
         Candidate { id: EffectId::PivotDamping, key: "pivot_damping_n_m_s_per_rad", low: 0.0, high, scale, refit_from: None, tied: None, lifts: None, split_at: None }

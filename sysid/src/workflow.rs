@@ -4,8 +4,9 @@ use env_core::Profile;
 
 use crate::data::Log;
 use crate::experiment::{gap, Gap};
+use crate::options::Options;
 use crate::replay::{ReplayMode, TimeSeries};
-use crate::select::{identify, Options, Outcome};
+use crate::select::{identify, Outcome};
 
 /// Default shooting horizon for balancing logs: 0.2 s at 200 Hz, shorter
 /// than the time the upright pendulum needs to double a state error.

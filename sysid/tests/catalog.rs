@@ -3,8 +3,8 @@
 //! paired by its catalog entry alone.
 
 use env_core::{EffectId, Profile, CATALOG};
-use sysid::candidates::candidate;
-use sysid::lookalike::LOOK_ALIKES;
+use sysid::candidate;
+use sysid::LOOK_ALIKES;
 
 #[test]
 fn look_alike_pairs_are_the_catalogs_and_symmetric() {

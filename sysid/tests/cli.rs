@@ -64,7 +64,7 @@ fn model_accepts_a_builtin_name_and_every_subcommand_has_help() {
 /// pivot pair gets a free swing (no command, swinging from 0.3 rad).
 #[test]
 fn design_describes_and_simulates_the_separating_experiments() {
-    use sysid::data::{read_csv, Repair};
+    use sysid::{read_csv, Repair};
     let dir = std::env::temp_dir().join(format!("sysid-cli-design-{}", std::process::id()));
     let out = bin().args(["design", "--for", "coulomb,dead_zone", "--seconds", "10", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

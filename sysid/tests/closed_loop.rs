@@ -8,9 +8,9 @@ mod common;
 use common::refsim::{balance_log, default_taps, RigParams};
 use common::*;
 use env_core::{Actuation, EffectId};
-use sysid::experiment::Experiment;
-use sysid::replay::ReplayMode;
-use sysid::workflow::Diagnosis;
+use sysid::Experiment;
+use sysid::ReplayMode;
+use sysid::Diagnosis;
 
 const SECONDS: f64 = 20.0;
 
@@ -21,9 +21,9 @@ fn clean_gap() -> f64 {
     *GAP.get_or_init(|| {
         let log = balance_log(&RigParams::thesis(), SECONDS, &default_taps(SECONDS), 1);
         let nominal = nominal(Actuation::Current, &[]);
-        let mode = ReplayMode::Shooting { horizon: sysid::workflow::DEFAULT_HORIZON_SAMPLES };
-        let exp = sysid::replay::TimeSeries::new(log, mode, &nominal);
-        sysid::experiment::gap(&exp, &nominal).total()
+        let mode = ReplayMode::Shooting { horizon: sysid::DEFAULT_HORIZON_SAMPLES };
+        let exp = sysid::TimeSeries::new(log, mode, &nominal);
+        sysid::gap(&exp, &nominal).total()
     })
 }
 
@@ -111,7 +111,7 @@ fn pivot_damping_a_balancing_log_cannot_identify_is_reported_with_its_experiment
     assert!(d.outcome.named.iter().any(|e| e.name == "delay"), "named {:?}", d.outcome.named);
     let dir = std::env::temp_dir().join(format!("sysid-cannot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    sysid::report::write_time_series(&dir, &d, "refsim", "report-rig", 0.0).unwrap();
+    sysid::write_time_series(&dir, &d, "refsim", "report-rig", 0.0).unwrap();
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("## What this log cannot identify") && md.contains("| pivot_damping |") && md.contains("shows from"), "{md}");
     let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
@@ -166,7 +166,7 @@ fn every_rail_friction_level_fifty_percent_high_is_refitted_not_stood_in_for() {
     true_model.set("effects.viscous.rail_viscous_n_s_per_m", truth.rail_viscous_n_s_per_m).unwrap();
     for seed in [1, 2] {
         let d = diagnose_balancing(&truth, &[], SECONDS, seed);
-        let floor = sysid::experiment::gap(&d.experiment, &true_model).total();
+        let floor = sysid::gap(&d.experiment, &true_model).total();
         let (before, after) = (d.gap_before.total(), d.gap_after.total());
         let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
         eprintln!("RESULT friction levels +50 %, seed {seed}: named {:?}, gap {before:.4} -> {after:.4}, true model {floor:.4}", d.outcome.named);
@@ -216,7 +216,7 @@ fn assert_delay_refit(truth_samples: usize) {
     let d = diagnose_balancing(&truth, &[], SECONDS, 1);
     let mut true_model = nominal(Actuation::Current, &[]);
     true_model.set("effects.delay.command_delay_samples", truth_samples as f64).unwrap();
-    let floor = sysid::experiment::gap(&d.experiment, &true_model).total();
+    let floor = sysid::gap(&d.experiment, &true_model).total();
     assert_refit_over_floor(&d, EffectId::Delay, "command_delay_samples", truth_samples as f64, floor);
 }
 

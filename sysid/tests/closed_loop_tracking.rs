@@ -11,10 +11,10 @@ mod common;
 use common::refsim::{balance_log_tracking, default_taps, RigParams, SineReference};
 use common::*;
 use env_core::{Actuation, EffectId, Profile};
-use sysid::experiment::gap;
-use sysid::select::Options;
-use sysid::synth::{synthesize, truth_profile, Hidden, SynthSpec};
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::gap;
+use sysid::Options;
+use sysid::{synthesize, truth_profile, Hidden, SynthSpec};
+use sysid::{diagnose, Diagnosis};
 
 const SECONDS: f64 = 20.0;
 /// 0.15 m every 1.5 s: the cart stays within +-0.3 m, the pendulum within 0.2 rad.

@@ -1,6 +1,6 @@
 //! Reading measured logs: errors name the row; repairs only when asked.
 
-use sysid::data::{read_csv_from, DataError, Repair};
+use sysid::{read_csv_from, DataError, Repair};
 
 fn csv(rows: &[&str]) -> String {
     let mut s = String::from("t,u,x,theta\n");
@@ -15,7 +15,7 @@ fn good_rows() -> Vec<String> {
     (0..20).map(|i| format!("{},{},0.0,0.1", i as f64 * 0.005, 0.5)).collect()
 }
 
-fn read(rows: &[String], repair: Repair) -> Result<sysid::data::Log, DataError> {
+fn read(rows: &[String], repair: Repair) -> Result<sysid::Log, DataError> {
     let refs: Vec<&str> = rows.iter().map(|s| s.as_str()).collect();
     read_csv_from(csv(&refs).as_bytes(), repair)
 }
@@ -102,7 +102,7 @@ fn repair_list_parses() {
 
 // ---- issue 12/13: bad and implausible input ----
 
-fn read_text(text: &str, repair: Repair) -> Result<sysid::data::Log, DataError> {
+fn read_text(text: &str, repair: Repair) -> Result<sysid::Log, DataError> {
     read_csv_from(text.as_bytes(), repair)
 }
 

@@ -12,11 +12,11 @@ mod common;
 
 use common::refsim::{run_open_loop, RigParams};
 use env_core::{Actuation, EffectId, Profile};
-use sysid::data::Log;
-use sysid::design::design;
-use sysid::select::Options;
-use sysid::synth::{centering_gain_per_m, excitation};
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::Log;
+use sysid::design;
+use sysid::Options;
+use sysid::{centering_gain_per_m, excitation};
+use sysid::{diagnose, Diagnosis};
 
 /// Length of each designed run, s (as long as the mixed logs of refit.rs).
 const SECONDS: f64 = 30.0;

@@ -4,8 +4,8 @@ mod common;
 
 use common::*;
 use env_core::{Actuation, EffectId};
-use sysid::replay::ReplayMode;
-use sysid::synth::SynthSpec;
+use sysid::ReplayMode;
+use sysid::SynthSpec;
 
 #[test]
 fn clean_data_names_nothing() {

@@ -6,8 +6,8 @@ mod common;
 
 use common::refsim::{mix_log, RigParams};
 use env_core::{EffectId, Profile};
-use sysid::select::Options;
-use sysid::workflow::diagnose;
+use sysid::Options;
+use sysid::diagnose;
 
 /// Coulomb friction and a 1 A dead zone both missing from the nominal
 /// (issue 12: Coulomb used to absorb the dead zone, 7.55 N, silently). The

@@ -8,9 +8,9 @@ mod common;
 
 use common::refsim::{mix_log, RigParams};
 use env_core::{EffectId, Profile};
-use sysid::data::{read_csv_from, Log, Repair};
-use sysid::select::Options;
-use sysid::workflow::diagnose;
+use sysid::{read_csv_from, Log, Repair};
+use sysid::Options;
+use sysid::diagnose;
 
 /// The log as CSV text with about `fraction` of its rows lost (runs of 1-3,
 /// never the first 40, which the start-state fit reads), from `seed`.

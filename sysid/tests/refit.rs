@@ -7,9 +7,9 @@ mod common;
 
 use common::refsim::{mix_log, RigParams};
 use env_core::{EffectId, Profile};
-use sysid::select::Options;
+use sysid::Options;
 use common::assert_refit;
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::{diagnose, Diagnosis};
 
 fn diagnose_engine(p: &RigParams, nominal: &Profile, seed: u64) -> Diagnosis {
     let d = diagnose(mix_log(p, 30.0, seed), nominal, None, &Options::default());

@@ -5,9 +5,9 @@ mod common;
 
 use common::refsim::{mix_log, RigParams};
 use env_core::{Actuation, Profile};
-use sysid::experiment::gap;
-use sysid::replay::{local_start, replay_model, rest_starts, segment, segments4, ReplayMode, TimeSeries, REST_HALF_WIDTH};
-use sysid::synth::{synthesize, truth_profile, Excitation, SynthSpec};
+use sysid::gap;
+use sysid::{local_start, predict_segment, replay_model, rest_starts, segments4, ReplayMode, TimeSeries, REST_HALF_WIDTH};
+use sysid::{synthesize, truth_profile, Excitation, SynthSpec};
 
 #[test]
 fn hanging_runs_free_and_balancing_logs_shoot() {
@@ -92,7 +92,7 @@ fn four_starts_at_once_run_as_four_segments_bit_for_bit() {
 }
 
 /// [`segments4`] against four [`segment`] runs from nudged starts, every 97th sample of each log.
-fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Log]) {
+fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::Log]) {
     for log in logs {
         for start in (0..log.len() - 40).step_by(97) {
             let m = local_start(model, log, start);
@@ -104,7 +104,7 @@ fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Lo
             let starts = [nudge(2, 1e-4), nudge(3, 1e-3), nudge(0, 1e-4), nudge(1, 0.05)];
             let four = segments4(model, log, start, start + 40, starts);
             for (k, s0) in starts.iter().enumerate() {
-                let (x, th) = segment(model, log, start, start + 40, *s0);
+                let (x, th) = predict_segment(model, log, start, start + 40, *s0);
                 let bits = |v: &[f64]| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&four[k].0), bits(&x), "{name}: x of lane {k} at sample {start}");
                 assert_eq!(bits(&four[k].1), bits(&th), "{name}: theta of lane {k} at sample {start}");
@@ -121,7 +121,7 @@ fn compare_segments(name: &str, model: &env_core::Model, logs: &[sysid::data::Lo
 /// shorter last segment (which runs by itself).
 #[test]
 fn segments_fitted_four_at_a_time_are_the_one_by_one_fits_bit_for_bit() {
-    use sysid::refine::{refine_group, refine_segment, Anchor, SegmentJob};
+    use sysid::{refine_group, refine_segment, Anchor, SegmentJob};
     let log = common::refsim::balance_log(&RigParams::thesis(), 6.0, &common::refsim::default_taps(6.0), 1);
     let nominal = Profile::report_rig();
     let mut no_coulomb = nominal.clone();

@@ -2,9 +2,9 @@
 //! zone in Table 2, Coulomb plus viscous friction in Table 5.
 
 use env_core::EffectId;
-use sysid::experiment::gap;
-use sysid::select::{identify, Calibration, Options};
-use sysid::statics::{BlockedCart, SteadySpeed};
+use sysid::gap;
+use sysid::{identify, Calibration, Options};
+use sysid::{BlockedCart, SteadySpeed};
 
 #[test]
 fn table2_finds_the_dead_zone() {

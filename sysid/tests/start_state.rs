@@ -6,12 +6,12 @@ mod common;
 
 use common::refsim::{mix_log, RigParams};
 use env_core::Profile;
-use sysid::experiment::gap;
-use sysid::replay::{ReplayMode, TimeSeries};
-use sysid::synth::{synthesize, truth_profile, Excitation, SynthSpec};
+use sysid::gap;
+use sysid::{ReplayMode, TimeSeries};
+use sysid::{synthesize, truth_profile, Excitation, SynthSpec};
 
 /// Free-run theta gaps (rad) of clean logs over seeds.
-fn theta_gaps(logs: Vec<sysid::data::Log>, model: &Profile) -> Vec<f64> {
+fn theta_gaps(logs: Vec<sysid::Log>, model: &Profile) -> Vec<f64> {
     logs.into_iter()
         .map(|log| {
             let exp = TimeSeries::new(log, ReplayMode::Free, model);

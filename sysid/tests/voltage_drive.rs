@@ -9,8 +9,8 @@ mod common;
 use common::refsim::{mix_log, RigParams};
 use common::*;
 use env_core::{Actuation, EffectId};
-use sysid::select::Options;
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::Options;
+use sysid::{diagnose, Diagnosis};
 
 fn diagnose_truth(truth: &RigParams, off: &[EffectId], seed: u64) -> Diagnosis {
     assert!(truth.voltage_drive);

@@ -4,11 +4,11 @@
 #![allow(dead_code)]
 
 use env_core::{Actuation, EffectId, Profile};
-use sysid::candidates::main_key;
-use sysid::replay::ReplayMode;
-use sysid::select::Options;
-use sysid::synth::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
-use sysid::workflow::{diagnose, Diagnosis};
+use sysid::main_key;
+use sysid::ReplayMode;
+use sysid::Options;
+use sysid::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use sysid::{diagnose, Diagnosis};
 
 /// Report-rig in `actuation`, with `off` switched off: the nominal model.
 pub fn nominal(actuation: Actuation, off: &[EffectId]) -> Profile {

@@ -16,7 +16,7 @@
 
 use std::f64::consts::PI;
 
-use sysid::data::Log;
+use sysid::Log;
 
 /// Physical and sensor parameters of the reference rig.
 #[derive(Debug, Clone, Copy)]
@@ -313,11 +313,11 @@ pub fn run_open_loop(p: &RigParams, pattern: &[f64], centering_a_per_m: f64, sta
 pub fn mix_log(p: &RigParams, seconds: f64, seed: u64) -> Log {
     let (amplitude, centering) = if p.voltage_drive {
         let v = env_core::Actuation::Voltage;
-        (sysid::synth::default_amplitude(v), sysid::synth::centering_gain_per_m(v))
+        (sysid::default_amplitude(v), sysid::centering_gain_per_m(v))
     } else {
         (4.0, 2.0)
     };
-    let pattern = sysid::synth::excitation(sysid::synth::Excitation::Mix, amplitude, seconds, p.period_s);
+    let pattern = sysid::excitation(sysid::Excitation::Mix, amplitude, seconds, p.period_s);
     run_open_loop(p, &pattern, centering, [0.0, 0.0, PI, 0.0], seed)
 }
 
