@@ -300,6 +300,9 @@ def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations
     assert [h["successes"] == h["runs"] for h in stop["metrics"]["eval_history"]] == [True, True]
     assert stop["steps"] == stop["metrics"]["stopped_early_at"] == 2048 * 2
     assert full["steps"] == 40_960 and full["metrics"]["stopped_early_at"] is None
+    for meta in (stop, full):  # the time breakdown nests whether the training ran out or stopped in a rollout
+        t = meta["metrics"]["time_s"]
+        assert t["env"] + t["policy"] + t["evaluation"] <= t["rollout"] + 0.03, t
     assert len(full["metrics"]["eval_history"]) == 20
     with pytest.raises(ValueError, match=r"eval.stop_after: must be an int in \[0, 1000\]"):
         recipes.load("ppo", "balance", [("eval.stop_after", -1)])

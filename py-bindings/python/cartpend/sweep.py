@@ -189,10 +189,18 @@ def _store(spec: SweepSpec, job: Job, argv: list[str], result: dict) -> dict:
         tmp = d / (name + ".part")
         tmp.write_bytes(_with_command(name, data, command))
         tmp.replace(d / name)
-    (d / "train.log").write_text(result["stdout"] + result["stderr"])
+    write_atomically(d / "train.log", result["stdout"] + result["stderr"])
     return {"row": job.row, "seed": job.seed, "command": command, "returncode": result["returncode"],
             "wall_s": round(result["wall_s"], 1), "host": result["host"],
             "error": result["stderr"][-1500:] if result["returncode"] else None}
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """`text` into `path` through a file beside it, renamed over it: an earlier sweep's file stays
+    whole until the new one is complete."""
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def _run_local(spec: SweepSpec, jobs: list[Job]) -> list[dict]:
@@ -350,8 +358,8 @@ def run(spec: SweepSpec) -> dict:
         rows[name]["peer"] = peers[key]
         rows[name]["errors"] = [f["error"] for f in failed]
     results = {"command": spec_command(spec), "provenance": provenance.record(), "rows": rows}
-    (spec.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
-    (spec.out / "table.md").write_text(sweep_report.markdown(results))
+    write_atomically(spec.out / "results.json", json.dumps(results, indent=2, default=float))
+    write_atomically(spec.out / "table.md", sweep_report.markdown(results))
     sweep_report.plot_profiles(results, spec.out / "profiles.png")
     return results
 

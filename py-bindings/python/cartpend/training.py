@@ -398,8 +398,8 @@ class _Phases(BaseCallback):
         self._updating, self.watch.collecting = True, False
 
     def _on_training_end(self) -> None:
-        if self._updating:
-            self._switch("update")
+        # an early stop ends the training inside a rollout, and SB3 then skips on_rollout_end
+        self._switch("update" if self._updating else "rollout")
 
     def _on_step(self) -> bool:
         return True
