@@ -160,15 +160,15 @@ def test_a_randomized_balance_policy_is_shipped():
 
 @pytest.mark.parametrize("path", RANDOMIZED, ids=[p.stem for p in RANDOMIZED])
 def test_the_randomized_policy_holds_the_rig_with_half_again_the_rail_friction(path):
-    """docs/baselines.md, the transfer check: on the +50 % rail friction rig (inside the training
+    """docs/baselines.md, the transfer check: on a rig with +70 % rail friction (inside the training
     draws, never the rig itself) the randomized policy balances the protocol's first starts, kicks
-    included, but at most one (its full protocol there: 21/21), where the shipped nominal policy
-    loses all but at most one (its full protocol there: 0/21)."""
+    included, but at most one, where the shipped nominal policy loses all but at most one. (The
+    nominal policy of the fast recipe holds +50 %, 20/21, where the classic one fell 0/21.)"""
     from cartpend._config import load_profile
 
     rig = load_profile("report-rig")
     for p in ("effects.stiction.breakaway_n", "effects.coulomb.coulomb_n", "effects.viscous.rail_viscous_n_s_per_m"):
-        rig.set(p, 1.5 * rig.get(p))
+        rig.set(p, 1.7 * rig.get(p))
     protocol = ev.Protocol(starts=SHORT_STARTS)
     rand = ev.evaluate(path, protocol, profile=rig, lqr=False)[0]
     assert rand.successes >= rand.runs - 1, rand
