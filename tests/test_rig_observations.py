@@ -10,7 +10,7 @@ Two checks per option:
    (`test_observations.py::test_rust_observer_fed_the_readings_gives_the_envs_rows`).
 2. When the run was clean (no late command, no missed deadline: the
    virtual rig then latches every command on time, see
-   rig/src/virtual_rig.rs), the rig's readings and rows equal the simulated
+   rig/src/virtual/), the rig's readings and rows equal the simulated
    env's on the same seed, initial state and actions, bit for bit, once the
    actions are coded as the rig's 16-bit set-point (`_as_the_rig_applies`:
    the simulator has no such DAC). This VM

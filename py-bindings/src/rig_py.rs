@@ -15,11 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use numpy::{PyArray1, PyReadonlyArray2};
 
-use rig::deploy::{deploy, summary, DeployOptions};
-use rig::host::{RunReport, StopReason};
-use rig::mlp_policy::MlpPolicy;
-use rig::policy::{ControllerPolicy, Policy};
-use rig::session::{Event, Session, SessionOptions, StartupMode};
+use rig::{deploy, summary, ControllerPolicy, DeployOptions, Event, MlpPolicy, Policy, RunReport, Session, SessionOptions, StartupMode, StopReason};
 
 use crate::errors::to_py;
 use crate::profile_py::PyProfile;
@@ -133,7 +129,7 @@ impl PyMlpPolicy {
         }
         let inner = &mut self.inner;
         let s = py.detach(|| {
-            let mut s = rig::timing::Samples { us: Vec::with_capacity(n) };
+            let mut s = rig::Samples { us: Vec::with_capacity(n) };
             let mut sink = 0.0;
             for k in 0..n {
                 let f = (k % 97) as f64 / 97.0 - 0.5;
@@ -150,7 +146,7 @@ impl PyMlpPolicy {
 
     /// Checks the policy can drive the rig of `profile` (built-in name or TOML path).
     fn check_profile(&self, profile: &str) -> PyResult<()> {
-        let prof = rig::deploy::load_profile(profile).map_err(to_py)?;
+        let prof = rig::load_profile(profile).map_err(to_py)?;
         let model = env_core::Model::from_profile(&prof).map_err(to_py)?;
         self.inner.check_model(&model).map_err(to_py)
     }
@@ -220,7 +216,7 @@ fn loop_policy(
     let p: Box<dyn Policy> = if let Ok(m) = policy.bind(py).cast::<PyMlpPolicy>() {
         let m = m.borrow();
         m.check_profile(profile)?;
-        Box::new(rig::policy::WithRange { inner: Box::new(m.inner.clone()), range_rad })
+        Box::new(rig::WithRange { inner: Box::new(m.inner.clone()), range_rad })
     } else if policy.bind(py).is_callable() {
         Box::new(PyPolicy { f: policy, name: name.to_string(), range_rad, stop: stop.clone() })
     } else {
@@ -238,7 +234,7 @@ fn loop_policy(
 }
 
 /// p50, p99, max, n and the count over 100 us of a set of timing samples (us).
-fn samples_dict<'py>(py: Python<'py>, s: &rig::timing::Samples) -> PyResult<Bound<'py, PyDict>> {
+fn samples_dict<'py>(py: Python<'py>, s: &rig::Samples) -> PyResult<Bound<'py, PyDict>> {
     let sum = s.summary();
     let t = PyDict::new(py);
     t.set_item("p50", sum.p50)?;
@@ -325,7 +321,7 @@ fn deploy_watching_signals(
     policy: Box<dyn Policy>,
     stop: Arc<AtomicBool>,
     say: &(dyn Fn(&str) + Sync),
-) -> rig::Result<rig::deploy::Deployment> {
+) -> rig::Result<rig::Deployment> {
     let flag = stop.clone();
     std::thread::scope(|s| {
         let h = s.spawn(|| deploy(opts, policy, stop, say));
@@ -471,7 +467,7 @@ impl PyRigSession {
         };
         // The host's model is the profile's nominal values, never a draw of its
         // `[randomize]` table (as `cartpend deploy`).
-        let model = rig::deploy::rig_model(&profile).map_err(to_py)?;
+        let model = rig::rig_model(&profile).map_err(to_py)?;
         if sensor_timeout_periods == 0 {
             return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
         }
@@ -550,7 +546,7 @@ fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i
     if !(period_s.is_finite() && period_s > 0.0 && period_s <= 1.0) {
         return Err(PyValueError::new_err(format!("period_s: must be in (0, 1] s, got {period_s}")));
     }
-    let s = py.detach(|| rig::timing::probe(seconds, Duration::from_secs_f64(period_s), rt_priority));
+    let s = py.detach(|| rig::timer_probe(seconds, Duration::from_secs_f64(period_s), rt_priority));
     let out = samples_dict(py, &s)?;
     out.set_item("over_1ms", s.count_above(1000.0))?;
     Ok(out)

@@ -9,10 +9,10 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use env_core::{Batch, Profile, Scenario};
-use rig::host::{self, HostConfig};
-use rig::timing::Samples;
-use rig::transport::{Link, UdpTransport};
-use rig::virtual_rig::{self, VirtualRigConfig};
+use rig::HostConfig;
+use rig::Samples;
+use rig::{Link, UdpTransport};
+use rig::VirtualRigConfig;
 
 fn main() {
     let seconds: f64 = std::env::var("RIG_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(60.0);
@@ -21,7 +21,7 @@ fn main() {
     let mut rig_cfg = VirtualRigConfig::new(profile);
     rig_cfg.max_episodes = Some(1);
     rig_cfg.idle_timeout_s = Some(5.0);
-    let virtual_rig::Loopback { addr, stop: rig_stop, thread: rig } = virtual_rig::spawn_loopback(rig_cfg).unwrap();
+    let rig::Loopback { addr, stop: rig_stop, thread: rig } = rig::spawn_loopback(rig_cfg).unwrap();
 
     let mut cfg = HostConfig::new(seconds);
     // Measure, do not stop: report every miss instead.
@@ -32,9 +32,9 @@ fn main() {
     let host = std::thread::Builder::new()
         .name("rig-host-loop".into())
         .spawn(move || {
-            let mut policy = rig::policy::by_name("lqr").unwrap();
+            let mut policy = rig::policy_by_name("lqr").unwrap();
             let mut link = Link::new(Box::new(UdpTransport::connect(addr).unwrap()));
-            host::run(&mut link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap()
+            rig::run_loop(&mut link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap()
         })
         .unwrap();
     let rep = host.join().unwrap();

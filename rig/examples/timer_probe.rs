@@ -5,6 +5,6 @@ use std::time::Duration;
 fn main() {
     let secs: f64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let rt = if std::env::var("RT").is_ok() { 80 } else { 0 };
-    let s = rig::timing::probe(secs, Duration::from_micros(5000), rt);
+    let s = rig::timer_probe(secs, Duration::from_micros(5000), rt);
     println!("{} ; late > 100 us: {}, late > 1 ms: {}", s.summary(), s.count_above(100.0), s.count_above(1000.0));
 }

@@ -5,7 +5,7 @@
 //! turns the bound off; these checks are written the other way round.
 //! Each refusal is an [`Error::Config`] whose field is `field`.
 
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 
 /// `v` within `[lo, hi]` (`unit` for the message), or an error naming `field`.
 pub fn within(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {

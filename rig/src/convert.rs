@@ -8,7 +8,7 @@
 use env_core::sensors::{wrap_angle, Observation, SensorMemory, Sensors};
 use env_core::Model;
 
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 
 /// Where the rig's raw zero points are: found by homing and re-zeroing.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -1,19 +1,24 @@
 //! One deployment: connect, optionally run the start-up sequence, run the
 //! 200 Hz loop on its own thread with a log, and report. The `cartpend-rig`
 //! binary and the Python bindings (`cartpend deploy` with a Python policy)
-//! both call [`deploy`], so they behave the same.
+//! both call [`deploy`], so they behave the same; the sequence itself is
+//! [`crate::episode`]'s, shared with the step-wise session.
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use env_core::{Model, Profile};
+use env_core::Model;
 
-use crate::host::{self, HostConfig, RunReport};
-use crate::policy::Policy;
-use crate::startup::Homing;
-use crate::transport::{Link, RigAddress};
-use crate::Error;
+use crate::address::RigAddress;
+use crate::episode::{run_episode, EpisodePlan, Progress};
+use crate::error::{Error, Result};
+use crate::host::config::{check_range, HostConfig};
+use crate::host::report::RunReport;
+use crate::link::framed::Link;
+use crate::model::{load_profile, rig_model};
+use crate::policy::interface::Policy;
+use crate::startup::config::{Homing, StartupConfig};
 
 /// What a deployment needs besides the policy.
 #[derive(Debug, Clone)]
@@ -63,22 +68,6 @@ pub struct Deployment {
     pub log_records: u64,
 }
 
-/// Loads a profile by built-in name or `.toml` path.
-pub fn load_profile(name: &str) -> crate::Result<Profile> {
-    if name.ends_with(".toml") {
-        Ok(Profile::from_path(std::path::Path::new(name))?)
-    } else {
-        Ok(Profile::builtin(name)?)
-    }
-}
-
-/// The host's model of the rig: the profile's nominal values. Never a
-/// draw of its `[randomize]` table: that is for training, and the host's
-/// encoder scale, amplifier limit and period must be the rig's.
-pub fn rig_model(profile: &Profile) -> crate::Result<Model> {
-    Ok(Model::from_profile(profile)?)
-}
-
 /// The loop's configuration for a deployment on `model`'s rig: its soft
 /// limit (not the report rig's 0.5 m), the options' timeouts.
 pub fn host_config(opts: &DeployOptions, model: &Model) -> HostConfig {
@@ -93,53 +82,47 @@ pub fn host_config(opts: &DeployOptions, model: &Model) -> HostConfig {
 
 /// Runs `policy` on the rig; `say` receives the progress lines (start-up
 /// stages, live status). `stop` ends the run safely when set (Ctrl-C).
-pub fn deploy(
-    opts: &DeployOptions,
-    mut policy: Box<dyn Policy>,
-    stop: Arc<AtomicBool>,
-    say: &(dyn Fn(&str) + Sync),
-) -> crate::Result<Deployment> {
+pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<AtomicBool>, say: &(dyn Fn(&str) + Sync)) -> Result<Deployment> {
     let profile = load_profile(&opts.profile)?;
     let model = rig_model(&profile)?;
-    let mut cfg = host_config(opts, &model);
+    let cfg = host_config(opts, &model);
     cfg.validate(&model)?;
-    crate::host::check_range(policy.operating_range_rad())?;
+    check_range(policy.operating_range_rad())?;
     let addr: RigAddress = opts.rig.parse()?;
     let mut link: Link = addr.connect()?;
-    if opts.startup {
-        let range = policy.operating_range_rad();
-        let scfg = crate::startup::StartupConfig {
-            in_range_rad: Some(0.2 * range),
-            homing: opts.homing,
-            encoder_zero_counts: opts.encoder_zero_counts,
-            ..Default::default()
-        };
-        let clock = link.clock();
-        let t0 = clock.now();
-        let cal = crate::startup::run(&mut link, &model, scfg, &stop, &mut |st| {
-            say(&format!("start-up {:6.2} s: {st:?}: {}", (clock.now() - t0).as_secs_f64(), st.describe()))
-        })?;
-        say(&format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad));
-        cfg.calibration = cal;
-    }
-    let meta = host::run_meta(&model, policy.as_ref(), &opts.rig, &profile.name, &cfg);
-    let mut log = crate::log::LogWriter::create(&opts.log, &meta)
-        .map_err(|e| Error::io(format!("cannot create log {}", opts.log.display()), e))?;
-    say(&format!("deploying {} on {} for {} s, log {}", policy.name(), link.transport.describe(), opts.seconds, opts.log.display()));
-    // The loop runs on a thread of its own.
-    let (rep, written) = std::thread::scope(|s| {
+    let startup = opts.startup.then(|| StartupConfig {
+        in_range_rad: Some(0.2 * policy.operating_range_rad()),
+        homing: opts.homing,
+        encoder_zero_counts: opts.encoder_zero_counts,
+        ..Default::default()
+    });
+    let plan = EpisodePlan { model, rig: opts.rig.clone(), profile_name: profile.name.clone(), cfg, startup, log_path: opts.log.clone() };
+    let mut tell = |p: Progress<'_>| say(&progress_line(opts, &p));
+    // The episode runs on a thread of its own: the loop's.
+    let outcome = std::thread::scope(|s| {
         std::thread::Builder::new()
             .name("rig-host-loop".into())
-            .spawn_scoped(s, || {
-                let r = host::run(&mut link, &model, policy.as_mut(), &cfg, Some(&mut log), &stop, &mut |st| say(&st.to_string()));
-                let written = log.finish();
-                (r, written)
-            })
+            .spawn_scoped(s, || run_episode(&mut link, &plan, policy.as_mut(), &stop, &mut tell))
             .map_err(|e| Error::System(e.to_string()))?
             .join()
             .map_err(|_| Error::System("the host loop panicked".into()))
     })?;
-    Ok(Deployment { report: rep?, log_records: written.map_err(|e| Error::io("log", e))? })
+    let run = outcome.result?;
+    Ok(Deployment { report: run.report, log_records: run.log_records })
+}
+
+/// A progress line for people.
+fn progress_line(opts: &DeployOptions, p: &Progress<'_>) -> String {
+    match p {
+        Progress::Stage { stage, at_s } => format!("start-up {at_s:6.2} s: {stage:?}: {}", stage.describe()),
+        Progress::Calibrated(cal) => {
+            format!("calibration: encoder zero {} counts, angle offset {:+.4} rad", cal.encoder_zero_counts, cal.angle_offset_rad)
+        }
+        Progress::Running { policy, transport } => {
+            format!("deploying {policy} on {transport} for {} s, log {}", opts.seconds, opts.log.display())
+        }
+        Progress::Status(st) => st.to_string(),
+    }
 }
 
 /// The closing lines of a deployment, for people.

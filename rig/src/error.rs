@@ -7,14 +7,15 @@
 //! the text is for people, and is exactly what the crate always printed: the
 //! tests, the CLI's users and the Python tests match on it.
 //!
-//! A few `String`s stay on purpose: [`crate::host::StopReason::Link`] and
-//! [`crate::session::Event::Failed`] are values of reports and events (they
-//! are `Clone`, an I/O error is not), and [`crate::startup::StartupError`]
-//! keeps its own variants with the detail as text.
+//! A few `String`s stay on purpose: `StopReason::Link` and
+//! `Event::Failed` are values of reports and events (they are `Clone`, an
+//! I/O error is not), and [`StartupError`] keeps its own variants with the
+//! detail as text. Both error types live here, at the bottom of the crate,
+//! so that every layer can return them without importing another layer.
 
 use std::io;
 
-use crate::startup::StartupError;
+use crate::stage::Stage;
 
 /// Why a rig operation failed.
 #[derive(Debug, thiserror::Error)]
@@ -87,6 +88,57 @@ pub enum Error {
     #[error("{0}")]
     System(String),
 }
+
+/// Why start-up stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StartupError {
+    Timeout { stage: Stage, seconds: f64 },
+    EncoderReversed { counts: i64 },
+    PotentiometerReversed { delta_rad: f64 },
+    NoMotion { counts: i64 },
+    HomingSpan { measured_m: f64, expected_m: f64 },
+    /// The sign check found the cart beyond a soft-limit switch (motor cut).
+    BeyondSwitch,
+    SensorFault(String),
+    /// The configuration cannot work on this rig (named field, range).
+    Config(String),
+    Stopped,
+    Link(String),
+}
+
+impl std::fmt::Display for StartupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StartupError::Timeout { stage, seconds } => write!(f, "start-up: stage {stage:?} did not finish within {seconds} s"),
+            StartupError::EncoderReversed { counts } => {
+                write!(f, "start-up: encoder reversed: a positive current moved it {counts} counts")
+            }
+            StartupError::PotentiometerReversed { delta_rad } => write!(
+                f,
+                "start-up: potentiometer reversed: pushing the cart moved the hanging pendulum by {delta_rad:+.4} rad, against the model"
+            ),
+            StartupError::NoMotion { counts } => {
+                write!(f, "start-up: the cart did not move under the probe current ({counts} counts): motor or amplifier off?")
+            }
+            StartupError::HomingSpan { measured_m, expected_m } => write!(
+                f,
+                "start-up: homing: the soft-limit switches are {measured_m:.4} m apart by the encoder, \
+                 the profile says {expected_m:.4} m: wrong encoder scale (encoder_m_per_count) or a misplaced switch"
+            ),
+            StartupError::BeyondSwitch => write!(
+                f,
+                "start-up: the cart stands beyond a soft-limit switch, where the motor is cut: \
+                 push it back inside the +-0.5 m marks and start again"
+            ),
+            StartupError::SensorFault(s) => write!(f, "start-up: sensor check failed: {s}"),
+            StartupError::Config(s) => write!(f, "start-up: {s}"),
+            StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C)"),
+            StartupError::Link(e) => write!(f, "start-up: link error: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for StartupError {}
 
 /// The rig crate's result.
 pub type Result<T> = std::result::Result<T, Error>;

@@ -1,37 +1,83 @@
 //! # rig: the real-rig adapter
 //!
 //! Runs a policy trained in simulation on the cart-pendulum rig, at 200 Hz,
-//! safely, with a complete log. The modules follow the signal path:
+//! safely, with a complete log. Layered as TigerBeetle layers its time,
+//! network and state machine; each layer imports only those below it:
 //!
-//! - [`protocol`]: the framed binary wire protocol (docs/rig-protocol.md);
-//! - [`transport`]: UDP and serial behind one trait, and a framed [`transport::Link`];
-//! - [`convert`]: raw counts and codes to observations, exactly as env-core's sensor model;
-//! - [`policy`]: the [`policy::Policy`] trait the loop calls;
-//! - [`mlp_policy`]: an exported stable-baselines3 MLP evaluated in Rust (`cartpend export`);
-//! - [`host`]: the fixed-rate loop with its safety stops;
-//! - [`deploy`]: one deployment (connect, start-up, loop thread, log), shared by the CLI and Python;
-//! - [`session`]: the loop driven step by step from outside (`cartpend.RigEnv`);
-//! - [`startup`]: the start-up state machine (sensor checks, centring, re-zeroing);
-//! - [`log`]: the append-only crash-safe log and its CSV export;
-//! - [`virtual_rig`]: the simulator behind the protocol, with fault injection;
-//! - [`timing`]: precise waits and percentile summaries;
-//! - [`error`]: the crate's one error type, [`Error`], and its [`Result`].
+//! ```text
+//!   deploy   session              the two ways to run: one deployment, or step by step
+//!        \   /
+//!       episode                   start-up -> log -> loop, written once
+//!      /   |   \
+//!   host  startup  address        the loop; the start-up; where the rig is (real or virtual)
+//!     |     |     /      \
+//!     |     |  virtual    |       the virtual rig and the simulated link
+//!      \    |    /        |
+//!        link  ---------- +       frames, protocol, transports, clock
+//!   log, policy, convert, model, check, timing, stage, error   (below them all)
+//! ```
+//!
+//! The modules are private; what a user needs is re-exported here. The
+//! wire protocol is specified in `docs/rig-protocol.md`.
 
-pub mod check;
-pub mod clock;
-pub mod convert;
-pub mod deploy;
-pub mod error;
-pub mod host;
-pub mod log;
-pub mod mlp_policy;
-pub mod policy;
-pub mod protocol;
-pub mod session;
-pub mod sim;
-pub mod startup;
-pub mod timing;
-pub mod transport;
-pub mod virtual_rig;
+mod address;
+mod check;
+mod convert;
+mod deploy;
+mod episode;
+mod error;
+mod host;
+mod link;
+mod log;
+mod model;
+mod policy;
+mod session;
+mod stage;
+mod startup;
+mod timing;
+mod r#virtual;
 
-pub use error::{Error, Result};
+pub use crate::address::{spawn_loopback, Loopback, RigAddress};
+pub use crate::convert::{AmpCoding, Calibration, RawToObservation, FULL_SCALE_CODE};
+pub use crate::deploy::{deploy, host_config, summary, DeployOptions, Deployment};
+pub use crate::episode::{run_episode, EpisodeOutcome, EpisodePlan, EpisodeRun, Progress};
+pub use crate::error::{Error, Result, StartupError};
+pub use crate::host::config::{check_range, HostConfig};
+pub use crate::host::control_loop::run_loop;
+pub use crate::host::record::{run_meta, RecordSink};
+pub use crate::host::report::{LiveStatus, RunReport};
+pub use crate::host::stop::StopReason;
+pub use crate::link::clock::{Clock, RealClock};
+pub use crate::link::framed::Link;
+pub use crate::link::frames::{
+    crc16, decode_frame, encode_frame, msg_type, payload_len, status, CommandFrame, DecodeError, Decoder, FaultCode, FaultReport, Frame,
+    FrameBytes, Message, SensorFrame, MAX_FRAME, PROTOCOL_VERSION, SYNC,
+};
+pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_REPEATS};
+pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
+pub use crate::log::csv::{log_to_csv, CSV_HEADER};
+pub use crate::log::file::{encode_log, log_header_bytes, parse_log, read_log, LogContents, Meta};
+pub use crate::log::record::{flags, Record, RECORD_LEN};
+pub use crate::log::writer::{LogWriter, FLUSH_INTERVAL};
+pub use crate::model::{host_soft_limit_m, load_profile, rig_model};
+pub use crate::policy::controllers::{policy_by_name, ControllerPolicy, LQR_RANGE_RAD};
+pub use crate::policy::interface::Policy;
+pub use crate::policy::mlp::MlpPolicy;
+pub use crate::policy::wrappers::{Tracking, WithRange};
+pub use crate::r#virtual::assistant::{ASSIST_LIFT_RAD, ASSIST_PUSH_AFTER_S};
+pub use crate::r#virtual::config::{FaultPlan, VirtualRigConfig};
+pub use crate::r#virtual::dice::Dice;
+pub use crate::r#virtual::machine::RigMachine;
+pub use crate::r#virtual::net::LinkFaults;
+pub use crate::r#virtual::rig_episode::EpisodeRecord;
+pub use crate::r#virtual::serve::{serve_virtual_rig, spawn_virtual_rig};
+pub use crate::r#virtual::spec::{SimSpec, Stall};
+pub use crate::r#virtual::world::{Sim, SimClock};
+pub use crate::session::channel::Event;
+pub use crate::session::driver::Session;
+pub use crate::session::options::{SessionOptions, StartupMode};
+pub use crate::stage::Stage;
+pub use crate::startup::config::{Homing, StartupConfig};
+pub use crate::startup::drive::run_startup;
+pub use crate::startup::machine::{Action, Startup};
+pub use crate::timing::{die_with_parent, make_realtime, say_stdout, timer_probe, Samples, Summary};

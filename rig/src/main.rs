@@ -9,10 +9,7 @@ use std::sync::Arc;
 use clap::{Args, Parser, Subcommand};
 use env_core::{InitialState, Scenario};
 
-use rig::timing::say_stdout;
-use rig::transport::{SerialTransport, Transport, UdpTransport};
-use rig::virtual_rig::{self, FaultPlan, VirtualRigConfig};
-use rig::{Error, Result};
+use rig::{say_stdout, Error, FaultPlan, Policy, Result, SerialTransport, Transport, UdpTransport, VirtualRigConfig};
 
 #[derive(Parser)]
 #[command(name = "cartpend-rig", about = "Deploy policies on the cart-pendulum rig (or the virtual rig) at 200 Hz")]
@@ -170,8 +167,9 @@ enum LogCmd {
     Info { log: PathBuf },
 }
 
-fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
-    let mut profile = rig::deploy::load_profile(&a.profile)?;
+/// The virtual rig the options describe, checked before anything is announced.
+fn virtual_rig_config(a: &VirtualRigArgs) -> Result<VirtualRigConfig> {
+    let mut profile = rig::load_profile(&a.profile)?;
     for name in &a.effects_on {
         let id = env_core::EffectId::from_name(name).ok_or_else(|| {
             Error::config(format!("--on {name}"), format!("unknown effect; known: {}", env_core::effect_names().join(", ")))
@@ -186,7 +184,7 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
     let mut cfg = VirtualRigConfig::new(profile);
     cfg.seed = a.seed;
     cfg.encoder_offset_counts = a.encoder_offset;
-    if let Some(s) = a.initial {
+    if let Some(s) = &a.initial {
         if s.len() != 4 {
             return Err(Error::config("--initial", format!("expected 4 values x,x_dot,theta,theta_dot, got {}", s.len())));
         }
@@ -212,24 +210,34 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
             return Err(Error::config("--assist", format!("must be a time > 0 s, got {t}")));
         }
     }
-    // Refuse a bad option or profile before anything is announced.
     cfg.validate()?;
-    let transport: Box<dyn Transport> = if a.pty {
+    Ok(cfg)
+}
+
+/// The rig end the virtual rig serves on: a new pseudo-terminal or a UDP port.
+fn virtual_rig_transport(a: &VirtualRigArgs) -> Result<Box<dyn Transport>> {
+    if a.pty {
         let (rig_end, host_end, path) = SerialTransport::pty_pair().map_err(|e| Error::Link(e.to_string()))?;
         say_stdout(&format!("virtual rig on serial://{path}"));
         // The host end must stay open for the pty to stay up.
         std::mem::forget(host_end);
-        Box::new(rig_end)
+        Ok(Box::new(rig_end))
     } else {
         let addr = a.udp.ok_or_else(|| Error::Unsupported("give --udp 127.0.0.1:PORT or --pty".into()))?;
         let t = UdpTransport::bind(addr).map_err(|e| Error::Link(format!("cannot listen on {addr}: {e}")))?;
         say_stdout(&format!("virtual rig on udp://{}", t.local_addr()));
-        Box::new(t)
-    };
+        Ok(Box::new(t))
+    }
+}
+
+fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
+    // Refuse a bad option or profile before anything is announced.
+    let cfg = virtual_rig_config(&a)?;
+    let transport = virtual_rig_transport(&a)?;
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;
-    let episodes = virtual_rig::serve(&cfg, transport, stop)?;
+    let episodes = rig::serve_virtual_rig(&cfg, transport, stop)?;
     for (i, e) in episodes.iter().enumerate() {
         say_stdout(&format!(
             "episode {i}: {} ticks, {} commands, {} bad frames, watchdog held the output for {} ticks",
@@ -240,30 +248,29 @@ fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
 }
 
 /// `policy` tracking the sine of `--track-sine AMPLITUDE_M,PERIOD_S`.
-fn tracking(policy: Box<dyn rig::policy::Policy>, spec: &str) -> Result<Box<dyn rig::policy::Policy>> {
+fn tracking(policy: Box<dyn Policy>, spec: &str) -> Result<Box<dyn Policy>> {
     let field = "--track-sine";
     let parse = |s: &str| s.trim().parse::<f64>().map_err(|e| Error::config(field, format!("expected AMPLITUDE_M,PERIOD_S (e.g. 0.15,1.5): `{s}`: {e}")));
     let (amplitude, period) = spec.split_once(',').ok_or_else(|| Error::config(field, format!("expected AMPLITUDE_M,PERIOD_S (e.g. 0.15,1.5), got `{spec}`")))?;
-    Ok(Box::new(rig::policy::Tracking::new(policy, field, parse(amplitude)?, parse(period)?)?))
+    Ok(Box::new(rig::Tracking::new(policy, field, parse(amplitude)?, parse(period)?)?))
 }
 
 fn deploy_cmd(a: DeployArgs) -> Result<bool> {
     if a.track_sine.is_some() && a.policy.ends_with(".json") {
         return Err(Error::config("--track-sine", "is for lqr and the Table 7 cases; an exported policy tracks its own reference"));
     }
-    let mut policy: Box<dyn rig::policy::Policy> = if a.policy.ends_with(".json") {
-        Box::new(rig::mlp_policy::MlpPolicy::for_rig(std::path::Path::new(&a.policy), &a.profile)?)
+    let mut policy: Box<dyn Policy> = if a.policy.ends_with(".json") {
+        Box::new(rig::MlpPolicy::for_rig(std::path::Path::new(&a.policy), &a.profile)?)
     } else {
-        rig::policy::by_name(&a.policy)?
+        rig::policy_by_name(&a.policy)?
     };
     if let Some(spec) = &a.track_sine {
         policy = tracking(policy, spec)?;
     }
     if let Some(r) = a.angle_range {
-        rig::check::above("--angle-range", r, 0.0, std::f64::consts::PI, "rad")?;
-        policy = Box::new(rig::policy::WithRange { inner: policy, range_rad: r });
+        policy = Box::new(rig::WithRange::checked(policy, "--angle-range", r)?);
     }
-    let opts = rig::deploy::DeployOptions {
+    let opts = rig::DeployOptions {
         rig: a.rig,
         profile: a.profile,
         seconds: a.seconds,
@@ -279,8 +286,8 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;
-    let d = rig::deploy::deploy(&opts, policy, stop, &say_stdout)?;
-    for line in rig::deploy::summary(&d) {
+    let d = rig::deploy(&opts, policy, stop, &say_stdout)?;
+    for line in rig::summary(&d) {
         say_stdout(&line);
     }
     Ok(!d.report.reason().is_safety_stop())
@@ -289,26 +296,26 @@ fn deploy_cmd(a: DeployArgs) -> Result<bool> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Die (safely: SIGTERM is a Ctrl-C) with the parent that started us.
-    if let Err(e) = rig::timing::die_with_parent() {
+    if let Err(e) = rig::die_with_parent() {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
     let r = match cli.cmd {
         Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
         Cmd::Deploy(a) => deploy_cmd(a),
-        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::log::read(&log).and_then(|l| {
-            let text = rig::log::to_csv(&l)?;
+        Cmd::Log { cmd: LogCmd::Export { log, csv } } => rig::read_log(&log).and_then(|l| {
+            let text = rig::log_to_csv(&l)?;
             std::fs::write(&csv, text).map_err(|e| Error::io(format!("cannot write {}", csv.display()), e))?;
             say_stdout(&format!("{} records ({} torn bytes, {} corrupt) -> {}", l.records.len(), l.torn_bytes, l.corrupt, csv.display()));
             Ok(true)
         }),
-        Cmd::Log { cmd: LogCmd::Info { log } } => rig::log::read(&log).map(|l| {
+        Cmd::Log { cmd: LogCmd::Info { log } } => rig::read_log(&log).map(|l| {
             for (k, v) in &l.meta {
                 say_stdout(&format!("{k} = {v}"));
             }
             say_stdout(&format!("records: {}, corrupt: {}, torn bytes at the end: {}", l.records.len(), l.corrupt, l.torn_bytes));
             if let Some(r) = l.records.last() {
-                let stop = if r.has(rig::log::flags::STOP) { "stop" } else { "no stop" };
+                let stop = if r.has(rig::flags::STOP) { "stop" } else { "no stop" };
                 say_stdout(&format!("last record: cycle {}, t {:.3} s, {stop}, command {}", r.cycle, r.t_s, r.command));
             }
             true

@@ -6,7 +6,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::{Error, Result};
+use crate::error::{Error, Result};
 
 /// How long before a deadline the sleep ends and the spin begins.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(400);
@@ -83,7 +83,7 @@ pub fn make_realtime(priority: i32) -> Result<()> {
 /// waits (sleep, then spin) and no I/O, on a thread of its own (under
 /// SCHED_FIFO at `realtime_priority` when allowed, 0: normal). Returns the
 /// wake-up minus scheduled time of every cycle, us.
-pub fn probe(seconds: f64, period: Duration, realtime_priority: i32) -> Samples {
+pub fn timer_probe(seconds: f64, period: Duration, realtime_priority: i32) -> Samples {
     let n = (seconds / period.as_secs_f64()).round() as u32;
     std::thread::spawn(move || {
         if realtime_priority > 0 {

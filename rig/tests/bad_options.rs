@@ -8,9 +8,9 @@ mod common;
 use std::process::Command;
 
 use env_core::Profile;
-use rig::host::HostConfig;
-use rig::policy::Policy;
-use rig::virtual_rig::VirtualRigConfig;
+use rig::HostConfig;
+use rig::Policy;
+use rig::VirtualRigConfig;
 
 const BIN: &str = env!("CARGO_BIN_EXE_cartpend-rig");
 
@@ -75,7 +75,7 @@ fn host_config_refuses_a_soft_limit_off_the_rail() {
             assert!(e.contains("soft_limit_m") && e.contains("0.77"), "{e}");
         }
     }
-    let e = rig::virtual_rig::RigMachine::new(VirtualRigConfig::new({
+    let e = rig::RigMachine::new(VirtualRigConfig::new({
         let mut p = Profile::report_rig();
         p.set("effects.soft_limit.soft_limit_m", 50.0).unwrap();
         p
@@ -90,15 +90,15 @@ fn host_config_refuses_a_soft_limit_off_the_rail() {
 fn deploy_takes_the_profiles_soft_limit_and_nominal_model() {
     let mut p = Profile::report_rig();
     p.set("effects.soft_limit.soft_limit_m", 0.3).unwrap();
-    let m = rig::deploy::rig_model(&p).unwrap();
-    let opts = rig::deploy::DeployOptions::new("sim://", 5.0, "/dev/null".into());
-    assert_eq!(rig::deploy::host_config(&opts, &m).soft_limit_m, 0.3);
+    let m = rig::rig_model(&p).unwrap();
+    let opts = rig::DeployOptions::new("sim://", 5.0, "/dev/null".into());
+    assert_eq!(rig::host_config(&opts, &m).soft_limit_m, 0.3);
     // The nominal model: the same as the profile compiled, whatever its randomize table draws.
     assert_eq!(m, env_core::Model::from_profile(&p).unwrap());
     // Deadline and wake offset follow the period.
     let mut p10 = Profile::report_rig();
     p10.set("rig.control_period_s", 0.01).unwrap();
-    let m10 = rig::deploy::rig_model(&p10).unwrap();
+    let m10 = rig::rig_model(&p10).unwrap();
     let c = HostConfig::new(1.0);
     assert_eq!((c.deadline_s(&m10), c.wake_offset_s(&m10)), (0.005, 0.002));
 }
@@ -124,7 +124,7 @@ impl Policy for Late {
 
 #[test]
 fn a_range_override_forwards_the_time_and_lateness() {
-    let mut p = rig::policy::WithRange { inner: Box::new(Late), range_rad: 0.2 };
+    let mut p = rig::WithRange { inner: Box::new(Late), range_rad: 0.2 };
     assert_eq!(p.act_at(&[0.0; 4], 7.0), 7.0);
     assert!(p.answer_was_late());
     assert_eq!(p.operating_range_rad(), 0.2);
@@ -135,25 +135,25 @@ fn voltage_start_up_needs_its_probe_in_volts() {
     let mut p = Profile::report_rig();
     p.actuation = env_core::Actuation::Voltage;
     let m = env_core::Model::from_profile(&p).unwrap();
-    let cfg = rig::startup::StartupConfig { homing: rig::startup::Homing::Configured, ..Default::default() };
-    let e = rig::startup::Startup::new(&m, cfg.clone()).err().unwrap();
+    let cfg = rig::StartupConfig { homing: rig::Homing::Configured, ..Default::default() };
+    let e = rig::Startup::new(&m, cfg.clone()).err().unwrap();
     assert!(matches!(&e, rig::Error::Config { field, .. } if field == "probe_voltage_v"), "{e:?}");
     assert!(e.to_string().starts_with("probe_voltage_v:"), "{e}");
-    let cfg = rig::startup::StartupConfig { probe_voltage_v: Some(3.3), ..cfg };
-    assert!(rig::startup::Startup::new(&m, cfg).is_ok());
+    let cfg = rig::StartupConfig { probe_voltage_v: Some(3.3), ..cfg };
+    assert!(rig::Startup::new(&m, cfg).is_ok());
 }
 
 #[test]
 fn a_failing_start_up_leaves_the_motor_disabled() {
     // A rig whose ADC is railed fails the sensor check at its first frame.
-    let mut spec = rig::sim::SimSpec::new();
+    let mut spec = rig::SimSpec::new();
     spec.rig.scenario = env_core::Scenario { initial: env_core::InitialState::fixed([0.0, 0.0, 3.14159, 0.0]), kicks: vec![] };
-    let mut sim = rig::sim::Sim::start(&spec).unwrap();
+    let mut sim = rig::Sim::start(&spec).unwrap();
     let m = common::model();
-    let cfg = rig::startup::StartupConfig { timeout_check_s: 0.0, ..Default::default() };
+    let cfg = rig::StartupConfig { timeout_check_s: 0.0, ..Default::default() };
     let stop = std::sync::atomic::AtomicBool::new(false);
-    let e = rig::startup::run(&mut sim.host_link, &m, cfg, &stop, &mut |_| {}).unwrap_err();
-    assert!(matches!(e, rig::startup::StartupError::Timeout { .. }), "{e}");
+    let e = rig::run_startup(&mut sim.host_link, &m, cfg, &stop, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, rig::StartupError::Timeout { .. }), "{e}");
     sim.run_rig_for(0.02);
     let ep = sim.rig_episodes().into_iter().next().unwrap();
     // The host's last three frames were the stop: the rig latched a disabled zero.

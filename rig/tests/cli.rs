@@ -51,7 +51,7 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
     let header_len = 200;
     let t_seen = loop {
         let len = std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0);
-        if len > header_len + 10 * rig::log::RECORD_LEN as u64 {
+        if len > header_len + 10 * rig::RECORD_LEN as u64 {
             break Instant::now();
         }
         assert!(deploy.try_wait().unwrap().is_none(), "deploy ended before writing records");
@@ -61,8 +61,8 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
     deploy.kill().unwrap(); // SIGKILL
     let killed_after_s = t_seen.elapsed().as_secs_f64();
     deploy.wait().unwrap();
-    let l = rig::log::read(&log_path).unwrap();
-    let cycles: Vec<_> = l.records.iter().filter(|r| r.has(rig::log::flags::CYCLE)).collect();
+    let l = rig::read_log(&log_path).unwrap();
+    let cycles: Vec<_> = l.records.iter().filter(|r| r.has(rig::flags::CYCLE)).collect();
     for (i, r) in cycles.iter().enumerate() {
         assert_eq!(r.cycle, i as u64, "cycles up to the last flush are all there");
     }
@@ -109,7 +109,7 @@ fn rig_and_deploy(dir: &std::path::Path, name: &str, stdout: Stdio) -> (std::pro
         .spawn()
         .unwrap();
     let end = Instant::now() + Duration::from_secs(20);
-    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::log::RECORD_LEN as u64 {
+    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::RECORD_LEN as u64 {
         assert!(Instant::now() < end, "no records within 20 s");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -127,9 +127,9 @@ fn sigterm_and_sighup_stop_safely() {
         unsafe { libc::kill(deploy.id() as i32, sig) };
         let st = deploy.wait().unwrap();
         assert!(st.code().is_some(), "{name}: killed by the signal instead of stopping");
-        let l = rig::log::read(&log_path).unwrap();
+        let l = rig::read_log(&log_path).unwrap();
         let last = l.records.last().unwrap();
-        assert!(last.has(rig::log::flags::STOP) && last.command == 0.0, "{name}: no stop record");
+        assert!(last.has(rig::flags::STOP) && last.command == 0.0, "{name}: no stop record");
         let _ = rig.wait();
     }
 }
@@ -161,7 +161,7 @@ fn the_loop_dies_safely_with_its_killed_parent() {
     std::io::BufRead::read_line(&mut std::io::BufReader::new(parent.stdout.take().unwrap()), &mut line).unwrap();
     let child: i32 = line.trim().parse().unwrap();
     let end = Instant::now() + Duration::from_secs(20);
-    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::log::RECORD_LEN as u64 {
+    while std::fs::metadata(&log_path).map(|m| m.len()).unwrap_or(0) < 200 + 20 * rig::RECORD_LEN as u64 {
         assert!(Instant::now() < end, "no records within 20 s");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -174,9 +174,9 @@ fn the_loop_dies_safely_with_its_killed_parent() {
         assert!(Instant::now() < end, "the loop still runs 10 s after its parent was killed");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let l = rig::log::read(&log_path).unwrap();
+    let l = rig::read_log(&log_path).unwrap();
     let last = l.records.last().unwrap();
-    assert!(last.has(rig::log::flags::STOP) && last.command == 0.0, "no safe stop: last command {}", last.command);
+    assert!(last.has(rig::flags::STOP) && last.command == 0.0, "no safe stop: last command {}", last.command);
     let _ = rig.wait();
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -194,7 +194,7 @@ fn a_closed_stdout_does_not_panic_the_loop() {
     unsafe { libc::kill(deploy.id() as i32, libc::SIGINT) };
     let st = deploy.wait().unwrap();
     assert_ne!(st.code(), Some(101), "panicked");
-    let last = *rig::log::read(&log_path).unwrap().records.last().unwrap();
-    assert!(last.has(rig::log::flags::STOP));
+    let last = *rig::read_log(&log_path).unwrap().records.last().unwrap();
+    assert!(last.has(rig::flags::STOP));
     let _ = rig.wait();
 }

@@ -1,7 +1,7 @@
 //! The log survives a torn last record, skips a damaged one, and exports
 //! the CSV header the sim-vs-real workflow reads.
 
-use rig::log::{self, flags, Meta, Record, RECORD_LEN};
+use rig::{flags, Meta, Record, RECORD_LEN};
 
 fn rec(i: u64) -> Record {
     Record {
@@ -24,7 +24,7 @@ fn rec(i: u64) -> Record {
 fn write(path: &std::path::Path, n: u64) {
     let mut m = Meta::new();
     m.insert("amp_units_per_code".into(), (12.0 / 32767.0f64).to_string());
-    let mut w = log::LogWriter::create(path, &m).unwrap();
+    let mut w = rig::LogWriter::create(path, &m).unwrap();
     for i in 0..n {
         w.append(rec(i));
     }
@@ -38,7 +38,7 @@ fn every_complete_record_is_recovered_whatever_the_cut() {
     let full = std::fs::read(&path).unwrap();
     let header = full.len() - 50 * RECORD_LEN;
     for cut in [header, header + 1, header + RECORD_LEN - 1, header + RECORD_LEN, header + 17 * RECORD_LEN + 60, full.len()] {
-        let l = log::parse(&full[..cut]).unwrap();
+        let l = rig::parse_log(&full[..cut]).unwrap();
         let n = (cut - header) / RECORD_LEN;
         assert_eq!(l.records.len(), n, "cut at {cut}");
         assert_eq!(l.torn_bytes, (cut - header) % RECORD_LEN);
@@ -49,10 +49,10 @@ fn every_complete_record_is_recovered_whatever_the_cut() {
     // A damaged record is skipped, the rest survive.
     let mut bad = full.clone();
     bad[header + 5 * RECORD_LEN + 30] ^= 0xFF;
-    let l = log::parse(&bad).unwrap();
+    let l = rig::parse_log(&bad).unwrap();
     assert_eq!((l.records.len(), l.corrupt), (49, 1));
     // Not a log at all: a clear error.
-    assert!(log::parse(b"hello").unwrap_err().to_string().contains("not a cartpend rig log"));
+    assert!(rig::parse_log(b"hello").unwrap_err().to_string().contains("not a cartpend rig log"));
     std::fs::remove_file(&path).ok();
 }
 
@@ -60,8 +60,8 @@ fn every_complete_record_is_recovered_whatever_the_cut() {
 fn csv_has_the_sim_vs_real_columns_and_the_latched_command() {
     let path = std::env::temp_dir().join(format!("cartpend-log-csv-{}.log", std::process::id()));
     write(&path, 5);
-    let l = log::read(&path).unwrap();
-    let csv = log::to_csv(&l).unwrap();
+    let l = rig::read_log(&path).unwrap();
+    let csv = rig::log_to_csv(&l).unwrap();
     let mut lines = csv.lines();
     assert!(lines.next().unwrap().starts_with("t,u,x,theta,x_dot,theta_dot,"));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();

@@ -2,7 +2,7 @@
 //! frames are rejected, never mistaken for valid ones.
 
 use proptest::prelude::*;
-use rig::protocol::*;
+use rig::*;
 
 fn fault() -> impl Strategy<Value = FaultCode> {
     any::<u8>().prop_map(FaultCode::from_u8)
@@ -37,15 +37,15 @@ proptest! {
 
     #[test]
     fn round_trip(f in frame()) {
-        let b = encode(&f);
-        let (g, n) = decode(&b).expect("a frame just encoded decodes");
+        let b = encode_frame(&f);
+        let (g, n) = decode_frame(&b).expect("a frame just encoded decodes");
         prop_assert_eq!(g, f);
         prop_assert_eq!(n, b.len());
     }
 
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
-        let _ = decode(&bytes);
+        let _ = decode_frame(&bytes);
         let mut d = Decoder::new();
         d.push(&bytes);
         while d.next_frame().is_some() {}
@@ -54,10 +54,10 @@ proptest! {
 
     #[test]
     fn bytes_starting_with_sync_never_panic(tail in proptest::collection::vec(any::<u8>(), 0..60), t in any::<u8>(), len in 0u16..40) {
-        let mut b = vec![0xA5, 0x5A, VERSION, t];
+        let mut b = vec![0xA5, 0x5A, PROTOCOL_VERSION, t];
         b.extend_from_slice(&len.to_le_bytes());
         b.extend_from_slice(&tail);
-        let _ = decode(&b);
+        let _ = decode_frame(&b);
         let mut d = Decoder::new();
         d.push(&b);
         while d.next_frame().is_some() {}
@@ -65,9 +65,9 @@ proptest! {
 
     #[test]
     fn truncated_frames_are_incomplete(f in frame(), cut in 0usize..MAX_FRAME) {
-        let b = encode(&f);
+        let b = encode_frame(&f);
         let cut = cut % b.len();
-        let r = decode(&b[..cut]);
+        let r = decode_frame(&b[..cut]);
         prop_assert!(matches!(r, Err(DecodeError::Incomplete { .. })), "{:?}", r);
         let mut d = Decoder::new();
         d.push(&b[..cut]);
@@ -79,10 +79,10 @@ proptest! {
 
     #[test]
     fn every_single_bit_flip_is_rejected(f in frame(), bit in 0usize..(MAX_FRAME * 8)) {
-        let mut b = encode(&f).as_slice().to_vec();
+        let mut b = encode_frame(&f).as_slice().to_vec();
         let bit = bit % (b.len() * 8);
         b[bit / 8] ^= 1 << (bit % 8);
-        let r = decode(&b);
+        let r = decode_frame(&b);
         prop_assert!(r.is_err(), "flipped bit {} accepted: {:?}", bit, r);
     }
 
@@ -95,7 +95,7 @@ proptest! {
         let mut stream = garbage.clone();
         let mut good = Vec::new();
         for (f, damage, where_) in &frames {
-            let mut b = encode(f).as_slice().to_vec();
+            let mut b = encode_frame(f).as_slice().to_vec();
             if *damage {
                 // Damage past the sync so that the frame is seen and rejected.
                 let i = 2 + (*where_ as usize) % (b.len() - 2);

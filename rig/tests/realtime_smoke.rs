@@ -13,9 +13,9 @@ use std::sync::Arc;
 
 use common::*;
 use env_core::{Batch, InitialState, Profile, Scenario};
-use rig::host::{HostConfig, StopReason};
-use rig::log::flags;
-use rig::virtual_rig::VirtualRigConfig;
+use rig::{HostConfig, StopReason};
+use rig::flags;
+use rig::VirtualRigConfig;
 
 fn hanging() -> VirtualRigConfig {
     let mut c = VirtualRigConfig::new(Profile::report_rig());
@@ -36,7 +36,7 @@ fn check_log_and_replay(o: &Outcome) {
     assert_eq!(cycles.len() as u64, o.report.cycles);
     assert!(cycles.iter().enumerate().all(|(i, r)| r.cycle == i as u64));
     assert_eq!(o.log.corrupt, 0);
-    let csv = rig::log::to_csv(&o.log).unwrap();
+    let csv = rig::log_to_csv(&o.log).unwrap();
     let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').take(2).map(|v| v.parse().unwrap()).collect()).collect();
     let mut sc = Scenario::default();
     sc.initial = InitialState::fixed([0.0, 0.0, std::f64::consts::PI, 0.0]);
@@ -65,7 +65,7 @@ fn udp_loopback_runs_and_logs_every_cycle() {
 #[test]
 fn serial_link_over_a_pseudo_terminal_runs() {
     let _g = serial();
-    let (rig_end, host_end, _path) = rig::transport::SerialTransport::pty_pair().unwrap();
+    let (rig_end, host_end, _path) = rig::SerialTransport::pty_pair().unwrap();
     let mut policy = FnPolicy { f: |_: &[f64; 4]| 0.0, range_rad: f64::INFINITY };
     let stop = Arc::new(AtomicBool::new(false));
     let o = run_with(hanging(), Some((Box::new(rig_end), Box::new(host_end))), &mut policy, &stall_proof(2.0), "smoke-serial", stop);

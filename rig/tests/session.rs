@@ -9,9 +9,9 @@ mod common;
 
 use std::time::Duration;
 
-use rig::host::StopReason;
-use rig::log::{self, flags};
-use rig::session::{Event, Session, SessionOptions, StartupMode};
+use rig::StopReason;
+use rig::flags;
+use rig::{Event, Session, SessionOptions, StartupMode};
 
 /// A simulated rig near upright, with the assistant.
 fn serve(assist_s: f64) -> String {
@@ -22,7 +22,7 @@ fn options(url: &str, seconds: f64, dir: &str) -> SessionOptions {
     let mut o = SessionOptions::new(url, seconds, common::temp_path(dir));
     o.startup = StartupMode::None;
     o.in_range_rad = Some(0.1);
-    o.host = rig::host::HostConfig::new(seconds);
+    o.host = rig::HostConfig::new(seconds);
     o
 }
 
@@ -73,7 +73,7 @@ fn episode(s: &mut Session, policy: &mut dyn FnMut(&[f64; 4], f64) -> Option<f64
 /// Runs LQR episodes until one completes. A stall of this shared VM can
 /// make the loop hold a stale command long enough to lose the pendulum:
 /// such an attempt, and only one that shows late answers, is run again.
-fn balance(s: &mut Session, lqr: &mut Box<dyn rig::policy::Policy>) -> Episode {
+fn balance(s: &mut Session, lqr: &mut Box<dyn rig::Policy>) -> Episode {
     for attempt in 1..=3 {
         let e = episode(s, &mut |o, _| Some(lqr.act(o)));
         if e.reason == StopReason::Completed || attempt == 3 {
@@ -89,7 +89,7 @@ fn balance(s: &mut Session, lqr: &mut Box<dyn rig::policy::Policy>) -> Episode {
 fn episodes_reset_and_log() {
     let url = serve(0.3);
     let mut s = Session::open(common::model(), options(&url, 3.0, "session-a")).unwrap();
-    let mut lqr = rig::policy::by_name("lqr").unwrap();
+    let mut lqr = rig::policy_by_name("lqr").unwrap();
 
     // 1. The report's LQR through the session: the run completes.
     let e1 = balance(&mut s, &mut lqr);
@@ -99,7 +99,7 @@ fn episodes_reset_and_log() {
     assert!(e1.steps < e1.report_cycles);
     // A stall of this VM skips cycles or leaves them without a fresh frame.
     assert!(e1.steps >= 450, "3 s at 200 Hz: {} steps", e1.steps);
-    let l1 = log::read(&e1.log_path).unwrap();
+    let l1 = rig::read_log(&e1.log_path).unwrap();
     let cyc: Vec<_> = l1.records.iter().filter(|r| r.has(flags::CYCLE)).collect();
     assert_eq!(cyc.len() as u64, e1.report_cycles, "the log holds every cycle");
     assert!(e1.log_records >= e1.report_cycles);
@@ -120,7 +120,7 @@ fn episodes_reset_and_log() {
     // pendulum back into range; the LQR balances again.
     let e3 = balance(&mut s, &mut lqr);
     assert_eq!(e3.reason, StopReason::Completed, "{}", e3.reason);
-    let l3 = log::read(&e3.log_path).unwrap();
+    let l3 = rig::read_log(&e3.log_path).unwrap();
     let first = l3.records.iter().find(|r| r.has(flags::CYCLE)).unwrap();
     assert!(first.obs[2].abs() <= 0.1, "the episode starts in range: theta {}", first.obs[2]);
     assert!(s.calibration().is_some());
@@ -131,13 +131,13 @@ fn a_caller_that_stops_answering_is_stopped() {
     let url = serve(0.3);
     let o = options(&url, 10.0, "session-b");
     let mut s = Session::open(common::model(), o).unwrap();
-    let mut lqr = rig::policy::by_name("lqr").unwrap();
+    let mut lqr = rig::policy_by_name("lqr").unwrap();
     // Answers for 1 s, then goes silent (a hung Python process).
     let e = episode(&mut s, &mut |o, t| (t < 1.0).then(|| lqr.act(o)));
     assert!(matches!(e.reason, StopReason::DeadlineMisses { .. }), "{}", e.reason);
     // Silent from the cycle at 1 s (cycle 200): the sixth late answer in a row (cycle 205) stops it.
     assert_eq!(e.report_cycles, 206, "{} cycles", e.report_cycles);
-    let l = log::read(&e.log_path).unwrap();
+    let l = rig::read_log(&e.log_path).unwrap();
     let last = l.records.last().unwrap();
     assert!(last.has(flags::STOP) && last.command == 0.0);
 }
@@ -145,7 +145,7 @@ fn a_caller_that_stops_answering_is_stopped() {
 #[test]
 fn interrupt_stops_the_episode_in_the_next_cycle() {
     let mut s = Session::open(common::model(), options(&serve(0.3), 30.0, "session-e")).unwrap();
-    let mut lqr = rig::policy::by_name("lqr").unwrap();
+    let mut lqr = rig::policy_by_name("lqr").unwrap();
     s.start_episode().unwrap();
     let mut steps = 0;
     let ended = loop {
@@ -163,7 +163,7 @@ fn interrupt_stops_the_episode_in_the_next_cycle() {
     };
     assert_eq!(ended.0.reason(), &StopReason::UserStop);
     assert_eq!(ended.0.cycles, 301);
-    let last = *log::read(&ended.1).unwrap().records.last().unwrap();
+    let last = *rig::read_log(&ended.1).unwrap().records.last().unwrap();
     assert!(last.has(flags::STOP) && last.command == 0.0 && last.cycle == 300);
 }
 

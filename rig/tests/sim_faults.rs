@@ -11,16 +11,16 @@ use std::time::Duration;
 
 use common::*;
 use env_core::{Batch, Profile, Scenario};
-use rig::host::{HostConfig, StopReason};
-use rig::log::flags;
-use rig::policy::Policy;
-use rig::sim::{SimSpec, Stall};
+use rig::{HostConfig, StopReason};
+use rig::flags;
+use rig::Policy;
+use rig::{SimSpec, Stall};
 
 fn spec(q: &str) -> SimSpec {
     q.parse().unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn cycles(o: &SimOutcome) -> Vec<rig::log::Record> {
+fn cycles(o: &SimOutcome) -> Vec<rig::Record> {
     o.log.records.iter().filter(|r| r.has(flags::CYCLE)).copied().collect()
 }
 
@@ -39,7 +39,7 @@ fn lqr_balances_30_s_every_cycle_logged_and_the_csv_replays_bit_for_bit() {
     assert_eq!(c.len() as u64, rep.cycles);
     assert!(c.iter().enumerate().all(|(i, r)| r.cycle == i as u64));
     // Replay the CSV's u column through the simulator from the same start.
-    let csv = rig::log::to_csv(&o.log).unwrap();
+    let csv = rig::log_to_csv(&o.log).unwrap();
     let mut batch = Batch::new(Profile::report_rig(), Scenario::default(), 1, 0).unwrap();
     let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').take(6).map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 6001);
@@ -174,7 +174,7 @@ fn ctrl_c_stops_in_the_next_cycle() {
 
 /// A policy that takes `compute` of (virtual) time per call.
 struct Slow {
-    clock: std::sync::Arc<rig::sim::SimClock>,
+    clock: std::sync::Arc<rig::SimClock>,
     compute: Duration,
 }
 
@@ -192,13 +192,13 @@ impl Policy for Slow {
     }
 }
 
-fn run_slow(spec: &SimSpec, compute_ms: u64, cfg: &HostConfig) -> (rig::host::RunReport, rig::log::LogContents) {
-    let mut sim = rig::sim::Sim::start(spec).unwrap();
+fn run_slow(spec: &SimSpec, compute_ms: u64, cfg: &HostConfig) -> (rig::RunReport, rig::LogContents) {
+    let mut sim = rig::Sim::start(spec).unwrap();
     let mut p = Slow { clock: sim.clock.clone(), compute: Duration::from_millis(compute_ms) };
     let mut recs = Vec::new();
-    let rep = rig::host::run(&mut sim.host_link, &model(), &mut p, cfg, Some(&mut recs), &AtomicBool::new(false), &mut |_| {}).unwrap();
-    let meta = rig::log::Meta::new();
-    (rep, rig::log::parse(&rig::log::encode(&meta, &recs)).unwrap())
+    let rep = rig::run_loop(&mut sim.host_link, &model(), &mut p, cfg, Some(&mut recs), &AtomicBool::new(false), &mut |_| {}).unwrap();
+    let meta = rig::Meta::new();
+    (rep, rig::parse_log(&rig::encode_log(&meta, &recs)).unwrap())
 }
 
 #[test]
@@ -222,9 +222,9 @@ fn the_deadline_follows_the_control_period() {
     let mut p = env_core::Profile::report_rig();
     p.set("rig.control_period_s", 0.01).unwrap();
     let m = env_core::Model::from_profile(&p).unwrap();
-    let mut sim = rig::sim::Sim::start(&s).unwrap();
+    let mut sim = rig::Sim::start(&s).unwrap();
     let mut policy = Slow { clock: sim.clock.clone(), compute: Duration::from_millis(3) };
-    let rep = rig::host::run(&mut sim.host_link, &m, &mut policy, &HostConfig::new(1.0), None, &AtomicBool::new(false), &mut |_| {}).unwrap();
+    let rep = rig::run_loop(&mut sim.host_link, &m, &mut policy, &HostConfig::new(1.0), None, &AtomicBool::new(false), &mut |_| {}).unwrap();
     assert_eq!(rep.reason(), &StopReason::Completed, "{}", rep.reason());
     assert_eq!(rep.deadline_misses, 0);
     assert_eq!(rep.cycles, 101);

@@ -22,11 +22,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use rig::host::{HostConfig, StopReason};
-use rig::log::{self, flags, Record};
-use rig::policy::Policy;
-use rig::sim::{Sim, SimClock, SimSpec, Stall};
-use rig::virtual_rig::Dice;
+use rig::{HostConfig, StopReason};
+use rig::{flags, Record};
+use rig::Policy;
+use rig::{Sim, SimClock, SimSpec, Stall};
+use rig::Dice;
 
 /// One seed's schedule.
 #[derive(Debug, Clone)]
@@ -149,7 +149,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     let mut policy = Scripted { lqr: common::lqr(), clock: sim.clock.clone(), s: s.clone(), calls: 0, stop: stop.clone() };
     let cfg = HostConfig::new(s.seconds);
     let mut recs: Vec<Record> = Vec::new();
-    let rep = rig::host::run(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {}).map_err(|e| e.to_string())?;
+    let rep = rig::run_loop(&mut sim.host_link, &model, &mut policy, &cfg, Some(&mut recs), &stop, &mut |_| {}).map_err(|e| e.to_string())?;
     let end_s = sim.clock.as_ref().now_s();
     // No hang: the run ends within its length plus the stalls and the connect timeout.
     let budget = s.seconds + 3.0 + s.spec.stalls.iter().map(|x| x.length_s).sum::<f64>();
@@ -159,8 +159,8 @@ fn check_seed(seed: u64) -> Result<(), String> {
     sim.run_rig_for(0.05);
     let rig = sim.rig_episodes().into_iter().next().ok_or("the rig served no episode")?;
     // The log: every record's CRC holds, every cycle is there, the stop is last.
-    let meta = rig::host::run_meta(&model, &policy, "sim://", "report-rig", &cfg);
-    let l = log::parse(&log::encode(&meta, &recs)).map_err(|e| e.to_string())?;
+    let meta = rig::run_meta(&model, &policy, "sim://", "report-rig", &cfg);
+    let l = rig::parse_log(&rig::encode_log(&meta, &recs)).map_err(|e| e.to_string())?;
     if l.corrupt != 0 || l.records.len() != recs.len() {
         return Err(format!("log: {} corrupt records", l.corrupt));
     }
@@ -177,7 +177,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     }
     check_reason(rep.reason(), &s, &cycles, &cfg)?;
     check_rig_side(&rig, last, &recs)?;
-    check_csv_replays(&s, &rig, &log::to_csv(&l).map_err(|e| e.to_string())?)
+    check_csv_replays(&s, &rig, &rig::log_to_csv(&l).map_err(|e| e.to_string())?)
 }
 
 /// One sensor reading the rig sent, replayed: tick, encoder count, ADC code.
@@ -190,7 +190,7 @@ struct Replayed {
 /// sensor model, the same seed) from the commands the rig latched and the
 /// states a person's hands set, and returns every tick's raw reading as the
 /// rig's sensor model makes it, the scheduled spike added.
-fn replay_readings(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord) -> Result<Vec<Replayed>, String> {
+fn replay_readings(s: &Schedule, rig: &rig::EpisodeRecord) -> Result<Vec<Replayed>, String> {
     let cfg = &s.spec.rig;
     let mut batch = env_core::Batch::new(cfg.profile.clone(), cfg.scenario.clone(), 1, cfg.seed).map_err(|e| e.to_string())?;
     let model = batch.slot(0).model;
@@ -224,10 +224,10 @@ fn replay_readings(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord) -> Resul
 /// the replayed tick's (`sensor_seq` is tick + 1), its `x` and `theta` their
 /// conversion, and its `u` the command the rig latched for the next tick;
 /// the rows are the distinct samples the host received, in order.
-fn check_csv_replays(s: &Schedule, rig: &rig::virtual_rig::EpisodeRecord, csv: &str) -> Result<(), String> {
+fn check_csv_replays(s: &Schedule, rig: &rig::EpisodeRecord, csv: &str) -> Result<(), String> {
     let replay = replay_readings(s, rig)?;
     let model = common::model();
-    let convert = rig::convert::RawToObservation::new(&model, Default::default()).map_err(|e| e.to_string())?;
+    let convert = rig::RawToObservation::new(&model, Default::default()).map_err(|e| e.to_string())?;
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().ok_or("csv: empty")?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("csv: no column {name}"));
@@ -280,7 +280,7 @@ fn check_reason(reason: &StopReason, s: &Schedule, cycles: &[&Record], cfg: &Hos
     }
     let last = cycles.last().unwrap();
     match reason {
-        StopReason::SoftLimit { .. } if last.obs[0].abs() < cfg.soft_limit_m && last.status & rig::protocol::status::SOFT_LIMIT == 0 => {
+        StopReason::SoftLimit { .. } if last.obs[0].abs() < cfg.soft_limit_m && last.status & rig::status::SOFT_LIMIT == 0 => {
             Err("soft-limit stop inside the limit".into())
         }
         StopReason::PolicyFailed { .. } if s.nan_from.is_none() => Err("policy failure without a failing policy".into()),
@@ -292,7 +292,7 @@ fn check_reason(reason: &StopReason, s: &Schedule, cycles: &[&Record], cfg: &Hos
 
 /// On the rig: once the stop command is latched the output is zero, and
 /// the watchdog zeroes it within 3 periods of the host's last command.
-fn check_rig_side(rig: &rig::virtual_rig::EpisodeRecord, last: &Record, recs: &[Record]) -> Result<(), String> {
+fn check_rig_side(rig: &rig::EpisodeRecord, last: &Record, recs: &[Record]) -> Result<(), String> {
     let first_stop_seq = last.command_seq.saturating_sub(2);
     if let Some(t) = rig.latched_seq.iter().position(|&q| q >= first_stop_seq && q != 0) {
         if let Some(k) = rig.latched_command[t..].iter().position(|&u| u != 0.0) {
@@ -323,7 +323,7 @@ trait NowS {
 
 impl NowS for SimClock {
     fn now_s(&self) -> f64 {
-        rig::clock::Clock::now(self).as_secs_f64()
+        rig::Clock::now(self).as_secs_f64()
     }
 }
 

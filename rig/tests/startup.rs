@@ -10,10 +10,10 @@ use std::sync::atomic::AtomicBool;
 
 use common::*;
 use env_core::{EffectId, InitialState, Profile, Scenario};
-use rig::host::{self, StopReason};
-use rig::protocol::{status, FaultCode, SensorFrame};
-use rig::startup::{self, Homing, Stage, Startup, StartupConfig, StartupError};
-use rig::virtual_rig::VirtualRigConfig;
+use rig::StopReason;
+use rig::{status, FaultCode, SensorFrame};
+use rig::{Homing, Stage, Startup, StartupConfig, StartupError};
+use rig::VirtualRigConfig;
 
 fn frame(counts: i32, adc: i32) -> SensorFrame {
     SensorFrame { encoder_counts: counts, adc_angle_code: adc, amp_readback_code: 0, latched_set_point_code: 0, command_seq: 0, status: 0, fault: FaultCode::None }
@@ -216,9 +216,9 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     rig_cfg.faults.assist_after_s = Some(12.0);
     // In virtual time: about 40 s of start-up in well under a second, and
     // no stall of this machine in it.
-    let mut spec = rig::sim::SimSpec::new();
+    let mut spec = rig::SimSpec::new();
     spec.rig = rig_cfg;
-    let mut sim = rig::sim::Sim::start(&spec).unwrap();
+    let mut sim = rig::Sim::start(&spec).unwrap();
     let model = env_core::Model::from_profile(&profile).unwrap();
     let link = &mut sim.host_link;
     let clock = link.clock();
@@ -226,7 +226,7 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     let mut stages = Vec::new();
     let t0 = clock.now();
     let cfg = StartupConfig { timeout_rest_s: 40.0, timeout_in_range_s: 10.0, ..Default::default() };
-    let cal = startup::run(link, &model, cfg, &stop, &mut |s| {
+    let cal = rig::run_startup(link, &model, cfg, &stop, &mut |s| {
         println!("{:6.2} s: {s:?}", (clock.now() - t0).as_secs_f64());
         stages.push(s)
     })
@@ -252,10 +252,10 @@ fn full_start_up_on_the_virtual_rig_then_balance() {
     // ADC step), averaging out what was left of the swing.
     assert!((cal.angle_offset_rad - 0.03).abs() < 0.001, "offset {}", cal.angle_offset_rad);
     // The balancing loop takes over with that calibration.
-    let mut cfg = rig::host::HostConfig::new(3.0);
+    let mut cfg = rig::HostConfig::new(3.0);
     cfg.calibration = cal;
     let mut policy = lqr();
-    let rep = host::run(link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap();
+    let rep = rig::run_loop(link, &model, policy.as_mut(), &cfg, None, &stop, &mut |_| {}).unwrap();
     assert_eq!(rep.reason(), &StopReason::Completed, "{}", rep.reason());
     assert!(rep.max_abs_theta_rad < 0.1, "max |theta| {}", rep.max_abs_theta_rad);
     let ep = sim.rig_episodes();

@@ -9,13 +9,13 @@ mod common;
 use std::sync::atomic::AtomicBool;
 
 use common::*;
-use rig::host::{HostConfig, StopReason};
-use rig::log::flags;
-use rig::policy::{Policy, Tracking};
-use rig::sim::SimSpec;
+use rig::{HostConfig, StopReason};
+use rig::flags;
+use rig::{Policy, Tracking};
+use rig::SimSpec;
 
 /// RMS of `f` over the cycles of the run's last `skip_s`-trimmed part.
-fn rms_over(o: &SimOutcome, skip_s: f64, f: impl Fn(&rig::log::Record) -> f64) -> f64 {
+fn rms_over(o: &SimOutcome, skip_s: f64, f: impl Fn(&rig::Record) -> f64) -> f64 {
     let v: Vec<f64> = o.log.records.iter().filter(|r| r.has(flags::CYCLE) && r.t_s >= skip_s).map(f).collect();
     (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt()
 }

@@ -6,11 +6,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use env_core::{Batch, Model, Profile, Scenario};
-use rig::host::{self, HostConfig, RunReport};
-use rig::log::{self, LogContents, LogWriter};
-use rig::policy::Policy;
-use rig::transport::{Link, Transport, UdpTransport};
-use rig::virtual_rig::{self, EpisodeRecord, VirtualRigConfig};
+use rig::{HostConfig, RunReport};
+use rig::{LogContents, LogWriter};
+use rig::Policy;
+use rig::{Link, Transport, UdpTransport};
+use rig::{EpisodeRecord, VirtualRigConfig};
 
 /// Real-time tests share two cores: one at a time.
 static REAL_TIME: Mutex<()> = Mutex::new(());
@@ -66,18 +66,18 @@ pub fn run_with(
         }
     };
     let rig_stop = Arc::new(AtomicBool::new(false));
-    let rig = virtual_rig::spawn(rig_cfg, rig_side, rig_stop.clone());
+    let rig = rig::spawn_virtual_rig(rig_cfg, rig_side, rig_stop.clone());
     let model = model();
     let path = temp_path(&format!("{name}.log"));
-    let meta = host::run_meta(&model, policy, "test", "report-rig", host_cfg);
+    let meta = rig::run_meta(&model, policy, "test", "report-rig", host_cfg);
     let mut writer = LogWriter::create(&path, &meta).unwrap();
     let mut link = Link::new(host_side);
-    let report = host::run(&mut link, &model, policy, host_cfg, Some(&mut writer), &stop, &mut |_| {}).unwrap();
+    let report = rig::run_loop(&mut link, &model, policy, host_cfg, Some(&mut writer), &stop, &mut |_| {}).unwrap();
     writer.finish().unwrap();
     // The rig ends its episode a second after the host went quiet.
     let episodes = rig.join().unwrap().unwrap();
     rig_stop.store(true, Ordering::Relaxed);
-    let log = log::read(&path).unwrap();
+    let log = rig::read_log(&path).unwrap();
     println!("{name}: {} after {} cycles; period error {}", report.reason(), report.cycles, report.period_error.summary());
     Outcome { report, log, rig: episodes.into_iter().next().expect("the rig served one episode") }
 }
@@ -105,14 +105,14 @@ impl<F: FnMut(&[f64; 4]) -> f64 + Send> Policy for FnPolicy<F> {
 }
 
 pub fn lqr() -> Box<dyn Policy> {
-    rig::policy::by_name("lqr").unwrap()
+    rig::policy_by_name("lqr").unwrap()
 }
 
 /// Checks that hold after every safety stop: the last record is the stop
 /// cycle, its command is zero with the motor disabled, every cycle up to it
 /// is in the log, and once the rig latched the stop command it output zero.
 pub fn assert_clean_stop(o: &Outcome) {
-    use rig::log::flags;
+    use rig::flags;
     let cycles: Vec<_> = o.log.records.iter().filter(|r| r.has(flags::CYCLE)).collect();
     assert!(!cycles.is_empty());
     for (i, r) in cycles.iter().enumerate() {
@@ -166,20 +166,20 @@ pub struct SimOutcome {
     pub report: RunReport,
     pub log: LogContents,
     pub rig: EpisodeRecord,
-    pub sim: rig::sim::Sim,
+    pub sim: rig::Sim,
 }
 
 /// Runs `policy` with `host_cfg` against the simulated rig `spec`, in
 /// virtual time: no real clock is read, so the machine's load changes nothing.
-pub fn run_sim(spec: &rig::sim::SimSpec, policy: &mut dyn Policy, host_cfg: &HostConfig, stop: &AtomicBool) -> SimOutcome {
-    let mut sim = rig::sim::Sim::start(spec).unwrap_or_else(|e| panic!("{e}"));
+pub fn run_sim(spec: &rig::SimSpec, policy: &mut dyn Policy, host_cfg: &HostConfig, stop: &AtomicBool) -> SimOutcome {
+    let mut sim = rig::Sim::start(spec).unwrap_or_else(|e| panic!("{e}"));
     let model = model();
-    let mut records: Vec<rig::log::Record> = Vec::new();
-    let meta = host::run_meta(&model, policy, "sim://", "report-rig", host_cfg);
-    let report = host::run(&mut sim.host_link, &model, policy, host_cfg, Some(&mut records), stop, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let mut records: Vec<rig::Record> = Vec::new();
+    let meta = rig::run_meta(&model, policy, "sim://", "report-rig", host_cfg);
+    let report = rig::run_loop(&mut sim.host_link, &model, policy, host_cfg, Some(&mut records), stop, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
     // The rig's watchdog and end of episode, with the host silent.
     sim.run_rig_for(0.1);
-    let log = log::parse(&log::encode(&meta, &records)).unwrap();
+    let log = rig::parse_log(&rig::encode_log(&meta, &records)).unwrap();
     let rig = sim.rig_episodes().into_iter().next().expect("the rig served an episode");
     SimOutcome { report, log, rig, sim }
 }

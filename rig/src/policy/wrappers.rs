@@ -1,74 +1,9 @@
-//! What the host loop asks for a command: the [`Policy`] trait.
-//!
-//! A Rust controller from `baselines` is wrapped by [`ControllerPolicy`];
-//! a Python callable (a stable-baselines3 model's `predict`) plugs in by
-//! implementing the same trait in the Python bindings.
+//! Policies made from another: with another operating range, or balancing
+//! about a moving set-point.
 
-use baselines::controllers::{Controller, ReportCase};
-
-use crate::Error;
-
-pub trait Policy: Send {
-    /// The amplifier command (A or V) for a measured observation
-    /// `[x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]`.
-    fn act(&mut self, obs: &[f64; 4]) -> f64;
-    /// The same, told the run's time `t_s` (s since the first cycle, by
-    /// the schedule): for policies whose task depends on time (a tracking
-    /// reference). The loop calls this one.
-    fn act_at(&mut self, obs: &[f64; 4], _t_s: f64) -> f64 {
-        self.act(obs)
-    }
-    /// Whether the last `act` gave no answer of its own in time (it held
-    /// its previous command): the loop counts that cycle as a missed deadline.
-    fn answer_was_late(&self) -> bool {
-        false
-    }
-    /// Called once before the first cycle of a run.
-    fn reset(&mut self) {}
-    fn name(&self) -> String;
-    /// The run stops when |theta| leaves this range (rad): the policy was
-    /// not made for angles beyond it.
-    fn operating_range_rad(&self) -> f64;
-}
-
-/// A `baselines` controller as a policy.
-pub struct ControllerPolicy {
-    pub controller: Box<dyn Controller>,
-    pub range_rad: f64,
-}
-
-impl Policy for ControllerPolicy {
-    fn act(&mut self, obs: &[f64; 4]) -> f64 {
-        self.controller.command(obs)
-    }
-    fn reset(&mut self) {
-        self.controller.reset()
-    }
-    fn name(&self) -> String {
-        self.controller.name()
-    }
-    fn operating_range_rad(&self) -> f64 {
-        self.range_rad
-    }
-}
-
-/// The operating range of the report's balancing LQR, rad (about 29 deg).
-pub const LQR_RANGE_RAD: f64 = 0.5;
-
-/// A policy by its command-line name: `lqr` is the report's best controller
-/// (Table 7, current drive, dead-zone compensated); the Table 7 case names
-/// (`lqr-current-filtered`, ...) pick the others.
-pub fn by_name(name: &str) -> crate::Result<Box<dyn Policy>> {
-    let case = if name == "lqr" {
-        ReportCase::CurrentDeadZone
-    } else {
-        *ReportCase::ALL.iter().find(|c| c.name() == name).ok_or_else(|| {
-            let names: Vec<_> = ReportCase::ALL.iter().map(|c| c.name()).collect();
-            Error::Policy(format!("unknown policy `{name}`: expected lqr or one of {}", names.join(", ")))
-        })?
-    };
-    Ok(Box::new(ControllerPolicy { controller: Box::new(case.controller()), range_rad: LQR_RANGE_RAD }))
-}
+use crate::check::{above, within, MAX_SECONDS};
+use crate::error::Result;
+use crate::policy::interface::Policy;
 
 /// A policy with another operating range (`deploy --angle-range`). All
 /// else is the inner policy's, `act_at` (a time-dependent task) and
@@ -76,6 +11,15 @@ pub fn by_name(name: &str) -> crate::Result<Box<dyn Policy>> {
 pub struct WithRange {
     pub inner: Box<dyn Policy>,
     pub range_rad: f64,
+}
+
+impl WithRange {
+    /// `inner` with the operating range `range_rad`, finite and in (0, pi]
+    /// (a pendulum past pi is on its way down), or an error naming `field`.
+    pub fn checked(inner: Box<dyn Policy>, field: &str, range_rad: f64) -> Result<WithRange> {
+        let range_rad = above(field, range_rad, 0.0, std::f64::consts::PI, "rad")?;
+        Ok(WithRange { inner, range_rad })
+    }
 }
 
 impl Policy for WithRange {
@@ -117,9 +61,9 @@ impl Tracking {
     /// The inner policy tracking `amplitude_m sin(2 pi t / period_s)`; each
     /// number finite and in range ([`env_core::task::TRACK_SINE_MAX_AMPLITUDE_M`],
     /// [`env_core::task::TRACK_SINE_MIN_PERIOD_S`]), or an error naming `field`.
-    pub fn new(inner: Box<dyn Policy>, field: &str, amplitude_m: f64, period_s: f64) -> crate::Result<Tracking> {
-        let amplitude_m = crate::check::above(&format!("{field} amplitude"), amplitude_m, 0.0, env_core::task::TRACK_SINE_MAX_AMPLITUDE_M, "m")?;
-        let period_s = crate::check::within(&format!("{field} period"), period_s, env_core::task::TRACK_SINE_MIN_PERIOD_S, crate::check::MAX_SECONDS, "s")?;
+    pub fn new(inner: Box<dyn Policy>, field: &str, amplitude_m: f64, period_s: f64) -> Result<Tracking> {
+        let amplitude_m = above(&format!("{field} amplitude"), amplitude_m, 0.0, env_core::task::TRACK_SINE_MAX_AMPLITUDE_M, "m")?;
+        let period_s = within(&format!("{field} period"), period_s, env_core::task::TRACK_SINE_MIN_PERIOD_S, MAX_SECONDS, "s")?;
         Ok(Tracking { inner, reference: env_core::Reference { amplitude_m, period_s } })
     }
 

@@ -27,159 +27,19 @@
 //! `WaitAtRest` (swing-up).
 //!
 //! The machine is pure logic ([`Startup::step`] per sensor frame);
-//! [`run`] drives it over a link.
+//! `run_startup` ([`crate::startup::drive`]) drives it over a link.
 
 use std::f64::consts::PI;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use env_core::sensors::wrap_angle;
 use env_core::Model;
 
-use crate::convert::{AmpCoding, Calibration, RawToObservation};
-use crate::protocol::{status, CommandFrame, Message, SensorFrame};
-use crate::transport::Link;
-use crate::Error;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stage {
-    CheckSensors,
-    CheckSigns,
-    HomePlus,
-    HomeMinus,
-    Centre,
-    WaitAtRest,
-    ReZero,
-    WaitInRange,
-    Ready,
-}
-
-impl Stage {
-    /// What the stage does, and what it needs from a person at the rig.
-    pub fn describe(&self) -> &'static str {
-        match self {
-            Stage::CheckSensors => "checking the sensor frames",
-            Stage::CheckSigns => "sign check: a short current pulse each way (keep clear of the cart)",
-            Stage::HomePlus => "homing: driving slowly to the + soft-limit switch",
-            Stage::HomeMinus => {
-                "homing: driving slowly to the - soft-limit switch \
-                 (if the switch cut the motor, push the cart back inside by hand)"
-            }
-            Stage::Centre => "centring the cart slowly (if it stands beyond a switch, push it back inside)",
-            Stage::WaitAtRest => "waiting for the pendulum to hang at rest (steady it by hand to speed this up)",
-            Stage::ReZero => "re-zeroing the angle",
-            Stage::WaitInRange => "bring the pendulum up into the policy's range and hold it there",
-            Stage::Ready => "ready",
-        }
-    }
-}
-
-/// How start-up finds the encoder count at the track centre.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Homing {
-    /// Drive to both soft-limit switches; the zero is their midpoint.
-    Switches,
-    /// Take `StartupConfig::encoder_zero_counts` as it is (a zero found
-    /// earlier, or a cart that stood at the centre mark at power-up).
-    Configured,
-}
-
-impl std::str::FromStr for Homing {
-    type Err = Error;
-    fn from_str(s: &str) -> crate::Result<Self> {
-        match s {
-            "switches" => Ok(Homing::Switches),
-            "configured" => Ok(Homing::Configured),
-            _ => Err(Error::config("homing", format!("must be \"switches\" or \"configured\", got {s:?}"))),
-        }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct StartupConfig {
-    /// Seconds each stage may take before start-up fails, by stage.
-    pub timeout_check_s: f64,
-    pub timeout_signs_s: f64,
-    /// Per homing direction; it includes waiting for a person to push the
-    /// cart back from beyond a switch that cut the motor.
-    pub timeout_home_s: f64,
-    pub timeout_centre_s: f64,
-    pub timeout_rest_s: f64,
-    pub timeout_in_range_s: f64,
-    /// Current of the sign pulses and of centring, A: above the rail's
-    /// breakaway (2.51 A on the report's rig), well below the limit. Under
-    /// current drive it is the command.
-    pub probe_current_a: f64,
-    /// The same push under voltage drive, V: the command is in volts there,
-    /// and 3 "A" sent as 3 V is another push altogether (at standstill a
-    /// voltage V drives V / R amperes). `None`: voltage start-up is refused.
-    pub probe_voltage_v: Option<f64>,
-    /// Length of each sign pulse, s.
-    pub probe_s: f64,
-    pub centre_tolerance_m: f64,
-    pub homing: Homing,
-    /// Speed of homing and centring, m/s: a switch edge is found to within
-    /// one period of travel.
-    pub slow_speed_m_s: f64,
-    /// The distance between the switch edges may differ from the model's
-    /// `2 * soft_limit_m` by this much, m.
-    pub home_span_tolerance_m: f64,
-    /// At rest: the angle stays within this band and the cart stands
-    /// (|x_dot| below `rest_x_dot_m_s`) for `rest_hold_periods` periods
-    /// of the hanging pendulum's swing.
-    pub rest_band_rad: f64,
-    pub rest_x_dot_m_s: f64,
-    pub rest_hold_periods: u32,
-    /// At rest: the mean angles over the first and the last swing period
-    /// of the hold differ by at most this, rad (a swing averages out over
-    /// whole periods; a creep towards the rest angle does not).
-    pub rest_drift_rad: f64,
-    /// The re-zero averages over this many whole swing periods, so that a
-    /// swing left within the rest band averages out.
-    pub rezero_periods: u32,
-    /// Balancing: |theta| within this for `in_range_hold_s` (None: skip the stage).
-    pub in_range_rad: Option<f64>,
-    pub in_range_hold_s: f64,
-    /// The encoder count at the track centre with `Homing::Configured`.
-    pub encoder_zero_counts: i64,
-    /// The potentiometer offset to start from, rad (the re-zero refines it).
-    pub angle_offset_rad: f64,
-    /// A reset between episodes, with the rig already checked and
-    /// calibrated: skip the sign pulses and the re-zero, keep
-    /// `angle_offset_rad`, centre the cart, then wait in range (balancing)
-    /// or at rest (swing-up).
-    pub quick: bool,
-}
-
-impl Default for StartupConfig {
-    fn default() -> Self {
-        StartupConfig {
-            timeout_check_s: 1.0,
-            timeout_signs_s: 2.0,
-            timeout_home_s: 120.0,
-            timeout_centre_s: 60.0,
-            timeout_rest_s: 60.0,
-            timeout_in_range_s: 120.0,
-            probe_current_a: 3.0,
-            probe_voltage_v: None,
-            probe_s: 0.15,
-            centre_tolerance_m: 0.01,
-            homing: Homing::Switches,
-            slow_speed_m_s: 0.1,
-            home_span_tolerance_m: 0.01,
-            rest_band_rad: 0.01,
-            rest_x_dot_m_s: 1e-9,
-            rest_hold_periods: 2,
-            rest_drift_rad: 5e-4,
-            rezero_periods: 2,
-            in_range_rad: Some(0.1),
-            in_range_hold_s: 0.2,
-            encoder_zero_counts: 0,
-            angle_offset_rad: 0.0,
-            quick: false,
-        }
-    }
-}
+use crate::check::above;
+use crate::convert::{Calibration, RawToObservation, FULL_SCALE_CODE};
+use crate::error::{Error, StartupError};
+use crate::link::frames::{status, FaultCode, SensorFrame};
+use crate::stage::Stage;
+use crate::startup::config::{Homing, StartupConfig};
 
 /// What the machine asks of the amplifier this period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -193,57 +53,6 @@ pub struct Action {
 const SPEED_WINDOW: usize = 21;
 
 const IDLE: Action = Action { command: 0.0, enable: false };
-
-/// Why start-up stopped.
-#[derive(Debug, Clone, PartialEq)]
-pub enum StartupError {
-    Timeout { stage: Stage, seconds: f64 },
-    EncoderReversed { counts: i64 },
-    PotentiometerReversed { delta_rad: f64 },
-    NoMotion { counts: i64 },
-    HomingSpan { measured_m: f64, expected_m: f64 },
-    /// The sign check found the cart beyond a soft-limit switch (motor cut).
-    BeyondSwitch,
-    SensorFault(String),
-    /// The configuration cannot work on this rig (named field, range).
-    Config(String),
-    Stopped,
-    Link(String),
-}
-
-impl std::fmt::Display for StartupError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StartupError::Timeout { stage, seconds } => write!(f, "start-up: stage {stage:?} did not finish within {seconds} s"),
-            StartupError::EncoderReversed { counts } => {
-                write!(f, "start-up: encoder reversed: a positive current moved it {counts} counts")
-            }
-            StartupError::PotentiometerReversed { delta_rad } => write!(
-                f,
-                "start-up: potentiometer reversed: pushing the cart moved the hanging pendulum by {delta_rad:+.4} rad, against the model"
-            ),
-            StartupError::NoMotion { counts } => {
-                write!(f, "start-up: the cart did not move under the probe current ({counts} counts): motor or amplifier off?")
-            }
-            StartupError::HomingSpan { measured_m, expected_m } => write!(
-                f,
-                "start-up: homing: the soft-limit switches are {measured_m:.4} m apart by the encoder, \
-                 the profile says {expected_m:.4} m: wrong encoder scale (encoder_m_per_count) or a misplaced switch"
-            ),
-            StartupError::BeyondSwitch => write!(
-                f,
-                "start-up: the cart stands beyond a soft-limit switch, where the motor is cut: \
-                 push it back inside the +-0.5 m marks and start again"
-            ),
-            StartupError::SensorFault(s) => write!(f, "start-up: sensor check failed: {s}"),
-            StartupError::Config(s) => write!(f, "start-up: {s}"),
-            StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C)"),
-            StartupError::Link(e) => write!(f, "start-up: link error: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for StartupError {}
 
 /// The start-up state machine.
 pub struct Startup {
@@ -281,12 +90,12 @@ pub struct Startup {
 /// The probe push as an amplifier command: amperes under current drive,
 /// the configured volts under voltage drive (or a clear refusal), checked
 /// against the amplifier's limit.
-fn probe_command(model: &Model, cfg: &StartupConfig) -> crate::Result<f64> {
+fn probe_command(model: &Model, cfg: &StartupConfig) -> crate::error::Result<f64> {
     let limit = model.amp.limit;
     match model.actuation {
-        env_core::Actuation::Current => crate::check::above("probe_current_a", cfg.probe_current_a, 0.0, limit, "A (the amplifier limit)"),
+        env_core::Actuation::Current => above("probe_current_a", cfg.probe_current_a, 0.0, limit, "A (the amplifier limit)"),
         env_core::Actuation::Voltage => match cfg.probe_voltage_v {
-            Some(v) => crate::check::above("probe_voltage_v", v, 0.0, limit, "V (the amplifier limit)"),
+            Some(v) => above("probe_voltage_v", v, 0.0, limit, "V (the amplifier limit)"),
             None => Err(Error::config(
                 "probe_voltage_v",
                 format!(
@@ -301,7 +110,7 @@ fn probe_command(model: &Model, cfg: &StartupConfig) -> crate::Result<f64> {
 }
 
 impl Startup {
-    pub fn new(model: &Model, cfg: StartupConfig) -> crate::Result<Startup> {
+    pub fn new(model: &Model, cfg: StartupConfig) -> crate::error::Result<Startup> {
         // Ask the model which way theta goes: hanging, at rest, cart pushed +x.
         let (_, th_dd) = model.body.accelerations(PI, 0.0, 1.0);
         let calibration = Calibration { encoder_zero_counts: cfg.encoder_zero_counts, angle_offset_rad: cfg.angle_offset_rad };
@@ -508,10 +317,10 @@ impl Startup {
     /// Ten clean frames: no fault but the watchdog's (the rig was idle), no
     /// railed ADC.
     fn check_sensors(&mut self, f: &SensorFrame, counts: i64, th: f64) -> Result<Action, StartupError> {
-        if f.status & status::FAULT != 0 && f.fault != crate::protocol::FaultCode::Watchdog {
+        if f.status & status::FAULT != 0 && f.fault != FaultCode::Watchdog {
             return Err(StartupError::SensorFault(format!("rig reports fault {:?}", f.fault)));
         }
-        if f.adc_angle_code.unsigned_abs() >= crate::convert::FULL_SCALE_CODE as u32 {
+        if f.adc_angle_code.unsigned_abs() >= FULL_SCALE_CODE as u32 {
             return Err(StartupError::SensorFault(format!("ADC railed at code {}", f.adc_angle_code)));
         }
         self.held += 1;
@@ -633,82 +442,5 @@ impl Startup {
             self.next(Stage::Ready);
         }
         IDLE
-    }
-}
-
-/// Runs start-up over `link` (on its clock), one step per sensor frame,
-/// until `Ready`; returns the calibration for the host loop. On every
-/// error the motor is zeroed and disabled first ([`crate::host::safe_stop`],
-/// three times, as the host loop does), a link error included.
-pub fn run(
-    link: &mut Link,
-    model: &Model,
-    cfg: StartupConfig,
-    stop: &AtomicBool,
-    on_stage: &mut dyn FnMut(Stage),
-) -> Result<Calibration, StartupError> {
-    let r = drive(link, model, cfg, stop, on_stage);
-    if r.is_err() {
-        crate::host::safe_stop(link, 0);
-    }
-    r
-}
-
-/// How long start-up goes without a sensor frame before it says hello
-/// again, and before it gives up.
-const HELLO_AFTER: Duration = Duration::from_millis(500);
-const NO_FRAMES_FOR: Duration = Duration::from_secs(2);
-
-fn drive(
-    link: &mut Link,
-    model: &Model,
-    cfg: StartupConfig,
-    stop: &AtomicBool,
-    on_stage: &mut dyn FnMut(Stage),
-) -> Result<Calibration, StartupError> {
-    let coding = AmpCoding::from_model(model).map_err(|e| StartupError::SensorFault(e.to_string()))?;
-    let mut sm = Startup::new(model, cfg).map_err(|e| StartupError::Config(e.to_string()))?;
-    let clock = link.clock();
-    let link_err = |e: std::io::Error| StartupError::Link(e.to_string());
-    let mut got = Vec::new();
-    let mut frames = Vec::new();
-    let mut last_frame = clock.now();
-    let mut last_seq = None;
-    let mut stage = sm.stage;
-    on_stage(stage);
-    link.send(Message::Heartbeat).map_err(link_err)?;
-    loop {
-        if stop.load(Ordering::Relaxed) {
-            return Err(StartupError::Stopped);
-        }
-        frames.clear();
-        link.poll(&mut frames).map_err(link_err)?;
-        let now = clock.now();
-        got.clear();
-        got.extend(frames.drain(..).map(|f| (f, now)));
-        let fresh = crate::host::select_fresh(&got, last_seq);
-        for (s, seq, _, _) in &fresh {
-            last_seq = Some(*seq);
-            let action = sm.step(s)?;
-            let (code, _) = coding.encode(action.command);
-            let msg = Message::Command(CommandFrame { set_point_code: code, enable: action.enable, sensor_seq: *seq });
-            link.send(msg).map_err(link_err)?;
-            if sm.stage != stage {
-                stage = sm.stage;
-                on_stage(stage);
-            }
-            if stage == Stage::Ready {
-                return Ok(sm.calibration);
-            }
-        }
-        if !fresh.is_empty() {
-            last_frame = now;
-        } else if now - last_frame > HELLO_AFTER {
-            link.send(Message::Heartbeat).map_err(link_err)?;
-            if now - last_frame > NO_FRAMES_FOR {
-                return Err(StartupError::SensorFault("no sensor frames for 2 s".into()));
-            }
-        }
-        clock.sleep(Duration::from_micros(300));
     }
 }

@@ -1,4 +1,5 @@
-//! The two links to the rig behind one trait: UDP and serial.
+//! The two real links to the rig behind one trait: UDP and serial (the
+//! simulated link implements the same trait, in the virtual rig's layer).
 //!
 //! Both are used without blocking: the loops sleep to their deadline, then
 //! take whatever has arrived. A datagram transport hands over one datagram
@@ -6,13 +7,7 @@
 
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::Arc;
 use std::time::Duration;
-
-use crate::clock::{Clock, RealClock};
-
-use crate::protocol::{self, Decoder, Frame, MAX_FRAME};
-use crate::Error;
 
 pub trait Transport: Send {
     /// Sends one encoded frame. A link that is gone may drop it silently:
@@ -24,87 +19,6 @@ pub trait Transport: Send {
     fn is_datagram(&self) -> bool;
     /// For messages: `udp://127.0.0.1:9000`, `serial:///dev/ttyACM0`.
     fn describe(&self) -> String;
-}
-
-/// Transport plus decoder plus the clock of the side that holds it:
-/// frames in, frames out, and the time they are stamped and waited with.
-pub struct Link {
-    pub transport: Box<dyn Transport>,
-    pub decoder: Decoder,
-    seq: u32,
-    clock: Arc<dyn Clock>,
-    buf: [u8; 2048],
-}
-
-impl Link {
-    /// A link on this machine's real clock (starting now).
-    pub fn new(transport: Box<dyn Transport>) -> Self {
-        Link::with_clock(transport, RealClock::new())
-    }
-
-    /// A link on `clock` (a simulated one, for the simulated link).
-    pub fn with_clock(transport: Box<dyn Transport>, clock: Arc<dyn Clock>) -> Self {
-        Link { transport, decoder: Decoder::new(), seq: 0, clock, buf: [0; 2048] }
-    }
-
-    /// The clock this side's loops run on.
-    pub fn clock(&self) -> Arc<dyn Clock> {
-        self.clock.clone()
-    }
-
-    /// Microseconds on this side's clock.
-    pub fn now_us(&self) -> u64 {
-        self.clock.now().as_micros() as u64
-    }
-
-    /// Sends a message with the next sequence number; returns that number.
-    pub fn send(&mut self, msg: protocol::Message) -> io::Result<u32> {
-        self.seq = self.seq.wrapping_add(1).max(1);
-        let f = Frame { seq: self.seq, time_us: self.now_us(), msg };
-        self.transport.send(&protocol::encode(&f))?;
-        Ok(self.seq)
-    }
-
-    /// Sends raw bytes (fault injection).
-    pub fn send_raw(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.transport.send(bytes)
-    }
-
-    /// Every valid frame that has arrived, in order of arrival.
-    pub fn poll(&mut self, out: &mut Vec<Frame>) -> io::Result<()> {
-        loop {
-            let n = self.transport.try_recv(&mut self.buf)?;
-            if n == 0 {
-                break;
-            }
-            if self.transport.is_datagram() {
-                self.decoder.clear();
-            }
-            self.decoder.push(&self.buf[..n]);
-            while let Some(f) = self.decoder.next_frame() {
-                out.push(f);
-            }
-        }
-        Ok(())
-    }
-
-    /// Waits up to `timeout` for the first valid frame that `want` accepts.
-    pub fn wait_for(&mut self, timeout: Duration, want: impl Fn(&Frame) -> bool) -> io::Result<Option<Frame>> {
-        let end = self.clock.now() + timeout;
-        let mut frames = Vec::new();
-        loop {
-            frames.clear();
-            self.poll(&mut frames)?;
-            if let Some(f) = frames.into_iter().find(|f| want(f)) {
-                return Ok(Some(f));
-            }
-            frames = Vec::new();
-            if self.clock.now() >= end {
-                return Ok(None);
-            }
-            self.clock.sleep(Duration::from_micros(200));
-        }
-    }
 }
 
 /// Errors that mean "nothing to read now" or "peer not there (yet)".
@@ -252,64 +166,3 @@ impl Transport for SerialTransport {
         format!("serial://{}", self.name)
     }
 }
-
-/// Where the rig is: `udp://HOST:PORT`, `serial:///dev/ttyACM0[?baud=N]`,
-/// or `sim://?KEY=VALUE&...`: a virtual rig in this process, on a
-/// simulated clock and link (see [`crate::sim::SimSpec`]).
-#[derive(Debug, Clone, PartialEq)]
-pub enum RigAddress {
-    Udp(SocketAddr),
-    Serial { path: String, baud: u32 },
-    Sim(Box<crate::sim::SimSpec>),
-}
-
-impl std::str::FromStr for RigAddress {
-    type Err = Error;
-    /// A bad address is an [`Error::Config`] whose field is the address.
-    fn from_str(s: &str) -> crate::Result<Self> {
-        let bad = |message: String| Error::config(format!("rig address {s}"), message);
-        if let Some(rest) = s.strip_prefix("udp://") {
-            let addr = rest.parse::<SocketAddr>().map_err(|e| bad(format!("{e} (expected udp://127.0.0.1:PORT)")))?;
-            Ok(RigAddress::Udp(addr))
-        } else if let Some(rest) = s.strip_prefix("serial://") {
-            let (path, baud) = match rest.split_once("?baud=") {
-                Some((p, b)) => (p, b.parse::<u32>().map_err(|e| bad(format!("baud: {e}")))?),
-                None => (rest, 921_600),
-            };
-            if path.is_empty() {
-                return Err(bad("no device path (expected serial:///dev/ttyACM0)".into()));
-            }
-            Ok(RigAddress::Serial { path: path.to_string(), baud })
-        } else if let Some(rest) = s.strip_prefix("sim://") {
-            Ok(RigAddress::Sim(Box::new(rest.parse::<crate::sim::SimSpec>().map_err(|e| bad(e.to_string()))?)))
-        } else {
-            Err(bad("expected udp://HOST:PORT or serial:///dev/PATH".into()))
-        }
-    }
-}
-
-impl RigAddress {
-    /// The host end's transport (for a real link; `sim://` has none of its
-    /// own: use [`RigAddress::connect`]).
-    pub fn open(&self) -> io::Result<Box<dyn Transport>> {
-        Ok(match self {
-            RigAddress::Udp(a) => Box::new(UdpTransport::connect(*a)?),
-            RigAddress::Serial { path, baud } => Box::new(SerialTransport::open(path, *baud)?),
-            RigAddress::Sim(_) => return Err(io::Error::other("a sim:// rig has no transport of its own: connect() it")),
-        })
-    }
-
-    /// The host's link to the rig, on the rig's clock: the real clock for
-    /// UDP and serial, the simulation's virtual clock for `sim://`. A
-    /// transport that cannot be opened is an [`Error::Link`]; a `sim://`
-    /// spec the virtual rig refuses keeps its own error.
-    pub fn connect(&self) -> crate::Result<Link> {
-        match self {
-            RigAddress::Sim(spec) => crate::sim::Sim::start(spec).map(|s| s.host_link),
-            _ => Ok(Link::new(self.open().map_err(|e| Error::Link(e.to_string()))?)),
-        }
-    }
-}
-
-/// Longest frame, for buffers.
-pub const FRAME_BUF: usize = MAX_FRAME;

@@ -1,4 +1,6 @@
-//! The wire protocol between the host and the rig's I/O bridge.
+//! The frames of the wire protocol between the host and the rig's I/O
+//! bridge: their layout, encoding and decoding (what a frame *means* to each
+//! side is in [`crate::link::protocol`]).
 //!
 //! One frame layout for every transport (UDP datagram or serial byte
 //! stream), documented byte by byte in `docs/rig-protocol.md`:
@@ -12,7 +14,7 @@
 //! a fixed payload length, so a corrupted type or length byte is rejected
 //! before the CRC is even looked at, and every single-bit error is caught.
 //!
-//! Nothing here panics on any input: [`decode`] returns a [`DecodeError`],
+//! Nothing here panics on any input: [`decode_frame`] returns a [`DecodeError`],
 //! and the streaming [`Decoder`] skips garbage and resynchronizes on the next
 //! sync pattern.
 
@@ -21,7 +23,7 @@ use std::fmt;
 /// The two bytes that start every frame.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
 /// Protocol version carried in every frame.
-pub const VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 1;
 /// Sync, version, type, length, sequence number, timestamp.
 pub const HEADER_LEN: usize = 18;
 pub const CRC_LEN: usize = 2;
@@ -209,12 +211,12 @@ impl std::ops::Deref for FrameBytes {
 }
 
 /// Encodes a frame.
-pub fn encode(frame: &Frame) -> FrameBytes {
+pub fn encode_frame(frame: &Frame) -> FrameBytes {
     let mut b = [0u8; MAX_FRAME];
     let t = frame.msg.type_byte();
     let n = payload_len(t).unwrap_or(0);
     b[0..2].copy_from_slice(&SYNC);
-    b[2] = VERSION;
+    b[2] = PROTOCOL_VERSION;
     b[3] = t;
     b[4..6].copy_from_slice(&(n as u16).to_le_bytes());
     b[6..10].copy_from_slice(&frame.seq.to_le_bytes());
@@ -270,7 +272,7 @@ impl fmt::Display for DecodeError {
         match self {
             DecodeError::Incomplete { needed, got } => write!(f, "incomplete frame: {got} of {needed} bytes"),
             DecodeError::BadSync => write!(f, "no sync pattern A5 5A"),
-            DecodeError::BadVersion(v) => write!(f, "protocol version {v}, expected {VERSION}"),
+            DecodeError::BadVersion(v) => write!(f, "protocol version {v}, expected {PROTOCOL_VERSION}"),
             DecodeError::UnknownType(t) => write!(f, "unknown message type 0x{t:02x}"),
             DecodeError::BadLength { type_byte, len } => {
                 write!(f, "payload length {len} does not match message type 0x{type_byte:02x}")
@@ -300,7 +302,7 @@ fn checked_len(bytes: &[u8]) -> Result<usize, DecodeError> {
     if got >= 1 && bytes[0] != SYNC[0] || got >= 2 && bytes[1] != SYNC[1] {
         return Err(DecodeError::BadSync);
     }
-    if got >= 3 && bytes[2] != VERSION {
+    if got >= 3 && bytes[2] != PROTOCOL_VERSION {
         return Err(DecodeError::BadVersion(bytes[2]));
     }
     if got < 6 {
@@ -316,7 +318,7 @@ fn checked_len(bytes: &[u8]) -> Result<usize, DecodeError> {
 }
 
 /// Decodes the frame at the start of `bytes`; returns it and its length.
-pub fn decode(bytes: &[u8]) -> Result<(Frame, usize), DecodeError> {
+pub fn decode_frame(bytes: &[u8]) -> Result<(Frame, usize), DecodeError> {
     let total = checked_len(bytes)?;
     if bytes.len() < total {
         return Err(DecodeError::Incomplete { needed: total, got: bytes.len() });
@@ -414,7 +416,7 @@ impl Decoder {
                 self.skipped_bytes += start as u64;
                 self.buf.drain(..start);
             }
-            match decode(&self.buf) {
+            match decode_frame(&self.buf) {
                 Ok((frame, n)) => {
                     self.buf.drain(..n);
                     return Some(frame);
@@ -453,7 +455,7 @@ mod tests {
 
     #[test]
     fn sensor_frame_layout_matches_the_document() {
-        let b = encode(&sensor());
+        let b = encode_frame(&sensor());
         assert_eq!(b.len(), 44);
         assert_eq!(&b[0..6], &[0xA5, 0x5A, 1, 1, 24, 0]);
         assert_eq!(&b[6..10], &7u32.to_le_bytes());
@@ -465,7 +467,7 @@ mod tests {
     #[test]
     fn stream_decoder_resyncs_after_garbage_and_a_damaged_frame() {
         let f = sensor();
-        let good = encode(&f);
+        let good = encode_frame(&f);
         let mut bad = good.as_slice().to_vec();
         bad[20] ^= 0x10;
         let mut d = Decoder::new();

@@ -31,8 +31,9 @@ use serde::Deserialize;
 
 use env_core::{Layout, Model, ObsKind, Observer, Reference};
 
-use crate::policy::Policy;
-use crate::Error;
+use crate::error::Error;
+use crate::model::load_profile;
+use crate::policy::interface::Policy;
 
 /// The `format` field every policy file carries.
 pub const FORMAT: &str = "cartpend-mlp-policy";
@@ -194,7 +195,7 @@ fn quote_non_finite(text: &str) -> String {
 
 // A bad value of the file is an `Error::Config` whose field is its JSON path.
 
-fn finite(field: &str, v: Num) -> crate::Result<f64> {
+fn finite(field: &str, v: Num) -> crate::error::Result<f64> {
     if v.0.is_finite() {
         Ok(v.0)
     } else {
@@ -202,7 +203,7 @@ fn finite(field: &str, v: Num) -> crate::Result<f64> {
     }
 }
 
-fn positive(field: &str, v: Num) -> crate::Result<f64> {
+fn positive(field: &str, v: Num) -> crate::error::Result<f64> {
     let x = finite(field, v)?;
     if x > 0.0 {
         Ok(x)
@@ -211,7 +212,7 @@ fn positive(field: &str, v: Num) -> crate::Result<f64> {
     }
 }
 
-fn finite_vec(field: &str, v: &[Num], len: usize) -> crate::Result<Vec<f64>> {
+fn finite_vec(field: &str, v: &[Num], len: usize) -> crate::error::Result<Vec<f64>> {
     if v.len() != len {
         return Err(Error::config(field, format!("expected {len} entries, got {}", v.len())));
     }
@@ -219,7 +220,7 @@ fn finite_vec(field: &str, v: &[Num], len: usize) -> crate::Result<Vec<f64>> {
 }
 
 /// One of `allowed`, or an error naming the field and the choices.
-fn one_of<'a>(field: &str, v: &'a str, allowed: &[&str]) -> crate::Result<&'a str> {
+fn one_of<'a>(field: &str, v: &'a str, allowed: &[&str]) -> crate::error::Result<&'a str> {
     if allowed.contains(&v) {
         Ok(v)
     } else {
@@ -239,7 +240,7 @@ enum Activation {
 }
 
 impl Activation {
-    fn parse(field: &str, s: &str) -> crate::Result<Self> {
+    fn parse(field: &str, s: &str) -> crate::error::Result<Self> {
         Ok(match one_of(field, s, &["identity", "tanh", "relu", "elu", "leaky_relu"])? {
             "identity" => Activation::Identity,
             "tanh" => Activation::Tanh,
@@ -270,7 +271,7 @@ struct Layer {
     out: DVector<f64>,
 }
 
-fn layer(i: usize, s: &LayerSpec, in_width: usize) -> crate::Result<Layer> {
+fn layer(i: usize, s: &LayerSpec, in_width: usize) -> crate::error::Result<Layer> {
     let f = format!("layers[{i}]");
     let rows = s.weight.len();
     if rows == 0 {
@@ -305,7 +306,7 @@ struct Normalization {
     clip: f64,
 }
 
-fn normalization(s: &NormSpec, width: usize) -> crate::Result<Normalization> {
+fn normalization(s: &NormSpec, width: usize) -> crate::error::Result<Normalization> {
     let mean = finite_vec("normalization.mean", &s.mean, width)?;
     let var = finite_vec("normalization.var", &s.var, width)?;
     if let Some(i) = var.iter().position(|v| *v < 0.0) {
@@ -317,7 +318,7 @@ fn normalization(s: &NormSpec, width: usize) -> crate::Result<Normalization> {
 }
 
 /// The file's reference (Track), checked as env-core's task spec checks it.
-fn reference(s: &ObsSpec) -> crate::Result<Option<Reference>> {
+fn reference(s: &ObsSpec) -> crate::error::Result<Option<Reference>> {
     let Some(r) = &s.reference else { return Ok(None) };
     let amplitude_m = positive("observation.reference.amplitude_m", r.amplitude_m)?;
     let period_s = positive("observation.reference.period_s", r.period_s)?;
@@ -325,7 +326,7 @@ fn reference(s: &ObsSpec) -> crate::Result<Option<Reference>> {
 }
 
 /// The observer the file asks for, on the rig's `model` (the estimator's physics).
-fn observer(s: &ObsSpec, model: &Model) -> crate::Result<Observer> {
+fn observer(s: &ObsSpec, model: &Model) -> crate::error::Result<Observer> {
     let name = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
     if name == "state" {
         return Err(Error::config(
@@ -380,7 +381,7 @@ struct ActionMap {
     command_scale: f64,
 }
 
-fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::Result<ActionMap> {
+fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::error::Result<ActionMap> {
     if out_width != 1 {
         return Err(Error::config("layers", format!("the last layer must have 1 output (the command), got {out_width}")));
     }
@@ -451,7 +452,7 @@ impl MlpPolicy {
     /// rig described by `model` (the estimator's physics). Any fault of
     /// the file is an [`Error::Policy`] that names it ([`Error::Io`] if it
     /// cannot be read).
-    pub fn from_path(path: &Path, model: &Model) -> crate::Result<Self> {
+    pub fn from_path(path: &Path, model: &Model) -> crate::error::Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(format!("cannot read policy file {}", path.display()), e))?;
         // `MODEL.policy.json` (the export's default name) is `mlp:MODEL`.
         let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
@@ -462,14 +463,14 @@ impl MlpPolicy {
     /// Loads and checks a policy from its JSON text: a bad value is an
     /// [`Error::Config`] naming its field, text that is not a policy file
     /// an [`Error::Policy`].
-    pub fn from_json(text: &str, name: &str, model: &Model) -> crate::Result<Self> {
+    pub fn from_json(text: &str, name: &str, model: &Model) -> crate::error::Result<Self> {
         let text = quote_non_finite(text);
         check_header(&text)?;
         let spec: FileSpec = serde_json::from_str(&text).map_err(|e| Error::Policy(format!("not a valid policy file: {e}")))?;
         Self::from_spec(spec, name, model)
     }
 
-    fn from_spec(s: FileSpec, name: &str, model: &Model) -> crate::Result<Self> {
+    fn from_spec(s: FileSpec, name: &str, model: &Model) -> crate::error::Result<Self> {
         let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
         let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
         let obs = observer(&s.observation, model)?;
@@ -514,8 +515,8 @@ impl MlpPolicy {
 
     /// Loads a policy file for a deployment on a rig described by `profile`
     /// (built-in name or TOML path), checking the two fit together.
-    pub fn for_rig(path: &Path, profile: &str) -> crate::Result<Self> {
-        let prof = crate::deploy::load_profile(profile)?;
+    pub fn for_rig(path: &Path, profile: &str) -> crate::error::Result<Self> {
+        let prof = load_profile(profile)?;
         let model = Model::from_profile(&prof)?;
         let p = Self::from_path(path, &model)?;
         p.check_model(&model).map_err(|e| Error::Policy(format!("policy file {} on profile {profile}: {e}", path.display())))?;
@@ -529,7 +530,7 @@ impl MlpPolicy {
 
     /// Checks the policy fits the rig's model: its commands are in the
     /// model's unit only if both have the same drive.
-    pub fn check_model(&self, model: &Model) -> crate::Result<()> {
+    pub fn check_model(&self, model: &Model) -> crate::error::Result<()> {
         let rig = model.actuation.as_str();
         if rig != self.actuation {
             return Err(Error::config(
@@ -552,7 +553,7 @@ impl MlpPolicy {
 
     /// The env's action for an observation the env gave (`obs_width` entries,
     /// before normalisation): what SB3's `predict(obs, deterministic=True)` returns.
-    pub fn action_for_obs(&mut self, obs: &[f32]) -> crate::Result<f64> {
+    pub fn action_for_obs(&mut self, obs: &[f32]) -> crate::error::Result<f64> {
         if obs.len() != self.obs_width() {
             return Err(Error::config("obs", format!("expected {} entries, got {}", self.obs_width(), obs.len())));
         }
@@ -586,7 +587,7 @@ impl MlpPolicy {
 
 /// Checks `format` and `version` first, so a file of another version gets
 /// that said rather than a complaint about its fields.
-fn check_header(text: &str) -> crate::Result<()> {
+fn check_header(text: &str) -> crate::error::Result<()> {
     #[derive(Deserialize)]
     struct Header {
         format: Option<String>,
@@ -681,7 +682,7 @@ mod tests {
         Model::from_profile(&env_core::Profile::report_rig()).unwrap()
     }
 
-    fn load(v: &serde_json::Value) -> crate::Result<MlpPolicy> {
+    fn load(v: &serde_json::Value) -> crate::error::Result<MlpPolicy> {
         MlpPolicy::from_json(&v.to_string(), "t", &model())
     }
 

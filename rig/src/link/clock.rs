@@ -3,16 +3,16 @@
 //! is and wait on it, never on `Instant` or `thread::sleep` directly.
 //!
 //! [`RealClock`] is the monotonic clock with the loops' sleep-then-spin
-//! waits. [`crate::sim::SimClock`] is a virtual clock that advances only
-//! when the loop waits: a stalled machine then stalls nothing, a run is
-//! replayed exactly from its seed, and a 30 s run takes milliseconds. The
-//! loops cannot tell the two apart: the clock comes with the
-//! [`crate::transport::Link`] they are given.
+//! waits. The simulation's `SimClock` (in the virtual rig's layer, above
+//! this one) is a virtual clock that advances only when the loop waits: a
+//! stalled machine then stalls nothing, a run is replayed exactly from its
+//! seed, and a 30 s run takes milliseconds. The loops cannot tell the two
+//! apart: the clock comes with the `Link` they are given.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crate::timing::SPIN_MARGIN;
+use crate::timing::sleep_until;
 
 /// A clock; times are durations since the clock's own start.
 pub trait Clock: Send + Sync {
@@ -51,7 +51,7 @@ impl Clock for RealClock {
     }
 
     fn sleep_until(&self, t: Duration) {
-        crate::timing::sleep_until(self.start + t);
+        sleep_until(self.start + t);
     }
 
     fn sleep(&self, d: Duration) {
@@ -76,6 +76,3 @@ pub fn shift(t: Duration, by_s: f64) -> Duration {
 pub fn secs_between(a: Duration, b: Duration) -> f64 {
     a.as_secs_f64() - b.as_secs_f64()
 }
-
-/// How long before a precise deadline a real wait stops sleeping.
-pub const REAL_SPIN_MARGIN: Duration = SPIN_MARGIN;

@@ -1,0 +1,54 @@
+//! Why a run ended: the stop report. Every reason but `Completed` is a
+//! safety stop; its text is what the user reads.
+
+use std::fmt;
+
+use crate::link::frames::FaultCode;
+
+/// Why a run ended. Every reason but `Completed` is a safety stop.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StopReason {
+    Completed,
+    SoftLimit { x_m: f64 },
+    AngleOutOfRange { theta_rad: f64, range_rad: f64 },
+    SensorTimeout { periods: u32, bad_frames: u64 },
+    SensorSpike { what: &'static str, step: f64, limit: f64 },
+    DeadlineMisses { in_a_row: u32 },
+    RigFault { code: FaultCode, status: u16 },
+    UserStop,
+    PolicyFailed { value: f64 },
+    Link(String),
+}
+
+impl StopReason {
+    pub fn is_safety_stop(&self) -> bool {
+        !matches!(self, StopReason::Completed)
+    }
+}
+
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopReason::Completed => write!(f, "run completed"),
+            StopReason::SoftLimit { x_m } => write!(f, "stopped: cart at x = {x_m:+.3} m passed the soft limit"),
+            StopReason::AngleOutOfRange { theta_rad, range_rad } => write!(
+                f,
+                "stopped: pendulum angle {theta_rad:+.3} rad left the policy's operating range +-{range_rad:.3} rad"
+            ),
+            StopReason::SensorTimeout { periods, bad_frames } => write!(
+                f,
+                "stopped: no valid sensor frame for {periods} periods (rig disconnected or silent; {bad_frames} malformed frames received)"
+            ),
+            StopReason::SensorSpike { what, step, limit } => {
+                write!(f, "stopped: sensor spike: {what} jumped by {step:.3} in one period (limit {limit:.3})")
+            }
+            StopReason::DeadlineMisses { in_a_row } => write!(f, "stopped: {in_a_row} deadlines missed in a row"),
+            StopReason::RigFault { code, status } => {
+                write!(f, "stopped: the rig reports fault {code:?} (status 0x{status:04x})")
+            }
+            StopReason::UserStop => write!(f, "stopped by the user (Ctrl-C)"),
+            StopReason::PolicyFailed { value } => write!(f, "stopped: the policy returned {value}"),
+            StopReason::Link(e) => write!(f, "stopped: link error: {e}"),
+        }
+    }
+}
