@@ -24,7 +24,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Rust crates (their `src/`) and Python packages that must have no import circle.
-ACYCLIC = ["env-core", "baselines", "py-bindings", "cartpend", "sysid"]
+ACYCLIC = ["env-core", "baselines", "py-bindings", "cartpend", "sysid", "rig"]
 #: Everything the script can read: the crates, and the Python package.
 ALL = {
     "env-core": ("rust", ROOT / "env-core" / "src"),
