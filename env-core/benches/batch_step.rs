@@ -53,9 +53,17 @@ fn bench_reset(c: &mut Criterion) {
 /// measured observer rows, rewards, flags, next-step autoreset): what a
 /// vector env's step costs in Rust, against the bare physics above.
 fn bench_task_batch(c: &mut Criterion) {
+    bench_task_batch_with(c, "task_batch_step_balance", common::balance_spec());
+    // the observer that costs most (an EKF a period): where the observers'
+    // place in the step (beside the physics or after it) shows most
+    let mut estimate = common::balance_spec();
+    estimate.observation.kind = env_core::ObsKind::Estimate;
+    bench_task_batch_with(c, "task_batch_step_balance_estimate", estimate);
+}
+
+fn bench_task_batch_with(c: &mut Criterion, name: &str, spec: env_core::TaskSpec) {
     let p = Profile::report_rig();
-    let spec = common::balance_spec();
-    let mut group = c.benchmark_group("task_batch_step_balance");
+    let mut group = c.benchmark_group(name);
     for n in [1usize, 64, 1024, 4096] {
         let mut tb = TaskBatch::new(p.clone(), spec.clone(), n, 0, Autoreset::NextStep).unwrap();
         let actions: Vec<f64> = (0..n).map(|i| ((i % 13) as f64 - 6.0) / 8.0).collect();
