@@ -91,7 +91,10 @@ def plot_profiles(results: dict, path: Path) -> Path | None:
               for name, r in results["rows"].items() if r["per_seed"]}
     if not scores:
         return None
-    taus = np.linspace(0.0, 1.0, 41)
+    # from just below the worst seed's rate: where every row sits near 1, a profile from 0 is a flat
+    # line with the differences squeezed into its last tenth
+    lowest = min(float(v.min()) for v in scores.values())
+    taus = np.linspace(max(0.0, np.floor(lowest * 10.0) / 10.0 - 0.1), 1.0, 81)
     profiles, cis = rly.create_performance_profile(scores, taus, reps=500)
     fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=120)
     colors = dict(zip(scores, plt.get_cmap("tab10").colors))
