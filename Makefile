@@ -44,18 +44,9 @@ $(VENV)/.stamp-demo: $(VENV)/.stamp-venv $(EXT_SOURCES)
 	cd py-bindings && $(VENV_ENV) maturin develop --release --extras bench
 	touch $@
 
-# The Rust tools the Python `cartpend` forwards to (the rig commands), installed
-# beside it in the virtualenv (`cartpend-sysid` comes with the extension: a
-# console script of the package that runs the tool inside it).
-RUST_TOOLS := cartpend-rig
-TOOL_SOURCES := $(shell find sysid/src rig/src env-core/src env-core/profiles baselines/src -type f 2>/dev/null) \
-	sysid/Cargo.toml rig/Cargo.toml
-$(VENV)/.stamp-tools: $(VENV)/.stamp-venv $(TOOL_SOURCES)
-	$(CARGO) build --release -p rig --bins
-	cp $(addprefix target/release/,$(RUST_TOOLS)) $(VENV)/bin/
-	touch $@
-
-py: $(VENV)/.stamp-cartpend $(VENV)/.stamp-tools
+# The Rust tools (`cartpend-rig`, `cartpend-sysid`) come with the extension: console
+# scripts of the package that run each tool's `main` inside it (cartpend._tools).
+py: $(VENV)/.stamp-cartpend
 
 # The main job: the report's LQR from 0.2 rad on both shipped profiles, then
 # the default benchmark (LQR variants and the shipped PPO policies, run from
@@ -87,8 +78,11 @@ wheel-check: wheel
 # Tests that run on the real clock and real processes (signals, kill -9,
 # wall-clock kills): they can fail on a machine busy enough to stall for
 # seconds, so CI (`make test`) does not run them.
+# They run on the binary, then on the console script the wheel carries (the tool
+# inside the extension: it must keep the same safety).
 test-realtime: py
 	$(CARGO) test --release -p rig --test cli -- --ignored --test-threads 1
+	CARTPEND_RIG=$(VENV)/bin/cartpend-rig $(CARGO) test --release -p rig --test cli -- --ignored --test-threads 1
 
 bench:
 	$(CARGO) bench -p env-core

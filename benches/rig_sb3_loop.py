@@ -28,7 +28,6 @@ import argparse
 import socket
 import subprocess
 import tempfile
-import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -49,8 +48,8 @@ def virtual_rig():
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     rig = subprocess.Popen([find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1",
-                            "--initial", "0,0,0.05,0"], stdout=subprocess.DEVNULL)
-    time.sleep(0.3)
+                            "--initial", "0,0,0.05,0"], stdout=subprocess.PIPE, text=True)
+    rig.stdout.readline()  # "virtual rig on udp://...": it listens
     try:
         yield f"udp://127.0.0.1:{port}"
     finally:

@@ -4,7 +4,6 @@ import contextlib
 import os
 import socket
 import subprocess
-import time
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # "human" rendering without a display
 
@@ -43,7 +42,9 @@ def serve_virtual_rig(*args: str):
     proc = subprocess.Popen(
         [find_tool("cartpend-rig"), "virtual-rig", "--udp", f"127.0.0.1:{port}", "--episodes", "1", "--idle-timeout", "20", *args],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(0.3)
+    # It listens once it says so (the console script takes a moment to start the extension).
+    first = proc.stdout.readline()
+    assert f"udp://127.0.0.1:{port}" in first, first + proc.stdout.read()
     try:
         yield f"udp://127.0.0.1:{port}"
     finally:

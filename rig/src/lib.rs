@@ -17,11 +17,15 @@
 //!   log, policy, convert, model, check, timing, stage, error   (below them all)
 //! ```
 //!
+//! Above them all, `cli`: the `cartpend-rig` command line (the binary's and
+//! the Python extension's `main`), which nothing imports.
+//!
 //! The modules are private; what a user needs is re-exported here. The
 //! wire protocol is specified in `docs/rig-protocol.md`.
 
 mod address;
 mod check;
+mod cli;
 mod convert;
 mod deploy;
 mod episode;
@@ -37,6 +41,7 @@ mod startup;
 mod timing;
 mod r#virtual;
 
+pub use crate::cli::main_with_args as cli_main;
 pub use crate::address::{spawn_loopback, Loopback, RigAddress};
 pub use crate::convert::{AmpCoding, Calibration, RawToObservation, FULL_SCALE_CODE};
 pub use crate::deploy::{deploy, host_config, summary, DeployOptions, Deployment};
@@ -56,6 +61,9 @@ pub use crate::link::frames::{
 pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_REPEATS};
 pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
 pub use crate::log::csv::{log_to_csv, CSV_HEADER};
+pub use crate::log::mcap::{export_mcap, write_mcap, McapSummary, METADATA_NAME, TOPIC_COMMAND, TOPIC_EVENTS, TOPIC_LATCHED, TOPIC_META, TOPIC_READING, TOPIC_TRUTH};
+pub use crate::log::output::{check_output, write_new_file};
+pub use crate::log::truth::{read_truth, truth_csv, TruthRow, TRUTH_HEADER};
 pub use crate::log::file::{encode_log, log_header_bytes, parse_log, read_log, LogContents, Meta};
 pub use crate::log::record::{flags, Record, RECORD_LEN};
 pub use crate::log::writer::{LogWriter, FLUSH_INTERVAL};

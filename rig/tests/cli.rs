@@ -1,21 +1,30 @@
 //! The `cartpend-rig` binary: help on every subcommand, and the log's crash
 //! safety: `kill -9` the deploy mid-run, and every cycle up to the last
-//! flush (at most 1 s before the kill) reads back.
+//! flush (at most 1 s before the kill) reads back. `CARTPEND_RIG=PATH` runs
+//! them on another `cartpend-rig`: `make test-realtime` runs them on the
+//! wheel's console script too (the tool inside the Python extension).
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_cartpend-rig");
+static BIN: std::sync::LazyLock<String> =
+    std::sync::LazyLock::new(|| std::env::var("CARTPEND_RIG").unwrap_or_else(|_| env!("CARGO_BIN_EXE_cartpend-rig").to_string()));
+
+/// Until a virtual rig just spawned listens: a console script starts Python first.
+fn until_the_rig_listens() {
+    let console_script = std::env::var("CARTPEND_RIG").is_ok();
+    std::thread::sleep(Duration::from_millis(if console_script { 3000 } else { 300 }));
+}
 
 #[test]
 fn every_subcommand_has_help() {
     for args in [&["--help"][..], &["virtual-rig", "--help"], &["deploy", "--help"], &["log", "--help"], &["log", "export", "--help"], &["log", "info", "--help"]] {
-        let out = Command::new(BIN).args(args).output().unwrap();
+        let out = Command::new(BIN.as_str()).args(args).output().unwrap();
         assert!(out.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&out.stdout);
         assert!(text.contains("Usage"), "{args:?}: {text}");
     }
-    let out = Command::new(BIN).args(["deploy", "--rig", "tcp://x", "--log", "/dev/null"]).output().unwrap();
+    let out = Command::new(BIN.as_str()).args(["deploy", "--rig", "tcp://x", "--log", "/dev/null"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected udp://HOST:PORT or serial:///dev/PATH"));
 }
@@ -33,13 +42,13 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
     std::fs::create_dir_all(&dir).unwrap();
     let log_path = dir.join("crash.log");
     let csv_path = dir.join("crash.csv");
-    let mut rig = Command::new(BIN)
+    let mut rig = Command::new(BIN.as_str())
         .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10"])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    let mut deploy = Command::new(BIN)
+    until_the_rig_listens();
+    let mut deploy = Command::new(BIN.as_str())
         .args(["deploy", "--policy", "lqr", "--rig", &format!("udp://127.0.0.1:{port}"), "--seconds", "20"])
         // Tolerant of this shared machine's stalls: the test is about the log.
         .args(["--angle-range", "3.0", "--status-every", "0", "--sensor-timeout-periods", "200", "--max-misses", "100000", "--log"])
@@ -73,7 +82,7 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
     assert!(last_t >= killed_after_s - 1.0, "log ends at {last_t:.3} s, kill came {killed_after_s:.3} s after the first records");
     println!("killed {killed_after_s:.3} s after the first records; log holds {} cycles up to {last_t:.3} s, {} torn bytes", cycles.len(), l.torn_bytes);
     // The crashed log still exports.
-    let out = Command::new(BIN).args(["log", "export"]).arg(&log_path).arg("--csv").arg(&csv_path).output().unwrap();
+    let out = Command::new(BIN.as_str()).args(["log", "export"]).arg(&log_path).arg("--csv").arg(&csv_path).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(&csv_path).unwrap();
     assert!(csv.starts_with("t,u,x,theta,x_dot,theta_dot,"));
@@ -95,13 +104,13 @@ fn kill_9_mid_run_leaves_a_readable_log_up_to_the_last_flush() {
 fn rig_and_deploy(dir: &std::path::Path, name: &str, stdout: Stdio) -> (std::process::Child, std::process::Child, std::path::PathBuf) {
     let port = free_udp_port();
     let log_path = dir.join(format!("{name}.log"));
-    let rig = Command::new(BIN)
+    let rig = Command::new(BIN.as_str())
         .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10", "--initial", "0,0,3.14159,0"])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    let deploy = Command::new(BIN)
+    until_the_rig_listens();
+    let deploy = Command::new(BIN.as_str())
         .args(["deploy", "--policy", "lqr", "--rig", &format!("udp://127.0.0.1:{port}"), "--seconds", "30", "--angle-range", "3.14"])
         .args(["--status-every", "0.05", "--sensor-timeout-periods", "200", "--max-misses", "100000", "--log"])
         .arg(&log_path)
@@ -145,15 +154,16 @@ fn the_loop_dies_safely_with_its_killed_parent() {
     std::fs::create_dir_all(&dir).unwrap();
     let port = free_udp_port();
     let log_path = dir.join("orphan.log");
-    let mut rig = Command::new(BIN)
+    let mut rig = Command::new(BIN.as_str())
         .args(["virtual-rig", "--udp", &format!("127.0.0.1:{port}"), "--episodes", "1", "--idle-timeout", "10", "--initial", "0,0,3.14159,0"])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    until_the_rig_listens();
     let deploy = format!(
-        "{BIN} deploy --policy lqr --rig udp://127.0.0.1:{port} --seconds 60 --angle-range 3.14 --status-every 0 \
+        "{} deploy --policy lqr --rig udp://127.0.0.1:{port} --seconds 60 --angle-range 3.14 --status-every 0 \
          --sensor-timeout-periods 200 --max-misses 100000 --log {} >/dev/null & echo $!; wait",
+        *BIN,
         log_path.display()
     );
     let mut parent = Command::new("sh").args(["-c", &deploy]).stdout(Stdio::piped()).spawn().unwrap();

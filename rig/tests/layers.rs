@@ -187,7 +187,10 @@ fn no_module_imports_another_that_imports_it_back() {
         assert!(!l[low].contains("address"), "{low} imports address");
     }
     assert!(!l["host"].contains("virtual"), "the host loop imports the virtual rig");
-    let users_of_virtual: Vec<_> = l.iter().filter(|(m, to)| to.contains("virtual") && *m != "lib").map(|(m, _)| m.clone()).collect();
+    // (The root and the command line above every layer compose what they like; nothing imports them.)
+    let users_of_virtual: Vec<_> = l.iter().filter(|(m, to)| to.contains("virtual") && *m != "lib" && *m != "cli").map(|(m, _)| m.clone()).collect();
+    let users_of_cli: Vec<_> = l.iter().filter(|(m, to)| to.contains("cli") && *m != "lib").map(|(m, _)| m.clone()).collect();
+    assert!(users_of_cli.is_empty(), "{users_of_cli:?} import the command line");
     assert_eq!(users_of_virtual, vec!["address".to_string()], "only address composes the virtual rig");
 }
 

@@ -114,6 +114,17 @@ def deploy_and_logs(tmp: Path) -> Path:
     out = sh(CARTPEND, "log", "export", str(log), "--csv", str(tmp / "run.csv"))
     lines = (tmp / "run.csv").read_text().splitlines()
     check(lines[0].startswith("t,u,x,theta") and len(lines) > 300, "cartpend log export --csv", out)
+    # MCAP (the wheel has no mcap reader: tests/test_log_mcap.py reads it back record by record).
+    mcap = tmp / "run.mcap"
+    out = sh(CARTPEND, "log", "export", str(log), "--mcap", str(mcap))
+    b = mcap.read_bytes()
+    magic = b"\x89MCAP0\r\n"
+    check(b.startswith(magic) and b.endswith(magic) and "/rig/reading" in out and "/host/command" in out,
+          "cartpend log export --mcap", out)
+    out = sh(CARTPEND, "log", "export", str(log), "--mcap", str(tmp / "missing" / "run.mcap"), code=1)
+    check("--mcap" in out and "does not exist" in out, "an MCAP path in a missing directory is named", out)
+    out = sh(CARTPEND, "log", "export", str(tmp / "run.csv"), "--mcap", str(tmp / "x.mcap"), code=1)
+    check("not a cartpend rig log" in out, "a log that is not a log is named", out)
     return log
 
 

@@ -1,8 +1,13 @@
 //! The run log: its records, its file (header and reader), the writer
 //! that keeps the loop off the disk, and the CSV export. Below the host
-//! loop, which only hands it records; room for other exports beside `csv`.
+//! loop, which only hands it records. The exports: `csv` (sim-vs-real),
+//! `mcap` (Foxglove), both written through `output` (atomic, never over an
+//! input); `truth` reads the virtual rig's true states.
 
 pub(crate) mod csv;
 pub(crate) mod file;
+pub(crate) mod mcap;
+pub(crate) mod output;
 pub(crate) mod record;
+pub(crate) mod truth;
 pub(crate) mod writer;

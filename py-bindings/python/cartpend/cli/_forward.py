@@ -1,8 +1,10 @@
 """Forwarding a subcommand to one of the project's Rust command-line tools.
 
-`make py` installs `cartpend-sysid` and `cartpend-rig` (built from `sysid/`
-and `rig/`) into the virtualenv's `bin/`, beside `cartpend`; the Python
-command hands its arguments over unchanged, so `--help` is the tool's own.
+`cartpend-sysid` and `cartpend-rig` are console scripts of the package, beside
+`cartpend` in the virtualenv's `bin/` (`pip install` of the wheel, or `make py`,
+puts them there): each runs its tool's own `main` inside the extension
+(`cartpend._tools`), in a process of its own. The Python command hands its
+arguments over unchanged, so `--help` is the tool's own.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ def find_tool(name: str) -> str:
     found = shutil.which(name)
     if found:
         return found
-    raise ValueError(f"{name} is not installed: run `make py` (it builds it and puts it beside `cartpend`)")
+    raise ValueError(f"{name} is not installed: it is a console script of the cartpend package; "
+                     f"reinstall it (`pip install cartpend-*.whl`, or `make py` in a checkout)")
 
 
 def forward(name: str, argv: list[str]) -> int:
