@@ -192,7 +192,7 @@ def test_the_balance_benchmark_refuses_a_policy_of_another_task_and_bench_pretra
     bare = tmp_path / "swing.zip"
     bare.write_bytes(b"")
     bare.with_suffix(".json").write_text(json.dumps({"algo": "ppo", "env_id": "cartpend/SwingUp-v0", "task": "swingup",
-                                                     "actuation": "current", "env_kwargs": {}}))
+                                                     "actuation": "current", "env_kwargs": {}, "vecnormalize": None}))
     with pytest.raises(ValueError, match=r"trained for task 'swingup'.*cartpend eval"):
         benchmark.jobs(benchmark.Spec(actuations=["current"], policies=[str(bare)]))
     shipped = pretrained_paths("balance")

@@ -248,11 +248,40 @@ def test_bundle_round_trip_applies_the_saved_normalization(tmp_path):
     assert not np.allclose(pol.predict(obs), raw)  # it is not fed raw observations
 
 
-def test_a_bare_sb3_zip_loads_without_model_json(tmp_path):
-    model, _ = _tiny_ppo()
-    model.save(tmp_path / "bare.zip")
-    pol = policy_mod.load(tmp_path / "bare.zip")
-    assert pol.meta["algo"] == "ppo" and pol.actuation == "current" and pol.normalizer is None
+def test_a_zip_without_its_model_json_or_vecnormalize_file_is_refused_by_load_eval_deploy_and_export(tmp_path, capsys):
+    """Issue 34: a zip without MODEL.json was run as observation "measured" with no normalization,
+    although trained on normalized estimates, and drove the cart past the soft limit. Every way in
+    refuses it, naming the missing file and the MODEL.json that says what it was trained on."""
+    from cartpend.cli import main as cli_main
+
+    model, vn = _tiny_ppo(normalize=True)
+    path = policy_mod.save(model, tmp_path / "m.zip", {"algo": "ppo", "actuation": "current"}, vn)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    path.with_suffix(".json").unlink()
+    missing = r"m\.json is missing beside it.*\"vecnormalize\": \"m\.vecnormalize\.pkl\""
+    with pytest.raises(ValueError, match=missing):
+        policy_mod.load(path)
+    with pytest.raises(ValueError, match=missing):
+        policy_mod.export_policy(path, tmp_path / "out.json")
+    for argv in (["eval", str(path), "--starts", "1", "--seconds", "0.1"],
+                 ["deploy", "--policy", str(path), "--rig", "udp://127.0.0.1:9", "--seconds", "0.1", "--log", str(tmp_path / "r.log")],
+                 ["deploy", "--python-policy", "--policy", str(path), "--rig", "udp://127.0.0.1:9", "--seconds", "0.1",
+                  "--log", str(tmp_path / "r.log")]):
+        assert cli_main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "m.json is missing beside it" in err and "vecnormalize" in err, (argv, err)
+    assert not (tmp_path / "r.log").exists() and not (tmp_path / "out.json").exists()
+    # MODEL.json that does not say whether it was normalized, or names statistics that are not there
+    path.with_suffix(".json").write_text(json.dumps({k: v for k, v in meta.items() if k != "vecnormalize"}))
+    with pytest.raises(ValueError, match=r'"vecnormalize" is missing.*or null if it was trained without'):
+        policy_mod.load(path)
+    (tmp_path / "m.vecnormalize.pkl").unlink()
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"m\.vecnormalize\.pkl does not exist"):
+        policy_mod.read_meta(path)
+    # saying it was trained without statistics is allowed
+    path.with_suffix(".json").write_text(json.dumps({**meta, "vecnormalize": None}))
+    assert policy_mod.load(path).normalizer is None
 
 
 def test_bundle_mismatches_are_clear_errors(tmp_path):

@@ -9,10 +9,11 @@
 `load(path)` reads it back as a `Policy` whose `predict` normalizes
 observations the way training did, so `cartpend bench`, `cartpend eval`,
 `cartpend deploy` and `RigEnv` users all feed the network what it learned
-on. A model trained outside `cartpend train` works without MODEL.json: the
-algorithm is read from the zip, and the task, drive and observation option
-default to Balance-v0, current, measured (write a MODEL.json with the keys
-below to say otherwise).
+on. A zip without its MODEL.json is refused (issue 34): run with a guessed
+observation option and no normalization, a model trained on normalized
+estimates drove the cart past the soft limit. A model trained outside
+`cartpend train` needs a MODEL.json that says what it was trained on, with
+at least `algo` and `vecnormalize` (see `META_KEYS` and `missing_meta_message`).
 """
 
 from __future__ import annotations
@@ -96,21 +97,48 @@ def _algo_from_zip(path: Path) -> str:
     raise ValueError(f"policy {path}: cannot tell its algorithm; write {meta_path(path).name} with \"algo\"")
 
 
+def missing_meta_message(path: Path) -> str:
+    """Why a zip without its MODEL.json is refused, and the MODEL.json that says what it was trained on
+    (the algorithm is guessed from the zip where it can be)."""
+    try:
+        algo = _algo_from_zip(path)
+    except ValueError:
+        algo = "ppo"
+    vn = path.stem + ".vecnormalize.pkl"
+    example = json.dumps({"algo": algo, "task": "balance", "actuation": "current",
+                          "env_kwargs": {"observation": "measured"},
+                          "vecnormalize": vn if (path.parent / vn).exists() else None})
+    return (f"policy {path}: {meta_path(path).name} is missing beside it, so what the model was trained on "
+            f"(observation option, VecNormalize statistics, drive, task) is unknown and it is not run with a guess. "
+            f"Keep the MODEL.json `cartpend train` wrote beside the zip, or write {meta_path(path)} saying it, e.g. "
+            f"{example} (\"vecnormalize\": the statistics' file name beside the model, or null if trained "
+            f"without VecNormalize; keys: {', '.join(META_KEYS)})")
+
+
+def _read_side(path: Path) -> dict:
+    side = meta_path(path)
+    if not side.exists():
+        raise ValueError(missing_meta_message(path))
+    try:
+        meta = json.loads(side.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{side}: not valid JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{side}: must hold a JSON object")
+    if "vecnormalize" not in meta:
+        raise ValueError(f"{side}: \"vecnormalize\" is missing: say whether the model was trained on "
+                         f"VecNormalize statistics, with their file name beside the model "
+                         f"(e.g. \"{path.stem}.vecnormalize.pkl\"), or null if it was trained without")
+    return meta
+
+
 def read_meta(path: str | Path) -> dict:
-    """MODEL.json checked, or the defaults for a bare SB3 zip."""
+    """MODEL.json checked (a zip without it is refused: `missing_meta_message`)."""
     path = Path(path)
     if not path.exists():
         raise ValueError(f"policy: no such file {path}")
     side = meta_path(path)
-    if side.exists():
-        try:
-            meta = json.loads(side.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{side}: not valid JSON ({e})") from None
-        if not isinstance(meta, dict):
-            raise ValueError(f"{side}: must hold a JSON object")
-    else:
-        meta = {"algo": _algo_from_zip(path)}
+    meta = _read_side(path)
     unknown = sorted(set(meta) - set(META_KEYS))
     if unknown:
         raise ValueError(f"{side}: unknown key {unknown[0]!r}; allowed: {', '.join(META_KEYS)}")
@@ -123,7 +151,12 @@ def read_meta(path: str | Path) -> dict:
     meta.setdefault("env_kwargs", {})
     if not isinstance(meta["env_kwargs"], dict):
         raise ValueError(f"{side}: env_kwargs must be an object")
-    meta.setdefault("vecnormalize", None)
+    vn = meta["vecnormalize"]
+    if vn is not None and (not isinstance(vn, str) or not vn):
+        raise ValueError(f"{side}: vecnormalize must be a file name beside the model or null, got {vn!r}")
+    if vn is not None and not (path.parent / vn).exists():
+        raise ValueError(f"{side}: vecnormalize file {path.parent / vn} does not exist (the model was trained on "
+                         f"those statistics: copy it beside {path.name}, or the model sees unnormalized observations)")
     return meta
 
 
@@ -266,7 +299,7 @@ PRETRAINED = Path(__file__).parent.parent / "pretrained"
 
 
 def load(path: str | Path) -> Policy:
-    """The bundle written by `cartpend train` (or a bare SB3 zip) as a `Policy` (`cartpend.policies.load`
+    """The bundle written by `cartpend train` (a zip with its MODEL.json) as a `Policy` (`cartpend.policies.load`
     also takes an exported file)."""
     path = Path(path)
     meta = read_meta(path)
