@@ -30,21 +30,32 @@ def find_tool(name: str) -> str:
                      f"reinstall it (`pip install cartpend-*.whl`, or `make py` in a checkout)")
 
 
+#: Signals that stop a forwarded tool safely, and the one it is sent for each: SIGINT, SIGTERM and
+#: SIGHUP as they are (`cartpend-rig` stops safely on them, as on Ctrl-C); SIGQUIT, SIGALRM and
+#: SIGUSR1, whose default would end this process and leave the tool to the kernel's parent-death
+#: SIGTERM, as SIGTERM at once.
+PASSED = {signal.SIGINT: signal.SIGINT, signal.SIGTERM: signal.SIGTERM, signal.SIGHUP: signal.SIGHUP,
+          signal.SIGQUIT: signal.SIGTERM, signal.SIGALRM: signal.SIGTERM, signal.SIGUSR1: signal.SIGTERM}
+
+
 def forward(name: str, argv: list[str]) -> int:
-    """Runs the tool with `argv`; its exit status is ours. SIGTERM and
-    SIGHUP are passed on to it (it stops safely on them, as on Ctrl-C) and
-    waited for; if this process is killed outright, the tool gets SIGTERM
-    from the kernel (it asks for PR_SET_PDEATHSIG) and stops all the same."""
+    """Runs the tool with `argv`; its exit status is ours. Each signal of
+    `PASSED` sent to this process is passed on to the tool, which stops
+    safely, and waited for: a terminal's Ctrl-C reaches both, but `kill
+    -INT` of this process alone (or `Popen.send_signal`) reaches only this
+    one, and was swallowed before (issue 34). If this process is killed
+    outright, the tool gets SIGTERM from the kernel (it asks for
+    PR_SET_PDEATHSIG) and stops all the same. A signal ignored here (SIGINT
+    in a shell's background job) stays ignored."""
     tool = find_tool(name)
     proc = subprocess.Popen([tool, *argv], env=os.environ.copy())
-    passed = (signal.SIGTERM, signal.SIGHUP)
-    old = {s: signal.signal(s, lambda sig, _f: proc.send_signal(sig)) for s in passed}
+    old = {}
+    for sig, sent in PASSED.items():
+        if signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        old[sig] = signal.signal(sig, lambda _s, _f, sent=sent: proc.poll() is None and proc.send_signal(sent))
     try:
-        while True:
-            try:
-                return proc.wait()
-            except KeyboardInterrupt:  # the tool got the signal too and stops safely
-                continue
+        return proc.wait()
     finally:
         for s, h in old.items():
             signal.signal(s, h)

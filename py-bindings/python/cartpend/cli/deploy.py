@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import tempfile
 from pathlib import Path
 
@@ -98,6 +100,29 @@ def _exported(path: str, tmp: str) -> str:
         raise ValueError(f"{e}\n(to run a model that cannot be exported, add --python-policy)") from None
 
 
+#: Signals that stop a `--python-policy` run safely (the STOP record, command zero), as Ctrl-C does:
+#: their default would end Python with the motor's last command latched (issue 34: SIGTERM, SIGHUP,
+#: `timeout 8`). SIGINT is Python's KeyboardInterrupt already.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGALRM, signal.SIGUSR1)
+
+
+def _raise_interrupt(signum, _frame):
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def stopping_on_signals():
+    """While the Rust loop runs a Python policy, each of `STOP_SIGNALS` is raised as
+    KeyboardInterrupt where the loop's watcher checks Python's signals (every few ms), which
+    stops the loop safely. A signal ignored here (a shell's nohup) stays ignored."""
+    old = {s: signal.signal(s, _raise_interrupt) for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def run(args) -> int:
     if args.python_policy and not args.policy.endswith(".zip"):
         raise ValueError(f"--python-policy: only for a MODEL.zip, got --policy {args.policy}")
@@ -108,11 +133,13 @@ def run(args) -> int:
     if not args.python_policy:
         with tempfile.TemporaryDirectory(prefix="cartpend-deploy-") as tmp:
             return forward("cartpend-rig", _rig_argv(args, _exported(args.policy, tmp)))
-    rep = _core.deploy_policy(args.rig, args.seconds, args.log, _python_policy(args.policy, args.profile),
-                              name=args.policy, range_rad=args.angle_range, profile=args.profile,
-                              status_every_s=args.status_every, startup=args.startup,
-                              homing=args.homing, encoder_zero_counts=args.encoder_zero,
-                              sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
+    pol = _python_policy(args.policy, args.profile)
+    with stopping_on_signals():
+        rep = _core.deploy_policy(args.rig, args.seconds, args.log, pol,
+                                  name=args.policy, range_rad=args.angle_range, profile=args.profile,
+                                  status_every_s=args.status_every, startup=args.startup,
+                                  homing=args.homing, encoder_zero_counts=args.encoder_zero,
+                                  sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
     for line in rep["summary"]:
         print(line)
     return 2 if rep["safety_stop"] else 0  # as cartpend-rig deploy: 2 = a safety stop ended the run
