@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import pickle
 
 import gymnasium as gym
@@ -372,3 +373,49 @@ def test_a_narrowed_command_range_is_the_exported_command_scale(tmp_path):
     narrow = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate", command_range=18.0)
     with pytest.raises(ValueError, match="trained with command_range=36.0, the BalanceEnv has command_range=18.0"):
         cartpend.policies.PolicyActor(bundle.load(wide)).check(narrow)
+
+
+def test_export_refuses_an_output_that_is_one_of_its_inputs_and_writes_through_a_rename(tmp_path, capsys, monkeypatch):
+    """Issue 34: `cartpend export m.zip --out m.zip` replaced the model. The model, its meta and its
+    VecNormalize file (by any name that reaches them, a link too) are refused as --out, and the file
+    is written beside the target and renamed over it: a failed write leaves the earlier one whole."""
+    path, _, meta = make_bundle(tmp_path, "ppo", vecnormalize=True)
+    inputs = {p: p.read_bytes() for p in (path, path.with_suffix(".json"), tmp_path / meta["vecnormalize"])}
+    (tmp_path / "alias.zip").symlink_to(path)
+    for out, what in [(path, "is the model,"), (path.with_suffix(".json"), "the model's meta file"),
+                      (tmp_path / meta["vecnormalize"], "VecNormalize file"), (tmp_path / "alias.zip", "is the model,")]:
+        assert cli_main(["export", str(path), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "--out:" in err and what in err and "choose another output file" in err, err
+    assert {p: p.read_bytes() for p in inputs} == inputs
+    out = tmp_path / "ppo.policy.json"
+    out.write_text("earlier")
+    def disk_full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        export_policy(path, out)
+    assert out.read_text() == "earlier" and [p.name for p in tmp_path.glob("*.part")] == []
+    monkeypatch.undo()
+    export_policy(path, out)
+    assert json.loads(out.read_text())["format"] == FORMAT
+    assert oct(out.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def test_eval_refuses_a_json_output_that_is_its_policy_or_profile(tmp_path, capsys):
+    prof = tmp_path / "rig.toml"
+    prof.write_text(cartpend.Profile.builtin("report-rig").to_toml())
+    before = prof.read_text()
+    assert cli_main(["eval", "lqr", "--profile", str(prof), "--json", str(prof), "--starts", "1", "--seconds", "0.1"]) == 2
+    assert "--json:" in capsys.readouterr().err and prof.read_text() == before
+    pol = tmp_path / "lqr.policy.json"
+    pol.write_text("{}")
+    assert cli_main(["eval", str(pol), "--json", str(pol)]) == 2
+    assert "is the policy" in capsys.readouterr().err and pol.read_text() == "{}"

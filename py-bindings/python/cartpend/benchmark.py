@@ -11,6 +11,7 @@ report's published values (`report-identified`).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -25,6 +26,7 @@ from tqdm import tqdm
 
 from cartpend import _core
 from cartpend._config import load_profile
+from cartpend._files import write_atomically
 from cartpend.evaluate import Protocol, lockstep, table_cell
 from cartpend.policies import PolicyActor, read_meta
 from cartpend.policies import load as load_policy
@@ -292,12 +294,13 @@ def write_tables(results: list[Result], out: Path) -> dict[str, Path]:
     rows = [r.row for r in results]
     cols = ["controller", "actuation", "variant", "removed_effect", "seed", *FIGURES]
     paths = {"csv": out / "runs.csv", "json": out / "runs.json", "md": out / "table.md"}
-    with open(paths["csv"], "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    paths["json"].write_text(json.dumps(rows, indent=1))
-    paths["md"].write_text(markdown_table(aggregate(rows)))
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    write_atomically(paths["csv"], text.getvalue())
+    write_atomically(paths["json"], json.dumps(rows, indent=1))
+    write_atomically(paths["md"], markdown_table(aggregate(rows)))
     return paths
 
 

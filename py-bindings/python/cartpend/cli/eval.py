@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from cartpend import evaluate as ev
+from cartpend._files import refuse_inputs, write_atomically
 from cartpend import policies
 
 NAME = "eval"
@@ -53,7 +54,19 @@ def _protocol(args, task: str):
     return ev.Protocol.for_task(task, **over)
 
 
+def _refuse_inputs(args) -> None:
+    """--json must not name the policy file, its meta or the profile (it would be overwritten)."""
+    if not args.json:
+        return
+    inputs = {"the --profile file": args.profile if args.profile and Path(args.profile).exists() else None}
+    if not policies.is_controller_name(args.policy):
+        inputs["the policy"] = args.policy
+        inputs["the policy's meta file"] = policies.meta_path(args.policy) if args.policy.endswith(".zip") else None
+    refuse_inputs(args.json, inputs, "--json")
+
+
 def run(args) -> int:
+    _refuse_inputs(args)
     target = args.policy
     if not policies.is_controller_name(target):
         target = policies.load(target)
@@ -64,7 +77,7 @@ def run(args) -> int:
     rows = ev.evaluate(target, protocol, profile=args.profile, lqr=not args.no_lqr, actuation=args.actuation)
     print(ev.markdown(rows, protocol), end="")
     if args.json:
-        Path(args.json).write_text(json.dumps({"protocol": protocol.to_dict(), "rows": [r.to_dict() for r in rows]},
-                                              indent=2, default=float))
+        write_atomically(args.json, json.dumps({"protocol": protocol.to_dict(), "rows": [r.to_dict() for r in rows]},
+                                               indent=2, default=float))
         print(f"wrote {args.json}")
     return 0

@@ -39,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 from cartpend import _core
+from cartpend._files import refuse_inputs, write_atomically
 from cartpend.policies import bundle
 
 FORMAT = "cartpend-mlp-policy"
@@ -252,10 +253,10 @@ def export_policy(model_path: str | Path, out_path: str | Path | None = None) ->
     if algo not in EXPORTED_ALGOS:
         raise ValueError(f"algo: must be one of {', '.join(EXPORTED_ALGOS)} to be exported, got {algo!r}")
     out = Path(out_path) if out_path is not None else default_out_path(model_path)
-    if out.resolve() == model_path.with_suffix(".json").resolve():
-        raise ValueError(f"--out: {out} is the model's meta file; choose another name")
+    meta = bundle.read_meta(model_path)
+    vn = meta.get("vecnormalize")
+    refuse_inputs(out, {"the model": model_path, "the model's meta file": bundle.meta_path(model_path),
+                        "the model's VecNormalize file": model_path.parent / vn if vn else None})
     pol = bundle.load(model_path)
     d = policy_dict(pol, source={"model": model_path.name, "sb3_version": stable_baselines3.__version__})
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(d, allow_nan=False))
-    return out
+    return write_atomically(out, json.dumps(d, allow_nan=False))
