@@ -77,13 +77,13 @@ def untrained_bundle(tmp: Path) -> str:
 def in_loop(policy, name: str, url: str, seconds: float, tmp: Path, sb3_commands: bool) -> dict:
     """`policy` (a Python callable or an exported `_core.MlpPolicy`) called by the Rust loop every cycle."""
     return _core.deploy_policy(url, seconds, str(tmp / f"{name}.log"), policy, name=name, status_every_s=0.0,
-                               max_misses=10**9, sensor_timeout_periods=20,
+                               max_misses=100_000, sensor_timeout_periods=20,
                                send_controller=None if sb3_commands else LQR)
 
 
 def rig_env(pol, lqr, url: str, seconds: float, tmp: Path, sb3_commands: bool) -> dict:
     env = cartpend.RigEnv(url, "balance", log_dir=str(tmp / "rigenv"), startup="none", episode_length_s=seconds,
-                          max_misses=10**6, sensor_timeout_periods=20, verbose=False)
+                          max_misses=100_000, sensor_timeout_periods=20, verbose=False)
     obs, _ = env.reset()
     while True:
         act = pol.predict(obs)

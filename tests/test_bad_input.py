@@ -118,7 +118,7 @@ def test_unknown_kwarg():
         ({"command_range": 40.0, "actuation": "voltage"}, ValueError, r"command_range: must be in \(0, 36.0\] V"),
         ({"command_range": "18"}, TypeError, "command_range: must be a number, got str"),
         ({"render_mode": "ascii"}, ValueError, "render_mode: must be None"),
-        ({"episode_length_s": -1.0}, ValueError, "episode_length_s: must be > 0 s"),
+        ({"episode_length_s": -1.0}, ValueError, r"episode_length_s: must be in \(0, 604800\] s"),
         ({"episode_length_s": float("nan")}, ValueError, "episode_length_s: must be finite"),
         ({"kicks": [(1.0,)]}, TypeError, r"kicks\[0\]: must be a \(time_s, delta_theta_dot_rad_s\) pair"),
         ({"kicks": [(-1.0, 1.0)]}, ValueError, r"kicks\[0\].time_s: must be >= 0 s"),
@@ -136,7 +136,7 @@ def test_bad_configuration(kwargs, error, message):
 
 def test_bad_episode_steps():
     # gymnasium.make consumes max_episode_steps itself (TimeLimit); the vector env and the class take it.
-    with pytest.raises(ValueError, match="max_episode_steps: must be >= 1"):
+    with pytest.raises(ValueError, match=r"max_episode_steps: must be in \[1, 1000000000\], got 0"):
         make_vec("cartpend/Balance-v0", 2, max_episode_steps=0)
     with pytest.raises(TypeError, match="max_episode_steps: must be an int"):
         cartpend.envs.BalanceEnv(max_episode_steps=2.5)
@@ -283,3 +283,77 @@ def test_profile_changes_are_validated_together_in_any_order():
     with pytest.raises(ValueError, match="breakaway_n: must be >="):
         gym.make("cartpend/Balance-v0", profile={"base": "report-rig", "effects": {"coulomb": {"coulomb_n": 7.0}}})
 
+
+
+# -- issue 34, the lows: bounds where there were none, and messages that name the field
+def test_initial_state_and_kicks_are_bounded():
+    """x = 100 m and x_dot = 50 m/s were accepted as a start, and `kick(1e308)` too (the divergence
+    that followed blamed the profile)."""
+    for low, high, match in [([0, 0, 0, 0], [100, 0, 0, 0], r"initial_state high\[0\] \(x_m\): must be in \(-0.5, 0.5\) m"),
+                             ([0, -50, 0, 0], [0, 0, 0, 0], r"initial_state low\[1\] \(x_dot_m_s\): must be in \[-10, 10\]"),
+                             ([0, 0, 0, 0], [0, 0, 7, 0], r"initial_state high\[2\] \(theta_rad\): must be in \[-6.28319, 6.28319\]"),
+                             ([0, 0, 0, -1e9], [0, 0, 0, 0], r"initial_state low\[3\] \(theta_dot_rad_s\): must be in \[-50, 50\]")]:
+        with pytest.raises(ValueError, match=match):
+            gym.make("cartpend/Balance-v0", initial_state=(low, high))
+    gym.make("cartpend/SwingUp-v0", initial_state=([0.4, -1, np.pi, -1], [0.4, 1, np.pi, 1])).close()
+    env = gym.make("cartpend/Balance-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"delta_theta_dot_rad_s: must be in \[-50, 50\] rad/s, got 1e308"):
+        env.unwrapped.kick(1e308)
+    venv = make_vec("cartpend/Balance-v0", 2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"delta_theta_dot_rad_s: must be in \[-50, 50\]"):
+        venv.unwrapped.kick(1, -51.0)
+    env.unwrapped.kick(50.0)  # the bound itself is a kick
+    with pytest.raises(ValueError, match=r"kicks\[0\].delta_theta_dot_rad_s: must be a finite number in \[-50, 50\]"):
+        gym.make("cartpend/Balance-v0", kicks=[(1.0, 1e308)]).reset(seed=0)
+
+
+def test_episode_length_is_bounded_with_its_name_not_an_overflow_error():
+    with pytest.raises(ValueError, match=r"episode_length_s: must be in \(0, 604800\] s"):
+        gym.make("cartpend/Balance-v0", episode_length_s=1e300)
+    with pytest.raises(ValueError, match=r"max_episode_steps: must be in \[1, 1000000000\]"):
+        cartpend.envs.BalanceEnv(max_episode_steps=2**70)
+
+
+@pytest.mark.parametrize("make", [lambda: gym.make("cartpend/Balance-v0"), lambda: make_vec("cartpend/Balance-v0", 2),
+                                  lambda: cartpend.RigEnv("sim://", verbose=False)])
+def test_envs_refuse_pickling_and_copying_with_a_clear_error(make, tmp_path, monkeypatch):
+    import copy
+    import pickle
+
+    monkeypatch.chdir(tmp_path)
+    env = make()
+    try:
+        for f in (pickle.dumps, copy.deepcopy, copy.copy):
+            with pytest.raises(TypeError, match="cartpend environments cannot be pickled or copied .*make a new one"):
+                f(env.unwrapped if f is copy.copy else env)
+    finally:
+        env.close()
+
+
+def test_stepping_one_vector_env_from_two_threads_is_refused_by_name():
+    """It raised pyo3's bare "RuntimeError: Already borrowed" (the batch is borrowed by the other
+    thread's step, which runs in Rust without the GIL). The batch here answers as pyo3 does then,
+    deterministically; any other RuntimeError passes unchanged."""
+    venv = make_vec("cartpend/Balance-v0", 2)
+    venv.reset(seed=0)
+    inner = venv.unwrapped
+
+    class Borrowed:
+        def __init__(self, message):
+            self.message = message
+
+        def step(self, *args):
+            raise RuntimeError(self.message)
+
+    real = inner._batch
+    try:
+        inner._batch = Borrowed("Already borrowed")
+        with pytest.raises(RuntimeError, match="called from two threads at once; .*make one per thread"):
+            venv.step(np.zeros((2, 1), np.float32))
+        inner._batch = Borrowed("something else")
+        with pytest.raises(RuntimeError, match="^something else$"):
+            venv.step(np.zeros((2, 1), np.float32))
+    finally:
+        inner._batch = real

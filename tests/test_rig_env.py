@@ -292,6 +292,21 @@ def test_cartpend_deploy_refuses_bad_bounds(args, match, tmp_path, capfd):
     assert match in capfd.readouterr().err
 
 
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"sensor_timeout_periods": -1}, ValueError, r"sensor_timeout_periods: must be in \[1, 100000\] periods, got -1"),
+    ({"max_misses": 2**40}, ValueError, r"max_misses: must be in \[0, 100000\] deadlines in a row"),
+    ({"max_misses": 4e9}, TypeError, r"max_misses: must be an integer, got 4000000000.0"),
+    ({"encoder_zero_counts": 2**70}, ValueError, r"encoder_zero_counts: must be in \[-2147483648, 2147483647\]"),
+    ({"realtime_priority": 2**40}, ValueError, r"realtime_priority: must be in \[0, 99\]"),
+    ({"episode_length_s": 1e300}, ValueError, r"episode_length_s: must be in \(0, 604800\] s"),
+])
+def test_rig_env_options_name_their_field_instead_of_a_bare_overflow_error(kwargs, error, match, tmp_path):
+    """Issue 34: these raised a bare OverflowError (the Rust session's integer conversion), and
+    max_misses=4e9 turned the miss stop off."""
+    with pytest.raises(error, match=match):
+        cartpend.RigEnv("sim://", log_dir=str(tmp_path), verbose=False, **kwargs)
+
+
 def test_rig_env_refuses_a_zero_sensor_timeout(tmp_path):
     with pytest.raises(ValueError, match="sensor_timeout_periods: must be"):
         cartpend.RigEnv("sim://", log_dir=str(tmp_path), sensor_timeout_periods=0)

@@ -14,12 +14,28 @@ pub fn dlqr(d: &LinearModel, q_diag: [f64; 4], r: f64) -> Option<[f64; 4]> {
     Some([k[0], k[1], k[2], k[3]])
 }
 
-/// Single-input discrete LQR of any order: K = (R + B'PB)^-1 B'PA.
+/// Single-input discrete LQR of any order: K = (R + B'PB)^-1 B'PA, or `None` when
+/// the Riccati solver does not converge or its gain does not stabilize the loop.
+///
+/// The check is not redundant: with weights many decades apart (q = 1e300, r = 1)
+/// the doubling algorithm "converges" in floating point to a P whose gain leaves a
+/// closed-loop eigenvalue outside the unit circle (1.02; issue 34), and a gain that
+/// destabilizes the rig must never come out of a design.
 pub fn dlqr_n(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: f64) -> Option<DVector<f64>> {
     let p = dare(a, b, q, r)?;
     let s = r + (b.transpose() * &p * b)[(0, 0)];
     let k = (b.transpose() * &p * a) / s;
-    Some(DVector::from_iterator(k.ncols(), k.iter().copied()))
+    let k = DVector::from_iterator(k.ncols(), k.iter().copied());
+    let closed = a - b * k.transpose();
+    (k.iter().all(|v| v.is_finite()) && spectral_radius(&closed) < 1.0).then_some(k)
+}
+
+/// The largest |eigenvalue| of a square matrix (NaN entries give NaN, which fails `< 1`).
+pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
+    if m.iter().any(|v| !v.is_finite()) {
+        return f64::NAN;
+    }
+    m.clone().complex_eigenvalues().iter().map(|c| c.norm()).fold(0.0, f64::max)
 }
 
 /// Stabilizing solution P of P = A'PA - A'PB (R + B'PB)^-1 B'PA + Q.

@@ -42,3 +42,18 @@ fn closed_loop_is_stable_inside_the_unit_circle() {
         assert!(ev.norm() < 1.0, "closed-loop eigenvalue {ev}");
     }
 }
+
+/// Issue 34: `cartpend lqr --q 1e300,1,1,1` printed a gain whose closed loop has an
+/// eigenvalue of 1.02 (unstable) and exited 0. A design that does not stabilize is none.
+#[test]
+fn weights_too_far_apart_give_no_design_instead_of_an_unstable_gain() {
+    let p = Profile::report_rig();
+    for q in [[1e300, 1.0, 1.0, 1.0], [1.0, 1.0, 1e300, 1.0]] {
+        assert!(baselines::lqr::design(&p, Actuation::Current, q, 1.0).is_none(), "q = {q:?}");
+    }
+    // Every design that is given stabilizes: strictly inside the unit circle.
+    for q in [[55.0, 1.0, 580.0, 1.0], [1e8, 1.0, 1e8, 1.0], [1.0, 1.0, 1.0, 1.0]] {
+        let d = baselines::lqr::design(&p, Actuation::Current, q, 1.0).expect("a stabilizing design");
+        assert!(d.closed_loop_discrete.iter().all(|e| e.re.hypot(e.im) < 1.0), "q = {q:?}: {:?}", d.closed_loop_discrete);
+    }
+}

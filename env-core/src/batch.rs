@@ -13,7 +13,7 @@ use crate::error::{ConfigError, Error, StepError};
 use crate::model::Model;
 use crate::observation::{Layout, ObsKind, Observer};
 use crate::profile::Profile;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, MAX_KICK_RAD_S};
 use crate::sensors::Observation;
 use crate::sim::{reset_env, reset_env_with_model, step_env, EnvSlot};
 
@@ -295,13 +295,18 @@ impl Batch {
         &self.slots[i]
     }
 
-    /// Adds an impulsive change of angular velocity to environment `i` now.
+    /// Adds an impulsive change of angular velocity to environment `i` now
+    /// (at most [`MAX_KICK_RAD_S`](crate::scenario::MAX_KICK_RAD_S) either way).
     pub fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> Result<(), StepError> {
         if i >= self.len() {
             return Err(StepError::BadIndex { index: i, len: self.len() });
         }
         if !delta_theta_dot_rad_s.is_finite() {
             return Err(StepError::NonFiniteValue { field: "delta_theta_dot_rad_s", value: delta_theta_dot_rad_s });
+        }
+        if delta_theta_dot_rad_s.abs() > MAX_KICK_RAD_S {
+            let (field, value, limit, unit) = ("delta_theta_dot_rad_s", delta_theta_dot_rad_s, MAX_KICK_RAD_S, "rad/s");
+            return Err(StepError::OutOfRange { field, value, limit, unit });
         }
         self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
         self.refresh_state_observer(i);

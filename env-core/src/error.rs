@@ -41,6 +41,9 @@ pub enum StepError {
     /// A state or kick value (not an action) is NaN or infinite: `field`
     /// names it, so the message does not send the user to the actions.
     NonFiniteValue { field: &'static str, value: f64 },
+    /// A state or kick value outside `[-limit, limit]` (`unit`): a kick of
+    /// 1e308 rad/s is no tap, and the divergence it caused blamed the profile.
+    OutOfRange { field: &'static str, value: f64, limit: f64, unit: &'static str },
     /// The integration of environment `env` diverged: the profile's values
     /// make it unstable at this substep. Reported instead of a NaN observation.
     Diverged { env: usize, state: [f64; 4], steps: u64 },
@@ -61,10 +64,16 @@ impl fmt::Display for StepError {
             StepError::NonFiniteValue { field, value } => {
                 write!(f, "{field}: must be a finite number, got {value}")
             }
+            StepError::OutOfRange { field, value, limit, unit } => {
+                // 1e308 as 1e308, not as its 309 digits
+                let value = if value.abs() >= 1e9 { format!("{value:e}") } else { value.to_string() };
+                write!(f, "{field}: must be in [-{limit}, {limit}] {unit}, got {value}")
+            }
             StepError::Diverged { env, state, steps } => write!(
                 f,
-                "env {env}: the simulation diverged (state {state:?} after {steps} steps): the profile's values make the \
-                 integration unstable; use more rig.substeps or a shorter rig.control_period_s, and reset the environment"
+                "env {env}: the simulation diverged (state {state:?} after {steps} steps): the profile's values (or a state \
+                 set far out of range) make the integration unstable; use more rig.substeps or a shorter \
+                 rig.control_period_s, and reset the environment"
             ),
         }
     }

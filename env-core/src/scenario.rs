@@ -55,6 +55,11 @@ pub struct Kick {
     pub delta_theta_dot_rad_s: f64,
 }
 
+/// The largest kick, rad/s either way: the observation's theta_dot bound. A
+/// tap beyond it is no tap (issue 34: `kick(1e308)` was accepted, and the
+/// divergence it caused blamed the profile).
+pub const MAX_KICK_RAD_S: f64 = 50.0;
+
 /// Everything about an episode that is not the rig.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
@@ -75,10 +80,12 @@ impl Scenario {
             if !k.time_s.is_finite() || k.time_s < 0.0 {
                 return Err(ConfigError::new(format!("kicks[{i}].time_s"), format!("must be >= 0 s, got {}", k.time_s)));
             }
-            if !k.delta_theta_dot_rad_s.is_finite() {
+            let d = k.delta_theta_dot_rad_s;
+            if !(d.is_finite() && d.abs() <= MAX_KICK_RAD_S) {
+                let got = if d.abs() >= 1e9 { format!("{d:e}") } else { d.to_string() };
                 return Err(ConfigError::new(
                     format!("kicks[{i}].delta_theta_dot_rad_s"),
-                    format!("must be finite, got {}", k.delta_theta_dot_rad_s),
+                    format!("must be a finite number in [-{MAX_KICK_RAD_S}, {MAX_KICK_RAD_S}] rad/s, got {got}"),
                 ));
             }
         }

@@ -37,7 +37,13 @@ fn lqr_design(actuation_mode: &str, q: [f64; 4], r: f64, profile_toml: Option<&s
     }
     let p = profile_from(profile_toml)?;
     let d = lqr::design(&p, actuation(actuation_mode)?, q, r)
-        .ok_or_else(|| PyValueError::new_err("LQR design: the Riccati solver did not converge"))?;
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "--q/--r: no stabilizing LQR gain for q = {q:?}, r = {r}: the Riccati solver did not converge, or its gain \
+                 leaves a closed-loop eigenvalue on or outside the unit circle (weights too many decades apart for \
+                 float64; keep q/r within about 1e12)"
+            ))
+        })?;
     Ok(serde_json::to_string(&d).expect("design serializes"))
 }
 

@@ -109,6 +109,8 @@ pub enum DataError {
     UnknownRepair { item: String },
     #[error("header: missing required column {0:?} (need t, u, x, theta; optional x_dot, theta_dot)")]
     MissingColumn(&'static str),
+    #[error("header: {header:?} is one column: the file looks separated by {sep:?}; the reader needs commas (t,u,x,theta)")]
+    WrongSeparator { header: String, sep: char },
     #[error("row {row}: column {column:?}: {message}")]
     BadValue { row: usize, column: String, message: String },
     #[error("row {row}: {column} is NaN (pass --repair interpolate-nan to fill isolated NaNs)")]
@@ -170,6 +172,12 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
     let header = rdr.headers().map_err(|e| DataError::Io { path: "header".into(), message: e.to_string() })?.clone();
     if header.iter().all(str::is_empty) {
         return Err(DataError::Empty);
+    }
+    if let [only] = header.iter().collect::<Vec<_>>()[..] {
+        // `t;u;x;theta` read as one column named so: "missing column t" would send the user looking for it
+        if let Some(sep) = [';', '\t', ' ', '|'].into_iter().find(|c| only.contains(*c)) {
+            return Err(DataError::WrongSeparator { header: only.to_string(), sep });
+        }
     }
     let find = |name: &str| header.iter().position(|h| h == name);
     let cols = Columns {

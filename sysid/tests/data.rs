@@ -43,6 +43,16 @@ fn missing_column_is_named() {
     assert_eq!(read_csv_from(text.as_bytes(), Repair::default()).unwrap_err(), DataError::MissingColumn("theta"));
 }
 
+/// Issue 34: a `t;u;x` header got "missing column t"; it is one column, and the message says so.
+#[test]
+fn a_header_of_another_separator_is_named_as_such() {
+    for (text, sep) in [("t;u;x;theta\n0;0;0;0\n", ';'), ("t\tu\tx\ttheta\n0\t0\t0\t0\n", '\t')] {
+        let err = read_csv_from(text.as_bytes(), Repair::default()).unwrap_err();
+        assert!(matches!(err, DataError::WrongSeparator { sep: s, .. } if s == sep), "{err}");
+        assert!(err.to_string().contains("needs commas"), "{err}");
+    }
+}
+
 #[test]
 fn nan_names_the_row_and_is_repaired_only_when_asked() {
     let mut rows = good_rows();

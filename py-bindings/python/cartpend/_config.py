@@ -37,6 +37,14 @@ COMMON_KWARGS = {
 ACTUATIONS = ("current", "voltage")
 OBSERVATIONS = ("measured", "state", "history", "estimate")
 MAX_HISTORY_LENGTH = 1000
+#: The longest episode, s (the rig's longest run: a week), and in steps.
+MAX_EPISODE_LENGTH_S = 7 * 24 * 3600.0
+MAX_EPISODE_STEPS = 10**9
+#: Where a start may lie, per state entry [x_m, x_dot_m_s, theta_rad, theta_dot_rad_s]: x inside the
+#: soft limit (checked against the profile's), the velocities inside the observation bounds (a start
+#: the sensors cannot show is no start the rig can have), theta within a turn either way (SwingUp's
+#: starts straddle pi). Kicks are bounded in Rust (env-core's scenario).
+STATE_BOUNDS = (None, 10.0, 2 * math.pi, 50.0)
 DEFAULT_HISTORY_LENGTH = 4
 
 
@@ -244,6 +252,18 @@ def _initial_state(value: Any, defaults: TaskDefaults) -> tuple[list, list]:
     return low, high
 
 
+def _check_initial_bounds(low: list, high: list, x_limit_m: float) -> None:
+    """Issue 34: x = 100 m and x_dot = 50 m/s were accepted. x must lie inside the soft limit (a
+    start beyond it ends at once), the rest within the observation bounds (`STATE_BOUNDS`)."""
+    names = ("x_m", "x_dot_m_s", "theta_rad", "theta_dot_rad_s")
+    for i, (name, bound) in enumerate(zip(names, STATE_BOUNDS)):
+        inside = (lambda v: abs(v) < x_limit_m) if bound is None else (lambda v, b=bound: abs(v) <= b)
+        for side, v in (("low", low[i]), ("high", high[i])):
+            if not inside(v):
+                rng = f"(-{x_limit_m}, {x_limit_m}) m (inside the soft limit)" if bound is None else f"[-{bound:.6g}, {bound:.6g}]"
+                raise ValueError(f"initial_state {side}[{i}] ({name}): must be in {rng}, got {v}")
+
+
 def _kicks(value: Any) -> list:
     if value is None:
         return []
@@ -345,12 +365,12 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
         if isinstance(m, bool) or not isinstance(m, int) and not hasattr(m, "__index__"):
             raise TypeError(f"max_episode_steps: must be an int, got {type(m).__name__}")
         max_steps = int(m)
-        if max_steps < 1:
-            raise ValueError(f"max_episode_steps: must be >= 1, got {max_steps}")
+        if not 1 <= max_steps <= MAX_EPISODE_STEPS:
+            raise ValueError(f"max_episode_steps: must be in [1, {MAX_EPISODE_STEPS}], got {max_steps}")
     else:
         length = _number("episode_length_s", kwargs.get("episode_length_s", defaults.episode_length_s))
-        if length <= 0:
-            raise ValueError(f"episode_length_s: must be > 0 s, got {length}")
+        if not 0 < length <= MAX_EPISODE_LENGTH_S:
+            raise ValueError(f"episode_length_s: must be in (0, {MAX_EPISODE_LENGTH_S:.0f}] s (a week, the rig's longest run), got {length}")
         max_steps = max(1, int(round(length / period_s)))
 
     max_angle = math.inf
@@ -360,6 +380,7 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
             raise ValueError(f"max_angle_rad: must be in (0, pi] rad, got {max_angle}")
 
     initial_low, initial_high = _initial_state(kwargs.get("initial_state"), defaults)
+    _check_initial_bounds(initial_low, initial_high, profile.get("effects.soft_limit.soft_limit_m"))
     kicks = _kicks(kwargs["kicks"] if "kicks" in kwargs else defaults.kicks)
 
     extra = {k: kwargs[k] for k in defaults.extra_kwargs if k in kwargs}
@@ -395,3 +416,23 @@ def build_config(env_name: str, defaults: TaskDefaults, kwargs: dict) -> EnvConf
 def make_batch(spec: "_core.TaskSpec", num_envs: int, seed: int, autoreset: str = "off") -> "_core.Batch":
     """`num_envs` envs of `spec` in Rust, env i seeded `seed + i`."""
     return _core.Batch(spec, num_envs, seed, autoreset)
+
+
+class NotCopyable:
+    """Mixin of the envs: pickling or copying one is refused with a clear error (issue 34: a
+    bare "cannot pickle 'builtins.Batch' object"). Their state (the Rust batch, its random
+    streams and filters, a rig session) lives outside Python and cannot be copied faithfully;
+    a copy that silently restarted would be worse than none."""
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(
+            f"{type(self).__name__}: cartpend environments cannot be pickled or copied (their state lives in Rust); "
+            f"make a new one instead, e.g. gym.make(env.spec.id, **env.spec.kwargs), or pickle the function that "
+            f"makes it (as SubprocVecEnv and Ray do)"
+        )
+
+    def __copy__(self):
+        self.__reduce_ex__(2)
+
+    def __deepcopy__(self, memo):
+        self.__reduce_ex__(2)

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cartpend._config import build_config, make_batch
+from cartpend._config import NotCopyable, build_config, make_batch
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
@@ -156,7 +156,7 @@ _VERSIONS = """
 """
 
 
-class CartPendEnv(gym.Env):
+class CartPendEnv(NotCopyable, gym.Env):
     """Base of the cartpend environments (see the task classes for their cards)."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

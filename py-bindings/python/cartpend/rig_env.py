@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cartpend import _core
-from cartpend._config import build_config
+from cartpend._config import NotCopyable, build_config
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
@@ -34,7 +34,23 @@ STARTUP_MODES = ("full", "quick", "none")
 RIG_OBSERVATIONS = ("measured", "history", "estimate")
 HOMING_MODES = ("switches", "configured")
 
-class RigEnv(gym.Env):
+#: Allowed ranges of the loop's integer options (`cartpend-rig deploy`'s): a stop that can be set
+#: beyond what a run could reach is no stop (issue 34: `max_misses=4e9`).
+SENSOR_TIMEOUT_PERIODS = (1, 100_000)
+MAX_MISSES = (0, 100_000)
+ENCODER_COUNTS = (-(2**31), 2**31 - 1)
+
+
+def _int_in(field: str, value: Any, low: int, high: int, unit: str) -> int:
+    """`value` as an int in [low, high], or a clear error naming `field` (not a bare OverflowError)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{field}: must be an integer, got {value!r}")
+    if not low <= int(value) <= high:
+        raise ValueError(f"{field}: must be in [{low}, {high}] {unit}, got {value}")
+    return int(value)
+
+
+class RigEnv(NotCopyable, gym.Env):
     """
     ## Description
 
@@ -123,9 +139,9 @@ class RigEnv(gym.Env):
     | `encoder_zero_counts` | 0 | the encoder count at the track centre without homing (`homing="configured"`, `startup="quick"` or `"none"`) |
     | `in_range_rad` | min(0.2, max_angle_rad) | balancing: the reset waits until |theta| is within this |
     | `action_timeout_s` | 0.002 | longest wait for each command, s (less than a period) |
-    | `sensor_timeout_periods` | 3 | stop when no sensor frame came for this many periods |
-    | `max_misses` | 5 | stop when more deadlines than this are missed in a row |
-    | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal) |
+    | `sensor_timeout_periods` | 3 | stop when no sensor frame came for this many periods (1 to 100000) |
+    | `max_misses` | 5 | stop when more deadlines than this are missed in a row (0 to 100000) |
+    | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal, up to 99) |
     | `verbose` | True | print start-up stages |
     | `on_stage` | None | called with each start-up stage's name |
     | `actuation`, `profile`, `params`, `action_units`, `command_range`, `observation`, `history_length`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits, and the estimator's model |
@@ -175,8 +191,10 @@ class RigEnv(gym.Env):
             raise ValueError(f"startup: must be one of {', '.join(map(repr, STARTUP_MODES))}, got {startup!r}")
         if homing not in HOMING_MODES:
             raise ValueError(f"homing: must be one of {', '.join(map(repr, HOMING_MODES))}, got {homing!r}")
-        if isinstance(encoder_zero_counts, bool) or not isinstance(encoder_zero_counts, (int, np.integer)):
-            raise TypeError(f"encoder_zero_counts: must be an integer count, got {encoder_zero_counts!r}")
+        encoder_zero_counts = _int_in("encoder_zero_counts", encoder_zero_counts, *ENCODER_COUNTS, "counts (the wire's i32)")
+        sensor_timeout_periods = _int_in("sensor_timeout_periods", sensor_timeout_periods, *SENSOR_TIMEOUT_PERIODS, "periods")
+        max_misses = _int_in("max_misses", max_misses, *MAX_MISSES, "deadlines in a row")
+        realtime_priority = _int_in("realtime_priority", realtime_priority, 0, 99, "(SCHED_FIFO; 0: normal)")
         task_class = TASKS[task_name]
         cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
         self._cfg = cfg
@@ -208,12 +226,12 @@ class RigEnv(gym.Env):
             policy_name=f"cartpend.RigEnv({task_name})",
             startup=startup,
             homing=homing,
-            encoder_zero_counts=int(encoder_zero_counts),
+            encoder_zero_counts=encoder_zero_counts,
             action_timeout_s=float(action_timeout_s),
             soft_limit_m=self._spec.x_limit_m,
-            sensor_timeout_periods=int(sensor_timeout_periods),
-            max_misses=int(max_misses),
-            rt_priority=int(realtime_priority),
+            sensor_timeout_periods=sensor_timeout_periods,
+            max_misses=max_misses,
+            rt_priority=realtime_priority,
         )
         self._view = EnvView(cfg, self.metadata["render_fps"])
         self._x = self._theta = self._theta_dot = self._applied = self._t = 0.0

@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cartpend import _core
-from cartpend._config import build_config, make_batch
+from cartpend._config import NotCopyable, build_config, make_batch
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask  # noqa: F401 (TrackTask: re-exported)
 
@@ -38,7 +38,7 @@ _MODES = {
 }
 
 
-class CartPendVectorEnv(VectorEnv):
+class CartPendVectorEnv(NotCopyable, VectorEnv):
     """N copies of a cartpend task stepped together in Rust.
 
     Keywords: those of the single environment (see its card) plus
@@ -162,7 +162,13 @@ class CartPendVectorEnv(VectorEnv):
 
     def step(self, actions):
         terminated, truncated = self._terminated, self._truncated
-        finished = self._batch.step(actions, self._obs, self._rewards, terminated, truncated, self._cause, self._final_obs)
+        try:
+            finished = self._batch.step(actions, self._obs, self._rewards, terminated, truncated, self._cause, self._final_obs)
+        except RuntimeError as e:
+            if "borrowed" not in str(e):
+                raise
+            raise RuntimeError(f"{type(self).__name__}.step: called from two threads at once; a vector env (and its "
+                               f"buffers) belongs to one thread at a time: make one per thread") from None
         infos: dict = {}
         if finished:
             done = terminated | truncated
