@@ -54,3 +54,19 @@ def test_bench_figures_without_matplotlib_and_ray_backend_without_ray_name_their
     assert not (tmp_path / "runs.csv").exists()  # refused before any run
     assert cli_main(["bench", "--no-plots", "--backend", "ray", "--out", str(tmp_path)]) == 2
     assert 'pip install "cartpend[ray]"' in capsys.readouterr().err
+
+
+def test_every_command_line_builds_on_the_core_install_alone():
+    """A fresh interpreter with every extra hidden (the wheel's core install): `cartpend --help`
+    and each subcommand's --help build (a module-level import of an extra's package, such as the
+    sweep's rliable, ended every command there)."""
+    import subprocess
+
+    hidden = ("torch", "stable_baselines3", "sb3_contrib", "rliable", "ray", "matplotlib", "pandas", "mcap", "rl_zoo3")
+    code = (f"import sys\nfor m in {hidden!r}: sys.modules[m] = None\n"
+            "from cartpend.cli import main\n"
+            "for argv in (['--help'], ['sweep', '--help'], ['train', '--help'], ['eval', '--help']):\n"
+            "    try:\n        main(argv)\n    except SystemExit as e:\n        assert e.code == 0, (argv, e.code)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "sweep" in done.stdout

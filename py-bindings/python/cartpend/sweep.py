@@ -37,8 +37,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from rliable import library as rly
-from rliable import metrics
 from tqdm import tqdm
 
 from cartpend import evaluate as ev
@@ -300,6 +298,11 @@ def read_seed(spec: SweepSpec, record: dict) -> SeedResult | None:
 def interval_over_seeds(values: list[float], higher_is_better: bool = True) -> dict:
     """IQM over seeds with rliable's stratified bootstrap 95 % interval (one task: a plain bootstrap
     over the seeds); NaN figures (seeds that balanced no run) are left out and counted."""
+    # imported here: rliable is the [sb3] extra's, and `cartpend --help` builds the sweep's options
+    # from this module on a core install too
+    from rliable import library as rly
+    from rliable import metrics
+
     x = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
     if len(x) == 0:
         return {"iqm": None, "ci95": None, "n": 0}
