@@ -57,11 +57,19 @@ PYTHON_POLICY_RUNS = textwrap.dedent('''
 ''')
 
 
+def _signals_at_their_defaults() -> None:
+    """In the child before it starts: a suite run under `nohup` or from a background job inherits
+    SIGHUP (or SIGINT and SIGQUIT) ignored, and deploy rightly leaves an ignored signal ignored; the
+    test is about a process that gets them."""
+    for name in SIGNALS:
+        signal.signal(getattr(signal, name), signal.SIG_DFL)
+
+
 def test_python_policy_deploy_stops_safely_on_every_signal(tmp_path, capfd):
     """Before: SIGTERM, SIGHUP, SIGQUIT, SIGALRM and SIGUSR1 ended Python at once, with the log's
     last record "no stop" and the last command latched on the rig."""
     r = subprocess.run([sys.executable, "-c", PYTHON_POLICY_RUNS, str(tmp_path), *SIGNALS], capture_output=True,
-                       text=True, timeout=900)
+                       text=True, timeout=900, preexec_fn=_signals_at_their_defaults)
     assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
     assert r.stdout.count("stopped by the user") == len(SIGNALS), r.stdout
     for sig in SIGNALS:
@@ -86,7 +94,8 @@ def test_a_signal_to_the_python_parent_alone_stops_the_forwarded_run_safely(sig,
     log = tmp_path / "run.log"
     proc = subprocess.Popen([sys.executable, "-m", "cartpend", "deploy", "--policy", "lqr", "--rig", "sim://",
                              "--seconds", "604800", "--log", str(log), "--status-every", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            preexec_fn=_signals_at_their_defaults)
     try:
         lines = []
         for line in proc.stdout:
