@@ -352,8 +352,9 @@ def run(spec: SweepSpec) -> dict:
     rows, peers = {}, {}
     for name in spec.rows:
         mine = [r for r in records if r["row"] == name]
-        seeds = [s for s in (read_seed(spec, r) for r in mine) if s is not None]
-        failed = [r for r in mine if read_seed(spec, r) is None]
+        read = [(r, read_seed(spec, r)) for r in mine]
+        seeds = [s for _, s in read if s is not None]
+        failed = [r for r, s in read if s is None]
         rows[name] = summarize_row(name, seeds, failed)
         key = (ROWS[name].task, ROWS[name].actuation)
         if key not in peers:
