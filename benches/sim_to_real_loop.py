@@ -81,9 +81,8 @@ def predicted(profile: str, seconds: float, out: Path) -> dict:
         "--variants", "full", "--seeds", "1", "--seconds", f"{seconds:g}", "--no-plots", "--quiet", "--out", str(out))
     from cartpend import _core
 
-    toml = Path(profile).read_text() if profile.endswith(".toml") else _core.Profile.builtin(profile).to_toml()
-    _, t, _, obs, u = _core.run_job(CONTROLLER, "current", "full", 0, seconds, [0.0, 0.0, 0.2, 0.0], [], toml)
-    obs = obs.reshape(-1, 4)
+    base = _core.Profile.load(profile)
+    _, t, _, obs, u = _core.run_job(CONTROLLER, "current", "full", 0, seconds, [0.0, 0.0, 0.2, 0.0], [], base)
     return figures_of(t, obs[:, 0], obs[:, 2], u)
 
 

@@ -58,4 +58,4 @@ def test_profile_show_round_trips(capsys, tmp_path):
     assert main(["profile", "list"]) == 0
     assert "report-identified" in capsys.readouterr().out
     assert main(["profile", "show", "nope"]) == 2
-    assert "neither a built-in profile" in capsys.readouterr().err
+    assert "is not a built-in profile" in capsys.readouterr().err

@@ -7,10 +7,11 @@ from cartpend import _core
 
 
 def spec(task="balance", profile=None, **kw):
-    args = dict(action_low=-1.0, action_high=1.0, action_scale=12.0, command_limit=12.0, max_steps=2000,
-                initial_low=[0, 0, -0.1, 0], initial_high=[0, 0, 0.1, 0], kicks=[(0.5, 0.2)])
+    """A TaskSpec from env keywords (`initial_low` / `initial_high` stand for `initial_state`)."""
+    low, high = kw.pop("initial_low", [0, 0, -0.1, 0]), kw.pop("initial_high", [0, 0, 0.1, 0])
+    args = dict(max_episode_steps=kw.pop("max_steps", 2000), initial_state=(low, high), kicks=[(0.5, 0.2)])
     args.update(kw)
-    return _core.TaskSpec(task, profile or _core.Profile.builtin("report-rig"), **args)
+    return _core.TaskSpec(task, profile=profile, **args)
 
 
 def batch(n=3, task="balance", autoreset="off", **kw):
@@ -160,20 +161,18 @@ def test_bad_constructor_arguments():
         spec(initial_low=[0, 0, 1, 0], initial_high=z)
     with pytest.raises(ValueError, match=r"kicks\[0\].time_s: must be >= 0 s"):
         spec(kicks=[(-1.0, 0.1)])
-    with pytest.raises(ValueError, match="action bounds"):
-        spec(action_low=1, action_high=-1)
+    with pytest.raises(ValueError, match=r"command_range: must be in \(0, 12\] A"):
+        spec(command_range=-1.0)
     with pytest.raises(ValueError, match="observation: must be"):
         spec(observation="pixels")
-    with pytest.raises(ValueError, match="obs_bound: expected 4 entries"):
-        spec(obs_bound=[1.0])
     with pytest.raises(ValueError, match="task: must be"):
         spec("juggle")
     with pytest.raises(ValueError, match=r"max_angle_rad: must be in \(0, pi\]"):
         spec(max_angle_rad=float("nan"))
     with pytest.raises(ValueError, match=r"reference_amplitude_m: must be in \[0, 0.5\) m"):
         spec("track", reference_amplitude_m=0.6)
-    with pytest.raises(ValueError, match="command_limit: must be finite"):
-        spec(command_limit=float("inf"))
+    with pytest.raises(ValueError, match="command_range: must be finite"):
+        spec(command_range=float("inf"))
     assert p.get("rig.cart_mass_kg") > 0
 
 

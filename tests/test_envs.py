@@ -222,7 +222,7 @@ def test_profiles_by_name_path_dict(tmp_path):
     assert prof.get("rig.cart_mass_kg") == 1.4 and prof.get("effects.coulomb.coulomb_n") == 4.0
     assert prof.effects_on() == sorted(base.effects_on() + ["stribeck"], key=cartpend.effect_names().index)
     assert prof.randomize() == [("rig.pendulum_mass_kg", 0.25, 0.3)]
-    with pytest.raises(ValueError, match="profile.colour: unknown key; allowed with base"):
+    with pytest.raises(ValueError, match="profile.colour: unknown key; allowed: base, actuation"):
         gym.make("cartpend/Balance-v0", profile={"base": "report-rig", "colour": 1})
     env = gym.make("cartpend/Balance-v0", params={"rig.cart_mass_kg": 2.0})
     assert env.unwrapped.profile.get("rig.cart_mass_kg") == 2.0
@@ -264,7 +264,7 @@ def test_a_scale_group_draws_one_factor_per_reset():
 
 
 def test_the_default_randomization_scales_the_rail_friction_together():
-    from cartpend.benchmark import variant_toml
+    from cartpend.benchmark import variant_profile
     from cartpend.recipes import randomize_ranges
 
     group = randomize_ranges()["scale"]["rail_friction"]
@@ -272,12 +272,28 @@ def test_the_default_randomization_scales_the_rail_friction_together():
     base = cartpend.Profile.builtin("report-rig")
     factors = []
     for k in range(5):
-        drawn = cartpend.Profile.from_toml(variant_toml(f"random-{k}", None))
+        drawn = variant_profile(f"random-{k}", None)
+        assert not drawn.randomize() and not drawn.randomize_scales(), "a held-out rig is one fixed rig"
         f = [drawn.get(p) / base.get(p) for p in FRICTION_PATHS]
         assert max(f) - min(f) < 1e-12, f"random-{k}: friction levels drawn apart: {f}"
         assert group["factor"][0] <= f[0] <= group["factor"][1]
         factors.append(f[0])
     assert len(set(factors)) == 5
+
+
+def test_a_profile_draw_is_the_rig_an_env_of_that_seed_simulates():
+    """`Profile.draw(seed)` is env-core's draw, from the stream an env seeded
+    `seed` resets with: the amplifier limit it draws is the one that env's
+    first episode runs on, and another seed draws another."""
+    ranges = {"effects.saturation.max_current_a": (8.0, 12.0), "rig.cart_mass_kg": (1.2, 1.4)}
+    env = gym.make("cartpend/Balance-v0", randomize=ranges)
+    for seed in (0, 5):
+        env.reset(seed=seed)
+        drawn = env.unwrapped.profile.draw(seed)
+        assert drawn.get("effects.saturation.max_current_a") == env.unwrapped._batch.amp_limit(0)
+    assert env.unwrapped.profile.draw(0) != env.unwrapped.profile.draw(5)
+    base = cartpend.Profile.builtin("report-rig")
+    assert base.draw(3) == base, "nothing randomized: the draw is the profile"
 
 
 def test_kicks_change_the_trajectory():

@@ -365,7 +365,7 @@ def test_a_narrowed_command_range_is_the_exported_command_scale(tmp_path):
     assert max(map(abs, commands)) <= 18.0 and np.std(commands) > 1.0
     full = gym.make("cartpend/Balance-v0", actuation="voltage", observation="estimate")
     with pytest.raises(ValueError, match="trained with command_range=18.0, the env has command_range=36.0"):
-        pol.check_env(full.observation_space, full.action_space, command_range=full.unwrapped._cfg.command_range)
+        pol.check_env(full.observation_space, full.action_space, command_range=full.unwrapped.task.spec.command_range)
     # and the other way round: a policy trained at the amplifier's range, given a narrowed env
     (tmp_path / "wide").mkdir()
     wide, _, _ = make_bundle(tmp_path / "wide", "sac", vecnormalize=False, actuation="voltage",

@@ -74,7 +74,7 @@ def _drive(env, actions, seed):
     the commands sent (A or V, clipped), one per step."""
     obs, _ = env.reset(seed=seed)
     rows, readings, commands = [obs], [env.unwrapped.reading], []
-    cfg = env.unwrapped._cfg
+    cfg = env.unwrapped.task.spec
     for a in actions:
         obs, _, term, trunc, _ = env.step(a)
         rows.append(obs)
@@ -112,7 +112,7 @@ def test_rust_observer_fed_the_readings_gives_the_envs_rows(env_id, observation)
     env = gym.make(env_id, observation=observation, history_length=5)
     actions = np.random.default_rng(2).uniform(-1, 1, (200, 1)).astype(np.float32)
     rows, readings, commands = _drive(env, actions, 4)
-    cfg = env.unwrapped._cfg
+    cfg = env.unwrapped.task.spec
     o = _core.Observer(observation, cfg.layout, cfg.profile, cfg.command_limit, 5)
     o.reset(list(readings[0]))
     w = o.width
@@ -148,9 +148,9 @@ def test_estimate_is_closer_to_the_true_velocities_than_the_reading():
         (0, ValueError, r"history_length: must be an int in \[1, 1000\], got 0"),
         (-2, ValueError, r"history_length: must be an int in \[1, 1000\], got -2"),
         (1001, ValueError, r"history_length: must be an int in \[1, 1000\]"),
-        (2.0, TypeError, r"history_length: must be an int in \[1, 1000\], got 2.0"),
-        (float("nan"), TypeError, r"history_length: must be an int in \[1, 1000\], got nan"),
-        (True, TypeError, r"history_length: must be an int in \[1, 1000\], got True"),
+        (2.0, TypeError, r"history_length: must be an int, got float"),
+        (float("nan"), TypeError, r"history_length: must be an int, got float"),
+        (True, TypeError, r"history_length: must be an int, got bool"),
         ("4", TypeError, r"history_length: must be an int"),
     ],
 )
@@ -163,9 +163,9 @@ def test_bad_history_length_is_named(value, error, match):
 
 def test_numpy_history_length_and_bad_observation():
     assert gym.make("cartpend/Balance-v0", observation="history", history_length=np.int64(2)).observation_space.shape == (10,)
-    with pytest.raises(ValueError, match='observation: must be "measured" or "state" or "history" or "estimate", got \'pixels\''):
+    with pytest.raises(ValueError, match='observation: must be "measured", "state", "history" or "estimate", got "pixels"'):
         gym.make("cartpend/Balance-v0", observation="pixels")
-    with pytest.raises(ValueError, match="history_length: must be an integer in"):
+    with pytest.raises(ValueError, match=r"history_length: must be an int in \[1, 1000\], got 0"):
         _core.Observer("history", "raw", _core.Profile.builtin("report-rig"), 12.0, 0)
     with pytest.raises(ValueError, match="command_limit: must be finite and > 0"):
         _core.Observer("measured", "raw", _core.Profile.builtin("report-rig"), math.nan)

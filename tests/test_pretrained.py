@@ -73,7 +73,7 @@ def test_shipped_policy_exported_to_rust_commands_what_it_commands_in_simulation
     env = gym.make(pol.env_id, **pol.env_kwargs(), initial_state="report", kicks=[(0.5, 0.6)]).unwrapped
     obs, _ = env.reset(seed=3)
     rust.reset()
-    scale = env._cfg.action_scale
+    scale = env.task.spec.action_scale
     worst = 0.0
     for _ in range(400):
         want = float(np.clip(pol.predict(obs)[0], -1, 1)) * scale

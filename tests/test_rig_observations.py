@@ -52,7 +52,7 @@ def _rig_run(observation: str, tmp_path):
         if term or trunc:
             break
     stop = info["rig_stop"]
-    cfg = env._cfg
+    cfg = env.task.spec
     env.close()
     clean = first_t == 0.0 and not late and stop["deadline_misses"] == 0 and stop["kind"] == "completed"
     return rows, readings, actions, cfg, clean
@@ -137,7 +137,7 @@ def test_on_a_rig_unlike_the_profile_the_simulated_estimate_needs_the_deployed_o
         late |= info["late"]
         if term or trunc:
             break
-    cfg = env._cfg
+    cfg = env.task.spec
     env.close()
     assert not late and len(actions) > 50
     rig_profile = {"base": "report-rig", "effects": FRICTION_50}

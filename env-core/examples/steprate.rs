@@ -3,15 +3,24 @@
 //! (`cargo run --release -p env-core --example steprate -- N STEPS ROUNDS`).
 //! Actions are uniform in [-1, 1], a new draw every step, as in
 //! `benches/python_envs.py`: falls, resets and stick-slip throughout.
+//! `STEPRATE_OBS=estimate` (or `history`, `state`) steps that observer
+//! instead of the measured reading.
 #[path = "../benches/common/mod.rs"]
 mod common;
 
 use common::balance_spec;
-use env_core::{Autoreset, Profile, StepOut, TaskBatch};
+use env_core::{Autoreset, ObsKind, Profile, StepOut, TaskBatch};
 use rand::{RngExt, SeedableRng};
 
 fn rate(n: usize, steps: usize, lanes: bool, actions: &[Vec<f64>]) -> f64 {
-    let mut tb = TaskBatch::new(Profile::report_rig(), balance_spec(), n, 0, Autoreset::NextStep).unwrap();
+    let mut spec = balance_spec();
+    spec.observation.kind = match std::env::var("STEPRATE_OBS").as_deref() {
+        Ok("estimate") => ObsKind::Estimate,
+        Ok("history") => ObsKind::History { k: 4 },
+        Ok("state") => ObsKind::State,
+        _ => ObsKind::Measured,
+    };
+    let mut tb = TaskBatch::new(Profile::report_rig(), spec, n, 0, Autoreset::NextStep).unwrap();
     tb.set_lanes(lanes);
     let w = tb.width();
     let (mut obs, mut reward, mut te, mut tr, mut cause) = (vec![0f32; n * w], vec![0.0; n], vec![false; n], vec![false; n], vec![0u8; n]);

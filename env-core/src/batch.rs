@@ -7,11 +7,10 @@
 
 use rayon::prelude::*;
 
-use crate::dynamics::{set_sin_cos_memory, State};
+use crate::dynamics::State;
 use crate::lanes::{self, LANES};
 use crate::error::{ConfigError, Error, StepError};
 use crate::model::Model;
-use crate::observation::{Layout, ObsKind, Observer};
 use crate::profile::Profile;
 use crate::scenario::{Scenario, MAX_KICK_RAD_S};
 use crate::sensors::Observation;
@@ -59,7 +58,7 @@ pub struct Batch {
     lanes: bool,
 }
 
-/// The most environments one batch holds (each keeps its model, observer and buffers).
+/// The most environments one batch holds (each keeps its model and buffers).
 pub const MAX_ENVS: usize = 1_000_000;
 
 impl Batch {
@@ -131,49 +130,6 @@ impl Batch {
         };
         self.set_state_unchecked(i, s);
         self.obs[i] = obs;
-        if let Some(o) = &mut self.slots[i].observer {
-            o.reset(&if o.kind().reads_true_state() { s.to_array() } else { obs });
-        }
-        Ok(())
-    }
-
-    /// Gives every environment an observer of `kind` in `layout` on the
-    /// profile's nominal model, primed with the current reading (the true
-    /// state for [`ObsKind::State`]). From then on each step feeds it the
-    /// new reading and the command sent, clipped to +-`command_limit` (A or
-    /// V), and each reset restarts it. `reading_bounds` replaces the default
-    /// bounds of one reading's entries.
-    pub fn set_observer(
-        &mut self,
-        kind: ObsKind,
-        layout: Layout,
-        command_limit: f64,
-        reading_bounds: Option<&[f64]>,
-    ) -> Result<(), ConfigError> {
-        let nominal = self.nominal;
-        self.set_observer_on(&nominal, kind, layout, command_limit, reading_bounds)
-    }
-
-    /// [`Batch::set_observer`] with the observer's model given: the model a
-    /// deployed policy's observer runs on, which need not be the simulated
-    /// rig's (see [`crate::ObservationSpec::observer_profile`]).
-    pub fn set_observer_on(
-        &mut self,
-        model: &Model,
-        kind: ObsKind,
-        layout: Layout,
-        command_limit: f64,
-        reading_bounds: Option<&[f64]>,
-    ) -> Result<(), ConfigError> {
-        let mut proto = Observer::new(kind, layout, model, command_limit)?;
-        if let Some(b) = reading_bounds {
-            proto = proto.with_reading_bounds(b)?;
-        }
-        for i in 0..self.len() {
-            let mut o = proto.clone();
-            o.reset(&if kind.reads_true_state() { self.state(i).to_array() } else { self.obs[i] });
-            self.slots[i].observer = Some(o);
-        }
         Ok(())
     }
 
@@ -186,11 +142,6 @@ impl Batch {
     /// The model compiled from the batch's profile without its random draws.
     pub fn nominal(&self) -> &Model {
         &self.nominal
-    }
-
-    /// The observer of environment `i`, if the batch keeps them.
-    pub fn observer(&self, i: usize) -> Option<&Observer> {
-        self.slots.get(i).and_then(|s| s.observer.as_ref())
     }
 
     /// Advances every environment by one control period. `commands` holds one
@@ -270,17 +221,7 @@ impl Batch {
             }
         }
         self.set_state_unchecked(i, s);
-        self.refresh_state_observer(i);
         Ok(())
-    }
-
-    /// A true-state observer shows the state as it is now, also after it was
-    /// overwritten or kicked between steps.
-    fn refresh_state_observer(&mut self, i: usize) {
-        let s = self.state(i).to_array();
-        if let Some(o) = self.slots[i].observer.as_mut().filter(|o| o.kind() == ObsKind::State) {
-            o.reset(&s);
-        }
     }
 
     fn set_state_unchecked(&mut self, i: usize, s: State) {
@@ -309,7 +250,6 @@ impl Batch {
             return Err(StepError::OutOfRange { field, value, limit, unit });
         }
         self.theta_dot_rad_s[i] += delta_theta_dot_rad_s;
-        self.refresh_state_observer(i);
         Ok(())
     }
 }
@@ -354,16 +294,15 @@ fn store(s: &mut StateLanes<'_, '_>, j: usize, v: State) {
     (s.0[j], s.1[j], s.2[j], s.3[j]) = (v.x_m, v.x_dot_m_s, v.theta_rad, v.theta_dot_rad_s);
 }
 
-/// Env `j` of a chunk through [`step_env`], then its observer.
+/// Env `j` of a chunk through [`step_env`].
 #[inline(always)]
 fn step_one(j: usize, mut states: StateLanes<'_, '_>, obs: &mut [Observation], slots: &mut [EnvSlot], u: &[f64], scenario: &Scenario) {
     let mut s = load(&states, j);
     obs[j] = step_env(&mut slots[j], &mut s, u[j], scenario);
-    observe(&mut slots[j], &s, &obs[j], u[j]);
     store(&mut states, j, s);
 }
 
-/// Envs `group` of a chunk (distinct, in range) through [`lanes::step_four`], then their observers.
+/// Envs `group` of a chunk (distinct, in range) through [`lanes::step_four`].
 /// Out of line, so that inlining [`step_one`] leaves the chunk's loop as lean as before.
 #[inline(never)]
 fn step_group(
@@ -387,16 +326,5 @@ fn step_group(
     for (l, &j) in group.iter().enumerate() {
         obs[j] = readings[l];
         store(&mut states, j, s[l]);
-        // what a lone env's observer would find on the thread
-        set_sin_cos_memory(slots[j].trig_memory);
-        observe(&mut slots[j], &s[l], &obs[j], u[j]);
-    }
-}
-
-/// Feeds an env's observer (if it keeps one) the new reading, or the true
-/// state for a true-state observer, and the command sent.
-fn observe(slot: &mut EnvSlot, s: &State, reading: &Observation, command: f64) {
-    if let Some(o) = &mut slot.observer {
-        o.update(&if o.kind().reads_true_state() { s.to_array() } else { *reading }, command);
     }
 }

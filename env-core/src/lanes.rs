@@ -56,8 +56,9 @@ pub fn covers(m: &Model) -> bool {
 /// does one; every lane's model must pass [`covers`] (lanes whose
 /// period or substep count differ run one by one, as do all four on a CPU
 /// without AVX2). Returns each env's reading; the remembered sine and
-/// cosine each leaves is its `EnvSlot::trig_memory`, which the caller sets
-/// on the thread before anything else of that env runs there (its observer).
+/// cosine each leaves is its `EnvSlot::trig_memory`, which whatever runs
+/// that env's trigonometry next on a thread (its next period, its
+/// observer in the task layer) sets there first.
 pub fn step_four(
     slots: [&mut EnvSlot; LANES],
     states: [&mut State; LANES],

@@ -15,8 +15,9 @@
 //! - [`linear`]: Jacobians, the report's linear models, ZOH discretization;
 //! - [`observation`], [`estimator`]: what a policy sees (reading, true state,
 //!   history, Kalman estimate), the same in simulation and on the rig;
-//! - [`task`], [`task_batch`]: the env's contract (actions, observation
-//!   row, reward, termination, starts and kicks) and N envs stepped by it.
+//! - [`task`], [`options`], [`task_batch`]: the env's contract (actions,
+//!   observation row, reward, termination, starts and kicks), the env's
+//!   keywords that build it, checked once, and N envs stepped by it.
 
 pub mod actuator;
 pub mod batch;
@@ -29,6 +30,7 @@ pub mod lanes;
 pub mod linear;
 pub mod model;
 pub mod observation;
+pub mod options;
 pub mod params;
 pub mod profile;
 pub mod randomize;
@@ -48,5 +50,6 @@ pub use model::Model;
 pub use observation::{Layout, ObsKind, Observer};
 pub use profile::{Actuation, Profile, ScaleGroup};
 pub use scenario::{InitialState, Kick, Scenario};
-pub use task::{ActionSpec, Cause, ObservationSpec, Reference, TaskKind, TaskSpec, Termination};
+pub use options::EnvOptions;
+pub use task::{ActionSpec, ActionUnits, Cause, ObservationSpec, Reference, TaskKind, TaskSpec, Termination};
 pub use task_batch::{Autoreset, StepOut, TaskBatch};

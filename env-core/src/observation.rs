@@ -93,7 +93,7 @@ fn check_history_length(k: usize) -> Result<(), ConfigError> {
     if (1..=MAX_HISTORY_LENGTH).contains(&k) {
         Ok(())
     } else {
-        Err(ConfigError::new("history_length", format!("must be an integer in [1, {MAX_HISTORY_LENGTH}], got {k}")))
+        Err(ConfigError::new("history_length", format!("must be an int in [1, {MAX_HISTORY_LENGTH}], got {k}")))
     }
 }
 

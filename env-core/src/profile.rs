@@ -146,6 +146,47 @@ impl Profile {
         Profile::builtin("report-rig").expect("shipped profile is valid")
     }
 
+    /// A profile by name or by path: the one rule of every entry point
+    /// (the envs' `profile=` and `observer_profile=`, `cartpend ... --profile`,
+    /// `cartpend-rig deploy --profile`, `cartpend-sysid --model`).
+    ///
+    /// - An argument that ends in `.toml` or holds a path separator (`/`,
+    ///   and `\` on Windows) is a path: that file is read.
+    /// - Any other argument is the name of a built-in profile
+    ///   ([`BUILTIN_PROFILES`]).
+    ///
+    /// Why this rule: it reads the argument only, so the same words name the
+    /// same profile in every directory (a test for the file's existence made
+    /// `report-rig` mean a stray file of that name; a built-in name that
+    /// won made a file unreachable). Where the disk could still mislead, it
+    /// refuses: a name that is not built in but is a file here (`myrig`) is
+    /// refused with the path to write instead (`./myrig`), and a built-in
+    /// name that is also a file here, as ambiguous.
+    pub fn load(arg: &str) -> Result<Self, ConfigError> {
+        let is_path = arg.ends_with(".toml") || arg.contains('/') || (cfg!(windows) && arg.contains('\\'));
+        if is_path {
+            return Profile::from_path(std::path::Path::new(arg));
+        }
+        let here = std::path::Path::new(arg).is_file();
+        if BUILTIN_PROFILES.contains(&arg) {
+            if here {
+                return Err(ConfigError::new(
+                    "profile",
+                    format!("{arg:?} is both a built-in profile and a file in the working directory: write ./{arg} for the file, or run elsewhere for the built-in"),
+                ));
+            }
+            return Profile::builtin(arg);
+        }
+        let hint = if here { format!("; a file {arg:?} is here: write ./{arg} to read it") } else { String::new() };
+        Err(ConfigError::new(
+            "profile",
+            format!(
+                "{arg:?} is not a built-in profile ({}) nor a path (a path ends in .toml or holds a /){hint}",
+                BUILTIN_PROFILES.join(", ")
+            ),
+        ))
+    }
+
     /// Reads a profile from a file path.
     pub fn from_path(path: &std::path::Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path)
@@ -160,29 +201,54 @@ impl Profile {
         Profile::from_table(&table)
     }
 
-    /// Builds a profile from an already parsed TOML table.
+    /// Builds a profile from an already parsed TOML table: what it does not
+    /// list is the report's value, and the effects it does not list are off.
     pub fn from_table(table: &toml::Table) -> Result<Self, ConfigError> {
         let mut p = Profile::ideal(Actuation::Current);
         p.name = "custom".into();
         p.description.clear();
-        for (key, value) in table {
-            match key.as_str() {
-                "name" => p.name = expect_str(key, value)?.to_string(),
-                "description" => p.description = expect_str(key, value)?.to_string(),
-                "actuation" => p.actuation = Actuation::parse(key, expect_str(key, value)?)?,
-                "rig" => p.read_rig(expect_table(key, value)?)?,
-                "effects" => p.read_effects(expect_table(key, value)?)?,
-                "randomize" => p.read_randomize(expect_table(key, value)?)?,
-                _ => {
-                    return Err(ConfigError::new(
-                        key,
-                        "unknown key; allowed: name, description, actuation, rig, effects, randomize",
-                    ))
-                }
+        let mut rest = table.clone();
+        for key in ["name", "description"] {
+            if let Some(value) = rest.remove(key) {
+                let text = expect_str(key, &value)?.to_string();
+                if key == "name" { p.name = text } else { p.description = text }
             }
         }
-        p.validate()?;
+        p.overlay_keys(&rest, "name, description, actuation, rig, effects, randomize")?;
         Ok(p)
+    }
+
+    /// This profile with a table's values set on top (`actuation`, `rig`,
+    /// `effects`, `randomize`, shaped as in a profile file): what the table
+    /// does not list stays as it is. The `{"base": NAME, ...}` form of the
+    /// envs' `profile` keyword.
+    pub fn overlay(mut self, table: &toml::Table) -> Result<Self, ConfigError> {
+        self.overlay_keys(table, "base, actuation, rig, effects, randomize")?;
+        Ok(self)
+    }
+
+    /// Reads `actuation`, `rig` and `effects`, checks across fields, then
+    /// reads `randomize` (whose ranges are checked against the values just
+    /// read), whatever the table's key order; any other key is an error
+    /// that lists `allowed`.
+    fn overlay_keys(&mut self, table: &toml::Table, allowed: &str) -> Result<(), ConfigError> {
+        if let Some(key) = table.keys().find(|k| !["actuation", "rig", "effects", "randomize"].contains(&k.as_str())) {
+            return Err(ConfigError::new(key, format!("unknown key; allowed: {allowed}")));
+        }
+        if let Some(v) = table.get("actuation") {
+            self.actuation = Actuation::parse("actuation", expect_str("actuation", v)?)?;
+        }
+        if let Some(v) = table.get("rig") {
+            self.read_rig(expect_table("rig", v)?)?;
+        }
+        if let Some(v) = table.get("effects") {
+            self.read_effects(expect_table("effects", v)?)?;
+        }
+        self.validate()?;
+        if let Some(v) = table.get("randomize") {
+            self.read_randomize(expect_table("randomize", v)?)?;
+        }
+        Ok(())
     }
 
     fn read_rig(&mut self, t: &toml::Table) -> Result<(), ConfigError> {

@@ -38,6 +38,32 @@ impl InitialState {
         Ok(())
     }
 
+    /// Checks the box against where a start may lie: x inside the soft
+    /// limit `x_limit_m` (a start beyond it ends at once), the velocities
+    /// within the observation bounds (a start the sensors cannot show is no
+    /// start the rig can have), theta within a turn either way (SwingUp's
+    /// starts straddle pi). Issue 34: x = 100 m and x_dot = 50 m/s were
+    /// accepted.
+    pub fn check_bounds(&self, x_limit_m: f64) -> Result<(), ConfigError> {
+        const NAMES: [&str; 4] = ["x_m", "x_dot_m_s", "theta_rad", "theta_dot_rad_s"];
+        // (bound, as the error prints it)
+        const BOUNDS: [(f64, &str); 3] = [(10.0, "10"), (2.0 * std::f64::consts::PI, "6.28319"), (50.0, "50")];
+        for i in 0..4 {
+            for (side, v) in [("low", self.low[i]), ("high", self.high[i])] {
+                let (inside, range) = if i == 0 {
+                    (v.abs() < x_limit_m, format!("(-{x_limit_m}, {x_limit_m}) m (inside the soft limit)"))
+                } else {
+                    let (b, text) = BOUNDS[i - 1];
+                    (v.abs() <= b, format!("[-{text}, {text}]"))
+                };
+                if !inside {
+                    return Err(ConfigError::new(format!("initial_state {side}[{i}] ({})", NAMES[i]), format!("must be in {range}, got {v}")));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Draws a state; a fixed component draws nothing from the stream.
     pub fn sample(&self, rng: &mut Xoshiro256PlusPlus) -> State {
         let mut a = [0.0; 4];

@@ -10,7 +10,6 @@ use crate::actuator::{DelayLine, Lag};
 use crate::dynamics::{set_sin_cos_memory, sin_cos_memory, State};
 use crate::error::ConfigError;
 use crate::model::Model;
-use crate::observation::Observer;
 use crate::profile::Profile;
 use crate::randomize::sample_model;
 use crate::scenario::Scenario;
@@ -36,9 +35,6 @@ pub struct EnvSlot {
     pub command_line: DelayLine<f64>,
     pub measurement_line: DelayLine<Observation>,
     pub sensor_memory: SensorMemory,
-    /// What the policy sees, when the batch keeps an observer
-    /// ([`crate::Batch::set_observer`]); the physics never reads it.
-    pub observer: Option<Observer>,
     /// The `(angle, sin, cos)` this env's last period ended on
     /// ([`crate::dynamics::sin_cos_memo`]), where its next period starts
     /// ([`step_env`]): the angle is the state's, so the period's first
@@ -59,7 +55,6 @@ impl EnvSlot {
             command_line: DelayLine::filled(0.0),
             measurement_line: DelayLine::filled([0.0; 4]),
             sensor_memory: SensorMemory::default(),
-            observer: None,
             trig_memory: FORGOTTEN,
         }
     }

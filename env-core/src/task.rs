@@ -8,11 +8,10 @@
 //! the Python envs, `RigEnv` and the rig host read this one definition, so
 //! that a policy meets the same contract in simulation and on the rig.
 
-use crate::effects::EffectId;
 use crate::error::{ConfigError, StepError};
 use crate::model::Model;
-use crate::observation::{Layout, ObsKind};
-use crate::profile::{Actuation, Profile};
+use crate::observation::{Layout, ObsKind, Observer};
+use crate::profile::Profile;
 use crate::scenario::{InitialState, Kick, Scenario};
 
 /// The three tasks of the benchmark.
@@ -111,12 +110,31 @@ impl TaskKind {
     }
 }
 
+/// What an action is: a fraction of the command range or the command itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionUnits {
+    /// In [-1, 1], times the command range.
+    Normalized,
+    /// In A or V, in [-range, range].
+    Physical,
+}
+
+impl ActionUnits {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ActionUnits::Normalized => "normalized",
+            ActionUnits::Physical => "physical",
+        }
+    }
+}
+
 /// The action box and how an action becomes a command (A, V or N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActionSpec {
+    pub units: ActionUnits,
     pub low: f64,
     pub high: f64,
-    /// Command per action unit: the amplifier range for normalized actions, 1 for physical ones.
+    /// Command per action unit: the command range for normalized actions, 1 for physical ones.
     pub scale: f64,
     /// Clip actions to the box. Only while the profile's amplifier
     /// saturates: with `saturation` off a command beyond the box is applied
@@ -125,14 +143,16 @@ pub struct ActionSpec {
 }
 
 impl ActionSpec {
-    pub fn new(low: f64, high: f64, scale: f64, clip: bool) -> Result<ActionSpec, ConfigError> {
-        if !(low.is_finite() && high.is_finite() && low < high) {
-            return Err(ConfigError::new("action bounds", format!("must be finite with low < high, got [{low}, {high}]")));
+    /// Actions in `units` over a command range of +-`range` (A or V).
+    pub fn new(units: ActionUnits, range: f64, clip: bool) -> Result<ActionSpec, ConfigError> {
+        if !(range.is_finite() && range > 0.0) {
+            return Err(ConfigError::new("command_range", format!("must be finite and > 0, got {range}")));
         }
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(ConfigError::new("action_scale", format!("must be finite and > 0, got {scale}")));
-        }
-        Ok(ActionSpec { low, high, scale, clip })
+        let (low, high, scale) = match units {
+            ActionUnits::Normalized => (-1.0, 1.0, range),
+            ActionUnits::Physical => (-range, range, 1.0),
+        };
+        Ok(ActionSpec { units, low, high, scale, clip })
     }
 
     /// The command for action `a` of environment `index`.
@@ -305,6 +325,16 @@ impl ObservationSpec {
             None => Ok(*own),
         }
     }
+
+    /// A fresh observer of this option for an env whose own nominal model is
+    /// `own`: the simulated batch's, and the rig's (fed its readings).
+    pub fn observer(&self, own: &Model) -> Result<Observer, ConfigError> {
+        let mut o = Observer::new(self.kind, self.layout, &self.observer_model(own)?, self.command_limit)?;
+        if let Some(b) = &self.reading_bounds {
+            o = o.with_reading_bounds(b)?;
+        }
+        Ok(o)
+    }
 }
 
 /// The whole contract of one env (see the module doc).
@@ -324,54 +354,6 @@ pub struct TaskSpec {
 }
 
 impl TaskSpec {
-    /// The contract an env of `kind` has on `profile` when no keyword
-    /// changes it, as `cartpend.make` builds it: actions in [-1, 1] scaled
-    /// to the amplifier's range (clipped while `saturation` is on), the
-    /// measured observation with commands in a history divided by that
-    /// range, the task's episode length, angle limit, starts and kicks, and
-    /// the profile's soft limit and control period.
-    ///
-    /// Why here: Rust users (benches, the tests, tools built on env-core)
-    /// get the env's default contract in one call instead of writing the
-    /// spec out, where a copy drifts from the envs' defaults.
-    pub fn default_on(kind: TaskKind, profile: &Profile) -> Result<TaskSpec, ConfigError> {
-        let range_path = match profile.actuation {
-            Actuation::Current => "effects.saturation.max_current_a",
-            Actuation::Voltage => "effects.saturation.max_voltage_v",
-            Actuation::Force => {
-                return Err(ConfigError::new(
-                    "actuation",
-                    "the envs drive the amplifier, so it must be \"current\" or \"voltage\", got \"force\"",
-                ))
-            }
-        };
-        let range = profile.get(range_path)?;
-        let period_s = profile.get("rig.control_period_s")?;
-        let d = kind.defaults();
-        let spec = TaskSpec {
-            kind,
-            action: ActionSpec::new(-1.0, 1.0, range, profile.is_on(EffectId::Saturation))?,
-            observation: ObservationSpec {
-                kind: ObsKind::Measured,
-                layout: d.layout,
-                command_limit: range,
-                reading_bounds: None,
-                observer_profile: None,
-            },
-            termination: Termination {
-                max_angle_rad: d.max_angle_rad.unwrap_or(f64::INFINITY),
-                x_limit_m: profile.get("effects.soft_limit.soft_limit_m")?,
-                max_steps: (d.episode_length_s / period_s).round().max(1.0) as u64,
-            },
-            scenario: Scenario { initial: d.initial, kicks: d.kicks },
-            reference: d.reference,
-            reward_command_limit: range,
-            period_s,
-        };
-        spec.validate()?;
-        Ok(spec)
-    }
-
     /// Checks the values that the constructors of the parts do not.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.scenario.validate()?;
@@ -383,6 +365,7 @@ impl TaskSpec {
         if !(t.x_limit_m.is_finite() && t.x_limit_m > 0.0) {
             return Err(ConfigError::new("x_limit_m", format!("must be finite and > 0 m, got {}", t.x_limit_m)));
         }
+        self.scenario.initial.check_bounds(t.x_limit_m)?;
         if t.max_steps == 0 {
             return Err(ConfigError::new("max_episode_steps", "must be >= 1, got 0"));
         }

@@ -6,12 +6,18 @@
 //! cause of each episode's end. It also runs gymnasium's autoreset modes, so
 //! a vector step is one call with no per-environment work outside Rust. The
 //! Python bindings only move these buffers to numpy.
+//!
+//! What a policy sees is this layer's: each env's [`Observer`] lives here,
+//! fed after the physics step with the reading the engine wrote for it (the
+//! true state for [`ObsKind::State`]) and the command sent. The physics
+//! batch knows nothing of observers.
 
 use rayon::prelude::*;
 
 use crate::batch::Batch;
-use crate::dynamics::State;
+use crate::dynamics::{set_sin_cos_memory, State};
 use crate::error::{ConfigError, Error, StepError};
+use crate::observation::{ObsKind, Observer};
 use crate::profile::Profile;
 use crate::task::{Cause, TaskSpec};
 
@@ -48,6 +54,19 @@ pub struct StepOut<'a> {
 pub struct TaskBatch {
     batch: Batch,
     spec: TaskSpec,
+    /// Each env's observer: what its policy sees.
+    ///
+    /// Why a pass of its own after the physics, and not each env's update
+    /// beside its step inside the physics' chunks (the layout before): the
+    /// engine then knows nothing of observers, and the pass costs about 1 %.
+    /// Under callgrind (one thread, Balance, measured rows, random actions,
+    /// `examples/steprate.rs`), a step takes 4710 instructions at N = 1
+    /// against 4656 beside the physics (+1.2 %), 2032 against 2011 an env at
+    /// N = 4096 (+1.1 %; +0.9 L1 write misses, -2.7 L1 instruction misses an
+    /// env, last-level misses unchanged); with the estimate 11938 against
+    /// 11883 at N = 1 (+0.5 %), 9261 against 9238 at N = 4096 (+0.3 %).
+    /// Wall-clock differences were below the shared machine's noise.
+    observers: Vec<Observer>,
     autoreset: Autoreset,
     /// Commands in A / V / N (scratch).
     commands: Vec<f64>,
@@ -63,12 +82,49 @@ impl TaskBatch {
     /// `n` envs of `spec` on `profile`, env `i` seeded with `seed + i`, reset.
     pub fn new(profile: Profile, spec: TaskSpec, n: usize, seed: u64, autoreset: Autoreset) -> Result<TaskBatch, ConfigError> {
         spec.validate()?;
-        let mut batch = Batch::new(profile, spec.scenario.clone(), n, seed)?;
-        let o = &spec.observation;
-        let model = o.observer_model(batch.nominal())?;
-        batch.set_observer_on(&model, o.kind, o.layout, o.command_limit, o.reading_bounds.as_deref())?;
-        let observer_width = batch.observer(0).map_or(0, |o| o.width());
-        Ok(TaskBatch { batch, spec, autoreset, commands: vec![0.0; n], pending: vec![false; n], active: vec![true; n], observer_width })
+        let batch = Batch::new(profile, spec.scenario.clone(), n, seed)?;
+        let proto = spec.observation.observer(batch.nominal())?;
+        let observer_width = proto.width();
+        let mut tb = TaskBatch {
+            batch,
+            spec,
+            observers: vec![proto; n],
+            autoreset,
+            commands: vec![0.0; n],
+            pending: vec![false; n],
+            active: vec![true; n],
+            observer_width,
+        };
+        (0..n).for_each(|i| tb.restart_observer(i));
+        Ok(tb)
+    }
+
+    /// Env `i`'s observer primed with what it reads now (after a reset, or
+    /// a true state overwritten or kicked between steps).
+    fn restart_observer(&mut self, i: usize) {
+        let first = observed(&self.batch, i, self.observers[i].kind());
+        self.observers[i].reset(&first);
+    }
+
+    /// Feeds every stepped env's observer its new reading and the command
+    /// sent. An env's observer runs on the trigonometry its period ended on
+    /// (`EnvSlot::trig_memory` set on the thread first), as the same env
+    /// alone would: the estimate's model step reads it. (Set for every
+    /// option: a branch on the option to skip it took more instructions a
+    /// step at N = 4096 under callgrind, 2064 against 2032.)
+    fn observe(&mut self, stepped: Option<&[bool]>) {
+        let (b, commands) = (&self.batch, &self.commands);
+        let one = |i: usize, o: &mut Observer| {
+            if stepped.is_none_or(|a| a[i]) {
+                set_sin_cos_memory(b.slot(i).trig_memory);
+                o.update(&observed(b, i, o.kind()), commands[i]);
+            }
+        };
+        if self.len() <= PARALLEL_ABOVE {
+            self.observers.iter_mut().enumerate().for_each(|(i, o)| one(i, o));
+        } else {
+            self.observers.par_iter_mut().enumerate().with_min_len(MIN_PER_TASK).for_each(|(i, o)| one(i, o));
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -100,7 +156,7 @@ impl TaskBatch {
 
     /// +- bound of each entry of a row.
     pub fn bounds(&self) -> Vec<f64> {
-        let mut b = self.batch.observer(0).map_or_else(Vec::new, |o| o.bounds());
+        let mut b = self.observers[0].bounds();
         b.extend(self.spec.extra_bounds());
         b
     }
@@ -129,6 +185,9 @@ impl TaskBatch {
         if let Some(e) = diverged {
             return Err(e.into());
         }
+        let active = std::mem::take(&mut self.active);
+        self.observe(any_pending.then_some(&active[..]));
+        self.active = active;
         self.score(out.reward, out.terminated, out.truncated, out.cause);
         for i in 0..self.len() {
             if self.pending[i] {
@@ -225,38 +284,61 @@ impl TaskBatch {
     /// Env `i`'s row: the observer's entries, then the task's at the env's time.
     pub fn write_row(&self, i: usize, row: &mut [f32]) {
         let ow = self.observer_width;
-        if let Some(o) = self.batch.observer(i) {
-            o.write(&mut row[..ow]);
-        }
+        self.observers[i].write(&mut row[..ow]);
         self.spec.write_extra(self.time_s(i), &mut row[ow..]);
     }
 
     /// Resets every env; with `seed`, env `i` restarts its stream from `seed + i`.
     pub fn reset_all(&mut self, seed: Option<u64>) -> Result<(), ConfigError> {
         self.pending.fill(false);
-        self.batch.reset_all(seed)
+        self.batch.reset_all(seed)?;
+        (0..self.len()).for_each(|i| self.restart_observer(i));
+        Ok(())
     }
 
     /// Resets env `i`; with `seed`, its stream restarts from it.
     pub fn reset_env(&mut self, i: usize, seed: Option<u64>) -> Result<(), Error> {
         self.batch.reset_env(i, seed)?;
         self.pending[i] = false;
+        self.restart_observer(i);
         Ok(())
     }
 
     fn reset_in_range(&mut self, i: usize) -> Result<(), Error> {
-        self.batch.reset_env(i, None)?;
-        self.pending[i] = false;
+        self.reset_env(i, None)
+    }
+
+    /// The observer of env `i` (what its policy sees).
+    pub fn observer(&self, i: usize) -> Option<&Observer> {
+        self.observers.get(i)
+    }
+
+    /// Overwrites the true state of env `i`; a true-state observer shows it at once.
+    pub fn set_state(&mut self, i: usize, s: State) -> Result<(), StepError> {
+        self.batch.set_state(i, s)?;
+        self.refresh_state_observer(i);
         Ok(())
     }
 
-    /// Overwrites the true state of env `i`.
-    pub fn set_state(&mut self, i: usize, s: State) -> Result<(), StepError> {
-        self.batch.set_state(i, s)
+    /// Adds a tap to env `i`'s angular velocity now; a true-state observer shows it at once.
+    pub fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> Result<(), StepError> {
+        self.batch.kick(i, delta_theta_dot_rad_s)?;
+        self.refresh_state_observer(i);
+        Ok(())
     }
 
-    /// Adds a tap to env `i`'s angular velocity now.
-    pub fn kick(&mut self, i: usize, delta_theta_dot_rad_s: f64) -> Result<(), StepError> {
-        self.batch.kick(i, delta_theta_dot_rad_s)
+    fn refresh_state_observer(&mut self, i: usize) {
+        if self.observers[i].kind() == ObsKind::State {
+            self.restart_observer(i);
+        }
+    }
+}
+
+/// What env `i`'s observer reads: its reading, or the true state for a true-state observer.
+fn observed(b: &Batch, i: usize, kind: ObsKind) -> [f64; 4] {
+    if kind.reads_true_state() {
+        b.state(i).to_array()
+    } else {
+        b.observation(i)
     }
 }

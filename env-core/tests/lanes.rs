@@ -7,10 +7,10 @@ use env_core::dynamics::State;
 use env_core::lanes::{covers, step_four};
 use env_core::observation::ObsKind;
 use env_core::sim::{step_env, EnvSlot};
-use env_core::{Batch, EffectId, InitialState, Kick, Layout, Model, Profile, Scenario};
+use env_core::{EffectId, InitialState, Kick, Layout, Model, Profile, Scenario};
 
 mod common;
-use common::report_lqr;
+use common::{report_lqr, Observed};
 
 /// The command of lane `l` at period `k`: lane 0 balances with the report's
 /// LQR (stick-slip at every reversal, kicks), lane 1 drives a swing with a
@@ -203,20 +203,19 @@ fn batch_run(kind: ObsKind, lanes: bool) -> Run {
         kicks: vec![Kick { time_s: 1.0, delta_theta_dot_rad_s: 1.5 }],
     };
     let n = 13;
-    let mut b = Batch::new(p, sc, n, 11).unwrap();
+    let mut b = Observed::new(p, sc, n, 11, kind, Layout::Raw);
     b.set_lanes(lanes);
-    b.set_observer(kind, Layout::Raw, 12.0, None).unwrap();
     let (mut states, mut readings, mut seen) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..1500 {
-        let u: Vec<f64> = (0..n).map(|i| command(i % 4, k, &b.observation(i))).collect();
-        b.step(&u).unwrap();
+        let u: Vec<f64> = (0..n).map(|i| command(i % 4, k, &b.reading(i))).collect();
+        b.step(&u);
         if k % 500 == 499 {
-            b.reset_env(k % n, None).unwrap();
+            b.tb.reset_env(k % n, None).unwrap();
         }
         for i in 0..n {
             states.push(b.state(i).to_array());
-            readings.push(b.observation(i));
-            seen.push(b.observer(i).unwrap().current());
+            readings.push(b.reading(i));
+            seen.push(b.observer(i).current());
         }
     }
     (states, readings, seen)

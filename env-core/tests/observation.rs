@@ -5,10 +5,10 @@ use std::f64::consts::PI;
 
 use env_core::observation::{Layout, ObsKind, Observer};
 use env_core::sensors::wrap_angle;
-use env_core::{Batch, InitialState, Kick, Model, Profile, Scenario};
+use env_core::{InitialState, Kick, Model, Profile, Scenario};
 
 mod common;
-use common::report_lqr;
+use common::{report_lqr, Observed};
 
 fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt()
@@ -29,14 +29,13 @@ fn lqr_run(seed: u64) -> Errors {
         initial: InitialState::fixed([0.0, 0.0, 0.15, 0.0]),
         kicks: vec![Kick { time_s: 3.0, delta_theta_dot_rad_s: 0.6 }, Kick { time_s: 6.0, delta_theta_dot_rad_s: -0.6 }],
     };
-    let mut b = Batch::new(p, sc, 1, seed).unwrap();
-    b.set_observer(ObsKind::Estimate, Layout::Raw, 12.0, None).unwrap();
+    let mut b = Observed::new(p, sc, 1, seed, ObsKind::Estimate, Layout::Raw);
     let (mut em, mut ee) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
     let mut max_theta: f64 = 0.0;
     for _ in 0..2000 {
-        let u = report_lqr(&b.observation(0));
-        b.step(&[u]).unwrap();
-        let (s, m, e) = (b.state(0).to_array(), b.observation(0), b.observer(0).unwrap().current());
+        let u = report_lqr(&b.reading(0));
+        b.step(&[u]);
+        let (s, m, e) = (b.state(0).to_array(), b.reading(0), b.observer(0).current());
         for (k, idx) in [1usize, 3].iter().enumerate() {
             em[k].push(m[*idx] - s[*idx]);
             ee[k].push(e[*idx] - s[*idx]);
@@ -68,18 +67,17 @@ fn estimate_holds_across_the_seam_in_a_spin() {
     // round and round, crossing the potentiometer's +-pi seam each turn.
     let p = Profile::report_rig();
     let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.3, 9.0]), kicks: vec![] };
-    let mut b = Batch::new(p, sc, 1, 3).unwrap();
-    b.set_observer(ObsKind::Estimate, Layout::Trig, 12.0, None).unwrap();
+    let mut b = Observed::new(p, sc, 1, 3, ObsKind::Estimate, Layout::Trig);
     let (mut crossings, mut worst_th, mut worst_w) = (0, 0.0f64, 0.0f64);
     let mut prev = b.state(0).theta_rad;
     for k in 0..600 {
-        b.step(&[0.0]).unwrap();
+        b.step(&[0.0]);
         let s = b.state(0);
         if wrap_angle(s.theta_rad).signum() != wrap_angle(prev).signum() && wrap_angle(s.theta_rad).abs() > 1.0 {
             crossings += 1;
         }
         prev = s.theta_rad;
-        let e = b.observer(0).unwrap().current();
+        let e = b.observer(0).current();
         assert!(e[2] > -PI && e[2] <= PI, "estimate theta {} outside (-pi, pi]", e[2]);
         if k >= 20 {
             worst_th = worst_th.max(wrap_angle(e[2] - s.theta_rad).abs());
@@ -87,7 +85,7 @@ fn estimate_holds_across_the_seam_in_a_spin() {
         }
         // The trig row is continuous through the seam.
         let mut row = [0f32; 5];
-        b.observer(0).unwrap().write(&mut row);
+        b.observer(0).write(&mut row);
         assert!((row[2] as f64 - e[2].cos()).abs() < 1e-6 && (row[3] as f64 - e[2].sin()).abs() < 1e-6);
     }
     assert!(crossings >= 3, "only {crossings} seam crossings: not a spin");
@@ -136,15 +134,14 @@ fn history_is_exactly_the_shifted_readings_and_commands() {
 fn history_in_a_batch_follows_the_measured_readings() {
     let p = Profile::report_rig();
     let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.1, 0.0]), kicks: vec![] };
-    let mut b = Batch::new(p, sc, 2, 7).unwrap();
-    b.set_observer(ObsKind::History { k: 2 }, Layout::Raw, 12.0, None).unwrap();
-    let mut prev = b.observation(1);
+    let mut b = Observed::new(p, sc, 2, 7, ObsKind::History { k: 2 }, Layout::Raw);
+    let mut prev = b.reading(1);
     for step in 0..5 {
         let cmd = [1.5 * step as f64, 30.0];
-        b.step(&cmd).unwrap();
+        b.step(&cmd);
         let mut row = [0f32; 10];
-        b.observer(1).unwrap().write(&mut row);
-        let now = b.observation(1);
+        b.observer(1).write(&mut row);
+        let now = b.reading(1);
         assert_eq!(row[..4], now.map(|v| v as f32));
         assert_eq!(row[4..8], prev.map(|v| v as f32));
         // command sent now (30 A, clipped to the 12 A limit), then the one before (zero before the first).
@@ -158,23 +155,21 @@ fn history_in_a_batch_follows_the_measured_readings() {
 fn measured_and_state_rows_are_the_readings_clipped() {
     let p = Profile::report_rig();
     let sc = Scenario { initial: InitialState::fixed([0.0, 0.0, 0.1, 0.0]), kicks: vec![] };
-    let mut m = Batch::new(p.clone(), sc.clone(), 1, 5).unwrap();
-    m.set_observer(ObsKind::Measured, Layout::Raw, 12.0, None).unwrap();
-    let mut s = Batch::new(p, sc, 1, 5).unwrap();
-    s.set_observer(ObsKind::State, Layout::Trig, 12.0, None).unwrap();
+    let mut m = Observed::new(p.clone(), sc.clone(), 1, 5, ObsKind::Measured, Layout::Raw);
+    let mut s = Observed::new(p, sc, 1, 5, ObsKind::State, Layout::Trig);
     for _ in 0..20 {
-        m.step(&[3.0]).unwrap();
-        s.step(&[3.0]).unwrap();
+        m.step(&[3.0]);
+        s.step(&[3.0]);
         let (mut rm, mut rs) = ([0f32; 4], [0f32; 5]);
-        m.observer(0).unwrap().write(&mut rm);
-        s.observer(0).unwrap().write(&mut rs);
-        assert_eq!(rm, m.observation(0).map(|v| v as f32));
+        m.observer(0).write(&mut rm);
+        s.observer(0).write(&mut rs);
+        assert_eq!(rm, m.reading(0).map(|v| v as f32));
         let st = s.state(0);
         assert_eq!(rs, [st.x_m as f32, st.x_dot_m_s as f32, st.theta_rad.cos() as f32, st.theta_rad.sin() as f32, st.theta_dot_rad_s as f32]);
     }
     // A kick between steps shows in a true-state row at once.
-    s.kick(0, 1.0).unwrap();
-    assert_eq!(s.observer(0).unwrap().current()[3], s.state(0).theta_dot_rad_s);
+    s.tb.kick(0, 1.0).unwrap();
+    assert_eq!(s.observer(0).current()[3], s.state(0).theta_dot_rad_s);
 }
 
 #[test]
@@ -191,6 +186,9 @@ fn bad_observer_arguments_name_the_field() {
     assert_eq!(ObsKind::parse("history", 0).unwrap_err().field, "history_length");
     assert_eq!(ObsKind::parse("history", 4).unwrap(), ObsKind::History { k: 4 });
     assert_eq!(Layout::parse("polar").unwrap_err().field, "layout");
+    let o = Observer::new(ObsKind::Measured, Layout::Raw, &model, 12.0).unwrap();
+    assert_eq!(o.clone().with_reading_bounds(&[1.0]).unwrap_err().field, "obs_bound");
+    assert_eq!(o.with_reading_bounds(&[1.0, 1.0, -1.0, 1.0]).unwrap_err().field, "obs_bound[2]");
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 use env_core::observation::{Layout, ObsKind};
 use env_core::{
-    ActionSpec, Autoreset, Batch, Cause, EffectId, InitialState, Kick, Profile, Reference, StepError, StepOut, TaskBatch,
+    ActionSpec, ActionUnits, Autoreset, Batch, Cause, EffectId, InitialState, Kick, Profile, Reference, StepError, StepOut, TaskBatch,
     TaskKind, TaskSpec, Termination,
 };
 
@@ -22,7 +22,7 @@ fn spec(kind: TaskKind, profile: &Profile, max_steps: u64) -> TaskSpec {
 fn default_on_is_the_cards_contract_on_the_profile() {
     let p = Profile::report_rig();
     let b = TaskSpec::default_on(TaskKind::Balance, &p).unwrap();
-    assert_eq!(b.action, ActionSpec { low: -1.0, high: 1.0, scale: 12.0, clip: true });
+    assert_eq!(b.action, ActionSpec { units: ActionUnits::Normalized, low: -1.0, high: 1.0, scale: 12.0, clip: true });
     assert_eq!((b.observation.kind, b.observation.layout, b.observation.command_limit), (ObsKind::Measured, Layout::Raw, 12.0));
     assert_eq!(b.termination, Termination { max_angle_rad: 0.5, x_limit_m: 0.5, max_steps: 2000 });
     assert_eq!(b.scenario.kicks.len(), 2);
@@ -140,15 +140,17 @@ fn termination_names_the_angle_first_then_the_soft_limit_and_truncation_last() {
 
 #[test]
 fn actions_are_clipped_only_while_saturating_and_nan_is_refused() {
-    let clip = ActionSpec::new(-1.0, 1.0, 12.0, true).unwrap();
+    let clip = ActionSpec::new(ActionUnits::Normalized, 12.0, true).unwrap();
     assert_eq!(clip.command(0, 1.5).unwrap(), 12.0);
     assert_eq!(clip.command(0, -0.5).unwrap(), -6.0);
     assert!(matches!(clip.command(3, f64::NAN), Err(StepError::NonFinite { index: 3, .. })));
     assert!(matches!(clip.command(3, f64::INFINITY), Err(StepError::NonFinite { index: 3, .. })));
-    let free = ActionSpec::new(-1.0, 1.0, 12.0, false).unwrap();
+    let free = ActionSpec::new(ActionUnits::Normalized, 12.0, false).unwrap();
     assert_eq!(free.command(0, 1.5).unwrap(), 18.0);
-    assert!(ActionSpec::new(1.0, -1.0, 12.0, true).is_err());
-    assert!(ActionSpec::new(-1.0, 1.0, f64::NAN, true).is_err());
+    let physical = ActionSpec::new(ActionUnits::Physical, 4.0, true).unwrap();
+    assert_eq!((physical.low, physical.high, physical.command(0, 5.0).unwrap()), (-4.0, 4.0, 4.0));
+    assert!(ActionSpec::new(ActionUnits::Normalized, 0.0, true).is_err());
+    assert!(ActionSpec::new(ActionUnits::Physical, f64::NAN, true).is_err());
 }
 
 #[test]
@@ -175,7 +177,6 @@ fn task_batch_is_the_physics_batch_plus_the_spec() {
     let n = 70; // above the parallel chunk
     let mut tb = TaskBatch::new(p.clone(), s.clone(), n, 9, Autoreset::Off).unwrap();
     let mut b = Batch::new(p, s.scenario.clone(), n, 9).unwrap();
-    b.set_observer(ObsKind::Measured, Layout::Raw, 12.0, None).unwrap();
     let mut bufs = Bufs::new(n, tb.width());
     for k in 0..400 {
         let a: Vec<f64> = (0..n).map(|i| (((i * 7 + k) % 11) as f64 - 5.0) / 4.0).collect();
@@ -184,8 +185,8 @@ fn task_batch_is_the_physics_batch_plus_the_spec() {
         b.step(&cmds).unwrap();
         for i in 0..n {
             assert_eq!(tb.batch().state(i), b.state(i));
-            let mut row = [0f32; 4];
-            b.observer(i).unwrap().write(&mut row);
+            // the measured row is the engine's reading, clipped to the bounds (none is reached here)
+            let row = b.observation(i).map(|v| v as f32);
             assert_eq!(&bufs.obs[i * 4..i * 4 + 4], &row);
             let st = b.state(i);
             let t = (k + 1) as f64 * 0.005;

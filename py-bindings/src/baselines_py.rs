@@ -1,8 +1,9 @@
 //! Bindings of the `baselines` crate: LQR design, the report's controllers,
 //! benchmark jobs, figures of merit and critical recovery. Thin: profiles
-//! cross as TOML text, tables as JSON, trajectories as flat numpy arrays.
+//! cross as `Profile` objects, results as dicts (their serde form, by
+//! pythonize: no JSON text), trajectories as numpy arrays.
 
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -12,30 +13,33 @@ use baselines::{lqr, metrics, recovery, sweep};
 use env_core::{Actuation, InitialState, Kick, Profile, Scenario};
 
 use crate::errors::to_py;
+use crate::profile_py::PyProfile;
 
+/// The given profile, or `report-rig`.
+fn profile_or_default(profile: Option<&PyProfile>) -> Profile {
+    profile.map_or_else(Profile::report_rig, |p| p.inner.clone())
+}
 
-fn profile_from(toml: Option<&str>) -> PyResult<Profile> {
-    match toml {
-        None => Ok(Profile::report_rig()),
-        Some(t) => Profile::from_toml_str(t).map_err(to_py),
-    }
+/// A serde value (a design, a row, figures) as Python dicts, lists and numbers.
+fn to_python<'py, T: serde::Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
+    Ok(pythonize::pythonize(py, value)?)
 }
 
 fn actuation(s: &str) -> PyResult<Actuation> {
     Actuation::parse("actuation", s).map_err(to_py)
 }
 
-/// Discrete LQR on the report's ZOH model (eq. 26 or 28): the design as JSON.
+/// Discrete LQR on the report's ZOH model (eq. 26 or 28): the design as a dict.
 #[pyfunction]
-#[pyo3(signature = (actuation_mode, q, r, profile_toml=None))]
-fn lqr_design(actuation_mode: &str, q: [f64; 4], r: f64, profile_toml: Option<&str>) -> PyResult<String> {
+#[pyo3(signature = (actuation_mode, q, r, profile=None))]
+fn lqr_design<'py>(py: Python<'py>, actuation_mode: &str, q: [f64; 4], r: f64, profile: Option<PyRef<'py, PyProfile>>) -> PyResult<Bound<'py, PyAny>> {
     if q.iter().any(|v| !v.is_finite() || *v < 0.0) {
         return Err(PyValueError::new_err(format!("q: must be 4 finite weights >= 0, got {q:?}")));
     }
     if !r.is_finite() || r <= 0.0 {
         return Err(PyValueError::new_err(format!("r: must be finite and > 0, got {r}")));
     }
-    let p = profile_from(profile_toml)?;
+    let p = profile_or_default(profile.as_deref());
     let d = lqr::design(&p, actuation(actuation_mode)?, q, r)
         .ok_or_else(|| {
             PyValueError::new_err(format!(
@@ -44,7 +48,7 @@ fn lqr_design(actuation_mode: &str, q: [f64; 4], r: f64, profile_toml: Option<&s
                  float64; keep q/r within about 1e12)"
             ))
         })?;
-    Ok(serde_json::to_string(&d).expect("design serializes"))
+    to_python(py, &d)
 }
 
 /// Names of the Rust controllers for one actuation mode.
@@ -70,9 +74,9 @@ fn swingup_controller_name(actuation_mode: &str) -> PyResult<Option<&'static str
 /// ideal, report-identified); with `actuation_mode`, without the ablations
 /// that change nothing in that mode (`sweep::is_noop`).
 #[pyfunction]
-#[pyo3(signature = (profile_toml=None, actuation_mode=None))]
-fn variant_names(profile_toml: Option<&str>, actuation_mode: Option<&str>) -> PyResult<Vec<String>> {
-    let base = profile_from(profile_toml)?;
+#[pyo3(signature = (profile=None, actuation_mode=None))]
+fn variant_names(profile: Option<PyRef<'_, PyProfile>>, actuation_mode: Option<&str>) -> PyResult<Vec<String>> {
+    let base = profile_or_default(profile.as_deref());
     let v = match actuation_mode {
         None => sweep::variants(&base),
         Some(a) => sweep::variants_for(&base, actuation(a)?),
@@ -80,15 +84,15 @@ fn variant_names(profile_toml: Option<&str>, actuation_mode: Option<&str>) -> Py
     Ok(v.map_err(to_py)?.into_iter().map(|v| v.name).collect())
 }
 
-/// The profile (TOML) of one benchmark variant of a base profile.
+/// The profile of one benchmark variant of a base profile.
 #[pyfunction]
-#[pyo3(signature = (variant, profile_toml=None))]
-fn variant_profile(variant: &str, profile_toml: Option<&str>) -> PyResult<String> {
-    sweep::variants(&profile_from(profile_toml)?)
+#[pyo3(signature = (variant, profile=None))]
+fn variant_profile(variant: &str, profile: Option<PyRef<'_, PyProfile>>) -> PyResult<PyProfile> {
+    sweep::variants(&profile_or_default(profile.as_deref()))
         .map_err(to_py)?
         .into_iter()
         .find(|v| v.name == variant)
-        .map(|v| v.profile.to_toml_string())
+        .map(|v| PyProfile { inner: v.profile })
         .ok_or_else(|| PyValueError::new_err(format!("variant: unknown {variant:?}; see variant_names()")))
 }
 
@@ -101,9 +105,9 @@ struct PyController {
 #[pymethods]
 impl PyController {
     #[new]
-    #[pyo3(signature = (name, profile_toml=None))]
-    fn new(name: &str, profile_toml: Option<&str>) -> PyResult<Self> {
-        let p = profile_from(profile_toml)?;
+    #[pyo3(signature = (name, profile=None))]
+    fn new(name: &str, profile: Option<PyRef<'_, PyProfile>>) -> PyResult<Self> {
+        let p = profile_or_default(profile.as_deref());
         Ok(PyController { inner: sweep::make_controller(name, &p).map_err(to_py)? })
     }
 
@@ -134,23 +138,22 @@ fn scenario(initial: [f64; 4], kicks: Vec<(f64, f64)>) -> PyResult<Scenario> {
     Ok(sc)
 }
 
-type Flat<'py> = (String, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+type Run<'py> = (Bound<'py, PyAny>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 
-fn flatten<'py>(py: Python<'py>, row: String, tr: Trajectory) -> Flat<'py> {
-    let flat = |v: &[[f64; 4]]| v.iter().flatten().copied().collect::<Vec<f64>>();
-    (
-        row,
-        PyArray1::from_vec(py, tr.t_s.clone()),
-        PyArray1::from_vec(py, flat(&tr.state)),
-        PyArray1::from_vec(py, flat(&tr.obs)),
-        PyArray1::from_vec(py, tr.command),
-    )
+fn rows<'py>(py: Python<'py>, v: &[[f64; 4]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = v.iter().flatten().copied().collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([v.len(), 4])?)
 }
 
-/// Runs one benchmark job in Rust (GIL released): returns the row as JSON and
-/// the trajectory (t, states N x 4, observations N x 4, commands), flattened.
+fn run_arrays<'py>(py: Python<'py>, row: Bound<'py, PyAny>, tr: Trajectory) -> PyResult<Run<'py>> {
+    let (states, obs) = (rows(py, &tr.state)?, rows(py, &tr.obs)?);
+    Ok((row, PyArray1::from_vec(py, tr.t_s), states, obs, PyArray1::from_vec(py, tr.command)))
+}
+
+/// Runs one benchmark job in Rust (GIL released): returns the row as a dict
+/// and the trajectory (t, states N x 4, observations N x 4, commands).
 #[pyfunction]
-#[pyo3(signature = (controller, actuation_mode, variant, seed, seconds, initial, kicks, profile_toml=None))]
+#[pyo3(signature = (controller, actuation_mode, variant, seed, seconds, initial, kicks, profile=None))]
 #[allow(clippy::too_many_arguments)]
 fn run_job<'py>(
     py: Python<'py>,
@@ -161,12 +164,12 @@ fn run_job<'py>(
     seconds: f64,
     initial: [f64; 4],
     kicks: Vec<(f64, f64)>,
-    profile_toml: Option<&str>,
-) -> PyResult<Flat<'py>> {
+    profile: Option<PyRef<'py, PyProfile>>,
+) -> PyResult<Run<'py>> {
     if !seconds.is_finite() || seconds <= 0.0 || seconds > 3600.0 {
         return Err(PyValueError::new_err(format!("seconds: must be in (0, 3600], got {seconds}")));
     }
-    let base = profile_from(profile_toml)?;
+    let base = profile_or_default(profile.as_deref());
     let v = sweep::variants(&base)
         .map_err(to_py)?
         .into_iter()
@@ -182,20 +185,23 @@ fn run_job<'py>(
     let job = sweep::Job { controller: controller.to_string(), actuation: act, variant: v, seed };
     let sc = scenario(initial, kicks)?;
     let (row, tr) = py.detach(|| sweep::run_job(&job, &sc, seconds)).map_err(to_py)?;
-    Ok(flatten(py, serde_json::to_string(&row).expect("row serializes"), tr))
+    let row = to_python(py, &row)?;
+    run_arrays(py, row, tr)
 }
 
-/// Figures of merit (JSON) of a trajectory recorded elsewhere (e.g. a
-/// stable-baselines3 policy on the Python env): the same code as Rust runs use.
+/// Figures of merit (a dict) of a trajectory recorded elsewhere (e.g. a
+/// stable-baselines3 policy on the Python env): the same code as Rust runs
+/// use. `states`: N x 4 (or flat, 4 N).
 #[pyfunction]
-fn figures(
-    t_s: PyReadonlyArray1<'_, f64>,
-    states_flat: PyReadonlyArray1<'_, f64>,
-    commands: PyReadonlyArray1<'_, f64>,
+fn figures<'py>(
+    py: Python<'py>,
+    t_s: PyReadonlyArray1<'py, f64>,
+    states: PyReadonlyArrayDyn<'py, f64>,
+    commands: PyReadonlyArray1<'py, f64>,
     soft_limit_m: f64,
-) -> PyResult<String> {
+) -> PyResult<Bound<'py, PyAny>> {
     let t = t_s.as_slice().map_err(|e| PyValueError::new_err(format!("t_s: {e}")))?;
-    let s = states_flat.as_slice().map_err(|e| PyValueError::new_err(format!("states: {e}")))?;
+    let s = states.as_slice().map_err(|e| PyValueError::new_err(format!("states: {e}")))?;
     let u = commands.as_slice().map_err(|e| PyValueError::new_err(format!("commands: {e}")))?;
     if s.len() != 4 * t.len() || u.len() != t.len() {
         return Err(PyValueError::new_err(format!(
@@ -214,12 +220,12 @@ fn figures(
         obs: vec![],
         command: u.to_vec(),
     };
-    Ok(serde_json::to_string(&metrics::figures(&tr, soft_limit_m)).expect("figures serialize"))
+    to_python(py, &metrics::figures(&tr, soft_limit_m))
 }
 
 /// Report 4.2.3: the largest initial angle a controller recovers from (bisection).
 #[pyfunction]
-#[pyo3(signature = (controller, actuation_mode, hi_rad=1.2, tol_rad=0.005, seed=0, profile_toml=None))]
+#[pyo3(signature = (controller, actuation_mode, hi_rad=1.2, tol_rad=0.005, seed=0, profile=None))]
 fn critical_angle(
     py: Python<'_>,
     controller: &str,
@@ -227,9 +233,9 @@ fn critical_angle(
     hi_rad: f64,
     tol_rad: f64,
     seed: u64,
-    profile_toml: Option<&str>,
+    profile: Option<PyRef<'_, PyProfile>>,
 ) -> PyResult<f64> {
-    let mut p = profile_from(profile_toml)?;
+    let mut p = profile_or_default(profile.as_deref());
     p.actuation = actuation(actuation_mode)?;
     sweep::make_controller(controller, &p).map_err(to_py)?;
     let name = controller.to_string();

@@ -7,7 +7,7 @@
 //! here panics on user input: every check returns a `PyErr`.
 //!
 //! One file per concept: [`profile_py`] (profiles), [`catalog_py`] (the
-//! effect catalog), [`task_py`] (the task spec), [`batch_py`] (stepping),
+//! effect catalog), [`options_py`] (the env keywords), [`task_py`] (the task spec), [`batch_py`] (stepping),
 //! [`observer_py`] (the observer for callers with their own readings),
 //! [`baselines_py`] (LQR and the benchmark sweep), [`rig_py`] (the rig),
 //! [`tools_py`] (the Rust command-line tools, for the wheel's console scripts).
@@ -19,6 +19,7 @@ mod batch_py;
 mod catalog_py;
 mod errors;
 mod observer_py;
+mod options_py;
 mod profile_py;
 mod rig_py;
 mod task_py;
@@ -33,7 +34,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(catalog_py::catalog, m)?)?;
     m.add_function(wrap_pyfunction!(catalog_py::rig_params, m)?)?;
     m.add_function(wrap_pyfunction!(catalog_py::effect_names, m)?)?;
-    m.add_function(wrap_pyfunction!(task_py::task_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(task_py::option_names, m)?)?;
+    m.add_function(wrap_pyfunction!(profile_py::load_profile, m)?)?;
     m.add_function(wrap_pyfunction!(batch_py::cause_names, m)?)?;
     baselines_py::register(m)?;
     rig_py::register(m)?;

@@ -16,7 +16,7 @@ use crate::profile_py::PyProfile;
 pub(crate) fn parse_kind(observation: &str, history_length: i64) -> PyResult<ObsKind> {
     if observation == "history" && !(1..=MAX_HISTORY_LENGTH as i64).contains(&history_length) {
         return Err(PyValueError::new_err(format!(
-            "history_length: must be an integer in [1, {MAX_HISTORY_LENGTH}], got {history_length}"
+            "history_length: must be an int in [1, {MAX_HISTORY_LENGTH}], got {history_length}"
         )));
     }
     ObsKind::parse(observation, history_length.max(1) as usize).map_err(to_py)

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use env_core::profile::BUILTIN_PROFILES;
-use env_core::{Actuation, EffectId, Profile};
+use env_core::{Actuation, ConfigError, EffectId, Profile};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -76,8 +76,74 @@ fn to_toml(field: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     )))
 }
 
+/// A profile from a keyword's value (`profile=`, `observer_profile=`,
+/// `cartpend.load_profile`): a `Profile` (copied), a built-in name or a path
+/// (one rule, [`Profile::load`]; a `pathlib.Path` is always a path), a dict
+/// shaped like a profile file, or `{"base": NAME_OR_PATH_OR_PROFILE, ...}`:
+/// that profile with the dict's values on top ([`Profile::overlay`]).
+/// `None` is `report-rig`. Errors name `field`.
+pub(crate) fn profile_from_py(field: &str, v: &Bound<'_, PyAny>) -> PyResult<Profile> {
+    let in_field = |e: ConfigError| {
+        let inner = if e.field == "profile" { field.to_string() } else { format!("{field}.{}", e.field) };
+        to_py(ConfigError::new(inner, e.message))
+    };
+    if let Ok(p) = v.cast::<PyProfile>() {
+        return Ok(p.borrow().inner.clone());
+    }
+    if v.is_none() {
+        return Ok(Profile::report_rig());
+    }
+    if let Ok(s) = v.cast::<PyString>() {
+        return Profile::load(s.to_str()?).map_err(in_field);
+    }
+    let os = v.py().import("os")?;
+    if v.is_instance(&os.getattr("PathLike")?)? {
+        let path: PathBuf = v.extract()?;
+        return Profile::from_path(&path).map_err(in_field);
+    }
+    let Ok(d) = v.cast::<PyDict>() else {
+        return Err(PyTypeError::new_err(format!(
+            "{field}: must be a built-in name, a path, a dict or a cartpend.Profile, got {}",
+            type_name(v)
+        )));
+    };
+    let toml::Value::Table(mut t) = to_toml("", d.as_any())? else { unreachable!("a dict converts to a table") };
+    let Some(base) = d.get_item("base")? else { return Profile::from_table(&t).map_err(in_field) };
+    if base.is_instance_of::<PyDict>() {
+        return Err(PyTypeError::new_err(format!("{field}.base: must be a built-in name, a path or a cartpend.Profile, not a dict")));
+    }
+    let base = profile_from_py(&format!("{field}.base"), &base)?;
+    t.remove("base");
+    base.overlay(&t).map_err(in_field)
+}
+
+/// `cartpend.load_profile`: a profile from a name, a path, a dict or a Profile (see `profile_from_py`).
+#[pyfunction]
+#[pyo3(signature = (profile = None))]
+pub(crate) fn load_profile(profile: Option<&Bound<'_, PyAny>>) -> PyResult<PyProfile> {
+    let inner = match profile {
+        Some(p) => profile_from_py("profile", p)?,
+        None => Profile::report_rig(),
+    };
+    Ok(PyProfile { inner })
+}
+
 #[pymethods]
 impl PyProfile {
+    /// A profile by name or by path, the rule of every entry point: an
+    /// argument ending in `.toml` or holding a `/` is a path, any other a
+    /// built-in name; a name that is also a file here is refused.
+    #[staticmethod]
+    fn load(arg: &str) -> PyResult<Self> {
+        Profile::load(arg).map(|inner| PyProfile { inner }).map_err(to_py)
+    }
+
+    /// The rig an env seeded `seed` simulates in its first episode: every
+    /// randomized range and scale group drawn (a profile without randomization).
+    fn draw(&self, seed: u64) -> PyResult<Self> {
+        self.inner.draw(seed).map(|inner| PyProfile { inner }).map_err(to_py)
+    }
+
     /// A shipped profile by name (see `Profile.builtin_names()`).
     #[staticmethod]
     fn builtin(name: &str) -> PyResult<Self> {

@@ -1,15 +1,16 @@
 //! `_core.TaskSpec`: env-core's [`TaskSpec`] with the profile it was built
-//! on. The envs, `RigEnv` and the rig session all take their contract from
-//! it. Conversion only: the rules are `env_core::task`'s.
+//! on, from the env's keywords (`TaskSpec::from_options`). The envs,
+//! `RigEnv` and the rig session all take their contract from it.
+//! Conversion only: the rules are `env_core::task`'s and `env_core::options`'.
 
-use env_core::{
-    ActionSpec, EffectId, InitialState, Kick, Model, ObservationSpec, Observer, Profile, Reference, Scenario, TaskKind,
-    TaskSpec, Termination,
-};
+use env_core::options::EnvOptions;
+use env_core::{Model, Profile, TaskKind, TaskSpec};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use crate::errors::to_py;
-use crate::observer_py::{parse_kind, PyObserver};
+use crate::observer_py::PyObserver;
+use crate::options_py::env_options;
 use crate::profile_py::PyProfile;
 
 #[pyclass(name = "TaskSpec", module = "cartpend._core", from_py_object)]
@@ -25,86 +26,24 @@ pub(crate) struct PyTaskSpec {
 impl PyTaskSpec {
     /// The observer the spec's observation option gives on the profile's
     /// nominal model (or the observer profile's, where the spec has one).
-    fn make_observer(&self) -> PyResult<Observer> {
+    fn make_observer(&self) -> PyResult<env_core::Observer> {
         let own = Model::from_profile(&self.profile).map_err(to_py)?;
-        let model = self.inner.observation.observer_model(&own).map_err(to_py)?;
-        let o = &self.inner.observation;
-        let mut obs = Observer::new(o.kind, o.layout, &model, o.command_limit).map_err(to_py)?;
-        if let Some(b) = &o.reading_bounds {
-            obs = obs.with_reading_bounds(b).map_err(to_py)?;
-        }
-        Ok(obs)
+        self.inner.observation.observer(&own).map_err(to_py)
     }
 }
 
 #[pymethods]
 impl PyTaskSpec {
-    /// The contract of one env of `task` ("balance", "track", "swingup") on
-    /// `profile`. Actions in [`action_low`, `action_high`] are multiplied by
-    /// `action_scale` to give the command (A or V), clipped to the box while
-    /// the profile's `saturation` is on. `command_limit` (A or V) normalizes
-    /// the reward's effort term and a history's commands. The soft limit and
-    /// the control period are the profile's. `observer_profile`: the profile
-    /// the observer's model comes from (the one the deployed policy's observer
-    /// is built on), default `profile`.
+    /// The contract of one env of `task` ("balance", "track", "swingup")
+    /// with the env's keywords, as `gymnasium.make` takes them (see an env's
+    /// card; `option_names(task)` lists them): each checked by env-core, the
+    /// keyword named in every error.
     #[new]
-    #[pyo3(signature = (task, profile, *, action_low, action_high, action_scale, command_limit,
-                        observation = "measured", history_length = 4, obs_bound = None,
-                        max_angle_rad = None, max_steps, initial_low, initial_high, kicks,
-                        reference_amplitude_m = None, reference_period_s = None, observer_profile = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        task: &str,
-        profile: &PyProfile,
-        action_low: f64,
-        action_high: f64,
-        action_scale: f64,
-        command_limit: f64,
-        observation: &str,
-        history_length: i64,
-        obs_bound: Option<Vec<f64>>,
-        max_angle_rad: Option<f64>,
-        max_steps: u64,
-        initial_low: [f64; 4],
-        initial_high: [f64; 4],
-        kicks: Vec<(f64, f64)>,
-        reference_amplitude_m: Option<f64>,
-        reference_period_s: Option<f64>,
-        observer_profile: Option<PyProfile>,
-    ) -> PyResult<Self> {
+    #[pyo3(signature = (task, **options))]
+    fn new(task: &str, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let kind = TaskKind::parse(task).map_err(to_py)?;
-        let defaults = kind.defaults();
-        let p = &profile.inner;
-        let clip = p.is_on(EffectId::Saturation);
-        let reference = defaults.reference.map(|r| Reference {
-            amplitude_m: reference_amplitude_m.unwrap_or(r.amplitude_m),
-            period_s: reference_period_s.unwrap_or(r.period_s),
-        });
-        let inner = TaskSpec {
-            kind,
-            action: ActionSpec::new(action_low, action_high, action_scale, clip).map_err(to_py)?,
-            observation: ObservationSpec {
-                kind: parse_kind(observation, history_length)?,
-                layout: defaults.layout,
-                command_limit,
-                reading_bounds: obs_bound,
-                observer_profile: observer_profile.map(|p| p.inner),
-            },
-            termination: Termination {
-                max_angle_rad: max_angle_rad.or(defaults.max_angle_rad).unwrap_or(f64::INFINITY),
-                x_limit_m: p.get("effects.soft_limit.soft_limit_m").map_err(to_py)?,
-                max_steps,
-            },
-            scenario: Scenario {
-                initial: InitialState { low: initial_low, high: initial_high },
-                kicks: kicks.into_iter().map(|(time_s, d)| Kick { time_s, delta_theta_dot_rad_s: d }).collect(),
-            },
-            reference,
-            reward_command_limit: command_limit,
-            period_s: p.get("rig.control_period_s").map_err(to_py)?,
-        };
-        inner.validate().map_err(to_py)?;
-        let mut spec = PyTaskSpec { inner, profile: p.clone(), observer_width: 0, observer_bounds: Vec::new() };
+        let (profile, inner) = TaskSpec::from_options(kind, &env_options(options)?).map_err(to_py)?;
+        let mut spec = PyTaskSpec { inner, profile, observer_width: 0, observer_bounds: Vec::new() };
         let observer = spec.make_observer()?; // the observation option must build on this profile
         (spec.observer_width, spec.observer_bounds) = (observer.width(), observer.bounds());
         Ok(spec)
@@ -116,9 +55,28 @@ impl PyTaskSpec {
         self.inner.kind.as_str()
     }
 
+    /// The profile the env simulates (with the keywords' changes; a copy).
     #[getter]
     fn profile(&self) -> PyProfile {
         PyProfile { inner: self.profile.clone() }
+    }
+
+    /// The profile the observer's model comes from (None: `profile`).
+    #[getter]
+    fn observer_profile(&self) -> Option<PyProfile> {
+        self.inner.observation.observer_profile.clone().map(|inner| PyProfile { inner })
+    }
+
+    /// "current" or "voltage".
+    #[getter]
+    fn actuation(&self) -> &'static str {
+        self.profile.actuation.as_str()
+    }
+
+    /// The command's unit: "A" or "V".
+    #[getter]
+    fn unit(&self) -> &'static str {
+        self.profile.actuation.unit()
     }
 
     #[getter]
@@ -126,10 +84,65 @@ impl PyTaskSpec {
         (self.inner.action.low, self.inner.action.high)
     }
 
+    #[getter]
+    fn action_low(&self) -> f64 {
+        self.inner.action.low
+    }
+
+    #[getter]
+    fn action_high(&self) -> f64 {
+        self.inner.action.high
+    }
+
+    /// Command per action unit (the command range for normalized actions, 1 for physical ones).
+    #[getter]
+    fn action_scale(&self) -> f64 {
+        self.inner.action.scale
+    }
+
+    /// "normalized" or "physical".
+    #[getter]
+    fn action_units(&self) -> &'static str {
+        self.inner.action.units.as_str()
+    }
+
+    /// The command a full action gives, A or V.
+    #[getter]
+    fn command_range(&self) -> f64 {
+        self.inner.action.command_limit()
+    }
+
+    /// The amplifier range, A or V: the reward's effort term and a history's commands are normalized by it.
+    #[getter]
+    fn command_limit(&self) -> f64 {
+        self.inner.reward_command_limit
+    }
+
     /// Whether actions are clipped to the box (the profile's saturation is on).
     #[getter]
     fn clip_actions(&self) -> bool {
         self.inner.action.clip
+    }
+
+    /// "measured", "state", "history" or "estimate".
+    #[getter]
+    fn observation(&self) -> &'static str {
+        self.inner.observation.kind.as_str()
+    }
+
+    /// Readings and commands a history keeps (None for the other options).
+    #[getter]
+    fn history_length(&self) -> Option<usize> {
+        match self.inner.observation.kind {
+            env_core::ObsKind::History { k } => Some(k),
+            _ => None,
+        }
+    }
+
+    /// "raw" or "trig": how a reading is laid out in a row.
+    #[getter]
+    fn layout(&self) -> &'static str {
+        self.inner.observation.layout.as_str()
     }
 
     #[getter]
@@ -152,6 +165,18 @@ impl PyTaskSpec {
     #[getter]
     fn period_s(&self) -> f64 {
         self.inner.period_s
+    }
+
+    /// The initial-state box `(low, high)`, each `[x, x_dot, theta, theta_dot]`.
+    #[getter]
+    fn initial_state(&self) -> ([f64; 4], [f64; 4]) {
+        (self.inner.scenario.initial.low, self.inner.scenario.initial.high)
+    }
+
+    /// The kicks `[(time_s, delta_theta_dot_rad_s)]`.
+    #[getter]
+    fn kicks(&self) -> Vec<(f64, f64)> {
+        self.inner.scenario.kicks.iter().map(|k| (k.time_s, k.delta_theta_dot_rad_s)).collect()
     }
 
     /// Entries of one observation row (the observer's, then the task's).
@@ -224,20 +249,8 @@ impl PyTaskSpec {
     }
 }
 
-/// A task's defaults, as on its card: `{episode_length_s, initial_low,
-/// initial_high, kicks, max_angle_rad (None: no limit), layout,
-/// reference_amplitude_m, reference_period_s}`.
+/// The keywords an env of `task` takes, in card order (`env_core::options::OPTIONS`).
 #[pyfunction]
-pub(crate) fn task_defaults<'py>(py: Python<'py>, task: &str) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-    let d = TaskKind::parse(task).map_err(to_py)?.defaults();
-    let out = pyo3::types::PyDict::new(py);
-    out.set_item("episode_length_s", d.episode_length_s)?;
-    out.set_item("initial_low", d.initial.low.to_vec())?;
-    out.set_item("initial_high", d.initial.high.to_vec())?;
-    out.set_item("kicks", d.kicks.iter().map(|k| (k.time_s, k.delta_theta_dot_rad_s)).collect::<Vec<_>>())?;
-    out.set_item("max_angle_rad", d.max_angle_rad)?;
-    out.set_item("layout", d.layout.as_str())?;
-    out.set_item("reference_amplitude_m", d.reference.map(|r| r.amplitude_m))?;
-    out.set_item("reference_period_s", d.reference.map(|r| r.period_s))?;
-    Ok(out)
+pub(crate) fn option_names(task: &str) -> PyResult<Vec<&'static str>> {
+    Ok(EnvOptions::names(TaskKind::parse(task).map_err(to_py)?))
 }

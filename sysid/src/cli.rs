@@ -135,13 +135,9 @@ struct SynthArgs {
     truth_out: Option<PathBuf>,
 }
 
+/// A profile by name or by path: env-core's one rule (`Profile::load`).
 fn load_profile(spec: &str) -> Result<Profile, String> {
-    let path = Path::new(spec);
-    if path.exists() {
-        Profile::from_path(path).map_err(|e| e.to_string())
-    } else {
-        Profile::builtin(spec).map_err(|e| format!("{spec}: no such file, and {e}"))
-    }
+    Profile::load(spec).map_err(|e| e.to_string())
 }
 
 /// A number option must be finite and inside its range: a NaN passes every

@@ -57,27 +57,18 @@ def start_state(seed: int) -> list[float]:
     return [float(v) for v in Protocol.for_task("balance", starts=seed, include_report_start=False).draw_starts()[seed - 1]]
 
 
-def variant_toml(variant: str, profile_toml: str | None) -> str:
-    """The profile of a variant: a catalog variant, or a held-out randomized draw."""
+def variant_profile(variant: str, base: "_core.Profile | None") -> "_core.Profile":
+    """The profile of a variant of `base` (None: `report-rig`): a catalog
+    variant, or `random-K`, the held-out rig an env seeded `HELD_OUT_SEED + K`
+    would draw from hyperparams/randomize.yml's ranges (env-core's draw)."""
     if not variant.startswith(RANDOM_PREFIX):
-        return _core.variant_profile(variant, profile_toml)
+        return _core.variant_profile(variant, base)
     # Inside: cartpend.recipes reads YAML (pyyaml, of the [sb3] extra), and only random-K needs it.
     from cartpend.recipes import randomize_ranges
 
     k = int(variant[len(RANDOM_PREFIX):])
-    prof = load_profile(_core.Profile.from_toml(profile_toml) if profile_toml else None)
-    rng = np.random.default_rng(HELD_OUT_SEED + k)
-    ranges = randomize_ranges()
-    scales = ranges.pop("scale", {})
-    for path, (lo, hi) in ranges.items():
-        prof.set(path, float(rng.uniform(lo, hi)))
-    # After the ranges, in name order, as the envs draw them.
-    for _name, g in sorted(scales.items()):
-        f = float(rng.uniform(*g["factor"]))
-        for path in g["paths"]:
-            prof.set(path, prof.get(path) * f)
-    prof.validate()
-    return prof.to_toml()
+    ranged = _core.load_profile({"base": base or "report-rig", "randomize": randomize_ranges()})
+    return ranged.draw(HELD_OUT_SEED + k)
 
 
 @dataclass
@@ -99,7 +90,8 @@ class Result:
 
 @dataclass
 class Spec:
-    profile_toml: str | None = None
+    #: the base profile of the variants (None: `report-rig`)
+    profile: "_core.Profile | None" = None
     actuations: list[str] = field(default_factory=lambda: ["current", "voltage"])
     controllers: list[str] = field(default_factory=list)
     policies: list[str] = field(default_factory=list)
@@ -112,7 +104,7 @@ class Spec:
 
 def jobs(spec: Spec) -> list[Job]:
     """Every (controller or policy) x actuation x variant x seed of the spec."""
-    all_variants = list(_core.variant_names(spec.profile_toml))
+    all_variants = list(_core.variant_names(spec.profile))
     unknown = [v for v in spec.variants if v not in all_variants]
     if unknown:
         raise ValueError(f"variants: unknown {unknown}; allowed: {', '.join(all_variants)}")
@@ -121,7 +113,7 @@ def jobs(spec: Spec) -> list[Job]:
     for act in spec.actuations:
         # By default, no ablation that changes nothing in this mode (it would
         # repeat the full row: report-rig's 0 A dead zone in current mode).
-        variants = (spec.variants or list(_core.variant_names(spec.profile_toml, act))) + randoms
+        variants = (spec.variants or list(_core.variant_names(spec.profile, act))) + randoms
         names = list(_core.controller_names(act))
         chosen = [c for c in (spec.controllers or names) if c in names]
         for c in chosen:
@@ -154,13 +146,12 @@ def policy_meta(path: str) -> dict:
 
 
 def run_rust_job(job: Job, spec: Spec) -> Result:
-    variant, toml = job.variant, spec.profile_toml
+    variant, base = job.variant, spec.profile
     if variant.startswith(RANDOM_PREFIX):
-        variant, toml = "full", variant_toml(job.variant, spec.profile_toml)
+        variant, base = "full", variant_profile(job.variant, spec.profile)
     row, t, s, _obs, u = _core.run_job(
-        job.controller, job.actuation, variant, job.seed, spec.seconds, start_state(job.seed), [], toml
+        job.controller, job.actuation, variant, job.seed, spec.seconds, start_state(job.seed), [], base
     )
-    row = json.loads(row)
     row["variant"] = job.variant
     return up_to_the_fall(Result(row, t, s.reshape(-1, 4), u), job, spec)
 
@@ -171,9 +162,9 @@ def up_to_the_fall(r: Result, job: Job, spec: Spec) -> Result:
     if r.row["success"]:
         return r
     k = int(np.searchsorted(r.t_s, r.row["time_upright_s"])) + 1
-    soft = _core.Profile.from_toml(variant_toml(job.variant, spec.profile_toml)).get("effects.soft_limit.soft_limit_m")
+    soft = variant_profile(job.variant, spec.profile).get("effects.soft_limit.soft_limit_m")
     t, s, u = r.t_s[:k], r.states[:k], r.commands[:k]
-    r.row.update(json.loads(_core.figures(t, s.reshape(-1), u, soft)))
+    r.row.update(_core.figures(t, s, u, soft))
     return Result(r.row, t, s, u)
 
 
@@ -193,7 +184,7 @@ def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
     observer_profile = pol.training_profile()  # the variant is the simulated rig; the observer is the deployed one
     envs, profiles = [], []
     for job in jobs_:
-        prof = _core.Profile.from_toml(variant_toml(job.variant, spec.profile_toml))
+        prof = variant_profile(job.variant, spec.profile)
         kwargs = pol.env_kwargs()
         start = start_state(job.seed)
         kwargs.update(profile=prof, actuation=job.actuation, episode_length_s=spec.seconds,
@@ -203,7 +194,7 @@ def run_policy_jobs(path: str, jobs_: list[Job], spec: Spec) -> list[Result]:
     out = []
     steps = int(round(spec.seconds / profiles[0].get("rig.control_period_s"))) if jobs_ else 0
     for job, prof, (tt, ss, uu, _term) in zip(jobs_, profiles, lockstep(PolicyActor(pol), envs, [j.seed for j in jobs_])):
-        fig = json.loads(_core.figures(tt, ss.reshape(-1), uu, prof.get("effects.soft_limit.soft_limit_m")))
+        fig = _core.figures(tt, ss, uu, prof.get("effects.soft_limit.soft_limit_m"))
         if len(tt) < steps:
             fig["success"] = False
         row = {"controller": job.controller, "actuation": job.actuation, "variant": job.variant,

@@ -14,19 +14,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cartpend._config import NotCopyable, build_config, make_batch
+from cartpend._config import NotCopyable, make_batch, task_spec
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
 _COMMON_ARGS = """
     ## Arguments
 
-    All keyword-only; an unknown keyword raises `TypeError` naming it.
+    All keyword-only; an unknown keyword raises `TypeError` naming it. A value
+    of the wrong type raises `TypeError`, a bad value `ValueError`, each
+    naming the keyword (checked once, in Rust: `env-core/src/options.rs`).
 
     | keyword | default | meaning |
     |---|---|---|
     | `actuation` | the profile's (`"current"`) | `"current"` (command in A) or `"voltage"` (V) |
-    | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile, a dict shaped like one (unlisted effects off), `{"base": "report-rig", "rig": {...}, "effects": {...}}` (overrides on a base), or a `cartpend.Profile` |
+    | `profile` | `"report-rig"` | built-in name (`report-rig`, `report-identified`), path to a TOML profile (a string ending in `.toml` or holding a `/`, or a `pathlib.Path`: `cartpend.Profile.load`'s rule), a dict shaped like one (unlisted effects off), `{"base": "report-rig", "rig": {...}, "effects": {...}}` (overrides on a base), or a `cartpend.Profile` |
     | `effects` | `None` | switches by catalog name, e.g. `{"coulomb": False, "sensor_noise": False}` (`cartpend effects` lists them) |
     | `params` | `None` | values by dotted path, e.g. `{"rig.cart_mass_kg": 1.4}` |
     | `randomize` | `None` | domain randomization, `{path: (low, high)}` drawn uniformly at every reset; `"scale": {name: {"factor": (low, high), "paths": [...]}}` draws one factor per reset for several parameters together |
@@ -163,16 +165,14 @@ class CartPendEnv(NotCopyable, gym.Env):
     task_class: type[Task] = Task
 
     def __init__(self, **kwargs: Any):
-        cfg = build_config(type(self).__name__, self.task_class.defaults, kwargs)
-        self._cfg = cfg
-        self.task = self.task_class(cfg)
-        self._batch = make_batch(self.task.spec, 1, 0)
-        self.render_mode = cfg.render_mode
-        self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
+        spec, self.render_mode = task_spec(type(self).__name__, self.task_class.kind, kwargs)
+        self.task = self.task_class(spec)
+        self._batch = make_batch(spec, 1, 0)
+        self.action_space = spaces.Box(spec.action_low, spec.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._seeded = False
-        self._view = EnvView(cfg, self.metadata["render_fps"])
+        self._view = EnvView(spec, self.metadata["render_fps"])
         self._step_one = self._batch.step_one
         if self.render_mode != "human" and type(self).step is CartPendEnv.step:
             # Without a window to draw, `step` is the Rust call itself: a

@@ -29,7 +29,6 @@ runs are actors (`cartpend.policies.actors`), learned and designed alike.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Sequence
@@ -185,7 +184,7 @@ def lockstep(actor, envs: Sequence, seeds: Sequence[int]) -> list[tuple]:
             t, s, u = traces[i]
             t.append(e.time_s)
             s.append(e.state)
-            u.append(float(np.clip(actions[i, 0], e.action_space.low[0], e.action_space.high[0])) * e._cfg.action_scale)
+            u.append(float(np.clip(actions[i, 0], e.action_space.low[0], e.action_space.high[0])) * e.task.spec.action_scale)
             o, _r, term, trunc, _ = e.step(actions[i])
             obs[i] = o
             if term or trunc:
@@ -218,7 +217,7 @@ def run_episodes(actor, protocol: Protocol, profile=None, extra_kwargs: dict | N
 
 
 def _judge(run: Run, protocol: Protocol, soft_limit_m: float, x_ref=None) -> None:
-    run.figures = json.loads(_core.figures(run.t_s, run.states.reshape(-1), run.commands, soft_limit_m))
+    run.figures = _core.figures(run.t_s, run.states, run.commands, soft_limit_m)
     # time upright: until the task terminated the run (the figure uses a looser 0.8 rad)
     dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 0.0
     run.figures["time_upright_s"] = len(run.t_s) * dt if run.terminated else protocol.seconds

@@ -129,13 +129,13 @@ class Renderer:
 
 
 class EnvView:
-    """An env's drawing: the renderer made on first use from its config, a
+    """An env's drawing: the renderer made on first use from its task spec, a
     frame per call (rgb_array) or shown (human), and the warning gymnasium
     asks for when there is no render mode. Shared by the single, vector and
     rig envs so that they draw alike."""
 
-    def __init__(self, cfg, fps: int):
-        self._cfg = cfg
+    def __init__(self, spec, fps: int):
+        self._spec = spec
         self._fps = fps
         self._renderer: Renderer | None = None
 
@@ -146,9 +146,9 @@ class EnvView:
             )
             return None
         if self._renderer is None:
-            c = self._cfg
-            self._renderer = Renderer(c.rail_half_length_m, c.x_limit_m, c.profile.get("rig.pendulum_length_m"))
-        frame = self._renderer.frame(x_m, theta_rad, applied / self._cfg.command_limit, x_ref_m)
+            s, p = self._spec, self._spec.profile
+            self._renderer = Renderer(p.get("rig.rail_half_length_m"), s.x_limit_m, p.get("rig.pendulum_length_m"))
+        frame = self._renderer.frame(x_m, theta_rad, applied / self._spec.command_limit, x_ref_m)
         if render_mode == "human":
             self._renderer.show(frame, self._fps)
             return None

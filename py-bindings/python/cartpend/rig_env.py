@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cartpend import _core
-from cartpend._config import NotCopyable, build_config
+from cartpend._config import NotCopyable, task_spec
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask
 
@@ -196,13 +196,11 @@ class RigEnv(NotCopyable, gym.Env):
         max_misses = _int_in("max_misses", max_misses, *MAX_MISSES, "deadlines in a row")
         realtime_priority = _int_in("realtime_priority", realtime_priority, 0, 99, "(SCHED_FIFO; 0: normal)")
         task_class = TASKS[task_name]
-        cfg = build_config("RigEnv", task_class.defaults, dict(env_kwargs, kicks=()))
-        self._cfg = cfg
+        cfg, self.render_mode = task_spec("RigEnv", task_class.kind, dict(env_kwargs, kicks=()))
         self.task = task_class(cfg)
         # The spec's observer (the simulated batch's), fed the rig's readings and the commands sent.
         self._spec = self.task.spec
         self._observer = self._spec.observer()
-        self.render_mode = cfg.render_mode
         self.action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -261,7 +259,7 @@ class RigEnv(NotCopyable, gym.Env):
             info["t_s"] = t
         else:
             self._ended = True
-            t = self._t + self._cfg.period_s
+            t = self._t + self._spec.period_s
             info["rig_stop"] = ended
             terminated = ended["kind"] == "terminated"
             truncated = not terminated

@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cartpend import _core
-from cartpend._config import NotCopyable, build_config, make_batch
+from cartpend._config import NotCopyable, make_batch, task_spec
 from cartpend.render import EnvView
 from cartpend.tasks import BalanceTask, SwingUpTask, Task, TrackTask  # noqa: F401 (TrackTask: re-exported)
 
@@ -81,18 +81,16 @@ class CartPendVectorEnv(NotCopyable, VectorEnv):
             )
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode: {mode} is not supported; use NEXT_STEP or SAME_STEP")
-        cfg = build_config(type(self).__name__, self.task_class.defaults, kwargs)
-        self._cfg = cfg
-        self.task = self.task_class(cfg)
+        spec, self.render_mode = task_spec(type(self).__name__, self.task_class.kind, kwargs)
+        self.task = self.task_class(spec)
         self.num_envs = n = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        self.render_mode = cfg.render_mode
         self._width = self.task.obs_width
         same_step = mode is AutoresetMode.SAME_STEP
-        self._batch = make_batch(self.task.spec, n, 0, "same_step" if same_step else "next_step")
+        self._batch = make_batch(spec, n, 0, "same_step" if same_step else "next_step")
 
-        self.single_action_space = spaces.Box(cfg.action_low, cfg.action_high, shape=(1,), dtype=np.float32)
+        self.single_action_space = spaces.Box(spec.action_low, spec.action_high, shape=(1,), dtype=np.float32)
         low, high = self.task.observation_bounds()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, n)
@@ -106,7 +104,7 @@ class CartPendVectorEnv(NotCopyable, VectorEnv):
         self._truncated = np.zeros(n, dtype=bool)
         self._cause = np.zeros(n, dtype=np.uint8)
         self._seeded = False
-        self._view = EnvView(self._cfg, self.metadata["render_fps"])
+        self._view = EnvView(spec, self.metadata["render_fps"])
 
     # -- gymnasium API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):

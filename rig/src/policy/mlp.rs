@@ -854,7 +854,7 @@ mod tests {
         v["observation"]["kind"] = serde_json::json!("history");
         assert!(err_of(&v).contains("observation.history_length: required"), "{}", err_of(&v));
         v["observation"]["history_length"] = serde_json::json!(0);
-        assert!(err_of(&v).contains("observation.history_length: must be an integer in [1, 1000], got 0"), "{}", err_of(&v));
+        assert!(err_of(&v).contains("observation.history_length: must be an int in [1, 1000], got 0"), "{}", err_of(&v));
         v["observation"]["history_length"] = serde_json::json!(3);
         assert!(err_of(&v).contains("observation.width: kind \"history\" in layout \"raw\" has 15 entries, got 4"), "{}", err_of(&v));
         let mut v = good();

@@ -59,7 +59,7 @@ def run(args) -> int:
     if args.backend == "ray":
         extras.require("ray", "--backend ray")
     spec = benchmark.Spec(
-        profile_toml=load_profile(args.profile).to_toml() if args.profile else None,
+        profile=load_profile(args.profile) if args.profile else None,
         actuations=acts,
         controllers=_list(args.controllers),
         policies=list(args.policy) + ([str(p) for p in pretrained_paths("balance", exported_files=True)] if args.pretrained else []),

@@ -86,7 +86,7 @@ class PolicyActor:
         pass
 
     def check(self, env) -> None:
-        cfg = getattr(env.unwrapped, "_cfg", None)
+        cfg = getattr(getattr(env.unwrapped, "task", None), "spec", None)
         self.policy.check_env(env.observation_space, env.action_space, where=type(env.unwrapped).__name__,
                               command_range=getattr(cfg, "command_range", None),
                               amplifier_range=getattr(cfg, "command_limit", None))

@@ -11,7 +11,6 @@ crosses into Python.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +54,8 @@ def controller_task(name: str) -> str:
 
 def lqr_design(actuation: str = "current", q=(55.0, 1.0, 580.0, 1.0), r: float = 1.0, profile=None) -> dict:
     """The report's design: ZOH model (eq. 26 or 28), discrete LQR. Returns K and eigenvalues."""
-    toml = _profile_toml(profile)
-    return json.loads(_core.lqr_design(actuation, [float(v) for v in q], float(r), toml))
+    prof = None if profile is None else _core.load_profile(profile)
+    return _core.lqr_design(actuation, [float(v) for v in q], float(r), prof)
 
 
 def controller_names(actuation: str, *, track: bool = False, swingup: bool = False) -> list[str]:
@@ -74,12 +73,6 @@ def controller_names(actuation: str, *, track: bool = False, swingup: bool = Fal
 def is_swingup_controller(name: str) -> bool:
     """True for SwingUp's designed controller, which reads SwingUp's observation."""
     return name in SWINGUP_BY_ACTUATION.values()
-
-
-def _profile_toml(profile) -> str | None:
-    if profile is None:
-        return None
-    return load_profile(profile).to_toml()
 
 
 class RustPolicy:
@@ -106,12 +99,12 @@ class RustPolicy:
         prof = load_profile(profile if profile is not None else "report-rig")
         limit_key = "max_current_a" if actuation == "current" else "max_voltage_v"
         self.amplifier_limit = prof.get(f"effects.saturation.{limit_key}")
-        self._toml = prof.to_toml()
+        self._profile = prof
         self._controllers: list = []
 
     def _ensure(self, n: int) -> None:
         while len(self._controllers) < n:
-            self._controllers.append(_core.Controller(self.name, self._toml))
+            self._controllers.append(_core.Controller(self.name, self._profile))
 
     def reset(self) -> None:
         for c in self._controllers:

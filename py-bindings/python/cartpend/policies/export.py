@@ -178,7 +178,8 @@ def env_spec(pol: "bundle.Policy") -> dict:
     env = _env_for(pol)
     try:
         base = env.unwrapped
-        cfg, task = base._cfg, base.task
+        task = base.task
+        cfg = task.spec
         reference = task.spec.reference
         if task.extra_obs and (reference is None or task.extra_obs != 2):
             raise ValueError(f"task {meta.get('task')!r}: its observation has {task.extra_obs} entries beyond the "
@@ -193,7 +194,7 @@ def env_spec(pol: "bundle.Policy") -> dict:
         norm = _normalization(pol.normalizer)
         width = int(env.observation_space.shape[0])
         kind = cfg.observation
-        history = getattr(cfg, "history_length", None) if kind == "history" else None
+        history = cfg.history_length
         if norm is not None and len(norm["mean"]) != width:
             raise ValueError(f"vecnormalize: statistics of {len(norm['mean'])} entries, the observation has {width}")
         return {
