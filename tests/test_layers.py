@@ -210,6 +210,34 @@ def test_no_import_circle(name):
     assert not found, f"{name}: " + "\n".join(describe(g, c) for c in found)
 
 
+#: (crate, modules, modules they must not reach, directly or through others): the layers
+#: docs/architecture.md draws. The physics engine knows nothing of what a policy sees or of
+#: the task: observers are fed by the task layer with the readings the engine writes.
+BELOW = [
+    ("env-core", ["sim", "lanes", "batch"], ["observation", "estimator", "task", "options", "task_batch"]),
+    ("env-core", ["observation", "estimator"], ["sim", "lanes", "batch", "task", "options", "task_batch"]),
+]
+
+
+def reaches(graph: dict[str, dict[str, int]], start: str) -> set[str]:
+    seen, todo = set(), [start]
+    while todo:
+        for w in graph.get(todo.pop(), {}):
+            if w not in seen:
+                seen.add(w)
+                todo.append(w)
+    return seen
+
+
+@pytest.mark.parametrize("name, lower, upper", BELOW)
+def test_a_lower_layer_reaches_no_upper_one(name, lower, upper):
+    g = graph_of(name)
+    for m in lower:
+        assert m in g, f"{name}: no module {m}"
+        bad = sorted(reaches(g, m) & set(upper))
+        assert not bad, f"{name}: {m} reaches {bad}, a layer above it"
+
+
 def test_report_of_the_others(capsys):
     """The crates and packages not yet in ACYCLIC: their circles, printed (no assertion on them)."""
     for name in sorted(set(ALL) - set(ACYCLIC)):
@@ -235,6 +263,7 @@ def test_the_script_finds_circles(tmp_path):
     assert g["b"] == {"c": 2}, "crate::Thing is c's, through the root's pub use"
     assert g["host::config"] == {"a": 2}, "super::Config resolves to host::config itself"
     assert circles(g) == []
+    assert reaches(g, "a") == {"b", "c"} and reaches(g, "c") == set()
     (src / "c.rs").write_text("pub struct Thing;\nuse crate::a;\n")
     assert circles(rust_graph(src)) == [["a", "b", "c"]]
 
