@@ -281,3 +281,31 @@ def test_the_script_finds_circles(tmp_path):
     assert circles(g) == []
     (pkg / "z.py").write_text("import pkg.x\n")
     assert circles(python_graph(pkg)) == [["pkg.sub.y", "pkg.x", "pkg.z"]]
+
+
+def layers(graph: dict[str, dict[str, int]]) -> dict[int, list[str]]:
+    """Modules by height: 0 imports no module of its crate, k imports one of height k - 1 at most
+    (a circle's modules share the height of the circle)."""
+    height: dict[str, int] = {}
+
+    def h(v: str, path: frozenset) -> int:
+        if v not in height:
+            height[v] = max((1 + h(w, path | {v}) for w in graph[v] if w not in path), default=0)
+        return height[v]
+
+    out: dict[int, list[str]] = {}
+    for v in sorted(graph):
+        out.setdefault(h(v, frozenset()), []).append(v)
+    return out
+
+
+if __name__ == "__main__":
+    # `python tests/test_layers.py`: each crate's and the package's modules by layer, top first,
+    # and the circles left (docs/architecture.md draws these layers).
+    for name in ALL:
+        g = graph_of(name)
+        print(name)
+        for k, mods in sorted(layers(g).items(), reverse=True):
+            print(f"  {k:2d}  {', '.join(mods)}")
+        for c in circles(g):
+            print(f"  {describe(g, c)}")
