@@ -122,7 +122,7 @@ def test_unknown_kwarg():
         ({"episode_length_s": float("nan")}, ValueError, "episode_length_s: must be finite"),
         ({"kicks": [(1.0,)]}, TypeError, r"kicks\[0\]: must be a \(time_s, delta_theta_dot_rad_s\) pair"),
         ({"kicks": [(-1.0, 1.0)]}, ValueError, r"kicks\[0\].time_s: must be >= 0 s"),
-        ({"kicks": [(1.0, float("inf"))]}, ValueError, "must be finite"),
+        ({"kicks": [(1.0, float("inf"))]}, ValueError, r"kicks\[0\].delta_theta_dot_rad_s: must be a finite number in \[-50, 50\]"),
         ({"initial_state": ([0, 0, 0.3, 0], [0, 0, 0.1, 0])}, ValueError, r"initial_state.theta_rad: must be a finite range with low <= high, got \[0.3, 0.1\]"),
         ({"initial_state": "upright"}, ValueError, 'initial_state: must be "report"'),
         ({"max_angle_rad": 7.0}, ValueError, r"max_angle_rad: must be in \(0, pi\]"),

@@ -65,9 +65,7 @@ impl fmt::Display for StepError {
                 write!(f, "{field}: must be a finite number, got {value}")
             }
             StepError::OutOfRange { field, value, limit, unit } => {
-                // 1e308 as 1e308, not as its 309 digits
-                let value = if value.abs() >= 1e9 { format!("{value:e}") } else { value.to_string() };
-                write!(f, "{field}: must be in [-{limit}, {limit}] {unit}, got {value}")
+                write!(f, "{field}: must be in [-{limit}, {limit}] {unit}, got {}", shown(*value))
             }
             StepError::Diverged { env, state, steps } => write!(
                 f,
@@ -110,5 +108,14 @@ impl From<ConfigError> for Error {
 impl From<StepError> for Error {
     fn from(e: StepError) -> Self {
         Error::Step(e)
+    }
+}
+
+/// A value as an error message prints it: 1e308 as 1e308, not as its 309 digits.
+pub(crate) fn shown(value: f64) -> String {
+    if value.abs() >= 1e9 {
+        format!("{value:e}")
+    } else {
+        value.to_string()
     }
 }

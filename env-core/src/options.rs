@@ -16,7 +16,7 @@
 //! end that parses them.
 
 use crate::effects::EffectId;
-use crate::error::ConfigError;
+use crate::error::{shown, ConfigError};
 use crate::observation::{ObsKind, MAX_HISTORY_LENGTH};
 use crate::profile::{Actuation, Profile};
 use crate::scenario::{InitialState, Kick, Scenario};
@@ -337,7 +337,7 @@ fn episode_steps(o: &EnvOptions, d: &TaskDefaults, period_s: f64) -> Result<u64,
     if !(length > 0.0 && length <= MAX_EPISODE_LENGTH_S) {
         return Err(ConfigError::new(
             "episode_length_s",
-            format!("must be in (0, {MAX_EPISODE_LENGTH_S}] s (a week, the rig's longest run), got {length}"),
+            format!("must be in (0, {MAX_EPISODE_LENGTH_S}] s (a week, the rig's longest run), got {}", shown(length)),
         ));
     }
     Ok((length / period_s).round_ties_even().max(1.0) as u64)

@@ -4,7 +4,7 @@ use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::dynamics::State;
-use crate::error::ConfigError;
+use crate::error::{shown, ConfigError};
 
 /// A uniform box the initial state is drawn from, `[x, x_dot, theta, theta_dot]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,7 +57,7 @@ impl InitialState {
                     (v.abs() <= b, format!("[-{text}, {text}]"))
                 };
                 if !inside {
-                    return Err(ConfigError::new(format!("initial_state {side}[{i}] ({})", NAMES[i]), format!("must be in {range}, got {v}")));
+                    return Err(ConfigError::new(format!("initial_state {side}[{i}] ({})", NAMES[i]), format!("must be in {range}, got {}", shown(v))));
                 }
             }
         }
@@ -108,10 +108,9 @@ impl Scenario {
             }
             let d = k.delta_theta_dot_rad_s;
             if !(d.is_finite() && d.abs() <= MAX_KICK_RAD_S) {
-                let got = if d.abs() >= 1e9 { format!("{d:e}") } else { d.to_string() };
                 return Err(ConfigError::new(
                     format!("kicks[{i}].delta_theta_dot_rad_s"),
-                    format!("must be a finite number in [-{MAX_KICK_RAD_S}, {MAX_KICK_RAD_S}] rad/s, got {got}"),
+                    format!("must be a finite number in [-{MAX_KICK_RAD_S}, {MAX_KICK_RAD_S}] rad/s, got {}", shown(d)),
                 ));
             }
         }
