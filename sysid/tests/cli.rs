@@ -55,7 +55,7 @@ fn model_accepts_a_builtin_name_and_every_subcommand_has_help() {
     assert!(bin().args(["synth", "--model", "report-rig", "--seconds", "5", "--out", log.to_str().unwrap()]).status().unwrap().success());
     let bad = bin().args(["fit", "--data", log.to_str().unwrap(), "--model", "no-such-rig", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown built-in profile"));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("\"no-such-rig\" is not a built-in profile"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
