@@ -438,7 +438,7 @@ fn ended_dict<'py>(py: Python<'py>, r: &RunReport, log_path: &Path, log_records:
 #[pymethods]
 impl PyRigSession {
     #[new]
-    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile_toml=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", homing="switches", encoder_zero_counts=0, action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", homing="switches", encoder_zero_counts=0, action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rig_url: &str,
@@ -446,7 +446,7 @@ impl PyRigSession {
         episode_s: f64,
         range_rad: f64,
         in_range_rad: Option<f64>,
-        profile_toml: Option<&str>,
+        profile: Option<PyRef<'_, PyProfile>>,
         profile_name: &str,
         policy_name: &str,
         startup: &str,
@@ -461,10 +461,7 @@ impl PyRigSession {
         if !(soft_limit_m.is_finite() && soft_limit_m > 0.0) {
             return Err(PyValueError::new_err(format!("soft_limit_m: must be > 0 m, got {soft_limit_m}")));
         }
-        let profile = match profile_toml {
-            None => Profile::report_rig(),
-            Some(t) => Profile::from_toml_str(t).map_err(to_py)?,
-        };
+        let profile = profile.map_or_else(Profile::report_rig, |p| p.inner.clone());
         // The host's model is the profile's nominal values, never a draw of its
         // `[randomize]` table (as `cartpend deploy`).
         let model = rig::rig_model(&profile).map_err(to_py)?;

@@ -8,13 +8,12 @@ use env_core::{Model, Profile};
 use crate::check::above;
 use crate::error::Result;
 
-/// Loads a profile by built-in name or `.toml` path.
+/// Loads a profile by built-in name or by path: env-core's one rule
+/// ([`Profile::load`]: a path ends in `.toml` or holds a `/`), so that
+/// `--profile` names the same profile here as in `cartpend` and
+/// `cartpend-sysid` (this crate had its own rule, a `.toml` suffix only).
 pub fn load_profile(name: &str) -> Result<Profile> {
-    if name.ends_with(".toml") {
-        Ok(Profile::from_path(std::path::Path::new(name))?)
-    } else {
-        Ok(Profile::builtin(name)?)
-    }
+    Ok(Profile::load(name)?)
 }
 
 /// The host's model of the rig: the profile's nominal values. Never a

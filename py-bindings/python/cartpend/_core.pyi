@@ -259,7 +259,7 @@ class RigSession:
         episode_s: float,
         range_rad: float,
         in_range_rad: float | None,
-        profile_toml: str | None = None,
+        profile: Profile | None = None,
         profile_name: str = "report-rig",
         policy_name: str = "cartpend.RigEnv",
         startup: str = "full",

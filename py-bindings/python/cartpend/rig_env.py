@@ -219,7 +219,7 @@ class RigEnv(NotCopyable, gym.Env):
             self._spec.max_steps * self._spec.period_s,
             self._spec.max_angle_rad,
             in_range_rad,
-            profile_toml=profile.to_toml(),
+            profile=profile,
             profile_name=profile.name,
             policy_name=f"cartpend.RigEnv({task_name})",
             startup=startup,
