@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import platform
 import subprocess
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,6 @@ PACKAGES = ("torch", "stable_baselines3", "sb3_contrib", "gymnasium", "numpy")
 
 
 def _version(name: str) -> str | None:
-    from importlib import metadata
-
     try:
         return metadata.version(name.replace("_", "-"))
     except metadata.PackageNotFoundError:
@@ -49,7 +48,7 @@ def git_commit(where: Path | None = None) -> dict:
 def threads() -> dict:
     """The thread counts a training ran with: torch's intra- and inter-op pools, and the env batch's
     rayon pool (RAYON_NUM_THREADS, else one per core)."""
-    import torch
+    import torch  # the [sb3] extra: a torch-free install imports this module for its versions
 
     rayon = os.environ.get("RAYON_NUM_THREADS")
     return {

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -223,8 +224,6 @@ def _schedule(name: str, v: Any, algo: str):
 
 
 def _check_number(name: str, v: Any) -> None:
-    import math
-
     if isinstance(v, float) and not math.isfinite(v):
         raise ValueError(f"{name}: must be finite, got {v}")
 

@@ -24,6 +24,7 @@ on one machine with the same versions and thread counts.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import sys
@@ -37,7 +38,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 from tqdm import tqdm
 
+from cartpend import _core
 from cartpend import evaluate as ev
+from cartpend._config import load_profile
+from cartpend.sb3 import make_vec_env
 from cartpend import policies as policy_mod
 from cartpend import provenance
 from cartpend.adaptive_rate import AdaptiveRate, AdaptRate
@@ -90,8 +94,6 @@ class TrainResult:
 def pinned_profile(profile):
     """`profile` (a name, path or Profile) loaded with its own `[randomize]` draws pinned to its
     values: the rig it describes, without the spread around it."""
-    from cartpend._config import load_profile
-
     prof = load_profile(profile)
     for path, _lo, _hi in prof.randomize():
         v = prof.get(path)
@@ -103,8 +105,6 @@ def pinned_profile(profile):
 
 def train_env_kwargs(spec: TrainSpec) -> dict:
     """The environment keywords training uses (randomization included)."""
-    from cartpend._config import load_profile
-
     kw = dict(spec.recipe.env_kwargs)
     kw["actuation"] = spec.actuation
     prof = load_profile(spec.profile)
@@ -215,8 +215,6 @@ class StaggeredStarts(VecEnvWrapper):
 
 
 def _make_venv(spec: TrainSpec, watch: Stopwatch):
-    from cartpend.sb3 import make_vec_env
-
     venv = make_vec_env(policy_mod.TASK_IDS[spec.recipe.task], n_envs=spec.recipe.n_envs, seed=spec.seed,
                         **train_env_kwargs(spec))
     if spec.recipe.stagger_starts:
@@ -231,9 +229,6 @@ def _make_venv(spec: TrainSpec, watch: Stopwatch):
 
 def _profile_record(profile: str | None) -> str:
     """A built-in profile by name, any other by its full TOML text (so the bundle says what it learned on)."""
-    from cartpend import _core
-    from cartpend._config import load_profile
-
     if profile is None or profile in _core.Profile.builtin_names():
         return profile or "report-rig"
     return load_profile(profile).to_toml()
@@ -445,8 +440,6 @@ def train(spec: TrainSpec) -> TrainResult:
 def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, steps: int,
                   stopped_at: int | None) -> TrainResult:
     """The full protocol on the final (and best) model, the task's LQR (Track: LQI) beside them, recorded in MODEL.json."""
-    import json
-
     overrides = {"starts": spec.final_starts}
     if spec.final_seconds is not None:
         overrides["seconds"] = spec.final_seconds
