@@ -55,9 +55,12 @@ demo: $(VENV)/.stamp-demo
 	$(CARGO) run --release -q -p baselines --bin cartpend-sim-demo
 	$(VENV)/bin/cartpend bench --pretrained --out out/demo
 
+# Every test: the Rust workspace, the Python suite, and the wheel installed alone
+# into a fresh virtualenv without torch, every command run from there (wheel-check).
 test: py
 	$(CARGO) test --release --workspace
 	$(VPY) -m pytest tests/ -q
+	$(MAKE) wheel-check
 
 # The wheel (`maturin build --release`: abi3, CPython 3.10 and later, the
 # extension with the Rust tools inside) in target/wheels/.
