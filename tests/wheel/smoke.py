@@ -21,11 +21,11 @@ BIN = Path(sys.executable).parent
 CARTPEND = str(BIN / "cartpend")
 
 
-def sh(*args: str, code: int = 0, cwd: Path | None = None) -> str:
-    """Runs a command; its exit status must be `code`. Returns stdout and stderr together."""
+def sh(*args: str, code: int | None = 0, cwd: Path | None = None) -> str:
+    """Runs a command; its exit status must be `code` (None: 0 or 2, a safety stop). Returns stdout and stderr together."""
     p = subprocess.run([*args], capture_output=True, text=True, cwd=cwd, timeout=600)
     out = p.stdout + p.stderr
-    if p.returncode != code:
+    if p.returncode not in ((0, 2) if code is None else (code,)):
         raise SystemExit(f"FAILED ({p.returncode}, wanted {code}): {' '.join(args)}\n{out}")
     return out
 
@@ -105,12 +105,21 @@ def virtual_rig(*extra: str) -> tuple[subprocess.Popen, str]:
 
 
 def deploy_and_logs(tmp: Path) -> Path:
+    # Over UDP the virtual rig runs in real time: on a machine that stalls the pendulum may
+    # fall (a safety stop, exit 2), so this checks that the deploy ran and logged, either way.
     proc, url = virtual_rig()
-    log = tmp / "run.log"
+    udp_log = tmp / "udp.log"
     out = sh(CARTPEND, "deploy", "--rig", url, "--policy", str(exported("ppo-balance-current")), "--seconds", "2",
-             "--log", str(log), "--status-every", "0", "--sensor-timeout-periods", "50", "--max-misses", "100000")
+             "--log", str(udp_log), "--status-every", "0", "--sensor-timeout-periods", "50", "--max-misses", "100000",
+             code=None)
     proc.wait(timeout=60)
-    check(log.stat().st_size > 0 and "completed" in out.lower(), "cartpend deploy --policy POLICY.json, 2 s on the virtual rig", out)
+    check(udp_log.stat().st_size > 0 and ("completed" in out.lower() or "stop" in out.lower()),
+          "cartpend deploy --policy POLICY.json over UDP to cartpend virtual-rig", out)
+    # What depends on the run's length, on the in-process rig in virtual time (no clock to miss).
+    log = tmp / "run.log"
+    out = sh(CARTPEND, "deploy", "--rig", "sim://", "--policy", str(exported("ppo-balance-current")), "--seconds", "2",
+             "--log", str(log), "--status-every", "0")
+    check(log.stat().st_size > 0 and "completed" in out.lower(), "cartpend deploy --policy POLICY.json, 2 s on sim:// (virtual time)", out)
     out = sh(CARTPEND, "log", "export", str(log), "--csv", str(tmp / "run.csv"))
     lines = (tmp / "run.csv").read_text().splitlines()
     check(lines[0].startswith("t,u,x,theta") and len(lines) > 300, "cartpend log export --csv", out)
@@ -135,16 +144,16 @@ def rig_env_with_exported_policy(tmp: Path) -> None:
     from cartpend import policies
 
     pol = policies.load(exported("ppo-balance-current"))
-    proc, url = virtual_rig()
-    env = cartpend.RigEnv(url, "balance", log_dir=str(tmp / "rigenv"), startup="none", episode_length_s=1.0,
-                          sensor_timeout_periods=50, max_misses=100000, verbose=False, **pol.env_kwargs())
+    # The in-process rig in virtual time: over UDP in real time a stall can drop the pendulum
+    # (CI under load: 131 of 200 steps), and what this checks is the policy stepping RigEnv.
+    env = cartpend.RigEnv("sim://", "balance", log_dir=str(tmp / "rigenv"), startup="none", episode_length_s=1.0,
+                          verbose=False, **pol.env_kwargs())
     obs, _ = env.reset()
     steps, done = 0, False
     while not done:
         obs, _r, term, trunc, _info = env.step(pol.predict(obs))
         steps, done = steps + 1, term or trunc
     env.close()
-    proc.wait(timeout=60)
     check(steps > 100 and not term and np.all(np.isfinite(obs)), f"RigEnv stepped by the exported policy ({steps} steps)")
 
 
