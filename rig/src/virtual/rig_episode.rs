@@ -73,7 +73,7 @@ impl Episode {
         Ok(Episode {
             batch,
             model,
-            dice: Dice(config.faults.seed ^ seed),
+            dice: Dice(config.faults.seed.rotate_left(32) ^ seed),
             rec: EpisodeRecord::default(),
             t0: now,
             k: 0,
