@@ -16,6 +16,22 @@ import cartpend
 ENV_IDS = list(cartpend.ENV_IDS)
 
 
+def _session_key() -> None:
+    """One rig key for the whole test run, outside the user's home: the
+    virtual rigs the tests start and their hosts (`cartpend deploy`,
+    `RigEnv`) find it through $CARTPEND_RIG_KEY, which they inherit."""
+    import tempfile
+
+    from cartpend.cli._forward import find_tool
+
+    path = os.path.join(tempfile.mkdtemp(prefix="cartpend-test-key-"), "rig.key")
+    subprocess.run([find_tool("cartpend-rig"), "keygen", "--out", path], check=True, capture_output=True)
+    os.environ["CARTPEND_RIG_KEY"] = path
+
+
+_session_key()
+
+
 @pytest.fixture(params=ENV_IDS)
 def env_id(request):
     return request.param

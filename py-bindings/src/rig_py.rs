@@ -257,7 +257,7 @@ fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
 /// the report as a dict. `send_controller` (benchmarks): run the policy every
 /// cycle but send that Table 7 controller's commands.
 #[pyfunction]
-#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None))]
+#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None, key=None, unsigned=false))]
 #[allow(clippy::too_many_arguments)]
 fn deploy_policy<'py>(
     py: Python<'py>,
@@ -276,6 +276,8 @@ fn deploy_policy<'py>(
     max_misses: u32,
     rt_priority: i32,
     send_controller: Option<&str>,
+    key: Option<PathBuf>,
+    unsigned: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !seconds.is_finite() || seconds <= 0.0 {
         return Err(PyValueError::new_err(format!("seconds: must be > 0, got {seconds}")));
@@ -294,6 +296,8 @@ fn deploy_policy<'py>(
     opts.sensor_timeout_periods = sensor_timeout_periods;
     opts.max_misses = max_misses;
     opts.rt_priority = rt_priority;
+    opts.key = key;
+    opts.unsigned = unsigned;
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });
@@ -438,7 +442,7 @@ fn ended_dict<'py>(py: Python<'py>, r: &RunReport, log_path: &Path, log_records:
 #[pymethods]
 impl PyRigSession {
     #[new]
-    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", homing="switches", encoder_zero_counts=0, action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80))]
+    #[pyo3(signature = (rig_url, log_dir, episode_s, range_rad, in_range_rad, profile=None, profile_name="report-rig", policy_name="cartpend.RigEnv", startup="full", homing="switches", encoder_zero_counts=0, action_timeout_s=0.002, soft_limit_m=0.5, sensor_timeout_periods=3, max_misses=5, rt_priority=80, key=None, unsigned=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rig_url: &str,
@@ -457,6 +461,8 @@ impl PyRigSession {
         sensor_timeout_periods: u32,
         max_misses: u32,
         rt_priority: i32,
+        key: Option<PathBuf>,
+        unsigned: bool,
     ) -> PyResult<Self> {
         if !(soft_limit_m.is_finite() && soft_limit_m > 0.0) {
             return Err(PyValueError::new_err(format!("soft_limit_m: must be > 0 m, got {soft_limit_m}")));
@@ -481,6 +487,8 @@ impl PyRigSession {
         o.host.sensor_timeout_periods = sensor_timeout_periods;
         o.host.max_consecutive_misses = max_misses;
         o.host.realtime_priority = rt_priority;
+        o.key = key;
+        o.unsigned = unsigned;
         let s = Session::open(model, o).map_err(to_py)?;
         Ok(PyRigSession { inner: Mutex::new(s) })
     }
@@ -521,6 +529,13 @@ impl PyRigSession {
     #[getter]
     fn running(&self) -> bool {
         lock(&self.inner).is_running()
+    }
+
+    /// How the link is secured: `link: signed (HMAC-SHA256, key fingerprint ...)`
+    /// or `link: UNSIGNED: ...`.
+    #[getter]
+    fn security(&self) -> String {
+        lock(&self.inner).security().to_string()
     }
 
     /// `(encoder_zero_counts, angle_offset_rad)` once a start-up found them.

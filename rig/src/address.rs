@@ -5,11 +5,14 @@
 
 use std::io;
 use std::net::SocketAddr;
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
+use crate::link::clock::RealClock;
 use crate::link::framed::Link;
+use crate::link::guard::{choose_security, Role};
 use crate::link::transport::{SerialTransport, Transport, UdpTransport};
 use crate::r#virtual::config::VirtualRigConfig;
 use crate::r#virtual::rig_episode::EpisodeRecord;
@@ -64,13 +67,23 @@ impl RigAddress {
     }
 
     /// The host's link to the rig, on the rig's clock: the real clock for
-    /// UDP and serial, the simulation's virtual clock for `sim://`. A
+    /// UDP and serial, the simulation's virtual clock for `sim://`, and
+    /// the line that says how it is secured. A real link is signed with
+    /// the key file `key` names (default: the default key file) or
+    /// `unsigned`; a `sim://` rig has its own key (or `unsigned=1`). A
     /// transport that cannot be opened is an [`Error::Link`]; a `sim://`
     /// spec the virtual rig refuses keeps its own error.
-    pub fn connect(&self) -> Result<Link> {
+    pub fn connect(&self, key: Option<&Path>, unsigned: bool) -> Result<(Link, String)> {
         match self {
-            RigAddress::Sim(spec) => Sim::start(spec).map(|s| s.host_link),
-            _ => Ok(Link::new(self.open().map_err(|e| Error::Link(e.to_string()))?)),
+            RigAddress::Sim(spec) => Sim::start(spec).map(|s| {
+                let line = format!("link: {} (the simulation's own)", s.host_link.guard.security().describe());
+                (s.host_link, line)
+            }),
+            _ => {
+                let (security, line) = choose_security(key, unsigned, false)?;
+                let t = self.open().map_err(|e| Error::Link(e.to_string()))?;
+                Ok((Link::secured(t, RealClock::new(), security, Role::Host), line))
+            }
         }
     }
 }

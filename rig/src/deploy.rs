@@ -41,6 +41,10 @@ pub struct DeployOptions {
     /// The encoder count at the track centre, when not homed
     /// (`Homing::Configured`, or no start-up).
     pub encoder_zero_counts: i64,
+    /// The session key's file (`None`: the default key file).
+    pub key: Option<PathBuf>,
+    /// An unsigned link (a rig on a private cable, started `--unsigned`).
+    pub unsigned: bool,
 }
 
 impl DeployOptions {
@@ -58,6 +62,8 @@ impl DeployOptions {
             startup: false,
             homing: Homing::Switches,
             encoder_zero_counts: 0,
+            key: None,
+            unsigned: false,
         }
     }
 }
@@ -89,7 +95,8 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
     cfg.validate(&model)?;
     check_range(policy.operating_range_rad())?;
     let addr: RigAddress = opts.rig.parse()?;
-    let mut link: Link = addr.connect()?;
+    let (mut link, security): (Link, String) = addr.connect(opts.key.as_deref(), opts.unsigned)?;
+    say(&security);
     let startup = opts.startup.then(|| StartupConfig {
         in_range_rad: Some(0.2 * policy.operating_range_rad()),
         homing: opts.homing,

@@ -54,9 +54,12 @@ pub use crate::host::report::{LiveStatus, RunReport};
 pub use crate::host::stop::StopReason;
 pub use crate::link::clock::{Clock, RealClock};
 pub use crate::link::framed::Link;
+pub use crate::link::guard::{choose_security, Guard, Rejected, Role, Security, Verdict, REFUSAL_EVERY};
+pub use crate::link::key::{default_key_path, find_or_make_key, read_key_file, write_new_key, Key, KEY_ENV};
 pub use crate::link::frames::{
-    crc16, decode_frame, encode_frame, msg_type, payload_len, status, CommandFrame, DecodeError, Decoder, FaultCode, FaultReport, Frame,
-    FrameBytes, Message, SensorFrame, MAX_FRAME, PROTOCOL_VERSION, SYNC,
+    crc16, decode_frame, decode_sealed, encode_frame, encode_sealed, msg_type, payload_len, status, CommandFrame, DecodeError, Decoder,
+    FaultCode, FaultReport, Frame, FrameBytes, Message, Received, Refusal, RefusalReason, Seal, SensorFrame, MAX_FRAME, PROTOCOL_VERSION,
+    SYNC,
 };
 pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_REPEATS};
 pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
@@ -73,6 +76,8 @@ pub use crate::policy::interface::Policy;
 pub use crate::policy::mlp::MlpPolicy;
 pub use crate::policy::wrappers::{Tracking, WithRange};
 pub use crate::r#virtual::assistant::{ASSIST_LIFT_RAD, ASSIST_PUSH_AFTER_S};
+pub use crate::r#virtual::attacker::{Attack, AttackKind, ATTACKER_ADDR, FORGED_SEQ, SECOND_HOST_ADDR};
+pub use crate::r#virtual::net::{HOST_ADDR, RIG_ADDR};
 pub use crate::r#virtual::config::{FaultPlan, VirtualRigConfig};
 pub use crate::r#virtual::dice::Dice;
 pub use crate::r#virtual::machine::RigMachine;

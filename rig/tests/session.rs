@@ -184,7 +184,10 @@ fn bad_options_are_named() {
     o.in_range_rad = None;
     o.rig = "tcp://x".into();
     assert!(matches!(Session::open(m, o).err().unwrap(), rig::Error::Config { .. }));
-    let mut s = Session::open(m, SessionOptions::new("udp://127.0.0.1:9", 1.0, common::temp_path("session-d"))).unwrap();
+    let mut o9 = SessionOptions::new("udp://127.0.0.1:9", 1.0, common::temp_path("session-d"));
+    // No key file here: a rig on a private cable (nothing listens anyway).
+    o9.unsigned = true;
+    let mut s = Session::open(m, o9).unwrap();
     // The bindings raise RuntimeError for the one, ValueError for the other, by variant.
     let e = s.act(1.0).unwrap_err();
     assert!(matches!(e, rig::Error::Session(_)) && e.to_string().contains("reset()"), "{e:?}");

@@ -11,10 +11,18 @@
 //! - the log holds every cycle up to the stop, each record's CRC valid, and
 //!   its exported CSV replays through the simulator's sensor model bit for
 //!   bit ([`check_csv_replays`]);
-//! - no panic, no hang (the run ends within its virtual time budget).
+//! - no panic, no hang (the run ends within its virtual time budget);
+//! - with a third party on the link (half the seeds: garbage, forged,
+//!   replayed and spoofed-source frames, a second host with the key): no
+//!   command but the session host's is ever latched, and the latched
+//!   sequence never goes back (no replay); the host never stops on them
+//!   but with a stop that names them; the session's readings never go
+//!   anywhere but to the host; a second host is told who holds the session.
 //!
 //! `SIM_SEEDS=N` sets the number of seeds (default 10 000), `SIM_SEED=S`
-//! replays one: a failure prints the command that does.
+//! replays one: a failure prints the command that does. The ignored test
+//! `ten_thousand_attacked_schedules` puts the attacker in every seed and
+//! prints the time taken.
 
 mod common;
 
@@ -27,6 +35,7 @@ use rig::{flags, Record};
 use rig::Policy;
 use rig::{Sim, SimClock, SimSpec, Stall};
 use rig::Dice;
+use rig::{Attack, AttackKind, Message, RefusalReason, FORGED_SEQ, HOST_ADDR, SECOND_HOST_ADDR};
 
 /// One seed's schedule.
 #[derive(Debug, Clone)]
@@ -44,6 +53,11 @@ struct Schedule {
 }
 
 fn draw(seed: u64) -> Schedule {
+    draw_with(seed, 0.5)
+}
+
+/// The schedule of `seed`, with an attacker in it with probability `attack_p`.
+fn draw_with(seed: u64, attack_p: f64) -> Schedule {
     let mut d = Dice(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xC0FFEE);
     let mut p = |x: f64| d.next_f64() < x;
     let mut spec = SimSpec::new();
@@ -93,6 +107,17 @@ fn draw(seed: u64) -> Schedule {
     let nan_from = p(0.1).then(|| (u(60) * n as f64) as u64);
     let ctrl_c_at = p(0.15).then(|| (u(61) * n as f64) as u64);
     let push = if p(0.15) { 12.0 * (u(62) - 0.5) } else { 0.0 };
+    if p(attack_p) {
+        let kinds = [AttackKind::Garbage, AttackKind::Forged, AttackKind::Replay, AttackKind::SecondHost];
+        for i in 0..1 + (u(80) * 3.0) as u64 {
+            // From 0.3 s: by then the host holds the session (a replay of its
+            // first heartbeat that beat the original to an idle rig would
+            // open the session for the replayer's address: see the report).
+            let at_s = 0.3 + seconds * u(81 + i);
+            let kind = kinds[(u(85 + i) * 4.0) as usize % 4];
+            spec.attacks.push(Attack { kind, at_s, every_s: 0.0005 + 0.01 * u(89 + i), until_s: at_s + 2.0 * u(93 + i) });
+        }
+    }
     spec.rig.scenario = env_core::Scenario {
         initial: env_core::InitialState::fixed([0.2 * (u(70) - 0.5), 0.0, 0.3 * (u(71) - 0.5), 0.0]),
         kicks: vec![],
@@ -142,7 +167,11 @@ impl Policy for Scripted {
 
 /// Runs one seed; `Err` names the invariant that failed.
 fn check_seed(seed: u64) -> Result<(), String> {
-    let s = draw(seed);
+    check_schedule(draw(seed))
+}
+
+/// Runs one schedule; `Err` names the invariant that failed.
+fn check_schedule(s: Schedule) -> Result<(), String> {
     let mut sim = Sim::start(&s.spec).map_err(|e| e.to_string())?;
     let model = common::model();
     let stop = Arc::new(AtomicBool::new(false));
@@ -177,6 +206,7 @@ fn check_seed(seed: u64) -> Result<(), String> {
     }
     check_reason(rep.reason(), &s, &cycles, &cfg)?;
     check_rig_side(&rig, last, &recs)?;
+    check_session(&s, &sim, &rig, rep.reason(), end_s)?;
     check_csv_replays(&s, &rig, &rig::log_to_csv(&l).map_err(|e| e.to_string())?)
 }
 
@@ -317,6 +347,46 @@ fn check_rig_side(rig: &rig::EpisodeRecord, last: &Record, recs: &[Record]) -> R
     Ok(())
 }
 
+/// Whether the schedule has a fault that can starve the host of frames
+/// (the attacker's frames alone never may).
+fn can_starve(s: &Schedule) -> bool {
+    let (f, l) = (&s.spec.rig.faults, &s.spec.link);
+    f.disconnect_at_s.is_some() || f.silence_at_s.is_some() || f.malformed_at_s.is_some() || f.loss_probability > 0.0 || f.jitter_s > 0.0
+        || l.loss_probability > 0.0 || l.corrupt_probability > 0.0 || l.cut.is_some() || l.jitter_s > 0.0 || !s.spec.stalls.is_empty()
+        || !s.slow_calls.is_empty()
+}
+
+/// The session's invariants: only the host's commands latched, none
+/// replayed; readings only to the host; a second host told who holds the
+/// session; no stop on the attacker's frames but one that names them.
+fn check_session(s: &Schedule, sim: &Sim, rig: &rig::EpisodeRecord, reason: &StopReason, end_s: f64) -> Result<(), String> {
+    if let Some(t) = rig.latched_seq.iter().position(|&q| q >= FORGED_SEQ) {
+        return Err(format!("the rig latched a forged command (seq {}) at tick {t}", rig.latched_seq[t]));
+    }
+    if let Some(t) = rig.latched_seq.windows(2).position(|w| w[1] < w[0] && w[1] != 0) {
+        return Err(format!("the latched command went back from seq {} to {} at tick {} (a replay)", rig.latched_seq[t], rig.latched_seq[t + 1], t + 1));
+    }
+    let sent: Vec<_> = sim.world().sent_elsewhere().iter().filter_map(|(to, b)| rig::decode_frame(b).ok().map(|(f, _)| (*to, f.msg))).collect();
+    if let Some((to, m)) = sent.iter().find(|(_, m)| !matches!(m, Message::Refusal(_))) {
+        return Err(format!("the rig sent {m:?} to {to}, not to the session's host"));
+    }
+    // The rig reads nothing once the plan disconnects it.
+    let reads_until = s.spec.rig.faults.disconnect_at_s.map_or(end_s, |d| d.min(end_s));
+    let asked = s.spec.attacks.iter().any(|a| a.kind == AttackKind::SecondHost && a.at_s + 0.01 < reads_until);
+    let told = sent.iter().any(|(to, m)| *to == SECOND_HOST_ADDR && matches!(m, Message::Refusal(r) if r.reason == RefusalReason::SessionHeld && r.holder == Some(HOST_ADDR)));
+    if asked && !told {
+        return Err("a second host was not told who holds the session".into());
+    }
+    let starved = matches!(reason, StopReason::SensorTimeout { .. } | StopReason::Unauthenticated { .. });
+    if starved && !can_starve(s) {
+        return Err(format!("no fault starves the host, yet: {reason}"));
+    }
+    if matches!(reason, StopReason::Unauthenticated { .. }) && s.spec.attacks.is_empty() {
+        return Err(format!("no attacker, yet: {reason}"));
+    }
+    Ok(())
+}
+
 trait NowS {
     fn now_s(&self) -> f64;
 }
@@ -328,25 +398,19 @@ impl NowS for SimClock {
 }
 
 fn replay_command(seed: u64) -> String {
-    format!("SIM_SEED={seed} cargo test --release -p rig --test sim_harness -- --nocapture")
+    format!("SIM_SEED={seed} cargo test --release -p rig --test sim_harness ten_thousand_fault -- --nocapture (SIM_ATTACK=1 for the attacked-schedules test)")
 }
 
-#[test]
-fn ten_thousand_fault_schedules_keep_every_invariant() {
-    if let Some(seed) = std::env::var("SIM_SEED").ok().and_then(|s| s.parse().ok()) {
-        println!("seed {seed}: {:#?}", draw(seed));
-        check_seed(seed).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
-        return;
-    }
-    let n: u64 = std::env::var("SIM_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
+/// Runs `n` seeds on every core; returns the failures.
+fn run_seeds(n: u64, check: fn(u64) -> Result<(), String>) -> Vec<(u64, String)> {
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get()) as u64;
-    let failures: Vec<(u64, String)> = std::thread::scope(|sc| {
+    std::thread::scope(|sc| {
         let hs: Vec<_> = (0..threads)
             .map(|t| {
                 sc.spawn(move || {
                     let mut bad = Vec::new();
                     for seed in (t..n).step_by(threads as usize) {
-                        let r = std::panic::catch_unwind(|| check_seed(seed)).unwrap_or_else(|p| {
+                        let r = std::panic::catch_unwind(|| check(seed)).unwrap_or_else(|p| {
                             Err(format!("panic: {}", p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()))
                         });
                         if let Err(e) = r {
@@ -358,9 +422,40 @@ fn ten_thousand_fault_schedules_keep_every_invariant() {
             })
             .collect();
         hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    });
+    })
+}
+
+fn report(failures: &[(u64, String)], n: u64) {
     for (seed, e) in failures.iter().take(10) {
         println!("seed {seed}: {e}\n  replay: {}", replay_command(*seed));
     }
     assert!(failures.is_empty(), "{} of {n} seeds broke an invariant; first: seed {} ({}); replay: {}", failures.len(), failures[0].0, failures[0].1, replay_command(failures[0].0));
+}
+
+/// Every seed with an attacker (its seed's draw, the rest as in the main
+/// test): `cargo test --release -p rig --test sim_harness -- --ignored --nocapture`
+/// prints the seeds per second.
+#[test]
+#[ignore]
+fn ten_thousand_attacked_schedules() {
+    let n: u64 = std::env::var("SIM_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let t0 = std::time::Instant::now();
+    let failures = run_seeds(n, |seed| check_schedule(draw_with(seed, 1.0)));
+    let took = t0.elapsed().as_secs_f64();
+    println!("{n} attacked seeds in {took:.1} s ({:.0} seeds/s), {} violations", n as f64 / took, failures.len());
+    report(&failures, n);
+}
+
+#[test]
+fn ten_thousand_fault_schedules_keep_every_invariant() {
+    if let Some(seed) = std::env::var("SIM_SEED").ok().and_then(|s| s.parse().ok()) {
+        // SIM_ATTACK=1: the seed as the attacked-schedules test draws it.
+        let s = draw_with(seed, if std::env::var_os("SIM_ATTACK").is_some() { 1.0 } else { 0.5 });
+        println!("seed {seed}: {s:#?}");
+        check_schedule(s).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        return;
+    }
+    let n: u64 = std::env::var("SIM_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let failures = run_seeds(n, check_seed);
+    report(&failures, n);
 }

@@ -243,6 +243,9 @@ def deploy_policy(
     sensor_timeout_periods: int = 3,
     max_misses: int = 5,
     rt_priority: int = 80,
+    send_controller: str | None = None,
+    key: str | PathLike[str] | None = None,
+    unsigned: bool = False,
 ) -> dict[str, Any]:
     """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report."""
 
@@ -270,6 +273,8 @@ class RigSession:
         sensor_timeout_periods: int = 3,
         max_misses: int = 5,
         rt_priority: int = 80,
+        key: str | PathLike[str] | None = None,
+        unsigned: bool = False,
     ) -> None: ...
     def reset(self, on_stage: Any = None) -> tuple[list[float], float]:
         """Start-up (each stage passed to `on_stage(name, description)`), then the first observation `([x, x_dot, theta, theta_dot], t_s)`."""
@@ -280,3 +285,5 @@ class RigSession:
     def running(self) -> bool: ...
     @property
     def calibration(self) -> tuple[int, float] | None: ...
+    @property
+    def security(self) -> str: ...

@@ -142,6 +142,8 @@ class RigEnv(NotCopyable, gym.Env):
     | `sensor_timeout_periods` | 3 | stop when no sensor frame came for this many periods (1 to 100000) |
     | `max_misses` | 5 | stop when more deadlines than this are missed in a row (0 to 100000) |
     | `realtime_priority` | 80 | SCHED_FIFO priority of the loop thread (0: normal, up to 99) |
+    | `key` | None | the session key's file (`cartpend-rig keygen`; None: `$CARTPEND_RIG_KEY`, else `~/.config/cartpend/rig.key`) |
+    | `unsigned` | False | no signing: a rig on a private cable, started `--unsigned` (`sim://` rigs have their own key) |
     | `verbose` | True | print start-up stages |
     | `on_stage` | None | called with each start-up stage's name |
     | `actuation`, `profile`, `params`, `action_units`, `command_range`, `observation`, `history_length`, `episode_length_s`, `max_episode_steps`, `max_angle_rad`, `reference_amplitude_m`, `reference_period_s`, `render_mode` | | as the simulated env; the profile gives the rig's raw scales (encoder, ADC, amplifier coding), period and limits, and the estimator's model |
@@ -172,6 +174,8 @@ class RigEnv(NotCopyable, gym.Env):
         sensor_timeout_periods: int = 3,
         max_misses: int = 5,
         realtime_priority: int = 80,
+        key: str | None = None,
+        unsigned: bool = False,
         verbose: bool = True,
         on_stage: Callable[[str], Any] | None = None,
         **env_kwargs: Any,
@@ -230,7 +234,11 @@ class RigEnv(NotCopyable, gym.Env):
             sensor_timeout_periods=sensor_timeout_periods,
             max_misses=max_misses,
             rt_priority=realtime_priority,
+            key=None if key is None else str(key),
+            unsigned=bool(unsigned),
         )
+        if verbose:
+            print(self._session.security)
         self._view = EnvView(cfg, self.metadata["render_fps"])
         self._x = self._theta = self._theta_dot = self._applied = self._t = 0.0
         self._ended = True

@@ -13,6 +13,7 @@ use crate::policy::interface::Policy;
 use crate::policy::mlp::MlpPolicy;
 use crate::policy::wrappers::{Tracking, WithRange};
 use crate::timing::say_stdout;
+use super::keys::KeyArgs;
 
 #[derive(Args)]
 pub(crate) struct DeployArgs {
@@ -66,6 +67,9 @@ pub(crate) struct DeployArgs {
     /// The encoder count at the track centre, used without homing.
     #[arg(long, default_value_t = 0, value_name = "COUNTS", allow_negative_numbers = true)]
     encoder_zero: i64,
+    /// Signed with --key (or the default key file), or --unsigned.
+    #[command(flatten)]
+    keys: KeyArgs,
 }
 
 /// `policy` tracking the sine of `--track-sine AMPLITUDE_M,PERIOD_S`.
@@ -103,6 +107,8 @@ pub(crate) fn deploy_cmd(a: DeployArgs) -> Result<bool> {
         startup: a.startup,
         homing: a.homing.parse()?,
         encoder_zero_counts: a.encoder_zero,
+        key: a.keys.key,
+        unsigned: a.keys.unsigned,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();

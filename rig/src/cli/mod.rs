@@ -1,11 +1,12 @@
 //! `cartpend-rig`'s command line: the virtual rig, deploying a policy on a
-//! rig, and log export. In the library (not only the binary) so that the
+//! rig, log export and the session key. In the library (not only the binary) so that the
 //! Python extension runs the same `main` ([`main_with_args`]) and one wheel
 //! carries the tool: the `cartpend-rig` console script. The command line
 //! sits above every layer (it composes the real and the virtual rig, as the
 //! binary's `main` did), and nothing imports it.
 
 mod deploy;
+mod keys;
 mod log;
 mod virtual_rig;
 
@@ -14,6 +15,7 @@ use clap::{Parser, Subcommand};
 use crate::error::Result;
 use crate::timing::die_with_parent;
 use self::deploy::{deploy_cmd, DeployArgs};
+use self::keys::{keygen_cmd, KeygenArgs};
 use self::log::{log_cmd, LogCmd};
 use self::virtual_rig::{virtual_rig_cmd, VirtualRigArgs};
 
@@ -35,6 +37,10 @@ enum Cmd {
         #[command(subcommand)]
         cmd: LogCmd,
     },
+    /// Make the session key (the pre-shared key that signs every frame):
+    /// 64 hex digits in a file of mode 0600. Give the rig and its hosts the
+    /// same file.
+    Keygen(KeygenArgs),
 }
 
 /// Runs `cartpend-rig` with `args` (the program name first) and returns
@@ -69,5 +75,6 @@ fn run(cmd: Cmd) -> Result<bool> {
         Cmd::VirtualRig(a) => virtual_rig_cmd(a).map(|_| true),
         Cmd::Deploy(a) => deploy_cmd(a),
         Cmd::Log { cmd } => log_cmd(cmd),
+        Cmd::Keygen(a) => keygen_cmd(a),
     }
 }

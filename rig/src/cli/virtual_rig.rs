@@ -18,7 +18,9 @@ use crate::model::load_profile;
 use crate::r#virtual::config::{FaultPlan, VirtualRigConfig};
 use crate::r#virtual::rig_episode::EpisodeRecord;
 use crate::r#virtual::serve::serve_virtual_rig;
+use crate::link::guard::choose_security;
 use crate::timing::say_stdout;
+use super::keys::KeyArgs;
 
 #[derive(Args)]
 pub(crate) struct VirtualRigArgs {
@@ -94,10 +96,14 @@ pub(crate) struct VirtualRigArgs {
     /// beside the readings.
     #[arg(long, value_name = "FILE")]
     truth: Option<PathBuf>,
+    /// Signed with --key (or the default key file, made there if missing), or --unsigned.
+    #[command(flatten)]
+    keys: KeyArgs,
 }
 
-/// The virtual rig the options describe, checked before anything is announced.
-fn virtual_rig_config(a: &VirtualRigArgs) -> Result<VirtualRigConfig> {
+/// The virtual rig the options describe, checked before anything is
+/// announced, and the line saying how its link is secured.
+fn virtual_rig_config(a: &VirtualRigArgs) -> Result<(VirtualRigConfig, String)> {
     let mut profile = load_profile(&a.profile)?;
     for name in &a.effects_on {
         let id = env_core::EffectId::from_name(name).ok_or_else(|| {
@@ -140,7 +146,10 @@ fn virtual_rig_config(a: &VirtualRigArgs) -> Result<VirtualRigConfig> {
         }
     }
     cfg.validate()?;
-    Ok(cfg)
+    // The key last: a bad option never makes a key file.
+    let (security, line) = choose_security(a.keys.key.as_deref(), a.keys.unsigned, true)?;
+    cfg.security = security;
+    Ok((cfg, line))
 }
 
 /// The rig end the virtual rig serves on: a new pseudo-terminal or a UDP port.
@@ -161,11 +170,13 @@ fn virtual_rig_transport(a: &VirtualRigArgs) -> Result<Box<dyn Transport>> {
 
 pub(crate) fn virtual_rig_cmd(a: VirtualRigArgs) -> Result<()> {
     // Refuse a bad option, profile or output before anything is announced.
-    let cfg = virtual_rig_config(&a)?;
+    let (cfg, security) = virtual_rig_config(&a)?;
     if let Some(path) = &a.truth {
         check_output("--truth", path, &[])?;
     }
     let transport = virtual_rig_transport(&a)?;
+    // After "virtual rig on ...", the line a caller waits for.
+    say_stdout(&security);
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;

@@ -44,6 +44,9 @@ struct Loop<'a> {
     win_err: f64,
     win_comp: f64,
     bad_at_start: u64,
+    rejected_at_start: u64,
+    /// `rejected_frames` at the last fresh reading.
+    rejected_at_fresh: u64,
     /// The cycles run (the schedule indexes the deadlines).
     cycle: u64,
 }
@@ -74,6 +77,8 @@ pub fn run_loop(
     let mut lp = Loop {
         clock: link.clock(),
         bad_at_start: link.decoder.bad_frames,
+        rejected_at_start: link.guard.rejected.unauthentic(),
+        rejected_at_fresh: 0,
         link,
         cfg,
         coding,
@@ -163,6 +168,7 @@ impl Loop<'_> {
             fresh: cyc.n_fresh > 0,
             missing_periods: self.missing_periods,
             bad_frames: self.rep.bad_frames,
+            rejected_frames: self.rep.rejected_frames - self.rejected_at_fresh,
             t_s: cyc.t_s,
         }
     }
@@ -221,6 +227,10 @@ impl Loop<'_> {
             }
         }
         self.rep.bad_frames = self.link.decoder.bad_frames - self.bad_at_start;
+        self.rep.rejected_frames = self.link.guard.rejected.unauthentic() - self.rejected_at_start;
+        if cyc.n_fresh > 0 {
+            self.rejected_at_fresh = self.rep.rejected_frames;
+        }
     }
 
     /// Asks the policy (a stale cycle holds the last command: zero-order

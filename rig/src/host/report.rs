@@ -14,6 +14,9 @@ pub struct RunReport {
     /// Sensor sequence numbers never seen.
     pub frames_lost: u64,
     pub bad_frames: u64,
+    /// Frames that did not authenticate (unsigned, or a wrong MAC): an
+    /// impostor, a flood, or a rig with another key.
+    pub rejected_frames: u64,
     pub deadline_misses: u64,
     /// Wake-up minus scheduled start, us, per cycle.
     pub period_error: Samples,

@@ -17,6 +17,8 @@ pub struct Reading {
     /// Periods in a row without a fresh sample.
     pub missing_periods: u32,
     pub bad_frames: u64,
+    /// Unauthentic frames since the last fresh reading.
+    pub rejected_frames: u64,
     /// The cycle's run time, s.
     pub t_s: f64,
 }
@@ -64,7 +66,10 @@ impl Safety {
         if stop.load(Ordering::Relaxed) {
             Some(StopReason::UserStop)
         } else if r.missing_periods >= self.sensor_timeout_periods {
-            Some(StopReason::SensorTimeout { periods: r.missing_periods, bad_frames: r.bad_frames })
+            Some(match r.rejected_frames {
+                0 => StopReason::SensorTimeout { periods: r.missing_periods, bad_frames: r.bad_frames },
+                n => StopReason::Unauthenticated { periods: r.missing_periods, rejected: n },
+            })
         } else if fresh && frame.status & status::SOFT_LIMIT != 0 {
             Some(StopReason::SoftLimit { x_m: obs[0] })
         } else if let Some(cause) = fresh.then(|| self.termination.terminated_by(obs[0], obs[2])).flatten() {

@@ -152,11 +152,17 @@ fn connect(link: &mut Link, cfg: &HostConfig) -> Result<(Frame, Duration)> {
         if let Some(f) = link.wait_for(wait, |f| matches!(f.msg, Message::Sensor(_))).map_err(|e| Error::Link(e.to_string()))? {
             return Ok((f, clock.now()));
         }
+        // A refusal that authenticates is the rig's word: no point waiting on.
+        if let Some((r, true)) = link.guard.refusal {
+            return Err(Error::Link(format!("the rig at {} refused this host: {r}", link.transport.describe())));
+        }
         if clock.now() >= connect_end {
+            let note = link.silence_note();
             return Err(Error::Link(format!(
-                "the rig at {} sent no sensor frame within {:.1} s",
+                "the rig at {} sent no sensor frame within {:.1} s{}",
                 link.transport.describe(),
-                cfg.connect_timeout_s
+                cfg.connect_timeout_s,
+                if note.is_empty() { String::new() } else { format!(": {note}") }
             )));
         }
     }

@@ -12,6 +12,10 @@ pub enum StopReason {
     SoftLimit { x_m: f64 },
     AngleOutOfRange { theta_rad: f64, range_rad: f64 },
     SensorTimeout { periods: u32, bad_frames: u64 },
+    /// No valid sensor frame while the link's guard turned frames away:
+    /// the link is flooded, or an impostor (or a rig with another key)
+    /// speaks on it.
+    Unauthenticated { periods: u32, rejected: u64 },
     SensorSpike { what: &'static str, step: f64, limit: f64 },
     DeadlineMisses { in_a_row: u32 },
     RigFault { code: FaultCode, status: u16 },
@@ -38,6 +42,10 @@ impl fmt::Display for StopReason {
             StopReason::SensorTimeout { periods, bad_frames } => write!(
                 f,
                 "stopped: no valid sensor frame for {periods} periods (rig disconnected or silent; {bad_frames} malformed frames received)"
+            ),
+            StopReason::Unauthenticated { periods, rejected } => write!(
+                f,
+                "stopped: no valid sensor frame for {periods} periods, and {rejected} unauthenticated frames arrived (link flooded, an impostor, or a rig with another key)"
             ),
             StopReason::SensorSpike { what, step, limit } => {
                 write!(f, "stopped: sensor spike: {what} jumped by {step:.3} in one period (limit {limit:.3})")

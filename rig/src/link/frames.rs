@@ -6,10 +6,15 @@
 //! stream), documented byte by byte in `docs/rig-protocol.md`:
 //!
 //! ```text
-//! A5 5A | version u8 | type u8 | payload_len u16 | seq u32 | time_us u64 | payload | crc u16
+//! A5 5A | version u8 | type u8 | payload_len u16 | seq u32 | time_us u64 | payload
+//!       | flags u8 | link_id u8 | timestamp u48 | mac [u8; 6] | crc u16
 //! ```
 //!
-//! All integers are little-endian. The CRC is CRC-16/CCITT-FALSE over
+//! All integers are little-endian. The seal (flags to mac) is MAVLink 2's
+//! signature: a link id, a 48-bit timestamp that must grow with every
+//! frame, and a truncated HMAC-SHA256 over everything from the version to
+//! the timestamp (see [`crate::link::key`]; what a side accepts is
+//! [`crate::link::guard`]'s business). The CRC is CRC-16/CCITT-FALSE over
 //! everything after the two sync bytes up to the CRC. Every message type has
 //! a fixed payload length, so a corrupted type or length byte is rejected
 //! before the CRC is even looked at, and every single-bit error is caught.
@@ -19,17 +24,26 @@
 //! sync pattern.
 
 use std::fmt;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
+
+use crate::link::key::{Key, MAC_LEN};
 
 /// The two bytes that start every frame.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
-/// Protocol version carried in every frame.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Protocol version carried in every frame (2: frames carry the seal).
+pub const PROTOCOL_VERSION: u8 = 2;
 /// Sync, version, type, length, sequence number, timestamp.
 pub const HEADER_LEN: usize = 18;
 pub const CRC_LEN: usize = 2;
 /// The longest payload of any message type (the sensor frame).
 pub const MAX_PAYLOAD: usize = 24;
-pub const MAX_FRAME: usize = HEADER_LEN + MAX_PAYLOAD + CRC_LEN;
+/// Flags, link id, 48-bit timestamp, truncated MAC.
+pub const SEAL_LEN: usize = 1 + 1 + 6 + MAC_LEN;
+pub const MAX_FRAME: usize = HEADER_LEN + MAX_PAYLOAD + SEAL_LEN + CRC_LEN;
+/// The seal's flag: the MAC is set (a frame without it is unsigned).
+pub const FLAG_SIGNED: u8 = 1;
+/// The largest seal timestamp (48 bits).
+pub const TIMESTAMP_MAX: u64 = (1 << 48) - 1;
 
 /// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no xor-out).
 const CRC16: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
@@ -45,6 +59,7 @@ pub mod msg_type {
     pub const COMMAND: u8 = 0x02;
     pub const HEARTBEAT: u8 = 0x03;
     pub const FAULT: u8 = 0x04;
+    pub const REFUSAL: u8 = 0x05;
 }
 
 /// Status flag bits of a sensor frame.
@@ -149,6 +164,73 @@ pub struct FaultReport {
     pub detail: i32,
 }
 
+/// Why a rig refuses a host's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefusalReason {
+    /// Another host holds the session (the refusal names it).
+    SessionHeld,
+    /// The frame's MAC does not verify: another key, or forged.
+    Unauthenticated,
+    /// An unsigned frame to a rig that was not started unsigned.
+    UnsignedRefused,
+    /// A timestamp not above the newest the rig accepted: a replay, or a
+    /// host whose clock is behind the last host's.
+    Stale,
+    /// A code this version does not know.
+    Other(u8),
+}
+
+impl RefusalReason {
+    fn to_u8(self) -> u8 {
+        match self {
+            RefusalReason::SessionHeld => 1,
+            RefusalReason::Unauthenticated => 2,
+            RefusalReason::UnsignedRefused => 3,
+            RefusalReason::Stale => 4,
+            RefusalReason::Other(c) => c,
+        }
+    }
+
+    fn from_u8(c: u8) -> Self {
+        match c {
+            1 => RefusalReason::SessionHeld,
+            2 => RefusalReason::Unauthenticated,
+            3 => RefusalReason::UnsignedRefused,
+            4 => RefusalReason::Stale,
+            c => RefusalReason::Other(c),
+        }
+    }
+}
+
+/// Rig to a host it does not serve: why, and who holds the session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Refusal {
+    pub reason: RefusalReason,
+    /// The session holder's address (`None`: none, or not an IP link).
+    pub holder: Option<SocketAddr>,
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let holder = self.holder.map_or_else(|| "another host".to_string(), |h| format!("the host at udp://{h}"));
+        match self.reason {
+            RefusalReason::SessionHeld => write!(f, "the rig is in a session with {holder}; it obeys no other host until that session ends"),
+            RefusalReason::Unauthenticated => {
+                write!(f, "the rig could not authenticate this host's frames: the two sides hold different keys (compare the key fingerprints both print)")
+            }
+            RefusalReason::UnsignedRefused => write!(
+                f,
+                "the rig takes signed frames only (it was not started with --unsigned): give this host the rig's key (--key) instead of --unsigned"
+            ),
+            RefusalReason::Stale => write!(
+                f,
+                "the rig has accepted newer frame timestamps than this host's: a replay, or this host's clock is behind the last host's (timestamps are wall-clock time)"
+            ),
+            RefusalReason::Other(c) => write!(f, "the rig refused this host (reason code {c})"),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Message {
     Sensor(SensorFrame),
@@ -156,6 +238,8 @@ pub enum Message {
     /// Keeps a link alive and tells a UDP rig where the host is.
     Heartbeat,
     Fault(FaultReport),
+    /// The rig refuses a host (sent to that host only).
+    Refusal(Refusal),
 }
 
 impl Message {
@@ -165,6 +249,7 @@ impl Message {
             Message::Command(_) => msg_type::COMMAND,
             Message::Heartbeat => msg_type::HEARTBEAT,
             Message::Fault(_) => msg_type::FAULT,
+            Message::Refusal(_) => msg_type::REFUSAL,
         }
     }
 }
@@ -176,6 +261,7 @@ pub fn payload_len(type_byte: u8) -> Option<usize> {
         msg_type::COMMAND => Some(12),
         msg_type::HEARTBEAT => Some(0),
         msg_type::FAULT => Some(8),
+        msg_type::REFUSAL => Some(20),
         _ => None,
     }
 }
@@ -188,6 +274,27 @@ pub struct Frame {
     /// Sender's monotonic clock, microseconds since it started.
     pub time_us: u64,
     pub msg: Message,
+}
+
+/// A frame's seal: who sent it on which link, and when (its MAC is
+/// checked on decoding, against the receiver's key).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Seal {
+    /// The MAC is set ([`FLAG_SIGNED`]).
+    pub signed: bool,
+    /// The sender's link (MAVLink's link id): a host picks one per session.
+    pub link_id: u8,
+    /// 48 bits, in 10 us units; each frame's is above the last one's.
+    pub timestamp: u64,
+}
+
+/// A frame as received: with its seal, and whether its MAC verified
+/// under the receiver's key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Received {
+    pub frame: Frame,
+    pub seal: Seal,
+    pub authentic: bool,
 }
 
 /// An encoded frame, on the stack.
@@ -210,8 +317,13 @@ impl std::ops::Deref for FrameBytes {
     }
 }
 
-/// Encodes a frame.
+/// Encodes a frame, unsigned, with a zero seal.
 pub fn encode_frame(frame: &Frame) -> FrameBytes {
+    encode_sealed(frame, Seal::default(), None)
+}
+
+/// Encodes a frame with `seal`; signs it when given a key.
+pub fn encode_sealed(frame: &Frame, seal: Seal, key: Option<&Key>) -> FrameBytes {
     let mut b = [0u8; MAX_FRAME];
     let t = frame.msg.type_byte();
     let n = payload_len(t).unwrap_or(0);
@@ -245,8 +357,17 @@ pub fn encode_frame(frame: &Frame) -> FrameBytes {
             p[1..4].copy_from_slice(&[0, 0, 0]);
             p[4..8].copy_from_slice(&f.detail.to_le_bytes());
         }
+        Message::Refusal(r) => encode_refusal(p, &r),
     }
-    let end = HEADER_LEN + n;
+    let s = HEADER_LEN + n;
+    b[s] = if key.is_some() { FLAG_SIGNED } else { 0 };
+    b[s + 1] = seal.link_id;
+    b[s + 2..s + 8].copy_from_slice(&(seal.timestamp & TIMESTAMP_MAX).to_le_bytes()[..6]);
+    if let Some(k) = key {
+        let mac = k.sign(&b[2..s + 8]);
+        b[s + 8..s + 8 + MAC_LEN].copy_from_slice(&mac);
+    }
+    let end = s + SEAL_LEN;
     let crc = crc16(&b[2..end]);
     b[end..end + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
     FrameBytes { buf: b, len: end + CRC_LEN }
@@ -314,11 +435,49 @@ fn checked_len(bytes: &[u8]) -> Result<usize, DecodeError> {
     if len as usize != expected {
         return Err(DecodeError::BadLength { type_byte: t, len });
     }
-    Ok(HEADER_LEN + expected + CRC_LEN)
+    Ok(HEADER_LEN + expected + SEAL_LEN + CRC_LEN)
 }
 
-/// Decodes the frame at the start of `bytes`; returns it and its length.
+fn encode_refusal(p: &mut [u8], r: &Refusal) {
+    p[0] = r.reason.to_u8();
+    match r.holder {
+        None => {}
+        Some(SocketAddr::V4(a)) => {
+            p[1] = 4;
+            p[2..4].copy_from_slice(&a.port().to_le_bytes());
+            p[4..8].copy_from_slice(&a.ip().octets());
+        }
+        Some(SocketAddr::V6(a)) => {
+            p[1] = 6;
+            p[2..4].copy_from_slice(&a.port().to_le_bytes());
+            p[4..20].copy_from_slice(&a.ip().octets());
+        }
+    }
+}
+
+fn decode_refusal(p: &[u8]) -> Result<Message, DecodeError> {
+    let port = u16::from_le_bytes([p[2], p[3]]);
+    let holder = match p[1] {
+        0 => None,
+        4 => Some(SocketAddr::new(IpAddr::V4(Ipv4Addr::new(p[4], p[5], p[6], p[7])), port)),
+        6 => {
+            let o: [u8; 16] = p[4..20].try_into().map_err(|_| DecodeError::BadPayload)?;
+            Some(SocketAddr::new(IpAddr::V6(Ipv6Addr::from(o)), port))
+        }
+        _ => return Err(DecodeError::BadPayload),
+    };
+    Ok(Message::Refusal(Refusal { reason: RefusalReason::from_u8(p[0]), holder }))
+}
+
+/// Decodes the frame at the start of `bytes`; returns it and its length
+/// (its seal unread: [`decode_sealed`] reads and checks it).
 pub fn decode_frame(bytes: &[u8]) -> Result<(Frame, usize), DecodeError> {
+    decode_sealed(bytes, None).map(|(r, n)| (r.frame, n))
+}
+
+/// Decodes the frame at the start of `bytes` with its seal; its MAC is
+/// checked against `key` (`authentic` is false without one).
+pub fn decode_sealed(bytes: &[u8], key: Option<&Key>) -> Result<(Received, usize), DecodeError> {
     let total = checked_len(bytes)?;
     if bytes.len() < total {
         return Err(DecodeError::Incomplete { needed: total, got: bytes.len() });
@@ -331,8 +490,28 @@ pub fn decode_frame(bytes: &[u8]) -> Result<(Frame, usize), DecodeError> {
     }
     let seq = u32_at(bytes, 6);
     let time_us = u64::from_le_bytes(bytes[10..18].try_into().unwrap_or([0; 8]));
-    let p = &bytes[HEADER_LEN..end];
-    let msg = match bytes[3] {
+    let s = end - SEAL_LEN;
+    let seal = read_seal(&bytes[s..end])?;
+    let mac = &bytes[s + 8..end];
+    let authentic = seal.signed && key.is_some_and(|k| k.verify(&bytes[2..s + 8], mac));
+    let msg = decode_payload(bytes[3], &bytes[HEADER_LEN..s])?;
+    Ok((Received { frame: Frame { seq, time_us, msg }, seal, authentic }, total))
+}
+
+/// The seal's fields (an unsigned frame's MAC must be zero).
+fn read_seal(b: &[u8]) -> Result<Seal, DecodeError> {
+    let flags = b[0];
+    if flags & !FLAG_SIGNED != 0 || (flags & FLAG_SIGNED == 0 && b[8..].iter().any(|&x| x != 0)) {
+        return Err(DecodeError::BadPayload);
+    }
+    let mut t = [0u8; 8];
+    t[..6].copy_from_slice(&b[2..8]);
+    Ok(Seal { signed: flags & FLAG_SIGNED != 0, link_id: b[1], timestamp: u64::from_le_bytes(t) })
+}
+
+/// A payload of type `t` (its length already checked).
+fn decode_payload(t: u8, p: &[u8]) -> Result<Message, DecodeError> {
+    let msg = match t {
         msg_type::SENSOR => {
             if p[23] != 0 {
                 return Err(DecodeError::BadPayload);
@@ -360,9 +539,10 @@ pub fn decode_frame(bytes: &[u8]) -> Result<(Frame, usize), DecodeError> {
             }
             Message::Fault(FaultReport { code: FaultCode::from_u8(p[0]), detail: i32_at(p, 4) })
         }
+        msg_type::REFUSAL => decode_refusal(p)?,
         t => return Err(DecodeError::UnknownType(t)),
     };
-    Ok((Frame { seq, time_us, msg }, total))
+    Ok(msg)
 }
 
 /// Turns a byte stream (serial) or a run of datagrams (UDP) into frames,
@@ -377,11 +557,21 @@ pub struct Decoder {
     pub bad_frames: u64,
     /// Bytes dropped while looking for a sync pattern.
     pub skipped_bytes: u64,
+    /// The version of the last frame of another protocol version seen
+    /// (what a host or rig of that version is told).
+    pub other_version: Option<u8>,
+    /// The key MACs are checked with.
+    key: Option<Key>,
 }
 
 impl Decoder {
     pub fn new() -> Self {
-        Decoder { buf: Vec::with_capacity(4 * MAX_FRAME), bad_frames: 0, skipped_bytes: 0 }
+        Decoder::with_key(None)
+    }
+
+    /// A decoder that checks each frame's MAC against `key`.
+    pub fn with_key(key: Option<Key>) -> Self {
+        Decoder { buf: Vec::with_capacity(4 * MAX_FRAME), bad_frames: 0, skipped_bytes: 0, other_version: None, key }
     }
 
     /// Appends received bytes.
@@ -403,6 +593,11 @@ impl Decoder {
 
     /// The next complete valid frame, or `None` until more bytes arrive.
     pub fn next_frame(&mut self) -> Option<Frame> {
+        self.next_received().map(|r| r.frame)
+    }
+
+    /// The next complete valid frame with its seal, or `None` until more bytes arrive.
+    pub fn next_received(&mut self) -> Option<Received> {
         loop {
             // Align the buffer on a sync pattern (or a lone first sync byte at the end).
             let start = self.buf.windows(2).position(|w| w == SYNC).unwrap_or_else(|| {
@@ -416,13 +611,16 @@ impl Decoder {
                 self.skipped_bytes += start as u64;
                 self.buf.drain(..start);
             }
-            match decode_frame(&self.buf) {
-                Ok((frame, n)) => {
+            match decode_sealed(&self.buf, self.key.as_ref()) {
+                Ok((r, n)) => {
                     self.buf.drain(..n);
-                    return Some(frame);
+                    return Some(r);
                 }
                 Err(DecodeError::Incomplete { .. }) => return None,
-                Err(_) => {
+                Err(e) => {
+                    if let DecodeError::BadVersion(v) = e {
+                        self.other_version = Some(v);
+                    }
                     // Not a frame after all: step past this sync and look again.
                     self.bad_frames += 1;
                     self.skipped_bytes += 1;
@@ -456,8 +654,8 @@ mod tests {
     #[test]
     fn sensor_frame_layout_matches_the_document() {
         let b = encode_frame(&sensor());
-        assert_eq!(b.len(), 44);
-        assert_eq!(&b[0..6], &[0xA5, 0x5A, 1, 1, 24, 0]);
+        assert_eq!(b.len(), 58);
+        assert_eq!(&b[0..6], &[0xA5, 0x5A, 2, 1, 24, 0]);
         assert_eq!(&b[6..10], &7u32.to_le_bytes());
         assert_eq!(&b[18..22], &(-1234i32).to_le_bytes());
         // CRC-16/CCITT-FALSE check value of "123456789" is 0x29B1.
@@ -479,5 +677,47 @@ mod tests {
         assert_eq!(d.next_frame(), Some(f));
         assert_eq!(d.next_frame(), None);
         assert_eq!(d.bad_frames, 1);
+    }
+}
+
+#[cfg(test)]
+mod seal_tests {
+    use super::*;
+
+    fn heartbeat() -> Frame {
+        Frame { seq: 1, time_us: 5, msg: Message::Heartbeat }
+    }
+
+    #[test]
+    fn a_signed_frame_verifies_under_its_key_only() {
+        let k = Key::from_bytes([3; 32]);
+        let seal = Seal { signed: true, link_id: 9, timestamp: TIMESTAMP_MAX };
+        let b = encode_sealed(&heartbeat(), seal, Some(&k));
+        let (r, n) = decode_sealed(&b, Some(&k)).unwrap();
+        assert_eq!((r.seal, r.authentic, n), (seal, true, b.len()));
+        assert!(!decode_sealed(&b, Some(&Key::from_bytes([4; 32]))).unwrap().0.authentic);
+        // Unsigned: never authentic, whatever the key.
+        let u = encode_sealed(&heartbeat(), Seal { signed: false, ..seal }, None);
+        assert!(!decode_sealed(&u, Some(&k)).unwrap().0.authentic);
+    }
+
+    #[test]
+    fn a_refusal_names_the_holder() {
+        let holder: SocketAddr = "127.0.0.1:4567".parse().unwrap();
+        let f = Frame { seq: 2, time_us: 0, msg: Message::Refusal(Refusal { reason: RefusalReason::SessionHeld, holder: Some(holder) }) };
+        let (g, _) = decode_frame(&encode_frame(&f)).unwrap();
+        assert_eq!(g, f);
+        let Message::Refusal(r) = g.msg else { unreachable!() };
+        assert!(r.to_string().contains("udp://127.0.0.1:4567"), "{r}");
+    }
+
+    #[test]
+    fn a_frame_of_another_version_is_told_apart() {
+        let mut b = encode_frame(&heartbeat()).as_slice().to_vec();
+        b[2] = 1;
+        let mut d = Decoder::new();
+        d.push(&b);
+        assert_eq!(d.next_frame(), None);
+        assert_eq!(d.other_version, Some(1));
     }
 }

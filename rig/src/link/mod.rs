@@ -8,10 +8,14 @@
 //!   command, the safe stop);
 //! - [`transport`]: UDP and serial behind one trait;
 //! - [`framed`]: a transport, a decoder and a clock as one [`framed::Link`];
+//! - [`key`], [`guard`]: the session key, and who a side listens to (the
+//!   authenticated session: signatures, replays, the rig's one host);
 //! - [`clock`]: the time the loops run on, real or simulated.
 
 pub(crate) mod clock;
 pub(crate) mod framed;
 pub(crate) mod frames;
+pub(crate) mod guard;
+pub(crate) mod key;
 pub(crate) mod protocol;
 pub(crate) mod transport;

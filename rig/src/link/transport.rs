@@ -19,6 +19,17 @@ pub trait Transport: Send {
     fn is_datagram(&self) -> bool;
     /// For messages: `udp://127.0.0.1:9000`, `serial:///dev/ttyACM0`.
     fn describe(&self) -> String;
+    /// Where the last datagram read came from (`None`: a line with one peer).
+    fn source(&self) -> Option<SocketAddr> {
+        None
+    }
+    /// Sends to `to` rather than to the peer (the rig's refusals).
+    fn send_to(&mut self, bytes: &[u8], _to: Option<SocketAddr>) -> io::Result<()> {
+        self.send(bytes)
+    }
+    /// Where the rig side's sends go: the session's holder, set by the
+    /// link's guard (`None`: nowhere). A line with one peer ignores it.
+    fn set_peer(&mut self, _peer: Option<SocketAddr>) {}
 }
 
 /// Errors that mean "nothing to read now" or "peer not there (yet)".
@@ -26,14 +37,17 @@ fn is_quiet(e: &io::Error) -> bool {
     matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::ConnectionRefused | io::ErrorKind::Interrupted)
 }
 
-/// UDP. The host side is connected to the rig's address; the rig side
-/// answers whoever sent to it last.
+/// UDP. The host side is connected to the rig's address (the kernel
+/// drops datagrams from anywhere else); the rig side sends to the
+/// session's holder only, which its link's guard sets.
 pub struct UdpTransport {
     socket: UdpSocket,
-    /// Where sends go; for the rig side, the last sender.
+    /// Where sends go; for the rig side, the session's holder.
     peer: Option<SocketAddr>,
     connected: bool,
     local: SocketAddr,
+    /// Where the last datagram came from.
+    last_source: Option<SocketAddr>,
 }
 
 impl UdpTransport {
@@ -45,7 +59,7 @@ impl UdpTransport {
         socket.connect(rig)?;
         socket.set_nonblocking(true)?;
         let local = socket.local_addr()?;
-        Ok(UdpTransport { socket, peer: Some(rig), connected: true, local })
+        Ok(UdpTransport { socket, peer: Some(rig), connected: true, local, last_source: Some(rig) })
     }
 
     /// Rig side: listens on `addr` (port 0 picks a free port).
@@ -53,14 +67,14 @@ impl UdpTransport {
         let socket = UdpSocket::bind(addr)?;
         socket.set_nonblocking(true)?;
         let local = socket.local_addr()?;
-        Ok(UdpTransport { socket, peer: None, connected: false, local })
+        Ok(UdpTransport { socket, peer: None, connected: false, local, last_source: None })
     }
 
     pub fn local_addr(&self) -> SocketAddr {
         self.local
     }
 
-    /// The address the last datagram came from (rig side).
+    /// Where sends go: the rig, or the session's holder (rig side).
     pub fn peer(&self) -> Option<SocketAddr> {
         self.peer
     }
@@ -85,7 +99,7 @@ impl Transport for UdpTransport {
                 self.socket.recv(buf)
             } else {
                 self.socket.recv_from(buf).map(|(n, from)| {
-                    self.peer = Some(from);
+                    self.last_source = Some(from);
                     n
                 })
             };
@@ -108,6 +122,26 @@ impl Transport for UdpTransport {
         match (self.connected, self.peer) {
             (true, Some(p)) => format!("udp://{p}"),
             _ => format!("udp://{} (listening)", self.local),
+        }
+    }
+
+    fn source(&self) -> Option<SocketAddr> {
+        self.last_source
+    }
+
+    fn send_to(&mut self, bytes: &[u8], to: Option<SocketAddr>) -> io::Result<()> {
+        match (self.connected, to) {
+            (false, Some(to)) => match self.socket.send_to(bytes, to) {
+                Err(e) if is_quiet(&e) => Ok(()),
+                r => r.map(|_| ()),
+            },
+            _ => self.send(bytes),
+        }
+    }
+
+    fn set_peer(&mut self, peer: Option<SocketAddr>) {
+        if !self.connected {
+            self.peer = peer;
         }
     }
 }

@@ -54,6 +54,23 @@ pub struct Session {
     running: Option<Running>,
     /// The cycle awaiting an answer.
     pending: Option<u64>,
+    /// How the link is secured, for people.
+    security: String,
+}
+
+impl Session {
+    /// Opens the link, keeping a bad key option a [`Error::Config`].
+    fn connect(address: &RigAddress, opts: &SessionOptions) -> Result<(Link, String)> {
+        address.connect(opts.key.as_deref(), opts.unsigned).map_err(|e| match e {
+            Error::Link(m) => Error::Link(format!("cannot open the rig at {}: {m}", opts.rig)),
+            e => e,
+        })
+    }
+
+    /// How the link is secured (`link: signed (...)`), for people.
+    pub fn security(&self) -> &str {
+        &self.security
+    }
 }
 
 impl Session {
@@ -81,7 +98,7 @@ impl Session {
         host.validate(&model)?;
         std::fs::create_dir_all(&opts.log_dir).map_err(|e| Error::io(format!("log_dir {}", opts.log_dir.display()), e))?;
         let address: RigAddress = opts.rig.parse()?;
-        let link = address.connect().map_err(|e| Error::Link(format!("cannot open the rig at {}: {e}", opts.rig)))?;
+        let (link, security) = Session::connect(&address, &opts)?;
         let calibration = match opts.startup {
             StartupMode::Full => None,
             _ => Some(Calibration {
@@ -89,7 +106,7 @@ impl Session {
                 angle_offset_rad: opts.startup_config.angle_offset_rad,
             }),
         };
-        Ok(Session { opts, model, address, link: Some(link), calibration, episodes: 0, running: None, pending: None })
+        Ok(Session { opts, model, address, link: Some(link), calibration, episodes: 0, running: None, pending: None, security })
     }
 
     pub fn options(&self) -> &SessionOptions {
@@ -108,7 +125,7 @@ impl Session {
         let link = match self.link.take() {
             Some(l) => l,
             // Lost with a failed run: open it again.
-            None => self.address.connect().map_err(|e| Error::Link(format!("cannot open the rig at {}: {e}", self.opts.rig)))?,
+            None => Session::connect(&self.address, &self.opts)?.0,
         };
         self.episodes += 1;
         let (ev_tx, ev_rx) = mpsc::channel();

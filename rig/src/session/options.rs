@@ -57,6 +57,10 @@ pub struct SessionOptions {
     pub log_dir: PathBuf,
     pub host: HostConfig,
     pub startup_config: StartupConfig,
+    /// The session key's file (`None`: the default key file).
+    pub key: Option<PathBuf>,
+    /// An unsigned link (a rig on a private cable, started `--unsigned`).
+    pub unsigned: bool,
 }
 
 impl SessionOptions {
@@ -75,6 +79,8 @@ impl SessionOptions {
             log_dir,
             host,
             startup_config: StartupConfig::default(),
+            key: None,
+            unsigned: false,
         }
     }
 }

@@ -86,7 +86,9 @@ fn drive(
         } else if now - last_frame > HELLO_AFTER {
             link.send(Message::Heartbeat).map_err(link_err)?;
             if now - last_frame > NO_FRAMES_FOR {
-                return Err(StartupError::SensorFault("no sensor frames for 2 s".into()));
+                let note = link.silence_note();
+                let why = if note.is_empty() { String::new() } else { format!(" ({note})") };
+                return Err(StartupError::SensorFault(format!("no sensor frames for 2 s{why}")));
             }
         }
         clock.sleep(Duration::from_micros(300));

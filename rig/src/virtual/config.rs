@@ -6,6 +6,7 @@ use env_core::{Batch, Model, Profile, Scenario};
 use crate::check::{above, count, time_opt, within, MAX_SECONDS};
 use crate::convert::RawToObservation;
 use crate::error::{Error, Result};
+use crate::link::guard::Security;
 use crate::model::check_model;
 
 /// Faults the virtual rig injects on purpose. Times are seconds since the
@@ -62,6 +63,10 @@ pub struct VirtualRigConfig {
     pub idle_timeout_s: Option<f64>,
     /// SCHED_FIFO priority of the rig thread (0: normal scheduling).
     pub realtime_priority: i32,
+    /// Signed (its key) or unsigned. `new` makes it unsigned, for a rig
+    /// in this process that tests talk to; `cartpend-rig virtual-rig`
+    /// signs unless started with `--unsigned`, and `sim://` signs.
+    pub security: Security,
 }
 
 impl VirtualRigConfig {
@@ -77,6 +82,7 @@ impl VirtualRigConfig {
             max_episodes: None,
             idle_timeout_s: None,
             realtime_priority: 70,
+            security: Security::Unsigned,
         }
     }
 }

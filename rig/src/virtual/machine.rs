@@ -68,7 +68,7 @@ impl RigMachine {
     /// Runs what is due at `now`: an idle poll, delayed frames, a tick.
     pub fn wake(&mut self, now: Duration, link: &mut Link, stop: bool) -> Result<()> {
         if stop {
-            self.end_episode();
+            self.end_episode(link);
             self.finished = true;
             return Ok(());
         }
@@ -77,7 +77,7 @@ impl RigMachine {
             Some(e) => {
                 e.release_due(now, link);
                 if now >= e.tick_at() && e.tick(now, link, &self.coding, &self.config)? {
-                    self.end_episode();
+                    self.end_episode(link);
                     self.idle_since = Some(now);
                     self.finished = self.config.max_episodes.is_some_and(|m| self.episodes.len() as u32 >= m);
                 }
@@ -86,8 +86,11 @@ impl RigMachine {
         }
     }
 
-    fn end_episode(&mut self) {
-        if let Some(e) = self.episode.take() {
+    /// Ends the episode and its session: the next host may open one.
+    fn end_episode(&mut self, link: &mut Link) {
+        link.end_session();
+        if let Some(mut e) = self.episode.take() {
+            e.rec.rejected = link.guard.rejected;
             self.episodes.push(e.rec);
         }
     }
@@ -108,6 +111,7 @@ impl RigMachine {
         let seed = self.config.seed.wrapping_add(self.episodes.len() as u64);
         let mut e = Box::new(Episode::new(&self.config, seed, now)?);
         if e.tick(now, link, &self.coding, &self.config)? {
+            link.end_session();
             self.episodes.push(e.rec);
         } else {
             self.episode = Some(e);

@@ -10,9 +10,11 @@
 //!   episode, the person at the rig, the machine that serves episodes;
 //! - [`serve`]: the machine in real time;
 //! - [`net`], [`spec`], [`world`]: the simulated link, the `sim://` spec,
-//!   and the world the host's virtual clock runs.
+//!   and the world the host's virtual clock runs;
+//! - [`attacker`]: a third party on the simulated link (the harness's).
 
 pub(crate) mod assistant;
+pub(crate) mod attacker;
 pub(crate) mod config;
 pub(crate) mod dice;
 pub(crate) mod machine;

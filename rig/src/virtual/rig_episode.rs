@@ -12,7 +12,8 @@ use env_core::{Batch, Model};
 use crate::convert::AmpCoding;
 use crate::error::{Error, Result};
 use crate::link::framed::Link;
-use crate::link::frames::{encode_frame, status, FaultCode, Frame, Message, SensorFrame};
+use crate::link::frames::{status, FaultCode, Frame, Message, SensorFrame};
+use crate::link::guard::Rejected;
 use crate::link::protocol::is_older;
 use super::assistant::Assistant;
 use super::config::{FaultPlan, VirtualRigConfig};
@@ -38,6 +39,9 @@ pub struct EpisodeRecord {
     /// assistant), with the state they set: with the latched commands, what
     /// replays the episode exactly.
     pub hands: Vec<(u64, [f64; 4])>,
+    /// What the rig's guard turned away by the episode's end (since the
+    /// rig started).
+    pub rejected: Rejected,
 }
 
 /// A link that failed under the rig: the episode cannot go on.
@@ -268,7 +272,7 @@ impl Episode {
             return Ok(());
         }
         let frame = Frame { seq: (k + 1) as u32, time_us: (now_s * 1e6).round() as u64, msg: Message::Sensor(sensor) };
-        let mut bytes = encode_frame(&frame).as_slice().to_vec();
+        let mut bytes = link.seal(&frame).as_slice().to_vec();
         if at(f.malformed_at_s, now_s) {
             let i = (self.dice.next_f64() * bytes.len() as f64) as usize % bytes.len();
             bytes[i] ^= 0x40;

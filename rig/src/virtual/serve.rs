@@ -7,6 +7,7 @@ use std::sync::Arc;
 use crate::error::Result;
 use crate::link::clock::RealClock;
 use crate::link::framed::Link;
+use crate::link::guard::Role;
 use crate::link::transport::Transport;
 use super::config::VirtualRigConfig;
 use super::machine::RigMachine;
@@ -22,7 +23,7 @@ pub fn serve_virtual_rig(config: &VirtualRigConfig, transport: Box<dyn Transport
         }
     }
     let clock = RealClock::new();
-    let mut link = Link::with_clock(transport, clock.clone());
+    let mut link = Link::secured(transport, clock.clone(), config.security.clone(), Role::Rig);
     while !machine.finished() {
         let w = machine.next_wake(clock.now());
         if w.precise {

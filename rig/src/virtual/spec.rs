@@ -5,7 +5,10 @@ use env_core::{EffectId, InitialState, Scenario};
 
 use crate::check::{within, MAX_SECONDS};
 use crate::error::{Error, Result};
+use crate::link::guard::Security;
+use crate::link::key::Key;
 use crate::model::load_profile;
+use super::attacker::Attack;
 use super::config::VirtualRigConfig;
 use super::net::LinkFaults;
 
@@ -22,15 +25,21 @@ pub struct SimSpec {
     pub rig: VirtualRigConfig,
     pub link: LinkFaults,
     pub stalls: Vec<Stall>,
+    /// The host's security (`None`: the rig's, `rig.security`).
+    pub host_security: Option<Security>,
+    /// A third party on the link (the harness's attacker).
+    pub attacks: Vec<Attack>,
 }
 
 impl SimSpec {
-    /// The report's rig, near upright, no faults.
+    /// The report's rig, near upright, no faults; both ends signed with
+    /// the simulation's key (`sim://?unsigned=1`: both unsigned).
     pub fn new() -> SimSpec {
         let mut rig = VirtualRigConfig::new(env_core::Profile::report_rig());
         rig.realtime_priority = 0;
         rig.idle_timeout_s = Some(60.0);
-        SimSpec { rig, link: LinkFaults::default(), stalls: Vec::new() }
+        rig.security = Security::Signed(Key::for_simulation(0));
+        SimSpec { rig, link: LinkFaults::default(), stalls: Vec::new(), host_security: None, attacks: Vec::new() }
     }
 }
 
@@ -60,7 +69,7 @@ impl std::str::FromStr for SimSpec {
     /// `set=PATH:VALUE`, `initial=x,x_dot,theta,theta_dot`, `seed`,
     /// `encoder_offset`, `assist`, the virtual rig's faults (`loss`, `delay`,
     /// `jitter`, `spike_at`, `spike_rad`, `disconnect_at`, `silence_at`,
-    /// `malformed_at`, `lift_at`), the link's (`link_loss`,
+    /// `malformed_at`, `lift_at`), `unsigned=1`, the link's (`link_loss`,
     /// `link_duplicate`, `link_corrupt`, `link_delay`, `link_jitter`,
     /// `link_cut=AT,SECONDS`) and host stalls (`stall=AT,SECONDS`, repeatable).
     fn from_str(s: &str) -> Result<SimSpec> {
@@ -95,6 +104,12 @@ impl std::str::FromStr for SimSpec {
                 "silence_at" => f.silence_at_s = Some(num(k, v)?),
                 "malformed_at" => f.malformed_at_s = Some(num(k, v)?),
                 "lift_at" => f.lift_at_s = Some(num(k, v)?),
+                "unsigned" => {
+                    if v != "1" {
+                        return Err(Error::config(format!("unsigned={v}"), "expected unsigned=1 (both ends unsigned)"));
+                    }
+                    spec.rig.security = Security::Unsigned;
+                }
                 "link_loss" => spec.link.loss_probability = num(k, v)?,
                 "link_duplicate" => spec.link.duplicate_probability = num(k, v)?,
                 "link_corrupt" => spec.link.corrupt_probability = num(k, v)?,

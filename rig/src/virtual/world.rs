@@ -21,6 +21,8 @@ use std::time::Duration;
 use crate::error::{Error, Result};
 use crate::link::clock::Clock;
 use crate::link::framed::Link;
+use crate::link::guard::Role;
+use super::attacker::Attacker;
 use super::machine::RigMachine;
 use super::net::{lock, load, Net, Side, SimTransport};
 use super::rig_episode::EpisodeRecord;
@@ -52,6 +54,7 @@ pub struct World {
     pub error: Option<Error>,
     /// Sum of the host stalls taken, s.
     pub stalled_s: f64,
+    attacker: Option<Attacker>,
 }
 
 impl World {
@@ -63,11 +66,17 @@ impl World {
                 break;
             }
             let w = self.rig.next_wake(now);
-            if w.at > target {
+            let attack = self.attacker.as_ref().and_then(|a| a.next_at()).filter(|t| *t <= w.at);
+            let next = attack.unwrap_or(w.at);
+            if next > target {
                 break;
             }
-            let at = w.at.max(now);
+            let at = next.max(now);
             time.store(at.as_nanos() as u64, Ordering::Relaxed);
+            if let (Some(a), Some(_)) = (self.attacker.as_mut(), attack) {
+                a.act(at, &mut lock(&self.net));
+                continue;
+            }
             if let Err(e) = self.rig.wake(at, &mut self.rig_link, false) {
                 self.error = Some(e);
             }
@@ -94,7 +103,14 @@ impl World {
     /// The next time something can arrive at the host: a datagram in flight or a rig wake.
     fn next_event(&self, now: Duration) -> Duration {
         let rig = if self.rig.finished() { Duration::MAX } else { self.rig.next_wake(now).at };
+        let rig = self.attacker.as_ref().and_then(|a| a.next_at()).map_or(rig, |a| a.min(rig));
         lock(&self.net).next_arrival(Side::Host).map_or(rig, |a| a.min(rig))
+    }
+
+    /// What the rig sent to addresses other than the host's (the attacker's
+    /// and a second host's inboxes).
+    pub fn sent_elsewhere(&self) -> Vec<(std::net::SocketAddr, Vec<u8>)> {
+        lock(&self.net).elsewhere.clone()
     }
 }
 
@@ -149,18 +165,30 @@ pub struct Sim {
 }
 
 impl Sim {
+    /// Starts the simulation: the rig with its security, the host with
+    /// `spec.host_security` (the rig's when not given), the attacker if
+    /// the spec has attacks.
     pub fn start(spec: &SimSpec) -> Result<Sim> {
         spec.link.validate()?;
         let rig = RigMachine::new(spec.rig.clone())?;
         let time = Arc::new(AtomicU64::new(0));
-        let net = Arc::new(Mutex::new(Net::new(spec.link.clone())));
+        let mut net = Net::new(spec.link.clone());
+        net.record_wire = !spec.attacks.is_empty();
+        let net = Arc::new(Mutex::new(net));
         let end = |side| Box::new(SimTransport::new(net.clone(), side, time.clone()));
-        let rig_link = Link::with_clock(end(Side::Rig), Arc::new(TimeView(time.clone())));
+        let view: Arc<dyn Clock> = Arc::new(TimeView(time.clone()));
+        let rig_link = Link::secured(end(Side::Rig), view, spec.rig.security.clone(), Role::Rig);
         let mut stalls = spec.stalls.clone();
         stalls.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-        let world = World { rig, rig_link, net: net.clone(), stalls, error: None, stalled_s: 0.0 };
+        let attacker = match (spec.attacks.is_empty(), spec.rig.security.key()) {
+            (false, Some(k)) => Some(Attacker::new(&spec.attacks, k.clone(), spec.rig.seed)),
+            (false, None) => Some(Attacker::new(&spec.attacks, crate::link::key::Key::for_simulation(0), spec.rig.seed)),
+            (true, _) => None,
+        };
+        let world = World { rig, rig_link, net: net.clone(), stalls, error: None, stalled_s: 0.0, attacker };
         let clock = Arc::new(SimClock { time: time.clone(), world: Arc::new(Mutex::new(world)) });
-        let host_link = Link::with_clock(end(Side::Host), clock.clone());
+        let host_security = spec.host_security.clone().unwrap_or_else(|| spec.rig.security.clone());
+        let host_link = Link::secured(end(Side::Host), clock.clone(), host_security, Role::Host);
         Ok(Sim { host_link, clock })
     }
 

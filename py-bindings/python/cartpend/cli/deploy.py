@@ -51,6 +51,12 @@ def add_arguments(p) -> None:
                    help="encoder count at the track centre, used without homing (default: 0)")
     p.add_argument("--sensor-timeout-periods", type=int, default=3, help="stop when no sensor frame came for this many periods (default: 3)")
     p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
+    keys = p.add_mutually_exclusive_group()
+    keys.add_argument("--key", metavar="PATH",
+                      help="the session key's file, from `cartpend-rig keygen` (mode 0600; default: $CARTPEND_RIG_KEY, "
+                           "else ~/.config/cartpend/rig.key)")
+    keys.add_argument("--unsigned", action="store_true",
+                      help="no signing: a rig on a private cable, started with --unsigned too")
 
 
 def loop_ready_model(path: str):
@@ -89,6 +95,8 @@ def _rig_argv(args, policy: str) -> list[str]:
             "--sensor-timeout-periods", str(args.sensor_timeout_periods), "--max-misses", str(args.max_misses),
             "--homing", args.homing, f"--encoder-zero={args.encoder_zero}"]
     argv += ["--startup"] if args.startup else []
+    argv += [f"--key={args.key}"] if args.key else []
+    argv += ["--unsigned"] if args.unsigned else []
     return argv + ([f"--track-sine={args.track_sine}"] if args.track_sine else [])
 
 
@@ -139,7 +147,8 @@ def run(args) -> int:
                                   name=args.policy, range_rad=args.angle_range, profile=args.profile,
                                   status_every_s=args.status_every, startup=args.startup,
                                   homing=args.homing, encoder_zero_counts=args.encoder_zero,
-                                  sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses)
+                                  sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses,
+                                  key=args.key, unsigned=args.unsigned)
     for line in rep["summary"]:
         print(line)
     return 2 if rep["safety_stop"] else 0  # as cartpend-rig deploy: 2 = a safety stop ended the run
