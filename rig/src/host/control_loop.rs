@@ -136,9 +136,16 @@ impl Loop<'_> {
                     Err(r) => reason = Some(r),
                 }
             }
-            let compute_us = self.account_deadline(&cyc, sent.late, &mut fl);
+            let (compute_us, on_time) = self.account_deadline(&cyc, sent.late, &mut fl);
+            // Checked before an on-time cycle ends the run of misses: the
+            // deadlines a stall skipped (counted by `next_cycle` and the
+            // phase lock) are misses in a row with the late cycle before
+            // them, though the cycle after the stall is on time.
             if reason.is_none() && self.misses_in_a_row > self.cfg.max_consecutive_misses {
                 reason = Some(StopReason::DeadlineMisses { in_a_row: self.misses_in_a_row });
+            }
+            if on_time {
+                self.misses_in_a_row = 0;
             }
             if let Some(r) = reason {
                 return self.stop(&cyc, r, fl, compute_us, &mut log);
@@ -202,7 +209,7 @@ impl Loop<'_> {
     fn phase_lock(&mut self, cyc: &Cycle, at: std::time::Duration) {
         if let PhaseLock::Resync { lost } = self.schedule.phase_lock(cyc, at) {
             self.rep.deadline_misses += lost;
-            self.misses_in_a_row += lost as u32;
+            self.misses_in_a_row = self.misses_in_a_row.saturating_add(lost.min(u32::MAX as u64) as u32);
             self.rep.resyncs += 1;
         }
     }
@@ -253,8 +260,9 @@ impl Loop<'_> {
     }
 
     /// Counts a missed deadline (command out late, or a late answer);
-    /// returns the cycle's compute time, us.
-    fn account_deadline(&mut self, cyc: &Cycle, policy_late: bool, fl: &mut u8) -> f64 {
+    /// returns the cycle's compute time, us, and whether it was on time
+    /// (the caller ends the run of misses after checking it).
+    fn account_deadline(&mut self, cyc: &Cycle, policy_late: bool, fl: &mut u8) -> (f64, bool) {
         let done = self.clock.now();
         let compute_us = secs_between(done, cyc.wake) * 1e6;
         self.rep.compute.push(compute_us);
@@ -263,10 +271,10 @@ impl Loop<'_> {
             *fl |= flags::MISSED;
             self.rep.deadline_misses += 1;
             self.misses_in_a_row += 1;
+            (compute_us, false)
         } else {
-            self.misses_in_a_row = 0;
+            (compute_us, true)
         }
-        compute_us
     }
 
     /// Zeroes the command in this very cycle, disables the motor, and logs
@@ -304,6 +312,6 @@ impl Loop<'_> {
         self.cycle += 1;
         let behind = self.schedule.advance();
         self.rep.deadline_misses += behind;
-        self.misses_in_a_row += behind as u32;
+        self.misses_in_a_row = self.misses_in_a_row.saturating_add(behind.min(u32::MAX as u64) as u32);
     }
 }
