@@ -29,7 +29,7 @@ fn run(model: &Model, profile: &Profile, security: Security, seconds: f64) -> Ru
     let rig::Loopback { addr, stop: rig_stop, thread: rig } = rig::spawn_loopback(rig_cfg).unwrap();
     let mut cfg = HostConfig::new(seconds);
     // Measure, do not stop: report every miss instead.
-    cfg.max_consecutive_misses = u32::MAX;
+    cfg.max_consecutive_misses = 100_000;
     cfg.sensor_timeout_periods = 200;
     let model = *model;
     let host = std::thread::Builder::new()

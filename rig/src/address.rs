@@ -40,7 +40,7 @@ impl std::str::FromStr for RigAddress {
             Ok(RigAddress::Udp(addr))
         } else if let Some(rest) = s.strip_prefix("serial://") {
             let (path, baud) = match rest.split_once("?baud=") {
-                Some((p, b)) => (p, b.parse::<u32>().map_err(|e| bad(format!("baud: {e}")))?),
+                Some((p, b)) => (p, parse_baud(b).map_err(bad)?),
                 None => (rest, 921_600),
             };
             if path.is_empty() {
@@ -54,6 +54,19 @@ impl std::str::FromStr for RigAddress {
         }
     }
 }
+
+/// A serial line's baud rate: 1 to 12 Mbaud (0 is no rate at all, and
+/// the port would open at whatever the driver chose).
+fn parse_baud(b: &str) -> std::result::Result<u32, String> {
+    match b.parse::<u32>() {
+        Ok(v) if (1..=MAX_BAUD).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("baud: must be in [1, {MAX_BAUD}], got {v}")),
+        Err(e) => Err(format!("baud: must be in [1, {MAX_BAUD}], got `{b}`: {e}")),
+    }
+}
+
+/// Fastest serial line the host opens, baud.
+const MAX_BAUD: u32 = 12_000_000;
 
 impl RigAddress {
     /// The host end's transport (for a real link; `sim://` has none of its

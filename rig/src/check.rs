@@ -42,6 +42,19 @@ pub fn count(field: &str, v: u64, lo: u64, hi: u64) -> Result<u64> {
     }
 }
 
+/// A signed integer within `[lo, hi]` (`unit` for the message).
+pub fn int_within(field: &str, v: i64, lo: i64, hi: i64, unit: &str) -> Result<i64> {
+    if (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(Error::config(field, format!("must be in [{lo}, {hi}]{}, got {v}", unit_suffix(unit))))
+    }
+}
+
+/// Most deadline misses in a row a run may allow (as `RigEnv`'s
+/// `max_misses`): beyond it the stop is off in all but name.
+pub const MAX_MISSES: u64 = 100_000;
+
 fn unit_suffix(unit: &str) -> String {
     if unit.is_empty() {
         String::new()

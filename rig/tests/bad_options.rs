@@ -160,3 +160,69 @@ fn a_failing_start_up_leaves_the_motor_disabled() {
     assert_eq!(*ep.latched_command.last().unwrap(), 0.0);
     assert!(ep.commands_received >= 3);
 }
+
+#[test]
+fn every_float_option_refuses_nan_and_inf_and_the_integers_their_bounds() {
+    // Issue 34: --max-misses 4000000000 turned that stop off, --episodes 0
+    // served one episode, --encoder-offset 5e9 wrapped the i32 wire field
+    // (the host read x = -1.4e6 m), baud=0 was accepted.
+    let dep_at = |rig: &str, extra: &[&str]| {
+        let mut a = vec!["deploy", "--rig", rig, "--log", "/dev/null"];
+        a.extend_from_slice(extra);
+        err_of(&a)
+    };
+    let dep = |extra: &[&str]| dep_at("sim://", extra);
+    for v in ["nan", "inf", "-inf"] {
+        for (opt, field) in [("--seconds", "seconds: must be"), ("--angle-range", "--angle-range: must be"), ("--status-every", "status_interval_s: must be")] {
+            let e = dep(&[&format!("{opt}={v}")]);
+            assert!(e.contains(field), "{opt}={v}: {e}");
+        }
+    }
+    for v in ["100001", "4000000000"] {
+        let e = dep(&["--max-misses", v]);
+        assert!(e.contains("max_misses (max_consecutive_misses): must be in [0, 100000]"), "--max-misses {v}: {e}");
+    }
+    let e = dep(&["--encoder-zero=5000000000"]);
+    assert!(e.contains("encoder_zero (calibration.encoder_zero_counts): must be in [-2147483648, 2147483647] counts"), "{e}");
+    for b in ["0", "-1", "x"] {
+        let e = dep_at(&format!("serial:///dev/ttyACM0?baud={b}"), &[]);
+        assert!(e.contains("baud: must be in [1, 12000000]"), "baud={b}: {e}");
+    }
+    let vr = |extra: &[&str]| {
+        let mut a = vec!["virtual-rig", "--udp", "127.0.0.1:0", "--unsigned"];
+        a.extend_from_slice(extra);
+        let e = err_of(&a);
+        assert!(!e.contains("virtual rig on"), "{e}");
+        e
+    };
+    assert!(vr(&["--episodes", "0"]).contains("episodes (max_episodes): must be in [1,"));
+    for v in ["5000000000", "-5000000000"] {
+        let e = vr(&[&format!("--encoder-offset={v}")]);
+        assert!(e.contains("encoder_offset (encoder_offset_counts): must be in [-1000000000, 1000000000] counts"), "{v}: {e}");
+    }
+    let floats = [
+        ("--loss", "loss (loss_probability)"),
+        ("--delay", "delay (delay_s)"),
+        ("--jitter", "jitter (jitter_s)"),
+        ("--spike-at", "spike_at (spike_at_s)"),
+        ("--spike-rad", "spike_rad"),
+        ("--disconnect-at", "disconnect_at (disconnect_at_s)"),
+        ("--silence-at", "silence_at (silence_at_s)"),
+        ("--malformed-at", "malformed_at (malformed_at_s)"),
+        ("--lift-at", "lift_at (lift_at_s)"),
+        ("--assist", "--assist"),
+        ("--idle-timeout", "idle_timeout (idle_timeout_s)"),
+    ];
+    for v in ["nan", "inf", "-inf"] {
+        for (opt, field) in floats {
+            let e = vr(&[&format!("{opt}={v}")]);
+            assert!(e.contains(&format!("{field}: must be")), "{opt}={v}: {e}");
+        }
+        let e = vr(&[&format!("--initial={v},0,0,0")]);
+        assert!(e.contains("initial") && e.contains("x_m: must be"), "--initial {v}: {e}");
+    }
+    // The simulated rig's spec is held to the same bounds.
+    let log = common::temp_path("encoder-offset.log");
+    let e = err_of(&["deploy", "--rig", "sim://?encoder_offset=5000000000", "--seconds", "1", "--status-every", "0", "--log", log.to_str().unwrap()]);
+    assert!(e.contains("encoder_offset (encoder_offset_counts): must be in"), "{e}");
+}

@@ -25,7 +25,7 @@ fn hanging() -> VirtualRigConfig {
 
 fn stall_proof(seconds: f64) -> HostConfig {
     let mut c = tolerant(seconds);
-    c.max_consecutive_misses = u32::MAX;
+    c.max_consecutive_misses = 100_000;
     c
 }
 

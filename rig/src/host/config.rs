@@ -3,7 +3,7 @@
 
 use env_core::Model;
 
-use crate::check::{above, count, within, MAX_SECONDS};
+use crate::check::{above, count, int_within, within, MAX_MISSES, MAX_SECONDS};
 use crate::convert::Calibration;
 use crate::error::{Error, Result};
 use crate::model::{check_model, host_soft_limit_m};
@@ -82,6 +82,9 @@ impl HostConfig {
         check_model(model)?;
         above("seconds", self.seconds, 0.0, MAX_SECONDS, "s")?;
         count("sensor_timeout_periods", self.sensor_timeout_periods as u64, 1, 100_000)?;
+        count("max_misses (max_consecutive_misses)", self.max_consecutive_misses as u64, 0, MAX_MISSES)?;
+        // The wire's encoder field is an i32: a zero beyond it is never read.
+        int_within("encoder_zero (calibration.encoder_zero_counts)", self.calibration.encoder_zero_counts, i32::MIN as i64, i32::MAX as i64, "counts")?;
         above("deadline_periods", self.deadline_periods, 0.0, 1.0, "periods")?;
         within("wake_offset_periods", self.wake_offset_periods, 0.0, 0.9, "periods")?;
         let limit = host_soft_limit_m(model);

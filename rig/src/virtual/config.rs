@@ -3,7 +3,7 @@
 
 use env_core::{Batch, Model, Profile, Scenario};
 
-use crate::check::{above, count, time_opt, within, MAX_SECONDS};
+use crate::check::{above, count, int_within, time_opt, within, MAX_SECONDS};
 use crate::convert::RawToObservation;
 use crate::error::{Error, Result};
 use crate::link::guard::Security;
@@ -44,6 +44,10 @@ pub struct FaultPlan {
     pub assist_after_s: Option<f64>,
     pub seed: u64,
 }
+
+/// Largest encoder offset, counts: leaves more than 1e9 counts of an i32
+/// (the wire's field) for the rail itself.
+pub const MAX_ENCODER_OFFSET: i64 = 1_000_000_000;
 
 #[derive(Debug, Clone)]
 pub struct VirtualRigConfig {
@@ -126,6 +130,12 @@ impl VirtualRigConfig {
         self.faults.validate()?;
         above("max_episode_s", self.max_episode_s, 0.0, MAX_SECONDS, "s")?;
         count("watchdog_periods", self.watchdog_periods, 1, 1000)?;
+        if let Some(n) = self.max_episodes {
+            count("episodes (max_episodes)", n as u64, 1, u32::MAX as u64)?;
+        }
+        // The wire's encoder field is an i32: the offset plus the counts of
+        // the whole rail must fit it (5e9 wrapped, and the host read x = -1.4e6 m).
+        int_within("encoder_offset (encoder_offset_counts)", self.encoder_offset_counts, -MAX_ENCODER_OFFSET, MAX_ENCODER_OFFSET, "counts")?;
         if let Some(t) = self.idle_timeout_s {
             above("idle_timeout (idle_timeout_s)", t, 0.0, MAX_SECONDS, "s")?;
         }
