@@ -4,7 +4,7 @@
 //! both call [`deploy`], so they behave the same; the sequence itself is
 //! [`crate::episode`]'s, shared with the step-wise session.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
@@ -16,6 +16,8 @@ use crate::error::{Error, Result};
 use crate::host::config::{check_range, HostConfig};
 use crate::host::report::RunReport;
 use crate::link::framed::Link;
+use crate::link::key::default_key_path;
+use crate::log::output::check_log_target;
 use crate::model::{load_profile, rig_model};
 use crate::policy::interface::Policy;
 use crate::startup::config::{Homing, StartupConfig};
@@ -45,6 +47,9 @@ pub struct DeployOptions {
     pub key: Option<PathBuf>,
     /// An unsigned link (a rig on a private cable, started `--unsigned`).
     pub unsigned: bool,
+    /// Files the run reads besides the profile and the key (the policy
+    /// file): the log may be none of them.
+    pub inputs: Vec<PathBuf>,
 }
 
 impl DeployOptions {
@@ -64,6 +69,7 @@ impl DeployOptions {
             encoder_zero_counts: 0,
             key: None,
             unsigned: false,
+            inputs: Vec::new(),
         }
     }
 }
@@ -86,6 +92,14 @@ pub fn host_config(opts: &DeployOptions, model: &Model) -> HostConfig {
     cfg
 }
 
+/// The files a deployment reads: the log must not overwrite one.
+fn run_inputs(opts: &DeployOptions) -> Vec<PathBuf> {
+    let mut inputs = opts.inputs.clone();
+    inputs.push(PathBuf::from(&opts.profile)); // a built-in name is no file, and matches none
+    inputs.push(opts.key.clone().unwrap_or_else(default_key_path));
+    inputs
+}
+
 /// Runs `policy` on the rig; `say` receives the progress lines (start-up
 /// stages, live status). `stop` ends the run safely when set (Ctrl-C).
 pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<AtomicBool>, say: &(dyn Fn(&str) + Sync)) -> Result<Deployment> {
@@ -95,6 +109,8 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
     cfg.validate(&model)?;
     check_range(policy.operating_range_rad())?;
     let addr: RigAddress = opts.rig.parse()?;
+    let inputs = run_inputs(opts);
+    check_log_target("--log", &opts.log, &inputs.iter().map(PathBuf::as_path).collect::<Vec<&Path>>())?;
     let (mut link, security): (Link, String) = addr.connect(opts.key.as_deref(), opts.unsigned)?;
     say(&security);
     let startup = opts.startup.then(|| StartupConfig {

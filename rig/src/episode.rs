@@ -16,6 +16,7 @@ use crate::host::config::HostConfig;
 use crate::host::control_loop::run_loop;
 use crate::host::record::run_meta;
 use crate::host::report::{LiveStatus, RunReport};
+use crate::host::stop::StopReason;
 use crate::link::framed::Link;
 use crate::log::writer::LogWriter;
 use crate::policy::interface::Policy;
@@ -113,8 +114,13 @@ fn log_and_loop(
     let mut log = LogWriter::create(path, &meta).map_err(|e| Error::io(format!("cannot create log {}", path.display()), e))?;
     progress(Progress::Running { policy: policy.name(), transport: link.transport.describe() });
     let report = run_loop(link, &plan.model, policy, cfg, Some(&mut log), stop, &mut |st| progress(Progress::Status(st)));
-    let written = log.finish();
+    let (log_records, written) = log.finish_counted();
     let report = report?;
-    let log_records = written.map_err(|e| Error::io(format!("log {}", path.display()), e))?;
+    match written {
+        Ok(_) => {}
+        // The loop stopped on it, safely; the report says why.
+        Err(_) if matches!(report.reason(), StopReason::LogFailed(_)) => {}
+        Err(e) => return Err(Error::io(format!("log {}", path.display()), e)),
+    }
     Ok(EpisodeRun { report, log_records })
 }

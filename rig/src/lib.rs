@@ -65,11 +65,11 @@ pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_RE
 pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
 pub use crate::log::csv::{log_to_csv, CSV_HEADER};
 pub use crate::log::mcap::{export_mcap, write_mcap, McapSummary, METADATA_NAME, TOPIC_COMMAND, TOPIC_EVENTS, TOPIC_LATCHED, TOPIC_META, TOPIC_READING, TOPIC_TRUTH};
-pub use crate::log::output::{check_output, write_new_file};
+pub use crate::log::output::{check_log_target, check_output, write_new_file};
 pub use crate::log::truth::{read_truth, truth_csv, TruthRow, TRUTH_HEADER};
 pub use crate::log::file::{encode_log, log_header_bytes, parse_log, read_log, LogContents, Meta};
 pub use crate::log::record::{flags, Record, RECORD_LEN};
-pub use crate::log::writer::{LogWriter, FLUSH_INTERVAL};
+pub use crate::log::writer::{LogWriter, FLUSH_INTERVAL, RESERVE_AHEAD};
 pub use crate::model::{host_soft_limit_m, load_profile, rig_model};
 pub use crate::policy::controllers::{policy_by_name, ControllerPolicy, LQR_RANGE_RAD};
 pub use crate::policy::interface::Policy;

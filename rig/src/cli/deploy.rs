@@ -109,6 +109,7 @@ pub(crate) fn deploy_cmd(a: DeployArgs) -> Result<bool> {
         encoder_zero_counts: a.encoder_zero,
         key: a.keys.key,
         unsigned: a.keys.unsigned,
+        inputs: if a.policy.ends_with(".json") { vec![PathBuf::from(&a.policy)] } else { Vec::new() },
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();

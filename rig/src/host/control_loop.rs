@@ -127,7 +127,8 @@ impl Loop<'_> {
                 Err(e) => return self.stop(&self.schedule.failed_cycle(), StopReason::Link(e.to_string()), flags::CYCLE, 0.0, &mut log),
             };
             let (spike, cyc) = self.ingest(cyc, &mut log);
-            let mut reason = spike.or_else(|| self.safety.check(&self.reading(&cyc), stop));
+            let log_failed = log.as_ref().and_then(|l| l.failure()).map(StopReason::LogFailed);
+            let mut reason = log_failed.or(spike).or_else(|| self.safety.check(&self.reading(&cyc), stop));
             let mut fl = flags::CYCLE | if cyc.n_fresh > 0 { flags::FRESH } else { 0 };
             let mut sent = NOTHING_SENT;
             if reason.is_none() {

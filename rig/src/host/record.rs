@@ -15,11 +15,20 @@ use crate::policy::interface::Policy;
 /// (the simulation harness, which checks every record of 10 000 runs).
 pub trait RecordSink {
     fn append(&mut self, r: Record);
+    /// Why the sink cannot take the run's records any more (a write
+    /// error, the disk full): the loop stops the run on it, safely, rather
+    /// than drive on unrecorded.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }
 
 impl RecordSink for LogWriter {
     fn append(&mut self, r: Record) {
         LogWriter::append(self, r)
+    }
+    fn failure(&self) -> Option<String> {
+        LogWriter::failure(self)
     }
 }
 

@@ -22,6 +22,9 @@ pub enum StopReason {
     UserStop,
     PolicyFailed { value: f64 },
     Link(String),
+    /// The log could not be written (disk full, I/O error): a run is not
+    /// driven on unrecorded.
+    LogFailed(String),
 }
 
 impl StopReason {
@@ -57,6 +60,7 @@ impl fmt::Display for StopReason {
             StopReason::UserStop => write!(f, "stopped by the user (Ctrl-C)"),
             StopReason::PolicyFailed { value } => write!(f, "stopped: the policy returned {value}"),
             StopReason::Link(e) => write!(f, "stopped: link error: {e}"),
+            StopReason::LogFailed(e) => write!(f, "stopped: the log cannot be written: {e}"),
         }
     }
 }

@@ -4,7 +4,7 @@
 //! temporary name, synced, then renamed over it), so a failed export leaves
 //! an earlier file of that name as it was.
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -59,6 +59,29 @@ pub fn check_output(option: &str, out: &Path, inputs: &[&Path]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A run log's target (the value of `option`, e.g. `--log`): none of
+/// `inputs` (by any path, links too), a regular file or none yet (a FIFO
+/// would hang the open, a device is no log), in a directory that exists and
+/// takes a new file: all checked before the run starts, so that a start-up
+/// never homes the cart for a log it then cannot write.
+pub fn check_log_target(option: &str, path: &Path, inputs: &[&Path]) -> Result<()> {
+    check_output(option, path, inputs)?;
+    let what = || format!("{option} {}", path.display());
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.file_type().is_file() {
+            return Err(Error::config(what(), "is not a regular file (a FIFO, device or socket); give a file name"));
+        }
+    }
+    let probe = temporary_beside(path);
+    match OpenOptions::new().write(true).create_new(true).open(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(Error::io(format!("{}: cannot create a file in its directory", what()), e)),
+    }
 }
 
 /// `DIR/.NAME.tmp-PID`: in the output's directory, so that the rename is atomic.
