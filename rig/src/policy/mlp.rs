@@ -212,6 +212,33 @@ fn positive(field: &str, v: Num) -> crate::error::Result<f64> {
     }
 }
 
+/// Largest command scale or limit a policy file may give, in the rig's
+/// units (A or V): the amplifier's limit when the policy drives the same
+/// amplifier, else a bound no amplifier of this rig comes near (the drive
+/// mismatch itself is [`MlpPolicy::check_model`]'s to name).
+fn command_bound(model: &Model, actuation: &str) -> (f64, &'static str) {
+    let amp = model.amp.limit;
+    if model.actuation.as_str() == actuation && amp.is_finite() && amp > 0.0 {
+        (amp, "(A or V: the rig profile's amplifier limit)")
+    } else {
+        (MAX_COMMAND, "(A or V)")
+    }
+}
+
+/// A bound on command scales and limits beyond any amplifier of this rig, A or V.
+const MAX_COMMAND: f64 = 1000.0;
+
+/// `v` in `(0, hi]` (`hi` itself give or take a rounding: files carry the
+/// amplifier limit as exported), or an error naming `field` and the range.
+fn positive_at_most(field: &str, v: Num, hi: f64, unit: &str) -> crate::error::Result<f64> {
+    let x = v.0;
+    if x.is_finite() && x > 0.0 && x <= hi * (1.0 + 1e-9) {
+        Ok(x.min(hi))
+    } else {
+        Err(Error::config(field, format!("must be a finite number in (0, {hi}] {unit}, got {x}")))
+    }
+}
+
 fn finite_vec(field: &str, v: &[Num], len: usize) -> crate::error::Result<Vec<f64>> {
     if v.len() != len {
         return Err(Error::config(field, format!("expected {len} entries, got {}", v.len())));
@@ -326,7 +353,7 @@ fn reference(s: &ObsSpec) -> crate::error::Result<Option<Reference>> {
 }
 
 /// The observer the file asks for, on the rig's `model` (the estimator's physics).
-fn observer(s: &ObsSpec, model: &Model) -> crate::error::Result<Observer> {
+fn observer(s: &ObsSpec, model: &Model, actuation: &str) -> crate::error::Result<Observer> {
     let name = one_of("observation.kind", &s.kind, &["measured", "state", "history", "estimate"])?;
     if name == "state" {
         return Err(Error::config(
@@ -355,7 +382,8 @@ fn observer(s: &ObsSpec, model: &Model) -> crate::error::Result<Observer> {
         ));
     }
     let bound = (0..w).map(|i| positive(&format!("observation.bound[{i}]"), s.bound[i])).collect::<Result<Vec<_>, _>>()?;
-    let limit = positive("observation.command_limit", s.command_limit)?;
+    let (hi, unit) = command_bound(model, actuation);
+    let limit = positive_at_most("observation.command_limit", s.command_limit, hi, unit)?;
     let obs = Observer::new(kind, layout, model, limit)
         .and_then(|o| o.with_reading_bounds(&bound))
         .map_err(|e| Error::config("observation", e.to_string()))?;
@@ -381,7 +409,7 @@ struct ActionMap {
     command_scale: f64,
 }
 
-fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::error::Result<ActionMap> {
+fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize, bound: (f64, &str)) -> crate::error::Result<ActionMap> {
     if out_width != 1 {
         return Err(Error::config("layers", format!("the last layer must have 1 output (the command), got {out_width}")));
     }
@@ -394,7 +422,7 @@ fn action_map(a: &ActionSpec, c: &CommandSpec, out_width: usize) -> crate::error
         return Err(Error::config("action.low, action.high", format!("must satisfy low < high, got [{low}, {high}]")));
     }
     let units = one_of("command.units", &c.units, &["normalized", "physical"])?;
-    let command_scale = positive("command.scale", c.scale)?;
+    let command_scale = positive_at_most("command.scale", c.scale, bound.0, bound.1)?;
     if units == "physical" && command_scale != 1.0 {
         return Err(Error::config(
             "command.scale",
@@ -472,8 +500,10 @@ impl MlpPolicy {
 
     fn from_spec(s: FileSpec, name: &str, model: &Model) -> crate::error::Result<Self> {
         let actuation = one_of("actuation", &s.actuation, &["current", "voltage"])?.to_string();
-        let range_rad = positive("operating_range_rad", s.operating_range_rad)?;
-        let obs = observer(&s.observation, model)?;
+        // Bounded as --angle-range is: beyond pi the angle stop never fires
+        // (10 rad let the pendulum fall to 3.14 rad and the run "complete").
+        let range_rad = positive_at_most("operating_range_rad", s.operating_range_rad, std::f64::consts::PI, "rad")?;
+        let obs = observer(&s.observation, model, &actuation)?;
         let reference = reference(&s.observation)?;
         let width = obs.width() + reference.map_or(0, |_| Reference::ENTRIES);
         let norm = s.normalization.as_ref().map(|n| normalization(n, width)).transpose()?;
@@ -494,7 +524,7 @@ impl MlpPolicy {
                 format!("the output layer must be \"identity\", got {:?}", s.layers[last].activation),
             ));
         }
-        let action = action_map(&s.action, &s.command, in_width)?;
+        let action = action_map(&s.action, &s.command, in_width, command_bound(model, &actuation))?;
         Ok(MlpPolicy {
             name: name.to_string(),
             actuation,
@@ -723,6 +753,35 @@ mod tests {
     }
 
     #[test]
+    fn range_scale_and_limit_are_bounded_like_the_angle_range_and_the_amplifier() {
+        // Issue 34: operating_range_rad 10 let the pendulum fall and the run
+        // "complete"; a scale or limit of 1e6 was accepted.
+        let cases: [(&[&str], serde_json::Value, &str); 7] = [
+            (&["operating_range_rad"], serde_json::json!(10.0), "operating_range_rad: must be a finite number in (0, 3.14159265358979"),
+            (&["operating_range_rad"], serde_json::json!("Infinity"), "operating_range_rad: must be a finite number"),
+            (&["operating_range_rad"], serde_json::json!(0.0), "operating_range_rad: must be a finite number in (0,"),
+            (&["command", "scale"], serde_json::json!(1e6), "command.scale: must be a finite number in (0, 12] (A or V: the rig profile's amplifier limit), got 1000000"),
+            (&["command", "scale"], serde_json::json!("NaN"), "command.scale: must be a finite number"),
+            (&["observation", "command_limit"], serde_json::json!(1e6), "observation.command_limit: must be a finite number in (0, 12] (A or V"),
+            (&["observation", "command_limit"], serde_json::json!("-Infinity"), "observation.command_limit: must be a finite number"),
+        ];
+        for (path, value, want) in cases {
+            let mut v = good();
+            let mut at = &mut v;
+            for k in &path[..path.len() - 1] {
+                at = &mut at[*k];
+            }
+            at[path[path.len() - 1]] = value.clone();
+            let e = err_of(&v);
+            assert!(e.contains(want) && e.contains("amplifier limit") == (path[0] != "operating_range_rad"), "{path:?} = {value}: {e}");
+        }
+        // The amplifier limit and pi themselves are in range.
+        let mut v = good();
+        v["operating_range_rad"] = serde_json::json!(std::f64::consts::PI);
+        assert!(load(&v).is_ok());
+    }
+
+    #[test]
     fn a_good_file_evaluates_by_hand() {
         let mut p = load(&good()).unwrap();
         let r = [0.2, -1.0, 0.35, 2.0];
@@ -826,7 +885,7 @@ mod tests {
         assert!(e.contains("normalization.epsilon: must be a finite number, got inf"), "{e}");
         let text = good().to_string().replace("\"scale\":12.0", "\"scale\":-Infinity");
         let e = MlpPolicy::from_json(&text, "t", &model()).err().unwrap().to_string();
-        assert!(e.contains("command.scale: must be a finite number, got -inf"), "{e}");
+        assert!(e.contains("command.scale: must be a finite number in (0, 12] (A or V: the rig profile's amplifier limit), got -inf"), "{e}");
         // A NaN inside a string is text, not a number.
         let mut v = good();
         v["source"] = serde_json::json!({"note": "NaN Infinity \"NaN\""});
@@ -862,7 +921,7 @@ mod tests {
         assert!(err_of(&v).contains("observation.history_length: only for kind \"history\""), "{}", err_of(&v));
         let mut v = good();
         v["observation"]["command_limit"] = serde_json::json!(0.0);
-        assert!(err_of(&v).contains("observation.command_limit: must be > 0"), "{}", err_of(&v));
+        assert!(err_of(&v).contains("observation.command_limit: must be a finite number in (0, 12]"), "{}", err_of(&v));
         let mut v = good();
         v["observation"]["kind"] = serde_json::json!("state");
         assert!(err_of(&v).contains("observation.kind: \"state\""), "{}", err_of(&v));
