@@ -252,19 +252,23 @@ fn a_host_stall_is_counted_and_ridden_out_or_stopped() {
 fn misses_across_a_stall_are_in_a_row_and_a_half_second_stall_stops_a_run_allowing_5() {
     // Issue 34: a 0.5 s stall (SIGSTOP) counted 100 misses and ended "run
     // completed": the on-time cycle after it reset the count before the check.
+    // At every phase of the cycle: a stall from 1.0015 to 1.0035 s (in the
+    // cycle's wait) ended "run completed" with 99 misses before.
     let mut cfg = HostConfig::new(3.0);
     cfg.sensor_timeout_periods = 1000; // only the deadline check can stop it
-    let mut s = SimSpec::new();
-    s.stalls.push(Stall { at_s: 1.0, length_s: 0.5 });
-    let mut policy = lqr();
-    let o = run_sim(&s, policy.as_mut(), &cfg, &AtomicBool::new(false));
-    match o.report.reason() {
-        StopReason::DeadlineMisses { in_a_row } => assert!(*in_a_row >= 99, "{in_a_row} in a row"),
-        r => panic!("expected a deadline-miss stop, got {r}"),
+    for at_s in [1.0, 1.001, 1.0015, 1.002, 1.0025, 1.003, 1.0035, 1.004] {
+        let mut s = SimSpec::new();
+        s.stalls.push(Stall { at_s, length_s: 0.5 });
+        let mut policy = lqr();
+        let o = run_sim(&s, policy.as_mut(), &cfg, &AtomicBool::new(false));
+        match o.report.reason() {
+            StopReason::DeadlineMisses { in_a_row } => assert!(*in_a_row >= 99, "stall at {at_s} s: {in_a_row} in a row"),
+            r => panic!("stall at {at_s} s: expected a deadline-miss stop, got {r}"),
+        }
+        assert_clean_sim_stop(&o);
+        let stop_t = o.log.records.last().unwrap().t_s;
+        assert!((0.99..1.52).contains(&stop_t), "stall at {at_s} s: stopped at {stop_t} s, not right after the stall");
     }
-    assert_clean_sim_stop(&o);
-    let stop_t = o.log.records.last().unwrap().t_s;
-    assert!((0.99..1.52).contains(&stop_t), "stopped at {stop_t} s, not right after the stall");
     // A stall of 4 periods in a run that allows 5 still rides through.
     let mut s = SimSpec::new();
     s.stalls.push(Stall { at_s: 1.0, length_s: 0.02 });
