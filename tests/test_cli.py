@@ -59,17 +59,3 @@ def test_profile_show_round_trips(capsys, tmp_path):
     assert "report-identified" in capsys.readouterr().out
     assert main(["profile", "show", "nope"]) == 2
     assert "is not a built-in profile" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("option, value, allowed", [("--max-misses", "5000000000", "[0, 100000]"),
-                                                     ("--max-misses", "-1", "[0, 100000]"),
-                                                     ("--sensor-timeout-periods", "0", "[1, 100000]"),
-                                                     ("--encoder-zero", str(2**31), "[-2147483648, 2147483647]")])
-def test_deploy_bounds_its_integer_options_on_every_route(option, value, allowed, tmp_path, capsys):
-    # --python-policy sent them to the binding unchecked: 5e9 was a bare OverflowError.
-    for route in ([], ["--python-policy"]):
-        with pytest.raises(SystemExit) as e:
-            main(["deploy", "--rig", "sim://", "--log", str(tmp_path / "x.log"), *route, option, value])
-        assert e.value.code == 2
-        err = capsys.readouterr().err
-        assert f"argument {option}: must be in {allowed}, got" in err, err

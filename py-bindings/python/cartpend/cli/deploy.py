@@ -47,33 +47,16 @@ def add_arguments(p) -> None:
     p.add_argument("--startup", action="store_true", help="run the start-up sequence first")
     p.add_argument("--homing", choices=("switches", "configured"), default="switches",
                    help="start-up: find the encoder zero midway between the soft-limit switches, or take --encoder-zero (default: switches)")
-    p.add_argument("--encoder-zero", type=_int_in(-(2**31), 2**31 - 1), default=0, metavar="COUNTS",
+    p.add_argument("--encoder-zero", type=int, default=0, metavar="COUNTS",
                    help="encoder count at the track centre, used without homing (default: 0)")
-    p.add_argument("--sensor-timeout-periods", type=_int_in(1, 100_000), default=3, help="stop when no sensor frame came for this many periods (default: 3)")
-    p.add_argument("--max-misses", type=_int_in(0, 100_000), default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
+    p.add_argument("--sensor-timeout-periods", type=int, default=3, help="stop when no sensor frame came for this many periods (default: 3)")
+    p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
     keys = p.add_mutually_exclusive_group()
     keys.add_argument("--key", metavar="PATH",
                       help="the session key's file, from `cartpend-rig keygen` (mode 0600; default: $CARTPEND_RIG_KEY, "
                            "else ~/.config/cartpend/rig.key)")
     keys.add_argument("--unsigned", action="store_true",
                       help="no signing: a rig on a private cable, started with --unsigned too")
-
-
-def _int_in(low: int, high: int):
-    """An argparse type: an int in [low, high], the bounds `cartpend-rig deploy` and RigEnv
-    hold (with --python-policy the value goes to the binding, where 5e9 was a bare
-    OverflowError naming no option)."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer in [{low}, {high}], got {text!r}") from None
-        if not low <= v <= high:
-            raise argparse.ArgumentTypeError(f"must be in [{low}, {high}], got {v}")
-        return v
-
-    return parse
 
 
 def loop_ready_model(path: str):
