@@ -124,6 +124,12 @@ pub enum DataError {
     /// `dropped`: duplicate rows dropped before counting.
     #[error("the log has {rows} rows{}; need at least {MIN_ROWS}", dropped_note(*dropped))]
     TooShort { rows: usize, dropped: usize },
+    /// The input is not a text log (binary data, an endless line): the read stopped at `row`.
+    #[error("row {row}: {message}")]
+    Unreadable { row: usize, message: String },
+    /// More rows than the limit: the read stopped there.
+    #[error("the log has more than {max_rows} rows (the first {max_rows} cover {covers_s:.0} s): a diagnosis' time and memory grow with the rows, so sysid reads at most {max_rows}; cut the log to the stretch that holds the experiment (e.g. `head -n {} FILE > part.csv` keeps the first {max_rows} rows), or raise the limit with --max-rows", max_rows + 1)]
+    TooLong { max_rows: usize, covers_s: f64 },
     #[error("the file is empty: expected a header t,u,x,theta[,x_dot,theta_dot] and at least {MIN_ROWS} rows")]
     Empty,
     #[error("the file has a header but no data rows; need at least {MIN_ROWS}")]
@@ -159,17 +165,40 @@ struct Columns {
     theta_dot: Option<usize>,
 }
 
-/// Reads and checks a measured log.
+/// Reads and checks a measured log of at most [`MAX_ROWS`] rows.
 pub fn read_csv(path: &Path, repair: Repair) -> Result<Log, DataError> {
-    let file = std::fs::File::open(path)
-        .map_err(|e| DataError::Io { path: path.display().to_string(), message: e.to_string() })?;
-    read_csv_from(file, repair)
+    read_csv_limited(path, repair, MAX_ROWS)
 }
 
-/// Reads and checks a measured log from any reader (tests, stdin).
+/// [`read_csv`] with a row limit of its own (`--max-rows`).
+pub fn read_csv_limited(path: &Path, repair: Repair, max_rows: usize) -> Result<Log, DataError> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| DataError::Io { path: path.display().to_string(), message: e.to_string() })?;
+    read_csv_from_limited(file, repair, max_rows)
+}
+
+/// Reads and checks a measured log from any reader (tests, stdin), at
+/// most [`MAX_ROWS`] rows.
 pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, DataError> {
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(reader);
-    let header = rdr.headers().map_err(|e| DataError::Io { path: "header".into(), message: e.to_string() })?.clone();
+    read_csv_from_limited(reader, repair, MAX_ROWS)
+}
+
+/// Longest line the reader takes, bytes: a row of six numbers is under
+/// 200. Why a limit: input without line ends (`/dev/zero`, a binary file)
+/// would otherwise be buffered as one endless record.
+pub const MAX_LINE_BYTES: usize = 4096;
+
+/// Most rows a log may have by default (5 min at 200 Hz). Why: the
+/// diagnosis' time grows with the rows (a 60 s, 12 000-row closed-loop log
+/// takes ~9 s on 2 cores, `cargo bench -p sysid`), and the rows are held in
+/// memory: past this limit the read stops at once and says how to cut the
+/// log, so neither time nor memory grows with the input.
+pub const MAX_ROWS: usize = 60_000;
+
+/// [`read_csv_from`] with a row limit of its own.
+pub fn read_csv_from_limited(reader: impl std::io::Read, repair: Repair, max_rows: usize) -> Result<Log, DataError> {
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(TextLines::new(reader));
+    let header = rdr.headers().map_err(|e| read_error(e, 1))?.clone();
     if header.iter().all(str::is_empty) {
         return Err(DataError::Empty);
     }
@@ -188,7 +217,7 @@ pub fn read_csv_from(reader: impl std::io::Read, repair: Repair) -> Result<Log, 
         x_dot: find("x_dot"),
         theta_dot: find("theta_dot"),
     };
-    let mut rows = read_rows(&mut rdr, &cols)?;
+    let mut rows = read_rows(&mut rdr, &cols, max_rows)?;
     if rows.is_empty() {
         return Err(DataError::NoRows);
     }
@@ -217,11 +246,15 @@ type Row = (usize, [f64; 6]);
 
 /// Rows as read, with their file row numbers; an infinite value (or one
 /// too large for f64) is an error here, a NaN is checked later.
-fn read_rows<R: std::io::Read>(rdr: &mut csv::Reader<R>, cols: &Columns) -> Result<Vec<Row>, DataError> {
+fn read_rows<R: std::io::Read>(rdr: &mut csv::Reader<R>, cols: &Columns, max_rows: usize) -> Result<Vec<Row>, DataError> {
     let mut rows: Vec<Row> = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let row = i + 2;
-        let rec = rec.map_err(|e| DataError::BadValue { row, column: "-".into(), message: e.to_string() })?;
+        if i == max_rows {
+            let covers_s = rows.last().zip(rows.first()).map_or(0.0, |(b, a)| b.1[0] - a.1[0]);
+            return Err(DataError::TooLong { max_rows, covers_s });
+        }
+        let rec = rec.map_err(|e| read_error(e, row))?;
         let get = |c: usize, name: &str| -> Result<f64, DataError> {
             let v = parse_number(rec.get(c).unwrap_or("")).map_err(|message| DataError::BadValue { row, column: name.into(), message })?;
             if v.is_infinite() {
@@ -243,6 +276,50 @@ fn read_rows<R: std::io::Read>(rdr: &mut csv::Reader<R>, cols: &Columns) -> Resu
         ));
     }
     Ok(rows)
+}
+
+/// A read error of the csv reader as a [`DataError`]: a line
+/// [`TextLines`] refused (binary data, a line too long) by its own
+/// message, anything else naming the row.
+fn read_error(e: csv::Error, row: usize) -> DataError {
+    match e.kind() {
+        csv::ErrorKind::Io(io) => DataError::Unreadable { row, message: io.to_string() },
+        _ => DataError::BadValue { row, column: "-".into(), message: e.to_string() },
+    }
+}
+
+/// A reader that passes text lines only: a NUL byte (binary data) or a
+/// line longer than [`MAX_LINE_BYTES`] is an error at once, so that no
+/// input is buffered without bound.
+struct TextLines<R> {
+    inner: R,
+    line_bytes: usize,
+}
+
+impl<R> TextLines<R> {
+    fn new(inner: R) -> Self {
+        TextLines { inner, line_bytes: 0 }
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for TextLines<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidData, m);
+            match b {
+                b'\n' => self.line_bytes = 0,
+                0 => return Err(bad("a NUL byte: this is binary data, not a CSV text log".into())),
+                _ => {
+                    self.line_bytes += 1;
+                    if self.line_bytes > MAX_LINE_BYTES {
+                        return Err(bad(format!("a line longer than {MAX_LINE_BYTES} bytes: not a log of numbers (t,u,x,theta per row)")));
+                    }
+                }
+            }
+        }
+        Ok(n)
+    }
 }
 
 /// A number, or NaN for an empty cell or `nan` (checked later, where the row can be named).

@@ -31,6 +31,12 @@ pub trait Experiment: Sync {
     /// Per channel, the RMS residual below which a prediction error carries
     /// no information: the measurement's own noise and resolution.
     fn floors(&self) -> Vec<f64>;
+    /// Per channel, the RMS residual a model that predicts the data
+    /// exactly would leave on the reported gap: by default the
+    /// [`Experiment::floors`]. See [`floor_gap`].
+    fn gap_floors(&self) -> Vec<f64> {
+        self.floors()
+    }
     /// Whether every cost valley over a parameter is wider than a coarse
     /// grid cell, so that a coarse grid that finds little gain anywhere
     /// has its answer. Not for a long free run with stick-slip, whose
@@ -187,6 +193,28 @@ pub fn gap(exp: &dyn Experiment, profile: &Profile) -> Gap {
             let rms = rms(r);
             let spread = spread(name, m);
             (name.to_string(), ChannelGap { rms, normalized: if spread > 0.0 { rms / spread } else { rms } })
+        })
+        .collect();
+    Gap { channels }
+}
+
+/// The gap's floor: what a model that predicts the data exactly would
+/// leave, per channel in the gap's own terms (RMS, and over the measured
+/// spread), from [`Experiment::gap_floors`].
+///
+/// Why: on a closed-loop log the true model's own gap is well above half
+/// the nominal gap (the angle noise is most of both), so "the gap halves"
+/// cannot tell a found effect from a missed one; the excess over the floor
+/// can.
+pub fn floor_gap(exp: &dyn Experiment) -> Gap {
+    let names = exp.channel_names();
+    let measured = exp.measured();
+    let channels = names
+        .iter()
+        .zip(exp.gap_floors().iter().zip(&measured))
+        .map(|(name, (f, m))| {
+            let spread = spread(name, m);
+            (name.to_string(), ChannelGap { rms: *f, normalized: if spread > 0.0 { f / spread } else { *f } })
         })
         .collect();
     Gap { channels }

@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::candidates::{bound_of, Candidate, Scale};
 use crate::experiment::{score, Experiment, Score};
-use crate::optimize::{minimize_joint, minimize_segments, Depth, Minimum, Range1};
+use crate::optimize::{minimize_joint, minimize_segments, Depth, Minimum, Range1, GRID_POINTS};
 use crate::options::Calibration;
 
 /// RMS reduction (geometric mean over channels) for a drop of the
@@ -150,13 +150,42 @@ fn search_all(exp: &dyn Experiment, c: &Candidate, all: &(dyn Fn(f64) -> f64 + S
     let segments = c.segments();
     let enough = |m: &Minimum, share: f64| rms_gain(base.cost, m.cost, base.samples) >= share * min_gain;
     let mut m_all = minimize_segments(&all, &segments, c.scale, Depth::Coarse);
-    if !exp.wide_valleys() || enough(&m_all, SCREEN_GAIN_FRACTION) {
+    let screened = |m: &Minimum| enough(m, SCREEN_GAIN_FRACTION) || enough(&half_cells(c, all, *m), SCREEN_GAIN_FRACTION);
+    if !exp.wide_valleys() || screened(&m_all) {
         m_all = minimize_segments(&all, &segments, c.scale, Depth::Grids);
         if enough(&m_all, POLISH_GAIN_FRACTION) {
             m_all = minimize_segments(&all, &segments, c.scale, Depth::Polished);
         }
     }
     m_all
+}
+
+/// The coarse minimum `m`, or a point half a coarse cell either side of
+/// it where one costs less: tried before the screen gives up on a
+/// candidate. Why: a valley narrower than a cell can sit between two grid
+/// points that cost about as much as the profile's own value. An angle
+/// offset of 0.012 rad in a balancing log lies between the grid's 0 and
+/// 0.025 rad (17 points over +-0.2): both cost about what the nominal
+/// does, so the coarse minimum was the nominal's own 0, the screen saw no
+/// gain, and the offset was never refined or named (0.018 rad, nearer a
+/// grid point, was found within 2 %). Two evaluations per screened-out
+/// candidate.
+fn half_cells(c: &Candidate, all: &(dyn Fn(f64) -> f64 + Sync), m: Minimum) -> Minimum {
+    if c.scale == Scale::Integer || !m.value.is_finite() {
+        return m;
+    }
+    let (low, high) = c.segment_of(m.value);
+    let r = Range1 { low, high, scale: c.scale };
+    let (z, half) = (r.to_unit(m.value), 0.5 / (GRID_POINTS - 1) as f64);
+    let mut best = m;
+    for side in [z - half, z + half].into_iter().filter(|s| (0.0..=1.0).contains(s)) {
+        let v = r.from_unit(side);
+        let cost = all(v);
+        if cost < best.cost {
+            best = Minimum { value: v, cost, evaluations: best.evaluations + 1 };
+        }
+    }
+    best
 }
 
 /// One candidate's result in one round.

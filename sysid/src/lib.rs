@@ -15,11 +15,11 @@
 //! | layer | modules |
 //! |---|---|
 //! | the command line | `cli` (`cartpend-sysid`; the Python wheel runs it too) |
-//! | the whole diagnosis and its outputs | `workflow`, `report`, `plots`, `design` |
+//! | the whole diagnosis and its outputs | `design` (checked experiments) over `workflow`, `report`, `plots` |
 //! | the loop | `select` (rounds until nothing is named) over `round` (one round) over `contest` (contenders), `lookalike` (look-alike pairs), `sensitivity` (what the log cannot show) |
 //! | one candidate | `fit` (its value, held-out cost, gain), `candidates` (what is fitted, over what range), `optimize` (grids, Brent, Nelder-Mead) |
 //! | the experiments | `replay` (a log replayed: free run or multiple shooting) over `refine` (a segment's start fitted) over `segment` (a segment run); `statics` (the report's tables); `regions` |
-//! | data | `data` (the CSV), `synth` (measured-like logs), `experiment` (the trait, scores and gaps), `options`, `error` |
+//! | data | `plausible` (the data against the profile), `data` (the CSV), `synth` (measured-like logs), `experiment` (the trait, scores and gaps), `options`, `error` |
 
 mod candidates;
 pub mod cli;
@@ -32,6 +32,7 @@ mod fit;
 mod lookalike;
 mod optimize;
 mod options;
+mod plausible;
 mod plots;
 mod refine;
 mod regions;
@@ -47,22 +48,23 @@ mod workflow;
 
 pub use candidates::{bound_of, candidate, main_key, refit_candidate, with_effect, Candidate, BOUND_COST, REFITTABLE};
 pub use contest::CONTENDER_SHARE;
-pub use data::{check_rate_matches, read_csv, read_csv_from, write_csv, DataError, Log, Repair, MAX_ABS_THETA_RAD, MAX_FILLED_PERIODS, MAX_THETA_NOISE_RAD, MIN_ROWS};
-pub use design::{design, DesignStep, FREE_SWING_FROM_HANGING_RAD};
+pub use data::{check_rate_matches, read_csv, read_csv_from, read_csv_from_limited, read_csv_limited, write_csv, DataError, Log, Repair, MAX_ABS_THETA_RAD, MAX_FILLED_PERIODS, MAX_LINE_BYTES, MAX_ROWS, MAX_THETA_NOISE_RAD, MIN_ROWS};
+pub use design::{breakaway_command, commands, design, drawn_rigs, schedule, travel_m, Check, DesignStep, Plan, Schedule, Shape, BREAKAWAY_MARGIN, ENVELOPE_M, FREE_SWING_FROM_HANGING_RAD, STOP_X_M};
 pub use error::{Error, Result};
-pub use experiment::{gap, noise_sigma, rms, score, ChannelGap, Experiment, Fold, Gap, Score};
+pub use experiment::{floor_gap, gap, noise_sigma, rms, score, ChannelGap, Experiment, Fold, Gap, Score};
 pub use fit::{bic_delta, rms_gain, CandidateResult, POLISH_GAIN_FRACTION, SCREEN_GAIN_FRACTION};
 pub use lookalike::{are_look_alikes, Ambiguity, GAIN_SHARE, LOOK_ALIKES, SAME_FIT_RATIO, SEPARATES_RATIO};
+pub use plausible::{check as check_plausible, response_correlation, Plausibility, COMMAND_LIMIT_FACTOR, RAIL_ROOM_M, WRONG_SIGN_CORRELATION};
 pub use optimize::{minimize_1d, minimize_joint, Depth, Minimum, Range1, Scale, GRID_POINTS};
 pub use options::{Calibration, Options};
 pub use refine::{refine_group, refine_segment, Anchor, RefinedSegment, SegmentJob, ANCHOR_STANDARD_ERRORS};
 pub use regions::{localize, region_masks, window_masks, RegionRow};
 pub use replay::{fit_start, refine_start, rest_starts, ReplayMode, Segments, TimeSeries, FREE_SEGMENT_S, HOLDOUT_WINDOW_S, START_FIT_SAMPLES};
-pub use report::{write_static, write_time_series, Skipped, Summary, WINDOW_S};
+pub use report::{rule_text, write_static, write_time_series, Skipped, Summary, EXCESS_NOISE, WINDOW_S};
 pub use round::RoundRecord;
 pub use segment::{estimate_state, local_fit, local_start, predict_segment, replay_model, segments4, segments_in_lanes, MeasuredStart, Prediction, REST_HALF_WIDTH, STATE_FIT_HALF_WIDTH};
 pub use select::{identify, NamedEffect, Outcome};
 pub use sensitivity::{identifying_experiment, unidentifiable, Unidentifiable, SHOWS_FROM_STEP};
 pub use statics::{BlockedCart, SteadySpeed, TABLE2_CURRENT_A_FORCE_N, TABLE5_VOLTAGE_V_SPEED_M_S, TABLE9_BEARING_DAMPING};
-pub use synth::{centering_gain_per_m, default_amplitude, excitation, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+pub use synth::{centering_gain_per_m, default_amplitude, excitation, feedforward, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 pub use workflow::{diagnose, Diagnosis, DEFAULT_HORIZON_SAMPLES};

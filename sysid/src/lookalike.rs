@@ -167,6 +167,22 @@ fn polished_gap(exp: &dyn Experiment, profile: &Profile, f: &Fitted) -> f64 {
     minimize_1d(&gap_at, range).cost.min(gap_at(f.value))
 }
 
+/// The whole values a joint fit tries for a whole-number candidate (a
+/// delay): every one from its start (the profile's value, or its range's
+/// low end) to its single fit, and one below the fit. Why: fitted alone, a
+/// delay absorbs its partner's lag and comes out long (3 samples for 2 and
+/// a 6 ms lag); the joint fit must reach the value below it, not only the
+/// fit and the start.
+fn joint_whole_values(f: &Fitted) -> Vec<f64> {
+    let start = f.c.refit_from.unwrap_or(f.c.low);
+    let low = start.min(f.value - 1.0).max(f.c.low);
+    let high = start.max(f.value);
+    let mut v: Vec<f64> = (low as i64..=high as i64).map(|k| k as f64).collect();
+    // The single fit and the start first, as before: ties keep them.
+    v.sort_by_key(|x| (*x != f.value, *x != start));
+    v
+}
+
 /// The pair fitted together on the fitting cost: Nelder-Mead for two
 /// continuous parameters from each single fit (the other at its neutral
 /// value), the better end kept; for a whole-number one, each of its
@@ -184,8 +200,9 @@ fn joint(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted) -> (f6
     let a0 = a.c.refit_from.unwrap_or(a.c.low);
     if a.c.scale == Scale::Integer || b.c.scale == Scale::Integer {
         let a_int = a.c.scale == Scale::Integer;
-        let (int_vals, other) = if a_int { ([a.value, a.c.refit_from.unwrap_or(a.c.low)], b.c) } else { ([b.value, b0], a.c) };
+        let (int, other) = if a_int { (a, b.c) } else { (b, a.c) };
         let mut best = (a.value, b0, f64::INFINITY);
+        let int_vals = joint_whole_values(int);
         for iv in int_vals {
             let m = minimize_1d(&|ov| if a_int { both(iv, ov) } else { both(ov, iv) }, range(other));
             if m.cost < best.2 {

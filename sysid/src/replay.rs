@@ -175,6 +175,8 @@ pub struct TimeSeries {
     actuation: env_core::Actuation,
     max_abs_u: f64,
     floors: Vec<f64>,
+    /// The gap's floor per channel ([`Experiment::gap_floors`]).
+    gap_floors: Vec<f64>,
     /// The state at sample 0, fitted once with the nominal model
     /// ([`fit_start`]); each replayed model refines it ([`refine_start`]).
     pub start0: Option<MeasuredStart>,
@@ -313,6 +315,11 @@ impl TimeSeries {
             noise_sigma(&log.x_m, false).max(count_m),
             noise_sigma(&log.theta_rad, true).max(2.0 * lsb_rad),
         ];
+        // An exact prediction of a quantized reading misses it by its
+        // rounding, uniform over a count: count / sqrt 12, with the
+        // profile's position noise; the angle's floor is its measured noise.
+        let noise_x = nominal.params::<env_core::effects::kinds::SensorNoise>().noise_x_m;
+        let gap_floors = vec![(count_m * count_m / 12.0 + noise_x * noise_x).sqrt(), floors[1]];
         let head = match mode {
             ReplayMode::Free => START_FIT_SAMPLES,
             ReplayMode::Shooting { horizon } => horizon.min(START_FIT_SAMPLES),
@@ -330,6 +337,7 @@ impl TimeSeries {
             start0,
             start_samples: head,
             floors,
+            gap_floors,
             log,
             mode,
             fit_starts,
@@ -421,6 +429,10 @@ impl Experiment for TimeSeries {
 
     fn floors(&self) -> Vec<f64> {
         self.floors.clone()
+    }
+
+    fn gap_floors(&self) -> Vec<f64> {
+        self.gap_floors.clone()
     }
 
     /// For k-step-ahead predictions: each 0.2 s segment starts from its

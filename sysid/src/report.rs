@@ -8,7 +8,7 @@ use env_core::Profile;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::experiment::{gap, ChannelGap, Experiment, Gap};
+use crate::experiment::{floor_gap, gap, ChannelGap, Experiment, Gap};
 use crate::lookalike::Ambiguity;
 use crate::plots;
 use crate::regions::{localize, region_masks, window_masks, RegionRow};
@@ -58,13 +58,55 @@ pub struct Summary {
     /// Per channel, the RMS residual that carries no information (sensor
     /// noise, one encoder count): a gap near it is as good as the data allow.
     pub noise_floor: BTreeMap<String, f64>,
+    /// Per channel, the gap a model that predicts the data exactly would
+    /// leave (RMS and normalized), and its total: the floor the excess is
+    /// measured from.
+    pub gap_floor: BTreeMap<String, ChannelGap>,
+    pub gap_total_floor: f64,
+    /// `gap_total_before - gap_total_floor`: what the nominal model misses
+    /// beyond the data's noise.
+    pub excess_before: f64,
+    /// `gap_total_after - gap_total_floor`.
+    pub excess_after: f64,
+    /// The share of the excess the named effects closed, `1 - after /
+    /// before`; `None` where the excess before is within [`EXCESS_NOISE`]
+    /// of the floor (the nominal already matches: nothing to close).
+    pub excess_closed: Option<f64>,
+    /// The naming rule and the rule on the excess, in words.
+    pub rule: String,
+}
+
+/// An excess below this share of the floor is noise: the nominal model
+/// matches the data as far as they show.
+pub const EXCESS_NOISE: f64 = 0.1;
+
+/// The rule, as `report.md` and `summary.json` state it.
+pub fn rule_text(min_gain: f64) -> String {
+    format!(
+        "an effect is named when, added and fitted, it lowers the held-out RMS residual by at least {:.0} % and the information criterion (BIC) prefers it; \
+         the diagnosis has found what the model was missing when the named effects close at least half the excess over the floor \
+         (excess after <= excess before / 2). The gap itself need not halve: where the floor is most of the gap (closed-loop logs, whose angle noise \
+         is most of any model's gap) it cannot, even with the right effect at the right value",
+        100.0 * min_gain
+    )
+}
+
+/// The gaps of a diagnosis: before, after, and the floor.
+struct Gaps<'a> {
+    before: &'a Gap,
+    after: &'a Gap,
+    floor: &'a Gap,
 }
 
 fn gap_map(g: &Gap) -> BTreeMap<String, ChannelGap> {
     g.channels.iter().cloned().collect()
 }
 
-fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, after: &Gap, o: &Outcome, secs: f64) -> Summary {
+fn summary(data: &str, model: &str, replay: &str, samples: usize, g: &Gaps, o: &Outcome, secs: f64) -> Summary {
+    let (before, after) = (g.before, g.after);
+    let floor = g.floor.total();
+    let (excess_before, excess_after) = (before.total() - floor, after.total() - floor);
+    let excess_closed = (excess_before > EXCESS_NOISE * floor && excess_before > 0.0).then(|| 1.0 - excess_after / excess_before);
     Summary {
         data: data.into(),
         model: model.into(),
@@ -85,6 +127,12 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, before: &Gap, 
         repairs: vec![],
         warnings: vec![],
         noise_floor: BTreeMap::new(),
+        gap_floor: gap_map(g.floor),
+        gap_total_floor: floor,
+        excess_before,
+        excess_after,
+        excess_closed,
+        rule: rule_text(o.min_gain),
     }
 }
 
@@ -108,7 +156,8 @@ fn model_of(p: &Profile, which: &str) -> Result<env_core::Model> {
 /// Writes everything for a diagnosed log; returns the summary.
 pub fn write_time_series(dir: &Path, d: &Diagnosis, data: &str, model: &str, secs: f64) -> Result<Summary> {
     let exp = &d.experiment;
-    let mut s = summary(data, model, &exp.describe(), exp.log.len(), &d.gap_before, &d.gap_after, &d.outcome, secs);
+    let gaps = Gaps { before: &d.gap_before, after: &d.gap_after, floor: &d.floor };
+    let mut s = summary(data, model, &exp.describe(), exp.log.len(), &gaps, &d.outcome, secs);
     s.repairs = exp.log.repairs.clone();
     s.warnings = exp.log.warnings.clone();
     s.noise_floor = exp.channel_names().iter().map(|c| c.to_string()).zip(exp.floors()).collect();
@@ -146,8 +195,9 @@ pub fn write_static(
     input: &[f64],
     secs: f64,
 ) -> Result<Summary> {
-    let (before, after) = (gap(exp, nominal), gap(exp, &o.profile));
-    let s = summary(title, &nominal.name, "steady-state predictor", input.len(), &before, &after, o, secs);
+    let (before, after, floor) = (gap(exp, nominal), gap(exp, &o.profile), floor_gap(exp));
+    let gaps = Gaps { before: &before, after: &after, floor: &floor };
+    let s = summary(title, &nominal.name, "steady-state predictor", input.len(), &gaps, o, secs);
     write_common(dir, &s, &o.profile)?;
     let measured = &exp.measured()[0];
     let pred = |p: &Profile| -> Vec<f64> {
@@ -201,7 +251,8 @@ fn header(s: &Summary, nominal: &str) -> String {
         let _ = writeln!(md, "| {name} | {:.5} | {:.5} | {floor} | {:.4} | {:.4} |", b.rms, a.rms, b.normalized, a.normalized);
     }
     let _ = writeln!(md, "| **total** (RMS of normalized) | | | | {:.4} | {:.4} |", s.gap_total_before, s.gap_total_after);
-    md.push_str("\nNormalized: RMS residual over the standard deviation of the measured channel. Noise floor: the RMS residual a perfect model leaves (the channel's measured noise, at least one encoder count / two ADC steps).\n");
+    md.push_str("\nNormalized: RMS residual over the standard deviation of the measured channel. Noise floor: the residual below which a prediction error carries no weight in the fit (the channel's measured noise, at least one encoder count / two ADC steps).\n");
+    md.push_str(&floor_section(s));
     md.push_str("\n## Named effects\n\n| effect | parameters | note |\n|---|---|---|\n");
     for e in &s.named_effects {
         let p: Vec<String> = e.params.iter().map(|(k, v)| format!("{k} = {v:.6}")).collect();
@@ -224,6 +275,24 @@ fn header(s: &Summary, nominal: &str) -> String {
         }
     }
     md
+}
+
+/// The floor, the excess over it before and after, and the rule.
+fn floor_section(s: &Summary) -> String {
+    let per: Vec<String> = s.gap_floor.iter().map(|(c, g)| format!("{c} {:.5} ({:.4} normalized)", g.rms, g.normalized)).collect();
+    let closed = match s.excess_closed {
+        Some(k) => format!(": the named effects close {:.0} % of it", 100.0 * k),
+        None => format!(" (within {:.0} % of the floor before: the nominal model matches what this log shows)", 100.0 * EXCESS_NOISE),
+    };
+    format!(
+        "\n## Floor and excess\n\nFloor: the gap a model that predicts this rig exactly would leave, **{:.4}** (per channel: {}; x: one encoder count's rounding, count / sqrt 12; theta: the measured angle noise). \
+         Excess over it: **{:.4} before, {:.4} after**{closed}.\n\nRule: {}.\n",
+        s.gap_total_floor,
+        per.join(", "),
+        s.excess_before,
+        s.excess_after,
+        s.rule
+    )
 }
 
 /// The data section: repairs made and plausibility warnings, if any.

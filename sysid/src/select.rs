@@ -48,6 +48,8 @@ pub struct Outcome {
     pub ambiguous: Vec<Ambiguity>,
     /// Effects not named that this data cannot identify at typical size.
     pub unidentifiable: Vec<Unidentifiable>,
+    /// The naming threshold used (held-out RMS reduction, fraction).
+    pub min_gain: f64,
 }
 
 /// Runs the loop from `nominal`: one [`Round`] after another, each from
@@ -68,7 +70,7 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
     let State { profile, named, calibrated } = state;
     let unidentifiable = unidentifiable(exp, &profile, &round_candidates(exp, &profile, max_abs_command), min_gain);
     let named = named.iter().map(|(c, _)| named_effect(exp, c, &profile)).collect();
-    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable }
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable, min_gain }
 }
 
 /// The effects the data cannot show at all, with the reason: not tried.

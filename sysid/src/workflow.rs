@@ -3,7 +3,7 @@
 use env_core::Profile;
 
 use crate::data::Log;
-use crate::experiment::{gap, Gap};
+use crate::experiment::{floor_gap, gap, Gap};
 use crate::options::Options;
 use crate::replay::{ReplayMode, TimeSeries};
 use crate::select::{identify, Outcome};
@@ -18,6 +18,9 @@ pub struct Diagnosis {
     pub nominal: Profile,
     pub gap_before: Gap,
     pub gap_after: Gap,
+    /// What a model that predicts the log exactly would leave
+    /// ([`crate::experiment::floor_gap`]).
+    pub floor: Gap,
     pub outcome: Outcome,
 }
 
@@ -29,5 +32,6 @@ pub fn diagnose(log: Log, nominal: &Profile, mode: Option<ReplayMode>, opts: &Op
     let gap_before = gap(&experiment, nominal);
     let outcome = identify(&experiment, nominal, max_u, opts);
     let gap_after = gap(&experiment, &outcome.profile);
-    Diagnosis { experiment, nominal: nominal.clone(), gap_before, gap_after, outcome }
+    let floor = floor_gap(&experiment);
+    Diagnosis { experiment, nominal: nominal.clone(), gap_before, gap_after, floor, outcome }
 }

@@ -34,6 +34,13 @@ fn synth_then_fit_writes_summary_profile_report_and_plots() {
         let (b, a) = (summary["gap_before"][ch]["rms"].as_f64().unwrap(), summary["gap_after"][ch]["rms"].as_f64().unwrap());
         assert!(a < b, "{ch}: {b} -> {a}");
     }
+    // Issue 36, item 8: the floor, the excess over it before and after, the rule on it.
+    let num = |k: &str| summary[k].as_f64().unwrap_or_else(|| panic!("{k}: {}", summary[k]));
+    let (floor, before, after) = (num("gap_total_floor"), num("gap_total_before"), num("gap_total_after"));
+    assert!(floor > 0.0 && floor < after && after < before, "floor {floor}, gap {before} -> {after}");
+    assert!((num("excess_before") - (before - floor)).abs() < 1e-12 && (num("excess_after") - (after - floor)).abs() < 1e-12);
+    assert!(num("excess_closed") >= 0.5, "excess closed {}", num("excess_closed"));
+    assert!(summary["rule"].as_str().unwrap().contains("excess after <= excess before / 2"));
     let profile = env_core::Profile::from_path(&out.join("profile.toml")).unwrap();
     assert!(profile.is_on(env_core::EffectId::Delay));
     for f in ["report.md", "replay.svg", "residual_by_region.svg"] {
@@ -41,6 +48,7 @@ fn synth_then_fit_writes_summary_profile_report_and_plots() {
     }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("near-zero velocity") && md.contains("reversals") && md.contains("large angles"));
+    assert!(md.contains("## Floor and excess") && md.contains("Excess over it: **"), "{md}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -71,11 +79,13 @@ fn design_describes_and_simulates_the_separating_experiments() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("1. coulomb + dead_zone: a coast-down"), "{text}");
     let log = read_csv(&dir.join("design-1-coulomb+dead_zone.csv"), Repair::default()).unwrap();
-    // off between pulses only the open-loop pattern's weak centring (u = -2 x) is sent: well
-    // under 0.5 A, about 1 N, too little to move the cart against its 5.3 N of Coulomb
-    // friction, so a cart that still moves there is coasting
-    let coasts = (0..log.len() - 5).filter(|&i| log.u[i..i + 5].iter().all(|u| u.abs() < 0.5) && (log.x_m[i + 5] - log.x_m[i]).abs() > 1e-3).count();
-    assert!(coasts > 0, "no stretch of near-zero command with the cart moving");
+    // Pure feedforward: between the pulses the command is exactly zero, and
+    // the cart still moving there is coasting.
+    let coasts = (0..log.len() - 5).filter(|&i| log.u[i..i + 5].iter().all(|u| *u == 0.0) && (log.x_m[i + 5] - log.x_m[i]).abs() > 1e-3).count();
+    assert!(coasts > 0, "no stretch of zero command with the cart moving");
+    let md = std::fs::read_to_string(dir.join("design-1-coulomb+dead_zone.md")).unwrap();
+    assert!(md.contains("## Safety envelope") && md.contains("stop the run by hand") && md.contains("## Check"), "{md}");
+    assert!(md.contains("rig with coulomb") && md.contains("rig with dead_zone") && !md.contains("**failed**"), "{md}");
 
     let out = bin().args(["design", "--for", "pivot_damping,pivot_coulomb", "--seconds", "5", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success());

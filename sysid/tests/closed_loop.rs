@@ -65,6 +65,24 @@ fn angle_offset() {
     assert_found(&d, EffectId::AngleOffset, 0.02, clean_gap());
 }
 
+/// Issue 36, item 1: small angle offsets in a balancing log, 0.012 rad
+/// (missed silently before: it sits between the coarse grid's 0 and
+/// 0.025 rad, both costing about the nominal's own value) and 0.0067 rad
+/// (a third of the 0.02 above), both signs, seeds 1-2: each named within
+/// 15 %, nothing else.
+#[test]
+fn small_angle_offsets_are_named() {
+    for (truth_rad, seed) in [(0.012, 1), (-0.0067, 2)] {
+        let truth = RigParams { angle_offset_rad: truth_rad, ..RigParams::thesis() };
+        let d = diagnose_balancing(&truth, &[EffectId::AngleOffset], SECONDS, seed);
+        let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(names, ["angle_offset"], "{truth_rad} rad, seed {seed}: unidentifiable {:?}", d.outcome.unidentifiable);
+        let v = fitted(&d, EffectId::AngleOffset);
+        eprintln!("RESULT small angle offset {truth_rad} rad, seed {seed}: fitted {v:.5}");
+        assert!((v - truth_rad).abs() <= 0.15 * truth_rad.abs(), "{truth_rad} rad, seed {seed}: fitted {v}");
+    }
+}
+
 #[test]
 fn delay() {
     let truth = RigParams { command_delay_samples: 2, ..RigParams::thesis() };

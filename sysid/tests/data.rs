@@ -251,3 +251,43 @@ fn a_consistent_log_gets_no_warning() {
     let log = read_text(&text, Repair::default()).unwrap();
     assert!(log.warnings.is_empty(), "{:?}", log.warnings);
 }
+
+/// Input that is not a text log stops the read at once: `/dev/zero` (an
+/// endless run of NUL bytes; it took 845 MB and aborted) and a line of
+/// 10 000 characters, each an error naming the row; memory stays bounded
+/// (the reader holds at most one line of MAX_LINE_BYTES).
+#[test]
+fn binary_and_endless_lines_are_refused_at_once() {
+    let e = sysid::read_csv(std::path::Path::new("/dev/zero"), Repair::default()).unwrap_err();
+    assert!(matches!(e, DataError::Unreadable { row: 1, .. }) && e.to_string().contains("binary data"), "{e}");
+    let long = format!("t,u,x,theta\n{}\n", "1".repeat(10_000));
+    let e = read_csv_from(long.as_bytes(), Repair::default()).unwrap_err();
+    assert!(matches!(e, DataError::Unreadable { row: 2, .. }) && e.to_string().contains("longer than 4096 bytes"), "{e}");
+}
+
+/// Rows without end (a stream that never stops) are refused after the row
+/// limit with the hint to cut the log: the read stops there, it does not
+/// run on (this test would not end otherwise).
+#[test]
+fn a_log_longer_than_the_row_limit_is_refused_after_reading_that_many_rows() {
+    struct Endless(u64, Vec<u8>);
+    impl std::io::Read for Endless {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            if self.1.is_empty() {
+                self.1 = if self.0 == 0 { b"t,u,x,theta\n".to_vec() } else { format!("{},0,0,3.14\n", self.0 as f64 * 0.005).into_bytes() };
+                self.0 += 1;
+            }
+            let n = buf.len().min(self.1.len());
+            buf[..n].copy_from_slice(&self.1[..n]);
+            self.1.drain(..n);
+            Ok(n)
+        }
+    }
+    let e = sysid::read_csv_from_limited(Endless(0, vec![]), Repair::default(), 2000).unwrap_err();
+    assert!(matches!(e, DataError::TooLong { max_rows: 2000, .. }), "{e}");
+    let text = e.to_string();
+    assert!(text.contains("more than 2000 rows") && text.contains("cover 10 s") && text.contains("head -n 2001") && text.contains("--max-rows"), "{text}");
+    // At the limit exactly, the log is read.
+    let rows: String = (1..=2000).map(|i| format!("{},0,0,3.14\n", i as f64 * 0.005)).collect();
+    assert_eq!(sysid::read_csv_from_limited(format!("t,u,x,theta\n{rows}").as_bytes(), Repair::default(), 2000).unwrap().len(), 2000);
+}

@@ -112,3 +112,32 @@ fn voltage_drive_back_emf_30_percent_high_is_refitted_or_reported_ambiguous_with
     }
     assert!(d.gap_after.total() <= 0.5 * d.gap_before.total(), "gap {} -> {}", d.gap_before.total(), d.gap_after.total());
 }
+
+/// An amplifier lag of 6 ms (off in the nominal) and one sample of delay
+/// more than the nominal's (2 for 1), on the voltage drive, in a chirp
+/// (issue 36, item 2: the delay was refitted to 3 samples, a Stribeck
+/// velocity named as a stand-in, the lag reported as what the log cannot
+/// identify). Fitted alone the delay absorbs the lag; the pair's joint fit
+/// now tries every delay from the model's to the single fit, finds both
+/// needed, and names the delay at 2: the lag follows. Seeds 1-3.
+#[test]
+fn an_amplifier_lag_and_a_longer_delay_are_both_named_from_a_voltage_chirp() {
+    use sysid::{centering_gain_per_m, default_amplitude, excitation, Excitation};
+    let truth = RigParams { command_delay_samples: 2, amp_time_constant_s: 0.006, ..RigParams::thesis_voltage() };
+    let v = Actuation::Voltage;
+    let pattern = excitation(Excitation::Chirp, default_amplitude(v), 30.0, truth.period_s);
+    for seed in 1..=3 {
+        let log = common::refsim::run_open_loop(&truth, &pattern, centering_gain_per_m(v), [0.0, 0.0, std::f64::consts::PI, 0.0], seed);
+        let d = diagnose(log, &nominal(v, &[]), None, &Options::default());
+        print(&d);
+        let mut names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+        names.sort();
+        assert_eq!(names, ["amp_lag", "delay"], "seed {seed}: ambiguous {:?}", d.outcome.ambiguous);
+        let value = |n: &str, k: &str| d.outcome.named.iter().find(|e| e.name == n).unwrap().params[k];
+        let (delay, lag) = (value("delay", "command_delay_samples"), value("amp_lag", "amp_time_constant_s"));
+        eprintln!("RESULT lag + delay, voltage chirp, seed {seed}: delay {delay} (2), lag {:.2} ms (6), gap {:.4} -> {:.4}", 1e3 * lag, d.gap_before.total(), d.gap_after.total());
+        assert_eq!(delay, 2.0, "seed {seed}");
+        assert!((lag - 0.006).abs() <= 0.2 * 0.006, "seed {seed}: lag {lag}");
+        assert!(d.outcome.unidentifiable.iter().all(|u| u.effect != "amp_lag"), "seed {seed}: {:?}", d.outcome.unidentifiable);
+    }
+}

@@ -33,6 +33,9 @@ pub struct RigParams {
     pub bearing_damping_n_m_s_per_rad: f64,
     pub coulomb_n: f64,
     pub breakaway_n: f64,
+    /// Stribeck speed, m/s (0: none): a sliding cart's dry friction falls
+    /// from the breakaway to Coulomb as its speed rises past it.
+    pub stribeck_velocity_m_s: f64,
     pub pivot_damping_n_m_s_per_rad: f64,
     /// Dry friction torque of the pivot bearing, N m: a hard sign of the
     /// angular velocity (env-core smooths its own with tanh).
@@ -77,6 +80,7 @@ impl RigParams {
             bearing_damping_n_m_s_per_rad: 7.64e-5,
             coulomb_n: 5.29,
             breakaway_n: 5.715,
+            stribeck_velocity_m_s: 0.0,
             pivot_damping_n_m_s_per_rad: 0.0,
             pivot_coulomb_n_m: 0.0,
             dead_zone_a: 0.0,
@@ -183,6 +187,17 @@ fn holding_force_n(p: &RigParams, b: &Body, drive_n: f64) -> f64 {
     drive_n - m * l * c * w_dot + m * l * s * b.w_rad_s * b.w_rad_s
 }
 
+/// The dry friction on a cart sliding at `speed_m_s`, N: Coulomb's level,
+/// or with a Stribeck speed the breakaway decaying to it as a Gaussian of
+/// the speed over the Stribeck speed.
+fn sliding_dry_n(p: &RigParams, speed_m_s: f64) -> f64 {
+    if p.stribeck_velocity_m_s <= 0.0 {
+        return p.coulomb_n;
+    }
+    let q = speed_m_s / p.stribeck_velocity_m_s;
+    p.coulomb_n + (p.breakaway_n - p.coulomb_n) / (q * q).exp()
+}
+
 /// One semi-implicit Euler substep with the stick-slip rule.
 fn substep(p: &RigParams, b: &mut Body, drive_n: f64, h: f64) {
     if b.stuck {
@@ -195,12 +210,12 @@ fn substep(p: &RigParams, b: &mut Body, drive_n: f64, h: f64) {
         }
         b.stuck = false;
         // Breaking away: sliding friction opposes the impending motion.
-        let (a, w_dot) = accelerations(p, b, drive_n, p.coulomb_n * hold.signum());
+        let (a, w_dot) = accelerations(p, b, drive_n, sliding_dry_n(p, 0.0) * hold.signum());
         b.v_m_s += h * a;
         b.w_rad_s += h * w_dot;
     } else {
         let v0 = b.v_m_s;
-        let (a, w_dot) = accelerations(p, b, drive_n, p.coulomb_n * v0.signum());
+        let (a, w_dot) = accelerations(p, b, drive_n, sliding_dry_n(p, v0.abs()) * v0.signum());
         b.v_m_s += h * a;
         b.w_rad_s += h * w_dot;
         if v0 != 0.0 && b.v_m_s * v0 <= 0.0 {
