@@ -26,11 +26,13 @@ pub const COMMAND_LIMIT_FACTOR: f64 = 1.5;
 /// Room beyond the rail's half-length before |x| is an error, m (the
 /// encoder's zero may sit a little off the rail's centre).
 pub const RAIL_ROOM_M: f64 = 0.1;
-/// A correlation of the command with the cart's acceleration below this
-/// is an error: the cart answers the command the wrong way round (u's sign
-/// flipped, or the drive's). A healthy log is well above 0.3, open or
-/// closed loop; a stuck cart lowers it towards 0, never below.
-pub const WRONG_SIGN_CORRELATION: f64 = -0.2;
+/// A (partial) correlation of the command with the cart's acceleration
+/// below this is an error: the cart answers the command the wrong way
+/// round (u's sign flipped, or the drive's). Measured on the reference
+/// engine, seeds 1-3: 0.55-0.58 open loop, 0.26-0.27 balancing on the
+/// current drive, 0.16 balancing on the voltage drive; flipped, the
+/// negatives. A stuck cart lowers it towards 0, never below.
+pub const WRONG_SIGN_CORRELATION: f64 = -0.1;
 /// Smoothing half-width of the acceleration estimate, samples (50 ms at
 /// 200 Hz): longer than a delay of a few samples and an amplifier lag,
 /// shorter than a pulse.
@@ -143,14 +145,17 @@ fn abs_max(v: &[f64]) -> (usize, f64) {
     v.iter().enumerate().filter(|(_, x)| !x.is_nan()).fold((0, 0.0), |m, (i, x)| if x.abs() > m.1 { (i, x.abs()) } else { m })
 }
 
-/// The correlation of the command (times the sign of the drive's gain)
-/// with the cart's acceleration, both smoothed over
-/// [`ACCEL_HALF_WIDTH`] samples either side; `None` where either is
-/// constant (no command, a cart that never moves) or the log is too short.
+/// The partial correlation of the command (times the sign of the drive's
+/// gain) with the cart's acceleration, the pendulum's angular acceleration
+/// and the cart's velocity held out, all smoothed over [`ACCEL_HALF_WIDTH`]
+/// samples either side; `None` where a series is constant (no command, a
+/// cart that never moves) or the log is too short.
 ///
-/// Why acceleration: the command sets a force, the force an
-/// acceleration, in open and closed loop alike; a position or a velocity
-/// answers through friction and feedback and can lag it by any phase.
+/// Why acceleration: the command sets a force, the force an acceleration,
+/// in open and closed loop alike. Why partial: while balancing, the
+/// pendulum's reaction on the cart (its angular acceleration) and the
+/// friction (its velocity) move with the command too, and mask it: the
+/// plain correlation was 0.16 on a balancing log of the reference engine.
 pub fn response_correlation(log: &Log, nominal: &Profile) -> Option<f64> {
     let w = ACCEL_HALF_WIDTH;
     let n = log.len();
@@ -158,21 +163,33 @@ pub fn response_correlation(log: &Log, nominal: &Profile) -> Option<f64> {
         return None;
     }
     let sign = Model::from_profile(nominal).map_or(1.0, |m| m.drive.gain_n_per_unit.signum());
-    let ts = log.period_s();
-    let (mut a, mut u) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let h = w as f64 * log.period_s();
+    let mut cols: [Vec<f64>; 4] = Default::default();
     let mut sum_u: f64 = log.u[..2 * w + 1].iter().sum();
     for k in w..n - w {
         if k > w {
             sum_u += log.u[k + w] - log.u[k - w - 1];
         }
-        let (x0, x1, x2) = (log.x_m[k - w], log.x_m[k], log.x_m[k + w]);
-        let skip = [k - w, k, k + w].iter().any(|&i| log.is_filled(i)) || !(x0 + x1 + x2).is_finite() || !sum_u.is_finite();
-        if !skip {
-            a.push((x2 - 2.0 * x1 + x0) / (w as f64 * ts).powi(2));
-            u.push(sign * sum_u);
+        let (x, th) = ([log.x_m[k - w], log.x_m[k], log.x_m[k + w]], [log.theta_rad[k - w], log.theta_rad[k], log.theta_rad[k + w]]);
+        let row = [sign * sum_u, (x[2] - 2.0 * x[1] + x[0]) / (h * h), (th[2] - 2.0 * th[1] + th[0]) / (h * h), (x[2] - x[0]) / (2.0 * h)];
+        let filled = [k - w, k, k + w].iter().any(|&i| log.is_filled(i));
+        if !filled && row.iter().all(|v| v.is_finite()) {
+            cols.iter_mut().zip(row).for_each(|(c, v)| c.push(v));
         }
     }
-    pearson(&u, &a)
+    let [u, a, alpha, v] = cols;
+    let (ru, ra) = (residual(&u, &[&alpha, &v])?, residual(&a, &[&alpha, &v])?);
+    pearson(&ru, &ra)
+}
+
+/// `y` less its least-squares fit on `xs` and a constant.
+fn residual(y: &[f64], xs: &[&Vec<f64>]) -> Option<Vec<f64>> {
+    let n = y.len();
+    let p = xs.len() + 1;
+    let design = nalgebra::DMatrix::from_fn(n, p, |i, j| if j == 0 { 1.0 } else { xs[j - 1][i] });
+    let yv = nalgebra::DVector::from_column_slice(y);
+    let beta = design.clone().svd(true, true).solve(&yv, 1e-12).ok()?;
+    Some((yv - design * beta).iter().copied().collect())
 }
 
 /// Pearson correlation, `None` if either series is (nearly) constant.

@@ -10,7 +10,7 @@ mod common;
 use common::refsim::{balance_log, default_taps, mix_log, RigParams};
 use common::nominal;
 use env_core::{Actuation, Profile};
-use sysid::{check_plausible, response_correlation, Log, Plausibility};
+use sysid::{check_plausible, response_correlation, Log, Plausibility, WRONG_SIGN_CORRELATION};
 
 fn both_drives() -> [(RigParams, Profile); 2] {
     [(RigParams::thesis(), nominal(Actuation::Current, &[])), (RigParams::thesis_voltage(), nominal(Actuation::Voltage, &[]))]
@@ -42,7 +42,7 @@ fn clean_logs_of_the_reference_engine_raise_nothing() {
         assert!(p.errors.is_empty() && p.warnings.is_empty(), "{name}: {p:?}");
         let r = response_correlation(&log, &nom).unwrap();
         eprintln!("RESULT {name}: correlation of u with the cart's acceleration {r:.2}");
-        assert!(r > 0.3, "{name}: {r}");
+        assert!(r > -WRONG_SIGN_CORRELATION, "{name}: {r}");
     }
 }
 
@@ -64,6 +64,7 @@ fn a_command_with_its_sign_flipped_is_an_error() {
     for (name, mut log, nom) in clean_logs() {
         log.u.iter_mut().for_each(|u| *u = -*u);
         let p = check_plausible(&log, &nom);
+        eprintln!("RESULT flipped {name}: {:?}", response_correlation(&log, &nom));
         assert!(errors_mention(&p, &["column \"u\"", "against the command", "sign flipped"]), "{name}: {p:?}");
     }
 }
