@@ -41,6 +41,7 @@ mod report;
 mod round;
 mod segment;
 mod select;
+mod resolution;
 mod sensitivity;
 mod statics;
 mod synth;
@@ -64,6 +65,7 @@ pub use report::{rule_text, write_static, write_time_series, Skipped, Summary, E
 pub use round::RoundRecord;
 pub use segment::{estimate_state, local_fit, local_start, predict_segment, replay_model, segments4, segments_in_lanes, MeasuredStart, Prediction, REST_HALF_WIDTH, STATE_FIT_HALF_WIDTH};
 pub use select::{identify, NamedEffect, Outcome};
+pub use resolution::{below_resolution, parabola, BelowResolution};
 pub use sensitivity::{identifying_experiment, unidentifiable, Unidentifiable, SHOWS_FROM_STEP};
 pub use statics::{BlockedCart, SteadySpeed, TABLE2_CURRENT_A_FORCE_N, TABLE5_VOLTAGE_V_SPEED_M_S, TABLE9_BEARING_DAMPING};
 pub use synth::{centering_gain_per_m, default_amplitude, excitation, feedforward, synthesize, truth_profile, Excitation, Hidden, SynthSpec};

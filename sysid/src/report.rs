@@ -15,6 +15,7 @@ use crate::regions::{localize, region_masks, window_masks, RegionRow};
 use crate::round::RoundRecord;
 use crate::segment::replay_model;
 use crate::select::{NamedEffect, Outcome};
+use crate::resolution::BelowResolution;
 use crate::sensitivity::Unidentifiable;
 use crate::workflow::Diagnosis;
 
@@ -51,6 +52,9 @@ pub struct Summary {
     /// Effects not named that this log cannot identify at typical size,
     /// with the experiment that would.
     pub cannot_identify: Vec<Unidentifiable>,
+    /// Signed effects not named (an angle offset), with this log's best
+    /// estimate and the size from which it would name one.
+    pub below_resolution: Vec<BelowResolution>,
     /// Every change the reader made to the measured data (`--repair`), by row.
     pub repairs: Vec<String>,
     /// Plausibility doubts about the data, by column.
@@ -124,6 +128,7 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, g: &Gaps, o: &
         diagnosis_s: secs,
         ambiguous: o.ambiguous.clone(),
         cannot_identify: o.unidentifiable.clone(),
+        below_resolution: o.below_resolution.clone(),
         repairs: vec![],
         warnings: vec![],
         noise_floor: BTreeMap::new(),
@@ -268,11 +273,26 @@ fn header(s: &Summary, nominal: &str) -> String {
             let _ = writeln!(md, "| {} | {} = {} {} | {:+.2} % | {from} | {} |", u.effect, u.param, u.typical, u.unit, 100.0 * u.change, u.experiment);
         }
     }
+    md.push_str(&resolution_section(&s.below_resolution));
     if !s.calibrated.is_empty() {
         md.push_str("\nCalibrated rig constants (refitted together with the named effects):\n\n");
         for (k, v) in &s.calibrated {
             let _ = writeln!(md, "- `{k}` = {v:.6}");
         }
+    }
+    md
+}
+
+/// The signed effects not named, each with the log's estimate and the size
+/// it resolves from: a small one is reported, not missed silently.
+fn resolution_section(below: &[BelowResolution]) -> String {
+    if below.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("\n## Below what this log resolves\n\nNot named: fitted, each would lower the residual by less than the naming threshold. *Estimate*: this log's best value (the vertex of the cost's parabola through 0 and plus and minus the typical size); *resolves from*: the size, either sign, from which a value would be named. A true value below it is not ruled out.\n\n| effect | estimate | its gain | resolves from | log this to measure it |\n|---|---|---:|---|---|\n");
+    for b in below {
+        let from = b.resolves_from.map_or("no size (the cost does not rise either side)".to_string(), |v| format!("+-{v:.4} {}", b.unit));
+        let _ = writeln!(md, "| {} | {} = {:+.4} {} | {:.2} % | {from} | {} |", b.effect, b.param, b.estimate, b.unit, 100.0 * b.gain, b.experiment);
     }
     md
 }

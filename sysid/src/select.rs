@@ -17,6 +17,7 @@ use crate::lookalike::Ambiguity;
 use crate::optimize::Minimum;
 use crate::options::Options;
 use crate::round::{round_candidates, Round, RoundRecord};
+use crate::resolution::{below_resolution, BelowResolution};
 use crate::sensitivity::{unidentifiable, Unidentifiable};
 
 /// An effect the loop named, with its parameters in the final profile.
@@ -48,6 +49,9 @@ pub struct Outcome {
     pub ambiguous: Vec<Ambiguity>,
     /// Effects not named that this data cannot identify at typical size.
     pub unidentifiable: Vec<Unidentifiable>,
+    /// Signed effects (an angle offset) not named, with the log's best
+    /// estimate and the size from which it would name one.
+    pub below_resolution: Vec<BelowResolution>,
     /// The naming threshold used (held-out RMS reduction, fraction).
     pub min_gain: f64,
 }
@@ -68,9 +72,11 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
         state = next;
     }
     let State { profile, named, calibrated } = state;
-    let unidentifiable = unidentifiable(exp, &profile, &round_candidates(exp, &profile, max_abs_command), min_gain);
+    let candidates = round_candidates(exp, &profile, max_abs_command);
+    let unidentifiable = unidentifiable(exp, &profile, &candidates, min_gain);
+    let below_resolution = below_resolution(exp, &profile, &candidates, min_gain);
     let named = named.iter().map(|(c, _)| named_effect(exp, c, &profile)).collect();
-    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable, min_gain }
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable, below_resolution, min_gain }
 }
 
 /// The effects the data cannot show at all, with the reason: not tried.

@@ -48,6 +48,10 @@ fn clean_balancing_logs_name_nothing() {
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
         let noise = d.experiment.floors()[1];
         let theta = d.gap_before.channel("theta_rad").unwrap().rms;
+        // The offset is not named, and the report's estimate of it stays
+        // inside the size the log resolves from.
+        let b = d.outcome.below_resolution.iter().find(|b| b.effect == "angle_offset").expect("the offset is reported");
+        assert!(b.resolves_from.is_some_and(|r| b.estimate.abs() < r), "seed {seed}: {b:?}");
         assert!(theta < 1.5 * noise, "seed {seed}: the true model's angle gap {theta:.2e} is not at the noise {noise:.2e}");
         for c in d.outcome.rounds.iter().flat_map(|r| &r.candidates) {
             if c.gain > best_wrong.0 {
@@ -69,9 +73,7 @@ fn angle_offset() {
 /// either sign (missed silently before: it sits between the coarse grid's
 /// 0 and 0.025 rad, both costing about the nominal's own value, so the
 /// screen saw no gain and never refined), seeds 1-2: named within 15 %,
-/// nothing else. Not yet: 0.0067 rad (a third of the 0.02 above) is still
-/// missed on seed 2 and not listed under "cannot identify" (measured
-/// 2026-12-24; see the issue's report).
+/// nothing else.
 #[test]
 fn small_angle_offsets_are_named() {
     for (truth_rad, seed) in [(0.012, 1), (-0.012, 2)] {
@@ -83,6 +85,50 @@ fn small_angle_offsets_are_named() {
         eprintln!("RESULT small angle offset {truth_rad} rad, seed {seed}: fitted {v:.5}");
         assert!((v - truth_rad).abs() <= 0.15 * truth_rad.abs(), "{truth_rad} rad, seed {seed}: fitted {v}");
     }
+}
+
+/// Issue 36, item 1: an offset of a third of the 0.02 rad above, 0.0067
+/// rad, either sign, seeds 1-3 (seed 2 was missed silently: not named, not
+/// under "cannot identify"). Each is named within 15 %, or reported below
+/// what the log resolves: not named, nothing else named, its estimate of
+/// the truth's sign and the size it resolves from above the truth (the
+/// report does not claim a resolution that would have named it).
+#[test]
+fn an_offset_of_a_third_of_that_is_named_or_reported_below_the_logs_resolution() {
+    for (truth_rad, seed) in [(0.0067, 1), (-0.0067, 2), (0.0067, 3)] {
+        let truth = RigParams { angle_offset_rad: truth_rad, ..RigParams::thesis() };
+        let d = diagnose_balancing(&truth, &[EffectId::AngleOffset], SECONDS, seed);
+        let names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+        let below = d.outcome.below_resolution.iter().find(|b| b.effect == "angle_offset");
+        if names.is_empty() {
+            let b = below.unwrap_or_else(|| panic!("{truth_rad} rad, seed {seed}: missed silently: {:?}", d.outcome.below_resolution));
+            let from = b.resolves_from.expect("a balancing log resolves an angle offset of some size");
+            eprintln!("RESULT offset {truth_rad} rad, seed {seed}: below resolution, estimate {:.5} (gain {:.2} %), resolves from {from:.5}", b.estimate, 100.0 * b.gain);
+            assert!(b.estimate * truth_rad > 0.0 && from > truth_rad.abs(), "{truth_rad} rad, seed {seed}: {b:?}");
+            if seed == 2 {
+                assert_reported_below_resolution(&d, from);
+            }
+        } else {
+            assert_eq!(names, ["angle_offset"], "{truth_rad} rad, seed {seed}");
+            assert!(below.is_none(), "named and reported below resolution: {below:?}");
+            let v = fitted(&d, EffectId::AngleOffset);
+            eprintln!("RESULT offset {truth_rad} rad, seed {seed}: named, fitted {v:.5}");
+            assert!((v - truth_rad).abs() <= 0.15 * truth_rad.abs(), "{truth_rad} rad, seed {seed}: fitted {v}");
+        }
+    }
+}
+
+/// `summary.json` and `report.md` carry the offset below the log's resolution.
+fn assert_reported_below_resolution(d: &Diagnosis, from: f64) {
+    let dir = std::env::temp_dir().join(format!("sysid-below-resolution-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    sysid::write_time_series(&dir, d, "balance.csv", "report-rig", 0.0).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let b = summary["below_resolution"].as_array().unwrap().iter().find(|b| b["effect"] == "angle_offset").cloned().unwrap_or_default();
+    assert_eq!(b["resolves_from"].as_f64(), Some(from), "{summary}");
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("## Below what this log resolves") && md.contains(&format!("+-{from:.4} rad")), "{md}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
