@@ -228,9 +228,29 @@ pub fn commands(shape: Shape, a: f64, hold_s: f64, seconds: f64, ts: f64) -> Vec
     }
     let body = n.saturating_sub(2 * rest);
     let mut u = vec![0.0; rest.min(n)];
-    u.extend(pattern.iter().cycle().take(body));
+    let cycled: Vec<f64> = pattern.iter().cycle().take(body).copied().collect();
+    // An excitation (a chirp, a PRBS) is not built of cancelling parts: kept whole.
+    u.extend(if matches!(shape, Shape::Excitation(_)) { cycled } else { whole_parts(cycled, a) });
     u.resize(n, 0.0);
     u
+}
+
+/// `cycled` cut after its last sample where the impulse so far is back at
+/// zero (zeros after it). Why: a pattern repeated to fill the log and cut
+/// mid-cycle ends on a lone pulse (a 20 s coast-down ended on +8.75 A for
+/// 0.3 s, a net 2.6 A s), and the cart leaves the rail's centre for good.
+fn whole_parts(mut cycled: Vec<f64>, a: f64) -> Vec<f64> {
+    let tolerance = 1e-9 * (1.0 + a.abs());
+    let mut sum = 0.0;
+    let mut cut = 0;
+    for (i, v) in cycled.iter().enumerate() {
+        sum += v;
+        if sum.abs() <= tolerance * (i + 1) as f64 {
+            cut = i + 1;
+        }
+    }
+    cycled[cut..].iter_mut().for_each(|v| *v = 0.0);
+    cycled
 }
 
 /// The first pulse size and hold of a shape: the hold at its longest
