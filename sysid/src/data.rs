@@ -283,7 +283,10 @@ fn read_rows<R: std::io::Read>(rdr: &mut csv::Reader<R>, cols: &Columns, max_row
 /// message, anything else naming the row.
 fn read_error(e: csv::Error, row: usize) -> DataError {
     match e.kind() {
-        csv::ErrorKind::Io(io) => DataError::Unreadable { row, message: io.to_string() },
+        csv::ErrorKind::Io(io) => match io.get_ref().and_then(|e| e.downcast_ref::<BadLine>()) {
+            Some(bad) => DataError::Unreadable { row: bad.line, message: bad.message.clone() },
+            None => DataError::Unreadable { row, message: io.to_string() },
+        },
         _ => DataError::BadValue { row, column: "-".into(), message: e.to_string() },
     }
 }
@@ -294,21 +297,40 @@ fn read_error(e: csv::Error, row: usize) -> DataError {
 struct TextLines<R> {
     inner: R,
     line_bytes: usize,
+    /// The line being read, from 1: the csv reader reads ahead (8 KB), so
+    /// the row it is at when the error reaches it is not the bad one.
+    line: usize,
 }
 
 impl<R> TextLines<R> {
     fn new(inner: R) -> Self {
-        TextLines { inner, line_bytes: 0 }
+        TextLines { inner, line_bytes: 0, line: 1 }
     }
 }
+
+/// A line [`TextLines`] refused, with its number.
+#[derive(Debug)]
+struct BadLine {
+    line: usize,
+    message: String,
+}
+
+impl std::fmt::Display for BadLine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for BadLine {}
 
 impl<R: std::io::Read> std::io::Read for TextLines<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = self.inner.read(buf)?;
         for &b in &buf[..n] {
-            let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidData, m);
+            let line = self.line;
+            let bad = |message: String| std::io::Error::new(std::io::ErrorKind::InvalidData, BadLine { line, message });
             match b {
-                b'\n' => self.line_bytes = 0,
+                b'\n' => (self.line_bytes, self.line) = (0, self.line + 1),
                 0 => return Err(bad("a NUL byte: this is binary data, not a CSV text log".into())),
                 _ => {
                     self.line_bytes += 1;
