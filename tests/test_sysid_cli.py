@@ -62,7 +62,6 @@ def test_a_lossy_rig_runs_csv_goes_into_sysid_with_fill_gaps(tmp_path, capfd):
 
 def test_cartpend_sysid_design_names_the_coast_down_and_writes_its_log(tmp_path, capfd):
     """`cartpend sysid design` is forwarded as a subcommand (not taken for `fit`'s options)."""
-    assert cli_main(["sysid", "design", "--for", "coulomb,dead_zone", "--seconds", "10", "--out", str(tmp_path)]) == 0
+    assert cli_main(["sysid", "design", "--for", "coulomb,dead_zone", "--seconds", "5", "--out", str(tmp_path)]) == 0
     assert "coast-down" in capfd.readouterr().out
     assert (tmp_path / "design-1-coulomb+dead_zone.csv").read_text().startswith("t,u,x,theta")
-    assert "stop the run by hand" in (tmp_path / "design-1-coulomb+dead_zone.md").read_text()

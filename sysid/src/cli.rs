@@ -11,7 +11,7 @@ use crate::ReplayMode;
 use crate::{write_static, write_time_series};
 use crate::{identify, Calibration, Options};
 use crate::{BlockedCart, SteadySpeed};
-use crate::{design, feedforward, schedule, Schedule, ENVELOPE_M, STOP_X_M};
+use crate::design;
 use crate::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 use crate::{diagnose, DEFAULT_HORIZON_SAMPLES};
 
@@ -306,9 +306,8 @@ fn run_report_tables(out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// `design`: the experiments for the named effects, printed; with `out`,
-/// each open-loop one as a checked feedforward schedule
-/// ([`crate::schedule`]) written with its simulated log and its envelope.
+/// `design`: the experiments for the named effects, printed, and with `out`
+/// simulated on the model (noise and quantization on, as a measured log).
 fn run_design(names: &[String], model: &str, seconds: f64, seed: u64, out: Option<&Path>) -> Result<(), String> {
     check_option("seconds", seconds, 0.0, 3600.0, true)?;
     let ids = names
@@ -320,64 +319,24 @@ fn run_design(names: &[String], model: &str, seconds: f64, seed: u64, out: Optio
     if rows < MIN_ROWS {
         return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
     }
+    let truth = truth_profile(&nominal, &[]).map_err(|e| e.to_string())?;
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    let mut failed = Vec::new();
-    for (i, step) in design(&ids, seconds).iter().enumerate() {
+    for (i, step) in design(&ids, nominal.actuation, seconds).iter().enumerate() {
         println!("{}. {}: {}", i + 1, step.effects.join(" + "), step.experiment);
-        let (Some(plan), Some(dir)) = (&step.plan, out) else {
-            if step.plan.is_none() && out.is_some() {
-                println!("   not one open-loop run: run it on the rig as described");
+        match (&step.synth, out) {
+            (Some(spec), Some(dir)) => {
+                let spec = SynthSpec { seed, ..spec.clone() };
+                let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
+                let path = dir.join(format!("design-{}-{}.csv", i + 1, step.effects.join("+")));
+                write_csv(&path, &log).map_err(|e| e.to_string())?;
+                println!("   wrote {} ({:?}, amplitude {}, theta0 {:.3} rad, {} samples)", path.display(), spec.excitation, spec.amplitude, spec.theta0_rad, log.len());
             }
-            continue;
-        };
-        eprintln!("   checking the schedule on rigs drawn from each of {} (simulated and fitted)...", step.effects.join(", "));
-        match schedule(plan, &step.effects, &nominal, seed) {
-            Ok(sched) => write_schedule(dir, i + 1, &step.effects, &sched, &nominal, seed)?,
-            Err(why) => {
-                println!("   not written: {why}");
-                failed.push(step.effects.join("+"));
-            }
+            (None, Some(_)) => println!("   not one open-loop run: run it on the rig as described"),
+            _ => {}
         }
     }
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(format!("no schedule passed its check for {}: see above", failed.join(", ")))
-    }
-}
-
-/// Writes a checked schedule: `design-N-EFFECTS.csv` (its `u` column is
-/// what to send the rig; x and theta as the nominal model predicts them,
-/// noise on) and `design-N-EFFECTS.md` (the envelope and the check).
-fn write_schedule(dir: &Path, n: usize, effects: &[&str], s: &Schedule, nominal: &Profile, seed: u64) -> Result<(), String> {
-    let stem = format!("design-{n}-{}", effects.join("+"));
-    let truth = truth_profile(nominal, &[]).map_err(|e| e.to_string())?;
-    let log = feedforward(&truth, &s.u, s.theta0_rad, seed).map_err(|e| e.to_string())?;
-    let csv = dir.join(format!("{stem}.csv"));
-    write_csv(&csv, &log).map_err(|e| e.to_string())?;
-    let checks: String = s
-        .checks
-        .iter()
-        .map(|c| format!("- rig with {}: named {} (travel {:.3} m){}\n", c.drawn, if c.named.is_empty() { "nothing".into() } else { c.named.join(", ") }, c.travel_m, if c.passed { "" } else { " **failed**" }))
-        .collect();
-    let envelope = format!(
-        "# {stem}\n\nSend column `u` of `{stem}.csv` to the rig open loop (pure feedforward: fixed in advance, {:.0} s at {} Hz), the pendulum {}, the cart at rest near the rail's centre.\n\n\
-         ## Safety envelope\n\n- pulses of {:.2} (command units), held {:.3} s; on every drawn rig the cart stays within {:.3} m of its start (the design keeps it within {ENVELOPE_M} m)\n\
-         - **stop the run by hand (amplifier off) if the cart passes {STOP_X_M} m from its start**, or if the pendulum swings beyond 0.5 rad from hanging: the rig is then unlike every rig the schedule was checked on\n\n\
-         ## Check\n\nThe schedule was simulated on each of these rigs (the nominal `{}` plus one effect at a plausible size, sensor noise on) and each log diagnosed against the nominal:\n\n{checks}",
-        s.u.len() as f64 * s.period_s,
-        (1.0 / s.period_s).round(),
-        if (s.theta0_rad - std::f64::consts::PI).abs() < 1e-9 { "hanging at rest".to_string() } else { format!("released from {:.2} rad off hanging", std::f64::consts::PI - s.theta0_rad) },
-        s.amplitude,
-        s.hold_s,
-        s.predicted_travel_m,
-        nominal.name,
-    );
-    let md = dir.join(format!("{stem}.md"));
-    std::fs::write(&md, envelope).map_err(|e| format!("{}: {e}", md.display()))?;
-    println!("   wrote {} and {} ({} samples; pulses {:.2}, cart within {:.3} m on every drawn rig; stop by hand past {STOP_X_M} m)", csv.display(), md.display(), log.len(), s.amplitude, s.predicted_travel_m);
     Ok(())
 }
 

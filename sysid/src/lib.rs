@@ -15,7 +15,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | the command line | `cli` (`cartpend-sysid`; the Python wheel runs it too) |
-//! | the whole diagnosis and its outputs | `design` (checked experiments) over `workflow`, `report`, `plots` |
+//! | the whole diagnosis and its outputs | `workflow`, `report`, `plots`, `design` |
 //! | the loop | `select` (rounds until nothing is named) over `round` (one round) over `contest` (contenders), `lookalike` (look-alike pairs), `sensitivity` (what the log cannot show) |
 //! | one candidate | `fit` (its value, held-out cost, gain), `candidates` (what is fitted, over what range), `optimize` (grids, Brent, Nelder-Mead) |
 //! | the experiments | `replay` (a log replayed: free run or multiple shooting) over `refine` (a segment's start fitted) over `segment` (a segment run); `statics` (the report's tables); `regions` |
@@ -50,7 +50,7 @@ mod workflow;
 pub use candidates::{bound_of, candidate, main_key, refit_candidate, with_effect, Candidate, BOUND_COST, REFITTABLE};
 pub use contest::CONTENDER_SHARE;
 pub use data::{check_rate_matches, read_csv, read_csv_from, read_csv_from_limited, read_csv_limited, write_csv, DataError, Log, Repair, MAX_ABS_THETA_RAD, MAX_FILLED_PERIODS, MAX_LINE_BYTES, MAX_ROWS, MAX_THETA_NOISE_RAD, MIN_ROWS};
-pub use design::{breakaway_command, commands, design, drawn_rigs, schedule, travel_m, Check, DesignStep, Plan, Schedule, Shape, BREAKAWAY_MARGIN, ENVELOPE_M, FREE_SWING_FROM_HANGING_RAD, STOP_X_M};
+pub use design::{design, DesignStep, FREE_SWING_FROM_HANGING_RAD};
 pub use error::{Error, Result};
 pub use experiment::{floor_gap, gap, noise_sigma, rms, score, ChannelGap, Experiment, Fold, Gap, Score};
 pub use fit::{bic_delta, rms_gain, CandidateResult, POLISH_GAIN_FRACTION, SCREEN_GAIN_FRACTION};
@@ -68,5 +68,5 @@ pub use select::{identify, NamedEffect, Outcome};
 pub use resolution::{below_resolution, parabola, BelowResolution};
 pub use sensitivity::{identifying_experiment, unidentifiable, Unidentifiable, SHOWS_FROM_STEP};
 pub use statics::{BlockedCart, SteadySpeed, TABLE2_CURRENT_A_FORCE_N, TABLE5_VOLTAGE_V_SPEED_M_S, TABLE9_BEARING_DAMPING};
-pub use synth::{centering_gain_per_m, default_amplitude, excitation, feedforward, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+pub use synth::{centering_gain_per_m, default_amplitude, excitation, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 pub use workflow::{diagnose, Diagnosis, DEFAULT_HORIZON_SAMPLES};

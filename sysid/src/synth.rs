@@ -243,27 +243,6 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
     Ok(log)
 }
 
-/// The truth profile's measured-like log of a fixed command sequence `u`
-/// (pure feedforward: no centering, no controller), the pendulum from
-/// `theta0_rad` with the cart at rest: how a designed schedule runs on a rig.
-pub fn feedforward(truth: &Profile, u: &[f64], theta0_rad: f64, seed: u64) -> Result<Log> {
-    let ts = truth.rig_constants().control_period_s;
-    let scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, theta0_rad, 0.0]), kicks: vec![] };
-    let mut batch = Batch::new(truth.clone(), scenario, 1, seed)?;
-    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
-    for (k, &uk) in u.iter().enumerate() {
-        let obs = batch.observation(0);
-        log.t_s.push(k as f64 * ts);
-        log.u.push(uk);
-        log.x_m.push(obs[0]);
-        log.theta_rad.push(obs[2]);
-        log.x_dot_m_s.as_mut().unwrap().push(obs[1]);
-        log.theta_dot_rad_s.as_mut().unwrap().push(obs[3]);
-        batch.step(&[uk])?;
-    }
-    Ok(log)
-}
-
 /// The observation a balancing controller sees: the cart's position and
 /// velocity against the set-point of `track` at `t_s` (none: the centre).
 fn set_point_error(obs: [f64; 4], track: Option<env_core::Reference>, t_s: f64) -> [f64; 4] {

@@ -5,48 +5,61 @@
 //! contains such an experiment, both effects are named right").
 //!
 //! Only the command sequence comes from sysid (`design` picks the
-//! experiment, `schedule` makes its feedforward commands and checks them on
-//! the simulator's drawn rigs); the rig that answers it is the reference
-//! engine, sent the commands as they are.
+//! excitation, `synth::excitation` writes it); the rig that answers it is
+//! the reference engine.
 
 mod common;
 
 use common::refsim::{run_open_loop, RigParams};
-use env_core::{EffectId, Profile};
-use sysid::{design, schedule, Diagnosis, Log, Options, Schedule};
-use sysid::diagnose;
+use env_core::{Actuation, EffectId, Profile};
+use sysid::Log;
+use sysid::design;
+use sysid::Options;
+use sysid::{centering_gain_per_m, excitation};
+use sysid::{diagnose, Diagnosis};
 
 /// Length of each designed run, s (as long as the mixed logs of refit.rs).
 const SECONDS: f64 = 30.0;
 
-/// The checked schedule `design` gives for the pair on `nominal` (made
-/// once per pair and nominal: each is checked by diagnosing two drawn rigs).
-fn designed_schedule(pair: [EffectId; 2], nominal: &Profile) -> Schedule {
-    use std::collections::HashMap;
-    use std::sync::{Mutex, OnceLock};
-    static MADE: OnceLock<Mutex<HashMap<String, Schedule>>> = OnceLock::new();
-    let key = format!("{:?} {}", pair, nominal.to_toml_string());
-    if let Some(s) = MADE.get_or_init(Default::default).lock().unwrap().get(&key) {
-        return s.clone();
-    }
-    let steps = design(&pair, SECONDS);
-    assert_eq!(steps.len(), 1, "one separating experiment for the pair: {steps:?}");
-    let plan = steps[0].plan.as_ref().expect("the pair's experiment is one open-loop run");
-    let s = schedule(plan, &steps[0].effects, nominal, 1).unwrap_or_else(|e| panic!("{pair:?}: {e}"));
-    eprintln!("schedule for {pair:?}: pulses {:.2}, hold {:.3} s, travel {:.3} m; checks {:?}", s.amplitude, s.hold_s, s.predicted_travel_m, s.checks);
-    MADE.get().unwrap().lock().unwrap().insert(key, s.clone());
-    s
+/// The reference engine's log of the experiment `design` gives for the pair.
+fn designed_log(truth: &RigParams, pair: [EffectId; 2], seed: u64) -> Log {
+    let steps = design(&pair, Actuation::Current, SECONDS);
+    assert_eq!(
+        steps.len(),
+        1,
+        "one separating experiment for the pair: {steps:?}"
+    );
+    let spec = steps[0]
+        .synth
+        .as_ref()
+        .expect("the pair's experiment is one open-loop run");
+    let pattern = excitation(
+        spec.excitation,
+        spec.amplitude,
+        spec.seconds,
+        truth.period_s,
+    );
+    run_open_loop(
+        truth,
+        &pattern,
+        centering_gain_per_m(Actuation::Current),
+        [0.0, 0.0, spec.theta0_rad, 0.0],
+        seed,
+    )
 }
 
-/// The reference engine's log of the pair's schedule: only the commands
-/// come from sysid, sent as they are (no feedback added).
-fn designed_log(truth: &RigParams, pair: [EffectId; 2], nominal: &Profile, seed: u64) -> Log {
-    let s = designed_schedule(pair, nominal);
-    run_open_loop(truth, &s.u, 0.0, [0.0, 0.0, s.theta0_rad, 0.0], seed)
-}
-
-fn diagnose_designed(truth: &RigParams, pair: [EffectId; 2], nominal: &Profile, seed: u64) -> Diagnosis {
-    let d = diagnose(designed_log(truth, pair, nominal, seed), nominal, None, &Options::default());
+fn diagnose_designed(
+    truth: &RigParams,
+    pair: [EffectId; 2],
+    nominal: &Profile,
+    seed: u64,
+) -> Diagnosis {
+    let d = diagnose(
+        designed_log(truth, pair, seed),
+        nominal,
+        None,
+        &Options::default(),
+    );
     common::print(&d);
     d
 }
@@ -85,37 +98,6 @@ fn assert_named(d: &Diagnosis, id: EffectId, key: &str, truth: f64) {
         d.gap_before.total(),
         d.gap_after.total()
     );
-}
-
-/// The Coulomb / dead-zone pair's coast-downs designed on a nominal
-/// without Coulomb friction (issue 36, item 3: the old design's 2 A and 3 A
-/// pulses did not break that rig free, its command carried the simulated
-/// cart's centering, and Coulomb was named alone at 6.78 N, +28 %). On the
-/// reference engine with Coulomb 5.29 N and a 1 A dead zone, seeds 1-3:
-/// both are named, each within 20 %, nothing ambiguous; with Coulomb alone,
-/// Coulomb alone.
-#[test]
-fn coulomb_and_a_dead_zone_are_both_named_on_coast_downs_designed_without_coulomb() {
-    let mut nominal = Profile::report_rig();
-    nominal.set_on(EffectId::Coulomb, false);
-    let pair = [EffectId::Coulomb, EffectId::DeadZone];
-    let s = designed_schedule(pair, &nominal);
-    let zero = s.u.iter().filter(|u| **u == 0.0).count() as f64 / s.u.len() as f64;
-    assert!(zero > 0.5, "the command is exactly zero in only {:.1} % of the samples", 100.0 * zero);
-    for seed in 1..=3 {
-        let truth = RigParams { dead_zone_a: 1.0, ..RigParams::thesis() };
-        let d = diagnose_designed(&truth, pair, &nominal, seed);
-        let mut names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
-        names.sort();
-        assert_eq!(names, ["coulomb", "dead_zone"], "seed {seed}: ambiguous {:?}", d.outcome.ambiguous);
-        let value = |n: &str, k: &str| d.outcome.named.iter().find(|e| e.name == n).unwrap().params[k];
-        let (fc, dz) = (value("coulomb", "coulomb_n"), value("dead_zone", "dead_zone_current_a"));
-        eprintln!("RESULT designed coast-downs, seed {seed}: coulomb {fc:.3} N (5.29), dead zone {dz:.3} A (1.0)");
-        assert!((fc - 5.29).abs() <= 0.2 * 5.29 && (dz - 1.0).abs() <= 0.2, "seed {seed}: coulomb {fc}, dead zone {dz}");
-        assert!(d.outcome.ambiguous.is_empty(), "seed {seed}: {:?}", d.outcome.ambiguous);
-    }
-    let d = diagnose_designed(&RigParams::thesis(), pair, &nominal, 4);
-    assert_named(&d, EffectId::Coulomb, "coulomb_n", 5.29);
 }
 
 /// The delay-or-lag pair's PRBS: a command delay one sample longer than the
