@@ -97,3 +97,26 @@ fn synth_rail_friction_50_percent_high_is_refitted() {
     let d = common::run(&nominal, &truth_hidden, &common::open_loop(env_core::Actuation::Current));
     assert_refit(&d, EffectId::Coulomb, "coulomb_n", 7.935);
 }
+
+/// Issue 36, item 4: a Stribeck peak (0.01 m/s, off in the nominal) on a
+/// rig whose breakaway is also 30 % above the nominal's (7.43 N for 5.715;
+/// the report's case had the stiction refit absorb the peak, 7.78 N, and
+/// no Stribeck named). Seeds 1-3 of the mixed log: both are named, the
+/// breakaway refitted within 2 % and the Stribeck speed within 15 %,
+/// nothing ambiguous.
+#[test]
+fn a_stribeck_peak_and_a_higher_breakaway_are_both_named() {
+    let truth = RigParams { stribeck_velocity_m_s: 0.01, breakaway_n: 1.3 * 5.715, ..RigParams::thesis() };
+    for seed in 1..=3 {
+        let d = diagnose_engine(&truth, &Profile::report_rig(), seed);
+        let mut names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+        names.sort();
+        assert_eq!(names, ["stiction", "stribeck"], "seed {seed}: ambiguous {:?}", d.outcome.ambiguous);
+        let value = |n: &str, k: &str| d.outcome.named.iter().find(|e| e.name == n).unwrap().params[k];
+        let (fs, vs) = (value("stiction", "breakaway_n"), value("stribeck", "stribeck_velocity_m_s"));
+        eprintln!("RESULT stribeck + breakaway, seed {seed}: breakaway {fs:.4} N ({:.4}), stribeck {vs:.5} m/s (0.01)", truth.breakaway_n);
+        assert!((fs - truth.breakaway_n).abs() <= 0.02 * truth.breakaway_n, "seed {seed}: breakaway {fs}");
+        assert!((vs - 0.01).abs() <= 0.15 * 0.01, "seed {seed}: stribeck {vs}");
+        assert!(d.outcome.ambiguous.is_empty(), "seed {seed}: {:?}", d.outcome.ambiguous);
+    }
+}
