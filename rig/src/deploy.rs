@@ -17,6 +17,7 @@ use crate::host::config::{check_range, HostConfig};
 use crate::host::report::RunReport;
 use crate::link::framed::Link;
 use crate::link::key::default_key_path;
+use crate::log::claim::LogClaim;
 use crate::log::output::check_log_target;
 use crate::model::{load_profile, rig_model};
 use crate::policy::interface::Policy;
@@ -111,6 +112,8 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
     let addr: RigAddress = opts.rig.parse()?;
     let inputs = run_inputs(opts);
     check_log_target("--log", &opts.log, &inputs.iter().map(PathBuf::as_path).collect::<Vec<&Path>>())?;
+    // Before the link opens: a second run on this log is refused before it drives the rig.
+    let log_claim = Arc::new(LogClaim::take("--log", &opts.log)?);
     let (mut link, security): (Link, String) = addr.connect(opts.key.as_deref(), opts.unsigned)?;
     say(&security);
     let startup = opts.startup.then(|| StartupConfig {
@@ -119,7 +122,7 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
         encoder_zero_counts: opts.encoder_zero_counts,
         ..Default::default()
     });
-    let plan = EpisodePlan { model, rig: opts.rig.clone(), profile_name: profile.name.clone(), cfg, startup, log_path: opts.log.clone() };
+    let plan = EpisodePlan { model, rig: opts.rig.clone(), profile_name: profile.name.clone(), cfg, startup, log_path: opts.log.clone(), log_claim: Some(log_claim) };
     let mut tell = |p: Progress<'_>| say(&progress_line(opts, &p));
     // The episode runs on a thread of its own: the loop's.
     let outcome = std::thread::scope(|s| {

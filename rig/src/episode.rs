@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use env_core::Model;
 
@@ -18,6 +19,7 @@ use crate::host::record::run_meta;
 use crate::host::report::{LiveStatus, RunReport};
 use crate::host::stop::StopReason;
 use crate::link::framed::Link;
+use crate::log::claim::LogClaim;
 use crate::log::writer::LogWriter;
 use crate::policy::interface::Policy;
 use crate::stage::Stage;
@@ -38,6 +40,9 @@ pub struct EpisodePlan {
     /// The start-up to run first (`None`: the loop starts on the first frame).
     pub startup: Option<StartupConfig>,
     pub log_path: PathBuf,
+    /// The claim on `log_path`, taken before the link opened (`None`: the
+    /// episode takes it when it opens the log).
+    pub log_claim: Option<Arc<LogClaim>>,
 }
 
 /// What an episode tells as it goes.
@@ -111,7 +116,11 @@ fn log_and_loop(
 ) -> Result<EpisodeRun> {
     let meta = run_meta(&plan.model, &*policy, &plan.rig, &plan.profile_name, cfg);
     let path = &plan.log_path;
-    let mut log = LogWriter::create(path, &meta).map_err(|e| Error::io(format!("cannot create log {}", path.display()), e))?;
+    let created = match &plan.log_claim {
+        Some(claim) => LogWriter::create_claimed(claim.clone(), &meta),
+        None => LogWriter::create(path, &meta),
+    };
+    let mut log = created.map_err(|e| Error::io(format!("cannot create log {}", path.display()), e))?;
     progress(Progress::Running { policy: policy.name(), transport: link.transport.describe() });
     let report = run_loop(link, &plan.model, policy, cfg, Some(&mut log), stop, &mut |st| progress(Progress::Status(st)));
     let (log_records, written) = log.finish_counted();

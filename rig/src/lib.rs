@@ -63,6 +63,7 @@ pub use crate::link::frames::{
 };
 pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_REPEATS};
 pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
+pub use crate::log::claim::LogClaim;
 pub use crate::log::csv::{log_to_csv, CSV_HEADER};
 pub use crate::log::mcap::{export_mcap, write_mcap, McapSummary, METADATA_NAME, TOPIC_COMMAND, TOPIC_EVENTS, TOPIC_LATCHED, TOPIC_META, TOPIC_READING, TOPIC_TRUTH};
 pub use crate::log::output::{check_log_target, check_output, write_new_file};

@@ -1,9 +1,10 @@
 //! The run log: its records, its file (header and reader), the writer
-//! that keeps the loop off the disk, and the CSV export. Below the host
+//! that keeps the loop off the disk (one per log: `claim`), and the CSV export. Below the host
 //! loop, which only hands it records. The exports: `csv` (sim-vs-real),
 //! `mcap` (Foxglove), both written through `output` (atomic, never over an
 //! input); `truth` reads the virtual rig's true states.
 
+pub(crate) mod claim;
 pub(crate) mod csv;
 pub(crate) mod file;
 pub(crate) mod mcap;

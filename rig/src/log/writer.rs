@@ -7,7 +7,8 @@
 //! log of that name as it was. A write error, or a disk too full to
 //! reserve the next stretch of the log, is reported through
 //! [`LogWriter::failure`]; the loop then stops the run safely, and the
-//! space reserved ahead still takes its stop record.
+//! space reserved ahead still takes its stop record. One writer per log:
+//! each holds a [`LogClaim`] on its target until the log is complete.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -19,6 +20,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use crate::log::claim::LogClaim;
 use crate::log::file::{log_header_bytes, Meta};
 use crate::log::record::{Record, RECORD_LEN};
 
@@ -44,6 +46,8 @@ pub struct LogWriter {
     /// Records that could not be queued (the writer fell behind by > 60 s,
     /// or stopped on an error).
     pub dropped: u64,
+    /// The claim on the target's name, released once the log is complete.
+    _claim: Option<Arc<LogClaim>>,
 }
 
 /// Where the records go, and how the file is made visible.
@@ -58,13 +62,26 @@ struct Target {
 impl LogWriter {
     /// Writes the log to `path`: the header at once (beside it, under a
     /// temporary name), renamed over `path` at the first record.
+    /// Refused while another writer holds the name (see [`LogClaim`]).
     pub fn create(path: &Path, meta: &Meta) -> io::Result<LogWriter> {
+        let claim = LogClaim::try_take(path)?
+            .ok_or_else(|| io::Error::new(io::ErrorKind::ResourceBusy, "another run is writing this log"))?;
+        LogWriter::create_claimed(Arc::new(claim), meta)
+    }
+
+    /// [`LogWriter::create`] on the log `claim` holds (taken before the run
+    /// connected, so that a second run is refused before it drives the rig).
+    pub fn create_claimed(claim: Arc<LogClaim>, meta: &Meta) -> io::Result<LogWriter> {
+        let path = claim.path().to_path_buf();
+        let path = path.as_path();
         let tmp = temporary_beside(path);
         let file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         let started = (|| {
             let syncer = file.try_clone()?;
             let target = Target { out: Box::new(file), file: Some(syncer), publish: Some((tmp.clone(), path.to_path_buf())) };
-            LogWriter::start(target, meta)
+            let mut w = LogWriter::start(target, meta)?;
+            w._claim = Some(claim.clone());
+            Ok(w)
         })();
         if started.is_err() {
             let _ = std::fs::remove_file(&tmp);
@@ -94,7 +111,7 @@ impl LogWriter {
         let thread = std::thread::Builder::new()
             .name("rig-log".into())
             .spawn(move || write_records(target, header.len() as u64, rx, &n, &Reporter { failure: fl, failed: fd }))?;
-        Ok(LogWriter { tx: Some(tx), thread: Some(thread), failure, failed, written, dropped: 0 })
+        Ok(LogWriter { tx: Some(tx), thread: Some(thread), failure, failed, written, dropped: 0, _claim: None })
     }
 
     /// Queues one record; never blocks.

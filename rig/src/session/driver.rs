@@ -14,8 +14,12 @@
 //! start (the start-up sequence: the full one on the first episode if
 //! asked, then a quick reset that keeps the calibration), and then runs the
 //! loop, with one log file per episode: [`crate::episode`]'s sequence, as a
-//! deployment runs it.
+//! deployment runs it. The logs are `episode-NNNN.log` in `log_dir`, each
+//! numbered after the last one there and claimed ([`LogClaim`]), so that a
+//! new session, or one beside it on the same directory, never writes over
+//! another's log.
 
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::Arc;
@@ -29,6 +33,7 @@ use crate::convert::Calibration;
 use crate::episode::{run_episode, EpisodePlan, Progress};
 use crate::error::{Error, Result};
 use crate::link::framed::Link;
+use crate::log::claim::LogClaim;
 use crate::session::channel::{Answer, ChannelPolicy, Event};
 use crate::session::options::{SessionOptions, StartupMode};
 use crate::startup::config::StartupConfig;
@@ -139,8 +144,14 @@ impl Session {
         }
         let timeout = Duration::from_secs_f64(self.opts.action_timeout_s);
         let policy = ChannelPolicy::new(ev_tx.clone(), act_rx, link.clock(), stop.clone(), timeout, self.opts.range_rad, self.opts.policy_name.clone());
-        let log_path = self.opts.log_dir.join(format!("episode-{:04}.log", self.episodes));
-        let plan = EpisodePlan { model: self.model, rig: self.opts.rig.clone(), profile_name: self.opts.profile_name.clone(), cfg, startup, log_path };
+        let (log_path, claim) = match claim_next_log(&self.opts.log_dir) {
+            Ok(c) => c,
+            Err(e) => {
+                self.link = Some(link);
+                return Err(e);
+            }
+        };
+        let plan = EpisodePlan { model: self.model, rig: self.opts.rig.clone(), profile_name: self.opts.profile_name.clone(), cfg, startup, log_path, log_claim: Some(claim) };
         let job = EpisodeJob { plan, stop: stop.clone(), events: ev_tx };
         let thread = std::thread::Builder::new()
             .name("rig-session".into())
@@ -296,4 +307,38 @@ impl EpisodeJob {
         let _ = self.events.send(ev);
         (Some(link), outcome.calibration)
     }
+}
+
+/// The next episode log in `dir`, claimed: `episode-NNNN.log` numbered
+/// after the highest one there, skipping names another writer holds or
+/// that appeared meanwhile (every new session used to start at
+/// `episode-0001.log` again, over the last session's log).
+fn claim_next_log(dir: &Path) -> Result<(PathBuf, Arc<LogClaim>)> {
+    let mut n = highest_episode_log(dir)?;
+    loop {
+        n = n.checked_add(1).ok_or_else(|| Error::Session(format!("log_dir {}: no episode number left", dir.display())))?;
+        let path = dir.join(format!("episode-{n:04}.log"));
+        if path.exists() {
+            continue;
+        }
+        let claim = LogClaim::try_take(&path).map_err(|e| Error::io(format!("log_dir {}: cannot claim {}", dir.display(), path.display()), e))?;
+        match claim {
+            // Written while we looked: not ours to overwrite.
+            Some(c) if !path.exists() => return Ok((path, Arc::new(c))),
+            _ => continue,
+        }
+    }
+}
+
+/// The highest N of the `episode-N.log` files in `dir` (0: none).
+fn highest_episode_log(dir: &Path) -> Result<u64> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(format!("log_dir {}", dir.display()), e))?;
+    Ok(entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            name.strip_prefix("episode-")?.strip_suffix(".log")?.parse::<u64>().ok()
+        })
+        .max()
+        .unwrap_or(0))
 }
