@@ -14,6 +14,7 @@ use crate::policy::mlp::MlpPolicy;
 use crate::policy::wrappers::{Tracking, WithRange};
 use crate::timing::say_stdout;
 use super::keys::KeyArgs;
+use super::stop_signals::stop_on_more_signals;
 
 #[derive(Args)]
 pub(crate) struct DeployArgs {
@@ -114,6 +115,7 @@ pub(crate) fn deploy_cmd(a: DeployArgs) -> Result<bool> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed)).map_err(|e| Error::System(e.to_string()))?;
+    stop_on_more_signals(&stop)?;
     let d = deploy(&opts, policy, stop, &say_stdout)?;
     for line in summary(&d) {
         say_stdout(&line);

@@ -8,6 +8,7 @@
 mod deploy;
 mod keys;
 mod log;
+mod stop_signals;
 mod virtual_rig;
 
 use clap::{Parser, Subcommand};
