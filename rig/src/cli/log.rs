@@ -74,6 +74,9 @@ fn export(log_path: &Path, csv: Option<&Path>, mcap: Option<&Path>, truth: Optio
 
 fn info(log_path: &Path) -> Result<bool> {
     let l: LogContents = read_log(log_path)?;
+    if l.meta_damaged {
+        say_stdout("warning: the header's metadata fails its CRC (a damaged byte): the values below may be wrong; the records are read on their own CRCs");
+    }
     for (k, v) in &l.meta {
         say_stdout(&format!("{k} = {v}"));
     }

@@ -4,6 +4,7 @@
 use crate::error::Result;
 use crate::log::file::LogContents;
 use crate::log::record::{flags, Record};
+use crate::log::samples::samples_in_order;
 
 /// The CSV columns, `t,u,x,theta,x_dot,theta_dot` first (what sim-vs-real reads).
 pub const CSV_HEADER: &str = "t,u,x,theta,x_dot,theta_dot,u_sent,sensor_seq,encoder_counts,adc_code,amp_readback,status,fault,cycle,acted,period_error_us,compute_us,frame_age_us,deadline_missed,stop,u_known";
@@ -12,7 +13,9 @@ pub const CSV_HEADER: &str = "t,u,x,theta,x_dot,theta_dot,u_sent,sensor_seq,enco
 /// `t` is the rig's sample time (s, from the first sample), `u` the command
 /// the rig latched at the next sample, i.e. the one that drove the motor from
 /// `t` to `t + Ts` (report units: A or V), `x .. theta_dot` the observation.
-/// A lost sample leaves a gap in `t`. `u_sent` is what the host sent in
+/// A lost sample leaves a gap in `t`. Samples are in the rig's sequence
+/// order across a wrap of its number; a log whose rig clock goes back is
+/// an error. `u_sent` is what the host sent in
 /// answer to this sample (empty if it did not act on it). `u_known` is 1
 /// where `u` was read back from the rig's next sample, and 0 where that
 /// sample was lost: `u` is then the command the host sent, which the rig
@@ -21,17 +24,16 @@ pub const CSV_HEADER: &str = "t,u,x,theta,x_dot,theta_dot,u_sent,sensor_seq,enco
 /// with the last sample's readings, `u` 0, `u_known` 0 and `stop` 1.
 pub fn log_to_csv(log: &LogContents) -> Result<String> {
     let scale = log.meta_f64("amp_units_per_code")?;
-    let mut samples: Vec<&Record> = log.records.iter().filter(|r| r.has(flags::FRESH)).collect();
-    samples.sort_by_key(|r| r.sensor_seq);
-    samples.dedup_by_key(|r| r.sensor_seq);
-    let t0 = samples.first().map(|r| r.rig_time_us).unwrap_or(0);
+    let samples = samples_in_order(log)?;
+    let t0 = samples.first().map(|s| s.rec.rig_time_us).unwrap_or(0);
     let mut s = String::with_capacity(samples.len() * 160);
     s.push_str(CSV_HEADER);
     s.push('\n');
     // The stop cycle's zero command may answer a sample, or none (timeout).
     let mut last_row: Option<(f64, &Record)> = None;
-    for (i, r) in samples.iter().enumerate() {
-        let next = samples.get(i + 1).filter(|n| n.sensor_seq == r.sensor_seq.wrapping_add(1));
+    for (i, sample) in samples.iter().enumerate() {
+        let r = sample.rec;
+        let next = samples.get(i + 1).filter(|n| n.seq == sample.seq + 1).map(|n| n.rec);
         let acted = r.has(flags::CYCLE);
         let (u, known) = match next {
             Some(n) => (n.latched_set_point_code as f64 * scale, true),
@@ -43,7 +45,7 @@ pub fn log_to_csv(log: &LogContents) -> Result<String> {
         if u.is_nan() {
             continue;
         }
-        let t = (r.rig_time_us - t0) as f64 * 1e-6;
+        let t = sample.since_us(t0) as f64 * 1e-6;
         last_row = Some((t, r));
         csv_row(&mut s, t, u, r, acted, known);
     }

@@ -31,6 +31,7 @@ use crate::error::{Error, Result};
 use crate::link::frames::{status, FaultCode};
 use crate::log::file::LogContents;
 use crate::log::record::{flags, Record};
+use crate::log::samples::seq_steps;
 
 /// Topics, in the order of the table above.
 pub const TOPIC_READING: &str = "/rig/reading";
@@ -455,9 +456,11 @@ fn sample_events(ev: &mut Vec<Event>, prev: Option<&Record>, r: &Record) {
         ev.push(Event { t_ns, level: level::ERROR, message: format!("rig fault: {:?} (code {})", FaultCode::from_u8(r.fault), r.fault) });
     }
     if let Some(p) = prev {
-        let gap = r.sensor_seq.wrapping_sub(p.sensor_seq);
-        if gap > 1 && gap < u32::MAX / 2 {
-            ev.push(Event { t_ns, level: level::WARNING, message: format!("{} sensor frame(s) lost (seq {} to {})", gap - 1, p.sensor_seq + 1, r.sensor_seq - 1) });
+        // Across a wrap too (0 is never sent: u32::MAX to 1 loses none).
+        let gap = seq_steps(p.sensor_seq, r.sensor_seq);
+        if gap > 1 {
+            let (first, last) = (next_seq(p.sensor_seq), prev_seq(r.sensor_seq));
+            ev.push(Event { t_ns, level: level::WARNING, message: format!("{} sensor frame(s) lost (seq {first} to {last})", gap - 1) });
         }
     }
 }
@@ -474,5 +477,19 @@ fn end_events(ev: &mut Vec<Event>, log: &LogContents) {
             level: level::WARNING,
             message: format!("the log had {} corrupt record(s) (skipped) and {} torn byte(s) at its end", log.corrupt, log.torn_bytes),
         });
+    }
+}
+
+/// The sequence number after `s` (0 is never sent).
+fn next_seq(s: u32) -> u32 {
+    s.checked_add(1).unwrap_or(1)
+}
+
+/// The sequence number before `s` (0 is never sent).
+fn prev_seq(s: u32) -> u32 {
+    if s <= 1 {
+        u32::MAX
+    } else {
+        s - 1
     }
 }

@@ -10,5 +10,6 @@ pub(crate) mod file;
 pub(crate) mod mcap;
 pub(crate) mod output;
 pub(crate) mod record;
+pub(crate) mod samples;
 pub(crate) mod truth;
 pub(crate) mod writer;
