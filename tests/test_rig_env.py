@@ -280,7 +280,7 @@ def test_virtual_rig_assist_is_checked():
     [
         (["--seconds", "nan"], "seconds: must be a finite number"),
         (["--angle-range", "nan"], "--angle-range: must be a finite number"),
-        (["--sensor-timeout-periods", "0"], "sensor_timeout_periods: must be in"),
+        (["--sensor-timeout-periods", "0"], "--sensor-timeout-periods: must be in [1, 100000] periods, got 0"),
         (["--track-sine", "nan,1.5"], "--track-sine amplitude: must be a finite number in (0, 0.3] m"),
         (["--track-sine", "0.15,0.2"], "--track-sine period: must be a finite number in [1,"),
         (["--track-sine", "0.15,1.5", "--policy", "model.zip"], "--track-sine: is for lqr"),
@@ -290,6 +290,27 @@ def test_cartpend_deploy_refuses_bad_bounds(args, match, tmp_path, capfd):
     code = cli_main(["deploy", "--rig", "sim://", "--log", str(tmp_path / "x.log"), "--status-every", "0", *args])
     assert code != 0
     assert match in capfd.readouterr().err
+
+
+@pytest.mark.parametrize("option, value, allowed", [
+    ("--max-misses", "5000000000", "[0, 100000] deadlines in a row"),
+    ("--max-misses", "-1", "[0, 100000] deadlines in a row"),
+    ("--sensor-timeout-periods", "0", "[1, 100000] periods"),
+    ("--sensor-timeout-periods", str(2**40), "[1, 100000] periods"),
+    ("--encoder-zero", str(2**31), "[-2147483648, 2147483647] counts (the wire's i32)"),
+    ("--encoder-zero", str(-(2**70)), "[-2147483648, 2147483647] counts (the wire's i32)"),
+])
+@pytest.mark.parametrize("route", [["--policy", "lqr"], ["--policy", "model.zip"], ["--python-policy", "--policy", "model.zip"]])
+def test_cartpend_deploy_bounds_its_integer_options_on_every_route(option, value, allowed, route, tmp_path, capfd):
+    """Issue 34: with --python-policy these went to the binding unchecked (--max-misses 5e9: pyo3's
+    bare OverflowError, no option named); forwarded, clap's 'number too large' named no range. Now
+    each route refuses them alike through main()'s exit status, before any model is loaded."""
+    code = cli_main(["deploy", "--rig", "sim://", "--log", str(tmp_path / "x.log"), "--status-every", "0", *route,
+                     f"{option}={value}"])
+    err = capfd.readouterr().err
+    assert code == 2, err
+    assert f"cartpend deploy: error: {option}: must be in {allowed}, got {value}" in err, err
+    assert not (tmp_path / "x.log").exists()
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
@@ -333,3 +354,4 @@ def test_the_rig_host_runs_on_the_profiles_nominal_values_not_a_randomized_draw(
     env.close()
     meta = _log_meta(str(tmp_path / "episode-0001.log"))
     assert float(meta["pot_rad_per_v"]) == 0.314, meta
+

@@ -14,6 +14,7 @@ from cartpend import _core
 from cartpend._config import load_profile
 from cartpend.cli._forward import forward
 from cartpend.policies import PythonPolicy, export_policy, load
+from cartpend.rig_env import ENCODER_COUNTS, MAX_MISSES, SENSOR_TIMEOUT_PERIODS
 
 NAME = "deploy"
 HELP = "run a policy (lqr, a model.zip from `cartpend train`, a policy.json from `cartpend export`) on a rig at 200 Hz; write the log"
@@ -131,7 +132,25 @@ def stopping_on_signals():
             signal.signal(s, h)
 
 
+#: The loop's integer options and their ranges (`cartpend-rig deploy`'s and RigEnv's), checked here
+#: for every route: with --python-policy they went to the binding unchecked, where --max-misses
+#: 5000000000 was pyo3's bare OverflowError naming no option.
+INTEGER_OPTIONS = (("--max-misses", "max_misses", MAX_MISSES, "deadlines in a row"),
+                   ("--sensor-timeout-periods", "sensor_timeout_periods", SENSOR_TIMEOUT_PERIODS, "periods"),
+                   ("--encoder-zero", "encoder_zero", ENCODER_COUNTS, "counts (the wire's i32)"))
+
+
+def check_integer_options(args) -> None:
+    """Each of `INTEGER_OPTIONS` in its range, or a ValueError naming the option (main() prints it
+    and returns 2, as for the other bad values; argparse has already made each an int)."""
+    for option, attr, (low, high), unit in INTEGER_OPTIONS:
+        value = getattr(args, attr)
+        if not low <= value <= high:
+            raise ValueError(f"{option}: must be in [{low}, {high}] {unit}, got {value}")
+
+
 def run(args) -> int:
+    check_integer_options(args)
     if args.python_policy and not args.policy.endswith(".zip"):
         raise ValueError(f"--python-policy: only for a MODEL.zip, got --policy {args.policy}")
     if args.track_sine and args.policy.endswith(".zip"):
