@@ -355,3 +355,27 @@ def test_the_rig_host_runs_on_the_profiles_nominal_values_not_a_randomized_draw(
     meta = _log_meta(str(tmp_path / "episode-0001.log"))
     assert float(meta["pot_rad_per_v"]) == 0.314, meta
 
+
+def test_rig_envs_on_one_log_dir_never_write_over_each_others_logs(tmp_path):
+    """Issue 34: each new RigEnv started at episode-0001.log again, over the last one's log. Two
+    envs open at once on one directory, and a third after them, each get logs of their own,
+    numbered after the ones there; an earlier log is left as it was."""
+    (tmp_path / "episode-0001.log").write_bytes(b"an earlier run's log")
+    make = lambda: cartpend.RigEnv("sim://?initial=0,0,0.05,0", "balance", log_dir=str(tmp_path), startup="none",
+                                   episode_length_s=0.05, **TOLERANT)
+    a, b = make(), make()
+    a.reset()
+    b.reset()  # while a's episode runs
+    for env in (a, b):
+        while not any(env.step(np.zeros(1, np.float32))[2:4]):
+            pass
+        env.close()
+    c = make()
+    c.reset()
+    while not any(c.step(np.zeros(1, np.float32))[2:4]):
+        pass
+    c.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"episode-{n:04}.log" for n in range(1, 5)]
+    assert (tmp_path / "episode-0001.log").read_bytes() == b"an earlier run's log"
+    for n in (2, 3, 4):
+        assert float(_log_meta(str(tmp_path / f"episode-{n:04}.log"))["period_s"]) == 0.005
