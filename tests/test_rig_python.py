@@ -76,3 +76,23 @@ def test_cartpend_deploy_runs_an_sb3_model(virtual_rig, tmp_path):
 def test_deploy_rejects_a_non_callable_policy(tmp_path):
     with pytest.raises(ValueError, match="policy"):
         _core.deploy_policy("udp://127.0.0.1:9", 1.0, str(tmp_path / "x.log"), 42)
+
+
+def test_live_streams_through_both_routes_and_a_bad_address_is_refused_by_name(virtual_rig, tmp_path, capfd):
+    """`cartpend deploy --live` (issue 35 part 4): the Python policy's route takes it to the Rust
+    loop (the stream ran and dropped nothing); a bad address is refused by name on both routes,
+    before the rig is connected (no log made). tests: rig/tests/live_stream.rs reads a stream."""
+    lqr = _core.Controller("lqr-current-deadzone")
+    log = tmp_path / "live.log"
+    rep = _core.deploy_policy(virtual_rig, 2.0, str(log), lqr.command, status_every_s=0.0, live="127.0.0.1:0")
+    assert not rep["safety_stop"], rep["reason"]
+    assert f"live stream: {rep['log_records']} records sent, 0 dropped (the stream fell behind)" in rep["summary"]
+    assert "live: Foxglove WebSocket server on ws://127.0.0.1:" in capfd.readouterr().out
+    bad = tmp_path / "bad.log"
+    with pytest.raises(ValueError, match="--live: .*ADDR:PORT"):
+        _core.deploy_policy(virtual_rig, 1.0, str(bad), lqr.command, status_every_s=0.0, live="127.0.0.1")
+    code = cli_main(["deploy", "--rig", virtual_rig, "--seconds", "1", "--log", str(bad), "--status-every", "0", "--live", "nonsense"])
+    assert code != 0
+    err = capfd.readouterr()
+    assert "--live" in err.err + err.out and "ADDR:PORT" in err.err + err.out
+    assert not bad.exists()

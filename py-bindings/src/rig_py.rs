@@ -255,9 +255,10 @@ fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
 /// Runs `policy` (a Python callable, or an exported `MlpPolicy`, which runs
 /// with no Python in the loop) on the rig at `rig_url` for `seconds`; returns
 /// the report as a dict. `send_controller` (benchmarks): run the policy every
-/// cycle but send that Table 7 controller's commands.
+/// cycle but send that Table 7 controller's commands. `live`: stream the
+/// run to Foxglove from a WebSocket server at this `ADDR:PORT` (`--live`).
 #[pyfunction]
-#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None, key=None, unsigned=false))]
+#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None, key=None, unsigned=false, live=None))]
 #[allow(clippy::too_many_arguments)]
 fn deploy_policy<'py>(
     py: Python<'py>,
@@ -278,6 +279,7 @@ fn deploy_policy<'py>(
     send_controller: Option<&str>,
     key: Option<PathBuf>,
     unsigned: bool,
+    live: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !seconds.is_finite() || seconds <= 0.0 {
         return Err(PyValueError::new_err(format!("seconds: must be > 0, got {seconds}")));
@@ -298,6 +300,7 @@ fn deploy_policy<'py>(
     opts.rt_priority = rt_priority;
     opts.key = key;
     opts.unsigned = unsigned;
+    opts.live = live;
     let say = |line: &str| Python::attach(|py| {
         let _ = py.import("builtins").and_then(|b| b.getattr("print")).and_then(|f| f.call1((line,)));
     });

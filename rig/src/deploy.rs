@@ -11,13 +11,15 @@ use std::sync::Arc;
 use env_core::Model;
 
 use crate::address::RigAddress;
-use crate::episode::{run_episode, EpisodePlan, Progress};
+use crate::episode::{run_episode_live, EpisodePlan, Progress};
 use crate::error::{Error, Result};
 use crate::host::config::{check_range, HostConfig};
+use crate::host::record::run_meta;
 use crate::host::report::RunReport;
 use crate::link::framed::Link;
 use crate::link::key::default_key_path;
 use crate::log::claim::LogClaim;
+use crate::live::server::{LiveOptions, LiveServer, LiveStats};
 use crate::log::output::check_log_target;
 use crate::model::{load_profile, rig_model};
 use crate::policy::interface::Policy;
@@ -51,6 +53,11 @@ pub struct DeployOptions {
     /// Files the run reads besides the profile and the key (the policy
     /// file): the log may be none of them.
     pub inputs: Vec<PathBuf>,
+    /// Stream the run live to Foxglove from a WebSocket server at this
+    /// `ADDR:PORT` (`--live`; `None`: no stream).
+    pub live: Option<String>,
+    /// How the live stream queues and ends.
+    pub live_options: LiveOptions,
 }
 
 impl DeployOptions {
@@ -71,14 +78,18 @@ impl DeployOptions {
             key: None,
             unsigned: false,
             inputs: Vec::new(),
+            live: None,
+            live_options: LiveOptions::default(),
         }
     }
 }
 
-/// A finished deployment: the loop's report and how many log records it wrote.
+/// A finished deployment: the loop's report, how many log records it
+/// wrote, and what the live stream sent.
 pub struct Deployment {
     pub report: RunReport,
     pub log_records: u64,
+    pub live: Option<LiveStats>,
 }
 
 /// The loop's configuration for a deployment on `model`'s rig: its soft
@@ -114,6 +125,7 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
     check_log_target("--log", &opts.log, &inputs.iter().map(PathBuf::as_path).collect::<Vec<&Path>>())?;
     // Before the link opens: a second run on this log is refused before it drives the rig.
     let log_claim = Arc::new(LogClaim::take("--log", &opts.log)?);
+    let mut live = start_live(opts, &model, &*policy, &profile.name, &cfg, say)?;
     let (mut link, security): (Link, String) = addr.connect(opts.key.as_deref(), opts.unsigned)?;
     say(&security);
     let startup = opts.startup.then(|| StartupConfig {
@@ -128,13 +140,30 @@ pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<Atomi
     let outcome = std::thread::scope(|s| {
         std::thread::Builder::new()
             .name("rig-host-loop".into())
-            .spawn_scoped(s, || run_episode(&mut link, &plan, policy.as_mut(), &stop, &mut tell))
+            .spawn_scoped(s, || run_episode_live(&mut link, &plan, policy.as_mut(), &stop, &mut tell, live.as_mut().map(LiveServer::feed)))
             .map_err(|e| Error::System(e.to_string()))?
             .join()
             .map_err(|_| Error::System("the host loop panicked".into()))
     })?;
+    let live = live.map(|l| {
+        let how = match &outcome.result {
+            Ok(run) => run.report.reason().to_string(),
+            Err(e) => format!("the run failed: {e}"),
+        };
+        l.finish(&how)
+    });
     let run = outcome.result?;
-    Ok(Deployment { report: run.report, log_records: run.log_records })
+    Ok(Deployment { report: run.report, log_records: run.log_records, live })
+}
+
+/// The live stream `--live` asks for, listening before the rig is
+/// connected (a port in use stops the deployment before anything moves).
+fn start_live(opts: &DeployOptions, model: &Model, policy: &dyn Policy, profile: &str, cfg: &HostConfig, say: &(dyn Fn(&str) + Sync)) -> Result<Option<LiveServer>> {
+    let Some(addr) = &opts.live else { return Ok(None) };
+    let meta = run_meta(model, policy, &opts.rig, profile, cfg);
+    let server = LiveServer::start("--live", addr, &meta, &opts.live_options)?;
+    say(&format!("live: Foxglove WebSocket server on {} (Foxglove: Open connection > Foxglove WebSocket)", server.url()));
+    Ok(Some(server))
 }
 
 /// A progress line for people.
@@ -165,4 +194,7 @@ pub fn summary(d: &Deployment) -> Vec<String> {
         format!("deadline misses: {}", rep.deadline_misses),
         format!("max |x| {:.3} m, max |theta| {:.3} rad", rep.max_abs_x_m, rep.max_abs_theta_rad),
     ]
+    .into_iter()
+    .chain(d.live.map(|l| l.to_string()))
+    .collect()
 }

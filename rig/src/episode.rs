@@ -20,6 +20,7 @@ use crate::host::report::{LiveStatus, RunReport};
 use crate::host::stop::StopReason;
 use crate::link::framed::Link;
 use crate::log::claim::LogClaim;
+use crate::live::feed::{LiveFeed, LiveTee};
 use crate::log::writer::LogWriter;
 use crate::policy::interface::Policy;
 use crate::stage::Stage;
@@ -84,6 +85,19 @@ pub fn run_episode(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> EpisodeOutcome {
+    run_episode_live(link, plan, policy, stop, progress, None)
+}
+
+/// [`run_episode`], with the loop's records offered to a live stream
+/// beside the log (`deploy --live`): never waited on.
+pub fn run_episode_live(
+    link: &mut Link,
+    plan: &EpisodePlan,
+    policy: &mut dyn Policy,
+    stop: &AtomicBool,
+    progress: &mut dyn FnMut(Progress<'_>),
+    live: Option<&mut LiveFeed>,
+) -> EpisodeOutcome {
     let mut cfg = plan.cfg.clone();
     let mut calibration = None;
     if let Some(scfg) = &plan.startup {
@@ -101,11 +115,11 @@ pub fn run_episode(
             Err(e) => return EpisodeOutcome { calibration, result: Err(e.into()) },
         }
     }
-    let result = log_and_loop(link, plan, &cfg, policy, stop, progress);
+    let result = log_and_loop(link, plan, &cfg, policy, stop, progress, live);
     EpisodeOutcome { calibration, result }
 }
 
-/// The log, then the loop with it.
+/// The log, then the loop with it (and with the live stream beside it).
 fn log_and_loop(
     link: &mut Link,
     plan: &EpisodePlan,
@@ -113,6 +127,7 @@ fn log_and_loop(
     policy: &mut dyn Policy,
     stop: &AtomicBool,
     progress: &mut dyn FnMut(Progress<'_>),
+    live: Option<&mut LiveFeed>,
 ) -> Result<EpisodeRun> {
     let meta = run_meta(&plan.model, &*policy, &plan.rig, &plan.profile_name, cfg);
     let path = &plan.log_path;
@@ -122,7 +137,15 @@ fn log_and_loop(
     };
     let mut log = created.map_err(|e| Error::io(format!("cannot create log {}", path.display()), e))?;
     progress(Progress::Running { policy: policy.name(), transport: link.transport.describe() });
-    let report = run_loop(link, &plan.model, policy, cfg, Some(&mut log), stop, &mut |st| progress(Progress::Status(st)));
+    let on_status = &mut |st: &LiveStatus| progress(Progress::Status(st));
+    let report = match live {
+        Some(feed) => {
+            feed.start(&meta);
+            let mut tee = LiveTee { log: &mut log, live: feed };
+            run_loop(link, &plan.model, policy, cfg, Some(&mut tee), stop, on_status)
+        }
+        None => run_loop(link, &plan.model, policy, cfg, Some(&mut log), stop, on_status),
+    };
     let (log_records, written) = log.finish_counted();
     let report = report?;
     match written {

@@ -17,6 +17,10 @@
 //!   log, policy, convert, model, check, timing, stage, error   (below them all)
 //! ```
 //!
+//! `live`, a deployment's live stream to Foxglove, sits between the episode
+//! (which feeds it) and the host loop's record sink and the log's channels
+//! (which it uses).
+//!
 //! Above them all, `cli`: the `cartpend-rig` command line (the binary's and
 //! the Python extension's `main`), which nothing imports.
 //!
@@ -32,6 +36,7 @@ mod episode;
 mod error;
 mod host;
 mod link;
+mod live;
 mod log;
 mod model;
 mod policy;
@@ -65,7 +70,11 @@ pub use crate::link::protocol::{safe_stop, select_fresh, REORDER_WINDOW, STOP_RE
 pub use crate::link::transport::{SerialTransport, Transport, UdpTransport};
 pub use crate::log::claim::LogClaim;
 pub use crate::log::csv::{log_to_csv, CSV_HEADER};
-pub use crate::log::mcap::{export_mcap, write_mcap, McapSummary, METADATA_NAME, TOPIC_COMMAND, TOPIC_EVENTS, TOPIC_LATCHED, TOPIC_META, TOPIC_READING, TOPIC_TRUTH};
+pub use crate::live::address::parse_live_address;
+pub use crate::live::feed::{live_feed, Item as LiveItem, LiveFeed, LiveTee, LIVE_QUEUE};
+pub use crate::live::server::{LiveOptions, LiveServer, LiveStats, LIVE_END};
+pub use crate::log::channels::{channels as foxglove_channels, ChannelSpec, Units as CommandUnits, TOPIC_COMMAND, TOPIC_EVENTS, TOPIC_LATCHED, TOPIC_META, TOPIC_READING, TOPIC_TRUTH};
+pub use crate::log::mcap::{export_mcap, write_mcap, McapSummary, METADATA_NAME};
 pub use crate::log::output::{check_log_target, check_output, write_new_file};
 pub use crate::log::truth::{read_truth, truth_csv, TruthRow, TRUTH_HEADER};
 pub use crate::log::file::{encode_log, log_header_bytes, parse_log, read_log, LogContents, Meta};

@@ -246,8 +246,10 @@ def deploy_policy(
     send_controller: str | None = None,
     key: str | PathLike[str] | None = None,
     unsigned: bool = False,
+    live: str | None = None,
 ) -> dict[str, Any]:
-    """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report."""
+    """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report.
+    `live`: stream the run to Foxglove from a WebSocket server at this ADDR:PORT."""
 
 def timer_probe(seconds: float, period_s: float = 0.005, rt_priority: int = 80) -> dict[str, Any]:
     """A bare loop's period error on this machine (the peer of the loop's figures)."""

@@ -8,6 +8,7 @@ use clap::Args;
 
 use crate::deploy::{deploy, summary, DeployOptions};
 use crate::error::{Error, Result};
+use crate::live::server::LiveOptions;
 use crate::policy::controllers::policy_by_name;
 use crate::policy::interface::Policy;
 use crate::policy::mlp::MlpPolicy;
@@ -68,6 +69,12 @@ pub(crate) struct DeployArgs {
     /// The encoder count at the track centre, used without homing.
     #[arg(long, default_value_t = 0, value_name = "COUNTS", allow_negative_numbers = true)]
     encoder_zero: i64,
+    /// Stream the run live to Foxglove: a WebSocket server at ADDR:PORT
+    /// (127.0.0.1:8765 this machine only, 0.0.0.0:8765 every interface),
+    /// on the channels and schemas of `log export --mcap`. Read-only; the
+    /// loop never waits on it (a stream that falls behind drops records).
+    #[arg(long, value_name = "ADDR:PORT")]
+    live: Option<String>,
     /// Signed with --key (or the default key file), or --unsigned.
     #[command(flatten)]
     keys: KeyArgs,
@@ -111,6 +118,8 @@ pub(crate) fn deploy_cmd(a: DeployArgs) -> Result<bool> {
         key: a.keys.key,
         unsigned: a.keys.unsigned,
         inputs: if a.policy.ends_with(".json") { vec![PathBuf::from(&a.policy)] } else { Vec::new() },
+        live: a.live,
+        live_options: LiveOptions::default(),
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();

@@ -2,10 +2,14 @@
 //! that keeps the loop off the disk (one per log: `claim`), and the CSV export. Below the host
 //! loop, which only hands it records. The exports: `csv` (sim-vs-real),
 //! `mcap` (Foxglove), both written through `output` (atomic, never over an
-//! input); `truth` reads the virtual rig's true states.
+//! input); `truth` reads the virtual rig's true states. `channels` and
+//! `events` are what Foxglove shows of a run, for the MCAP export and the
+//! live stream alike.
 
 pub(crate) mod claim;
+pub(crate) mod channels;
 pub(crate) mod csv;
+pub(crate) mod events;
 pub(crate) mod file;
 pub(crate) mod mcap;
 pub(crate) mod output;

@@ -52,6 +52,10 @@ def add_arguments(p) -> None:
                    help="encoder count at the track centre, used without homing (default: 0)")
     p.add_argument("--sensor-timeout-periods", type=int, default=3, help="stop when no sensor frame came for this many periods (default: 3)")
     p.add_argument("--max-misses", type=int, default=5, help="stop when more deadlines than this are missed in a row (default: 5)")
+    p.add_argument("--live", metavar="ADDR:PORT",
+                   help="stream the run live to Foxglove from a WebSocket server at ADDR:PORT (127.0.0.1:8765: this machine "
+                        "only; 0.0.0.0:8765: every interface), on the channels of `cartpend log export --mcap`; "
+                        "the 200 Hz loop never waits on it")
     keys = p.add_mutually_exclusive_group()
     keys.add_argument("--key", metavar="PATH",
                       help="the session key's file, from `cartpend-rig keygen` (mode 0600; default: $CARTPEND_RIG_KEY, "
@@ -98,6 +102,7 @@ def _rig_argv(args, policy: str) -> list[str]:
     argv += ["--startup"] if args.startup else []
     argv += [f"--key={args.key}"] if args.key else []
     argv += ["--unsigned"] if args.unsigned else []
+    argv += [f"--live={args.live}"] if args.live else []
     return argv + ([f"--track-sine={args.track_sine}"] if args.track_sine else [])
 
 
@@ -167,7 +172,7 @@ def run(args) -> int:
                                   status_every_s=args.status_every, startup=args.startup,
                                   homing=args.homing, encoder_zero_counts=args.encoder_zero,
                                   sensor_timeout_periods=args.sensor_timeout_periods, max_misses=args.max_misses,
-                                  key=args.key, unsigned=args.unsigned)
+                                  key=args.key, unsigned=args.unsigned, live=args.live)
     for line in rep["summary"]:
         print(line)
     return 2 if rep["safety_stop"] else 0  # as cartpend-rig deploy: 2 = a safety stop ended the run
