@@ -291,12 +291,17 @@ def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations
     that moment is the final one; with stop_after 0 it runs the whole budget."""
     base = [("n_timesteps", 40_960), ("n_envs", 64), ("n_steps", 16), ("batch_size", 256), ("n_epochs", 1),
             ("eval.every_steps", 2048), ("eval.starts", 2), ("eval.seconds", 0.05)]
-    for stop_after, out in ((2, "stop"), (0, "full")):
-        recipe = recipes.load("ppo", "balance", [*base, ("eval.stop_after", stop_after)])
+    # stop_figure_max 1e-9: every start balanced, but no rms theta is that small, so no streak forms
+    for stop_after, figure_max, out in ((2, None, "stop"), (0, None, "full"), (2, 1e-9, "strict")):
+        recipe = recipes.load("ppo", "balance", [*base, ("eval.stop_after", stop_after),
+                                                  ("eval.stop_figure_max", figure_max)])
         train(TrainSpec(recipe=recipe, seed=0, out=tmp_path / out / "p.zip", threads=1, progress=False,
                         final_starts=1, final_seconds=0.5))
     stop = json.loads((tmp_path / "stop" / "p.json").read_text())
     full = json.loads((tmp_path / "full" / "p.json").read_text())
+    strict = json.loads((tmp_path / "strict" / "p.json").read_text())
+    assert strict["steps"] == 40_960 and strict["metrics"]["stopped_early_at"] is None
+    assert all(h["successes"] == h["runs"] for h in strict["metrics"]["eval_history"])
     assert [h["successes"] == h["runs"] for h in stop["metrics"]["eval_history"]] == [True, True]
     assert stop["steps"] == stop["metrics"]["stopped_early_at"] == 2048 * 2
     assert full["steps"] == 40_960 and full["metrics"]["stopped_early_at"] is None
@@ -306,3 +311,6 @@ def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations
     assert len(full["metrics"]["eval_history"]) == 20
     with pytest.raises(ValueError, match=r"eval.stop_after: must be an int in \[0, 1000\]"):
         recipes.load("ppo", "balance", [("eval.stop_after", -1)])
+    for bad in (0, -0.1, float("nan"), float("inf"), "0.03", True):
+        with pytest.raises(ValueError, match=r"eval.stop_figure_max: must be a number in \(0, 10\]"):
+            recipes.load("ppo", "balance", [("eval.stop_figure_max", bad)])

@@ -56,10 +56,11 @@ OWN_KEYS = {
     "normalize": "VecNormalize on observations and rewards",
     "env_kwargs": "environment keywords for training",
     "eval": "evaluation callback: every_steps, starts, seconds, stop_after (stop once that many evaluations "
-            "in a row balanced every start; 0: never)",
+            "in a row balanced every start; 0: never), stop_figure_max (those evaluations must also have the "
+            "task's figure at or below it: Track rms x - x_ref m, else rms theta rad; null: not asked)",
     "stagger_starts": "end each env's first episode at a random step, so the envs' episodes do not run in lockstep",
 }
-EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after")
+EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after", "stop_figure_max")
 ACTUATIONS = ("current", "voltage")
 #: The recipe a task gets when no `--recipe` is named.
 DEFAULT_RECIPE = "default"
@@ -254,6 +255,11 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
     _positive_int("eval.starts", ev["starts"])
     if isinstance(ev["stop_after"], bool) or not isinstance(ev["stop_after"], int) or not 0 <= ev["stop_after"] <= 1000:
         raise ValueError(f"eval.stop_after: must be an int in [0, 1000] (0: never stop early), got {ev['stop_after']!r}")
+    ev.setdefault("stop_figure_max", None)
+    fig = ev["stop_figure_max"]
+    if fig is not None and (isinstance(fig, bool) or not isinstance(fig, (int, float)) or not 0 < fig <= 10):
+        raise ValueError(f"eval.stop_figure_max: must be a number in (0, 10] (the task's figure: m or rad) "
+                         f"or null (not asked), got {fig!r}")
     for k, v in d.items():
         _check_number(k, v)
     algo_kwargs = {k: _schedule(k, v, algo) for k, v in d.items() if k not in OWN_KEYS}

@@ -263,6 +263,20 @@ def _score(row: ev.Row) -> tuple:
     return (row.success_rate, -(figure if figure is not None else math.inf), row.mean_time_upright_s)
 
 
+def _meets(evaluation: dict, figure_max: float | None) -> bool:
+    """Whether one selection evaluation counts toward early stopping: every start balanced and,
+    when the recipe asks (`eval.stop_figure_max`), the task's figure within it. Why the figure:
+    a Track policy balances every start long before it follows the reference (0.12 m rms at the
+    first all-balanced evaluation, against the LQI's 0.03 m), so balancing alone would stop it there."""
+    if evaluation["successes"] != evaluation["runs"]:
+        return False
+    if figure_max is None:
+        return True
+    track = evaluation.get("track_rms_m")
+    figure = track if track is not None else evaluation.get("rms_theta_rad")
+    return figure is not None and figure <= figure_max
+
+
 def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
     recipe = spec.recipe
     protocol = ev.Protocol.for_task(recipe.task, starts=int(recipe.eval["starts"]),
@@ -313,15 +327,17 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             starts have confirmed several times makes the final model the same at 1x, 2x or 4x
             the recipe's steps (the budget is then only an upper bound)."""
             k = int(recipe.eval.get("stop_after", 0))
+            figure_max = recipe.eval.get("stop_figure_max")
             streak = 0
             for h in reversed(self.history):
-                if h["successes"] != h["runs"]:
+                if not _meets(h, figure_max):
                     break
                 streak += 1
             if k and streak >= k:
                 self.stopped_at = int(self.model.num_timesteps)
+                also = "" if figure_max is None else f" within {figure_max:g} (the task's figure)"
                 print(f"[{self.stopped_at} steps] stopped early: {k} selection evaluations in a row balanced "
-                      "every start", file=sys.stderr, flush=True)
+                      f"every start{also}", file=sys.stderr, flush=True)
                 return True
             return False
 
