@@ -65,17 +65,21 @@ def test_an_adaptive_rate_is_for_ppo_only():
 
 # -- recipe names
 def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
-    """Balance's default is the fast recipe; Track and SwingUp keep the classic one as their default
-    (their fast recipes do not meet their rows yet, docs/baselines.md) and have it as @fast."""
-    fast = recipes.load("ppo", "balance")
-    classic = recipes.load("ppo", "balance", name="classic")
-    assert fast.name == "default" and classic.name == "classic"
-    assert fast.n_envs >= 16 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
-    assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate)
-    assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
-    for task in ("track", "swingup"):
-        assert recipes.load("ppo", task).record == recipes.load("ppo", task, name="classic").record
-        assert recipes.load("ppo", task, name="fast").n_envs == 256
+    """Balance's and Track's defaults are fast recipes (many envs, an adaptive rate, early stopping),
+    the classic ones are kept under `classic`; SwingUp keeps the classic one as its default (its fast
+    recipe does not meet its row yet, docs/baselines.md) and has it as @fast."""
+    for task in ("balance", "track"):
+        fast = recipes.load("ppo", task)
+        classic = recipes.load("ppo", task, name="classic")
+        assert fast.name == "default" and classic.name == "classic"
+        assert fast.n_envs >= 4 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
+        assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate) and fast.eval["stop_after"] == 3
+        assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    # Track's streak also asks for the tracking error (it balances long before it follows)
+    assert recipes.load("ppo", "track").eval["stop_figure_max"] == pytest.approx(0.03)
+    assert recipes.load("ppo", "track", name="fast").record == recipes.load("ppo", "track").record
+    assert recipes.load("ppo", "swingup").record == recipes.load("ppo", "swingup", name="classic").record
+    assert recipes.load("ppo", "swingup", name="fast").n_envs == 256
     assert recipes.names("ppo", "balance") == ["default", "classic"]
     assert recipes.names("ppo", "track") == ["default", "classic", "fast"]
 

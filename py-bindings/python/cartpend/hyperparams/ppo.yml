@@ -115,7 +115,7 @@ balance@classic:
       observation: history
       history_length: 8
 
-track: &track_classic
+track@classic: &track_classic
   n_envs: 16
   # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
   n_timesteps: 3000000
@@ -173,33 +173,38 @@ swingup: &swingup_classic
     seconds: 15.0
 
 # the same recipes under the name every task has
-track@classic: *track_classic
 swingup@classic: *swingup_classic
 
-# Track and SwingUp keep the classic recipes as their defaults: the fast ones below do not meet
-# their rows yet (docs/baselines.md, "The fast recipes: what it took"). Track@fast (seed 0, 6 M
-# steps): 21/21 balanced, but rms x - x_ref 0.19 m against the LQI's 0.030; the classic recipe
-# on 64 envs x 128 steps (batch 1024) reached 0.047 m in 3 M. SwingUp@fast: 0/20 in 8 M steps
-# (the classic one on 64 envs: 0/20 in 5 M).
-track@fast:
-  n_envs: 256
-  # every env's first episode cut at a random step: episodes out of lockstep (training.StaggeredStarts)
+# SwingUp keeps its classic recipe as the default: its fast one below does not catch yet
+# (docs/baselines.md, "The fast recipes: what it took"): 0/20 in 8 M steps (the classic one on 64
+# envs: 0/20 in 5 M).
+
+# Track's default, the fast recipe for Track (`--recipe fast` names it too). Balance's fast recipe
+# (256 envs, minibatches of 4096) balanced every start but did not follow the reference (0.19 m
+# rms in 6 M steps, the LQI 0.030): Track needs more, smaller updates per sample. 64 envs x 128
+# steps, 5 epochs of 16 minibatches of 512 and a rate capped at 3e-4 follow it to 0.021-0.023 m by
+# 1.5-2.5 M steps (at 1e-3 the final models lost 1-2 of 21 starts, the cart overshooting into the
+# soft limit within 0.7 s; minibatches of 1024 x 10 epochs learned the same, 1.4x slower).
+track: &track_fast
+  n_envs: 64
   stagger_starts: true
-  n_timesteps: 6000000
+  # an upper bound: early stopping ends most trainings by 2.5 M steps
+  n_timesteps: 5000000
   normalize: true
   env_kwargs:
+    # as Balance: the EKF's estimate, then x_ref and its rate
     observation: estimate
     # two periods of the 8 s reference
     episode_length_s: 16.0
     initial_state: [[-0.1, -0.1, -0.2, -0.2], [0.1, 0.1, 0.2, 0.2]]
   policy: MlpPolicy
-  n_steps: 64
-  batch_size: 4096
+  n_steps: 128                # 8 k env-steps a rollout
+  batch_size: 512             # 16 minibatches
   n_epochs: 5
   # a long horizon (2.5 s): the cart must start moving before the reference does
   gamma: 0.998
   gae_lambda: 0.98
-  learning_rate: {adaptive: 1.0e-3, desired_kl: 0.01, max_rate: 1.0e-3}
+  learning_rate: {adaptive: 3.0e-4, desired_kl: 0.01, max_rate: 3.0e-4}
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 1.0
@@ -207,9 +212,15 @@ track@fast:
     net_arch: [64, 64]
     log_std_init: -1.0
   eval:
-    every_steps: 1000000
+    every_steps: 500000
     starts: 10
     seconds: 30.0
+    # early stopping once three selection evaluations in a row balanced every start and followed
+    # the reference within 3 cm rms (the current LQI's 0.030 m): balancing alone comes first, at
+    # 0.1 m rms, so a streak on it would stop a policy that does not track yet
+    stop_after: 3
+    stop_figure_max: 0.03
+track@fast: *track_fast
 
 swingup@fast:
   n_envs: 256
