@@ -66,8 +66,8 @@ def test_an_adaptive_rate_is_for_ppo_only():
 # -- recipe names
 def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
     """Balance's and Track's defaults are fast recipes (many envs, an adaptive rate, early stopping),
-    the classic ones are kept under `classic`; SwingUp keeps the classic one as its default (its fast
-    recipe does not meet its row yet, docs/baselines.md) and has it as @fast."""
+    the classic ones are kept under `classic`; SwingUp's default is its classic recipe with early
+    stopping (its fast recipe, @fast, does not catch yet, docs/baselines.md)."""
     for task in ("balance", "track"):
         fast = recipes.load("ppo", task)
         classic = recipes.load("ppo", task, name="classic")
@@ -78,7 +78,10 @@ def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
     # Track's streak also asks for the tracking error (it balances long before it follows)
     assert recipes.load("ppo", "track").eval["stop_figure_max"] == pytest.approx(0.03)
     assert recipes.load("ppo", "track", name="fast").record == recipes.load("ppo", "track").record
-    assert recipes.load("ppo", "swingup").record == recipes.load("ppo", "swingup", name="classic").record
+    # SwingUp's default is the classic recipe with early stopping
+    swing, swing_classic = recipes.load("ppo", "swingup").record, recipes.load("ppo", "swingup", name="classic").record
+    assert swing["eval"]["stop_after"] == 3 and swing_classic["eval"]["stop_after"] == 0
+    assert {k: v for k, v in swing.items() if k != "eval"} == {k: v for k, v in swing_classic.items() if k != "eval"}
     assert recipes.load("ppo", "swingup", name="fast").n_envs == 256
     assert recipes.names("ppo", "balance") == ["default", "classic"]
     assert recipes.names("ppo", "track") == ["default", "classic", "fast"]

@@ -145,7 +145,7 @@ track@classic: &track_classic
     starts: 10
     seconds: 30.0
 
-swingup: &swingup_classic
+swingup@classic: &swingup_classic
   n_envs: 16
   # learns the catch by about 1.8 M steps and keeps it from 3.2 M on (docs/baselines.md)
   n_timesteps: 5000000
@@ -172,10 +172,18 @@ swingup: &swingup_classic
     starts: 12
     seconds: 15.0
 
-# the same recipes under the name every task has
-swingup@classic: *swingup_classic
+# SwingUp's default: the classic recipe with early stopping (three selection evaluations in a row
+# that swung up and held every start end the training, and that model is the final one), so the
+# final model does not depend on the budget (seed 0: stopped at 2.4 M of 5 M steps; docs/baselines.md)
+swingup:
+  <<: *swingup_classic
+  eval:
+    every_steps: 200000
+    starts: 12
+    seconds: 15.0
+    stop_after: 3
 
-# SwingUp keeps its classic recipe as the default: its fast one below does not catch yet
+# SwingUp's fast recipe below does not catch yet
 # (docs/baselines.md, "The fast recipes: what it took"): 0/20 in 8 M steps (the classic one on 64
 # envs: 0/20 in 5 M).
 
