@@ -65,20 +65,21 @@ def test_an_adaptive_rate_is_for_ppo_only():
 
 # -- recipe names
 def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
-    """Balance's and Track's defaults are fast recipes (many envs, an adaptive rate, early stopping),
-    the classic ones are kept under `classic`; SwingUp's default is its classic recipe with early
-    stopping (its fast recipe, @fast, does not catch yet, docs/baselines.md)."""
-    for task in ("balance", "track"):
-        fast = recipes.load("ppo", task)
-        classic = recipes.load("ppo", task, name="classic")
-        assert fast.name == "default" and classic.name == "classic"
-        assert fast.n_envs >= 4 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
-        assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate) and fast.eval["stop_after"] == 3
-        assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    """Balance's default is the fast recipe (many envs, an adaptive rate, early stopping), the classic
+    one kept under `classic`; Track keeps the classic recipe as its default and has its fast one as
+    @fast (over five seeds it does not meet the classic row yet, docs/baselines.md); SwingUp's default
+    is its classic recipe with early stopping (its fast recipe, @fast, does not catch yet)."""
+    fast = recipes.load("ppo", "balance")
+    classic = recipes.load("ppo", "balance", name="classic")
+    assert fast.name == "default" and classic.name == "classic"
+    assert fast.n_envs >= 16 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
+    assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate) and fast.eval["stop_after"] == 3
+    assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
+    assert recipes.load("ppo", "track").record == recipes.load("ppo", "track", name="classic").record
+    track_fast = recipes.load("ppo", "track", name="fast")
+    assert track_fast.n_envs == 64 and isinstance(track_fast.algo_kwargs["learning_rate"], AdaptiveRate)
     # Track's streak also asks for the tracking error (it balances long before it follows)
-    assert recipes.load("ppo", "track").eval["stop_figure_max"] == pytest.approx(0.03)
-    assert recipes.load("ppo", "track", name="fast").record == recipes.load("ppo", "track").record
-    # SwingUp's default is the classic recipe with early stopping
+    assert track_fast.eval["stop_after"] == 3 and track_fast.eval["stop_figure_max"] == pytest.approx(0.03)
     swing, swing_classic = recipes.load("ppo", "swingup").record, recipes.load("ppo", "swingup", name="classic").record
     assert swing["eval"]["stop_after"] == 3 and swing_classic["eval"]["stop_after"] == 0
     assert {k: v for k, v in swing.items() if k != "eval"} == {k: v for k, v in swing_classic.items() if k != "eval"}

@@ -70,6 +70,8 @@ ROWS = {
     "balance-current-ppo-randomized": SweepRow("balance", "current", "ppo", randomize=True),
     "track-current-ppo": SweepRow("track", "current", "ppo"),
     "track-voltage-ppo": SweepRow("track", "voltage", "ppo"),
+    "track-current-ppo-fast": SweepRow("track", "current", "ppo", recipe="fast"),
+    "track-voltage-ppo-fast": SweepRow("track", "voltage", "ppo", recipe="fast"),
     "swingup-current-ppo": SweepRow("swingup", "current", "ppo"),
     "swingup-voltage-ppo": SweepRow("swingup", "voltage", "ppo"),
 }

@@ -115,7 +115,7 @@ balance@classic:
       observation: history
       history_length: 8
 
-track@classic: &track_classic
+track: &track_classic
   n_envs: 16
   # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
   n_timesteps: 3000000
@@ -187,13 +187,16 @@ swingup:
 # (docs/baselines.md, "The fast recipes: what it took"): 0/20 in 8 M steps (the classic one on 64
 # envs: 0/20 in 5 M).
 
-# Track's default, the fast recipe for Track (`--recipe fast` names it too). Balance's fast recipe
-# (256 envs, minibatches of 4096) balanced every start but did not follow the reference (0.19 m
-# rms in 6 M steps, the LQI 0.030): Track needs more, smaller updates per sample. 64 envs x 128
-# steps, 5 epochs of 16 minibatches of 512 and a rate capped at 3e-4 follow it to 0.021-0.023 m by
-# 1.5-2.5 M steps (at 1e-3 the final models lost 1-2 of 21 starts, the cart overshooting into the
-# soft limit within 0.7 s; minibatches of 1024 x 10 epochs learned the same, 1.4x slower).
-track: &track_fast
+# Track's fast recipe (`--recipe fast`); Track keeps the classic recipe as its default, since over
+# five seeds this one does not meet the classic row (docs/baselines.md, "Results over training
+# seeds"). Balance's fast recipe (256 envs, minibatches of 4096) balanced every start but did not
+# follow the reference (0.19 m rms in 6 M steps, the LQI 0.030): Track needs more, smaller updates
+# per sample. 64 envs x 128 steps, 5 epochs of 16 minibatches of 512 and a rate capped at 3e-4
+# follow it to 0.023-0.033 m in 4 seeds of 5 (current; voltage 0.029-0.036), but one seed in five
+# balances and never follows (0.20 m): the tracking reward is flat beyond 5 cm of error, so a
+# policy that lags the reference that far gets no pull toward it (at a rate cap of 1e-3 the final
+# models also lost 1-2 of 21 starts, the cart overshooting into the soft limit within 0.7 s).
+track@fast:
   n_envs: 64
   stagger_starts: true
   # an upper bound: early stopping ends most trainings by 2.5 M steps
@@ -228,7 +231,7 @@ track: &track_fast
     # 0.1 m rms, so a streak on it would stop a policy that does not track yet
     stop_after: 3
     stop_figure_max: 0.03
-track@fast: *track_fast
+track@classic: *track_classic
 
 swingup@fast:
   n_envs: 256
