@@ -322,3 +322,23 @@ def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations
     for bad in (0, -0.1, float("nan"), float("inf"), "0.03", True):
         with pytest.raises(ValueError, match=r"eval.stop_figure_max: must be a number in \(0, 10\]"):
             recipes.load("ppo", "balance", [("eval.stop_figure_max", bad)])
+
+
+def test_figure_profiles_compare_each_seed_with_the_designed_controller_in_the_same_runs(tmp_path):
+    """The right panel of the profiles: each seed's figure over the peer's (a seed that balanced no
+    run is never within any tau), drawn for rows whose seeds all succeed (where the success profile
+    cannot tell them apart)."""
+    from cartpend import sweep_report
+
+    def seed(i, figure):
+        return {"seed": i, "successes": 21, "runs": 21, "figure": figure}
+
+    row = {"task": "track", "per_seed": [seed(0, 0.03), seed(1, 0.06), seed(2, None)],
+           "peer": {"track_rms_m": 0.03, "rms_theta_rad": 0.5}}
+    assert sweep_report.figure_ratios(row).ravel().tolist() == [1.0, 2.0, math.inf]
+    assert sweep_report.figure_ratios({**row, "peer": None}) is None
+    assert sweep_report.figure_ratios({**row, "peer": {"track_rms_m": float("nan")}}) is None
+    balance = {**row, "task": "balance", "peer": {"rms_theta_rad": 0.015}}
+    assert sweep_report.figure_ratios(balance).ravel()[1] == pytest.approx(4.0)
+    out = sweep_report.plot_profiles({"rows": {"track-current-ppo": row}}, tmp_path / "p.png")
+    assert out is not None and out.stat().st_size > 10_000

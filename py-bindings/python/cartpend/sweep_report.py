@@ -7,7 +7,10 @@ seeds, the worst seed, the designed controller in the same runs, and the
 training cost (wall time per seed, env-steps per second). The profiles plot
 (rliable's `create_performance_profile`) shows, per row, the fraction of
 seeds whose success rate is at least tau: one curve, where a table would
-need one column per threshold.
+need one column per threshold. Beside it, the same for the task's figure
+over the designed controller's in the same runs (the fraction of seeds
+within tau times it): where every seed succeeds (Track), the success profile
+is one flat line and the figure is what tells the seeds apart.
 """
 
 from __future__ import annotations
@@ -75,9 +78,21 @@ def markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def figure_ratios(row: dict) -> np.ndarray | None:
+    """Each seed's figure over the designed controller's in the same runs (lower is better; inf for a
+    seed that balanced no run), or None when the row has no peer figure to compare with."""
+    key = "track_rms_m" if row["task"] == "track" else "rms_theta_rad"
+    peer = (row.get("peer") or {}).get(key)
+    if not row["per_seed"] or peer is None or not math.isfinite(peer) or peer <= 0:
+        return None
+    return np.array([[s["figure"] / peer if s["figure"] is not None and math.isfinite(s["figure"]) else math.inf]
+                     for s in row["per_seed"]])
+
+
 def plot_profiles(results: dict, path: Path) -> Path | None:
-    """Performance profiles of the per-seed success rate, one curve per row (rliable), to `path`
-    (None when matplotlib is not installed: the table stands alone)."""
+    """Performance profiles over seeds, one curve per row (rliable), to `path`: the per-seed success
+    rate (left) and the figure over the designed controller's (right). None when matplotlib is not
+    installed: the table stands alone."""
     try:
         import matplotlib
 
@@ -96,14 +111,15 @@ def plot_profiles(results: dict, path: Path) -> Path | None:
     lowest = min(float(v.min()) for v in scores.values())
     taus = np.linspace(max(0.0, np.floor(lowest * 10.0) / 10.0 - 0.1), 1.0, 81)
     profiles, cis = rly.create_performance_profile(scores, taus, reps=500)
-    fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=120)
+    fig, (ax, ax_fig) = plt.subplots(1, 2, figsize=(13, 4.5), dpi=120)
     colors = dict(zip(scores, plt.get_cmap("tab10").colors))
     plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis, colors=colors,
                                          xlabel=r"success rate over the protocol's starts $\tau$",
                                          ylabel=r"fraction of seeds with success $\geq \tau$", ax=ax)
     ax.legend([plt.Line2D([0], [0], color=colors[n], lw=2) for n in scores], list(scores), fontsize=8,
               loc="lower left")
-    ax.set_title(f"Performance profiles over training seeds ({max(len(v) for v in scores.values())} seeds a row)")
+    ax.set_title(f"Success over training seeds ({max(len(v) for v in scores.values())} seeds a row)")
+    _plot_figure_profiles(results, ax_fig, colors, rly, plot_utils)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part.png")
@@ -111,3 +127,22 @@ def plot_profiles(results: dict, path: Path) -> Path | None:
     plt.close(fig)
     tmp.replace(path)
     return path
+
+
+def _plot_figure_profiles(results: dict, ax, colors: dict, rly, plot_utils) -> None:
+    """The fraction of seeds whose figure is within tau times the designed controller's. rliable
+    counts scores above tau, so the ratios go in negated (within tau <=> -ratio >= -tau)."""
+    ratios = {n: v for n, r in results["rows"].items() if n in colors and (v := figure_ratios(r)) is not None}
+    if not ratios:
+        ax.set_axis_off()
+        return
+    finite = [float(x) for v in ratios.values() for x in v.ravel() if math.isfinite(x)]
+    top = max([2.0, *finite]) * 1.05
+    taus = np.linspace(0.0, top, 121)
+    profiles, cis = rly.create_performance_profile({n: -v for n, v in ratios.items()}, -taus, reps=500)
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis,
+                                         colors={n: colors[n] for n in ratios},
+                                         xlabel=r"figure over the designed controller's, same runs $\tau$",
+                                         ylabel=r"fraction of seeds within $\tau$", ax=ax)
+    ax.axvline(1.0, color="grey", lw=0.8, ls="--")
+    ax.set_title("The task's figure (Track: rms x - x_ref; else rms theta)")
