@@ -126,6 +126,24 @@ def test_the_same_seed_trains_the_same_model_bit_for_bit(tmp_path):
     assert len(rates) == 2 and all(0 < r <= 1e-3 for r in rates)
 
 
+def test_the_provenance_is_the_code_that_started_the_training(tmp_path, monkeypatch):
+    """A checkout that moves on while a training runs (a sweep beside a commit) must not relabel the
+    model: MODEL.json and the best checkpoint's hold what was read when the training started."""
+    from cartpend import provenance
+
+    calls = []
+
+    def record():
+        calls.append(len(calls))
+        return {"commit": f"{len(calls):040x}", "dirty": False, "threads": {"torch_intra_op": 1}}
+
+    monkeypatch.setattr(provenance, "record", record)
+    _tiny(0, tmp_path / "p.zip", threads=1)
+    assert calls == [0]
+    for name in ("p.json", "p.best.json"):
+        assert json.loads((tmp_path / name).read_text())["provenance"]["commit"] == f"{1:040x}", name
+
+
 def test_model_json_records_versions_commit_threads_and_where_the_time_went(tmp_path):
     result = _tiny(0, tmp_path / "p.zip", threads=1)
     meta = json.loads((tmp_path / "p.json").read_text())

@@ -24,6 +24,7 @@ on one machine with the same versions and thread counts.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -66,6 +67,9 @@ class TrainSpec:
     final_starts: int = 20
     final_seconds: float | None = None
     command: str | None = None
+    #: what made the model (`cartpend.provenance`), read when the training starts: the code is the
+    #: one the recipe was read from, even if the checkout moves on while it trains
+    provenance: dict | None = None
 
     def __post_init__(self):
         # a recipe's by_actuation values are for one drive: training another on them is a mistake
@@ -247,7 +251,7 @@ def _meta(spec: TrainSpec, steps: int) -> dict:
         "seed": spec.seed,
         "command": spec.command,
         "hyperparams": {**spec.recipe.record, "randomize": spec.randomize, "recipe": spec.recipe.name},
-        "provenance": provenance.record(),
+        "provenance": spec.provenance if spec.provenance is not None else provenance.record(),
     }
 
 
@@ -429,6 +433,8 @@ def _model(spec: TrainSpec, venv):
 
 def train(spec: TrainSpec) -> TrainResult:
     torch.set_num_threads(spec.threads)
+    if spec.provenance is None:  # after the threads are set: the record holds their counts
+        spec = dataclasses.replace(spec, provenance=provenance.record())
     watch = Stopwatch()
     venv, vecnorm = _make_venv(spec, watch)
     model = _model(spec, venv)
