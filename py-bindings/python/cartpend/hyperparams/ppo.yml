@@ -183,9 +183,8 @@ swingup:
     seconds: 15.0
     stop_after: 3
 
-# SwingUp's fast recipe below does not catch yet
-# (docs/baselines.md, "The fast recipes: what it took"): 0/20 in 8 M steps (the classic one on 64
-# envs: 0/20 in 5 M).
+# (SwingUp's fast recipe, swingup@fast at the end, does not catch yet: 0/20 in 8 M steps, and the
+# classic one on 64 envs 0/20 in 5 M; docs/baselines.md, "The fast recipes: what it took".)
 
 # Track's fast recipe (`--recipe fast`); Track keeps the classic recipe as its default, since over
 # five seeds this one does not meet the classic row (docs/baselines.md, "Results over training
@@ -199,7 +198,8 @@ swingup:
 track@fast:
   n_envs: 64
   stagger_starts: true
-  # an upper bound: early stopping ends most trainings by 2.5 M steps
+  # an upper bound: early stopping ends a training that tracks within 3 cm (2 of 10 seed trainings
+  # stopped before it, at 2.5 and 5.0 M)
   n_timesteps: 5000000
   normalize: true
   env_kwargs:
