@@ -224,7 +224,8 @@ def test_a_seed_sweep_on_a_local_ray_with_two_workers_gathers_one_table(tmp_path
         meta = json.loads((tmp_path / "sw" / "balance-current-ppo" / f"seed-{seed}" / "policy.json").read_text())
         assert meta["seed"] == seed and meta["provenance"]["threads"]["torch_intra_op"] == 1
         assert f"--seed {seed}" in meta["command"] and str(tmp_path / "sw") in meta["command"]
-    assert row["peer"]["controller"] == "lqr-current-deadzone"
+    # the designed controller ran the seeds' own protocol (2 starts + the report's), not the published 21
+    assert row["peer"]["controller"] == "lqr-current-deadzone" and row["peer"]["runs"] == 3
     table = (tmp_path / "sw" / "table.md").read_text()
     assert "| balance-current-ppo | 3 |" in table and "--backend ray" in table
     assert (tmp_path / "sw" / "profiles.png").stat().st_size > 10_000, (tmp_path / "sw" / "profiles.png").stat()

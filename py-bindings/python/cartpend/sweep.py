@@ -313,12 +313,15 @@ def interval_over_seeds(values: list[float], higher_is_better: bool = True) -> d
     return {"iqm": float(point["r"][0]), "ci95": [float(ci["r"][0, 0]), float(ci["r"][1, 0])], "n": int(len(x))}
 
 
-def peer_row(task: str, actuation: str) -> dict | None:
-    """The task's designed controller under the same protocol (the same runs every seed's model met)."""
+def peer_row(task: str, actuation: str, protocol: dict | None = None) -> dict | None:
+    """The task's designed controller under the protocol the seeds' final models met (`protocol`, as
+    their MODEL.json records it: `--eval-starts` and `--eval-seconds` change it), so it runs the same
+    starts and noise seeds; the task's published protocol when no seed came back."""
     name = ev.peer_name(task, actuation)
     if name is None:
         return None
-    protocol = ev.Protocol.for_task(task)
+    fields = {k: v for k, v in (protocol or {}).items() if k != "task"}
+    protocol = ev.Protocol.for_task(task, **fields)
     row = ev.evaluate_actor(ControllerActor(name, actuation, None), protocol)[0]
     return row.to_dict()
 
@@ -358,9 +361,10 @@ def run(spec: SweepSpec) -> dict:
         seeds = [s for _, s in read if s is not None]
         failed = [r for r, s in read if s is None]
         rows[name] = summarize_row(name, seeds, failed)
-        key = (ROWS[name].task, ROWS[name].actuation)
+        protocol = seeds[0].row.get("protocol") if seeds else None
+        key = (ROWS[name].task, ROWS[name].actuation, json.dumps(protocol, sort_keys=True))
         if key not in peers:
-            peers[key] = peer_row(*key)
+            peers[key] = peer_row(ROWS[name].task, ROWS[name].actuation, protocol)
         rows[name]["peer"] = peers[key]
         rows[name]["errors"] = [f["error"] for f in failed]
     results = {"command": spec_command(spec), "provenance": provenance.record(), "rows": rows}
