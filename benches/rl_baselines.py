@@ -46,6 +46,8 @@ def main(argv=None) -> int:
     p.add_argument("--ray-address", default=None)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="out/rl-baselines", help="output folder (default: out/rl-baselines)")
+    p.add_argument("--report-only", action="store_true",
+                   help="train nothing: rebuild the table from the bundles already in --out")
     args = p.parse_args(argv)
     rows = list(sweep.ROWS) if args.rows == "all" else [r for r in args.rows.split(",") if r]
     if not (args.steps_scale > 0 and args.steps_scale <= 100):
@@ -59,8 +61,9 @@ def main(argv=None) -> int:
     scaled = {r: _steps_override(r, args.steps_scale) for r in rows} if args.steps_scale != 1.0 else {}
     spec = sweep.SweepSpec(rows=rows, seeds=args.seeds, first_seed=args.first_seed, out=Path(args.out),
                            backend=args.backend, ray_address=args.ray_address, workers=args.workers,
-                           row_overrides=scaled,
-                           command="python benches/rl_baselines.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+                           row_overrides=scaled, train=not args.report_only,
+                           command="python benches/rl_baselines.py " + " ".join(
+                               a for a in (argv if argv is not None else sys.argv[1:]) if a != "--report-only"))
     res = sweep.run(spec)
     for row, r in res["rows"].items():
         sps = [s["steps_per_s"] for s in r["per_seed"] if s.get("steps_per_s")]

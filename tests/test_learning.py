@@ -230,6 +230,12 @@ def test_a_seed_sweep_on_a_local_ray_with_two_workers_gathers_one_table(tmp_path
     assert "| balance-current-ppo | 3 |" in table and "--backend ray" in table
     assert (tmp_path / "sw" / "profiles.png").stat().st_size > 10_000, (tmp_path / "sw" / "profiles.png").stat()
     assert json.loads((tmp_path / "sw" / "results.json").read_text())["rows"]["balance-current-ppo"]["seeds"] == [0, 1, 2]
+    # --report-only: the same table from the bundles, training nothing; a fourth seed has no bundle
+    again = sweep.run(sweep.SweepSpec(rows=["balance-current-ppo"], seeds=4, out=tmp_path / "sw", train=False,
+                                      progress=False))["rows"]["balance-current-ppo"]
+    assert again["per_seed"] == row["per_seed"] and again["peer"] == row["peer"]
+    assert again["failed_seeds"] == [3] and "no bundle at" in again["errors"][0]
+    assert not (tmp_path / "sw" / "balance-current-ppo" / "seed-3").exists()
 
 
 def test_the_table_marks_rows_where_every_seed_fell():

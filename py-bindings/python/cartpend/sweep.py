@@ -109,6 +109,9 @@ class SweepSpec:
     progress: bool = True
     #: the command that reproduces the sweep, when it is not `cartpend sweep` (e.g. a benchmark script)
     command: str | None = None
+    #: False: train nothing, rebuild the table from the bundles already in `out` (after a fix to the
+    #: report, or of a sweep cut short); a seed without its bundle is reported failed
+    train: bool = True
 
     def check(self) -> None:
         bad = [r for r in self.rows if r not in ROWS]
@@ -193,6 +196,17 @@ def _store(spec: SweepSpec, job: Job, argv: list[str], result: dict) -> dict:
     return {"row": job.row, "seed": job.seed, "command": command, "returncode": result["returncode"],
             "wall_s": round(result["wall_s"], 1), "host": result["host"],
             "error": result["stderr"][-1500:] if result["returncode"] else None}
+
+
+def _gathered(spec: SweepSpec, job: Job) -> dict:
+    """A job's record from the bundle an earlier sweep left in its folder (no training)."""
+    meta_path = _job_dir(spec, job) / "policy.json"
+    if not meta_path.exists():
+        return {"row": job.row, "seed": job.seed, "command": None, "returncode": None, "wall_s": None,
+                "host": None, "error": f"no bundle at {meta_path} (run the sweep without --report-only to train it)"}
+    meta = json.loads(meta_path.read_text())
+    return {"row": job.row, "seed": job.seed, "command": meta.get("command"), "returncode": 0,
+            "wall_s": meta.get("wall_time_s"), "host": None, "error": None}
 
 
 def write_atomically(path: Path, text: str) -> None:
@@ -351,7 +365,10 @@ def run(spec: SweepSpec) -> dict:
     spec.check()
     spec.out.mkdir(parents=True, exist_ok=True)
     jobs = spec.jobs()
-    records = _run_local(spec, jobs) if spec.backend == "local" else _run_ray(spec, jobs)
+    if not spec.train:
+        records = [_gathered(spec, job) for job in jobs]
+    else:
+        records = _run_local(spec, jobs) if spec.backend == "local" else _run_ray(spec, jobs)
     # Ray hands results back as they finish: the table is in seed order whatever the backend
     records.sort(key=lambda r: (spec.rows.index(r["row"]), r["seed"]))
     rows, peers = {}, {}

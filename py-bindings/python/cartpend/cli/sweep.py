@@ -30,6 +30,8 @@ def add_arguments(p) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="recipe override for every training (repeatable)")
     p.add_argument("--train-args", default="", help="more `cartpend train` arguments for every training, quoted, e.g. \"--eval-starts 4\"")
     p.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
+    p.add_argument("--report-only", action="store_true",
+                   help="train nothing: rebuild the table, results and profiles from the bundles already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -40,7 +42,7 @@ def run(args) -> int:
     spec = sweep.SweepSpec(rows=rows, seeds=args.seeds, first_seed=args.first_seed, out=Path(args.out),
                            backend=args.backend, ray_address=args.ray_address, workers=args.workers,
                            overrides=list(args.set), train_extra=shlex.split(args.train_args),
-                           progress=not args.quiet)
+                           progress=not args.quiet, train=not args.report_only)
     results = sweep.run(spec)
     print((spec.out / "table.md").read_text(), end="")
     failed = sum(len(r["failed_seeds"]) for r in results["rows"].values())
