@@ -191,7 +191,7 @@ pub fn summary(d: &Deployment) -> Vec<String> {
         ),
         format!("period error: {}", rep.period_error.summary()),
         format!("command latency: {}", rep.compute.summary()),
-        format!("deadline misses: {}", rep.deadline_misses),
+        format!("deadline misses: {}, command round trip max {:.1} ms (from the rig's echo)", rep.deadline_misses, rep.max_round_trip_us * 1e-3),
         format!("max |x| {:.3} m, max |theta| {:.3} rad", rep.max_abs_x_m, rep.max_abs_theta_rad),
     ]
     .into_iter()

@@ -316,6 +316,9 @@ fn check_reason(reason: &StopReason, s: &Schedule, cycles: &[&Record], cfg: &Hos
         StopReason::PolicyFailed { .. } if s.nan_from.is_none() => Err("policy failure without a failing policy".into()),
         StopReason::UserStop if s.ctrl_c_at.is_none() => Err("user stop without Ctrl-C".into()),
         StopReason::Completed if last.t_s + 1e-9 < s.seconds - 0.005 => Err(format!("completed early at {}", last.t_s)),
+        // The host's own stalls and slow answers are the deadline check's: only the link (or the
+        // rig's frames) delaying or losing frames may stop a run on its command round trip.
+        StopReason::CommandRoundTrip { .. } if !can_delay_commands(s) => Err(format!("{reason} with no link fault that delays or loses frames")),
         _ => Ok(()),
     }
 }
@@ -345,6 +348,15 @@ fn check_rig_side(rig: &rig::EpisodeRecord, last: &Record, recs: &[Record]) -> R
         }
     }
     Ok(())
+}
+
+/// Whether the schedule has a fault that can delay a command, or the echo
+/// of one, on the link (a host stall or a slow policy cannot).
+fn can_delay_commands(s: &Schedule) -> bool {
+    let (f, l) = (&s.spec.rig.faults, &s.spec.link);
+    f.loss_probability > 0.0 || f.jitter_s > 0.0 || f.delay_s > 0.0 || f.disconnect_at_s.is_some() || f.silence_at_s.is_some()
+        || f.malformed_at_s.is_some() || l.loss_probability > 0.0 || l.corrupt_probability > 0.0 || l.cut.is_some()
+        || l.jitter_s > 0.0 || l.delay_s > 0.0
 }
 
 /// Whether the schedule has a fault that can starve the host of frames

@@ -66,6 +66,13 @@ impl HostConfig {
         c
     }
 
+    /// The longest command round trip a run allows, s: the sensor timeout
+    /// plus one period (a command may take as long to reach the motor as a
+    /// reading may to reach the host, and the rig latches at its next tick).
+    pub fn round_trip_bound_s(&self, model: &Model) -> f64 {
+        (self.sensor_timeout_periods as f64 + 1.0) * model.period_s
+    }
+
     /// The deadline, s after the cycle's scheduled start.
     pub fn deadline_s(&self, model: &Model) -> f64 {
         self.deadline_periods * model.period_s

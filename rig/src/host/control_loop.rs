@@ -15,6 +15,7 @@ use crate::error::Result;
 use crate::host::config::{check_range, HostConfig};
 use crate::host::record::{record, RecordSink};
 use crate::host::report::{LiveStatus, RunReport};
+use crate::host::round_trip::RoundTrip;
 use crate::host::safety::{Reading, Safety};
 use crate::host::sampler::Sampler;
 use crate::host::schedule::{Cycle, PhaseLock, Schedule};
@@ -49,6 +50,7 @@ struct Loop<'a> {
     rejected_at_fresh: u64,
     /// The cycles run (the schedule indexes the deadlines).
     cycle: u64,
+    round_trip: RoundTrip,
 }
 
 /// Runs `policy` on the rig behind `link` for `cfg.seconds`, or until a
@@ -93,10 +95,12 @@ pub fn run_loop(
         win_err: 0.0,
         win_comp: 0.0,
         cycle: 0,
+        round_trip: RoundTrip::new(cfg.round_trip_bound_s(model)),
     };
     let reason = lp.cycles(policy, log, stop, on_status);
     lp.rep.reason = Some(reason);
     lp.rep.final_obs = lp.sampler.last_obs;
+    lp.rep.max_round_trip_us = lp.round_trip.max_us;
     Ok(lp.rep)
 }
 
@@ -183,7 +187,8 @@ impl Loop<'_> {
 
     /// Converts the fresh sensor frames in sample order and runs the phase
     /// lock; older frames drained in the same cycle are logged, not acted
-    /// on. Returns a sensor spike if one of them jumped.
+    /// on. Returns a sensor spike if one of them jumped, or a command round
+    /// trip over its bound that one of them shows.
     fn ingest(&mut self, mut cyc: Cycle, log: &mut Option<&mut dyn RecordSink>) -> (Option<StopReason>, Cycle) {
         let fresh = select_fresh(self.schedule.received(), self.sampler.last_seq);
         let mut spike = None;
@@ -194,6 +199,9 @@ impl Loop<'_> {
             self.rep.frames_received += 1;
             if !taken.first && spike.is_none() {
                 spike = self.safety.spike(&taken.prev_obs, &taken.obs, taken.gap);
+            }
+            if let Some(us) = self.round_trip.echo(f.2, f.0.command_seq) {
+                spike.get_or_insert(StopReason::CommandRoundTrip { round_trip_s: us * 1e-6, bound_s: self.round_trip.bound_s() });
             }
             if i + 1 == cyc.n_fresh {
                 cyc.frame_age_us = (secs_between(cyc.wake, f.3) * 1e6) as f32;
@@ -255,7 +263,12 @@ impl Loop<'_> {
         let (code, command) = self.coding.encode(self.command);
         let msg = Message::Command(CommandFrame { set_point_code: code, enable: true, sensor_seq: self.sampler.last_seq.unwrap_or(0) });
         match self.link.send(msg) {
-            Ok(seq) => Ok(Sent { code, command, seq, late }),
+            Ok(seq) => {
+                if self.sampler.last_seq.is_some() {
+                    self.round_trip.sent(seq, self.sampler.last_rig_time_us, self.sampler.last_at, self.clock.now());
+                }
+                Ok(Sent { code, command, seq, late })
+            }
             Err(e) => Err(StopReason::Link(e.to_string())),
         }
     }

@@ -7,6 +7,7 @@
 //! - [`schedule`]: the clocking (anchor, phase lock, deadlines);
 //! - [`sampler`]: raw frames to observations;
 //! - [`safety`]: the checks that stop a run;
+//! - [`round_trip`]: the command round trip, from the rig's echo;
 //! - [`stop`], [`report`]: why a run ended, and what it did;
 //! - [`record`]: one log record per cycle, and the log's metadata;
 //! - [`control_loop`]: the cycle itself.
@@ -15,6 +16,7 @@ pub(crate) mod config;
 pub(crate) mod control_loop;
 pub(crate) mod record;
 pub(crate) mod report;
+pub(crate) mod round_trip;
 pub(crate) mod safety;
 pub(crate) mod sampler;
 pub(crate) mod schedule;

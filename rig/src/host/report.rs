@@ -26,6 +26,8 @@ pub struct RunReport {
     pub max_abs_theta_rad: f64,
     /// Sensor frames that showed the rig's watchdog holding the output at zero.
     pub rig_watchdog_frames: u64,
+    /// The longest command round trip seen (from the rig's echo), us.
+    pub max_round_trip_us: f64,
     /// Times the schedule was re-anchored on the rig's frames after a stall.
     pub resyncs: u64,
     /// |x| over the last 10 s of the run, m.

@@ -25,6 +25,8 @@ pub struct Sampler {
     pub last_obs: [f64; 4],
     pub last_frame: SensorFrame,
     pub last_rig_time_us: u64,
+    /// When the last sample arrived, on the host's clock.
+    pub last_at: Duration,
 }
 
 /// One fresh sample taken: how far it came after the previous one, and
@@ -40,12 +42,12 @@ pub struct Taken {
 
 impl Sampler {
     pub fn new(convert: RawToObservation) -> Sampler {
-        Sampler { convert, last_seq: None, last_obs: [0.0; 4], last_frame: NO_FRAME, last_rig_time_us: 0 }
+        Sampler { convert, last_seq: None, last_obs: [0.0; 4], last_frame: NO_FRAME, last_rig_time_us: 0, last_at: Duration::ZERO }
     }
 
     /// Converts one fresh sample (`select_fresh`'s order) and keeps it.
     pub fn take(&mut self, fresh: &(SensorFrame, u32, u64, Duration)) -> Taken {
-        let (s, seq, rig_us, _) = fresh;
+        let (s, seq, rig_us, at) = fresh;
         let gap = self.last_seq.map_or(1, |l| seq.wrapping_sub(l));
         let prev_obs = self.last_obs;
         let first = self.last_seq.is_none();
@@ -54,6 +56,7 @@ impl Sampler {
         self.last_obs = obs;
         self.last_frame = *s;
         self.last_rig_time_us = *rig_us;
+        self.last_at = *at;
         Taken { gap, first, prev_obs, obs }
     }
 }

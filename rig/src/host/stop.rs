@@ -18,6 +18,9 @@ pub enum StopReason {
     Unauthenticated { periods: u32, rejected: u64 },
     SensorSpike { what: &'static str, step: f64, limit: f64 },
     DeadlineMisses { in_a_row: u32 },
+    /// The rig latched a command this long after the sample it answered
+    /// (the host's own time excluded): a slow or delayed link.
+    CommandRoundTrip { round_trip_s: f64, bound_s: f64 },
     RigFault { code: FaultCode, status: u16 },
     UserStop,
     PolicyFailed { value: f64 },
@@ -54,6 +57,13 @@ impl fmt::Display for StopReason {
                 write!(f, "stopped: sensor spike: {what} jumped by {step:.3} in one period (limit {limit:.3})")
             }
             StopReason::DeadlineMisses { in_a_row } => write!(f, "stopped: {in_a_row} deadlines missed in a row"),
+            StopReason::CommandRoundTrip { round_trip_s, bound_s } => write!(
+                f,
+                "stopped: command round trip {:.1} ms (the rig latched the command that long after the sample it answered, \
+                 the host's own time left out: a slow or delayed link), bound {:.1} ms (the sensor timeout plus a period)",
+                round_trip_s * 1e3,
+                bound_s * 1e3
+            ),
             StopReason::RigFault { code, status } => {
                 write!(f, "stopped: the rig reports fault {code:?} (status 0x{status:04x})")
             }
