@@ -228,6 +228,7 @@ impl Session {
         }
         match got {
             Ok(ev) => {
+                let ev = newest_event(ev, &r.events);
                 match &ev {
                     Event::Observation { cycle, .. } => self.pending = Some(*cycle),
                     Event::Ended { .. } | Event::Failed(_) => self.join(),
@@ -341,4 +342,45 @@ fn highest_episode_log(dir: &Path) -> Result<u64> {
         })
         .max()
         .unwrap_or(0))
+}
+
+/// `first`, or what the loop queued after it: an observation with a newer
+/// one (or the episode's end) behind it is stale, the loop having gone on
+/// without its answer (issue 34: after a miss stop, `RigEnv.step` returned
+/// five queued observations, 0.5 s old, as if they were live, before the end).
+fn newest_event(first: Event, events: &Receiver<Event>) -> Event {
+    let mut ev = first;
+    while matches!(ev, Event::Observation { .. }) {
+        match events.try_recv() {
+            Ok(next) => ev = next,
+            Err(_) => break,
+        }
+    }
+    ev
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(cycle: u64) -> Event {
+        Event::Observation { obs: [0.0; 4], cycle, t_s: cycle as f64 * 0.005, previous_late: true }
+    }
+
+    #[test]
+    fn queued_observations_behind_a_newer_one_or_the_end_are_never_returned() {
+        let (tx, rx) = mpsc::channel();
+        for c in 1..6 {
+            tx.send(obs(c)).unwrap();
+        }
+        tx.send(Event::Failed("stopped".into())).unwrap();
+        // The caller comes back for cycle 0's successor after the loop stopped: the end, not cycle 1.
+        assert!(matches!(newest_event(obs(0), &rx), Event::Failed(_)));
+        for c in 1..4 {
+            tx.send(obs(c)).unwrap();
+        }
+        assert!(matches!(newest_event(obs(0), &rx), Event::Observation { cycle: 3, .. }));
+        // Nothing behind it: the observation is live.
+        assert!(matches!(newest_event(obs(7), &rx), Event::Observation { cycle: 7, .. }));
+    }
 }
