@@ -2,8 +2,10 @@
 //! slow (issue 34: a 100 ms link delay gave a 21-period command round trip
 //! in the host's own log, yet "deadline misses: 0", theta reaching 0.263
 //! rad). The bound is the sensor timeout plus a period (20 ms by default);
-//! the host's own stalls are the deadline check's and add nothing to it. On
-//! the simulated rig and link, in virtual time.
+//! the host's own stalls are the deadline check's and add nothing to it, and
+//! a stall of the virtual rig, which pauses its sample clock, adds nothing
+//! either (the real-time loopback tests' risk on a loaded machine). On the
+//! simulated rig and link, in virtual time.
 
 mod common;
 
@@ -11,6 +13,9 @@ use std::sync::atomic::AtomicBool;
 
 use common::*;
 use rig::{HostConfig, SimSpec, Stall, StopReason};
+
+/// The control period, us.
+const PERIOD_US: f64 = 5000.0;
 
 fn spec(q: &str) -> SimSpec {
     q.parse().unwrap_or_else(|e| panic!("{q}: {e}"))
@@ -64,4 +69,52 @@ fn a_link_within_the_bound_and_a_stalled_host_ride_through() {
 fn the_summary_tells_the_round_trip() {
     let d = rig::Deployment { report: rig::RunReport { max_round_trip_us: 12_345.0, ..Default::default() }, log_records: 0, live: None };
     assert!(rig::summary(&d).iter().any(|l| l.contains("command round trip max 12.3 ms")), "{:?}", rig::summary(&d));
+}
+
+/// Runs the LQR for 3 s with `cfg` on a rig whose own thread stalls
+/// (`rig_stall`), and the host's too if `host_also` (the whole machine).
+fn with_rig_stall(at_s: f64, length_s: f64, host_also: bool, cfg: &HostConfig) -> SimOutcome {
+    let mut s = SimSpec::new();
+    s.rig_stalls.push(Stall { at_s, length_s });
+    if host_also {
+        s.stalls.push(Stall { at_s, length_s });
+    }
+    let mut policy = lqr();
+    run_sim(&s, policy.as_mut(), cfg, &AtomicBool::new(false))
+}
+
+#[test]
+fn a_stalled_virtual_rig_adds_nothing_to_the_round_trip() {
+    // The rig's thread (or the whole machine) descheduled for 4-100 ms at every phase of the cycle.
+    // The virtual rig's sample clock stands still through its stall, so no command is seen
+    // latched later than the tick after its sample came: a round trip of at most two periods
+    // (a rig time read from the wall clock would count the stall). With the default bound (20 ms)
+    // a stall the sensor timeout cannot ride out is that stop's; with the real-time tests'
+    // tolerant timeouts (100 periods, a bound of 505 ms) every one rides through.
+    for length_s in [0.004, 0.008, 0.012, 0.03, 0.1] {
+        for phase in 0..5 {
+            let at_s = 1.0 + 0.001 * phase as f64;
+            for host_also in [false, true] {
+                let what = format!("{} ms stall of the {} at {at_s} s", length_s * 1e3, if host_also { "machine" } else { "rig" });
+                let o = with_rig_stall(at_s, length_s, host_also, &HostConfig::new(3.0));
+                match o.report.reason() {
+                    StopReason::Completed | StopReason::SensorTimeout { .. } | StopReason::DeadlineMisses { .. } => {}
+                    r => panic!("{what}, default bounds: {r}"),
+                }
+                assert!(o.report.max_round_trip_us <= 2.0 * PERIOD_US, "{what}, default bounds: round trip {} us", o.report.max_round_trip_us);
+                let o = with_rig_stall(at_s, length_s, host_also, &tolerant(3.0));
+                assert_eq!(o.report.reason(), &StopReason::Completed, "{what}, tolerant bounds: {}", o.report.reason());
+                assert!(o.report.max_round_trip_us <= 2.0 * PERIOD_US, "{what}, tolerant bounds: round trip {} us", o.report.max_round_trip_us);
+                assert!(o.rig.stalls >= u64::from(length_s > 0.01), "{what}: the rig paused its clock");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_rig_stall_is_a_sim_spec_key() {
+    let s = spec("rig_stall=1.0,0.03&rig_stall=2,0.1");
+    assert_eq!(s.rig_stalls, vec![Stall { at_s: 1.0, length_s: 0.03 }, Stall { at_s: 2.0, length_s: 0.1 }]);
+    let e = "rig_stall=1.0,-1".parse::<SimSpec>().unwrap_err().to_string();
+    assert!(e.contains("rig_stall length") && e.contains("[0, 60]"), "{e}");
 }

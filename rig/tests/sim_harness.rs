@@ -1,5 +1,6 @@
 //! The simulation harness: from one seed, a fault schedule (the virtual
-//! rig's faults, the link's, host stalls of 0.1-50 ms, late and failing
+//! rig's faults, the link's, host stalls and stalls of the virtual rig of
+//! 0.1-50 ms, late and failing
 //! policy answers, Ctrl-C at a random cycle); host and virtual rig run it
 //! in virtual time and every cycle is checked against the invariants:
 //!
@@ -101,6 +102,12 @@ fn draw_with(seed: u64, attack_p: f64) -> Schedule {
     let n_stalls = (u(14) * 4.0) as usize;
     for i in 0..n_stalls {
         spec.stalls.push(Stall { at_s: seconds * u(20 + i as u64), length_s: 1e-4 + 0.05 * u(30 + i as u64) });
+    }
+    // The virtual rig's own stalls (its thread descheduled, in a quarter of the seeds): drawn
+    // from keys of their own, so that every other draw of a seed stays what it was.
+    let n_rig_stalls = if u(100) < 0.25 { 1 + (u(101) * 3.0) as usize } else { 0 };
+    for i in 0..n_rig_stalls {
+        spec.rig_stalls.push(Stall { at_s: seconds * u(102 + i as u64), length_s: 1e-4 + 0.05 * u(110 + i as u64) });
     }
     let n = (seconds / 0.005) as u64;
     let slow_calls = (0..(u(40) * 5.0) as u64).map(|i| ((u(41 + i) * n as f64) as u64, 0.006 * u(50 + i))).collect();
@@ -316,8 +323,9 @@ fn check_reason(reason: &StopReason, s: &Schedule, cycles: &[&Record], cfg: &Hos
         StopReason::PolicyFailed { .. } if s.nan_from.is_none() => Err("policy failure without a failing policy".into()),
         StopReason::UserStop if s.ctrl_c_at.is_none() => Err("user stop without Ctrl-C".into()),
         StopReason::Completed if last.t_s + 1e-9 < s.seconds - 0.005 => Err(format!("completed early at {}", last.t_s)),
-        // The host's own stalls and slow answers are the deadline check's: only the link (or the
-        // rig's frames) delaying or losing frames may stop a run on its command round trip.
+        // The host's own stalls and slow answers are the deadline check's, and a stall of the
+        // virtual rig pauses its sample clock: only the link (or the rig's frames) delaying or
+        // losing frames may stop a run on its command round trip.
         StopReason::CommandRoundTrip { .. } if !can_delay_commands(s) => Err(format!("{reason} with no link fault that delays or loses frames")),
         _ => Ok(()),
     }
@@ -351,7 +359,7 @@ fn check_rig_side(rig: &rig::EpisodeRecord, last: &Record, recs: &[Record]) -> R
 }
 
 /// Whether the schedule has a fault that can delay a command, or the echo
-/// of one, on the link (a host stall or a slow policy cannot).
+/// of one, on the link (a host or rig stall, or a slow policy, cannot).
 fn can_delay_commands(s: &Schedule) -> bool {
     let (f, l) = (&s.spec.rig.faults, &s.spec.link);
     f.loss_probability > 0.0 || f.jitter_s > 0.0 || f.delay_s > 0.0 || f.disconnect_at_s.is_some() || f.silence_at_s.is_some()
@@ -365,7 +373,7 @@ fn can_starve(s: &Schedule) -> bool {
     let (f, l) = (&s.spec.rig.faults, &s.spec.link);
     f.disconnect_at_s.is_some() || f.silence_at_s.is_some() || f.malformed_at_s.is_some() || f.loss_probability > 0.0 || f.jitter_s > 0.0
         || l.loss_probability > 0.0 || l.corrupt_probability > 0.0 || l.cut.is_some() || l.jitter_s > 0.0 || !s.spec.stalls.is_empty()
-        || !s.slow_calls.is_empty()
+        || !s.spec.rig_stalls.is_empty() || !s.slow_calls.is_empty()
 }
 
 /// The session's invariants: only the host's commands latched, none

@@ -12,7 +12,9 @@ use super::attacker::Attack;
 use super::config::VirtualRigConfig;
 use super::net::LinkFaults;
 
-/// A stall of the host: its waits that reach `at` return only at `at + length`.
+/// A stall of the host (its waits that reach `at` return only at
+/// `at + length`), or of the virtual rig (its wakes that fall in the stall
+/// happen at its end): a thread descheduled by a busy machine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stall {
     pub at_s: f64,
@@ -25,6 +27,10 @@ pub struct SimSpec {
     pub rig: VirtualRigConfig,
     pub link: LinkFaults,
     pub stalls: Vec<Stall>,
+    /// Stalls of the virtual rig's own thread (`rig_stall=AT,SECONDS`): a
+    /// real-time virtual rig on a loaded machine, which pauses its
+    /// simulated time through them (a rig's firmware does not stall).
+    pub rig_stalls: Vec<Stall>,
     /// The host's security (`None`: the rig's, `rig.security`).
     pub host_security: Option<Security>,
     /// A third party on the link (the harness's attacker).
@@ -39,7 +45,7 @@ impl SimSpec {
         rig.realtime_priority = 0;
         rig.idle_timeout_s = Some(60.0);
         rig.security = Security::Signed(Key::for_simulation(0));
-        SimSpec { rig, link: LinkFaults::default(), stalls: Vec::new(), host_security: None, attacks: Vec::new() }
+        SimSpec { rig, link: LinkFaults::default(), stalls: Vec::new(), rig_stalls: Vec::new(), host_security: None, attacks: Vec::new() }
     }
 }
 
@@ -71,7 +77,8 @@ impl std::str::FromStr for SimSpec {
     /// `jitter`, `spike_at`, `spike_rad`, `disconnect_at`, `silence_at`,
     /// `malformed_at`, `lift_at`), `unsigned=1`, the link's (`link_loss`,
     /// `link_duplicate`, `link_corrupt`, `link_delay`, `link_jitter`,
-    /// `link_cut=AT,SECONDS`) and host stalls (`stall=AT,SECONDS`, repeatable).
+    /// `link_cut=AT,SECONDS`), host stalls (`stall=AT,SECONDS`, repeatable)
+    /// and stalls of the virtual rig (`rig_stall=AT,SECONDS`, repeatable).
     fn from_str(s: &str) -> Result<SimSpec> {
         let mut spec = SimSpec::new();
         let mut initial = None;
@@ -115,15 +122,16 @@ impl std::str::FromStr for SimSpec {
                 "link_corrupt" => spec.link.corrupt_probability = num(k, v)?,
                 "link_delay" => spec.link.delay_s = num(k, v)?,
                 "link_jitter" => spec.link.jitter_s = num(k, v)?,
-                "link_cut" | "stall" => {
+                "link_cut" | "stall" | "rig_stall" => {
                     let p = nums(k, v)?;
                     let [a, d] = p[..] else { return Err(Error::config(format!("{k}={v}"), "expected AT,SECONDS")) };
-                    if k == "stall" {
-                        within("stall at", a, 0.0, MAX_SECONDS, "s")?;
-                        within("stall length", d, 0.0, 60.0, "s")?;
-                        spec.stalls.push(Stall { at_s: a, length_s: d });
-                    } else {
+                    if k == "link_cut" {
                         spec.link.cut = Some((a, d));
+                    } else {
+                        within(&format!("{k} at"), a, 0.0, MAX_SECONDS, "s")?;
+                        within(&format!("{k} length"), d, 0.0, 60.0, "s")?;
+                        let list = if k == "stall" { &mut spec.stalls } else { &mut spec.rig_stalls };
+                        list.push(Stall { at_s: a, length_s: d });
                     }
                 }
                 _ => return Err(Error::config(k, "unknown key of a sim:// rig")),

@@ -9,6 +9,8 @@
 //! busy machine changes nothing (no real time is read), and one seed
 //! replays one run exactly. Host stalls are scheduled: a wait that reaches
 //! a stall's start returns only at its end, as a descheduled thread does.
+//! So are the virtual rig's: a wake that falls in one happens at its end,
+//! as the real-time virtual rig's thread wakes on a loaded machine.
 //!
 //! `sim://?KEY=VALUE&...` ([`SimSpec`]) opens one from a rig address, so
 //! `cartpend.RigEnv("sim://?initial=0,0,0.05,0&assist=0.5")` and
@@ -44,12 +46,14 @@ impl Clock for TimeView {
     }
 }
 
-/// The rig, its end of the link and the host's stall schedule.
+/// The rig, its end of the link and the host's and the rig's stall schedules.
 pub struct World {
     pub rig: RigMachine,
     rig_link: Link,
     net: Arc<Mutex<Net>>,
     stalls: Vec<Stall>,
+    /// The rig's stalls, by start.
+    rig_stalls: Vec<Stall>,
     /// The rig machine's first error (it then stops).
     pub error: Option<Error>,
     /// Sum of the host stalls taken, s.
@@ -65,9 +69,9 @@ impl World {
             if self.rig.finished() || self.error.is_some() {
                 break;
             }
-            let w = self.rig.next_wake(now);
-            let attack = self.attacker.as_ref().and_then(|a| a.next_at()).filter(|t| *t <= w.at);
-            let next = attack.unwrap_or(w.at);
+            let wake_at = self.rig_wake_at(now);
+            let attack = self.attacker.as_ref().and_then(|a| a.next_at()).filter(|t| *t <= wake_at);
+            let next = attack.unwrap_or(wake_at);
             if next > target {
                 break;
             }
@@ -100,9 +104,22 @@ impl World {
         t
     }
 
+    /// When the rig machine runs next: when it asks to, or, if that falls
+    /// in one of its stalls, at the stall's end.
+    fn rig_wake_at(&self, now: Duration) -> Duration {
+        let mut at = self.rig.next_wake(now).at;
+        for s in &self.rig_stalls {
+            let (start, end) = (Duration::from_secs_f64(s.at_s), Duration::from_secs_f64(s.at_s + s.length_s));
+            if at >= start && at < end {
+                at = end;
+            }
+        }
+        at
+    }
+
     /// The next time something can arrive at the host: a datagram in flight or a rig wake.
     fn next_event(&self, now: Duration) -> Duration {
-        let rig = if self.rig.finished() { Duration::MAX } else { self.rig.next_wake(now).at };
+        let rig = if self.rig.finished() { Duration::MAX } else { self.rig_wake_at(now) };
         let rig = self.attacker.as_ref().and_then(|a| a.next_at()).map_or(rig, |a| a.min(rig));
         lock(&self.net).next_arrival(Side::Host).map_or(rig, |a| a.min(rig))
     }
@@ -180,12 +197,14 @@ impl Sim {
         let rig_link = Link::secured(end(Side::Rig), view, spec.rig.security.clone(), Role::Rig);
         let mut stalls = spec.stalls.clone();
         stalls.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        let mut rig_stalls = spec.rig_stalls.clone();
+        rig_stalls.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
         let attacker = match (spec.attacks.is_empty(), spec.rig.security.key()) {
             (false, Some(k)) => Some(Attacker::new(&spec.attacks, k.clone(), spec.rig.seed)),
             (false, None) => Some(Attacker::new(&spec.attacks, crate::link::key::Key::for_simulation(0), spec.rig.seed)),
             (true, _) => None,
         };
-        let world = World { rig, rig_link, net: net.clone(), stalls, error: None, stalled_s: 0.0, attacker };
+        let world = World { rig, rig_link, net: net.clone(), stalls, rig_stalls, error: None, stalled_s: 0.0, attacker };
         let clock = Arc::new(SimClock { time: time.clone(), world: Arc::new(Mutex::new(world)) });
         let host_security = spec.host_security.clone().unwrap_or_else(|| spec.rig.security.clone());
         let host_link = Link::secured(end(Side::Host), clock.clone(), host_security, Role::Host);
