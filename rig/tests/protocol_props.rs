@@ -117,3 +117,66 @@ proptest! {
         prop_assert_eq!(out, good);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    /// docs/rig-protocol.md: "A datagram that is not exactly one valid frame
+    /// is dropped whole." Two frames, or one with bytes before or after it,
+    /// are no frame (a stream decoder takes the frames out of them).
+    #[test]
+    fn a_datagram_is_exactly_one_frame_or_none(f in frame(), g in frame(), extra in proptest::collection::vec(any::<u8>(), 1..8)) {
+        let (a, b) = (encode_frame(&f).as_slice().to_vec(), encode_frame(&g).as_slice().to_vec());
+        let mut d = Decoder::new();
+        prop_assert_eq!(d.datagram(&a).map(|r| r.frame), Some(f));
+        let two = [a.clone(), b.clone()].concat();
+        let after = [a.clone(), extra.clone()].concat();
+        let before = [extra.clone(), a.clone()].concat();
+        for (what, bytes) in [("two frames", &two), ("bytes after", &after), ("bytes before", &before), ("truncated", &a[..a.len() - 1].to_vec())] {
+            let bad = d.bad_frames;
+            prop_assert!(d.datagram(bytes).is_none(), "{} decoded", what);
+            prop_assert_eq!(d.bad_frames, bad + 1, "{} counted as one bad frame", what);
+        }
+    }
+}
+
+/// Datagrams handed over one per read, or the same bytes as a byte stream.
+struct Datagrams {
+    queue: std::collections::VecDeque<Vec<u8>>,
+    datagram: bool,
+}
+
+impl Transport for Datagrams {
+    fn send(&mut self, _bytes: &[u8]) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn try_recv(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        Ok(self.queue.pop_front().map_or(0, |d| {
+            buf[..d.len()].copy_from_slice(&d);
+            d.len()
+        }))
+    }
+    fn is_datagram(&self) -> bool {
+        self.datagram
+    }
+    fn describe(&self) -> String {
+        "test datagrams".into()
+    }
+}
+
+#[test]
+fn a_link_drops_a_datagram_carrying_two_frames_and_a_stream_keeps_both() {
+    let frame = |seq| Frame { seq, time_us: 5000 * seq as u64, msg: Message::Heartbeat };
+    let (a, b, c) = (encode_frame(&frame(1)).as_slice().to_vec(), encode_frame(&frame(2)).as_slice().to_vec(), encode_frame(&frame(3)).as_slice().to_vec());
+    let poll = |datagram: bool| {
+        let queue = [[a.clone(), b.clone()].concat(), c.clone()].into_iter().collect();
+        let mut link = Link::new(Box::new(Datagrams { queue, datagram }));
+        let mut out = Vec::new();
+        link.poll(&mut out).unwrap();
+        (out.iter().map(|f| f.seq).collect::<Vec<_>>(), link.decoder.bad_frames)
+    };
+    // UDP: the two-frame datagram is dropped whole, the next one is read.
+    assert_eq!(poll(true), (vec![3], 1));
+    // Serial: frames back to back in the stream, all three read.
+    assert_eq!(poll(false), (vec![1, 2, 3], 0));
+}

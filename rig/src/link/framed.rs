@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crate::link::clock::{Clock, RealClock};
-use crate::link::frames::{encode_sealed, Decoder, Frame, FrameBytes, Message, Refusal, PROTOCOL_VERSION};
+use crate::link::frames::{encode_sealed, Decoder, Frame, FrameBytes, Message, Received, Refusal, PROTOCOL_VERSION};
 use crate::link::guard::{Guard, Role, Security, Source, Verdict};
 use crate::link::transport::Transport;
 
@@ -80,25 +80,34 @@ impl Link {
             if n == 0 {
                 break;
             }
-            if self.transport.is_datagram() {
-                self.decoder.clear();
-            }
             let source = self.transport.source();
+            if self.transport.is_datagram() {
+                // Exactly one frame per datagram, or none (docs/rig-protocol.md).
+                if let Some(r) = self.decoder.datagram(&self.buf[..n]) {
+                    self.admit(r, source, out);
+                }
+                continue;
+            }
             self.decoder.push(&self.buf[..n]);
             while let Some(r) = self.decoder.next_received() {
-                match self.guard.admit(&r, source) {
-                    Verdict::Accept => {
-                        if self.guard.role() == Role::Rig && self.guard.holder() == Some(source) {
-                            self.transport.set_peer(source);
-                        }
-                        out.push(r.frame);
-                    }
-                    Verdict::Drop => {}
-                    Verdict::Refuse(why) => self.refuse(why, source),
-                }
+                self.admit(r, source, out);
             }
         }
         Ok(())
+    }
+
+    /// A decoded frame past the guard: into `out`, dropped, or refused.
+    fn admit(&mut self, r: Received, source: Source, out: &mut Vec<Frame>) {
+        match self.guard.admit(&r, source) {
+            Verdict::Accept => {
+                if self.guard.role() == Role::Rig && self.guard.holder() == Some(source) {
+                    self.transport.set_peer(source);
+                }
+                out.push(r.frame);
+            }
+            Verdict::Drop => {}
+            Verdict::Refuse(why) => self.refuse(why, source),
+        }
     }
 
     /// Tells `source` why the rig refuses it (at most every `REFUSAL_EVERY`).

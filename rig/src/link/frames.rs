@@ -579,11 +579,27 @@ impl Decoder {
         self.buf.extend_from_slice(bytes);
     }
 
-    /// Drops everything buffered (a datagram transport calls this between
-    /// datagrams, so that a truncated datagram cannot spoil the next one).
+    /// Drops everything buffered.
     pub fn clear(&mut self) {
         self.skipped_bytes += self.buf.len() as u64;
         self.buf.clear();
+    }
+
+    /// One datagram: its frame if it is exactly one valid frame, else
+    /// nothing, the datagram dropped whole and counted as one bad frame
+    /// (docs/rig-protocol.md: two frames in one datagram, a frame with
+    /// bytes before or after it, or a truncated one, is no frame; a stream
+    /// decoder would take the frames out of it).
+    pub fn datagram(&mut self, bytes: &[u8]) -> Option<Received> {
+        match decode_sealed(bytes, self.key.as_ref()) {
+            Ok((r, n)) if n == bytes.len() => return Some(r),
+            Ok(_) => {}
+            Err(DecodeError::BadVersion(v)) => self.other_version = Some(v),
+            Err(_) => {}
+        }
+        self.bad_frames += 1;
+        self.skipped_bytes += bytes.len() as u64;
+        None
     }
 
     /// Bytes waiting for the rest of a frame.
