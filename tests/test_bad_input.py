@@ -259,6 +259,36 @@ def test_profile_check_names_the_file_that_failed(tmp_path, capsys):
     assert str(bad) in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("edit, message", [
+    (("soft_limit_m = 0.5", "soft_limit_m = 50.0"), "effects.soft_limit.soft_limit_m: must be a finite number in (0, 0.77]"),
+    (("soft_limit_m = 0.5", "soft_limit_m = 0.0"), "effects.soft_limit.soft_limit_m: must be a finite number in (0, 0.77]"),
+    (None, "must have saturation on"),  # an empty file: every effect off
+])
+def test_profile_check_refuses_what_deploy_refuses(tmp_path, capsys, edit, message):
+    """Issue 34: `profile check` said "ok" to a soft limit of 50 m or 0 and to an empty file, which
+    `cartpend deploy` then refused; both now call the rig crate's one check."""
+    import cartpend
+    from cartpend.cli import main as cli_main
+
+    path = tmp_path / "p.toml"
+    text = cartpend.Profile.builtin("report-rig").to_toml()
+    if edit is not None:
+        assert edit[0] in text
+        text = text.replace(edit[0], edit[1])
+    path.write_text(text if edit is not None else "")
+    assert cli_main(["profile", "check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "a rig deployment refuses it" in err and message in err, err
+    import subprocess
+
+    from cartpend.cli._forward import find_tool
+
+    deploy = subprocess.run([find_tool("cartpend-rig"), "deploy", "--rig", "sim://", "--profile", str(path), "--seconds", "0.1",
+                             "--status-every", "0", "--log", str(tmp_path / "r.log")], capture_output=True, text=True, timeout=120)
+    assert deploy.returncode != 0 and message in deploy.stderr, deploy.stderr
+    assert cli_main(["profile", "check", "report-rig", "report-identified"]) == 0
+
+
 def test_an_option_before_the_command_is_named(capsys):
     from cartpend.cli import main as cli_main
 

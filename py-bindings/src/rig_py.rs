@@ -473,7 +473,7 @@ impl PyRigSession {
         let profile = profile.map_or_else(Profile::report_rig, |p| p.inner.clone());
         // The host's model is the profile's nominal values, never a draw of its
         // `[randomize]` table (as `cartpend deploy`).
-        let model = rig::rig_model(&profile).map_err(to_py)?;
+        let model = rig::deployable_model(&profile).map_err(to_py)?;
         if sensor_timeout_periods == 0 {
             return Err(PyValueError::new_err("sensor_timeout_periods: must be >= 1"));
         }
@@ -567,10 +567,18 @@ fn timer_probe<'py>(py: Python<'py>, seconds: f64, period_s: f64, rt_priority: i
     Ok(out)
 }
 
+/// Refuses `profile` as a deployment would (`rig::deployable_model`), with
+/// the field and its range: what `cartpend profile check` says.
+#[pyfunction]
+fn check_rig_profile(profile: PyRef<'_, PyProfile>) -> PyResult<()> {
+    rig::deployable_model(&profile.inner).map(|_| ()).map_err(to_py)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRigSession>()?;
     m.add_class::<PyMlpPolicy>()?;
     m.add_function(wrap_pyfunction!(timer_probe, m)?)?;
     m.add_function(wrap_pyfunction!(deploy_policy, m)?)?;
+    m.add_function(wrap_pyfunction!(check_rig_profile, m)?)?;
     Ok(())
 }

@@ -21,7 +21,7 @@ use crate::link::key::default_key_path;
 use crate::log::claim::LogClaim;
 use crate::live::server::{LiveOptions, LiveServer, LiveStats};
 use crate::log::output::check_log_target;
-use crate::model::{load_profile, rig_model};
+use crate::model::{deployable_model, load_profile};
 use crate::policy::interface::Policy;
 use crate::startup::config::{Homing, StartupConfig};
 
@@ -116,7 +116,7 @@ fn run_inputs(opts: &DeployOptions) -> Vec<PathBuf> {
 /// stages, live status). `stop` ends the run safely when set (Ctrl-C).
 pub fn deploy(opts: &DeployOptions, mut policy: Box<dyn Policy>, stop: Arc<AtomicBool>, say: &(dyn Fn(&str) + Sync)) -> Result<Deployment> {
     let profile = load_profile(&opts.profile)?;
-    let model = rig_model(&profile)?;
+    let model = deployable_model(&profile)?;
     let cfg = host_config(opts, &model);
     cfg.validate(&model)?;
     check_range(policy.operating_range_rad())?;

@@ -80,7 +80,7 @@ pub use crate::log::truth::{read_truth, truth_csv, TruthRow, TRUTH_HEADER};
 pub use crate::log::file::{encode_log, log_header_bytes, parse_log, read_log, LogContents, Meta};
 pub use crate::log::record::{flags, Record, RECORD_LEN};
 pub use crate::log::writer::{LogWriter, FLUSH_INTERVAL, RESERVE_AHEAD};
-pub use crate::model::{host_soft_limit_m, load_profile, rig_model};
+pub use crate::model::{deployable_model, host_soft_limit_m, load_profile, rig_model};
 pub use crate::policy::controllers::{policy_by_name, ControllerPolicy, LQR_RANGE_RAD};
 pub use crate::policy::interface::Policy;
 pub use crate::policy::mlp::MlpPolicy;

@@ -6,6 +6,7 @@
 use env_core::{Model, Profile};
 
 use crate::check::above;
+use crate::convert::{AmpCoding, Calibration, RawToObservation};
 use crate::error::Result;
 
 /// Loads a profile by built-in name or by path: env-core's one rule
@@ -48,4 +49,19 @@ pub fn check_model(model: &Model) -> Result<()> {
     }
     above("profile rig.control_period_s", model.period_s, 0.0, 1.0, "s")?;
     Ok(())
+}
+
+/// The host's model of `profile` after every check a deployment makes of a
+/// profile before anything moves: its nominal model, its limits
+/// ([`check_model`]), the amplifier's set-point coding (saturation on) and
+/// the sensors' conversion. `cartpend-rig deploy`, `RigEnv` and `cartpend
+/// profile check` all call it, so a profile the check passes is one a
+/// deployment takes (the check said "ok" to a soft limit of 50 m, or 0,
+/// and to an empty file, which deploy then refused).
+pub fn deployable_model(profile: &Profile) -> Result<Model> {
+    let model = rig_model(profile)?;
+    check_model(&model)?;
+    AmpCoding::from_model(&model)?;
+    RawToObservation::new(&model, Calibration::default())?;
+    Ok(model)
 }

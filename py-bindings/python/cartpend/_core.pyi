@@ -251,6 +251,7 @@ def deploy_policy(
     """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report.
     `live`: stream the run to Foxglove from a WebSocket server at this ADDR:PORT."""
 
+def check_rig_profile(profile: Profile) -> None: ...
 def timer_probe(seconds: float, period_s: float = 0.005, rt_priority: int = 80) -> dict[str, Any]:
     """A bare loop's period error on this machine (the peer of the loop's figures)."""
 

@@ -25,8 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     lst.set_defaults(_action=_list)
     check = sub.add_parser(
         "check",
-        help="validate profile files; exit status 2 on the first error",
-        description="Validate profile files (ranges, unknown keys, cross-field rules).",
+        help="validate profile files as a rig deployment does; exit status 2 on the first error",
+        description="Validate profile files (ranges, unknown keys, cross-field rules) and refuse what "
+        "`cartpend deploy` refuses (a soft limit off the rail, no amplifier saturation).",
     )
     check.add_argument("paths", nargs="+", metavar="NAME_OR_PATH")
     check.set_defaults(_action=_check)
@@ -53,10 +54,16 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from cartpend import _core
+
     for path in args.paths:
         try:
             p = cartpend.load_profile(path)
         except (ValueError, TypeError) as e:
             raise type(e)(f"{path}: {e}") from None
+        try:
+            _core.check_rig_profile(p)  # the rig crate's own check: deploy's, not a copy of it
+        except ValueError as e:
+            raise ValueError(f"{path}: a valid profile, but a rig deployment refuses it: {e}") from None
         print(f"{path}: ok ({p.actuation}; on: {', '.join(p.effects_on())})")
     return 0
