@@ -145,11 +145,27 @@ class Row:
     def success_rate(self) -> float:
         return self.successes / self.runs if self.runs else 0.0
 
+    def figure(self, task: str) -> float | None:
+        """The task's figure (`figure_key`); None when no run succeeded."""
+        return getattr(self, figure_key(task))
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["success_rate"] = self.success_rate
         d["ci95"] = list(self.ci95)
         return d
+
+
+def figure_key(task: str) -> str:
+    """The task's figure, the one number that ranks rows after success: Track's rms x - x_ref (m),
+    every other task's rms theta (rad). Why one place: selection, early stopping, the sweep's
+    worst seed and the table all rank by it, and must agree on which it is."""
+    return "track_rms_m" if task == "track" else "rms_theta_rad"
+
+
+def figure_of(task: str, row: dict) -> float | None:
+    """The task's figure in a row's dict (`Row.to_dict`, a selection record, a sweep's peer)."""
+    return row.get(figure_key(task))
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:

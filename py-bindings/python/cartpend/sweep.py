@@ -297,8 +297,8 @@ class SeedResult:
         return self.row["successes"] / self.row["runs"]
 
     def figure(self, task: str) -> float | None:
-        """The task's figure: Track's tracking error, else rms theta (None: no run succeeded)."""
-        return self.row.get("track_rms_m") if task == "track" else self.row.get("rms_theta_rad")
+        """The task's figure (`evaluate.figure_key`; None: no run succeeded)."""
+        return ev.figure_of(task, self.row)
 
 
 def read_seed(spec: SweepSpec, record: dict) -> SeedResult | None:

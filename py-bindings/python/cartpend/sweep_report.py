@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cartpend import evaluate as ev
+
 #: What the figure column means, per task.
 FIGURE = {"balance": "rms theta rad", "track": "rms x - x_ref m", "swingup": "rms theta rad (after the catch)"}
 
@@ -43,7 +45,7 @@ def _peer(row: dict, figure_key: str) -> str:
 
 
 def _row_line(r: dict) -> str:
-    figure_key = "track_rms_m" if r["task"] == "track" else "rms_theta_rad"
+    figure_key = ev.figure_key(r["task"])
     w = r["worst_seed"]
     worst = "-" if w is None else f"seed {w['seed']}: {w['successes']}/{w['runs']}, {_fmt(w['figure'])}"
     walls = r["wall_s"]
@@ -81,8 +83,7 @@ def markdown(results: dict) -> str:
 def figure_ratios(row: dict) -> np.ndarray | None:
     """Each seed's figure over the designed controller's in the same runs (lower is better; inf for a
     seed that balanced no run), or None when the row has no peer figure to compare with."""
-    key = "track_rms_m" if row["task"] == "track" else "rms_theta_rad"
-    peer = (row.get("peer") or {}).get(key)
+    peer = ev.figure_of(row["task"], row.get("peer") or {})
     if not row["per_seed"] or peer is None or not math.isfinite(peer) or peer <= 0:
         return None
     return np.array([[s["figure"] / peer if s["figure"] is not None and math.isfinite(s["figure"]) else math.inf]

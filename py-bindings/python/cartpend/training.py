@@ -261,13 +261,13 @@ def live_policy(model, vecnorm, spec: TrainSpec, path: Path) -> policy_mod.Polic
     return policy_mod.Policy(path, _meta(spec, model.num_timesteps), model, norm)
 
 
-def _score(row: ev.Row) -> tuple:
-    """Higher is better: success first, then the task's figure (Track: its tracking error, else rms theta)."""
-    figure = row.track_rms_m if row.track_rms_m is not None else row.rms_theta_rad
+def _score(task: str, row: ev.Row) -> tuple:
+    """Higher is better: success first, then the task's figure (`evaluate.figure_key`)."""
+    figure = row.figure(task)
     return (row.success_rate, -(figure if figure is not None else math.inf), row.mean_time_upright_s)
 
 
-def _meets(evaluation: dict, figure_max: float | None) -> bool:
+def _meets(task: str, evaluation: dict, figure_max: float | None) -> bool:
     """Whether one selection evaluation counts toward early stopping: every start balanced and,
     when the recipe asks (`eval.stop_figure_max`), the task's figure within it. Why the figure:
     a Track policy balances every start long before it follows the reference (0.12 m rms at the
@@ -276,8 +276,7 @@ def _meets(evaluation: dict, figure_max: float | None) -> bool:
         return False
     if figure_max is None:
         return True
-    track = evaluation.get("track_rms_m")
-    figure = track if track is not None else evaluation.get("rms_theta_rad")
+    figure = ev.figure_of(task, evaluation)
     return figure is not None and figure <= figure_max
 
 
@@ -334,7 +333,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             figure_max = recipe.eval.get("stop_figure_max")
             streak = 0
             for h in reversed(self.history):
-                if not _meets(h, figure_max):
+                if not _meets(recipe.task, h, figure_max):
                     break
                 streak += 1
             if k and streak >= k:
@@ -350,7 +349,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             row, _runs = ev.evaluate_actor(PolicyActor(pol), protocol, profile=rig)
             record = {"steps": int(self.model.num_timesteps), **row.to_dict(), **_learner_state(self.model)}
             self.history.append(record)
-            score = _score(row)
+            score = _score(recipe.task, row)
             tag = ""
             if self.best is None or score > self.best:
                 self.best = score
