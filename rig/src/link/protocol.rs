@@ -40,7 +40,12 @@ pub fn select_fresh(got: &[(Frame, Duration)], last_seq: Option<u32>) -> Vec<(Se
             _ => None,
         })
         .collect();
-    fresh.sort_by_key(|(_, seq, _, _)| *seq);
+    // Sample order is distance past a reference, not the raw number: across
+    // the wrap, u32::MAX was sampled before 0. With no frame acted on yet the
+    // reference is half the range behind the first frame received.
+    if let Some(base) = last_seq.or_else(|| fresh.first().map(|f| f.1.wrapping_sub(u32::MAX / 2))) {
+        fresh.sort_by_key(|(_, seq, _, _)| seq.wrapping_sub(base));
+    }
     fresh.dedup_by_key(|(_, seq, _, _)| *seq);
     fresh
 }
@@ -60,4 +65,45 @@ pub const REORDER_WINDOW: u32 = 1000;
 pub fn is_older(seq: u32, latched: u32) -> bool {
     let d = latched.wrapping_sub(seq);
     latched != 0 && d != 0 && d <= REORDER_WINDOW
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::frames::FaultCode;
+
+    fn sensor(seq: u32) -> (Frame, Duration) {
+        let s = SensorFrame {
+            encoder_counts: seq as i32,
+            adc_angle_code: 0,
+            amp_readback_code: 0,
+            latched_set_point_code: 0,
+            command_seq: 0,
+            status: 0,
+            fault: FaultCode::None,
+        };
+        (Frame { seq, time_us: 0, msg: Message::Sensor(s) }, Duration::ZERO)
+    }
+
+    fn seqs(got: &[(Frame, Duration)], last: Option<u32>) -> Vec<u32> {
+        select_fresh(got, last).iter().map(|f| f.1).collect()
+    }
+
+    #[test]
+    fn fresh_frames_are_in_sample_order_across_the_wrap() {
+        // Received out of order and once twice, straddling u32::MAX -> 0.
+        let got: Vec<_> = [1, u32::MAX, 0, u32::MAX - 1, 0].into_iter().map(sensor).collect();
+        let want = vec![u32::MAX - 1, u32::MAX, 0, 1];
+        assert_eq!(seqs(&got, None), want);
+        assert_eq!(seqs(&got, Some(u32::MAX - 2)), want);
+        // What the host acted on already is not fresh.
+        assert_eq!(seqs(&got, Some(u32::MAX)), vec![0, 1]);
+    }
+
+    #[test]
+    fn fresh_frames_are_in_sample_order_away_from_the_wrap() {
+        let got: Vec<_> = [12, 10, 11, 9].into_iter().map(sensor).collect();
+        assert_eq!(seqs(&got, Some(9)), vec![10, 11, 12]);
+        assert_eq!(seqs(&got, None), vec![9, 10, 11, 12]);
+    }
 }
