@@ -132,7 +132,7 @@ impl std::fmt::Display for StartupError {
             ),
             StartupError::SensorFault(s) => write!(f, "start-up: sensor check failed: {s}"),
             StartupError::Config(s) => write!(f, "start-up: {s}"),
-            StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C)"),
+            StartupError::Stopped => write!(f, "start-up stopped by the user (Ctrl-C or a stop signal: SIGTERM, SIGHUP, SIGQUIT, ...)"),
             StartupError::Link(e) => write!(f, "start-up: link error: {e}"),
         }
     }

@@ -67,7 +67,7 @@ impl fmt::Display for StopReason {
             StopReason::RigFault { code, status } => {
                 write!(f, "stopped: the rig reports fault {code:?} (status 0x{status:04x})")
             }
-            StopReason::UserStop => write!(f, "stopped by the user (Ctrl-C)"),
+            StopReason::UserStop => write!(f, "stopped by the user (Ctrl-C or a stop signal: SIGTERM, SIGHUP, SIGQUIT, ...)"),
             StopReason::PolicyFailed { value } => write!(f, "stopped: the policy returned {value}"),
             StopReason::Link(e) => write!(f, "stopped: link error: {e}"),
             StopReason::LogFailed(e) => write!(f, "stopped: the log cannot be written: {e}"),
