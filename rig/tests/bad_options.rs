@@ -226,3 +226,29 @@ fn every_float_option_refuses_nan_and_inf_and_the_integers_their_bounds() {
     let e = err_of(&["deploy", "--rig", "sim://?encoder_offset=5000000000", "--seconds", "1", "--status-every", "0", "--log", log.to_str().unwrap()]);
     assert!(e.contains("encoder_offset (encoder_offset_counts): must be in"), "{e}");
 }
+
+#[test]
+fn the_virtual_rig_refuses_a_later_episodes_draw_off_the_rail() {
+    // A soft limit drawn in [0.3, 0.95] m, on a 0.77 m half-rail: some
+    // episodes' rigs are ones no deployment takes. Before, only the first
+    // episode's draw was checked, and the others were served.
+    let mut p = Profile::report_rig();
+    p.set_randomize("effects.soft_limit.soft_limit_m", 0.3, 0.95).unwrap();
+    let first_ok = |seed: u64| {
+        let c = VirtualRigConfig { seed, ..VirtualRigConfig::new(p.clone()) };
+        let b = env_core::Batch::new(c.profile.clone(), c.scenario.clone(), 1, seed).unwrap();
+        b.slot(0).model.soft_limit_m <= b.slot(0).model.rail_half_length_m
+    };
+    let seed = (0..100).find(|&s| first_ok(s)).unwrap();
+    let mut c = VirtualRigConfig::new(p.clone());
+    c.seed = seed;
+    let e = rig::RigMachine::new(c.clone()).err().expect("a draw off the rail was served").to_string();
+    assert!(e.contains("soft_limit_m") && e.contains("draw of the profile's [randomize] table"), "{e}");
+    // Serving one episode, only its (good) draw matters.
+    c.max_episodes = Some(1);
+    assert!(rig::RigMachine::new(c).is_ok());
+    // A range inside the rail is served.
+    let mut inside = Profile::report_rig();
+    inside.set_randomize("effects.soft_limit.soft_limit_m", 0.3, 0.5).unwrap();
+    assert!(rig::RigMachine::new(VirtualRigConfig::new(inside)).is_ok());
+}

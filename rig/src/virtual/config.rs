@@ -139,18 +139,59 @@ impl VirtualRigConfig {
         if let Some(t) = self.idle_timeout_s {
             above("idle_timeout (idle_timeout_s)", t, 0.0, MAX_SECONDS, "s")?;
         }
-        let probe = Batch::new(self.profile.clone(), self.scenario.clone(), 1, self.seed)?;
-        let model = probe.slot(0).model;
-        check_initial(probe.state(0).to_array(), &model)?;
-        if model.amp.command_delay_samples < 1 {
-            return Err(Error::Unsupported(
-                "the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
-                 the rig latches a command at the tick after it arrives"
-                    .into(),
-            ));
+        let model = self.episode_batch(0)?.slot(0).model;
+        // Each episode is its own draw of the profile: check the first
+        // DRAWS_CHECKED before serving any (each later one checks itself).
+        for index in 1..self.max_episodes.map_or(DRAWS_CHECKED, |n| u64::from(n).min(DRAWS_CHECKED)) {
+            self.episode_batch(index)?;
         }
-        check_model(&model)?;
-        RawToObservation::new(&model, Default::default())?;
         Ok(model)
+    }
+
+    /// Episode `index`'s seed (its draw of the profile, its start).
+    pub(crate) fn episode_seed(&self, index: u64) -> u64 {
+        self.seed.wrapping_add(index)
+    }
+
+    /// Episode `index`'s simulated rig, refused when its draw of the
+    /// profile's `[randomize]` table (or of its start) leaves a bound the
+    /// rig needs. Why every draw: each episode is a rig of its own, and
+    /// checking only the first served later ones that no deployment would
+    /// accept (issue 34).
+    pub(crate) fn episode_batch(&self, index: u64) -> Result<Batch> {
+        let batch = Batch::new(self.profile.clone(), self.scenario.clone(), 1, self.episode_seed(index))?;
+        match check_draw(&batch) {
+            Ok(()) => Ok(batch),
+            Err(e) if index == 0 => Err(e),
+            Err(e) => Err(in_episode(index, e)),
+        }
+    }
+}
+
+/// How many episodes' draws [`VirtualRigConfig::validate`] checks up front.
+pub const DRAWS_CHECKED: u64 = 256;
+
+/// Every bound the virtual rig needs of one draw's model and start.
+fn check_draw(batch: &Batch) -> Result<()> {
+    let model = batch.slot(0).model;
+    check_initial(batch.state(0).to_array(), &model)?;
+    if model.amp.command_delay_samples < 1 {
+        return Err(Error::Unsupported(
+            "the virtual rig needs the profile's `delay` effect with command_delay_samples >= 1: \
+             the rig latches a command at the tick after it arrives"
+                .into(),
+        ));
+    }
+    check_model(&model)?;
+    RawToObservation::new(&model, Default::default())?;
+    Ok(())
+}
+
+/// `e`, said of episode `index`'s draw (numbered from 1, as the host counts).
+fn in_episode(index: u64, e: Error) -> Error {
+    let whose = format!("episode {}'s draw of the profile's [randomize] table", index + 1);
+    match e {
+        Error::Config { field, message } => Error::Config { field, message: format!("{message} (in {whose})") },
+        other => Error::Unsupported(format!("{whose}: {other}")),
     }
 }

@@ -108,8 +108,7 @@ impl RigMachine {
             }
             return Ok(());
         }
-        let seed = self.config.seed.wrapping_add(self.episodes.len() as u64);
-        let mut e = Box::new(Episode::new(&self.config, seed, now)?);
+        let mut e = Box::new(Episode::new(&self.config, self.episodes.len() as u64, now)?);
         if e.tick(now, link, &self.coding, &self.config)? {
             link.end_session();
             self.episodes.push(e.rec);

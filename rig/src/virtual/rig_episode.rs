@@ -71,8 +71,10 @@ pub(crate) struct Episode {
 }
 
 impl Episode {
-    pub(crate) fn new(config: &VirtualRigConfig, seed: u64, now: Duration) -> Result<Episode> {
-        let batch = Batch::new(config.profile.clone(), config.scenario.clone(), 1, seed)?;
+    /// Episode `index` (from 0) of the virtual rig, on its own draw of the profile.
+    pub(crate) fn new(config: &VirtualRigConfig, index: u64, now: Duration) -> Result<Episode> {
+        let batch = config.episode_batch(index)?;
+        let seed = config.episode_seed(index);
         let model = batch.slot(0).model;
         Ok(Episode {
             batch,
