@@ -542,8 +542,9 @@ fn plausibility_warnings(log: &Log) -> Vec<String> {
     w
 }
 
-/// Pearson correlation, `None` if either series is constant.
-fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+/// Pearson correlation, `None` if either series is (nearly) constant:
+/// the warnings' column checks (plausible.rs) and the data checks here.
+pub(crate) fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     let n = a.len().min(b.len()) as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
     let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);

@@ -16,7 +16,7 @@
 use env_core::effects::kinds;
 use env_core::{Actuation, Model, Profile};
 
-use crate::data::{Log, MAX_ABS_THETA_RAD};
+use crate::data::{correlation, Log, MAX_ABS_THETA_RAD};
 
 /// A command beyond this many times the amplifier's limit is an error: a
 /// unit or scale error (517 A on a 12 A amplifier is x100, a percent or
@@ -179,7 +179,7 @@ pub fn response_correlation(log: &Log, nominal: &Profile) -> Option<f64> {
     }
     let [u, a, alpha, v] = cols;
     let (ru, ra) = (residual(&u, &[&alpha, &v])?, residual(&a, &[&alpha, &v])?);
-    pearson(&ru, &ra)
+    correlation(&ru, &ra)
 }
 
 /// `y` less its least-squares fit on `xs` and a constant.
@@ -190,22 +190,6 @@ fn residual(y: &[f64], xs: &[&Vec<f64>]) -> Option<Vec<f64>> {
     let yv = nalgebra::DVector::from_column_slice(y);
     let beta = design.clone().svd(true, true).solve(&yv, 1e-12).ok()?;
     Some((yv - design * beta).iter().copied().collect())
-}
-
-/// Pearson correlation, `None` if either series is (nearly) constant.
-fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
-    let n = a.len().min(b.len());
-    if n < 2 {
-        return None;
-    }
-    let (ma, mb) = (a.iter().sum::<f64>() / n as f64, b.iter().sum::<f64>() / n as f64);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    (saa > 1e-18 && sbb > 1e-18).then(|| sab / (saa * sbb).sqrt())
 }
 
 #[cfg(test)]
