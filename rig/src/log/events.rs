@@ -10,7 +10,7 @@ use crate::link::frames::{status, FaultCode};
 use crate::log::channels::host_ns;
 use crate::log::file::{LogContents, Meta};
 use crate::log::record::{flags, Record};
-use crate::log::samples::seq_steps;
+use crate::log::samples::{next_seq, prev_seq, seq_steps};
 
 /// `foxglove.Log` levels.
 pub mod level {
@@ -153,16 +153,3 @@ fn end_events(ev: &mut Vec<Event>, log: &LogContents) {
     }
 }
 
-/// The sequence number after `s` (0 is never sent).
-fn next_seq(s: u32) -> u32 {
-    s.checked_add(1).unwrap_or(1)
-}
-
-/// The sequence number before `s` (0 is never sent).
-fn prev_seq(s: u32) -> u32 {
-    if s <= 1 {
-        u32::MAX
-    } else {
-        s - 1
-    }
-}

@@ -57,6 +57,20 @@ pub fn samples_in_order(log: &LogContents) -> Result<Vec<Sample<'_>>> {
     Ok(out)
 }
 
+/// The sequence number after `s` (0 is never sent).
+pub(crate) fn next_seq(s: u32) -> u32 {
+    s.checked_add(1).unwrap_or(1)
+}
+
+/// The sequence number before `s` (0 is never sent).
+pub(crate) fn prev_seq(s: u32) -> u32 {
+    if s <= 1 {
+        u32::MAX
+    } else {
+        s - 1
+    }
+}
+
 /// Steps from sequence number `a` to `b`, signed (a late frame is behind),
 /// across a wrap, where 0 is skipped: `u32::MAX` to 1 is one step.
 pub fn seq_steps(a: u32, b: u32) -> i64 {
