@@ -379,3 +379,20 @@ def test_rig_envs_on_one_log_dir_never_write_over_each_others_logs(tmp_path):
     assert (tmp_path / "episode-0001.log").read_bytes() == b"an earlier run's log"
     for n in (2, 3, 4):
         assert float(_log_meta(str(tmp_path / f"episode-{n:04}.log"))["period_s"]) == 0.005
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"max_misses": 2**40}, "max_misses"),
+    ({"sensor_timeout_periods": -1}, "sensor_timeout_periods"),
+    ({"encoder_zero_counts": 2**70}, "encoder_zero_counts"),
+    ({"rt_priority": 2**40}, "rt_priority"),
+    ({"max_misses": 1.5}, "max_misses"),
+])
+def test_the_deploy_binding_names_the_field_of_an_integer_out_of_its_type(kwargs, field, tmp_path):
+    """Issue 34 (a low left last time): `_core.deploy_policy` called directly raised pyo3's bare
+    OverflowError, naming nothing; the CLI and RigEnv check before calling it, the binding now too."""
+    from cartpend import _core
+
+    with pytest.raises(ValueError, match=rf"^{field}: must be an integer in \["):
+        _core.deploy_policy("sim://", 0.1, str(tmp_path / "x.log"), lambda obs: 0.0, **kwargs)
+    assert not (tmp_path / "x.log").exists()

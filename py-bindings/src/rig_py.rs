@@ -258,7 +258,7 @@ fn timing_items(out: &Bound<'_, PyDict>, r: &RunReport) -> PyResult<()> {
 /// cycle but send that Table 7 controller's commands. `live`: stream the
 /// run to Foxglove from a WebSocket server at this `ADDR:PORT` (`--live`).
 #[pyfunction]
-#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=0, sensor_timeout_periods=3, max_misses=5, rt_priority=80, send_controller=None, key=None, unsigned=false, live=None))]
+#[pyo3(signature = (rig_url, seconds, log_path, policy, name="python-policy", range_rad=0.5, profile="report-rig", status_every_s=0.5, startup=false, homing="switches", encoder_zero_counts=None, sensor_timeout_periods=None, max_misses=None, rt_priority=None, send_controller=None, key=None, unsigned=false, live=None))]
 #[allow(clippy::too_many_arguments)]
 fn deploy_policy<'py>(
     py: Python<'py>,
@@ -272,10 +272,10 @@ fn deploy_policy<'py>(
     status_every_s: f64,
     startup: bool,
     homing: &str,
-    encoder_zero_counts: i64,
-    sensor_timeout_periods: u32,
-    max_misses: u32,
-    rt_priority: i32,
+    encoder_zero_counts: Option<&Bound<'py, PyAny>>,
+    sensor_timeout_periods: Option<&Bound<'py, PyAny>>,
+    max_misses: Option<&Bound<'py, PyAny>>,
+    rt_priority: Option<&Bound<'py, PyAny>>,
     send_controller: Option<&str>,
     key: Option<PathBuf>,
     unsigned: bool,
@@ -287,6 +287,13 @@ fn deploy_policy<'py>(
     if !range_rad.is_finite() || range_rad <= 0.0 {
         return Err(PyValueError::new_err(format!("range_rad: must be > 0, got {range_rad}")));
     }
+    // None: the deployment's default (DeployOptions::new).
+    let defaults = DeployOptions::new(rig_url, seconds, log_path.clone());
+    let encoder_zero_counts = int_field("encoder_zero_counts", encoder_zero_counts, defaults.encoder_zero_counts, i64::MIN, i64::MAX)?;
+    let sensor_timeout_periods =
+        int_field("sensor_timeout_periods", sensor_timeout_periods, defaults.sensor_timeout_periods.into(), 0, u32::MAX.into())? as u32;
+    let max_misses = int_field("max_misses", max_misses, defaults.max_misses.into(), 0, u32::MAX.into())? as u32;
+    let rt_priority = int_field("rt_priority", rt_priority, defaults.rt_priority.into(), i32::MIN.into(), i32::MAX.into())? as i32;
     let stop = Arc::new(AtomicBool::new(false));
     let p = loop_policy(py, policy, name, range_rad, profile, send_controller, &stop)?;
     let mut opts = DeployOptions::new(rig_url, seconds, log_path);
@@ -317,6 +324,19 @@ fn deploy_policy<'py>(
     out.set_item("max_abs_theta_rad", r.max_abs_theta_rad)?;
     out.set_item("summary", summary(&d))?;
     Ok(out)
+}
+
+/// `value` as an integer in [low, high], or a ValueError naming `field`
+/// (pyo3's own conversion raises a bare OverflowError that names nothing).
+/// The type's range only: the deployment's own checks then give the field's.
+fn int_field(field: &str, value: Option<&Bound<'_, PyAny>>, default: i64, low: i64, high: i64) -> PyResult<i64> {
+    let Some(value) = value else { return Ok(default) };
+    let refuse = || PyValueError::new_err(format!("{field}: must be an integer in [{low}, {high}], got {value}"));
+    let n: i128 = value.extract().map_err(|_| refuse())?;
+    if n < i128::from(low) || n > i128::from(high) {
+        return Err(refuse());
+    }
+    Ok(n as i64)
 }
 
 /// Runs [`deploy`] on a thread of its own while this (Python's main) thread

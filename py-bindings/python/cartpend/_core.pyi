@@ -239,17 +239,19 @@ def deploy_policy(
     status_every_s: float = 0.5,
     startup: bool = False,
     homing: str = "switches",
-    encoder_zero_counts: int = 0,
-    sensor_timeout_periods: int = 3,
-    max_misses: int = 5,
-    rt_priority: int = 80,
+    encoder_zero_counts: int | None = None,
+    sensor_timeout_periods: int | None = None,
+    max_misses: int | None = None,
+    rt_priority: int | None = None,
     send_controller: str | None = None,
     key: str | PathLike[str] | None = None,
     unsigned: bool = False,
     live: str | None = None,
 ) -> dict[str, Any]:
     """Runs `policy(obs) -> command` in the Rust 200 Hz loop on a rig; returns the report.
-    `live`: stream the run to Foxglove from a WebSocket server at this ADDR:PORT."""
+    `live`: stream the run to Foxglove from a WebSocket server at this ADDR:PORT. The integer
+    options left None take the deployment's defaults (encoder zero 0, sensor timeout 3 periods,
+    5 misses in a row, real-time priority 80); one outside its type is a ValueError naming it."""
 
 def check_rig_profile(profile: Profile) -> None: ...
 def timer_probe(seconds: float, period_s: float = 0.005, rt_priority: int = 80) -> dict[str, Any]:
