@@ -118,6 +118,8 @@ mod tests {
             param: String::new(),
             value: 0.0,
             gain,
+            in_sample_gain: gain,
+            held_out: true,
             bic_delta: 1.0,
             significant: true,
             evaluations: 0,

@@ -77,6 +77,15 @@ pub const POLISH_GAIN_FRACTION: f64 = 0.5;
 /// or more.
 pub const SCREEN_GAIN_FRACTION: f64 = 0.25;
 
+/// A candidate is cross-validated when its in-sample gain reaches this
+/// share of the naming threshold. Why below the threshold itself: an
+/// effect short of the rule is still listed as seen ([`crate::seen`]) when
+/// its held-out gain reaches this share, and an in-sample gain alone cannot
+/// tell an effect from a candidate that absorbs the model's mismatch (a
+/// pivot's dry friction gained 4-7 % in sample on clean reference-engine
+/// logs, a missed breakaway 9.5-9.7 %).
+pub const CROSS_VALIDATION_SHARE: f64 = 0.5;
+
 /// The cost of `profile` before a candidate is added: its cost over all
 /// samples, how many samples, and whether the experiment splits them.
 #[derive(Debug, Clone, Copy)]
@@ -96,8 +105,13 @@ impl Base {
 #[derive(Debug, Clone, Copy)]
 pub struct Fit {
     pub value: f64,
-    /// Held-out cost (all samples' where the experiment does not split).
+    /// Held-out cost (all samples' where the experiment does not split,
+    /// or where the in-sample gain is already below the naming threshold).
     pub held_out: f64,
+    /// The cost over all samples at the fitted value (in sample).
+    pub in_sample: f64,
+    /// Whether `held_out` was cross-validated (else it is the in-sample cost).
+    pub cross_validated: bool,
     pub evaluations: usize,
     pub at_bound: Option<&'static str>,
 }
@@ -108,8 +122,8 @@ pub struct Fit {
 ///
 /// Every simulation's score is cached, so the three fits share their coarse
 /// grid; and a candidate whose in-sample gain is already below `min_gain`
-/// (a held-out gain is smaller still) skips the cross-validation and is
-/// reported with its in-sample cost.
+/// by more than [`CROSS_VALIDATION_SHARE`] (a held-out gain is smaller
+/// still) skips the cross-validation and is reported with its in-sample cost.
 pub fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, base: Base, min_gain: f64) -> Fit {
     let segments = c.segments();
     let cache: Mutex<HashMap<u64, Option<Score>>> = Mutex::new(HashMap::new());
@@ -131,13 +145,13 @@ pub fn fit_candidate(exp: &dyn Experiment, profile: &Profile, c: &Candidate, bas
     }
     let at_bound = bound_of(c, m_all, &all);
     let evaluations = || cache.lock().unwrap().len();
-    if !base.split || rms_gain(base.cost, m_all.cost, base.samples) < min_gain {
-        return Fit { value: m_all.value, held_out: m_all.cost, evaluations: evaluations(), at_bound };
+    if !base.split || rms_gain(base.cost, m_all.cost, base.samples) < CROSS_VALIDATION_SHARE * min_gain {
+        return Fit { value: m_all.value, held_out: m_all.cost, in_sample: m_all.cost, cross_validated: false, evaluations: evaluations(), at_bound };
     }
     let m_fit = minimize_segments(&|v| cost(v, Samples::Fit), &segments, c.scale, Depth::Grids);
     let m_test = minimize_segments(&|v| cost(v, Samples::Test), &segments, c.scale, Depth::Grids);
     let held_out = cost(m_fit.value, Samples::Test) + cost(m_test.value, Samples::Fit);
-    Fit { value: m_all.value, held_out, evaluations: evaluations(), at_bound }
+    Fit { value: m_all.value, held_out, in_sample: m_all.cost, cross_validated: true, evaluations: evaluations(), at_bound }
 }
 
 /// The in-sample search of [`fit_candidate`]. Each search goes deeper only
@@ -194,8 +208,15 @@ pub struct CandidateResult {
     pub name: String,
     pub param: String,
     pub value: f64,
-    /// Held-out RMS reduction, fraction (negative: worse).
+    /// Held-out RMS reduction, fraction (negative: worse); in sample where
+    /// `held_out` is false.
     pub gain: f64,
+    /// The RMS reduction on all samples at the fitted value, fraction.
+    pub in_sample_gain: f64,
+    /// Whether `gain` was measured on held-out data (cross-validated). A
+    /// candidate whose in-sample gain is below the naming threshold is not
+    /// cross-validated: its held-out gain would be smaller still.
+    pub held_out: bool,
     /// Held-out log-likelihood gain minus k ln n (positive: BIC prefers it).
     pub bic_delta: f64,
     pub significant: bool,
@@ -214,13 +235,18 @@ impl CandidateResult {
     pub fn of(c: &Candidate, fit: &Fit, base: Base, min_gain: f64) -> CandidateResult {
         let gain = rms_gain(base.cost, fit.held_out, base.samples);
         let bic = bic_delta(base.cost, fit.held_out, base.samples, 1);
+        let in_sample_gain = rms_gain(base.cost, fit.in_sample, base.samples);
         CandidateResult {
             name: c.id.name().into(),
             param: c.key.into(),
             value: fit.value,
             gain,
+            in_sample_gain,
+            held_out: fit.cross_validated,
             bic_delta: bic,
-            significant: gain >= min_gain && bic > 0.0,
+            // Both gains: naming stays what it was before candidates short
+            // of the rule in sample were cross-validated too.
+            significant: gain >= min_gain && in_sample_gain >= min_gain && bic > 0.0,
             evaluations: fit.evaluations,
             refit_from: c.refit_from,
             at_bound: fit.at_bound.map(String::from),

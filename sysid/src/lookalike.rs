@@ -17,6 +17,7 @@ use serde::Serialize;
 
 use crate::candidates::{Candidate, Scale};
 use crate::experiment::{gap, score, Experiment};
+use crate::fit::CandidateResult;
 
 use crate::optimize::{minimize_1d, minimize_joint, Range1};
 
@@ -147,6 +148,41 @@ pub fn decide(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted, a
     Some(Decision { b_first, why: format!("look-alikes {na} and {nb} not separated by this log ({gaps})"), a_joint: None })
 }
 
+/// The ambiguity of a named effect `named` with a look-alike that no joint
+/// fit decided: in the round `named` won (`results`), the partner's single
+/// fit was supported (the BIC prefers it) and gained within
+/// [`GAIN_SHARE`] of the named one's held-out gain, but was short of the
+/// naming rule, so [`decide`] never saw it; and it was not named later
+/// (`finally_named`). Why: with gains alike on both sides of the rule (a
+/// Coulomb level at 11 %, a dead zone at 8 %) the better one was named
+/// alone, its partner's share absorbed into it (issue 36, item 5: Coulomb
+/// at 7.51 N for 5.29 N and a 1 A dead zone), and nothing said the log
+/// could not tell them apart.
+pub fn undecided_partners(named: &CandidateResult, results: &[CandidateResult], finally_named: &[&str]) -> Vec<Ambiguity> {
+    let Some(a) = EffectId::from_name(&named.name) else { return vec![] };
+    partner(a)
+        .filter_map(|(b, experiment)| {
+            let r = results.iter().find(|r| r.name == b.name())?;
+            let alike = r.bic_delta > 0.0 && r.gain > 0.0 && r.gain >= (1.0 - GAIN_SHARE) * named.gain;
+            (alike && !r.significant && !finally_named.contains(&b.name())).then(|| Ambiguity {
+                effects: [a.name().into(), b.name().into()],
+                named: a.name().into(),
+                why: format!(
+                    "alone, {} gains {:.1} % and {} {:.1} % ({}), within a third of each other; {} is short of the naming rule, so no joint fit decided between them, and {} may have absorbed it",
+                    a.name(),
+                    100.0 * named.gain,
+                    b.name(),
+                    100.0 * r.gain,
+                    if r.held_out { "held out" } else { "in sample" },
+                    b.name(),
+                    a.name()
+                ),
+                experiment: experiment.into(),
+            })
+        })
+        .collect()
+}
+
 /// Share of a candidate's search range the single fit is polished over.
 pub const POLISH_SHARE: f64 = 0.03;
 
@@ -217,4 +253,42 @@ fn joint(exp: &dyn Experiment, profile: &Profile, a: &Fitted, b: &Fitted) -> (f6
     let (vb, cb) = minimize_joint(&f, &ranges, &[a0, b.value], 60);
     let v = if ca <= cb { va } else { vb };
     (v[0], v[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(name: &str, gain: f64, significant: bool) -> CandidateResult {
+        CandidateResult {
+            name: name.into(),
+            param: String::new(),
+            value: 0.0,
+            gain,
+            in_sample_gain: gain,
+            held_out: true,
+            bic_delta: if gain > 0.0 { 100.0 } else { -9.0 },
+            significant,
+            evaluations: 0,
+            refit_from: None,
+            at_bound: None,
+        }
+    }
+
+    #[test]
+    fn a_partner_alike_but_short_of_the_rule_is_reported_ambiguous() {
+        // Coulomb named at 11 %, the dead zone 8 % (within a third), not significant: ambiguous.
+        let (c, dz) = (result("coulomb", 0.11, true), result("dead_zone", 0.08, false));
+        let a = undecided_partners(&c, &[c.clone(), dz.clone()], &["coulomb"]);
+        assert_eq!(a.len(), 1);
+        assert_eq!(a[0].effects, ["coulomb".to_string(), "dead_zone".to_string()]);
+        assert_eq!(a[0].named, "coulomb");
+        assert!(a[0].experiment.contains("coast-down"), "{}", a[0].experiment);
+        // Named later after all, or far below the named one's gain, or decided (significant): not ambiguous.
+        assert!(undecided_partners(&c, &[c.clone(), dz.clone()], &["coulomb", "dead_zone"]).is_empty());
+        assert!(undecided_partners(&c, &[c.clone(), result("dead_zone", 0.05, false)], &["coulomb"]).is_empty());
+        assert!(undecided_partners(&c, &[c.clone(), result("dead_zone", 0.10, true)], &["coulomb"]).is_empty());
+        // Not a look-alike pair.
+        assert!(undecided_partners(&c, &[c.clone(), result("viscous", 0.09, false)], &["coulomb"]).is_empty());
+    }
 }

@@ -16,6 +16,7 @@ use crate::round::RoundRecord;
 use crate::segment::replay_model;
 use crate::select::{NamedEffect, Outcome};
 use crate::resolution::BelowResolution;
+use crate::seen::SeenNotNamed;
 use crate::sensitivity::Unidentifiable;
 use crate::workflow::Diagnosis;
 
@@ -55,6 +56,9 @@ pub struct Summary {
     /// Signed effects not named (an angle offset), with this log's best
     /// estimate and the size from which it would name one.
     pub below_resolution: Vec<BelowResolution>,
+    /// Effects the last round fitted, whose fit the data support (the BIC
+    /// prefers it), but whose gain is below the naming rule: seen, not named.
+    pub seen_not_named: Vec<SeenNotNamed>,
     /// Every change the reader made to the measured data (`--repair`), by row.
     pub repairs: Vec<String>,
     /// Plausibility doubts about the data, by column.
@@ -129,6 +133,7 @@ fn summary(data: &str, model: &str, replay: &str, samples: usize, g: &Gaps, o: &
         ambiguous: o.ambiguous.clone(),
         cannot_identify: o.unidentifiable.clone(),
         below_resolution: o.below_resolution.clone(),
+        seen_not_named: o.seen_not_named.clone(),
         repairs: vec![],
         warnings: vec![],
         noise_floor: BTreeMap::new(),
@@ -273,12 +278,33 @@ fn header(s: &Summary, nominal: &str) -> String {
             let _ = writeln!(md, "| {} | {} = {} {} | {:+.2} % | {from} | {} |", u.effect, u.param, u.typical, u.unit, 100.0 * u.change, u.experiment);
         }
     }
+    md.push_str(&seen_section(&s.seen_not_named));
     md.push_str(&resolution_section(&s.below_resolution));
     if !s.calibrated.is_empty() {
         md.push_str("\nCalibrated rig constants (refitted together with the named effects):\n\n");
         for (k, v) in &s.calibrated {
             let _ = writeln!(md, "- `{k}` = {v:.6}");
         }
+    }
+    md
+}
+
+/// The effects seen and not named, each with its fitted value and gains:
+/// supported by the data, short of the rule, so not missed silently.
+fn seen_section(seen: &[SeenNotNamed]) -> String {
+    if seen.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("\n## Seen, not named\n\nFitted in the last round, the data support each of these (the information criterion prefers it), but its gain falls short of the naming rule, so it is not in the corrected profile. It may be on the rig: confirm it on a second log, or log the experiment named. *Gain*: the RMS reduction held out (in sample where the in-sample gain is already below the rule).\n\n| effect | fitted | gain | in-sample gain | BIC delta | why not named | log this to identify it |\n|---|---|---:|---:|---:|---|---|\n");
+    for e in seen {
+        let from = e.refit_from.map_or(String::new(), |f| format!(" (refit from {f})"));
+        let bound = e.at_bound.as_ref().map_or(String::new(), |b| format!(", at its search bound ({b})"));
+        let which = if e.held_out { "held out" } else { "in sample" };
+        let _ = writeln!(
+            md,
+            "| {} | {} = {:.6} {}{from}{bound} | {:.1} % {which} | {:.1} % | {:.0} | {} | {} |",
+            e.effect, e.param, e.value, e.unit, 100.0 * e.gain, 100.0 * e.in_sample_gain, e.bic_delta, e.why, e.experiment
+        );
     }
     md
 }

@@ -13,11 +13,12 @@ use crate::candidates::{bound_of, Candidate};
 use crate::contest::State;
 use crate::experiment::Experiment;
 use crate::fit::fit_cost;
-use crate::lookalike::Ambiguity;
+use crate::lookalike::{undecided_partners, Ambiguity};
 use crate::optimize::Minimum;
 use crate::options::Options;
 use crate::round::{round_candidates, Round, RoundRecord};
 use crate::resolution::{below_resolution, BelowResolution};
+use crate::seen::{seen_not_named, SeenNotNamed};
 use crate::sensitivity::{unidentifiable, Unidentifiable};
 
 /// An effect the loop named, with its parameters in the final profile.
@@ -52,6 +53,9 @@ pub struct Outcome {
     /// Signed effects (an angle offset) not named, with the log's best
     /// estimate and the size from which it would name one.
     pub below_resolution: Vec<BelowResolution>,
+    /// Effects the last round fitted, whose fit the data support, but
+    /// whose gain is below the naming rule ([`crate::seen`]).
+    pub seen_not_named: Vec<SeenNotNamed>,
     /// The naming threshold used (held-out RMS reduction, fraction).
     pub min_gain: f64,
 }
@@ -75,8 +79,40 @@ pub fn identify(exp: &dyn Experiment, nominal: &Profile, max_abs_command: f64, o
     let candidates = round_candidates(exp, &profile, max_abs_command);
     let unidentifiable = unidentifiable(exp, &profile, &candidates, min_gain);
     let below_resolution = below_resolution(exp, &profile, &candidates, min_gain);
+    let seen_not_named = last_round_seen(&rounds, &below_resolution, min_gain);
+    let final_names: Vec<&str> = named.iter().map(|(c, _)| c.id.name()).collect();
+    for a in rounds.iter().flat_map(|r| undecided_in(r, &final_names)) {
+        if !ambiguous.iter().any(|b| same_pair(b, &a)) {
+            ambiguous.push(a);
+        }
+    }
     let named = named.iter().map(|(c, _)| named_effect(exp, c, &profile)).collect();
-    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable, below_resolution, min_gain }
+    Outcome { named, rounds, skipped, calibrated, profile, evaluations, ambiguous, unidentifiable, below_resolution, seen_not_named, min_gain }
+}
+
+/// What the last round saw and did not name, if that round named nothing
+/// (its candidates were fitted from the final profile; after a round that
+/// named the last of `max_effects`, none were), less the effects reported
+/// below resolution.
+fn last_round_seen(rounds: &[RoundRecord], below: &[BelowResolution], min_gain: f64) -> Vec<SeenNotNamed> {
+    let Some(last) = rounds.last().filter(|r| r.chosen.is_none()) else { return vec![] };
+    let reported: Vec<&str> = below.iter().map(|b| b.effect.as_str()).collect();
+    seen_not_named(&last.candidates, &last.rejected, min_gain, &reported)
+}
+
+/// The look-alikes of the effect `r` named that no joint fit decided
+/// ([`undecided_partners`]).
+fn undecided_in(r: &RoundRecord, final_names: &[&str]) -> Vec<Ambiguity> {
+    let Some(chosen) = r.chosen.as_ref().and_then(|n| r.candidates.iter().find(|c| c.name == *n)) else { return vec![] };
+    undecided_partners(chosen, &r.candidates, final_names)
+}
+
+fn same_pair(a: &Ambiguity, b: &Ambiguity) -> bool {
+    let mut x = a.effects.clone();
+    let mut y = b.effects.clone();
+    x.sort();
+    y.sort();
+    x == y
 }
 
 /// The effects the data cannot show at all, with the reason: not tried.

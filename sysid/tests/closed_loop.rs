@@ -46,6 +46,7 @@ fn clean_balancing_logs_name_nothing() {
     for seed in 1..=20 {
         let d = diagnose_balancing(&RigParams::thesis(), &[], SECONDS, seed);
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
+        assert!(d.outcome.seen_not_named.is_empty(), "seed {seed}: seen {:?}", d.outcome.seen_not_named);
         let noise = d.experiment.floors()[1];
         let theta = d.gap_before.channel("theta_rad").unwrap().rms;
         // The offset is not named, and the report's estimate of it stays

@@ -78,7 +78,8 @@ fn dead_zone_50_percent_low_is_refitted() {
 }
 
 /// 20 noise seeds, 20 s each: refits of nine effects that are on must not
-/// turn noise into a correction (0 false positives).
+/// turn noise into a correction (0 false positives), nor into an effect
+/// seen and not named.
 #[test]
 fn clean_engine_logs_name_nothing() {
     let p = RigParams::thesis();
@@ -86,6 +87,7 @@ fn clean_engine_logs_name_nothing() {
         let d = diagnose(mix_log(&p, 20.0, seed), &Profile::report_rig(), None, &Options::default());
         assert!(d.outcome.named.is_empty(), "seed {seed}: named {:?}", d.outcome.named);
         assert!(d.outcome.ambiguous.is_empty(), "seed {seed}: {:?}", d.outcome.ambiguous);
+        assert!(d.outcome.seen_not_named.is_empty(), "seed {seed}: seen {:?}", d.outcome.seen_not_named);
     }
 }
 
