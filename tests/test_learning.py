@@ -318,6 +318,41 @@ def test_each_training_of_a_sweep_is_one_cartpend_train_command_with_its_rows_ov
         sweep.SweepSpec(rows=["balance-current-ppo"], row_overrides={"track-current-ppo": []}).check()
 
 
+def test_final_best_makes_the_selection_best_the_final_bundle(tmp_path):
+    """`eval.final: best`: MODEL.zip is the selection's best checkpoint (its own network and
+    statistics), MODEL.json says so and keeps the steps trained; the default keeps the last model."""
+    base = [("n_timesteps", 8192), ("n_envs", 32), ("n_steps", 16), ("batch_size", 128), ("n_epochs", 1),
+            ("eval.every_steps", 2048), ("eval.starts", 2), ("eval.seconds", 0.5)]
+    for final in ("best", "last"):
+        recipe = recipes.load("ppo", "balance", [*base, ("eval.final", final)])
+        train(TrainSpec(recipe=recipe, seed=0, out=tmp_path / final / "p.zip", threads=1, progress=False,
+                        final_starts=1, final_seconds=0.5))
+    best = json.loads((tmp_path / "best" / "p.json").read_text())
+    last = json.loads((tmp_path / "last" / "p.json").read_text())
+    history = best["metrics"]["eval_history"]
+    assert [h["steps"] for h in history] == [h["steps"] for h in last["metrics"]["eval_history"]]
+    scores = [(h["successes"] / h["runs"], -h["rms_theta_rad"] if h["rms_theta_rad"] is not None else -math.inf,
+               h["mean_time_upright_s"]) for h in history]
+    picked = history[max(range(len(scores)), key=lambda i: (scores[i], -i))]["steps"]
+    assert best["steps"] == picked and best["metrics"]["final"] == "best"
+    assert best["metrics"]["trained_steps"] == last["steps"] >= 8192
+    assert ((tmp_path / "best" / "p.vecnormalize.pkl").read_bytes()
+            == (tmp_path / "best" / "p.best.vecnormalize.pkl").read_bytes())
+    assert "final" not in last["metrics"]
+
+    def weights(path):
+        return [t.detach().numpy() for t in PPO.load(str(path), device="cpu").policy.state_dict().values()]
+
+    def same(a, b):
+        return all(np.array_equal(x, y) for x, y in zip(weights(a), weights(b), strict=True))
+
+    assert same(tmp_path / "best" / "p.zip", tmp_path / "best" / "p.best.zip")
+    # the two trainings are the same run (one seed): its last network differs from its best unless the last was best
+    assert same(tmp_path / "last" / "p.zip", tmp_path / "best" / "p.zip") == (last["steps"] == picked)
+    with pytest.raises(ValueError, match=r"eval.final: must be one of last, best"):
+        recipes.load("ppo", "balance", [("eval.final", "first")])
+
+
 def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations(tmp_path):
     """Selection runs of 0.05 s cannot fall: every evaluation balances every start, so with
     stop_after 2 the training ends at its second evaluation, far inside its budget, and the model of

@@ -57,10 +57,13 @@ OWN_KEYS = {
     "env_kwargs": "environment keywords for training",
     "eval": "evaluation callback: every_steps, starts, seconds, stop_after (stop once that many evaluations "
             "in a row balanced every start; 0: never), stop_figure_max (those evaluations must also have the "
-            "task's figure at or below it: Track rms x - x_ref m, else rms theta rad; null: not asked)",
+            "task's figure at or below it: Track rms x - x_ref m, else rms theta rad; null: not asked), "
+            "final (last: the model at the end is the final one; best: the selection's best is)",
     "stagger_starts": "end each env's first episode at a random step, so the envs' episodes do not run in lockstep",
 }
-EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after", "stop_figure_max")
+EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after", "stop_figure_max", "final")
+#: What `eval.final` may name: the model at the end of training, or the selection's best.
+FINAL_CHOICES = ("last", "best")
 ACTUATIONS = ("current", "voltage")
 #: The recipe a task gets when no `--recipe` is named.
 DEFAULT_RECIPE = "default"
@@ -260,6 +263,10 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
     if fig is not None and (isinstance(fig, bool) or not isinstance(fig, (int, float)) or not 0 < fig <= 10):
         raise ValueError(f"eval.stop_figure_max: must be a number in (0, 10] (the task's figure: m or rad) "
                          f"or null (not asked), got {fig!r}")
+    ev.setdefault("final", "last")
+    if ev["final"] not in FINAL_CHOICES:
+        raise ValueError(f"eval.final: must be one of {', '.join(FINAL_CHOICES)} (the model at the end, or the "
+                         f"selection's best), got {ev['final']!r}")
     for k, v in d.items():
         _check_number(k, v)
     algo_kwargs = {k: _schedule(k, v, algo) for k, v in d.items() if k not in OWN_KEYS}

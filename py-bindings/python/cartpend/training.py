@@ -10,7 +10,8 @@ does, in order:
 3. learns, with a progress bar and an evaluation callback that runs the
    evaluation protocol (`cartpend.evaluate`, its own seed) every
    `eval.every_steps` and keeps the best model as MODEL.best.zip;
-4. saves the final bundle (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl);
+4. saves the final bundle (MODEL.zip, MODEL.json, MODEL.vecnormalize.pkl):
+   the model at the end, or with `eval.final: best` the selection's best;
 5. evaluates the final and the best model under the full protocol, beside
    the report's LQR in the same runs, and records the figures in MODEL.json.
 
@@ -28,6 +29,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -449,13 +451,38 @@ def train(spec: TrainSpec) -> TrainResult:
     meta["wall_time_s"] = round(wall, 1)
     meta["metrics"] = {"eval_history": cb.history, "time_s": watch.breakdown(wall),
                        "steps_per_s": round(model.num_timesteps / wall, 1), "stopped_early_at": cb.stopped_at}
-    policy_mod.save(model, out, meta, vecnorm)
+    best = best_path if best_path.exists() else None
+    if spec.recipe.eval.get("final") == "best" and best is not None:
+        _final_from_best(best, out, meta)
+    else:
+        policy_mod.save(model, out, meta, vecnorm)
     venv.close()
-    result = _final_report(spec, out, best_path if best_path.exists() else None, wall, int(model.num_timesteps),
-                           cb.stopped_at)
+    result = _final_report(spec, out, best, wall, int(model.num_timesteps), cb.stopped_at)
     result.episode_lengths = cb.episode_lengths
     result.time_s = watch.breakdown(wall)
     return result
+
+
+def _final_from_best(best: Path, out: Path, meta: dict) -> None:
+    """`eval.final: best`: the final bundle is the selection's best checkpoint, its own model and
+    statistics, with the training's metrics. Why: a Track policy reaches the LQI's error and then
+    drifts from it while it trains on (0.022 m at 1.5 M steps, 0.046 m at 5 M), and never meets a
+    stopping rule, so the model at the end is its worst. The selection's protocol (seed 1) is held
+    out from the published one (seed 0), so picking on it does not flatter the figures.
+    `steps` is the checkpoint's; `metrics.trained_steps` what the training ran."""
+    best_meta = json.loads(policy_mod.meta_path(best).read_text())
+    trained = meta["steps"]
+    meta = {**meta, "steps": best_meta["steps"], "vecnormalize": None}
+    meta["metrics"] = {**meta["metrics"], "final": "best", "trained_steps": trained}
+    tmp = out.with_name(out.stem + ".partial.zip")
+    shutil.copyfile(best, tmp)
+    if best_meta.get("vecnormalize"):
+        vname = out.stem + ".vecnormalize.pkl"
+        shutil.copyfile(best.parent / best_meta["vecnormalize"], out.parent / (vname + ".partial"))
+        os.replace(out.parent / (vname + ".partial"), out.parent / vname)
+        meta["vecnormalize"] = vname
+    os.replace(tmp, out)
+    policy_mod.meta_path(out).write_text(json.dumps(meta, indent=2, default=float))
 
 
 def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, steps: int,
@@ -469,8 +496,9 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, st
     # they are not what the published figures (and the LQR beside them) are measured on.
     rig = pinned_profile(spec.profile)
     rows, paths = {}, [out, policy_mod.meta_path(out)]
+    same = spec.recipe.eval.get("final") == "best"  # the final bundle is the best's: one evaluation
     for label, path in (("final", out), ("best", best)):
-        if path is None:
+        if path is None or (label == "best" and same):
             continue
         pol = policy_mod.load(path)
         pol.name = f"{path.stem} ({label})"
@@ -488,4 +516,6 @@ def _final_report(spec: TrainSpec, out: Path, best: Path | None, wall: float, st
     report = ev.markdown(list(rows.values()), protocol)
     early = f" (stopped early; budget {spec.recipe.n_timesteps})" if stopped_at is not None else ""
     report += f"\ntraining: {steps} steps{early} in {wall:.0f} s wall time\n"
+    if same and best is not None:
+        report += f"final model: the selection's best, at {json.loads(policy_mod.meta_path(out).read_text())['steps']} steps\n"
     return TrainResult(out, best, rows, report, paths, wall)

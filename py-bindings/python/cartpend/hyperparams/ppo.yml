@@ -231,6 +231,9 @@ track@fast:
     # 0.1 m rms, so a streak on it would stop a policy that does not track yet
     stop_after: 3
     stop_figure_max: 0.03
+    # the final model is the selection's best: most trainings reach the LQI's error by 1-1.5 M steps,
+    # never meet the stopping rule, and drift from it by the 5 M budget (0.022 m, then 0.046 m)
+    final: best
 track@classic: *track_classic
 
 swingup@fast:
