@@ -17,7 +17,7 @@ use std::path::Path;
 use env_core::{Actuation, EffectId, Profile};
 use refsim::{balance_log, balance_log_tracking, default_taps, mix_log, run_open_loop, RigParams, SineReference};
 use sysid::{write_csv, Log};
-use sysid::{centering_gain_per_m, excitation, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
+use sysid::{synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 
 fn nominal(actuation: Actuation, off: &[EffectId]) -> Profile {
     let mut p = Profile::report_rig();
@@ -81,10 +81,10 @@ fn main() {
         ("ref-designed-lag", [EffectId::Delay, EffectId::AmpLag], RigParams { amp_time_constant_s: 0.004, ..RigParams::thesis() }, 32),
         ("ref-designed-pivot", [EffectId::PivotDamping, EffectId::PivotCoulomb], RigParams { pivot_coulomb_n_m: 0.002, ..RigParams::thesis() }, 36),
     ] {
-        let step = &sysid::design(&pair, cur, 30.0)[0];
-        let spec = step.synth.as_ref().unwrap();
-        let pattern = excitation(spec.excitation, spec.amplitude, spec.seconds, truth.period_s);
-        let log = run_open_loop(&truth, &pattern, centering_gain_per_m(cur), [0.0, 0.0, spec.theta0_rad, 0.0], seed);
+        let rig = Profile::report_rig();
+        let step = &sysid::design(&pair, &rig, 30.0)[0];
+        let plan = sysid::settle(step, &rig, 1).unwrap().unwrap().plan;
+        let log = run_open_loop(&truth, &plan.commands, 0.0, [0.0, 0.0, plan.theta0_rad, 0.0], seed);
         cases.push((name, log, Profile::report_rig()));
     }
     for (name, log, nominal) in cases {

@@ -11,7 +11,7 @@ use crate::ReplayMode;
 use crate::{write_static, write_time_series};
 use crate::{identify, Calibration, Options};
 use crate::{BlockedCart, SteadySpeed};
-use crate::design;
+use crate::{design, settle, synthesize_feedforward, Checked, DesignStep};
 use crate::{default_amplitude, synthesize, truth_profile, Excitation, Hidden, SynthSpec};
 use crate::{diagnose, DEFAULT_HORIZON_SAMPLES};
 
@@ -38,7 +38,7 @@ enum Command {
     Fit(FitArgs),
     /// Make measured-like data from the simulator with effects the profile lacks (noise and quantization on).
     Synth(SynthArgs),
-    /// Describe the experiment that identifies each effect, or separates a look-alike pair (coulomb,dead_zone: a coast-down); with --out, simulate its log on the model.
+    /// Design the experiment that identifies each effect, or separates a look-alike pair (coulomb,dead_zone: pulses and coast-downs): a pure feedforward run, pulses sized from the model's breakaway, checked on rigs drawn from both members of the pair before it is written, with its safety envelope; with --out, its log on the model (the command column is what to send) and design.json.
     Design {
         /// Effects, comma-separated catalog names, e.g. coulomb,dead_zone.
         #[arg(long = "for", value_delimiter = ',', required = true)]
@@ -306,8 +306,11 @@ fn run_report_tables(out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// `design`: the experiments for the named effects, printed, and with `out`
-/// simulated on the model (noise and quantization on, as a measured log).
+/// `design`: the experiments for the named effects, printed, each run
+/// checked on the model's rigs (`design_check::settle`); with `out`, each
+/// run's log on the model (the command column is what to send the rig) and
+/// `design.json` (the schedules' envelopes and checks). A run that fails
+/// its check is an error, and nothing is written.
 fn run_design(names: &[String], model: &str, seconds: f64, seed: u64, out: Option<&Path>) -> Result<(), String> {
     check_option("seconds", seconds, 0.0, 3600.0, true)?;
     let ids = names
@@ -320,24 +323,68 @@ fn run_design(names: &[String], model: &str, seconds: f64, seed: u64, out: Optio
         return Err(format!("--seconds {seconds}: gives {rows} rows at the profile's rate; a log needs at least {MIN_ROWS}"));
     }
     let truth = truth_profile(&nominal, &[]).map_err(|e| e.to_string())?;
+    let steps = design(&ids, &nominal, seconds);
+    let mut checked = Vec::new();
+    for (i, step) in steps.iter().enumerate() {
+        eprintln!("checking {}. {} on the model's rigs ...", i + 1, step.effects.join(" + "));
+        checked.push(settle(step, &nominal, seed)?);
+    }
+    let mut files = Vec::new();
+    for (i, (step, check)) in steps.iter().zip(&checked).enumerate() {
+        println!("{}. {}: {}", i + 1, step.effects.join(" + "), step.experiment);
+        let Some(c) = check else {
+            println!("   not one open-loop run: run it on the rig as described");
+            continue;
+        };
+        print_check(c);
+        let log = synthesize_feedforward(&truth, &c.plan.commands, c.plan.theta0_rad, seed).map_err(|e| e.to_string())?;
+        files.push((format!("design-{}-{}.csv", i + 1, step.effects.join("+")), log));
+    }
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    }
-    for (i, step) in design(&ids, nominal.actuation, seconds).iter().enumerate() {
-        println!("{}. {}: {}", i + 1, step.effects.join(" + "), step.experiment);
-        match (&step.synth, out) {
-            (Some(spec), Some(dir)) => {
-                let spec = SynthSpec { seed, ..spec.clone() };
-                let log = synthesize(&truth, &spec).map_err(|e| e.to_string())?;
-                let path = dir.join(format!("design-{}-{}.csv", i + 1, step.effects.join("+")));
-                write_csv(&path, &log).map_err(|e| e.to_string())?;
-                println!("   wrote {} ({:?}, amplitude {}, theta0 {:.3} rad, {} samples)", path.display(), spec.excitation, spec.amplitude, spec.theta0_rad, log.len());
-            }
-            (None, Some(_)) => println!("   not one open-loop run: run it on the rig as described"),
-            _ => {}
+        for (name, log) in &files {
+            write_csv(&dir.join(name), log).map_err(|e| e.to_string())?;
+            println!("wrote {} ({} samples)", dir.join(name).display(), log.len());
         }
+        let record = design_record(&steps, &checked, model, seed);
+        let path = dir.join("design.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&record).map_err(|e| e.to_string())? + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// A checked run's envelope and member checks, for the user.
+fn print_check(c: &Checked) {
+    let e = &c.envelope;
+    println!("   {:?} run, pure feedforward: {} samples, largest command {:.2} of the amplifier's {:.1}, pulses held {} s",
+             c.plan.excitation, c.plan.commands.len(), e.max_abs_command, e.amplifier_limit, c.plan.gentleness.pulse_s);
+    println!("   safety: in simulation the cart stays within {:.3} m (soft limit {:.2} m) and the pendulum within {:.2} rad of hanging;",
+             e.simulated_max_abs_x_m, e.soft_limit_m, e.simulated_max_swing_rad);
+    println!("   stop the run by hand if the cart passes {:.2} m or the pendulum swings past {:.2} rad", e.stop_beyond_m, e.stop_swing_rad);
+    for m in &c.members {
+        println!("   checked: a rig with {} = {:.4} is named [{}], fitted {}", m.param, m.value, m.named.join(", "),
+                 m.fitted.map_or("-".into(), |f| format!("{f:.4}")));
+    }
+}
+
+/// design.json: what was designed, on which model, and how each run checked.
+fn design_record(steps: &[DesignStep], checked: &[Option<Checked>], model: &str, seed: u64) -> serde_json::Value {
+    let runs: Vec<serde_json::Value> = steps.iter().zip(checked).enumerate().map(|(i, (s, c))| {
+        serde_json::json!({
+            "step": i + 1,
+            "effects": s.effects,
+            "experiment": s.experiment,
+            "file": c.as_ref().map(|_| format!("design-{}-{}.csv", i + 1, s.effects.join("+"))),
+            "excitation": c.as_ref().map(|c| format!("{:?}", c.plan.excitation)),
+            "feedforward": c.is_some(),
+            "pulse_s": c.as_ref().map(|c| c.plan.gentleness.pulse_s),
+            "theta0_rad": c.as_ref().map(|c| c.plan.theta0_rad),
+            "envelope": c.as_ref().map(|c| &c.envelope),
+            "checks": c.as_ref().map(|c| &c.members),
+        })
+    }).collect();
+    serde_json::json!({ "model": model, "seed": seed, "runs": runs })
 }
 
 /// `cartpend-sysid ARGS...`: `args` as a process gets them (the program name first). Returns

@@ -216,22 +216,33 @@ pub fn synthesize(truth: &Profile, spec: &SynthSpec) -> Result<Log> {
         vec![]
     };
     let scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, spec.theta0_rad, 0.0]), kicks };
-    let mut batch = Batch::new(truth.clone(), scenario, 1, spec.seed)?;
-    let commands = if balance { vec![] } else { excitation(spec.excitation, spec.amplitude, spec.seconds, ts) };
-    let mut controller = if balance {
+    if balance {
         let case = if truth.actuation == Actuation::Voltage { ReportCase::VoltageFiltered } else { ReportCase::CurrentDeadZone };
-        Some(case.controller())
-    } else {
-        None
-    };
-    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
+        let mut c = case.controller();
+        return record(truth, scenario, spec.seed, n, |k, obs| c.command(&set_point_error(obs, spec.track_sine, k as f64 * ts)));
+    }
+    let commands = excitation(spec.excitation, spec.amplitude, spec.seconds, ts);
     let centering = centering_gain_per_m(truth.actuation);
+    record(truth, scenario, spec.seed, n, |k, obs| commands[k] - centering * obs[0])
+}
+
+/// Simulates `truth` under a fixed command sequence, one value a period,
+/// with nothing fed back (a designed experiment), from rest with the
+/// pendulum at `theta0_rad`, as a measured log.
+pub fn synthesize_feedforward(truth: &Profile, commands: &[f64], theta0_rad: f64, seed: u64) -> Result<Log> {
+    let scenario = Scenario { initial: InitialState::fixed([0.0, 0.0, theta0_rad, 0.0]), kicks: vec![] };
+    record(truth, scenario, seed, commands.len(), |k, _| commands[k])
+}
+
+/// `n` periods of `truth` from `scenario`, each command from `command(k,
+/// observation)`, recorded as a measured log.
+fn record(truth: &Profile, scenario: Scenario, seed: u64, n: usize, mut command: impl FnMut(usize, [f64; 4]) -> f64) -> Result<Log> {
+    let ts = truth.rig_constants().control_period_s;
+    let mut batch = Batch::new(truth.clone(), scenario, 1, seed)?;
+    let mut log = Log { x_dot_m_s: Some(vec![]), theta_dot_rad_s: Some(vec![]), ..Log::default() };
     for k in 0..n {
         let obs = batch.observation(0);
-        let u = match controller.as_mut() {
-            Some(c) => c.command(&set_point_error(obs, spec.track_sine, k as f64 * ts)),
-            None => commands[k] - centering * obs[0],
-        };
+        let u = command(k, obs);
         log.t_s.push(k as f64 * ts);
         log.u.push(u);
         log.x_m.push(obs[0]);

@@ -67,9 +67,11 @@ fn model_accepts_a_builtin_name_and_every_subcommand_has_help() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// `design`: the Coulomb / dead-zone pair gets the coast-down, and its
-/// simulated log holds one (zero command while the cart still slides); the
-/// pivot pair gets a free swing (no command, swinging from 0.3 rad).
+/// `design`: the Coulomb / dead-zone pair gets pulses and coast-downs, pure
+/// feedforward (zero command while the cart still slides), checked on both
+/// members' rigs, with its envelope in design.json; a model whose soft
+/// limit leaves no room is refused with nothing written; the pivot pair
+/// gets a free swing (no command, swinging from 0.3 rad).
 #[test]
 fn design_describes_and_simulates_the_separating_experiments() {
     use sysid::{read_csv, Repair};
@@ -78,14 +80,31 @@ fn design_describes_and_simulates_the_separating_experiments() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("1. coulomb + dead_zone: a coast-down"), "{text}");
+    assert!(text.contains("pure feedforward") && text.contains("stop the run by hand if the cart passes"), "{text}");
     let log = read_csv(&dir.join("design-1-coulomb+dead_zone.csv"), Repair::default()).unwrap();
-    // off between pulses only the open-loop pattern's weak centring (u = -2 x) is sent: well
-    // under 0.5 A, about 1 N, too little to move the cart against its 5.3 N of Coulomb
-    // friction, so a cart that still moves there is coasting
-    let coasts = (0..log.len() - 5).filter(|&i| log.u[i..i + 5].iter().all(|u| u.abs() < 0.5) && (log.x_m[i + 5] - log.x_m[i]).abs() > 1e-3).count();
-    assert!(coasts > 0, "no stretch of near-zero command with the cart moving");
+    // pure feedforward: between pulses the command is exactly zero while the cart still slides
+    let coasts = (0..log.len() - 5).filter(|&i| log.u[i..i + 5].iter().all(|u| *u == 0.0) && (log.x_m[i + 5] - log.x_m[i]).abs() > 1e-3).count();
+    assert!(coasts > 0, "no stretch of zero command with the cart moving");
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("design.json")).unwrap()).unwrap();
+    let run = &record["runs"][0];
+    assert_eq!(run["feedforward"], true);
+    assert!(run["envelope"]["simulated_max_abs_x_m"].as_f64().unwrap() <= 0.25, "{run}");
+    let checks = run["checks"].as_array().unwrap();
+    assert_eq!(checks.len(), 2);
+    assert!(checks.iter().all(|c| c["separated"] == true), "{checks:?}");
 
-    let out = bin().args(["design", "--for", "pivot_damping,pivot_coulomb", "--seconds", "5", "--out", dir.to_str().unwrap()]).output().unwrap();
+    // a soft limit too tight for any schedule: refused, and the folder's files are left as they were
+    let rig = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../env-core/profiles/report-rig.toml")).unwrap();
+    let tight = dir.join("tight.toml");
+    std::fs::write(&tight, rig.replace("soft_limit_m = 0.5 ", "soft_limit_m = 0.004 ")).unwrap();
+    let before = std::fs::read(dir.join("design-1-coulomb+dead_zone.csv")).unwrap();
+    let bad = bin().args(["design", "--for", "coulomb,dead_zone", "--seconds", "10", "--model", tight.to_str().unwrap(), "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("no schedule keeps the cart within 0.002 m") && err.contains("0.05 s pulses"), "{err}");
+    assert_eq!(std::fs::read(dir.join("design-1-coulomb+dead_zone.csv")).unwrap(), before);
+
+    let out = bin().args(["design", "--for", "pivot_damping,pivot_coulomb", "--seconds", "20", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success());
     let log = read_csv(&dir.join("design-1-pivot_damping+pivot_coulomb.csv"), Repair::default()).unwrap();
     assert!(log.u.iter().all(|u| u.abs() < 1e-9));
