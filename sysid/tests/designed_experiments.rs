@@ -261,3 +261,21 @@ fn a_design_the_amplifier_cannot_drive_is_refused() {
     let err = settle(step, &nominal, 1).unwrap_err();
     assert!(err.contains("does not separate them on the model") && err.contains("not written"), "{err}");
 }
+
+/// Both members on the rig, Coulomb missing from the model and the dead
+/// zone at its 0: the designed pulses name both, each at its value (a
+/// Coulomb level that absorbed the dead zone would come out high, as the
+/// earlier design's 6.78 N did).
+#[test]
+fn coulomb_and_a_dead_zone_together_are_both_named_on_the_designed_pulses() {
+    let mut truth = RigParams::thesis();
+    truth.dead_zone_a = 1.0;
+    let d = diagnose_designed(&truth, [EffectId::Coulomb, EffectId::DeadZone], &without_coulomb(), 39);
+    let mut names: Vec<&str> = d.outcome.named.iter().map(|e| e.name.as_str()).collect();
+    names.sort();
+    assert_eq!(names, ["coulomb", "dead_zone"], "ambiguous {:?}", d.outcome.ambiguous);
+    let value = |n: &str, k: &str| d.outcome.named.iter().find(|e| e.name == n).unwrap().params[k];
+    let (fc, dz) = (value("coulomb", "coulomb_n"), value("dead_zone", "dead_zone_current_a"));
+    eprintln!("RESULT coulomb + dead zone: coulomb {fc:.4} N (5.29), dead zone {dz:.4} A (1)");
+    assert!((fc - truth.coulomb_n).abs() <= 0.1 * truth.coulomb_n && (dz - 1.0).abs() <= 0.15, "coulomb {fc} N, dead zone {dz} A");
+}
