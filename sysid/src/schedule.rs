@@ -168,8 +168,9 @@ pub fn schedule(kind: Excitation, nominal: &Profile, seconds: f64, g: Gentleness
         Excitation::Steps => pulses(smallest, g, ts),
         Excitation::Ramps => ramps(level(PULSE_LEVELS[PULSE_LEVELS.len() - 1], g.spread) * smallest, g, ts),
         Excitation::Prbs => inverse_repeat(&excitation(kind, pattern_amplitude(kind, nominal), 5.0 + REST_S, ts)[rest..]),
-        // `excitation`'s patterns (the mix), after its own leading rest
-        _ => excitation(kind, pattern_amplitude(kind, nominal), seconds, ts).split_off(rest.min(n)),
+        // a chirp keeps the cart moving one way for half its cycles, and drifts: the mix of a
+        // designed run is the pulses, then the ramps (steady speeds, starts from rest, small commands)
+        _ => [pulses(smallest, g, ts), ramps(level(PULSE_LEVELS[PULSE_LEVELS.len() - 1], g.spread) * smallest, g, ts)].concat(),
     };
     // whole patterns only (the ramps' travel is undone at a pattern's end), rest after them
     let body = n.saturating_sub(2 * rest);
@@ -180,15 +181,11 @@ pub fn schedule(kind: Excitation, nominal: &Profile, seconds: f64, g: Gentleness
     u
 }
 
-/// The amplitude `excitation` is given for the PRBS and the mix: the PRBS
-/// (0.9 x amplitude) at the breakaway margin, the mix's pulses from half
-/// of it, within [`AMPLIFIER_SHARE`] of the limit at their peak (1.25 x).
+/// The amplitude `excitation` is given for the PRBS: its bits (0.9 x
+/// amplitude) at the breakaway margin, within [`AMPLIFIER_SHARE`] of the limit.
 pub fn pattern_amplitude(kind: Excitation, nominal: &Profile) -> f64 {
-    let want = match kind {
-        Excitation::Prbs => BREAKAWAY_MARGIN * breakaway_command(nominal) / 0.9,
-        _ => BREAKAWAY_MARGIN * breakaway_command(nominal),
-    };
-    want.min(AMPLIFIER_SHARE * amplifier_limit(nominal) / 1.25)
+    debug_assert_eq!(kind, Excitation::Prbs);
+    (BREAKAWAY_MARGIN * breakaway_command(nominal) / 0.9).min(AMPLIFIER_SHARE * amplifier_limit(nominal) / 0.9)
 }
 
 #[cfg(test)]
@@ -233,13 +230,13 @@ mod tests {
         let b = breakaway_command(&p);
         let r = p.rig_constants().armature_resistance_ohm;
         assert!((b - 5.715 / (0.0592 / (0.026 * r)) - dead_zone_command(&p)).abs() < 0.02, "{b}");
-        assert!(pattern_amplitude(Excitation::Prbs, &p) * 1.25 <= AMPLIFIER_SHARE * amplifier_limit(&p) + 1e-9);
+        assert!(pattern_amplitude(Excitation::Prbs, &p) * 0.9 <= AMPLIFIER_SHARE * amplifier_limit(&p) + 1e-9);
     }
 
     #[test]
     fn gentler_schedules_hold_their_pulses_shorter_and_smaller() {
         let p = Profile::report_rig();
-        for kind in [Excitation::Steps, Excitation::Ramps] {
+        for kind in [Excitation::Steps, Excitation::Ramps, Excitation::Mix] {
             // the peak never grows, and the longest push (a pulse, or a ramp pair) shrinks
             let shape = |g| {
                 let u = schedule(kind, &p, 20.0, g);
@@ -255,8 +252,8 @@ mod tests {
             assert!((top - smallest_pulse(&p)).abs() < 1e-9, "{kind:?} {top}");
         }
         // ramps go +, -, -, +, the PRBS repeats inverted: each sums to zero (the cart's travel undone)
-        for kind in [Excitation::Ramps, Excitation::Prbs] {
-            let r = schedule(kind, &p, 20.0, GENTLENESS[0]);
+        for kind in [Excitation::Ramps, Excitation::Prbs, Excitation::Mix] {
+            let r = schedule(kind, &p, 40.0, GENTLENESS[0]);
             assert!(r.iter().any(|v| *v != 0.0) && r.iter().sum::<f64>().abs() < 1e-6 * r.len() as f64, "{kind:?}");
         }
         assert!(silence(&p, 5.0).iter().all(|v| *v == 0.0) && silence(&p, 5.0).len() == 1000);

@@ -93,6 +93,18 @@ fn design_describes_and_simulates_the_separating_experiments() {
     assert_eq!(checks.len(), 2);
     assert!(checks.iter().all(|c| c["separated"] == true), "{checks:?}");
 
+    // single effects' runs (the mix of pulses and ramps, pulses, a rest) are checked for the envelope too
+    let out = bin().args(["design", "--for", "viscous,delay,angle_offset", "--seconds", "20", "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("design.json")).unwrap()).unwrap();
+    let runs = record["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    for run in runs {
+        let reach = run["envelope"]["simulated_max_abs_x_m"].as_f64().unwrap();
+        assert!(reach <= 0.25 && run["checks"].as_array().unwrap().is_empty(), "{run}");
+    }
+    assert_eq!(runs[2]["envelope"]["max_abs_command"], 0.0);
+
     // a soft limit too tight for any schedule: refused, and the folder's files are left as they were
     let rig = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../env-core/profiles/report-rig.toml")).unwrap();
     let tight = dir.join("tight.toml");
