@@ -5,18 +5,7 @@
 use std::time::Duration;
 
 use crate::convert::RawToObservation;
-use crate::link::frames::{FaultCode, SensorFrame};
-
-/// No frame yet.
-pub const NO_FRAME: SensorFrame = SensorFrame {
-    encoder_counts: 0,
-    adc_angle_code: 0,
-    amp_readback_code: 0,
-    latched_set_point_code: 0,
-    command_seq: 0,
-    status: 0,
-    fault: FaultCode::None,
-};
+use crate::link::frames::SensorFrame;
 
 /// The conversion state and the last sample.
 pub struct Sampler {
@@ -42,7 +31,7 @@ pub struct Taken {
 
 impl Sampler {
     pub fn new(convert: RawToObservation) -> Sampler {
-        Sampler { convert, last_seq: None, last_obs: [0.0; 4], last_frame: NO_FRAME, last_rig_time_us: 0, last_at: Duration::ZERO }
+        Sampler { convert, last_seq: None, last_obs: [0.0; 4], last_frame: SensorFrame::NONE, last_rig_time_us: 0, last_at: Duration::ZERO }
     }
 
     /// Converts one fresh sample (`select_fresh`'s order) and keeps it.

@@ -145,6 +145,20 @@ pub struct SensorFrame {
     pub fault: FaultCode,
 }
 
+impl SensorFrame {
+    /// The frame a host holds before the rig's first one arrives: all zero,
+    /// no fault (a reading of the wire's own type, so it lives beside it).
+    pub const NONE: SensorFrame = SensorFrame {
+        encoder_counts: 0,
+        adc_angle_code: 0,
+        amp_readback_code: 0,
+        latched_set_point_code: 0,
+        command_seq: 0,
+        status: 0,
+        fault: FaultCode::None,
+    };
+}
+
 /// Host to rig, once per period: the set-point to latch at the next tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CommandFrame {
