@@ -70,18 +70,9 @@ pub fn is_older(seq: u32, latched: u32) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::frames::FaultCode;
 
     fn sensor(seq: u32) -> (Frame, Duration) {
-        let s = SensorFrame {
-            encoder_counts: seq as i32,
-            adc_angle_code: 0,
-            amp_readback_code: 0,
-            latched_set_point_code: 0,
-            command_seq: 0,
-            status: 0,
-            fault: FaultCode::None,
-        };
+        let s = SensorFrame { encoder_counts: seq as i32, ..SensorFrame::NONE };
         (Frame { seq, time_us: 0, msg: Message::Sensor(s) }, Duration::ZERO)
     }
 
