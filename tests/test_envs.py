@@ -163,9 +163,13 @@ def test_soft_limit_terminates():
 def _card_reward(env_id, x, th, w, u, t):
     """Each card's reward formula, written out here apart from the Rust spec."""
     soft, u_max = 0.5, 12.0
-    e = ((x - 0.2 * np.sin(2 * np.pi * t / 8.0)) / 0.05) ** 2 if "Track" in env_id else (x / soft) ** 2
+    if "Track" in env_id:
+        err = x - 0.2 * np.sin(2 * np.pi * t / 8.0)
+        c = np.minimum((err / 0.05) ** 2, 1) + 0.5 * np.minimum((err / 0.25) ** 2, 1)
+    else:
+        c = np.minimum((x / soft) ** 2, 1)
     spin = 1 - 0.5 * np.minimum((w / 5.0) ** 2, 1) if "SwingUp" in env_id else 1.0
-    return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * np.minimum(e, 1)) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1)) * spin
+    return 0.5 * (1 + np.cos(th)) * (1 - 0.5 * c) * (1 - 0.1 * np.minimum((u / u_max) ** 2, 1)) * spin
 
 
 def test_the_spec_reward_is_the_cards_formula_and_is_what_step_returns():

@@ -32,6 +32,15 @@ pub const EFFORT_WEIGHT: f64 = 0.1;
 /// 0.25 m (before) PPO learned to balance but followed the 0.2 m sine to
 /// only 0.10 m rms; at 0.05 m it follows it to under 0.03 m (docs/baselines.md).
 pub const TRACK_ERROR_SCALE_M: f64 = 0.05;
+/// Track's second, wide error scale, m, and its weight in the centre
+/// factor's error. Why: with the 5 cm scale alone the factor is flat beyond
+/// 5 cm, so a policy lagging the reference by more got no pull toward it:
+/// one of five fast-recipe seeds balanced and never followed (0.20 m rms,
+/// docs/baselines.md). The wide term pulls from as far as the reference's
+/// own amplitude; added to the narrow one (not traded against it), it
+/// leaves the pull near the reference as it was.
+pub const TRACK_WIDE_ERROR_SCALE_M: f64 = 0.25;
+pub const TRACK_WIDE_WEIGHT: f64 = 0.5;
 
 /// SwingUp's pendulum speed at which the spin factor bottoms out, rad/s,
 /// and that factor's weight. Without it PPO learns to spin the pendulum
@@ -403,20 +412,24 @@ impl TaskSpec {
 
     /// The reward of one step, in [0, 1]:
     ///
-    /// r = (1 + cos theta) / 2 * (1 - 0.5 min(e^2, 1)) * (1 - 0.1 min((u / u_max)^2, 1)) * s,
+    /// r = (1 + cos theta) / 2 * (1 - 0.5 c) * (1 - 0.1 min((u / u_max)^2, 1)) * s,
     ///
+    /// c = min((x / x_soft)^2, 1) for Balance and SwingUp, and for Track
+    /// c = min((e / 0.05 m)^2, 1) + 0.5 min((e / 0.25 m)^2, 1), e = x - x_ref
+    /// (so Track's centre factor runs from 1 down to 0.25);
     /// s = 1 - 0.5 min((theta_dot / 5 rad/s)^2, 1) for SwingUp, 1 for the others;
-    /// e = x / x_soft for Balance and SwingUp, (x - x_ref) / 0.05 m for
-    /// Track; u the command that reached the motor. Computed on the true
-    /// state in simulation, on the measured reading on the rig.
+    /// u the command that reached the motor. Computed on the true state in
+    /// simulation, on the measured reading on the rig.
     #[inline]
     pub fn reward(&self, x_m: f64, theta_rad: f64, theta_dot_rad_s: f64, applied: f64, t_s: f64) -> f64 {
         let e = match &self.reference {
             Some(r) => {
                 let err = x_m - r.at(t_s);
-                err * err * (1.0 / (TRACK_ERROR_SCALE_M * TRACK_ERROR_SCALE_M))
+                let narrow = (err * err * (1.0 / (TRACK_ERROR_SCALE_M * TRACK_ERROR_SCALE_M))).min(1.0);
+                let wide = (err * err * (1.0 / (TRACK_WIDE_ERROR_SCALE_M * TRACK_WIDE_ERROR_SCALE_M))).min(1.0);
+                narrow + TRACK_WIDE_WEIGHT * wide
             }
-            None => x_m * x_m * (1.0 / (self.termination.x_limit_m * self.termination.x_limit_m)),
+            None => (x_m * x_m * (1.0 / (self.termination.x_limit_m * self.termination.x_limit_m))).min(1.0),
         };
         let u = applied * (1.0 / self.reward_command_limit);
         let spin = if self.kind == TaskKind::SwingUp {
@@ -425,7 +438,7 @@ impl TaskSpec {
         } else {
             1.0
         };
-        0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e.min(1.0)) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0)) * spin
+        0.5 * (1.0 + theta_rad.cos()) * (1.0 - CENTRE_WEIGHT * e) * (1.0 - EFFORT_WEIGHT * (u * u).min(1.0)) * spin
     }
 
     /// Entries the task writes after the observer's (Track: x_ref and its

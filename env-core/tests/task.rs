@@ -101,8 +101,12 @@ fn reward_is_the_cards_formula_at_closed_form_points() {
     // Track scores the error to x_ref(t) = 0.2 sin(2 pi t / 8): at t = 2 s, x_ref = 0.2
     let t = spec(TaskKind::Track, &p, 4000);
     assert!((t.reward(0.2, 0.0, 0.0, 0.0, 2.0) - 1.0).abs() < 1e-15);
-    assert!((t.reward(0.2 - 0.025, 0.0, 0.0, 0.0, 2.0) - 0.875).abs() < 1e-12); // e = 0.5: 1 - 0.5 * 0.25
-    assert!((t.reward(0.2 - 0.25, 0.0, 0.0, 0.0, 2.0) - 0.5).abs() < 1e-12); // beyond 0.05 m: capped
+    // 2.5 cm off: narrow 0.25, wide 0.5 * 0.01
+    assert!((t.reward(0.2 - 0.025, 0.0, 0.0, 0.0, 2.0) - (1.0 - 0.5 * (0.25 + 0.005))).abs() < 1e-12);
+    // 12.5 cm off: the narrow term capped, the wide one still pulling (0.5 * 0.25)
+    assert!((t.reward(0.2 - 0.125, 0.0, 0.0, 0.0, 2.0) - (1.0 - 0.5 * 1.125)).abs() < 1e-12);
+    assert!(t.reward(0.2 - 0.2, 0.0, 0.0, 0.0, 2.0) < t.reward(0.2 - 0.1, 0.0, 0.0, 0.0, 2.0));
+    assert!((t.reward(0.2 - 0.3, 0.0, 0.0, 0.0, 2.0) - 0.25).abs() < 1e-12); // beyond 0.25 m: both capped
     // only SwingUp scores the pendulum's speed: 1 - 0.5 min((theta_dot / 5)^2, 1)
     assert_eq!(s.reward(0.0, 0.0, 4.0, 0.0, 0.0), 1.0);
     let w = spec(TaskKind::SwingUp, &p, 2000);

@@ -142,6 +142,11 @@ _VERSIONS = """
       tracking error scale is 0.05 m (was 0.25 m, under which PPO balanced
       but hardly followed the reference). Dynamics and the other entries are
       unchanged.
+    * v0, Track, 2026-12-25: the reward's centre factor adds a wide error
+      term, 0.5 min(((x - x_ref) / 0.25 m)^2, 1), to the 5 cm one, so that a
+      policy lagging the reference by more than 5 cm is still pulled toward
+      it (one of five fast-recipe seeds balanced and never followed, 0.20 m
+      rms). Dynamics and observations are unchanged.
     * v0, SwingUp: the reward has a spin factor 1 - 0.5 min((theta_dot / 5
       rad/s)^2, 1) (PPO learned to spin the pendulum round without it).
     * v0, vector speed: vector envs step their rigs four at a time in vector
@@ -347,7 +352,8 @@ class TrackEnv(CartPendEnv):
     Per step, in [0, 1]:
 
         r = (1 + cos theta) / 2
-            * (1 - 0.5 * min(((x - x_ref) / 0.05 m)^2, 1))
+            * (1 - 0.5 * (min(((x - x_ref) / 0.05 m)^2, 1)
+                          + 0.5 * min(((x - x_ref) / 0.25 m)^2, 1)))
             * (1 - 0.1 * min((u / u_max)^2, 1))
 
     on the true state, u the command that reached the motor.
