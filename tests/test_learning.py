@@ -66,20 +66,23 @@ def test_an_adaptive_rate_is_for_ppo_only():
 # -- recipe names
 def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
     """Balance's default is the fast recipe (many envs, an adaptive rate, early stopping), the classic
-    one kept under `classic`; Track keeps the classic recipe as its default and has its fast one as
-    @fast (over five seeds it does not meet the classic row yet, docs/baselines.md); SwingUp's default
-    is its classic recipe with early stopping (its fast recipe, @fast, does not catch yet)."""
+    one kept under `classic`; so is Track's (64 envs, early stopping on the tracking error, the
+    selection's best as the final model; @fast is its old name), the 16-env recipe kept as @classic;
+    SwingUp's default is its classic recipe with early stopping (its fast recipe, @fast, does not
+    catch yet)."""
     fast = recipes.load("ppo", "balance")
     classic = recipes.load("ppo", "balance", name="classic")
     assert fast.name == "default" and classic.name == "classic"
     assert fast.n_envs >= 16 * classic.n_envs and fast.stagger_starts and not classic.stagger_starts
     assert isinstance(fast.algo_kwargs["learning_rate"], AdaptiveRate) and fast.eval["stop_after"] == 3
     assert classic.algo_kwargs["learning_rate"](0.5) == pytest.approx(0.5 * classic.algo_kwargs["learning_rate"](1.0))
-    assert recipes.load("ppo", "track").record == recipes.load("ppo", "track", name="classic").record
-    track_fast = recipes.load("ppo", "track", name="fast")
+    assert recipes.load("ppo", "track").record == recipes.load("ppo", "track", name="fast").record
+    track_fast, track_classic = recipes.load("ppo", "track"), recipes.load("ppo", "track", name="classic")
     assert track_fast.n_envs == 64 and isinstance(track_fast.algo_kwargs["learning_rate"], AdaptiveRate)
+    assert track_classic.n_envs == 16 and track_classic.eval["stop_after"] == 0
     # Track's streak also asks for the tracking error (it balances long before it follows)
     assert track_fast.eval["stop_after"] == 3 and track_fast.eval["stop_figure_max"] == pytest.approx(0.03)
+    assert track_fast.eval["final"] == "best" and track_classic.eval["final"] == "last"
     swing, swing_classic = recipes.load("ppo", "swingup").record, recipes.load("ppo", "swingup", name="classic").record
     assert swing["eval"]["stop_after"] == 3 and swing_classic["eval"]["stop_after"] == 0
     assert {k: v for k, v in swing.items() if k != "eval"} == {k: v for k, v in swing_classic.items() if k != "eval"}

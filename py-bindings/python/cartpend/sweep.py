@@ -70,8 +70,8 @@ ROWS = {
     "balance-current-ppo-randomized": SweepRow("balance", "current", "ppo", randomize=True),
     "track-current-ppo": SweepRow("track", "current", "ppo"),
     "track-voltage-ppo": SweepRow("track", "voltage", "ppo"),
-    "track-current-ppo-fast": SweepRow("track", "current", "ppo", recipe="fast"),
-    "track-voltage-ppo-fast": SweepRow("track", "voltage", "ppo", recipe="fast"),
+    "track-current-ppo-classic": SweepRow("track", "current", "ppo", recipe="classic"),
+    "track-voltage-ppo-classic": SweepRow("track", "voltage", "ppo", recipe="classic"),
     "swingup-current-ppo": SweepRow("swingup", "current", "ppo"),
     "swingup-voltage-ppo": SweepRow("swingup", "voltage", "ppo"),
 }

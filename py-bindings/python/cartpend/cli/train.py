@@ -31,8 +31,9 @@ def add_arguments(p) -> None:
     p.add_argument("--algo", choices=["ppo", "sac", "tqc"], default="ppo", help="algorithm (default: ppo)")
     p.add_argument("--task", choices=TASKS, default="balance", help="task (default: balance)")
     p.add_argument("--recipe", default="default", help="the task's recipe by name: default (PPO: the fast, "
-                   "many-env recipe), or another the recipe file names, e.g. classic (PPO: the 16-env recipe "
-                   "before 2026-12-24); an unknown name lists the task's recipes")
+                   "many-env recipe for Balance and Track; SwingUp's classic one with early stopping), or "
+                   "another the recipe file names, e.g. classic (PPO: the 16-env recipe before 2026-12-24, "
+                   "Track's before 2026-12-25); an unknown name lists the task's recipes")
     p.add_argument("--actuation", choices=["current", "voltage"], default="current", help="drive mode (default: current)")
     p.add_argument("--profile", default=None, help="rig profile to train on: built-in name or TOML path, e.g. one written by `cartpend sysid` (default: report-rig)")
     p.add_argument("--randomize", action="store_true", help="domain randomization: the profile's [randomize] ranges, or hyperparams/randomize.yml when it has none; the recipe's `randomized` values apply")

@@ -115,7 +115,7 @@ balance@classic:
       observation: history
       history_length: 8
 
-track: &track_classic
+track@classic: &track_classic
   n_envs: 16
   # follows the reference to the LQI's error by about 1.5 M steps (docs/baselines.md)
   n_timesteps: 3000000
@@ -186,20 +186,21 @@ swingup:
 # (SwingUp's fast recipe, swingup@fast at the end, does not catch yet: 0/20 in 8 M steps, and the
 # classic one on 64 envs 0/20 in 5 M; docs/baselines.md, "The fast recipes: what it took".)
 
-# Track's fast recipe (`--recipe fast`); Track keeps the classic recipe as its default, since over
-# five seeds this one does not meet the classic row (docs/baselines.md, "Results over training
-# seeds"). Balance's fast recipe (256 envs, minibatches of 4096) balanced every start but did not
-# follow the reference (0.19 m rms in 6 M steps, the LQI 0.030): Track needs more, smaller updates
-# per sample. 64 envs x 128 steps, 5 epochs of 16 minibatches of 512 and a rate capped at 3e-4
-# follow it to 0.023-0.033 m in 4 seeds of 5 (current; voltage 0.029-0.036), but one seed in five
-# balances and never follows (0.20 m): the tracking reward is flat beyond 5 cm of error, so a
-# policy that lags the reference that far gets no pull toward it (at a rate cap of 1e-3 the final
-# models also lost 1-2 of 21 starts, the cart overshooting into the soft limit within 0.7 s).
-track@fast:
+# Track's default: many envs out of lockstep, an adaptive rate, early stopping on the tracking
+# error, and the selection's best as the final model (the classic 16-env recipe is track@classic;
+# track@fast names this one too, as before). Balance's fast recipe (256 envs, minibatches of 4096)
+# balanced every start but did not follow the reference (0.19 m rms in 6 M steps, the LQI 0.030):
+# Track needs more, smaller updates per sample. 64 envs x 128 steps, 5 epochs of 16 minibatches of
+# 512 and a rate capped at 3e-4 follow it to the LQI's error; with Track's reward before its wide
+# error term, one seed in five balanced and never followed (0.13-0.20 m: the reward was flat beyond
+# 5 cm of error); with it, every seed of five on each drive follows within 0.031 m (docs/baselines.md,
+# "Track, the default recipe"). At a rate cap of 1e-3 the final models lost 1-2 of 21 starts, the cart
+# overshooting into the soft limit within 0.7 s.
+track: &track_fast
   n_envs: 64
   stagger_starts: true
-  # an upper bound: early stopping ends a training that tracks within 3 cm (2 of 10 seed trainings
-  # stopped before it, at 2.5 and 5.0 M)
+  # an upper bound: early stopping ends a training that tracks within 3 cm (7 of 10 seed trainings,
+  # five a drive, stopped at 2.0-5.0 M)
   n_timesteps: 5000000
   normalize: true
   env_kwargs:
@@ -234,7 +235,7 @@ track@fast:
     # the final model is the selection's best: most trainings reach the LQI's error by 1-1.5 M steps,
     # never meet the stopping rule, and drift from it by the 5 M budget (0.022 m, then 0.046 m)
     final: best
-track@classic: *track_classic
+track@fast: *track_fast
 
 swingup@fast:
   n_envs: 256
