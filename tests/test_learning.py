@@ -83,6 +83,7 @@ def test_the_default_recipes_are_the_fast_ones_and_the_classic_ones_are_kept():
     # Track's streak also asks for the tracking error (it balances long before it follows)
     assert track_fast.eval["stop_after"] == 3 and track_fast.eval["stop_figure_max"] == pytest.approx(0.03)
     assert track_fast.eval["final"] == "best" and track_classic.eval["final"] == "last"
+    assert track_fast.eval["stop_patience"] == 4 and track_classic.eval["stop_patience"] == 0
     swing, swing_classic = recipes.load("ppo", "swingup").record, recipes.load("ppo", "swingup", name="classic").record
     assert swing["eval"]["stop_after"] == 3 and swing_classic["eval"]["stop_after"] == 0
     assert {k: v for k, v in swing.items() if k != "eval"} == {k: v for k, v in swing_classic.items() if k != "eval"}
@@ -385,6 +386,41 @@ def test_early_stopping_ends_training_after_enough_perfect_selection_evaluations
     for bad in (0, -0.1, float("nan"), float("inf"), "0.03", True):
         with pytest.raises(ValueError, match=r"eval.stop_figure_max: must be a number in \(0, 10\]"):
             recipes.load("ppo", "balance", [("eval.stop_figure_max", bad)])
+
+
+def test_patience_ends_training_once_evaluations_bring_no_new_best(tmp_path):
+    """`eval.stop_patience`: the training ends at the first evaluation that is the patience'th in a
+    row without a new best, and its final model is that best. The run without patience is the
+    same training (one seed) for longer: its history says where the patient one must stop."""
+    base = [("n_timesteps", 40_960), ("n_envs", 64), ("n_steps", 16), ("batch_size", 256), ("n_epochs", 1),
+            ("eval.every_steps", 2048), ("eval.starts", 2), ("eval.seconds", 0.05), ("eval.final", "best"),
+            ("eval.stop_after", 0)]
+    for patience, out in ((1, "patient"), (0, "full")):
+        recipe = recipes.load("ppo", "balance", [*base, ("eval.stop_patience", patience)])
+        train(TrainSpec(recipe=recipe, seed=0, out=tmp_path / out / "p.zip", threads=1, progress=False,
+                        final_starts=1, final_seconds=0.5))
+    patient = json.loads((tmp_path / "patient" / "p.json").read_text())
+    full = json.loads((tmp_path / "full" / "p.json").read_text())
+    history = full["metrics"]["eval_history"]
+    scores = [(h["successes"] / h["runs"], -h["rms_theta_rad"] if h["rms_theta_rad"] is not None else -math.inf,
+               h["mean_time_upright_s"]) for h in history]
+    best_i, stop_i = 0, None
+    for i in range(1, len(scores)):
+        if scores[i] > scores[best_i]:
+            best_i = i
+        elif i - best_i >= 1:
+            stop_i = i
+            break
+    assert stop_i is not None, "the full run improved at every evaluation: the test needs a non-improving one"
+    assert patient["metrics"]["stopped_early_at"] == history[stop_i]["steps"] < 40_960
+    assert [h["steps"] for h in patient["metrics"]["eval_history"]] == [h["steps"] for h in history[:stop_i + 1]]
+    assert patient["steps"] == history[best_i]["steps"] and patient["metrics"]["final"] == "best"
+    assert full["metrics"]["stopped_early_at"] is None
+    with pytest.raises(ValueError, match=r"eval.stop_patience: 4 needs eval.final: best"):
+        recipes.load("ppo", "balance", [("eval.stop_patience", 4), ("eval.final", "last")])
+    for bad in (-1, 1.5, True, float("nan")):
+        with pytest.raises(ValueError, match=r"eval.stop_patience: must be an int in \[0, 1000\]"):
+            recipes.load("ppo", "balance", [("eval.stop_patience", bad), ("eval.final", "best")])
 
 
 def test_figure_profiles_compare_each_seed_with_the_designed_controller_in_the_same_runs(tmp_path):

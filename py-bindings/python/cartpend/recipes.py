@@ -58,10 +58,12 @@ OWN_KEYS = {
     "eval": "evaluation callback: every_steps, starts, seconds, stop_after (stop once that many evaluations "
             "in a row balanced every start; 0: never), stop_figure_max (those evaluations must also have the "
             "task's figure at or below it: Track rms x - x_ref m, else rms theta rad; null: not asked), "
+            "stop_patience (stop once that many evaluations in a row brought no new best; 0: never; "
+            "needs final: best), "
             "final (last: the model at the end is the final one; best: the selection's best is)",
     "stagger_starts": "end each env's first episode at a random step, so the envs' episodes do not run in lockstep",
 }
-EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after", "stop_figure_max", "final")
+EVAL_KEYS = ("every_steps", "starts", "seconds", "stop_after", "stop_figure_max", "stop_patience", "final")
 #: What `eval.final` may name: the model at the end of training, or the selection's best.
 FINAL_CHOICES = ("last", "best")
 ACTUATIONS = ("current", "voltage")
@@ -267,6 +269,14 @@ def load(algo: str, task: str, overrides: list[tuple[str, Any]] = (), actuation:
     if ev["final"] not in FINAL_CHOICES:
         raise ValueError(f"eval.final: must be one of {', '.join(FINAL_CHOICES)} (the model at the end, or the "
                          f"selection's best), got {ev['final']!r}")
+    ev.setdefault("stop_patience", 0)
+    pat = ev["stop_patience"]
+    if isinstance(pat, bool) or not isinstance(pat, int) or not 0 <= pat <= 1000:
+        raise ValueError(f"eval.stop_patience: must be an int in [0, 1000] (0: never), got {pat!r}")
+    if pat and ev["final"] != "best":
+        # stopped for want of a new best, the model of that moment is past its best by construction
+        raise ValueError(f"eval.stop_patience: {pat} needs eval.final: best (the model at a patience "
+                         f"stop is {pat} evaluations past the selection's best), got final: {ev['final']}")
     for k, v in d.items():
         _check_number(k, v)
     algo_kwargs = {k: _schedule(k, v, algo) for k, v in d.items() if k not in OWN_KEYS}

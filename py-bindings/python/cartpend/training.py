@@ -295,6 +295,8 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             super().__init__()
             self.next_at = int(recipe.eval["every_steps"])
             self.best: tuple | None = None
+            #: the index in `history` of the selection's best so far
+            self.best_index: int | None = None
             self.history: list = []
             self.bar = None
             self.last = ""
@@ -344,7 +346,25 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
                 print(f"[{self.stopped_at} steps] stopped early: {k} selection evaluations in a row balanced "
                       f"every start{also}", file=sys.stderr, flush=True)
                 return True
-            return False
+            return self._out_of_patience()
+
+        def _out_of_patience(self) -> bool:
+            """`eval.stop_patience`: once that many selection evaluations in a row brought no new
+            best, training ends; the final model is the best (the recipe must say `final: best`).
+            Why: some Track trainings follow the reference by 1-1.5 M steps and then drift from it
+            for the rest of any budget (0.029 m, then 0.10 m at 5 M and 0.07 m at 20 M), never
+            meeting the streak; their best is already saved, and the rest of the budget only
+            costs time."""
+            patience = int(recipe.eval.get("stop_patience", 0))
+            if not patience or self.best_index is None:
+                return False
+            since_best = len(self.history) - 1 - self.best_index
+            if since_best < patience:
+                return False
+            self.stopped_at = int(self.model.num_timesteps)
+            print(f"[{self.stopped_at} steps] stopped early: {patience} selection evaluations in a row "
+                  f"brought no new best", file=sys.stderr, flush=True)
+            return True
 
         def _evaluate(self) -> None:
             pol = live_policy(self.model, vecnorm, spec, best_path)
@@ -354,7 +374,7 @@ def _callbacks(spec: TrainSpec, vecnorm, best_path: Path, watch: Stopwatch):
             score = _score(recipe.task, row)
             tag = ""
             if self.best is None or score > self.best:
-                self.best = score
+                self.best, self.best_index = score, len(self.history) - 1
                 policy_mod.save(self.model, best_path, pol.meta, vecnorm)
                 tag = " (best)"
             rms = "fell" if row.rms_theta_rad is None else f"{row.rms_theta_rad:.4f}"

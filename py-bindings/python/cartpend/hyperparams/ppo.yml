@@ -232,9 +232,14 @@ track: &track_fast
     # 0.1 m rms, so a streak on it would stop a policy that does not track yet
     stop_after: 3
     stop_figure_max: 0.03
-    # the final model is the selection's best: most trainings reach the LQI's error by 1-1.5 M steps,
-    # never meet the stopping rule, and drift from it by the 5 M budget (0.022 m, then 0.046 m)
+    # the final model is the selection's best: some trainings reach the LQI's error by 1-1.5 M steps,
+    # never meet the stopping rule, and drift from it for the rest of any budget (0.029 m at 1 M,
+    # 0.10 m at 5 M, 0.07 m at 20 M)
     final: best
+    # and such a training ends 2 M steps after its best (4 evaluations without a new one): over the
+    # 19 trainings of the 1x, 2x and 4x runs it stops 2 of them at 3.0 and 3.5 M (not 5, 10 or 20 M)
+    # and changes no final model (docs/baselines.md, "Stable at any step count")
+    stop_patience: 4
 track@fast: *track_fast
 
 swingup@fast:
