@@ -322,6 +322,13 @@ def test_each_training_of_a_sweep_is_one_cartpend_train_command_with_its_rows_ov
         sweep.SweepSpec(rows=["balance-current-ppo"], row_overrides={"track-current-ppo": []}).check()
 
 
+def _selection_scores(history: list[dict]) -> list[tuple]:
+    """The selection's score of each evaluation, written out apart from training._score: success
+    first, then rms theta (Balance's figure), then time upright; higher is better."""
+    return [(h["successes"] / h["runs"], -h["rms_theta_rad"] if h["rms_theta_rad"] is not None else -math.inf,
+             h["mean_time_upright_s"]) for h in history]
+
+
 def test_final_best_makes_the_selection_best_the_final_bundle(tmp_path):
     """`eval.final: best`: MODEL.zip is the selection's best checkpoint (its own network and
     statistics), MODEL.json says so and keeps the steps trained; the default keeps the last model."""
@@ -335,8 +342,7 @@ def test_final_best_makes_the_selection_best_the_final_bundle(tmp_path):
     last = json.loads((tmp_path / "last" / "p.json").read_text())
     history = best["metrics"]["eval_history"]
     assert [h["steps"] for h in history] == [h["steps"] for h in last["metrics"]["eval_history"]]
-    scores = [(h["successes"] / h["runs"], -h["rms_theta_rad"] if h["rms_theta_rad"] is not None else -math.inf,
-               h["mean_time_upright_s"]) for h in history]
+    scores = _selection_scores(history)
     picked = history[max(range(len(scores)), key=lambda i: (scores[i], -i))]["steps"]
     assert best["steps"] == picked and best["metrics"]["final"] == "best"
     assert best["metrics"]["trained_steps"] == last["steps"] >= 8192
@@ -402,13 +408,12 @@ def test_patience_ends_training_once_evaluations_bring_no_new_best(tmp_path):
     patient = json.loads((tmp_path / "patient" / "p.json").read_text())
     full = json.loads((tmp_path / "full" / "p.json").read_text())
     history = full["metrics"]["eval_history"]
-    scores = [(h["successes"] / h["runs"], -h["rms_theta_rad"] if h["rms_theta_rad"] is not None else -math.inf,
-               h["mean_time_upright_s"]) for h in history]
+    scores = _selection_scores(history)
     best_i, stop_i = 0, None
     for i in range(1, len(scores)):
         if scores[i] > scores[best_i]:
             best_i = i
-        elif i - best_i >= 1:
+        else:  # patience 1: the first evaluation without a new best ends the training
             stop_i = i
             break
     assert stop_i is not None, "the full run improved at every evaluation: the test needs a non-improving one"
